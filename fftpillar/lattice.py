@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Layer", "rotation"]
+__all__ = ["Interface", "Layer", "rotation"]
 
 
 def rotation(theta: float) -> np.ndarray:
@@ -230,3 +230,114 @@ def _check_shape(shape):
         raise ValueError(f"shape: got {shape!r}; expected two positive integers "
                          "(an empty patch has no pillars)")
     return n1, n2
+
+
+@dataclass(frozen=True, eq=False)
+class Interface:
+    """Two pillar lattices facing each other: the geometry of a sliding interface.
+
+    The top lattice (upper substrate, layer II) slides over the bottom lattice
+    (lower substrate, layer III) along ``direction``.  Construct with
+    :meth:`open` (finite patches, the paper's set-up) or, for periodic supercells,
+    :meth:`periodic`.
+
+    Attributes
+    ----------
+    top, bottom : Layer
+        The two lattices (reference positions at zero drive).
+    radius : float
+        Pillar radius R, m.
+    height : float
+        Pillar height h_p, m.
+    direction : ndarray, shape (2,)
+        Unit sliding direction e_s.
+    theta : float
+        Realised misorientation of the top lattice, rad.
+    lam : float
+        Realised mismatch a_top / a_bottom.
+    offset : ndarray, shape (2,)
+        Registry offset of the top lattice's centre site from the bottom's, m.
+    """
+
+    top: Layer
+    bottom: Layer
+    radius: float
+    height: float
+    direction: np.ndarray
+    theta: float
+    lam: float
+    offset: np.ndarray
+
+    def __post_init__(self):
+        _check_positive("radius", self.radius)
+        _check_positive("height", self.height)
+        for name, layer in (("top", self.top), ("bottom", self.bottom)):
+            if not self.radius < layer.spacing / 2:
+                raise ValueError(
+                    f"radius: got {self.radius!r} m with a {name} spacing of "
+                    f"{layer.spacing!r} m; expected R < a/2 (pillars of one lattice "
+                    "must not overlap)")
+        if self.top.periodic != self.bottom.periodic:
+            raise ValueError("top, bottom: expected both layers open or both periodic")
+
+    @property
+    def periodic(self) -> bool:
+        """True when both lattices are periodic in one common supercell."""
+        return self.top.periodic
+
+    @property
+    def area(self) -> float:
+        """Nominal contact area A_top, m^2: N a_t^2 (open) or the cell area (periodic)."""
+        return self.top.area
+
+    @classmethod
+    def open(cls, top_shape, bottom_shape, spacing: float, *, radius: float,
+             height: float, theta: float = 0.0, lam: float = 1.0, offset=None,
+             direction=(0.0, 1.0), top_mask=None, bottom_mask=None) -> "Interface":
+        """Open patches: an n1 x n2 top patch over a (larger) bottom patch.
+
+        Parameters
+        ----------
+        top_shape, bottom_shape : tuple of int
+            Sites (n1, n2) of the top and bottom patches.
+        spacing : float
+            Bottom lattice spacing a_b, m.  The top spacing is ``lam * spacing``.
+        radius : float
+            Pillar radius R, m (must be < a/2 on both lattices).
+        height : float
+            Pillar height h_p, m.
+        theta : float, optional
+            Misorientation of the top lattice, rad, about its centre site.
+        lam : float, optional
+            Lattice mismatch a_top / a_bottom.
+        offset : array_like, shape (2,), optional
+            Position of the top centre site relative to the bottom centre site, m.
+            Default (a_b/2, a_b/2): at theta = 0, lam = 1 every top pillar sits at
+            a bottom cell centre (interdigitated).
+        direction : array_like, shape (2,), optional
+            Sliding direction e_s (normalised here); default +y.
+        top_mask, bottom_mask : array_like of bool, optional
+            Site masks for non-rectangular patches (see :meth:`Layer.patch`).
+
+        Returns
+        -------
+        Interface
+        """
+        spacing = _check_positive("spacing", spacing)
+        lam = _check_positive("lam", lam)
+        if offset is None:
+            offset = (spacing / 2, spacing / 2)
+        offset = _check_finite("offset", offset).reshape(2)
+        direction = _unit("direction", direction)
+        bottom = Layer.patch(bottom_shape, spacing, 0.0, mask=bottom_mask)
+        top = Layer.patch(top_shape, lam * spacing, theta, center=offset, mask=top_mask)
+        return cls(top=top, bottom=bottom, radius=float(radius), height=float(height),
+                   direction=direction, theta=float(theta), lam=lam, offset=offset)
+
+
+def _unit(name, vector):
+    v = _check_finite(name, vector).reshape(2)
+    norm = float(np.hypot(*v))
+    if norm == 0.0:
+        raise ValueError(f"{name}: got {vector!r}; expected a non-zero vector")
+    return v / norm
