@@ -1,0 +1,385 @@
+"""Quasi-static sliding: drive increments, relaxation, recorded curves.
+
+From an equilibrium, layer I is moved by ``dY`` along e_s, the bases are relaxed to
+the new equilibrium (warm-started from the last one), the observables are recorded,
+and the step repeats (MODEL section 3).  :func:`islide` is the generator over
+increments; :func:`slide` drains it into a :class:`SlideResult`.
+
+Units: SI (m, N, Pa).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import contact
+from .lattice import Interface
+from .model import FORMS, Model
+from .relax import SOLVERS
+from .substrate import Material
+
+__all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The imposed sliding of layer I.
+
+    Parameters
+    ----------
+    travel : float
+        Total sliding distance, m (>= 0; the drive goes from ``start`` to
+        ``start + travel``).
+    step : float, optional
+        Increment dY, m (> 0); default a_b / 100 of the bottom lattice.
+    start : float
+        Initial drive Y_0, m.
+    """
+
+    travel: float  # m
+    step: float | None = None  # m
+    start: float = 0.0  # m
+
+    def __post_init__(self):
+        for name in ("travel", "start"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{name}: got {v!r}; expected a finite number (m)")
+        if self.travel < 0:
+            raise ValueError(f"travel: got {self.travel!r} m; expected >= 0")
+        if self.step is not None and not (isinstance(self.step, (int, float))
+                                          and math.isfinite(self.step) and self.step > 0):
+            raise ValueError(f"step: got {self.step!r} m; expected a positive increment")
+
+    def values(self, spacing: float) -> np.ndarray:
+        """Drive values Y_0, Y_0 + dY, ..., shape (n_increments + 1,), m."""
+        step = spacing / 100.0 if self.step is None else self.step
+        n = int(round(self.travel / step))
+        if not math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15):
+            n = int(math.ceil(self.travel / step))
+        return self.start + step * np.arange(n + 1)
+
+
+@dataclass(frozen=True)
+class Relaxation:
+    """How each increment is relaxed.
+
+    Parameters
+    ----------
+    solver : str
+        A key of :data:`fftpillar.relax.SOLVERS` (``"euler"``: the paper's
+        overdamped forward Euler).
+    form : {"compliance", "stiffness"}
+        Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
+        ``"euler"`` is the paper's scheme; ``"compliance"`` is the same dynamics
+        preconditioned by C.
+    ftol : float, optional
+        Absolute tolerance on the largest nodal force imbalance, N; default
+        1e-6 k_sii R.
+    max_iter : int
+        Iteration cap per increment.
+    on_fail : {"continue", "stop"}
+        What to do after an increment that did not converge: record it (flagged)
+        and go on, or record it and stop.  A non-finite residual always stops.
+    step : float, optional
+        Solver step (Euler: mobility * dt); default from :meth:`Model.stable_step`.
+    """
+
+    solver: str = "euler"
+    form: str = "compliance"
+    ftol: float | None = None  # N
+    max_iter: int = 100_000
+    on_fail: str = "continue"
+    step: float | None = None
+
+    def __post_init__(self):
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver: got {self.solver!r}; expected one of {sorted(SOLVERS)}")
+        if self.form not in FORMS:
+            raise ValueError(f"form: got {self.form!r}; expected one of {FORMS}")
+        if self.ftol is not None and not (isinstance(self.ftol, (int, float))
+                                          and math.isfinite(self.ftol) and self.ftol > 0):
+            raise ValueError(f"ftol: got {self.ftol!r} N; expected a positive tolerance")
+        if not isinstance(self.max_iter, int) or self.max_iter < 0:
+            raise ValueError(f"max_iter: got {self.max_iter!r}; expected an integer >= 0")
+        if self.on_fail not in ("continue", "stop"):
+            raise ValueError(f"on_fail: got {self.on_fail!r}; expected 'continue' or 'stop'")
+        if self.step is not None and not (isinstance(self.step, (int, float))
+                                          and math.isfinite(self.step) and self.step > 0):
+            raise ValueError(f"step: got {self.step!r}; expected a positive step")
+
+
+@dataclass(frozen=True)
+class State:
+    """An equilibrium to warm-start from (and to checkpoint).
+
+    Attributes
+    ----------
+    index : int
+        Increment number of this equilibrium.
+    u : ndarray, shape (N, 2)
+        Top base displacements, m.
+    v : ndarray, shape (M, 2)
+        Bottom base displacements, m.
+    f_top, f_bottom : ndarray, shapes (N, 2), (M, 2)
+        Forces the pillars put on their substrates, ``K u`` and ``K v``, N.
+    """
+
+    index: int
+    u: np.ndarray
+    v: np.ndarray
+    f_top: np.ndarray
+    f_bottom: np.ndarray
+
+
+@dataclass(frozen=True)
+class Increment:
+    """One recorded equilibrium of the slide.
+
+    Attributes
+    ----------
+    index : int
+        Increment number (0 is the initial equilibrium at Y_0).
+    drive : float
+        Y, m.
+    shear_stress, substrate_shear_stress, normal_stress : float
+        Pa (see :meth:`Model.observables`).
+    n_contacts : int
+        Active pillar pairs.
+    iterations : int
+        Solver iterations of this increment.
+    residual : float
+        Final max nodal force imbalance, N.
+    converged : bool
+        Whether ``residual <= ftol``.
+    message : str
+        Solver message.
+    seconds : float
+        Wall time of the relaxation, s.
+    state : State
+        The equilibrium (displacements and substrate forces).
+    relative_shear : ndarray, shape (N,)
+        Per top pillar, relative shear displacement to its partner, m (0 if none).
+    """
+
+    index: int
+    drive: float
+    shear_stress: float
+    substrate_shear_stress: float
+    normal_stress: float
+    n_contacts: int
+    iterations: int
+    residual: float
+    converged: bool
+    message: str
+    seconds: float
+    state: State
+    relative_shear: np.ndarray
+
+
+_CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
+           "n_contacts", "iterations", "residual", "converged", "seconds")
+
+
+@dataclass
+class SlideResult:
+    """A finished (or stopped) slide.
+
+    Attributes
+    ----------
+    drive, shear_stress, substrate_shear_stress, normal_stress, n_contacts,
+    iterations, residual, converged, seconds : ndarray, shape (n,)
+        The recorded curves, one entry per increment (see :class:`Increment`).
+    messages : list of str
+        Solver message per increment.
+    snapshots : dict
+        ``{increment index: {"u", "v", "relative_shear"}}`` every ``snapshot_every``
+        increments (and the last one).
+    final : State
+        The last equilibrium.
+    stopped : str or None
+        Why the slide stopped early, or None.
+    """
+
+    drive: np.ndarray
+    shear_stress: np.ndarray
+    substrate_shear_stress: np.ndarray
+    normal_stress: np.ndarray
+    n_contacts: np.ndarray
+    iterations: np.ndarray
+    residual: np.ndarray
+    converged: np.ndarray
+    seconds: np.ndarray
+    messages: list
+    snapshots: dict = field(default_factory=dict)
+    final: State | None = None
+    stopped: str | None = None
+
+    @property
+    def all_converged(self) -> bool:
+        """True when every increment converged."""
+        return bool(np.all(self.converged))
+
+    def friction_stress(self, window=None) -> float:
+        """Mean shear stress over a drive window (Pa).
+
+        Parameters
+        ----------
+        window : tuple of float, optional
+            (Y_min, Y_max), m; default the whole slide.
+        """
+        sel = np.ones(self.drive.shape, bool) if window is None else (
+            (self.drive >= window[0]) & (self.drive <= window[1]))
+        if not sel.any():
+            raise ValueError(f"window: got {window!r}; no increment lies in it")
+        return float(self.shear_stress[sel].mean())
+
+
+def _initial_state(model: Model) -> State:
+    z_t = np.zeros((model.n_top, 2))
+    z_b = np.zeros((model.n_bottom, 2))
+    return State(-1, z_t, z_b, z_t, z_b)
+
+
+def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
+           state: State | None = None):
+    """Generate the increments of a quasi-static slide.
+
+    Parameters
+    ----------
+    model : Model
+        The assembled model.
+    drive : Drive
+        Drive values.
+    relaxation : Relaxation, optional
+        Solver settings.
+    state : State, optional
+        Resume after this equilibrium (its ``index``); default: start at rest.
+
+    Yields
+    ------
+    Increment
+        One per drive value after ``state.index``.  After a non-finite residual, or
+        a failed increment with ``on_fail="stop"``, the failed increment is yielded
+        (flagged) and the generator returns.
+    """
+    ys = drive.values(model.interface.bottom.spacing)
+    state = _initial_state(model) if state is None else state
+    solver = SOLVERS[relaxation.solver]
+    form = relaxation.form
+    ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
+    step = model.stable_step(form) if relaxation.step is None else relaxation.step
+    for k in range(state.index + 1, len(ys)):
+        y = float(ys[k])
+        sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
+        if form == "compliance":
+            x0 = model.stack(state.f_top, state.f_bottom)
+        else:
+            x0 = model.stack(state.u, state.v)
+        t0 = time.perf_counter()
+        res = solver(lambda x: model.residual(x, y, form=form, sense=sense), x0,
+                     step=step, ftol=ftol, max_iter=relaxation.max_iter)
+        if form == "compliance":
+            f = res.x
+            uv = model.compliance(f)
+        else:
+            uv = res.x
+            f = model.stiffness(uv)
+        seconds = time.perf_counter() - t0
+        u, v = model.split(uv)
+        f_t, f_b = model.split(f)
+        state = State(k, u, v, f_t, f_b)
+        c = model.contact(u, v, y, sense=sense)
+        obs = model.observables(c, f_t)
+        rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active, model.n_top)
+        yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
+                        substrate_shear_stress=obs["substrate_shear_stress"],
+                        normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
+                        iterations=res.iterations, residual=res.residual,
+                        converged=res.converged, message=res.message, seconds=seconds,
+                        state=state, relative_shear=rel)
+        if not np.isfinite(res.residual):
+            return
+        if not res.converged and relaxation.on_fail == "stop":
+            return
+
+
+def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResult:
+    """Drain an increment generator into a :class:`SlideResult`.
+
+    Parameters
+    ----------
+    increments : iterable of Increment
+    snapshot_every : int, optional
+        Keep the fields of every k-th increment (0: only the last).
+    callback : callable, optional
+        Called with each :class:`Increment` as it arrives (progress reporting).
+    """
+    rows = {name: [] for name in _CURVES}
+    messages, snapshots = [], {}
+    last = None
+    for inc in increments:
+        for name in _CURVES:
+            rows[name].append(getattr(inc, name))
+        messages.append(inc.message)
+        if snapshot_every and inc.index % snapshot_every == 0:
+            snapshots[inc.index] = _snapshot(inc)
+        if callback is not None:
+            callback(inc)
+        last = inc
+    if last is not None:
+        snapshots.setdefault(last.index, _snapshot(last))
+    stopped = None
+    if last is not None and not last.converged:
+        stopped = last.message
+    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool}
+    arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
+    return SlideResult(**arrays, messages=messages, snapshots=snapshots,
+                       final=None if last is None else last.state, stopped=stopped)
+
+
+def _snapshot(inc: Increment) -> dict:
+    return {"u": inc.state.u, "v": inc.state.v, "relative_shear": inc.relative_shear}
+
+
+def slide(interface: Interface, law, material: Material, drive: Drive, *,
+          relaxation: Relaxation = Relaxation(), mode: str = "dense",
+          bottom_material: Material | None = None, substrate_options: dict | None = None,
+          snapshot_every: int = 0, callback=None) -> SlideResult:
+    """Slide the top lattice over the bottom one and record the curves.
+
+    Parameters
+    ----------
+    interface : Interface
+        Geometry (``Interface.open`` or ``Interface.periodic``).
+    law : contact.BeamLaw or contact.QuarticLaw
+        Pillar-pillar force law.
+    material : Material
+        Substrate (and pillar) material.
+    drive : Drive
+        Sliding distance and increment.
+    relaxation : Relaxation, optional
+        Solver settings.
+    mode : {"dense", "fft"}
+        Substrate operator.
+    bottom_material : Material, optional
+        Bottom substrate material if different.
+    substrate_options : dict, optional
+        FFT substrate options.
+    snapshot_every : int, optional
+        Keep displacement fields every k increments (0: only the last).
+    callback : callable, optional
+        Called with each :class:`Increment`.
+
+    Returns
+    -------
+    SlideResult
+    """
+    model = Model(interface, law, material, bottom_material=bottom_material, mode=mode,
+                  substrate_options=substrate_options)
+    return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
+                   callback=callback)
