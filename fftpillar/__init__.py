@@ -1,2 +1,37 @@
-"""fftpillar: frictional sliding of interdigitated micropillar arrays."""
+"""fftpillar: frictional sliding of interdigitated micropillar arrays.
+
+A layer-based model (Kaur, Xiao, Karnal, Hui, Jagota, Langmuir 2026): each
+substrate is represented by one node per pillar base; the in-plane compliance of
+the substrate couples every base to every other, pillar-pillar contacts give local
+forces, and each increment of sliding is relaxed to equilibrium.  The substrate
+compliance is a dense matrix (the paper's reference) or a Green's-function
+convolution on the pillar lattice evaluated by FFT.
+
+Quick start::
+
+    import math
+    import fftpillar as fp
+
+    iface = fp.Interface.open((15, 15), (27, 27), 20e-6, radius=5e-6,
+                              height=16e-6, theta=math.radians(5), lam=1.006)
+    law = fp.BeamLaw(h_c=8e-6)
+    result = fp.slide(iface, law, fp.Material(), fp.Drive(travel=40e-6))
+    result.shear_stress  # Pa, one value per increment
+
+Units are SI throughout (m, N, Pa, rad).  See ``MODEL.md`` for the equations.
+"""
+
+from .contact import BeamLaw, Pillars, QuarticLaw
+from .lattice import Interface, Layer
+from .model import Model
+from .relax import RelaxResult
+from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
+from .substrate import DenseSubstrate, Material, make_substrate
+
 __version__ = "0.1.0"
+
+__all__ = [
+    "BeamLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
+    "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
+    "collect", "islide", "make_substrate", "slide",
+]

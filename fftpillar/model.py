@@ -80,6 +80,9 @@ class Model:
         Substrate material of the top part; also the pillar material.
     bottom_material : Material, optional
         Substrate material of the bottom part (default: ``material``).
+    pillar_material : Material, optional
+        Material of the pillars for the beam law (default: ``material``); set it
+        apart from the substrate to study limits such as rigid substrates.
     mode : {"dense", "fft"}
         Substrate operator (MODEL section 4.6).
     substrate_options : dict, optional
@@ -87,16 +90,18 @@ class Model:
     """
 
     def __init__(self, interface: Interface, law, material: Material, *,
-                 bottom_material: Material | None = None, mode: str = "dense",
+                 bottom_material: Material | None = None,
+                 pillar_material: Material | None = None, mode: str = "dense",
                  substrate_options: dict | None = None):
         self.interface = interface
         self.law = law
         self.material = material
         self.bottom_material = material if bottom_material is None else bottom_material
+        self.pillar_material = material if pillar_material is None else pillar_material
         self.mode = mode
         self.pillars = contact.Pillars(radius=interface.radius, height=interface.height,
-                                       shear_modulus=material.shear_modulus,
-                                       poisson=material.poisson)
+                                       shear_modulus=self.pillar_material.shear_modulus,
+                                       poisson=self.pillar_material.poisson)
         contact.check_law(law, self.pillars)
         opts = dict(substrate_options or {})
         self.top = make_substrate(interface.top, material, radius=interface.radius,

@@ -348,7 +348,8 @@ def _snapshot(inc: Increment) -> dict:
 
 def slide(interface: Interface, law, material: Material, drive: Drive, *,
           relaxation: Relaxation = Relaxation(), mode: str = "dense",
-          bottom_material: Material | None = None, substrate_options: dict | None = None,
+          bottom_material: Material | None = None,
+          pillar_material: Material | None = None, substrate_options: dict | None = None,
           snapshot_every: int = 0, callback=None) -> SlideResult:
     """Slide the top lattice over the bottom one and record the curves.
 
@@ -368,6 +369,8 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Substrate operator.
     bottom_material : Material, optional
         Bottom substrate material if different.
+    pillar_material : Material, optional
+        Pillar material if different from the substrate's.
     substrate_options : dict, optional
         FFT substrate options.
     snapshot_every : int, optional
@@ -379,7 +382,8 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
     -------
     SlideResult
     """
-    model = Model(interface, law, material, bottom_material=bottom_material, mode=mode,
+    model = Model(interface, law, material, bottom_material=bottom_material,
+                  pillar_material=pillar_material, mode=mode,
                   substrate_options=substrate_options)
     return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
                    callback=callback)
