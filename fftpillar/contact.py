@@ -718,12 +718,11 @@ def assemble(i, j, force, n_top: int, n_bot: int):
     return F_top, F_bot
 
 
-def relative_shear(i, delta_y, n_top: int, *, active=None) -> np.ndarray:
+def relative_shear(i, delta_y, active, n_top: int) -> np.ndarray:
     """Relative shear displacement of each top pillar to its partner (moire maps).
 
-    For each top pillar, the shear displacement delta_y of its interacting pair
-    with the largest delta_y; 0 for pillars without an active pair (MODEL
-    section 8).
+    For each top pillar, the shear displacement delta_y of its active pair with
+    the largest delta_y; 0 for pillars without an active pair (MODEL section 8).
 
     Parameters
     ----------
@@ -731,10 +730,10 @@ def relative_shear(i, delta_y, n_top: int, *, active=None) -> np.ndarray:
         Top pillar of each pair.
     delta_y : array_like, shape (P,)
         Shear displacement of each pair, m (``PairForces.delta_y``).
+    active : array_like of bool, shape (P,)
+        Pairs that interact (``PairForces.active``).
     n_top : int
         Number of top pillars.
-    active : array_like of bool, shape (P,), optional
-        Pairs to consider (``PairForces.active``); all if None.
 
     Returns
     -------
@@ -743,14 +742,11 @@ def relative_shear(i, delta_y, n_top: int, *, active=None) -> np.ndarray:
     """
     i = np.asarray(i, dtype=np.int64)
     delta_y = np.asarray(delta_y, dtype=float)
-    if delta_y.shape != i.shape:
-        raise ValueError(f"delta_y: got shape {delta_y.shape}; expected {i.shape} like i")
-    if active is not None:
-        active = np.asarray(active, dtype=bool)
-        if active.shape != i.shape:
-            raise ValueError(f"active: got shape {active.shape}; expected {i.shape}")
-        i, delta_y = i[active], delta_y[active]
+    active = np.asarray(active, dtype=bool)
+    for name, arr in (("delta_y", delta_y), ("active", active)):
+        if arr.shape != i.shape:
+            raise ValueError(f"{name}: got shape {arr.shape}; expected {i.shape} like i")
     out = np.full(int(n_top), -np.inf)
-    np.maximum.at(out, i, delta_y)
+    np.maximum.at(out, i[active], delta_y[active])
     out[np.isinf(out)] = 0.0
     return out
