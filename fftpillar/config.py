@@ -1,0 +1,623 @@
+"""Run files: TOML <-> run specification (frozen dataclasses).
+
+A run file is a TOML document whose tables map one-to-one onto the library's
+parameter dataclasses; the keys of a table are the field names of its class.
+
+=====================  ==========================================================
+table                  maps onto
+=====================  ==========================================================
+``[geometry]``         :class:`Geometry` -> :meth:`Interface.open` / ``.periodic``
+``[material]``         :class:`fftpillar.substrate.Material` (top substrate and
+                       the pillars)
+``[bottom_material]``  :class:`~fftpillar.substrate.Material` (optional; default
+                       the same as ``[material]``)
+``[contact]``          ``law = "beam"`` -> :class:`fftpillar.contact.BeamLaw`,
+                       ``law = "quartic"`` -> :class:`~fftpillar.contact.QuarticLaw`
+                       (``table``: inline array of rows ``[h_c_mm, p1, p2, p3, p4]``
+                       or the path of a CSV file, relative to the run file)
+``[relaxation]``       :class:`fftpillar.sliding.Relaxation` (optional)
+``[drive]``            :class:`fftpillar.sliding.Drive`
+``[substrate]``        :class:`Substrate`: ``mode`` and ``options`` (optional)
+``[output]``           :class:`Output`: snapshots, checkpoints, steady window
+                       (optional)
+=====================  ==========================================================
+
+A top-level ``description`` string is allowed.  ``[geometry]``, ``[material]``,
+``[contact]`` and ``[drive]`` are required.
+
+Units are SI (m, N, Pa) everywhere, except angles, which are given in degrees
+in keys ending in ``_deg`` (``theta_deg``) and converted to radians here.  TOML
+writes a half-space as ``thickness = inf``.
+
+Errors are one line, ``ValueError("<file>: [table] key: ...")``: unknown keys,
+wrong types, missing required tables or keys, and values rejected by the
+library's own validation (re-raised with the file and table prepended).
+
+Also here: the built-in examples (:func:`example_names`, :func:`example_path`),
+a small TOML writer for the data this module reads (:func:`dumps`), and the cache
+location (:func:`cache_dir`: ``$FFTPILLAR_CACHE`` or ``~/.cache/fftpillar``).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from . import contact
+from .lattice import Interface
+from .sliding import Drive, Relaxation
+from .substrate import SUBSTRATE_MODES, Material
+
+__all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
+           "dumps", "fingerprint", "example_names", "example_path", "example_description",
+           "cache_dir", "CACHE_ENV", "TABLES", "REQUIRED_TABLES", "LAWS"]
+
+#: Environment variable naming the cache folder (FFTW wisdom, lattice kernels).
+CACHE_ENV = "FFTPILLAR_CACHE"
+
+LAWS = {"beam": contact.BeamLaw, "quartic": contact.QuarticLaw}
+
+
+def cache_dir() -> Path:
+    """Cache folder for FFTW wisdom and kernels: ``$FFTPILLAR_CACHE`` or ``~/.cache/fftpillar``.
+
+    The folder is not created here.
+    """
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "fftpillar"
+
+
+# ------------------------------------------------------------------ run tables
+@dataclass(frozen=True)
+class Geometry:
+    """The ``[geometry]`` table: the two pillar lattices.
+
+    Parameters
+    ----------
+    kind : {"open", "periodic"}
+        Open patches (:meth:`Interface.open`, the paper's set-up) or one periodic
+        supercell (:meth:`Interface.periodic`).
+    spacing : float
+        Bottom lattice spacing a_b, m.
+    radius : float
+        Pillar radius R, m.
+    height : float
+        Pillar height h_p, m.
+    theta_deg : float, optional
+        Misorientation of the top lattice, degrees (default 0; periodic: with
+        ``supercell`` given, that cell's own angle).
+    lam : float, optional
+        Lattice mismatch a_top / a_bottom (default 1; periodic: see ``theta_deg``).
+    offset : pair of float, optional
+        Registry offset of the top lattice, m; default (a_b/2, a_b/2).
+    direction : pair of float
+        Sliding direction e_s (normalised by the library); default +y.
+    top_shape, bottom_shape : pair of int
+        Open patches only (required there): sites (n1, n2) of each patch.
+    max_sites, tol, repeat : optional
+        Periodic only: bound on the sites of the searched cell, strain tolerance,
+        integer repetition of the cell (see :func:`fftpillar.lattice.find_supercell`).
+    supercell : pair of pairs of int, optional
+        Periodic only: explicit Gaussian integers ``[[p_b, q_b], [p_t, q_t]]``.
+    """
+
+    kind: str = "open"
+    spacing: float = 20e-6  # a_b, m
+    radius: float = 5e-6  # R, m
+    height: float = 16e-6  # h_p, m
+    theta_deg: float | None = None  # degrees
+    lam: float | None = None  # a_t / a_b
+    offset: tuple[float, float] | None = None  # m
+    direction: tuple[float, float] = (0.0, 1.0)
+    top_shape: tuple[int, int] | None = None  # open only
+    bottom_shape: tuple[int, int] | None = None  # open only
+    max_sites: int | None = None  # periodic only
+    tol: float | None = None  # periodic only
+    repeat: int | None = None  # periodic only
+    supercell: tuple[tuple[int, int], tuple[int, int]] | None = None  # periodic only
+
+    _OPEN_ONLY = ("top_shape", "bottom_shape")
+    _PERIODIC_ONLY = ("max_sites", "tol", "repeat", "supercell")
+
+    def __post_init__(self):
+        if self.kind not in ("open", "periodic"):
+            raise ValueError(f"kind: got {self.kind!r}; expected 'open' or 'periodic'")
+        other = self._PERIODIC_ONLY if self.kind == "open" else self._OPEN_ONLY
+        for name in other:
+            if getattr(self, name) is not None:
+                raise ValueError(f"{name}: applies to kind = "
+                                 f"{'periodic' if self.kind == 'open' else 'open'!r} "
+                                 f"only; got it with kind = {self.kind!r}")
+        if self.kind == "open":
+            for name in self._OPEN_ONLY:
+                if getattr(self, name) is None:
+                    raise ValueError(f"{name}: missing; required with kind = 'open' "
+                                     "(two positive integers [n1, n2])")
+
+    @property
+    def theta(self) -> float | None:
+        """Requested misorientation, rad (None when not given)."""
+        return None if self.theta_deg is None else math.radians(self.theta_deg)
+
+    def build(self) -> Interface:
+        """The :class:`~fftpillar.lattice.Interface` of this table."""
+        common = dict(radius=self.radius, height=self.height, direction=self.direction,
+                      offset=self.offset)
+        if self.kind == "open":
+            return Interface.open(self.top_shape, self.bottom_shape, self.spacing,
+                                  theta=0.0 if self.theta is None else self.theta,
+                                  lam=1.0 if self.lam is None else self.lam, **common)
+        if not hasattr(Interface, "periodic") or not callable(Interface.periodic):
+            raise ValueError("kind: 'periodic' needs Interface.periodic, which this "
+                             "version of fftpillar.lattice does not provide")
+        extra = {name: getattr(self, name) for name in ("max_sites", "tol", "repeat")
+                 if getattr(self, name) is not None}
+        if self.supercell is not None:
+            extra["supercell"] = tuple(tuple(w) for w in self.supercell)
+        return Interface.periodic(self.spacing, theta=self.theta, lam=self.lam,
+                                  **common, **extra)
+
+
+@dataclass(frozen=True)
+class Substrate:
+    """The ``[substrate]`` table.
+
+    Parameters
+    ----------
+    mode : str
+        A key of :data:`fftpillar.substrate.SUBSTRATE_MODES` (``"dense"``, ``"fft"``).
+    options : dict
+        Keyword options of the substrate (FFT mode: e.g. ``threads``), passed to
+        :func:`~fftpillar.substrate.make_substrate` as they are; the substrate
+        validates them.
+    """
+
+    mode: str = "dense"
+    options: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.mode not in SUBSTRATE_MODES:
+            raise ValueError(f"mode: got {self.mode!r}; expected one of "
+                             f"{sorted(SUBSTRATE_MODES)}")
+        if self.mode == "dense" and self.options:
+            raise ValueError(f"options: {sorted(self.options)} apply to mode = 'fft' "
+                             "only; got them with mode = 'dense'")
+
+
+@dataclass(frozen=True)
+class Output:
+    """The ``[output]`` table: what a run stores besides the curve.
+
+    Parameters
+    ----------
+    snapshot_every : int
+        Store the fields (u, v, relative shear) of every k-th increment in
+        ``fields.npz``; 0: only the last one.  Default 10.
+    checkpoint_every : int
+        Write a checkpoint every k increments (0: only when the run stops).
+        Default 50.
+    steady_window : pair of float, optional
+        Drive window (Y_min, Y_max), m, over which the friction stress (the mean
+        shear stress) and the mean normal stress are taken; default the second
+        half of the travel [choice].
+    """
+
+    snapshot_every: int = 10
+    checkpoint_every: int = 50
+    steady_window: tuple[float, float] | None = None  # m
+
+    def __post_init__(self):
+        for name in ("snapshot_every", "checkpoint_every"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name}: got {getattr(self, name)!r}; expected an "
+                                 "integer >= 0")
+        w = self.steady_window
+        if w is not None and not (math.isfinite(w[0]) and math.isfinite(w[1])
+                                  and w[0] <= w[1]):
+            raise ValueError(f"steady_window: got {list(w)!r}; expected finite "
+                             "[Y_min, Y_max] with Y_min <= Y_max (m)")
+
+    def window(self, drive: Drive) -> tuple[float, float]:
+        """The steady window in m (the default resolved against ``drive``)."""
+        if self.steady_window is not None:
+            return tuple(float(x) for x in self.steady_window)
+        return (drive.start + 0.5 * drive.travel, drive.start + drive.travel)
+
+
+#: TOML table name -> class whose fields are its keys (contact: chosen by ``law``).
+TABLES = {"geometry": Geometry, "material": Material, "bottom_material": Material,
+          "contact": None, "relaxation": Relaxation, "drive": Drive,
+          "substrate": Substrate, "output": Output}
+REQUIRED_TABLES = ("geometry", "material", "contact", "drive")
+_TOP_LEVEL_KEYS = ("description",)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A parsed, validated run file.
+
+    Attributes
+    ----------
+    geometry, material, bottom_material, law, relaxation, drive, substrate, output
+        The tables as library objects (``bottom_material`` None when absent;
+        ``law`` a BeamLaw or QuarticLaw).
+    description : str
+        The top-level ``description``.
+    source : str
+        Where the run file came from (for messages).
+    base_dir : Path or None
+        Folder that relative paths in the file are resolved against.
+    data : dict
+        The parsed TOML (a deep copy; edit it and call :func:`from_dict` to derive
+        a new case, :func:`dumps` to write it).
+    """
+
+    geometry: Geometry
+    material: Material
+    bottom_material: Material | None
+    law: object
+    relaxation: Relaxation
+    drive: Drive
+    substrate: Substrate
+    output: Output
+    description: str = ""
+    source: str = "<string>"
+    base_dir: Path | None = None
+    data: dict = field(default_factory=dict, repr=False)
+
+    def interface(self) -> Interface:
+        """Build the geometry (errors name the file and ``[geometry]``)."""
+        try:
+            return self.geometry.build()
+        except ValueError as exc:
+            raise ValueError(f"{self.source}: [geometry] {_one_line(exc)}") from None
+
+    def model(self, interface: Interface | None = None):
+        """Build the :class:`~fftpillar.model.Model` of this run."""
+        from .model import Model
+        iface = self.interface() if interface is None else interface
+        try:
+            return Model(iface, self.law, self.material,
+                         bottom_material=self.bottom_material, mode=self.substrate.mode,
+                         substrate_options=dict(self.substrate.options) or None)
+        except ValueError as exc:
+            raise ValueError(f"{self.source}: {_one_line(exc)}") from None
+
+    def referenced_files(self) -> list[Path]:
+        """Files the run file refers to (a quartic table CSV), resolved."""
+        table = self.data.get("contact", {}).get("table")
+        if isinstance(table, str):
+            return [_resolve(table, self.base_dir)]
+        return []
+
+
+# --------------------------------------------------------------------- parsing
+def load(path) -> RunSpec:
+    """Read and validate a run file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.  Relative paths inside it are resolved against its folder.
+
+    Returns
+    -------
+    RunSpec
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read run file ({exc.strerror})") from None
+    return loads(raw, source=str(path), base_dir=path.resolve().parent)
+
+
+def loads(text, *, source: str = "<string>", base_dir=None) -> RunSpec:
+    """Parse and validate run-file text (str or bytes)."""
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"{source}: not UTF-8 text ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{source}: invalid TOML: {_one_line(exc)}") from None
+    return from_dict(data, source=source, base_dir=base_dir)
+
+
+def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
+    """Validate a parsed run file (the dict ``tomllib`` returns) into a :class:`RunSpec`."""
+    data = copy.deepcopy(data)
+    base_dir = None if base_dir is None else Path(base_dir)
+    for key, value in data.items():
+        if key in TABLES:
+            if not isinstance(value, dict):
+                raise ValueError(f"{source}: {key}: got {_tname(value)}; expected a "
+                                 f"table [{key}]")
+        elif key in _TOP_LEVEL_KEYS:
+            if not isinstance(value, str):
+                raise ValueError(f"{source}: {key}: got {_tname(value)}; expected a string")
+        else:
+            raise ValueError(f"{source}: {key}: unknown top-level key; expected tables "
+                             f"{sorted(TABLES)} or {list(_TOP_LEVEL_KEYS)}")
+    for name in REQUIRED_TABLES:
+        if name not in data:
+            raise ValueError(f"{source}: [{name}]: missing required table")
+
+    def build(table, cls, values, exclude=()):
+        kwargs = _fields_from_table(cls, values, source, table, exclude=exclude)
+        try:
+            return cls(**kwargs)
+        except ValueError as exc:
+            raise ValueError(f"{source}: [{table}] {_one_line(exc)}") from None
+        except TypeError as exc:  # pragma: no cover - guarded by _fields_from_table
+            raise ValueError(f"{source}: [{table}] {_one_line(exc)}") from None
+
+    geometry = build("geometry", Geometry, data["geometry"])
+    material = build("material", Material, data["material"])
+    bottom = (build("bottom_material", Material, data["bottom_material"])
+              if "bottom_material" in data else None)
+    law = _build_law(data["contact"], source, base_dir, build)
+    relaxation = build("relaxation", Relaxation, data.get("relaxation", {}))
+    drive = build("drive", Drive, data["drive"])
+    substrate = build("substrate", Substrate, data.get("substrate", {}))
+    output = build("output", Output, data.get("output", {}))
+    try:
+        contact.check_law(law, contact.Pillars(radius=geometry.radius,
+                                               height=geometry.height,
+                                               shear_modulus=material.shear_modulus,
+                                               poisson=material.poisson))
+    except ValueError as exc:
+        raise ValueError(f"{source}: [contact] {_one_line(exc)}") from None
+    return RunSpec(geometry=geometry, material=material, bottom_material=bottom, law=law,
+                   relaxation=relaxation, drive=drive, substrate=substrate, output=output,
+                   description=data.get("description", ""), source=source,
+                   base_dir=base_dir, data=data)
+
+
+def _build_law(values, source, base_dir, build):
+    law = values.get("law")
+    if law is None:
+        raise ValueError(f"{source}: [contact] law: missing; expected one of {sorted(LAWS)}")
+    if law not in LAWS:
+        raise ValueError(f"{source}: [contact] law: got {law!r}; expected one of "
+                         f"{sorted(LAWS)}")
+    cls = LAWS[law]
+    values = {k: v for k, v in values.items() if k != "law"}
+    if cls is contact.QuarticLaw and "table" in values:
+        values["table"] = _read_table(values["table"], source, base_dir)
+    return build("contact", cls, values)
+
+
+def _read_table(value, source, base_dir):
+    """Quartic table: inline rows, or a CSV path relative to the run file."""
+    where = f"{source}: [contact] table"
+    if isinstance(value, str):
+        path = _resolve(value, base_dir)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ValueError(f"{where}: cannot read {str(path)!r} ({exc.strerror})") from None
+        rows = []
+        for n, line in enumerate(text.splitlines(), 1):
+            line = line.split("#", 1)[0].strip()
+            if not line:
+                continue
+            try:
+                rows.append([float(x) for x in line.split(",")])
+            except ValueError:
+                if not rows:  # a header line
+                    continue
+                raise ValueError(f"{where}: {path.name} line {n}: got {line!r}; "
+                                 "expected 5 comma-separated numbers") from None
+        value = rows
+    if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+        raise ValueError(f"{where}: got {_tname(value)}; expected an array of rows "
+                         "[h_c_mm, p1, p2, p3, p4] or the path of a CSV file")
+    for r in value:
+        for x in r:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise ValueError(f"{where}: got entry {x!r}; expected numbers")
+    return np.array(value, dtype=float)
+
+
+def _resolve(path, base_dir) -> Path:
+    p = Path(path).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    return p
+
+
+# Checkers for the field annotations of the parameter dataclasses.
+def _check_float(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    return float(v)
+
+
+def _check_int(v):
+    if isinstance(v, bool) or not isinstance(v, int):
+        return None
+    return v
+
+
+def _check_str(v):
+    return v if isinstance(v, str) else None
+
+
+def _check_bool(v):
+    return v if isinstance(v, bool) else None
+
+
+def _pair(check):
+    def f(v):
+        if not isinstance(v, list) or len(v) != 2:
+            return None
+        out = tuple(check(x) for x in v)
+        return None if any(x is None for x in out) else out
+    return f
+
+
+def _check_dict(v):
+    if not isinstance(v, dict):
+        return None
+    for x in v.values():
+        if isinstance(x, (dict, list)):
+            return None
+    return dict(v)
+
+
+_CHECKS = {
+    "float": (_check_float, "a number"),
+    "int": (_check_int, "an integer"),
+    "str": (_check_str, "a string"),
+    "bool": (_check_bool, "true or false"),
+    "dict": (_check_dict, "a table of scalar options"),
+    "tuple[float, float]": (_pair(_check_float), "an array of two numbers"),
+    "tuple[int, int]": (_pair(_check_int), "an array of two integers"),
+    "tuple[tuple[int, int], tuple[int, int]]": (
+        _pair(_pair(_check_int)), "[[p_b, q_b], [p_t, q_t]] (integers)"),
+    "np.ndarray": (lambda v: v if isinstance(v, np.ndarray) else None, "an array"),
+}
+
+
+def _fields_from_table(cls, values, source, table, *, exclude=()):
+    """Keyword arguments for ``cls`` from a TOML table, type-checked by annotation."""
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and not
+              f.name.startswith("_") and f.name not in exclude}
+    out = {}
+    for key, value in values.items():
+        if key not in fields:
+            extra = " and 'law'" if table == "contact" else ""
+            raise ValueError(f"{source}: [{table}] {key}: unknown key; expected one of "
+                             f"{sorted(fields)}{extra}")
+        annotation = str(fields[key].type).replace("typing.", "")
+        options = [a.strip() for a in annotation.split("|")]
+        optional = "None" in options
+        options = [a for a in options if a != "None"]
+        assert len(options) == 1 and options[0] in _CHECKS, annotation
+        check, expected = _CHECKS[options[0]]
+        checked = check(value)
+        if checked is None:
+            hint = " (or omit it)" if optional else ""
+            raise ValueError(f"{source}: [{table}] {key}: got {_tname(value)} "
+                             f"{_short(value)}; expected {expected}{hint}")
+        out[key] = checked
+    for name, f in fields.items():
+        if (name not in out and f.default is dataclasses.MISSING
+                and f.default_factory is dataclasses.MISSING):
+            raise ValueError(f"{source}: [{table}] {name}: missing required key")
+    return out
+
+
+def _tname(value) -> str:
+    return {bool: "boolean", int: "integer", float: "float", str: "string",
+            list: "array", dict: "table"}.get(type(value), type(value).__name__)
+
+
+def _short(value) -> str:
+    s = repr(value)
+    return s if len(s) <= 40 else s[:37] + "..."
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
+
+
+# --------------------------------------------------------------------- writing
+def dumps(data: dict) -> str:
+    """TOML text of a run-file dict (scalars, arrays, tables, one level of sub-tables).
+
+    ``loads(dumps(d))`` gives back ``d`` (floats are written with ``repr``, which
+    round-trips exactly).
+    """
+    lines = []
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            lines.append(f"{_key(key)} = {_value(value)}")
+    for key, value in data.items():
+        if isinstance(value, dict):
+            lines.append("")
+            lines.append(f"[{_key(key)}]")
+            for k, v in value.items():
+                lines.append(f"{_key(k)} = {_value(v)}")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _key(k: str) -> str:
+    if k and all(c.isalnum() or c in "_-" for c in k):
+        return k
+    return _value(k)
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_value(x.item() if isinstance(x, np.generic) else x)
+                               for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, np.generic):
+        return _value(v.item())
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def fingerprint(run_bytes: bytes, extra_files=()) -> str:
+    """SHA-256 of a run file's bytes and of the files it refers to (hex)."""
+    h = hashlib.sha256(run_bytes)
+    for p in extra_files:
+        h.update(b"\0" + str(Path(p).name).encode() + b"\0")
+        try:
+            h.update(Path(p).read_bytes())
+        except OSError:
+            h.update(b"<missing>")
+    return h.hexdigest()
+
+
+# -------------------------------------------------------------------- examples
+def _examples_dir():
+    return resources.files("fftpillar") / "examples"
+
+
+def example_names() -> list[str]:
+    """Names of the built-in examples (file stems in ``fftpillar/examples``)."""
+    return sorted(p.name[:-5] for p in _examples_dir().iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def example_path(name: str) -> Path:
+    """Path of a built-in example's run file."""
+    names = example_names()
+    if name not in names:
+        raise ValueError(f"example: got {name!r}; expected one of {names}")
+    return Path(str(_examples_dir() / f"{name}.toml"))
+
+
+def example_description(name: str) -> str:
+    """The ``description`` of a built-in example (first line)."""
+    data = tomllib.loads(example_path(name).read_text())
+    return data.get("description", "").strip().splitlines()[0] if data.get(
+        "description") else ""
