@@ -15,16 +15,44 @@ of the cell (MODEL section 4.5), so that lattice translations become cyclic shif
 The substrate operators see only this grid; they never see rotations.
 
 Open patches are built by :meth:`Layer.patch`; periodic cells by :meth:`Layer.cell`.
+
+Periodic supercells
+-------------------
+A supercell of one lattice is an integer matrix ``S`` (2 x 2, columns = cell vectors
+in lattice units).  Its ``|det S|`` sites are the lattice points reduced into the cell
+parallelogram.  With the Smith normal form ``L @ S @ R = diag(d1, d2)``
+(:func:`smith_normal_form`) site ``m`` goes to grid point ``(L @ m) mod (d1, d2)``;
+a lattice translation is then a cyclic shift of the d1 x d2 grid, and FFT bin ``j``
+carries the wavevector ``k`` with ``k a = 2 pi L^T D^-1 j``
+(:meth:`Layer.grid_wavevectors`).
+
+Two lattices share one square supercell when (complex notation, MODEL section 2)
+``V = a_b w_b = a_t exp(i theta) w_t`` for Gaussian integers ``w_b``, ``w_t``;
+:func:`find_supercell` searches the smallest such cell for a requested
+``(theta, lam)`` within a strain tolerance, and :meth:`Interface.periodic` builds
+both layers on it.
+
+Units: lengths in m, angles in rad, wavevectors in rad/m; the :class:`Supercell`
+record is dimensionless (lengths in units of the bottom spacing a_b).
 """
 
 from __future__ import annotations
 
+import cmath
 import math
+import types
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Interface", "Layer", "rotation"]
+__all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell",
+           "find_supercell", "rotation", "smith_normal_form"]
+
+#: Default bound on n_bottom + n_top of a searched supercell [choice].
+DEFAULT_MAX_SITES = 2_000_000
+#: Default strain tolerance of the commensurate search [choice]: over a moire
+#: period of ~170 a the misfit it implies is < 0.02 a, far below R = a/4.
+DEFAULT_TOL = 1e-4
 
 
 def rotation(theta: float) -> np.ndarray:
@@ -45,6 +73,134 @@ def _check_positive(name, value):
     if not value > 0:
         raise ValueError(f"{name}: got {value!r}; expected a positive number")
     return float(value)
+
+
+# --------------------------------------------------------------- integer algebra
+def _int_matrix(name, value):
+    """2 x 2 integer matrix as nested Python ints; ValueError naming ``name``."""
+    arr = np.asarray(value)
+    if arr.shape != (2, 2):
+        raise ValueError(f"{name}: got shape {arr.shape}; expected a 2 x 2 integer matrix")
+    if arr.dtype.kind in "iub":
+        return [[int(x) for x in row] for row in arr.tolist()]
+    if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.rint(arr)):
+        return [[int(x) for x in row] for row in arr.tolist()]
+    raise ValueError(f"{name}: got {value!r}; expected a 2 x 2 matrix of integers")
+
+
+def _ext_gcd(a: int, b: int):
+    """Return ``(g, x, y)`` with ``x*a + y*b = g = gcd(a, b) >= 0`` (Python ints)."""
+    x0, y0, x1, y1 = 1, 0, 0, 1
+    while b:
+        quo, rem = divmod(a, b)
+        a, b = b, rem
+        x0, x1 = x1, x0 - quo * x1
+        y0, y1 = y1, y0 - quo * y1
+    if a < 0:
+        a, x0, y0 = -a, -x0, -y0
+    return a, x0, y0
+
+
+def _mat_mul(X, Y):
+    return [[X[0][0] * Y[0][0] + X[0][1] * Y[1][0], X[0][0] * Y[0][1] + X[0][1] * Y[1][1]],
+            [X[1][0] * Y[0][0] + X[1][1] * Y[1][0], X[1][0] * Y[0][1] + X[1][1] * Y[1][1]]]
+
+
+def _det(X):
+    return X[0][0] * X[1][1] - X[0][1] * X[1][0]
+
+
+def smith_normal_form(S):
+    """Smith normal form of a non-singular integer 2 x 2 matrix.
+
+    Finds unimodular integer matrices ``L``, ``R`` (determinant +-1) with
+    ``L @ S @ R = D = diag(d1, d2)``, ``d1, d2 > 0`` and ``d1 | d2``.  Then
+    ``d1 = gcd`` of the entries of ``S`` and ``d1 * d2 = |det S|``.  The computation
+    is exact integer arithmetic (Python ints; extended Euclid), no floats.
+
+    Parameters
+    ----------
+    S : array_like of int, shape (2, 2)
+        Integer matrix with ``det S != 0`` (integer-valued floats are accepted).
+
+    Returns
+    -------
+    L, D, R : ndarray of int64, shape (2, 2)
+        ``D`` is the diagonal matrix itself, so ``L @ S @ R == D`` holds exactly.
+
+    Raises
+    ------
+    ValueError
+        If ``S`` is not a 2 x 2 integer matrix or is singular.
+
+    Notes
+    -----
+    For a supercell ``S`` (columns = cell vectors in lattice units), lattice point
+    ``m`` maps to the grid point ``(L @ m) mod (d1, d2)`` of a d1 x d2 FFT grid
+    (MODEL section 4.5).  For ``S = [[p, -q], [q, p]]``: ``d1 = gcd(p, q)``,
+    ``d2 = (p**2 + q**2) / d1``.
+    """
+    A = _int_matrix("S", S)
+    if _det(A) == 0:
+        raise ValueError(f"S: got {S!r} with det S = 0; expected a non-singular matrix")
+    L = [[1, 0], [0, 1]]
+    R = [[1, 0], [0, 1]]
+    while True:
+        a, c = A[0][0], A[1][0]
+        if c != 0:                               # clear column 0 by a row operation
+            if a != 0 and c % a == 0:
+                U = [[1, 0], [-(c // a), 1]]
+            else:                                # |A00| becomes gcd(a, c) < |a|
+                g, x, y = _ext_gcd(a, c)
+                U = [[x, y], [-(c // g), a // g]]
+            A, L = _mat_mul(U, A), _mat_mul(U, L)
+        a, b = A[0][0], A[0][1]
+        if b != 0:                               # clear row 0 by a column operation
+            if b % a == 0:
+                V = [[1, -(b // a)], [0, 1]]
+            else:                                # |A00| becomes gcd(a, b) < |a|
+                g, x, y = _ext_gcd(a, b)
+                V = [[x, -(b // g)], [y, a // g]]
+            A, R = _mat_mul(A, V), _mat_mul(R, V)
+            if A[1][0] != 0:
+                continue
+        if A[1][1] % A[0][0] != 0:               # enforce d1 | d2: add row 1 to row 0
+            U = [[1, 1], [0, 1]]
+            A, L = _mat_mul(U, A), _mat_mul(U, L)
+            continue
+        break
+    for i in range(2):                           # positive diagonal
+        if A[i][i] < 0:
+            A[i] = [-x for x in A[i]]
+            L[i] = [-x for x in L[i]]
+    assert _mat_mul(_mat_mul(L, _int_matrix("S", S)), R) == A
+    assert A[0][1] == A[1][0] == 0 and A[0][0] > 0 and A[1][1] % A[0][0] == 0
+    assert abs(_det(L)) == 1 and abs(_det(R)) == 1
+    return (np.array(L, dtype=np.int64), np.array(A, dtype=np.int64),
+            np.array(R, dtype=np.int64))
+
+
+def _gauss_reduce(B):
+    """Lagrange-Gauss reduced basis of the lattice spanned by the columns of ``B``.
+
+    ``B`` is a 2 x 2 integer matrix (nested lists); returns a basis ``(b1, b2)`` of
+    the same lattice with ``|b1| <= |b2|`` and ``|b1 . b2| <= |b1|^2 / 2``.
+    """
+    b1 = [B[0][0], B[1][0]]
+    b2 = [B[0][1], B[1][1]]
+
+    def dot(u, v):
+        return u[0] * v[0] + u[1] * v[1]
+
+    if dot(b1, b1) > dot(b2, b2):
+        b1, b2 = b2, b1
+    while True:
+        n1 = dot(b1, b1)
+        mu = (2 * dot(b1, b2) + n1) // (2 * n1)        # nearest integer to b1.b2 / |b1|^2
+        b2 = [b2[0] - mu * b1[0], b2[1] - mu * b1[1]]
+        if dot(b2, b2) >= n1:
+            return b1, b2
+        b1, b2 = b2, b1
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +247,11 @@ class Layer:
     _lookup: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self):
+        gi = self.grid_index
+        if (gi.ndim != 2 or gi.shape != self.indices.shape or gi.shape[-1] != 2
+                or np.any(gi < 0) or np.any(gi >= np.asarray(self.grid_shape))):
+            raise ValueError("grid_index: expected shape (N, 2) like indices, with "
+                             f"0 <= grid_index[:, k] < grid_shape = {self.grid_shape}")
         lookup = np.full(self.grid_shape, -1, dtype=np.int64)
         lookup[self.grid_index[:, 0], self.grid_index[:, 1]] = np.arange(self.n_sites)
         if np.count_nonzero(lookup >= 0) != self.n_sites:
@@ -199,15 +360,75 @@ class Layer:
     def minimum_image(self, d) -> np.ndarray:
         """Wrap separation vectors ``d`` (shape (..., 2), m) to the nearest image.
 
-        Identity for open patches.  For periodic cells the fractional cell
-        coordinates are rounded, which gives the nearest image for square cells.
+        Identity for open patches.  For periodic cells returns ``d - V n`` with the
+        integer ``n`` that makes it shortest (``V`` the physical cell vectors, any
+        cell shape): the fractional coordinates in a Lagrange-Gauss reduced basis
+        are rounded and, unless that basis is orthogonal (where rounding is already
+        exact, e.g. the square cells of :meth:`Interface.periodic`), the 3 x 3
+        neighbouring images are compared.  Ties are broken arbitrarily.
         """
         d = np.asarray(d, dtype=float)
         if self.cell is None:
             return d
-        V = self.cell_vectors
+        b1, b2 = _gauss_reduce(self.cell.tolist())
+        B = np.array([b1, b2], dtype=float).T                 # reduced basis, columns
+        V = self.spacing * self.rotation @ B                   # physical, m
         frac = d @ np.linalg.inv(V).T
-        return d - np.rint(frac) @ V.T
+        x = d - np.rint(frac) @ V.T
+        if b1[0] * b2[0] + b1[1] * b2[1] == 0:
+            return x
+        best = x.copy()
+        best_n2 = np.einsum("...k,...k->...", x, x)
+        for i, j in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
+            cand = x - (i * V[:, 0] + j * V[:, 1])
+            n2 = np.einsum("...k,...k->...", cand, cand)
+            closer = n2 < best_n2
+            best[closer] = cand[closer]
+            best_n2 = np.where(closer, n2, best_n2)
+        return best
+
+    def grid_wavevectors(self, *, half: bool = True) -> np.ndarray:
+        """Wavevector of every FFT bin of a periodic layer's grid.
+
+        Bin ``j = (j1, j2)`` of the d1 x d2 grid carries the wavevector ``k`` with
+        ``k a = 2 pi L^T D^-1 j`` (``L = grid_matrix``, ``D = diag(grid_shape)``),
+        so that for every site ``m`` with grid index ``g``::
+
+            exp(i k_j . (a m)) == exp(2 pi i (j1 g1 / d1 + j2 g2 / d2)).
+
+        Bin indices are signed on full axes (``numpy.fft.fftfreq`` order:
+        ``0, 1, ..., -1``) and ``0 .. d2 // 2`` on the rfft half axis.  ``k`` is not
+        reduced to the first Brillouin zone; a periodic kernel does not care.
+
+        Parameters
+        ----------
+        half : bool, optional
+            True (default): the ``numpy.fft.rfft2`` half grid, shape
+            (d1, d2 // 2 + 1); False: the full grid, shape (d1, d2).
+
+        Returns
+        -------
+        ndarray of float, shape (d1, d2', 2)
+            ``k`` in rad/m, components in the lattice's own axis frame (before the
+            rotation ``theta``; the substrate works in that frame).
+
+        Raises
+        ------
+        ValueError
+            For an open patch (its zero-padded convolution needs no wavevectors).
+        """
+        if not self.periodic:
+            raise ValueError("grid_wavevectors: the layer is an open patch; "
+                             "expected a periodic layer (Layer.cell)")
+        d1, d2 = self.grid_shape
+        j1 = _signed_bins(d1)
+        j2 = np.arange(d2 // 2 + 1) if half else _signed_bins(d2)
+        L = self.grid_matrix.astype(float)
+        scale = 2.0 * math.pi / self.spacing
+        # k_c = (2 pi / a) sum_i L[i, c] j_i / d_i
+        k = (scale * (j1 / d1)[:, None, None] * L[0][None, None, :]
+             + scale * (j2 / d2)[None, :, None] * L[1][None, None, :])
+        return k
 
     def to_grid(self, values) -> np.ndarray:
         """Scatter per-site values, shape (N, ...), onto the grid (zeros elsewhere)."""
@@ -221,6 +442,102 @@ class Layer:
         return grid[self.grid_index[:, 0], self.grid_index[:, 1]]
 
 
+def _signed_bins(n: int) -> np.ndarray:
+    """Integer FFT bin indices in ``numpy.fft.fftfreq`` order: 0, 1, ..., -1."""
+    j = np.arange(n)
+    j[j >= (n + 1) // 2] -= n
+    return j
+
+
+def _layer_cell(cls, matrix, spacing: float, theta: float = 0.0, *,
+                origin=(0.0, 0.0)) -> "Layer":
+    """A periodic supercell of a square lattice.
+
+    Parameters
+    ----------
+    matrix : array_like of int, shape (2, 2), or pair (L1, L2)
+        Supercell matrix ``S`` whose columns are the cell vectors in lattice units;
+        a pair means ``diag(L1, L2)`` (an L1 x L2 rectangular cell).  Must be
+        non-singular; either orientation is accepted.
+    spacing : float
+        Lattice spacing a, m.
+    theta : float, optional
+        Rotation of the lattice axes, rad (about ``origin``).
+    origin : array_like, shape (2,), optional
+        Position of lattice index (0, 0), m.
+
+    Returns
+    -------
+    Layer
+        ``n_sites = |det S|`` sites: the lattice points of one cell, reduced into the
+        cell parallelogram (fractional cell coordinates ``S^-1 m`` in [0, 1)),
+        numbered in row-major order of their grid points.  The grid is the
+        Smith-normal-form grid ``grid_shape = (d1, d2)`` of :func:`smith_normal_form`
+        with ``grid_index = (L m) mod (d1, d2)``, ``grid_matrix = L``,
+        ``grid_origin = 0`` and ``cell = S``; every grid point carries one site.
+        Translating by a lattice vector ``t`` shifts the grid cyclically by
+        ``L t``; ``site_index`` maps every integer lattice point to its site.
+    """
+    arr = np.asarray(matrix)
+    if arr.shape == (2,):
+        if not (arr.dtype.kind in "iu" or (arr.dtype.kind == "f"
+                                            and np.all(arr == np.rint(arr)))):
+            raise ValueError(f"matrix: got {matrix!r}; expected two integers (L1, L2)")
+        arr = np.diag(arr)
+    try:
+        S = _int_matrix("matrix", arr)
+    except ValueError:
+        raise ValueError(f"matrix: got {matrix!r}; expected a 2 x 2 integer matrix "
+                         "or a pair (L1, L2)") from None
+    det = _det(S)
+    if det == 0:
+        raise ValueError(f"matrix: got {matrix!r} with det = 0; expected a "
+                         "non-singular cell")
+    spacing = _check_positive("spacing", spacing)
+    theta = float(_check_finite("theta", theta))
+    origin = _check_finite("origin", origin).reshape(2)
+    L, D, _ = smith_normal_form(S)
+    d1, d2 = int(D[0, 0]), int(D[1, 1])
+    g1, g2 = np.meshgrid(np.arange(d1, dtype=np.int64), np.arange(d2, dtype=np.int64),
+                         indexing="ij")
+    grid_index = np.stack([g1.ravel(), g2.ravel()], axis=1)
+    Linv = int(round(np.linalg.det(L))) * np.array([[L[1, 1], -L[0, 1]],
+                                                     [-L[1, 0], L[0, 0]]], dtype=np.int64)
+    m = grid_index @ Linv.T                      # L m = g exactly
+    adj = np.array([[S[1][1], -S[0][1]], [-S[1][0], S[0][0]]], dtype=np.int64)
+    sign = 1 if det > 0 else -1
+    shift = ((m @ adj.T) * sign) // abs(det)      # floor(S^-1 m), exact
+    Sm = np.array(S, dtype=np.int64)
+    indices = m - shift @ Sm.T
+    return cls(spacing=spacing, theta=theta, origin=origin, indices=indices,
+               grid_shape=(d1, d2), grid_index=grid_index, cell=Sm,
+               grid_matrix=L, grid_origin=np.zeros(2, dtype=np.int64))
+
+
+class _ClassBuilder:
+    """A constructor on the class, an attribute of the same name on instances.
+
+    ``Layer.cell`` is both a dataclass field (an instance's cell matrix, stored in
+    the instance ``__dict__``; this non-data descriptor yields to it) and, looked up
+    on the class, the periodic-supercell constructor.  ``Interface.periodic`` is
+    likewise the builder on the class and the read-only flag (``instance_getter``)
+    on instances.
+    """
+
+    def __init__(self, func, instance_getter=None):
+        self.__func__ = func
+        self.__doc__ = func.__doc__
+        self.__name__ = func.__name__
+        self._getter = instance_getter
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            return types.MethodType(self.__func__, objtype)
+        if self._getter is None:
+            raise AttributeError(self.__name__)  # unreachable: the field shadows it
+        return self._getter(obj)
+
+
 def _check_shape(shape):
     try:
         n1, n2 = (int(s) for s in shape)
@@ -232,14 +549,280 @@ def _check_shape(shape):
     return n1, n2
 
 
+# ------------------------------------------------------------ commensurate cells
+@dataclass(frozen=True, eq=False)
+class Supercell:
+    """A square supercell common to the bottom and the (rotated, strained) top lattice.
+
+    In complex notation the cell vector is ``V = a_b w_b = a_t exp(i theta) w_t``
+    with Gaussian integers ``w_b = p_b + i q_b``, ``w_t = p_t + i q_t``; the cell is
+    spanned by ``V`` and ``i V`` (MODEL section 2).  Build with
+    :func:`find_supercell` or :meth:`from_gaussian`.
+
+    Attributes
+    ----------
+    w_bottom, w_top : tuple of int
+        ``(p, q)`` of ``w_b`` and ``w_t`` (including ``repeat``).
+    theta : float
+        Realised misorientation ``arg(w_b / w_t)``, rad, on the branch nearest
+        ``theta_requested``.
+    lam : float
+        Realised mismatch ``a_t / a_b = |w_b / w_t|``.
+    theta_requested, lam_requested : float
+        The requested values (equal to the realised ones for explicit integers).
+    strain : float
+        Relative mismatch ``|w_b / w_t - lam_r exp(i theta_r)| / lam_r`` of the
+        requested (subscript r) lattice: the strain applied to the top lattice.
+    n_bottom, n_top : int
+        Sites per cell, ``|w_b|^2`` and ``|w_t|^2``.
+    cell_vectors : ndarray, shape (2, 2)
+        ``V`` and ``i V`` as columns, in units of the bottom spacing a_b (multiply
+        by a_b for metres): ``[[p_b, -q_b], [q_b, p_b]]``.
+    period : float
+        Moire period ``D / a_b = lam / |1 - lam exp(i theta)|`` of the realised
+        lattices (``inf`` for theta = 0, lam = 1).
+    repeat : int
+        Integer factor the primitive cell was multiplied by (``repeat**2`` times
+        the sites).
+    """
+
+    w_bottom: tuple
+    w_top: tuple
+    theta: float
+    lam: float
+    theta_requested: float
+    lam_requested: float
+    strain: float
+    n_bottom: int
+    n_top: int
+    cell_vectors: np.ndarray
+    period: float
+    repeat: int = 1
+
+    @classmethod
+    def from_gaussian(cls, w_bottom, w_top, *, theta_requested: float | None = None,
+                      lam_requested: float | None = None, repeat: int = 1) -> "Supercell":
+        """The supercell of explicit Gaussian integers.
+
+        Parameters
+        ----------
+        w_bottom, w_top : pair of int
+            ``(p, q)`` of ``w_b`` and ``w_t`` (non-zero).
+        theta_requested, lam_requested : float, optional
+            Requested misorientation (rad) and mismatch, for the strain; default the
+            realised ones (strain 0).
+        repeat : int, optional
+            Multiply both Gaussian integers by this factor (default 1).
+
+        Returns
+        -------
+        Supercell
+        """
+        wb = _gaussian("w_bottom", w_bottom)
+        wt = _gaussian("w_top", w_top)
+        repeat = _check_int("repeat", repeat, 1)
+        ratio = complex(*wb) / complex(*wt)
+        explicit = theta_requested is not None or lam_requested is not None
+        lam = abs(ratio)
+        if theta_requested is None:
+            theta_requested = cmath.phase(ratio)
+        theta_requested = float(_check_finite("theta_requested", theta_requested))
+        lam_requested = lam if lam_requested is None else _check_positive(
+            "lam_requested", lam_requested)
+        z = lam_requested * cmath.exp(1j * theta_requested)
+        theta = theta_requested + cmath.phase(ratio / z)
+        strain = abs(ratio - z) / lam_requested if explicit else 0.0
+        wb = (repeat * wb[0], repeat * wb[1])
+        wt = (repeat * wt[0], repeat * wt[1])
+        vectors = np.array([[wb[0], -wb[1]], [wb[1], wb[0]]], dtype=float)
+        vectors.flags.writeable = False
+        moire = abs(1.0 - ratio)
+        period = lam / moire if moire > 0 else math.inf
+        return cls(w_bottom=wb, w_top=wt, theta=float(theta), lam=float(lam),
+                   theta_requested=theta_requested, lam_requested=float(lam_requested),
+                   strain=float(strain), n_bottom=wb[0] ** 2 + wb[1] ** 2,
+                   n_top=wt[0] ** 2 + wt[1] ** 2, cell_vectors=vectors,
+                   period=float(period), repeat=repeat)
+
+    @property
+    def n_sites(self) -> int:
+        """Total sites per cell, ``n_bottom + n_top``."""
+        return self.n_bottom + self.n_top
+
+    @property
+    def bottom_matrix(self) -> np.ndarray:
+        """Bottom cell matrix ``[[p_b, -q_b], [q_b, p_b]]`` (int, lattice units)."""
+        p, q = self.w_bottom
+        return np.array([[p, -q], [q, p]], dtype=np.int64)
+
+    @property
+    def top_matrix(self) -> np.ndarray:
+        """Top cell matrix ``[[p_t, -q_t], [q_t, p_t]]`` (int, top lattice units)."""
+        p, q = self.w_top
+        return np.array([[p, -q], [q, p]], dtype=np.int64)
+
+
+def _gaussian(name, w):
+    arr = np.asarray(w)
+    if (arr.shape != (2,) or not (arr.dtype.kind in "iu" or (
+            arr.dtype.kind == "f" and np.all(arr == np.rint(arr))))):
+        raise ValueError(f"{name}: got {w!r}; expected a Gaussian integer (p, q)")
+    p, q = (int(x) for x in arr.tolist())
+    if p == 0 and q == 0:
+        raise ValueError(f"{name}: got {w!r}; expected a non-zero Gaussian integer")
+    return p, q
+
+
+def _check_int(name, value, minimum):
+    try:
+        ok = int(value) == value and not isinstance(value, bool)
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok or int(value) < minimum:
+        raise ValueError(f"{name}: got {value!r}; expected an integer >= {minimum}")
+    return int(value)
+
+
+def _isqrt(x: np.ndarray) -> np.ndarray:
+    """Exact floor(sqrt(x)) of non-negative int64 values (vectorised)."""
+    s = np.floor(np.sqrt(x.astype(float))).astype(np.int64)
+    s -= s * s > x
+    s += (s + 1) * (s + 1) <= x
+    return s
+
+
+def _quarter_annulus(n_lo: int, n_hi: int):
+    """Gaussian integers ``p + i q`` with ``p > 0``, ``q >= 0``, ``n_lo < p^2+q^2 <= n_hi``.
+
+    One representative of each orbit under multiplication by the units i^k.
+    Returns int64 arrays ``(p, q)``.
+    """
+    p = np.arange(1, math.isqrt(n_hi) + 1, dtype=np.int64)
+    q_hi = _isqrt(n_hi - p * p)
+    rest = n_lo - p * p
+    q_lo = np.where(rest < 0, 0, _isqrt(np.maximum(rest, 0)) + 1)
+    counts = np.maximum(q_hi - q_lo + 1, 0)
+    total = int(counts.sum())
+    pp = np.repeat(p, counts)
+    start = np.cumsum(counts) - counts
+    q = np.arange(total, dtype=np.int64) - np.repeat(start - q_lo, counts)
+    return pp, q
+
+
+def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
+                   tol: float = DEFAULT_TOL, repeat: int = 1) -> Supercell:
+    """Smallest square supercell common to the bottom and the rotated top lattice.
+
+    Searches Gaussian integers ``w_t`` (one per orbit of the units, ``p > 0``,
+    ``q >= 0``) by increasing ``|w_t|`` in vectorised shells, with
+    ``w_b = round(lam exp(i theta) w_t)`` the nearest Gaussian integer, and returns
+    the cell with the fewest sites ``n_bottom + n_top = |w_b|^2 + |w_t|^2`` among
+    those with strain ``|w_b / w_t - lam exp(i theta)| / lam <= tol``; ties go to
+    the smaller strain, then the smaller ``|w_t|``.  The shells stop once no larger
+    ``w_t`` can give fewer sites.  Cost O(max_sites) at worst (~0.1 s for 4e6).
+
+    Parameters
+    ----------
+    theta : float
+        Requested misorientation of the top lattice, rad.
+    lam : float
+        Requested mismatch a_top / a_bottom (> 0).
+    max_sites : int, optional
+        Bound on the sites of the final cell, ``n_bottom + n_top`` (>= 2), after
+        ``repeat``.  Default :data:`DEFAULT_MAX_SITES`.
+    tol : float, optional
+        Bound on the strain (> 0).  Default :data:`DEFAULT_TOL`.
+    repeat : int, optional
+        Multiply the cell found by this integer factor (``repeat**2`` times the
+        sites; same theta, lam and strain), e.g. an n x n cell at theta = 0,
+        lam = 1.  The search uses the budget ``max_sites // repeat**2``.
+
+    Returns
+    -------
+    Supercell
+
+    Raises
+    ------
+    ValueError
+        On invalid input (naming the parameter), or when no cell fits: the message
+        names ``max_sites`` and ``tol`` and quotes the best (least-strained) cell
+        within ``max_sites``.
+    """
+    theta = float(_check_finite("theta", theta))
+    lam = _check_positive("lam", lam)
+    tol = _check_positive("tol", tol)
+    max_sites = _check_int("max_sites", max_sites, 2)
+    repeat = _check_int("repeat", repeat, 1)
+    budget = max_sites // repeat**2
+    z = lam * cmath.exp(1j * theta)
+    c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
+    # |w_t| = r can fit only if r^2 + (lam r - c)^2 <= budget.
+    r_max = (lam * c + math.sqrt(max(lam**2 * c**2 - (1 + lam**2) * (c**2 - budget),
+                                     0.0))) / (1 + lam**2)
+    n_max = int(math.floor(r_max**2)) + 1
+    best_fit = None                              # (total, strain, nt, p, q, pb, qb)
+    best_any = None                              # least strain within the budget
+    n_lo, n_hi = 0, 64
+    while n_lo < n_max:
+        n_hi = min(n_hi, n_max)
+        p, q = _quarter_annulus(n_lo, n_hi)
+        zr = z.real * p - z.imag * q
+        zi = z.imag * p + z.real * q
+        pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
+        nt = p * p + q * q
+        nb = pb * pb + qb * qb
+        total = nt + nb
+        strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
+        ok = (total <= budget) & (nb > 0)
+        if np.any(ok):
+            idx = np.flatnonzero(ok)
+            i = idx[np.lexsort((total[idx], strain[idx]))[0]]
+            cand = (float(strain[i]), int(total[i]), int(p[i]), int(q[i]),
+                    int(pb[i]), int(qb[i]))
+            if best_any is None or cand[:2] < best_any[:2]:
+                best_any = cand
+            fit = idx[strain[idx] <= tol]
+            if fit.size:
+                i = fit[np.lexsort((nt[fit], strain[fit], total[fit]))[0]]
+                cand = (int(total[i]), float(strain[i]), int(nt[i]), int(p[i]),
+                        int(q[i]), int(pb[i]), int(qb[i]))
+                if best_fit is None or cand[:3] < best_fit[:3]:
+                    best_fit = cand
+        if best_fit is not None:
+            # every w_t beyond this shell has n_t > n_hi and |w_b| >= lam sqrt(n_hi) - c
+            bound = n_hi + max(lam * math.sqrt(n_hi) - c, 0.0) ** 2
+            if best_fit[0] <= bound:
+                break
+        n_lo, n_hi = n_hi, 4 * n_hi
+    if best_fit is None:
+        if best_any is None:
+            wb1 = complex(round(z.real), round(z.imag))
+            need = 1 + int(abs(wb1) ** 2)
+            raise ValueError(
+                f"max_sites: got {max_sites} (repeat={repeat}); no cell fits at all, the "
+                f"smallest (w_top=(1, 0)) needs {need * repeat**2} sites; increase "
+                "max_sites")
+        strain_b, total_b, p_b, q_b, pbb, qbb = best_any
+        raise ValueError(
+            f"max_sites, tol: no commensurate cell with strain <= tol={tol:g} and "
+            f"n_bottom + n_top <= max_sites={max_sites} (repeat={repeat}) for "
+            f"theta={theta!r} rad, lam={lam!r}; best within max_sites: "
+            f"w_bottom=({pbb}, {qbb}), w_top=({p_b}, {q_b}), "
+            f"n_bottom={(pbb**2 + qbb**2) * repeat**2}, n_top={(p_b**2 + q_b**2) * repeat**2}"
+            f", strain={strain_b:.3e}; increase max_sites or tol")
+    _, _, _, p, q, pb, qb = best_fit
+    return Supercell.from_gaussian((pb, qb), (p, q), theta_requested=theta,
+                                   lam_requested=lam, repeat=repeat)
+
+
 @dataclass(frozen=True, eq=False)
 class Interface:
     """Two pillar lattices facing each other: the geometry of a sliding interface.
 
     The top lattice (upper substrate, layer II) slides over the bottom lattice
     (lower substrate, layer III) along ``direction``.  Construct with
-    :meth:`open` (finite patches, the paper's set-up) or, for periodic supercells,
-    :meth:`periodic`.
+    :meth:`open` (finite patches, the paper's set-up) or :meth:`periodic` (one
+    common periodic supercell).
 
     Attributes
     ----------
@@ -256,7 +839,10 @@ class Interface:
     lam : float
         Realised mismatch a_top / a_bottom.
     offset : ndarray, shape (2,)
-        Registry offset of the top lattice's centre site from the bottom's, m.
+        Registry offset of the top lattice's centre site (open) or index-(0, 0)
+        site (periodic) from the bottom's, m.
+    supercell : Supercell or None
+        The common supercell of a periodic interface; None for open patches.
     """
 
     top: Layer
@@ -267,6 +853,7 @@ class Interface:
     theta: float
     lam: float
     offset: np.ndarray
+    supercell: Supercell | None = None
 
     def __post_init__(self):
         _check_positive("radius", self.radius)
@@ -279,9 +866,17 @@ class Interface:
                     "must not overlap)")
         if self.top.periodic != self.bottom.periodic:
             raise ValueError("top, bottom: expected both layers open or both periodic")
+        if self.periodic:
+            vt, vb = self.top.cell_vectors, self.bottom.cell_vectors
+            # both are a few float products of O(1) numbers: agreement to ~1e-15
+            # relative is expected; 1e-12 leaves room without hiding a wrong cell.
+            if not np.max(np.abs(vt - vb)) <= 1e-12 * np.max(np.abs(vb)):
+                raise ValueError(
+                    "top, bottom: the physical cell vectors differ (top "
+                    f"{vt.tolist()} m, bottom {vb.tolist()} m); expected one common "
+                    "supercell to ~1e-12 relative")
 
-    @property
-    def periodic(self) -> bool:
+    def _is_periodic(self) -> bool:
         """True when both lattices are periodic in one common supercell."""
         return self.top.periodic
 
@@ -333,6 +928,104 @@ class Interface:
         top = Layer.patch(top_shape, lam * spacing, theta, center=offset, mask=top_mask)
         return cls(top=top, bottom=bottom, radius=float(radius), height=float(height),
                    direction=direction, theta=float(theta), lam=lam, offset=offset)
+
+    def _periodic(cls, spacing: float, *, radius: float, height: float,
+                 theta: float | None = None, lam: float | None = None,
+                 max_sites: int = DEFAULT_MAX_SITES, tol: float = DEFAULT_TOL,
+                 repeat: int = 1, offset=None, direction=(0.0, 1.0),
+                 supercell=None) -> "Interface":
+        """Both lattices periodic in one common square supercell.
+
+        The bottom lattice is axis-aligned with spacing a_b = ``spacing`` and index
+        (0, 0) at the origin.  The top lattice has the realised spacing
+        ``a_t = lam_realised * a_b``, rotation ``theta_realised`` and index (0, 0) at
+        ``offset`` (in a periodic cell the rotation centre is only a choice of
+        offset).  The cell is found by :func:`find_supercell` unless ``supercell``
+        is given; the tiny strain it implies is applied to the top lattice.
+
+        Parameters
+        ----------
+        spacing : float
+            Bottom lattice spacing a_b, m.
+        radius : float
+            Pillar radius R, m (must be < a/2 on both lattices).
+        height : float
+            Pillar height h_p, m.
+        theta : float, optional
+            Requested misorientation, rad.  Default 0, or, with ``supercell``, that
+            cell's own value.
+        lam : float, optional
+            Requested mismatch a_top / a_bottom.  Default 1, or, with ``supercell``,
+            that cell's own value.
+        max_sites, tol, repeat : optional
+            Passed to :func:`find_supercell`; ``repeat`` also multiplies an
+            explicit ``supercell``.  ``tol`` also bounds the strain of an explicit
+            ``supercell`` relative to ``theta``, ``lam`` when those are given.
+        offset : array_like, shape (2,), optional
+            Position of the top index-(0, 0) site, m.  Default (a_b/2, a_b/2): at
+            theta = 0, lam = 1 every top pillar sits at a bottom cell centre.
+        direction : array_like, shape (2,), optional
+            Sliding direction e_s (normalised here); default +y.
+        supercell : Supercell or pair of Gaussian integers, optional
+            Skip the search: a :class:`Supercell`, or ``(w_bottom, w_top)`` as
+            ``((p_b, q_b), (p_t, q_t))``.
+
+        Returns
+        -------
+        Interface
+            With the realised ``theta``, ``lam`` and the ``supercell`` record.
+        """
+        spacing = _check_positive("spacing", spacing)
+        repeat = _check_int("repeat", repeat, 1)
+        if supercell is None:
+            sc = find_supercell(0.0 if theta is None else theta,
+                                1.0 if lam is None else lam,
+                                max_sites=max_sites, tol=tol, repeat=repeat)
+        else:
+            if isinstance(supercell, Supercell):
+                r0 = supercell.repeat
+                wb = tuple(w // r0 for w in supercell.w_bottom)
+                wt = tuple(w // r0 for w in supercell.w_top)
+                theta_r, lam_r, r = supercell.theta_requested, supercell.lam_requested, r0
+            else:
+                try:
+                    wb, wt = supercell
+                except (TypeError, ValueError):
+                    raise ValueError(f"supercell: got {supercell!r}; expected a "
+                                     "Supercell or (w_bottom, w_top)") from None
+                theta_r, lam_r, r = None, None, 1
+            if theta is not None:
+                theta_r = theta
+            if lam is not None:
+                lam_r = lam
+            sc = Supercell.from_gaussian(wb, wt, theta_requested=theta_r,
+                                         lam_requested=lam_r, repeat=r * repeat)
+            tol = _check_positive("tol", tol)
+            if (theta is not None or lam is not None) and not sc.strain <= tol:
+                raise ValueError(
+                    f"supercell: its strain {sc.strain:.3e} relative to theta={theta!r}"
+                    f", lam={lam!r} exceeds tol={tol:g}; expected a matching cell")
+        if offset is None:
+            offset = (spacing / 2, spacing / 2)
+        offset = _check_finite("offset", offset).reshape(2)
+        direction = _unit("direction", direction)
+        bottom = Layer.cell(sc.bottom_matrix, spacing, 0.0)
+        top = Layer.cell(sc.top_matrix, sc.lam * spacing, sc.theta, origin=offset)
+        return cls(top=top, bottom=bottom, radius=_check_positive("radius", radius),
+                   height=_check_positive("height", height), direction=direction,
+                   theta=sc.theta, lam=sc.lam, offset=offset, supercell=sc)
+
+    # ``Interface.periodic(...)`` builds; ``interface.periodic`` is the flag.
+    periodic = _ClassBuilder(_periodic, _is_periodic)
+    _periodic.__name__ = "periodic"
+    _periodic.__qualname__ = "Interface.periodic"
+    del _periodic
+
+
+_layer_cell.__name__ = "cell"
+_layer_cell.__qualname__ = "Layer.cell"
+# After the dataclass has been built (its __init__ keeps the default None).
+Layer.cell = _ClassBuilder(_layer_cell)
 
 
 def _unit(name, vector):
