@@ -1,0 +1,886 @@
+"""FFT substrate operators: the compliance as a convolution on the pillar lattice.
+
+The same interface as :class:`~fftpillar.substrate.DenseSubstrate`
+(``displacement(force)``, ``force(displacement)``, ``energy(displacement)``,
+``max_compliance()``, ``max_stiffness()``), for the two domains of MODEL section 4.6:
+
+Open patch (``layer.periodic`` is False), MODEL 4.4
+    Zero-padded linear convolution on the patch's index box ``layer.grid_shape =
+    (N1, N2)``, padded to even FFTW-friendly sizes ``M_i >= 2 N_i - 1``; masked sites
+    are grid points that carry no site (always zero).  The padded kernel is::
+
+        Kpad[n mod M] = C(a n)           for n != 0, |n_i| <= N_i - 1,
+        Kpad[0]       = c_self I         (punch self term, plus Delta_C(0) on a layer),
+
+    with ``C`` the Cerruti kernel (half-space) or the bonded-layer kernel
+    :func:`~fftpillar.greens.layer_real_space` (finite thickness), evaluated at the
+    lattice vectors ``a n`` in the lattice's own frame.  The result equals the dense
+    matrix-vector product to rounding (~1e-15 relative).
+Periodic supercell (``layer.periodic``), MODEL 4.3 and 4.5
+    The lattice kernel ``K_hat(k)`` (:func:`~fftpillar.greens.lattice_kernel`, Ewald
+    sums) on the supercell's Smith-normal-form grid, at the wavevectors
+    ``layer.grid_wavevectors(half=True)``; ``u = irfft2(K_hat . rfft2(f))``.  Needs a
+    finite thickness (the response of a periodic half-space to a net force is
+    infinite); a half-space only with an explicit ``k0_compliance``.
+
+DFT convention: ``F_hat[j] = sum_g f[g] exp(-2 pi i j.g / M)`` (``numpy.fft.rfft2``
+on the last two axes); the inverse carries ``1/(M1 M2)``, folded here into the
+stored kernel.  A lattice kernel is isotropic, ``C(Q r) = Q C(r) Q^T`` for a
+rotation Q (MODEL 4.5), so a rotated lattice (``layer.theta``) is handled by
+rotating forces into the lattice frame (``R^T f``) and displacements out
+(``R u``); the grid and kernel never see the rotation.
+
+Arrays: forces (N, shape (N, 2)) and displacements (m, shape (N, 2)) in the site
+order of ``layer.positions``, lab frame; compliances in m/N, stiffnesses in N/m,
+energies in J.  Point forces: each pillar base is one node; the punch radius enters
+only the self term.
+
+Performance: real transforms of both components in one batched pyFFTW plan
+(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_MEASURE`` by
+default, optional wisdom file, ``threads``); forces are scattered straight into the
+planned input buffer and displacements gathered from the planned output buffer;
+the 2 x 2 multiply per bin runs on float views of preallocated complex buffers
+(ufuncs with ``out=``).  The kernel is built vectorised, in chunks, and can be
+cached on disk (``cache_dir``), keyed by a hash of every parameter it depends on.
+
+Also here: :func:`periodic_dense_matrix` and :class:`PeriodicDenseSubstrate`, the
+dense matrix of a small periodic cell built by an independent route (brute-force
+real-space image sum of the layer kernel) for cross-checks; not registered as a
+mode.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+import time
+
+import numpy as np
+import pyfftw
+import scipy.fft
+import scipy.linalg
+
+from . import greens
+from .lattice import Layer
+from .substrate import Material, _self_compliance, largest_eigenvalue
+
+__all__ = ["FFTSubstrate", "PeriodicDenseSubstrate", "periodic_dense_matrix",
+           "open_padded_shape", "PLANNER_EFFORTS"]
+
+#: FFTW planner flags accepted by ``planner_effort``.
+PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
+
+# Bump when the kernel construction changes: part of the cache key.
+_KERNEL_VERSION = 1
+# Grid points below which the transforms run on one thread by default: smaller
+# grids finish in microseconds and only pay the thread start-up.
+_THREADS_MIN_POINTS = 1 << 16
+# Lattice vectors whose point kernel is formed at once in the open-patch build
+# (bounds the temporaries to ~ 200 bytes x this).
+_CHUNK = 1 << 20
+
+
+# ------------------------------------------------------------------ validation
+def _check_layer(layer):
+    if not isinstance(layer, Layer):
+        raise ValueError(f"layer: got {type(layer).__name__}; expected a fftpillar Layer")
+    return layer
+
+
+def _check_material(material):
+    if not isinstance(material, Material):
+        raise ValueError(f"material: got {type(material).__name__}; "
+                         "expected a fftpillar Material")
+    return material
+
+
+def _check_radius(radius, layer):
+    if not (isinstance(radius, (int, float)) and not isinstance(radius, bool)
+            and math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius: got {radius!r} m; expected a positive radius")
+    if not radius < layer.spacing / 2:
+        raise ValueError(f"radius: got {radius!r} m with spacing {layer.spacing!r} m; "
+                         "expected R < a/2")
+    return float(radius)
+
+
+def _check_threads(threads, points):
+    if threads is None:
+        if points < _THREADS_MIN_POINTS:
+            return 1
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except AttributeError:  # pragma: no cover - not Linux
+            return max(1, os.cpu_count() or 1)
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads: got {threads!r}; expected a positive integer or None")
+    return int(threads)
+
+
+def _check_positive_option(name, value, unit):
+    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name}: got {value!r}{unit}; expected a positive finite number")
+    return float(value)
+
+
+def open_padded_shape(grid_shape) -> tuple:
+    """Padded FFT shape of an open patch: even FFTW-friendly ``M_i >= 2 N_i - 1``.
+
+    ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth), raised to the next
+    even number if odd (odd sizes ran ~3x slower per point, MODEL 7).
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        The patch's index box (N1, N2).
+
+    Returns
+    -------
+    tuple of int
+        (M1, M2).
+    """
+    out = []
+    for n in grid_shape:
+        m = scipy.fft.next_fast_len(2 * int(n) - 1, real=True)
+        while m % 2:
+            m = scipy.fft.next_fast_len(m + 1, real=True)
+        out.append(int(m))
+    return tuple(out)
+
+
+# ------------------------------------------------------------------ wisdom
+def _load_wisdom(path):
+    if path is None or not os.path.exists(path):
+        return
+    with open(path, encoding="ascii") as fh:
+        data = json.load(fh)
+    pyfftw.import_wisdom(tuple(s.encode("ascii") for s in data["wisdom"]))
+
+
+def _save_wisdom(path):
+    if path is None:
+        return
+    data = {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()]}
+    _atomic_write(path, lambda fh: fh.write(json.dumps(data).encode("ascii")))
+
+
+def _atomic_write(path, write):
+    """Write a file through a temporary file in the same directory and os.replace."""
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+# ------------------------------------------------------------------ kernels
+def _point_kernel_components(n, spacing, material):
+    """C(a n) in the lattice frame for integer vectors n != 0, shape (P, 2).
+
+    Returns (xx, xy, yy), each shape (P,).  Half-space: the Cerruti formula;
+    finite thickness: ``C = A(r) I + B(r) rh rh^T`` with A, B from
+    :func:`greens.layer_real_space` at each distinct radius (one Hankel quadrature
+    per distinct ``|n|^2``).
+    """
+    g, nu, h = material.shear_modulus, material.poisson, material.thickness
+    n = np.asarray(n, dtype=np.int64)
+    key = n[:, 0] ** 2 + n[:, 1] ** 2
+    if material.half_space:
+        out_xx = np.empty(n.shape[0])
+        out_xy = np.empty(n.shape[0])
+        out_yy = np.empty(n.shape[0])
+        for s in range(0, n.shape[0], _CHUNK):
+            sl = slice(s, s + _CHUNK)
+            r = spacing * n[sl].astype(float)
+            inv = 1.0 / np.sqrt(r[:, 0] ** 2 + r[:, 1] ** 2)
+            diag = (1.0 - nu) * inv
+            off = nu * inv ** 3
+            c = 1.0 / (2.0 * math.pi * g)
+            out_xx[sl] = (diag + off * r[:, 0] ** 2) * c
+            out_xy[sl] = (off * r[:, 0] * r[:, 1]) * c
+            out_yy[sl] = (diag + off * r[:, 1] ** 2) * c
+        return out_xx, out_xy, out_yy
+    uniq, inverse = np.unique(key, return_inverse=True)
+    rho = spacing * np.sqrt(uniq.astype(float))
+    ab = np.empty((uniq.size, 2))
+    for s in range(0, uniq.size, _CHUNK // 8):
+        sl = slice(s, s + _CHUNK // 8)
+        r = np.stack([rho[sl], np.zeros_like(rho[sl])], axis=-1)
+        c = greens.layer_real_space(r, h, g, nu)           # along x: xx = A + B, yy = A
+        ab[sl, 0] = c[:, 1, 1]
+        ab[sl, 1] = c[:, 0, 0] - c[:, 1, 1]
+    A = ab[inverse, 0]
+    B = ab[inverse, 1] / key            # B / |n|^2; times n_a n_b gives B rh_a rh_b
+    nx = n[:, 0].astype(float)
+    ny = n[:, 1].astype(float)
+    return A + B * nx * nx, B * nx * ny, A + B * ny * ny
+
+
+def open_kernel_grid(grid_shape, fft_shape, spacing, material, radius):
+    """The zero-padded real-space kernel ``Kpad`` of an open patch (MODEL 4.4).
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        Patch index box (N1, N2).
+    fft_shape : tuple of int
+        Padded shape (M1, M2), ``M_i >= 2 N_i - 1``.
+    spacing : float
+        Lattice spacing a, m.
+    material : Material
+        Substrate material.
+    radius : float
+        Pillar radius R, m.
+
+    Returns
+    -------
+    ndarray, shape (3, M1, M2)
+        Components xx, xy, yy of ``Kpad``, m/N, in the lattice frame.
+    """
+    (n1, n2), (m1, m2) = grid_shape, fft_shape
+    if not (m1 >= 2 * n1 - 1 and m2 >= 2 * n2 - 1):
+        raise ValueError(f"fft_shape: got {fft_shape}; expected M_i >= 2 N_i - 1 for "
+                         f"grid_shape {grid_shape}")
+    out = np.zeros((3, m1, m2))
+    # first quadrant n1, n2 >= 0 (without the origin), then mirror: the xx, yy parts
+    # are even in each component, the xy part odd in each.
+    i1, i2 = np.meshgrid(np.arange(n1), np.arange(n2), indexing="ij")
+    n = np.stack([i1.ravel(), i2.ravel()], axis=-1)[1:]
+    xx, xy, yy = _point_kernel_components(n, spacing, material)
+    quad = np.zeros((3, n1, n2))
+    quad[0].flat[1:] = xx
+    quad[1].flat[1:] = xy
+    quad[2].flat[1:] = yy
+    quad[0, 0, 0] = quad[2, 0, 0] = _self_compliance(material, radius)
+    r1 = (-np.arange(n1)) % m1                       # rows of -n1 (mod M1)
+    r2 = (-np.arange(n2)) % m2
+    c1 = np.arange(n1)
+    c2 = np.arange(n2)
+    flip = np.array([1.0, -1.0, 1.0])[:, None, None]  # xy is odd in n1 and in n2
+    # (on the axes n1 = 0 or n2 = 0 the xy part is zero, so the overlaps agree)
+    out[:, c1[:, None], c2[None, :]] = quad
+    out[:, r1[:, None], c2[None, :]] = quad * flip
+    out[:, c1[:, None], r2[None, :]] = quad * flip
+    out[:, r1[:, None], r2[None, :]] = quad
+    return out
+
+
+def _sym_eigvals(xx, xy, yy):
+    """Eigenvalues (lo, hi) of real symmetric 2 x 2 matrices given by components."""
+    mean = 0.5 * (xx + yy)
+    rad = np.hypot(0.5 * (xx - yy), xy)
+    return mean - rad, mean + rad
+
+
+def _sym_inverse(xx, xy, yy):
+    """Inverse of real symmetric 2 x 2 matrices, as components (xx, xy, yy)."""
+    det = xx * yy - xy * xy
+    return yy / det, -xy / det, xx / det
+
+
+# ------------------------------------------------------------------ FFT operator
+class FFTSubstrate:
+    """Compliance of one pillar layer as an FFT convolution on the lattice grid.
+
+    Parameters
+    ----------
+    layer : Layer
+        The pillar lattice: an open patch (:meth:`Layer.patch`, masks allowed) or a
+        periodic supercell (:meth:`Layer.cell`).
+    material : Material
+        Substrate material.  Open patches: half-space or finite thickness.
+        Periodic cells: finite thickness, or a half-space with ``k0_compliance``.
+    radius : float
+        Pillar radius R, m (self compliance ``(2 - nu)/(8 G R)``, plus the layer
+        correction ``Delta_C(0)`` on a finite layer).
+    threads : int, optional
+        FFTW threads.  Default: 1 for grids below 2**16 points, else every CPU
+        available to the process.
+    planner_effort : str, optional
+        FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default ``"FFTW_MEASURE"``.
+    wisdom_file : str or path, optional
+        JSON file of FFTW wisdom: imported before planning if it exists, exported
+        (atomically) after.
+    cache_dir : str or path, optional
+        Directory of cached spectral kernels (``.npy``), one file per kernel, named by
+        a SHA-256 hash of every parameter the kernel depends on; written through a
+        temporary file and ``os.replace``.  Default: no cache.
+    k0_compliance : float, optional
+        Periodic half-space only (required there, an error otherwise): the value of
+        ``K_hat(k = 0)``, m/N, e.g. about ``h_r / (G a^2)`` for a regularising layer
+        of thickness ``h_r``.  See :func:`greens.lattice_kernel`.
+    eta : float, optional
+        Ewald parameter of the periodic kernel, 1/m (default ``sqrt(pi)/a``).
+    cg_rtol : float, optional
+        Open patches: relative residual ``|C f - u|_2 / |u|_2`` at which the
+        conjugate-gradient solve of :meth:`force` stops; default 1e-12.
+    cg_maxiter : int, optional
+        Open patches: iteration cap of that solve (default ``max(200, 2 N)``);
+        exceeding it raises ``RuntimeError``.
+
+    Attributes
+    ----------
+    layer, material, radius, n_sites
+        As given; ``n_sites = layer.n_sites``.
+    periodic : bool
+        ``layer.periodic``.
+    fft_shape : tuple of int
+        The real-space FFT grid (M1, M2): the padded box (open) or the
+        Smith-normal-form grid (periodic).
+    kernel : ndarray, shape (3, M1, M2 // 2 + 1)
+        Spectral kernel components xx, xy, yy, m/N, lattice frame: the DFT of
+        ``Kpad`` (open) or ``K_hat(k)`` (periodic); real (the real kernel is even).
+    kernel_build_seconds : float
+        Time spent building (or loading) the kernel.
+
+    Notes
+    -----
+    On an open patch only C is a convolution; :meth:`force` (``K u = C^-1 u``)
+    solves ``C f = u`` by preconditioned conjugate gradients with the FFT matvec
+    (preconditioner: the inverse of the padded circulant embedding, restricted to
+    the sites), to ``cg_rtol``.  It serves the stiffness-form reference solver and
+    energies; the compliance form (MODEL 7) needs only :meth:`displacement`.
+    On a periodic cell both directions are exact per-bin 2 x 2 products.
+    """
+
+    mode = "fft"
+
+    def __init__(self, layer: Layer, material: Material, *, radius: float,
+                 threads: int | None = None, planner_effort: str = "FFTW_MEASURE",
+                 wisdom_file=None, cache_dir=None, k0_compliance: float | None = None,
+                 eta: float | None = None, cg_rtol: float = 1e-12,
+                 cg_maxiter: int | None = None):
+        t0 = time.perf_counter()
+        self.layer = _check_layer(layer)
+        self.material = _check_material(material)
+        self.radius = _check_radius(radius, layer)
+        self.n_sites = layer.n_sites
+        self.periodic = bool(layer.periodic)
+        if planner_effort not in PLANNER_EFFORTS:
+            raise ValueError(f"planner_effort: got {planner_effort!r}; expected one of "
+                             f"{PLANNER_EFFORTS}")
+        self.cg_rtol = _check_positive_option("cg_rtol", cg_rtol, "")
+        if cg_maxiter is None:
+            cg_maxiter = max(200, 2 * self.n_sites)
+        if isinstance(cg_maxiter, bool) or not isinstance(cg_maxiter, (int, np.integer)) \
+                or cg_maxiter < 1:
+            raise ValueError(f"cg_maxiter: got {cg_maxiter!r}; expected a positive integer")
+        self.cg_maxiter = int(cg_maxiter)
+        if eta is not None:
+            eta = _check_positive_option("eta", eta, " 1/m")
+            if not self.periodic:
+                raise ValueError("eta: applies to periodic cells only; got "
+                                 f"{eta!r} 1/m for an open patch")
+        self.eta = eta
+        if self.periodic:
+            if material.half_space:
+                if k0_compliance is None:
+                    raise ValueError(
+                        "k0_compliance: got None for a periodic cell on a half-space "
+                        "(thickness = inf); the response to a net force is infinite, so "
+                        "either give the material a finite thickness or supply the "
+                        "k = 0 compliance explicitly (m/N, ~h_r/(G a^2))")
+                k0_compliance = _check_positive_option("k0_compliance", k0_compliance,
+                                                       " m/N")
+            elif k0_compliance is not None:
+                raise ValueError(f"k0_compliance: got {k0_compliance!r} with finite "
+                                 f"thickness {material.thickness!r} m; expected None (the "
+                                 "k = 0 value follows from the thickness)")
+        elif k0_compliance is not None:
+            raise ValueError(f"k0_compliance: got {k0_compliance!r} for an open patch; "
+                             "expected None (it applies to periodic half-space cells)")
+        self.k0_compliance = k0_compliance
+        if not self.periodic and not np.array_equal(layer.grid_matrix, np.eye(2)):
+            raise ValueError("layer: open patch with a non-identity grid_matrix; expected "
+                             "the patch's own index box (Layer.patch)")
+
+        self.fft_shape = (tuple(int(s) for s in layer.grid_shape) if self.periodic
+                          else open_padded_shape(layer.grid_shape))
+        m1, m2 = self.fft_shape
+        hh = m2 // 2 + 1
+        self.threads = _check_threads(threads, m1 * m2)
+        self.planner_effort = planner_effort
+
+        # --- plans (both components in one batched transform)
+        self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+        self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
+        self._prod = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
+        self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+        self._tmp = pyfftw.empty_aligned((m1, hh), dtype=np.complex128)
+        _load_wisdom(wisdom_file)
+        flags = (planner_effort,)
+        # Planning may overwrite the arrays: plan first, zero afterwards.
+        self._fwd = pyfftw.FFTW(self._real, self._spec, axes=(-2, -1),
+                                direction="FFTW_FORWARD", flags=flags,
+                                threads=self.threads)
+        # c2r may destroy its input (the product buffer, rewritten every call).
+        self._bwd = pyfftw.FFTW(self._prod, self._out, axes=(-2, -1),
+                                direction="FFTW_BACKWARD",
+                                flags=flags + ("FFTW_DESTROY_INPUT",),
+                                threads=self.threads)
+        _save_wisdom(wisdom_file)
+        self._real[...] = 0.0
+
+        # --- site <-> grid maps
+        gi = layer.grid_index
+        n1, n2 = layer.grid_shape
+        rowmajor = (self.n_sites == n1 * n2
+                    and np.array_equal(gi[:, 0], np.arange(self.n_sites) // n2)
+                    and np.array_equal(gi[:, 1], np.arange(self.n_sites) % n2))
+        self._box = (n1, n2) if rowmajor else None
+        self._flat = None if rowmajor else (gi[:, 0] * m2 + gi[:, 1]).astype(np.intp)
+        th = float(layer.theta)
+        self._rot = None if th == 0.0 else (math.cos(th), math.sin(th))
+
+        # --- kernel (cached on disk if asked)
+        kernel = self._load_or_build_kernel(cache_dir)
+        self.kernel = kernel
+        self.kernel.flags.writeable = False
+        # normalised, repeated for the interleaved float view of complex arrays
+        norm = 1.0 / (m1 * m2)
+        self._k = self._interleave(kernel, norm)
+        lo, hi = _sym_eigvals(*kernel)
+        self._eig_min = float(lo.min())
+        self._eig_max = float(hi.max())
+        if not self._eig_min > 0:
+            if self.periodic:
+                raise ValueError(
+                    "layer, material: the periodic lattice kernel is not positive "
+                    f"definite (smallest eigenvalue {self._eig_min:.3e} m/N); check "
+                    "k0_compliance and the geometry")
+        if self.periodic:
+            self._inverse = np.array(_sym_inverse(*kernel))
+        else:
+            # circulant embedding, eigenvalues floored positive: the CG preconditioner
+            # and the approximate mass weighting of open patches
+            self._inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
+        self._kinv = self._interleave(self._inverse, norm)
+        self._precond_cache = (None, None)
+        self.kernel_build_seconds = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ building
+    def _cache_key(self):
+        lay = self.layer
+        params = {
+            "version": _KERNEL_VERSION,
+            "domain": "periodic" if self.periodic else "open",
+            "grid_shape": [int(s) for s in lay.grid_shape],
+            "fft_shape": list(self.fft_shape),
+            "grid_matrix": np.asarray(lay.grid_matrix).astype(int).tolist(),
+            "spacing": repr(float(lay.spacing)),
+            "shear_modulus": repr(float(self.material.shear_modulus)),
+            "poisson": repr(float(self.material.poisson)),
+            "thickness": repr(float(self.material.thickness)),
+            "radius": repr(self.radius),
+            "k0_compliance": repr(self.k0_compliance),
+            "eta": repr(self.eta),
+        }
+        text = json.dumps(params, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def _load_or_build_kernel(self, cache_dir):
+        m1, m2 = self.fft_shape
+        shape = (3, m1, m2 // 2 + 1)
+        path = None
+        if cache_dir is not None:
+            path = os.path.join(os.fspath(cache_dir), f"kernel-{self._cache_key()}.npy")
+            if os.path.exists(path):
+                kernel = np.load(path)
+                if kernel.shape == shape and kernel.dtype == np.float64:
+                    return kernel
+        kernel = self._build_periodic() if self.periodic else self._build_open()
+        if path is not None:
+            _atomic_write(path, lambda fh: np.save(fh, kernel))
+        return kernel
+
+    def _build_periodic(self):
+        mat = self.material
+        k = self.layer.grid_wavevectors(half=True)              # (d1, H, 2), own frame
+        thick = mat.thickness
+        K = greens.lattice_kernel(k, self.layer.spacing, thick, mat.shear_modulus,
+                                  mat.poisson, self.radius,
+                                  k0_compliance=self.k0_compliance, eta=self.eta)
+        return np.ascontiguousarray(np.stack([K[..., 0, 0], K[..., 0, 1], K[..., 1, 1]]))
+
+    def _build_open(self):
+        kpad = open_kernel_grid(self.layer.grid_shape, self.fft_shape, self.layer.spacing,
+                                self.material, self.radius)
+        out = np.empty((3,) + self._spec.shape[1:])
+        # transform through the operator's own plan: (xx, xy), then (yy, .)
+        self._real[0] = kpad[0]
+        self._real[1] = kpad[1]
+        self._fwd.execute()
+        out[0] = self._spec[0].real
+        out[1] = self._spec[1].real
+        imag = max(np.abs(self._spec[0].imag).max(), np.abs(self._spec[1].imag).max())
+        self._real[0] = kpad[2]
+        self._fwd.execute()
+        out[2] = self._spec[0].real
+        imag = max(imag, np.abs(self._spec[0].imag).max())
+        self._real[...] = 0.0
+        # Kpad is even (n -> -n mod M), so its DFT is real up to rounding.
+        assert imag <= 1e-9 * np.abs(out).max(), imag
+        return out
+
+    @staticmethod
+    def _interleave(components, scale):
+        """Components (3, M1, H) -> (3, M1, 2H), each value twice (re, im), scaled."""
+        return np.ascontiguousarray(np.repeat(np.asarray(components) * scale, 2, axis=-1))
+
+    @staticmethod
+    def _clipped_inverse(kernel, floor):
+        xx, xy, yy = kernel
+        lo, _ = _sym_eigvals(xx, xy, yy)
+        # shift each bin by the amount its smallest eigenvalue is below the floor
+        shift = np.maximum(floor - lo, 0.0)
+        return np.array(_sym_inverse(xx + shift, xy, yy + shift))
+
+    # ------------------------------------------------------------------ hot path
+    def _scatter(self, f):
+        """Forces (N, 2), lab frame -> planned input buffer, lattice frame."""
+        buf = self._real
+        if self._rot is None:
+            f0, f1 = f[:, 0], f[:, 1]
+        else:                                    # R^T f
+            c, s = self._rot
+            f0 = c * f[:, 0] + s * f[:, 1]
+            f1 = c * f[:, 1] - s * f[:, 0]
+        if self._box is not None:
+            n1, n2 = self._box
+            buf[0, :n1, :n2] = f0.reshape(n1, n2)
+            buf[1, :n1, :n2] = f1.reshape(n1, n2)
+        else:
+            buf[0].reshape(-1)[self._flat] = f0
+            buf[1].reshape(-1)[self._flat] = f1
+
+    def _gather(self):
+        """Planned output buffer, lattice frame -> new (N, 2) array, lab frame."""
+        out = self._out
+        u = np.empty((self.n_sites, 2))
+        if self._box is not None:
+            n1, n2 = self._box
+            uv = u.reshape(n1, n2, 2)
+            uv[..., 0] = out[0, :n1, :n2]
+            uv[..., 1] = out[1, :n1, :n2]
+        else:
+            u[:, 0] = out[0].reshape(-1)[self._flat]
+            u[:, 1] = out[1].reshape(-1)[self._flat]
+        if self._rot is not None:                # R u
+            c, s = self._rot
+            u0 = u[:, 0].copy()
+            u[:, 0] *= c
+            u[:, 0] -= s * u[:, 1]
+            u[:, 1] *= c
+            u[:, 1] += s * u0
+        return u
+
+    def _multiply(self, k):
+        """prod = k . spec per bin (k: interleaved (3, M1, 2H) real components)."""
+        s0 = self._spec[0].view(np.float64)
+        s1 = self._spec[1].view(np.float64)
+        p0 = self._prod[0].view(np.float64)
+        p1 = self._prod[1].view(np.float64)
+        t = self._tmp.view(np.float64)
+        np.multiply(k[0], s0, out=p0)
+        np.multiply(k[1], s1, out=t)
+        np.add(p0, t, out=p0)
+        np.multiply(k[1], s0, out=p1)
+        np.multiply(k[2], s1, out=t)
+        np.add(p1, t, out=p1)
+
+    def _apply(self, k, f):
+        f = self._check_field("force", f)
+        self._scatter(f)
+        self._fwd.execute()
+        self._multiply(k)
+        self._bwd.execute()
+        return self._gather()
+
+    def _check_field(self, name, x):
+        x = np.asarray(x, dtype=np.float64)
+        if x.shape != (self.n_sites, 2):
+            raise ValueError(f"{name}: got shape {x.shape}; expected ({self.n_sites}, 2)")
+        return x
+
+    # ------------------------------------------------------------------ interface
+    def displacement(self, force) -> np.ndarray:
+        """Base displacements ``u = C f``, shape (N, 2), m, for forces (N, 2), N."""
+        return self._apply(self._k, force)
+
+    def force(self, displacement) -> np.ndarray:
+        """Forces ``f = K u`` (N, shape (N, 2)) that produce displacements u (m).
+
+        Periodic cells: exact, ``irfft2(K_hat^-1 . rfft2(u))``.  Open patches:
+        preconditioned conjugate gradients on ``C f = u`` to the relative residual
+        ``cg_rtol`` (``RuntimeError`` if ``cg_maxiter`` is exceeded).
+        """
+        u = self._check_field("displacement", displacement)
+        if self.periodic:
+            return self._apply(self._kinv, u)
+        return self._cg(u)
+
+    def _cg(self, b):
+        """Preconditioned CG for C x = b (lab frame, (N, 2) arrays)."""
+        bnorm = math.sqrt(float(np.vdot(b, b)))
+        if bnorm == 0.0:
+            return np.zeros_like(b)
+        tol = self.cg_rtol * bnorm
+        x = self._apply(self._kinv, b)         # initial guess: circulant inverse
+        r = b - self._apply(self._k, x)
+        z = self._apply(self._kinv, r)
+        p = z.copy()
+        rz = float(np.vdot(r, z))
+        for it in range(1, self.cg_maxiter + 1):
+            if math.sqrt(float(np.vdot(r, r))) <= tol:
+                self.last_cg_iterations = it - 1
+                return x
+            q = self._apply(self._k, p)
+            alpha = rz / float(np.vdot(p, q))
+            x += alpha * p
+            r -= alpha * q
+            z = self._apply(self._kinv, r)
+            rz_new = float(np.vdot(r, z))
+            p *= rz_new / rz
+            p += z
+            rz = rz_new
+        if math.sqrt(float(np.vdot(r, r))) <= tol:
+            self.last_cg_iterations = self.cg_maxiter
+            return x
+        raise RuntimeError(
+            f"cg_maxiter: the conjugate-gradient solve of C f = u did not reach "
+            f"cg_rtol={self.cg_rtol:g} in {self.cg_maxiter} iterations (relative residual "
+            f"{math.sqrt(float(np.vdot(r, r))) / bnorm:.3e})")
+
+    def energy(self, displacement) -> float:
+        """Elastic energy ``u.K.u / 2``, J, of displacements u (N, 2), m."""
+        u = self._check_field("displacement", displacement)
+        return 0.5 * float(np.vdot(u, self.force(u)))
+
+    def max_compliance(self) -> float:
+        """Largest eigenvalue of C, m/N.
+
+        Periodic: exact, the largest eigenvalue of ``K_hat`` over the bins.  Open:
+        Lanczos on :meth:`displacement` (as the dense substrate).
+        """
+        if self.periodic:
+            return self._eig_max
+        return largest_eigenvalue(self.displacement, self.n_sites)
+
+    def max_stiffness(self) -> float:
+        """Largest eigenvalue of K = C^-1, N/m.
+
+        Periodic: exact, ``1 / min eig K_hat``.  Open: Lanczos on :meth:`force`.
+        """
+        if self.periodic:
+            return 1.0 / self._eig_min
+        return largest_eigenvalue(self.force, self.n_sites)
+
+    def precondition(self, force, kbar: float) -> np.ndarray:
+        """Apply the Fourier mass-weighting ``P = [K + kbar I]^-1`` (MODEL 7).
+
+        Per bin ``P(k) = [K_hat(k)^-1 + kbar I]^-1`` (2 x 2), which at ``kbar = 0``
+        is the compliance itself.  Periodic cells: exact.  Open patches: an
+        approximation, the same formula on the padded circulant embedding of C
+        (eigenvalues floored at 1e-3 of the largest) restricted to the sites; it is
+        symmetric positive definite, which is all a preconditioner needs, but it is
+        not ``[C^-1 + kbar]^-1`` exactly.
+
+        Parameters
+        ----------
+        force : ndarray, shape (N, 2)
+            Residual forces, N.
+        kbar : float
+            Mean active pair stiffness k_bar, N/m (>= 0).
+
+        Returns
+        -------
+        ndarray, shape (N, 2)
+            m.
+        """
+        if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
+                and kbar >= 0):
+            raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
+        kbar = float(kbar)
+        key, kern = self._precond_cache
+        if key != kbar:
+            m1, m2 = self.fft_shape
+            inv = self._inverse
+            kern = self._interleave(np.array(_sym_inverse(inv[0] + kbar, inv[1],
+                                                          inv[2] + kbar)), 1.0 / (m1 * m2))
+            self._precond_cache = (kbar, kern)
+        return self._apply(kern, force)
+
+    def bare_transforms(self):
+        """Run the planned forward and backward transforms once, on the buffers.
+
+        For benchmarks: the transform work of one operator application without
+        scatter, multiply and gather (rfft2 and irfft2 of both components, one
+        batched call each).  The operator stays usable: the r2c transform preserves
+        its input and the c2r input is rewritten by every application.
+        """
+        self._fwd.execute()
+        self._bwd.execute()
+
+
+# ------------------------------------------------------------------ periodic dense
+def _reduce_into_cell(m, S):
+    """Lattice points m (P, 2) reduced into the cell parallelogram of S (exact ints)."""
+    S = np.asarray(S, dtype=np.int64)
+    det = int(S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0])
+    adj = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]], dtype=np.int64)
+    sign = 1 if det > 0 else -1
+    shift = ((m @ adj.T) * sign) // abs(det)          # floor(S^-1 m)
+    return m - shift @ S.T
+
+
+def periodic_dense_matrix(layer: Layer, material: Material, radius: float, *,
+                          cutoff: float | None = None) -> np.ndarray:
+    """Dense 2N x 2N compliance of a small periodic cell by a real-space image sum.
+
+    An independent route to the periodic operator (MODEL 4.3, for cross-checks):
+    ``C_ij = sum_t C(a (m_i - m_j + S t))`` over all images within ``cutoff``, with
+    the layer kernel :func:`greens.layer_real_space` at non-zero separations and
+    ``(c_self + Delta_C(0)) I`` at zero.  The cell is handled through its matrix S
+    alone (reduction into the cell parallelogram), not through the Smith-normal-form
+    grid.  Converges because the finite-layer kernel decays like ``exp(-0.739 r/h)``;
+    intended for thin layers (h of a few spacings) and cells of a few hundred sites.
+
+    Parameters
+    ----------
+    layer : Layer
+        A periodic layer (:meth:`Layer.cell`).
+    material : Material
+        Finite thickness required.
+    radius : float
+        Pillar radius R, m.
+    cutoff : float, optional
+        Image distance cutoff, m; default ``40 h / LAYER_DECAY_RATE`` (neglected tail
+        ~exp(-40) relative).
+
+    Returns
+    -------
+    ndarray, shape (2N, 2N)
+        Symmetric compliance, m/N, lab frame, interleaved site-major (row ``2 n + a``)
+        like :func:`fftpillar.substrate.dense_compliance_matrix`.
+    """
+    _check_layer(layer)
+    _check_material(material)
+    radius = _check_radius(radius, layer)
+    if not layer.periodic:
+        raise ValueError("layer: got an open patch; expected a periodic cell (Layer.cell)")
+    if material.half_space:
+        raise ValueError("material: got thickness = inf; expected a finite thickness (the "
+                         "image sum of the half-space kernel diverges)")
+    h, g, nu, a = material.thickness, material.shear_modulus, material.poisson, \
+        layer.spacing
+    rc = (40.0 * h / greens.LAYER_DECAY_RATE if cutoff is None
+          else _check_positive_option("cutoff", cutoff, " m"))
+    S = np.asarray(layer.cell, dtype=np.int64)
+    n = layer.n_sites
+    # classes of lattice points mod S, keyed by their reduced representative
+    reps = _reduce_into_cell(np.asarray(layer.indices, dtype=np.int64), S)
+    span = int(np.abs(reps).max()) + 1
+    base = 4 * span + 1
+
+    def code(mm):
+        return (mm[:, 0] + 2 * span) * base + (mm[:, 1] + 2 * span)
+
+    rep_codes = code(reps)
+    order = np.argsort(rep_codes)
+    if np.unique(rep_codes).size != n:
+        raise ValueError("layer: two sites reduce to the same point of the cell; "
+                         "expected one site per class")
+
+    def classify(mm):
+        cc = code(_reduce_into_cell(mm, S))
+        pos = np.searchsorted(rep_codes[order], cc)
+        return order[pos]
+
+    nmax = int(math.floor(rc / a))
+    i1, i2 = np.meshgrid(np.arange(-nmax, nmax + 1), np.arange(-nmax, nmax + 1),
+                         indexing="ij")
+    m = np.stack([i1.ravel(), i2.ravel()], axis=-1).astype(np.int64)
+    keep = (m[:, 0] ** 2 + m[:, 1] ** 2 > 0) & (a * a * (m[:, 0] ** 2 + m[:, 1] ** 2)
+                                               <= rc * rc)
+    m = m[keep]
+    c = greens.layer_real_space(a * m.astype(float), h, g, nu)     # (P, 2, 2)
+    kper = np.zeros((n, 2, 2))
+    np.add.at(kper, classify(m), c)
+    zero_class = classify(np.zeros((1, 2), dtype=np.int64))[0]
+    kper[zero_class] += _self_compliance(material, radius) * np.eye(2)
+    Rm = layer.rotation
+    kper = Rm @ kper @ Rm.T                                           # lab frame
+    idx = np.asarray(layer.indices, dtype=np.int64)
+    d = (idx[:, None, :] - idx[None, :, :]).reshape(-1, 2)
+    blocks = kper[classify(d)].reshape(n, n, 2, 2)
+    return np.ascontiguousarray(blocks.transpose(0, 2, 1, 3).reshape(2 * n, 2 * n))
+
+
+class PeriodicDenseSubstrate:
+    """Dense reference operator of a small periodic cell (cross-checks only).
+
+    The matrix of :func:`periodic_dense_matrix` (brute-force image sum),
+    Cholesky-factorised once; same interface as
+    :class:`~fftpillar.substrate.DenseSubstrate`.  Not registered as a mode.
+
+    Parameters
+    ----------
+    layer : Layer
+        A periodic layer.
+    material : Material
+        Finite thickness required.
+    radius : float
+        Pillar radius R, m.
+    cutoff : float, optional
+        Image cutoff, m (see :func:`periodic_dense_matrix`).
+    """
+
+    mode = "periodic-dense"
+
+    def __init__(self, layer: Layer, material: Material, *, radius: float,
+                 cutoff: float | None = None):
+        self.layer = layer
+        self.material = material
+        self.radius = float(radius)
+        self.n_sites = layer.n_sites
+        self.matrix = periodic_dense_matrix(layer, material, radius, cutoff=cutoff)
+        self._factor = scipy.linalg.cho_factor(self.matrix, lower=False,
+                                               check_finite=False)
+
+    def _field(self, name, x):
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_sites, 2):
+            raise ValueError(f"{name}: got shape {x.shape}; expected ({self.n_sites}, 2)")
+        return x.reshape(-1)
+
+    def displacement(self, force) -> np.ndarray:
+        """``u = C f``, (N, 2), m."""
+        return (self.matrix @ self._field("force", force)).reshape(-1, 2)
+
+    def force(self, displacement) -> np.ndarray:
+        """``f = K u``, (N, 2), N."""
+        u = self._field("displacement", displacement)
+        return scipy.linalg.cho_solve(self._factor, u, check_finite=False).reshape(-1, 2)
+
+    def energy(self, displacement) -> float:
+        """``u.K.u / 2``, J."""
+        u = np.asarray(displacement, dtype=float)
+        return 0.5 * float(np.vdot(u, self.force(u)))
+
+    def max_compliance(self) -> float:
+        """Largest eigenvalue of C, m/N (exact, dense)."""
+        return float(np.linalg.eigvalsh(self.matrix)[-1])
+
+    def max_stiffness(self) -> float:
+        """Largest eigenvalue of K, N/m (exact, dense)."""
+        return 1.0 / float(np.linalg.eigvalsh(self.matrix)[0])
