@@ -79,8 +79,11 @@ _S_SMALL = 1e-10
 # Upper end of the Hankel quadrature in s = qh: the integrands decay like
 # s^2 exp(-2 s), which at s = 30 is 8e-24 of their O(1) size.
 _S_MAX_HANKEL = 30.0
-# Gauss-Legendre nodes per quadrature panel.
+# Gauss-Legendre nodes per quadrature panel, and the largest phase q*rho a panel
+# may span (panels are also no longer than 30/32 < 1 in s).  Measured against a
+# 40-node, pi-phase reference: rounding-level agreement up to 12 pi, 1e-11 at 16 pi.
 _GL_NODES = 24
+_PANEL_PHASE = 6.0 * math.pi
 # Maximum number of matrix elements formed at once in the vectorised loops
 # (bounds temporary memory to roughly 16 bytes x this x a few).
 _BLOCK = 1 << 21
@@ -405,25 +408,25 @@ def _hankel_difference(rho, h, g, nu):
 
     Returns ``(I0, I2)``, shape of rho, with
     ``I0 = int_0^inf (q dC_L + q dC_T)/2 J0(q rho) dq`` and
-    ``I2 = int_0^inf (q dC_L - q dC_T)/2 J2(q rho) dq`` (units m^2/N... per m, i.e.
-    ``Delta_C_ab(r) = [I0 delta_ab - I2 (2 rh_a rh_b - delta_ab)] / (2 pi)`` in m/N).
+    ``I2 = int_0^inf (q dC_L - q dC_T)/2 J2(q rho) dq``, both m/N, so that
+    ``Delta_C_ab(r) = [I0 delta_ab - I2 (2 rh_a rh_b - delta_ab)] / (2 pi)``.
 
     Composite Gauss-Legendre quadrature in s = qh on [0, 30] (the integrands are
     below 1e-23 beyond), 24 nodes per panel, panels no longer than 1 in s (the
     nearest complex singularity of the integrand is 0.739 from the real axis) and no
-    longer than 2 pi in phase q rho.  Radii are grouped by their panel count (a power
-    of two) so that each group shares one set of nodes.
+    longer than 6 pi in phase q rho.  Radii are grouped by their panel count (a
+    multiple of 32) so that each group shares one set of nodes.
     """
     rho = np.asarray(rho, dtype=float)
     flat = rho.ravel()
     i0 = np.empty_like(flat)
     i2 = np.empty_like(flat)
     t = flat / h                                      # rho in units of h
-    need = np.maximum(_S_MAX_HANKEL, _S_MAX_HANKEL * t / (2.0 * math.pi))
-    level = np.ceil(np.log2(np.maximum(need / 32.0, 1.0))).astype(int)
+    need = np.maximum(_S_MAX_HANKEL, _S_MAX_HANKEL * t / _PANEL_PHASE)
+    level = np.ceil(need / 32.0).astype(int)
     for lev in np.unique(level):
         idx = np.nonzero(level == lev)[0]
-        s, w = _gauss_panels(_S_MAX_HANKEL, 32 * 2 ** int(lev))
+        s, w = _gauss_panels(_S_MAX_HANKEL, 32 * int(lev))
         _, _, p_l, p_t = _layer_ratios(s, nu)
         # q dC / G-scaled integrand, dq = ds / h
         gl = -(1.0 - nu) * p_l / g

@@ -383,7 +383,7 @@ def test_lattice_kernel_halfspace_small_k():
 
 def test_bruteforce_cutoff_converged():
     """Raising the image cutoff by 25 % changes nothing at the 1e-13 level."""
-    h = 2 * A
+    h = 1.5 * A
     ks = _k_set(A)[:4]
     k1 = gr.lattice_kernel_bruteforce(ks, A, h, G, 0.5, R)
     k2 = gr.lattice_kernel_bruteforce(ks, A, h, G, 0.5, R, cutoff=1.25 * 40 * h / gr.LAYER_DECAY_RATE)
