@@ -1,0 +1,461 @@
+"""Results on disk: atomic writes, the curve CSV, fields, summary and checkpoints.
+
+Every file is written atomically: the bytes go to a temporary file in the same
+folder, which is flushed, fsync'ed and then renamed over the target with
+:func:`os.replace` (atomic on POSIX); the folder is fsync'ed after the rename.
+A reader therefore sees either the old file or the complete new one, never a
+partial one.
+
+Files of an output folder (written by ``fftpillar run``)
+--------------------------------------------------------
+``run.toml``
+    The exact bytes of the run file used.
+``curve.csv``
+    One row per increment, columns :data:`CURVE_COLUMNS`: ``index`` (0 is the
+    initial equilibrium at Y_0), ``drive`` (Y, m), ``shear_stress``,
+    ``substrate_shear_stress``, ``normal_stress`` (Pa), ``n_contacts``,
+    ``iterations``, ``residual`` (max nodal force imbalance, N) and ``converged``
+    (1/0).  Floats are written with ``repr`` (exact round trip), so two runs that
+    compute the same numbers give byte-identical files.  Wall times are not in
+    the CSV (they would differ between identical runs); they are in
+    ``fields.npz`` and ``summary.json``.
+``fields.npz``
+    Snapshots (:func:`write_fields`): ``snapshot_index`` (S,), ``snapshot_drive``
+    (S,), ``u`` (S, N, 2), ``v`` (S, M, 2), ``relative_shear`` (S, N) (m); the
+    reference positions ``top_positions`` (N, 2) and ``bottom_positions``
+    (M, 2) (m), ``direction`` (2,), ``radius``, ``top_spacing``,
+    ``bottom_spacing`` (m), ``theta`` (rad), ``lam``, ``periodic``, ``cell``
+    ((2, 2) cell vectors as columns in m, NaN if open); the per-increment
+    ``seconds`` and ``messages``; and ``metadata``, a JSON string.
+``summary.json``
+    Realised geometry, site counts, mode, versions, timings, friction stress,
+    status (:func:`write_json`).
+``checkpoint.npz``, ``checkpoint.prev.npz``
+    The last two checkpoints (:func:`write_checkpoint`).
+``snapshots/``
+    Snapshot files of a run in progress (gathered into ``fields.npz``; removed
+    when the run completes).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io as _io
+import json
+import math
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
+           "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
+           "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
+           "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT", "CHECKPOINT_PREV",
+           "OUTPUT_FILES", "SNAPSHOT_DIR"]
+
+CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
+                 "normal_stress", "n_contacts", "iterations", "residual", "converged")
+_INT_COLUMNS = ("index", "n_contacts", "iterations")
+_BOOL_COLUMNS = ("converged",)
+
+CHECKPOINT = "checkpoint.npz"
+CHECKPOINT_PREV = "checkpoint.prev.npz"
+SNAPSHOT_DIR = "snapshots"
+#: Files ``fftpillar run`` writes into an output folder (``--force`` removes them).
+OUTPUT_FILES = ("run.toml", "curve.csv", "fields.npz", "summary.json", CHECKPOINT,
+                CHECKPOINT_PREV)
+_CHECKPOINT_FORMAT = 1
+
+
+# ---------------------------------------------------------------- atomic writes
+def _umask() -> int:
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+_FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp makes 0600
+
+
+def _mkstemp(path: Path):
+    """A temporary file next to ``path`` with ordinary permissions: (fd, name)."""
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    with contextlib.suppress(OSError):
+        os.chmod(tmp, _FILE_MODE)
+    return fd, tmp
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_open(path, mode: str = "wb"):
+    """Open a temporary file next to ``path``; on success it replaces ``path``.
+
+    The temporary file is flushed and fsync'ed before :func:`os.replace`; on an
+    exception it is removed and ``path`` is left untouched.
+
+    Parameters
+    ----------
+    path : str or Path
+        Target file.
+    mode : {"wb", "w"}
+        Binary or text (UTF-8, ``\\n`` line ends).
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp = _mkstemp(path)
+    try:
+        if mode == "wb":
+            f = os.fdopen(fd, "wb")
+        elif mode == "w":
+            f = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        else:
+            os.close(fd)
+            raise ValueError(f"mode: got {mode!r}; expected 'wb' or 'w'")
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(folder)
+
+
+def write_bytes(path, data: bytes) -> None:
+    """Write bytes atomically."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+
+
+def write_text(path, text: str) -> None:
+    """Write UTF-8 text atomically."""
+    with atomic_open(path, "w") as f:
+        f.write(text)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return _jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None  # JSON has no inf/nan
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def write_json(path, obj) -> None:
+    """Write a JSON document atomically (non-finite floats become null)."""
+    write_text(path, json.dumps(_jsonable(obj), indent=2, sort_keys=False) + "\n")
+
+
+def write_npz(path, **arrays) -> None:
+    """Write an uncompressed ``.npz`` atomically (``allow_pickle``-free content)."""
+    buf = _io.BytesIO()
+    np.savez(buf, **arrays)
+    write_bytes(path, buf.getvalue())
+
+
+def read_summary(outdir) -> dict:
+    """The ``summary.json`` of an output folder."""
+    return json.loads((Path(outdir) / "summary.json").read_text())
+
+
+# ----------------------------------------------------------------------- curve
+def _fmt(name, x) -> str:
+    if name in _BOOL_COLUMNS:
+        return "1" if bool(x) else "0"
+    if name in _INT_COLUMNS:
+        return str(int(x))
+    return repr(float(x))
+
+
+def curve_text(curve: dict) -> str:
+    """CSV text of a curve (dict of equal-length sequences keyed by :data:`CURVE_COLUMNS`)."""
+    n = len(curve["index"])
+    cols = [curve[name] for name in CURVE_COLUMNS]
+    lines = [",".join(CURVE_COLUMNS)]
+    for k in range(n):
+        lines.append(",".join(_fmt(name, col[k]) for name, col in zip(CURVE_COLUMNS, cols)))
+    return "\n".join(lines) + "\n"
+
+
+def write_curve(path, curve: dict) -> None:
+    """Write ``curve.csv`` atomically (see :func:`curve_text`)."""
+    write_text(path, curve_text(curve))
+
+
+def read_curve(path) -> dict:
+    """Read a ``curve.csv`` into a dict of arrays (ints, floats, bools)."""
+    path = Path(path)
+    lines = path.read_text().splitlines()
+    if not lines:
+        raise ValueError(f"{path}: empty curve file")
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:] if line]
+    out = {}
+    for c, name in enumerate(header):
+        vals = [r[c] for r in rows]
+        if name in _BOOL_COLUMNS:
+            out[name] = np.array([v == "1" for v in vals], dtype=bool)
+        elif name in _INT_COLUMNS:
+            out[name] = np.array([int(v) for v in vals], dtype=np.int64)
+        else:
+            out[name] = np.array([float(v) for v in vals], dtype=float)
+    return out
+
+
+# ------------------------------------------------------------------ checkpoints
+class Checkpoint:
+    """A checkpoint read back from disk.
+
+    Attributes
+    ----------
+    index : int
+        Increment of the stored equilibrium.
+    u, v, f_top, f_bottom : ndarray
+        The equilibrium (see :class:`fftpillar.sliding.State`).
+    curve : dict
+        The curve up to and including ``index`` (keys :data:`CURVE_COLUMNS`),
+        plus ``seconds`` (float array) and ``messages`` (list of str).
+    meta : dict
+        Whatever was stored with it (``fingerprint``, site counts, ...).
+    path : Path
+        The file it came from.
+    warning : str or None
+        Set when the newest checkpoint was unreadable and the previous one was used.
+    """
+
+    def __init__(self, index, u, v, f_top, f_bottom, curve, meta, path, warning=None):
+        self.index, self.u, self.v = index, u, v
+        self.f_top, self.f_bottom = f_top, f_bottom
+        self.curve, self.meta, self.path, self.warning = curve, meta, path, warning
+
+    def state(self):
+        """The :class:`fftpillar.sliding.State` to resume from."""
+        from .sliding import State
+        return State(self.index, self.u, self.v, self.f_top, self.f_bottom)
+
+
+def write_checkpoint(outdir, state, curve: dict, *, meta: dict) -> Path:
+    """Write a checkpoint atomically, keeping the previous one.
+
+    The new checkpoint is written to a temporary file and fsync'ed; then the
+    current ``checkpoint.npz`` becomes ``checkpoint.prev.npz`` and the new file
+    becomes ``checkpoint.npz`` (two renames; a crash between them leaves the
+    previous checkpoint, which :func:`read_checkpoint` falls back to).
+
+    Parameters
+    ----------
+    outdir : Path
+        Output folder.
+    state : fftpillar.sliding.State
+        The last equilibrium.
+    curve : dict
+        The curve so far (keys :data:`CURVE_COLUMNS`, ``seconds``, ``messages``),
+        rows up to ``state.index``.
+    meta : dict
+        JSON-able metadata (must include ``fingerprint``).
+    """
+    outdir = Path(outdir)
+    arrays = {
+        "format": np.array(_CHECKPOINT_FORMAT),
+        "index": np.array(int(state.index)),
+        "u": np.asarray(state.u), "v": np.asarray(state.v),
+        "f_top": np.asarray(state.f_top), "f_bottom": np.asarray(state.f_bottom),
+        "meta": np.array(json.dumps(_jsonable(meta))),
+        "messages": np.array(list(curve.get("messages", [])), dtype=str),
+        "seconds": np.asarray(curve.get("seconds", []), dtype=float),
+    }
+    for name in CURVE_COLUMNS:
+        arrays["curve_" + name] = np.asarray(curve[name])
+    buf = _io.BytesIO()
+    np.savez(buf, **arrays)
+    target = outdir / CHECKPOINT
+    fd, tmp = _mkstemp(target)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        if target.exists():
+            os.replace(target, outdir / CHECKPOINT_PREV)
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(outdir)
+    return target
+
+
+def _load_checkpoint(path: Path) -> Checkpoint:
+    with np.load(path, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}  # reading every member checks its CRC
+    if int(data["format"]) != _CHECKPOINT_FORMAT:
+        raise ValueError(f"unknown checkpoint format {int(data['format'])}")
+    curve = {name: data["curve_" + name] for name in CURVE_COLUMNS}
+    curve["seconds"] = data["seconds"]
+    curve["messages"] = [str(m) for m in data["messages"]]
+    index = int(data["index"])
+    n = len(curve["index"])
+    if n and int(curve["index"][-1]) != index:
+        raise ValueError("curve and state disagree")
+    return Checkpoint(index, data["u"], data["v"], data["f_top"], data["f_bottom"],
+                      curve, json.loads(str(data["meta"])), path)
+
+
+def read_checkpoint(outdir) -> Checkpoint:
+    """Read the newest readable checkpoint of an output folder.
+
+    Tries ``checkpoint.npz``, then ``checkpoint.prev.npz`` (a truncated or
+    corrupt file fails the zip CRC check or the consistency checks).
+
+    Raises
+    ------
+    ValueError
+        When no readable checkpoint exists.
+    """
+    outdir = Path(outdir)
+    problems = []
+    for name in (CHECKPOINT, CHECKPOINT_PREV):
+        path = outdir / name
+        if not path.exists():
+            continue
+        try:
+            ck = _load_checkpoint(path)
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            problems.append(f"{name}: {' '.join(str(exc).split()) or type(exc).__name__}")
+            continue
+        if problems:
+            ck.warning = "; ".join(problems) + f"; resumed from {name}"
+        return ck
+    detail = f" ({'; '.join(problems)})" if problems else ""
+    raise ValueError(f"{outdir}: no readable checkpoint{detail}")
+
+
+# -------------------------------------------------------------------- snapshots
+def write_snapshot(outdir, index: int, drive: float, u, v, relative_shear) -> Path:
+    """Store the fields of one increment in ``outdir/snapshots/`` (atomically)."""
+    folder = Path(outdir) / SNAPSHOT_DIR
+    folder.mkdir(exist_ok=True)
+    path = folder / f"{int(index):08d}.npz"
+    write_npz(path, index=np.array(int(index)), drive=np.array(float(drive)),
+              u=np.asarray(u), v=np.asarray(v),
+              relative_shear=np.asarray(relative_shear))
+    return path
+
+
+def read_snapshots(outdir, *, upto: int | None = None) -> dict:
+    """Snapshots stored in ``outdir/snapshots/``: ``{index: {drive, u, v, relative_shear}}``.
+
+    Files with an index above ``upto`` (increments after the resumed checkpoint)
+    and unreadable files are skipped.
+    """
+    folder = Path(outdir) / SNAPSHOT_DIR
+    out = {}
+    if not folder.is_dir():
+        return out
+    for path in sorted(folder.glob("*.npz")):
+        try:
+            index = int(path.stem)
+        except ValueError:
+            continue
+        if upto is not None and index > upto:
+            continue
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                out[index] = {k: z[k] for k in ("drive", "u", "v", "relative_shear")}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+            continue
+    return out
+
+
+def remove_snapshots(outdir) -> None:
+    """Delete the snapshot folder of a finished run."""
+    folder = Path(outdir) / SNAPSHOT_DIR
+    if folder.is_dir():
+        for p in folder.glob("*.npz"):
+            p.unlink()
+        with contextlib.suppress(OSError):
+            folder.rmdir()
+
+
+def write_fields(path, snapshots: dict, interface, *, seconds=(), messages=(),
+                 metadata: dict | None = None) -> None:
+    """Write ``fields.npz`` atomically.
+
+    Parameters
+    ----------
+    path : Path
+        Target file.
+    snapshots : dict
+        ``{index: {"drive", "u", "v", "relative_shear"}}``.
+    interface : fftpillar.lattice.Interface
+        Geometry (reference positions, spacings, cell).
+    seconds, messages : sequence
+        Per-increment wall time (s) and solver messages.
+    metadata : dict, optional
+        JSON-able run metadata (stored as the JSON string ``metadata``).
+    """
+    idx = sorted(snapshots)
+    n_t, n_b = interface.top.n_sites, interface.bottom.n_sites
+
+    def stack(key, shape):
+        if not idx:
+            return np.zeros((0,) + shape)
+        return np.stack([np.asarray(snapshots[k][key], dtype=float) for k in idx])
+
+    cell = interface.bottom.cell_vectors
+    write_npz(
+        path,
+        snapshot_index=np.array(idx, dtype=np.int64),
+        snapshot_drive=np.array([float(snapshots[k]["drive"]) for k in idx]),
+        u=stack("u", (n_t, 2)), v=stack("v", (n_b, 2)),
+        relative_shear=stack("relative_shear", (n_t,)),
+        top_positions=interface.top.positions, bottom_positions=interface.bottom.positions,
+        direction=np.asarray(interface.direction, dtype=float),
+        radius=np.array(float(interface.radius)),
+        top_spacing=np.array(float(interface.top.spacing)),
+        bottom_spacing=np.array(float(interface.bottom.spacing)),
+        theta=np.array(float(interface.theta)), lam=np.array(float(interface.lam)),
+        periodic=np.array(bool(interface.periodic)),
+        cell=np.full((2, 2), np.nan) if cell is None else np.asarray(cell, dtype=float),
+        seconds=np.asarray(seconds, dtype=float),
+        messages=np.array(list(messages), dtype=str),
+        metadata=np.array(json.dumps(_jsonable(metadata or {}))),
+    )
+
+
+def read_fields(path) -> dict:
+    """Read ``fields.npz`` into a dict of arrays (``metadata`` parsed from JSON)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "fields.npz"
+    with np.load(path, allow_pickle=False) as z:
+        out = {k: z[k] for k in z.files}
+    out["metadata"] = json.loads(str(out["metadata"]))
+    return out

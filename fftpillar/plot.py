@@ -1,0 +1,320 @@
+"""Figures of results: shear-stress curves, moire maps, animations, sweep plots.
+
+The only module of fftpillar that imports matplotlib.  It reads results from an
+output folder (``curve.csv``, ``fields.npz``, ``summary.json``; see
+:mod:`fftpillar.io`) and never runs the model.  Figures are drawn on
+:class:`matplotlib.figure.Figure` objects with the Agg canvas, so no pyplot
+state and no global backend switch are involved.
+
+Moire maps (MODEL section 8): the top pillars at their current positions
+``X + Y e_s + u``, coloured by the relative shear displacement to their
+interacting partner (``relative_shear``, 0 when there is none): black is the
+largest displacement along e_s, lighter red less.  Bottom pillars are drawn in
+light grey underneath.  Maps are rasterised with numpy (each pillar stamps a
+disc of pixels into an image shown with ``imshow``), which stays fast at 10^6
+pillars: the pixel size is chosen so that the image has about
+:data:`TARGET_PIXELS` pixels along its long side, down to one pixel per pillar.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import LinearSegmentedColormap
+from matplotlib.figure import Figure
+
+from . import io as fio
+
+__all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
+           "animate_moire", "plot_run", "plot_sweep"]
+
+#: Light red (small relative shear) -> red -> black (largest), as in the paper.
+MOIRE_CMAP = LinearSegmentedColormap.from_list(
+    "fftpillar_moire", ["#fde0dd", "#fb6a4a", "#cb181d", "#67000d", "#000000"])
+MOIRE_CMAP.set_bad("white")
+#: Pixels along the long side of a moire map (at most; at least one per pillar).
+TARGET_PIXELS = 900
+_BOTTOM_VALUE = -1.0  # marks bottom pillars in the raster
+
+
+def _new_figure(width=6.4, height=4.8):
+    fig = Figure(figsize=(width, height))
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _length_unit(span: float):
+    """(scale, label) for lengths of typical size ``span`` m."""
+    return (1e3, "mm") if span >= 5e-3 else (1e6, "µm")
+
+
+# --------------------------------------------------------------- rasterising
+def rasterize(points, values, *, pixel: float, radius: float, extent, image=None):
+    """Stamp discs of ``values`` at ``points`` into a pixel image.
+
+    Parameters
+    ----------
+    points : ndarray, shape (N, 2)
+        Disc centres, m.
+    values : ndarray, shape (N,)
+        Value of each disc.
+    pixel : float
+        Pixel size, m.
+    radius : float
+        Disc radius, m (at least the centre pixel is set).
+    extent : tuple of float
+        (x_min, x_max, y_min, y_max) of the image, m.
+    image : ndarray, optional
+        Image to draw into (default a new one filled with NaN).
+
+    Returns
+    -------
+    ndarray, shape (ny, nx)
+        ``image[iy, ix]``, row 0 at y_min (use ``origin="lower"``).
+    """
+    x0, x1, y0, y1 = extent
+    nx = max(1, int(math.ceil((x1 - x0) / pixel)))
+    ny = max(1, int(math.ceil((y1 - y0) / pixel)))
+    if image is None:
+        image = np.full((ny, nx), np.nan)
+    r_px = radius / pixel
+    n = int(math.floor(r_px))
+    d = np.arange(-n, n + 1)
+    dx, dy = np.meshgrid(d, d)
+    keep = dx**2 + dy**2 <= max(r_px, 0.5) ** 2
+    dx, dy = dx[keep], dy[keep]
+    pts = np.asarray(points, dtype=float)
+    ix = np.floor((pts[:, 0] - x0) / pixel).astype(np.int64)[:, None] + dx[None, :]
+    iy = np.floor((pts[:, 1] - y0) / pixel).astype(np.int64)[:, None] + dy[None, :]
+    vals = np.broadcast_to(np.asarray(values, dtype=float)[:, None], ix.shape)
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    image[iy[inside], ix[inside]] = vals[inside]
+    return image
+
+
+def _moire_frames(fields):
+    """Positions, values and a common extent/pixel for all snapshots."""
+    e_s = fields["direction"]
+    top, bot = fields["top_positions"], fields["bottom_positions"]
+    radius = float(fields["radius"])
+    frames = []
+    for k, idx in enumerate(fields["snapshot_index"]):
+        y = float(fields["snapshot_drive"][k])
+        x_top = top + y * e_s + fields["u"][k]
+        x_bot = bot + fields["v"][k]
+        frames.append((int(idx), y, x_top, x_bot, fields["relative_shear"][k]))
+    allpts = np.concatenate([np.concatenate([f[2] for f in frames]),
+                             np.concatenate([f[3] for f in frames])])
+    lo, hi = allpts.min(axis=0) - radius, allpts.max(axis=0) + radius
+    span = float(np.max(hi - lo))
+    a_t = float(fields["top_spacing"])
+    per_spacing = int(np.clip(round(TARGET_PIXELS / max(span / a_t, 1.0)), 1, 24))
+    pixel = a_t / per_spacing
+    extent = (float(lo[0]), float(lo[0] + math.ceil((hi[0] - lo[0]) / pixel) * pixel),
+              float(lo[1]), float(lo[1] + math.ceil((hi[1] - lo[1]) / pixel) * pixel))
+    vmax = max(float(np.max(fields["relative_shear"], initial=0.0)), 1e-300)
+    return frames, extent, pixel, radius, vmax
+
+
+def _draw_moire(fig, frame, extent, pixel, radius, vmax, unit):
+    idx, y, x_top, x_bot, rel = frame
+    img = rasterize(x_bot, np.full(len(x_bot), _BOTTOM_VALUE), pixel=pixel,
+                    radius=radius, extent=extent)
+    img = rasterize(x_top, rel, pixel=pixel, radius=radius, extent=extent, image=img)
+    scale, label = unit
+    rgba = MOIRE_CMAP(np.clip(np.nan_to_num(img, nan=0.0) / vmax, 0.0, 1.0))
+    rgba[img == _BOTTOM_VALUE] = (0.85, 0.85, 0.85, 1.0)
+    rgba[np.isnan(img)] = (1.0, 1.0, 1.0, 1.0)
+    ax = fig.add_subplot(1, 1, 1)
+    ext = [e * scale for e in extent]
+    ax.imshow(rgba, origin="lower", extent=ext, interpolation="nearest")
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    sm = ScalarMappable(norm=Normalize(0.0, vmax * scale), cmap=MOIRE_CMAP)
+    cb = fig.colorbar(sm, ax=ax)
+    cb.set_label(f"relative shear displacement ({label})")
+    ax.set_xlabel(f"x ({label})")
+    ax.set_ylabel(f"y ({label})")
+    ax.set_title(f"increment {idx}, Y = {y * scale:.4g} {label}")
+    ax.set_aspect("equal")
+    return ax
+
+
+# ------------------------------------------------------------------- figures
+def plot_curve(outdir, *, dpi: int = 150) -> Path:
+    """``shear_stress.png``: shear and normal stress vs drive, steady window shaded."""
+    outdir = Path(outdir)
+    curve = fio.read_curve(outdir / "curve.csv")
+    try:
+        summary = fio.read_summary(outdir)
+    except (OSError, ValueError):
+        summary = {}
+    y = curve["drive"]
+    scale, label = _length_unit(float(np.max(np.abs(y), initial=0.0)) or 1e-6)
+    fig = _new_figure(6.4, 6.0)
+    ax1 = fig.add_subplot(2, 1, 1)
+    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
+    ax1.plot(y * scale, curve["shear_stress"] / 1e3, "-", color="C3", lw=1.2)
+    ax2.plot(y * scale, curve["normal_stress"] / 1e3, "-", color="C0", lw=1.2)
+    bad = ~curve["converged"]
+    if bad.any():
+        ax1.plot(y[bad] * scale, curve["shear_stress"][bad] / 1e3, "kx",
+                 label="not converged")
+        ax1.legend(loc="best", fontsize="small")
+    window = summary.get("steady_window")
+    fs = summary.get("friction_stress")
+    if window:
+        for ax in (ax1, ax2):
+            ax.axvspan(window[0] * scale, window[1] * scale, color="0.9", zorder=0)
+    if fs is not None:
+        ax1.axhline(fs / 1e3, color="k", ls="--", lw=0.8,
+                    label=f"friction stress {fs / 1e3:.4g} kPa")
+        ax1.legend(loc="best", fontsize="small")
+    ax1.set_ylabel("shear stress (kPa)")
+    ax2.set_ylabel("normal stress (kPa)")
+    ax2.set_xlabel(f"displacement Y ({label})")
+    g = summary.get("geometry", {})
+    if g:
+        ax1.set_title(f"θ = {g.get('theta_deg', 0):.4g}°, λ = {g.get('lam', 1):.5g}, "
+                      f"{g.get('n_top')} over {g.get('n_bottom')} pillars, "
+                      f"{summary.get('mode')}", fontsize="medium")
+    fig.tight_layout()
+    path = outdir / "shear_stress.png"
+    _save(fig, path, dpi)
+    return path
+
+
+def _save(fig, path: Path, dpi: int) -> None:
+    # atomic: render to memory, then write
+    import io as _io
+    buf = _io.BytesIO()
+    fig.savefig(buf, format=path.suffix.lstrip("."), dpi=dpi)
+    fio.write_bytes(path, buf.getvalue())
+
+
+def _select(indices, wanted):
+    """Snapshot positions nearest to the wanted increments (negative: from the end)."""
+    indices = np.asarray(indices)
+    last = int(indices[-1])
+    out = []
+    for w in wanted:
+        target = last + 1 + w if w < 0 else w
+        k = int(np.argmin(np.abs(indices - target)))
+        if k not in out:
+            out.append(k)
+    return out
+
+
+def plot_moire(outdir, increments=None, *, dpi: int = 150) -> list[Path]:
+    """``moire_<increment>.png`` for chosen increments (default first, middle, last).
+
+    Parameters
+    ----------
+    outdir : Path
+        Output folder of a run.
+    increments : list of int, optional
+        Increments to draw; the nearest stored snapshot is used; negative values
+        count from the end (-1 the last increment).
+    """
+    outdir = Path(outdir)
+    fields = fio.read_fields(outdir / "fields.npz")
+    if len(fields["snapshot_index"]) == 0:
+        return []
+    frames, extent, pixel, radius, vmax = _moire_frames(fields)
+    n = len(frames)
+    picks = _select(fields["snapshot_index"], increments) if increments else sorted(
+        {0, n // 2, n - 1})
+    unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
+    paths = []
+    for k in picks:
+        fig = _new_figure(6.4, 5.4)
+        _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit)
+        fig.tight_layout()
+        path = outdir / f"moire_{frames[k][0]:06d}.png"
+        _save(fig, path, dpi)
+        paths.append(path)
+    return paths
+
+
+def animate_moire(outdir, *, dpi: int = 100, fps: int = 8) -> Path | None:
+    """``moire.gif`` over all snapshots, with matplotlib's pillow writer.
+
+    Returns None when the writer is not available.
+    """
+    from matplotlib import animation
+    if not animation.writers.is_available("pillow"):
+        return None
+    outdir = Path(outdir)
+    fields = fio.read_fields(outdir / "fields.npz")
+    if len(fields["snapshot_index"]) == 0:
+        return None
+    frames, extent, pixel, radius, vmax = _moire_frames(fields)
+    unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
+    fig = _new_figure(6.4, 5.4)
+    path = outdir / "moire.gif"
+    tmp = outdir / ".moire.gif.tmp.gif"
+    writer = animation.PillowWriter(fps=fps)
+    with writer.saving(fig, str(tmp), dpi):
+        for frame in frames:
+            fig.clear()
+            _draw_moire(fig, frame, extent, pixel, radius, vmax, unit)
+            writer.grab_frame()
+    fio.write_bytes(path, tmp.read_bytes())
+    tmp.unlink()
+    return path
+
+
+def plot_run(outdir, *, increments=None, animate: bool = False, dpi: int = 150) -> dict:
+    """All figures of a run folder; returns ``{"written": [paths], "notes": [str]}``."""
+    outdir = Path(outdir)
+    written, notes = [plot_curve(outdir, dpi=dpi)], []
+    if (outdir / "fields.npz").exists():
+        written += plot_moire(outdir, increments, dpi=dpi)
+        if animate:
+            gif = animate_moire(outdir)
+            if gif is None:
+                notes.append("no animation: matplotlib's pillow writer is not available")
+            else:
+                written.append(gif)
+    else:
+        notes.append("no fields.npz: moire maps skipped")
+    return {"written": written, "notes": notes}
+
+
+def plot_sweep(outdir, *, dpi: int = 150) -> Path:
+    """``friction_vs_normal.png`` from ``sweep.csv``: one line per theta (and lambda)."""
+    outdir = Path(outdir)
+    with open(outdir / "sweep.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    groups = {}
+    for r in rows:
+        if not r["friction_stress"] or not r["mean_normal_stress"]:
+            continue
+        key = (float(r["theta_deg"]), float(r["lam"]))
+        groups.setdefault(key, []).append((float(r["mean_normal_stress"]),
+                                           float(r["friction_stress"])))
+    lams = sorted({k[1] for k in groups})
+    styles = ["-", "--", ":", "-."]
+    fig = _new_figure()
+    ax = fig.add_subplot(1, 1, 1)
+    thetas = sorted({k[0] for k in groups})
+    for (theta, lam), pts in sorted(groups.items()):
+        pts.sort()
+        x, y = np.array(pts).T
+        label = f"θ = {theta:g}°" + (f", λ = {lam:g}" if len(lams) > 1 else "")
+        ax.plot(x / 1e3, y / 1e3, marker="o", ls=styles[lams.index(lam) % 4],
+                color=f"C{thetas.index(theta) % 10}", label=label)
+    ax.set_xlabel("normal stress (kPa)")
+    ax.set_ylabel("friction stress (kPa)")
+    if groups:
+        ax.legend(loc="best", fontsize="small")
+    ax.set_title("friction stress vs normal stress (mean over the steady window)",
+                 fontsize="medium")
+    fig.tight_layout()
+    path = outdir / "friction_vs_normal.png"
+    _save(fig, path, dpi)
+    return path
