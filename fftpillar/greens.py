@@ -47,6 +47,7 @@ P. P. Ewald, Ann. Phys. 369 (1921) 253 (lattice sums).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -392,9 +393,35 @@ def layer_tensor(qvec, thickness: float, shear_modulus: float,
 
 # ------------------------------------------------------- real space (Hankel) (4.2)
 
+@functools.lru_cache(maxsize=8)
+def _gauss_legendre(n):
+    """Gauss-Legendre nodes and weights on [-1, 1], accurate to ~1 ulp.
+
+    ``numpy.polynomial.legendre.leggauss`` weights carry relative errors up to 1e-13
+    (24 nodes), which bias oscillatory integrals by ~1e-15 of their scale; coherent
+    over the ~1e5 images of :func:`lattice_kernel_bruteforce` that is 1e-13.  Newton
+    refinement of the nodes and weights in extended precision removes it.
+    """
+    x0, _ = np.polynomial.legendre.leggauss(n)
+    x = x0.astype(np.longdouble)
+
+    def legendre(x):
+        p0, p1 = np.ones_like(x), x.copy()
+        for j in range(2, n + 1):
+            p0, p1 = p1, ((2 * j - 1) * x * p1 - (j - 1) * p0) / j
+        return p0, p1, n * (p0 - x * p1) / (1 - x * x)
+
+    for _ in range(4):
+        _, p1, dp = legendre(x)
+        x = x - p1 / dp
+    _, _, dp = legendre(x)
+    w = 2 / ((1 - x * x) * dp * dp)
+    return x.astype(float), w.astype(float)
+
+
 def _gauss_panels(s_max, n_panels):
     """Composite Gauss-Legendre nodes and weights on [0, s_max]."""
-    x, w = np.polynomial.legendre.leggauss(_GL_NODES)
+    x, w = _gauss_legendre(_GL_NODES)
     edges = np.linspace(0.0, s_max, n_panels + 1)
     half = 0.5 * np.diff(edges)
     mid = 0.5 * (edges[1:] + edges[:-1])

@@ -256,6 +256,14 @@ def test_real_space_near_and_far(nu):
     assert np.array_equal(gr.layer_real_space(v, math.inf, G, nu), gr.cerruti(v, G, nu))
 
 
+def test_gauss_legendre_rule_exact():
+    """The quadrature rule behind layer_real_space integrates x^(2j), j < n, to
+    ~1 ulp; numpy's leggauss misses by 2e-15 (enough to bias image sums)."""
+    x, w = gr._gauss_legendre(24)
+    err = max(abs(np.sum(w * x ** (2 * j)) - 2.0 / (2 * j + 1)) for j in range(24))
+    assert err < 3e-16
+
+
 def test_layer_tensor():
     rng = np.random.default_rng(2)
     qv = rng.normal(size=(20, 2)) * 1e4
@@ -313,10 +321,11 @@ def test_lattice_kernel_vs_bruteforce(nu, h_over_a):
     ks = _k_set(A)
     ke = gr.lattice_kernel(ks, A, h, G, nu, R)
     kb = gr.lattice_kernel_bruteforce(ks, A, h, G, nu, R)
-    # Ewald vs direct image sum (~1e5 images of an eps/(G h)-accurate kernel):
-    # measured ~1e-14; the required bound is 1e-10
+    # Ewald vs direct image sum (up to ~8e4 images of an eps/(G h)-accurate kernel):
+    # measured <= 1e-14.  The contract is 1e-10; 1e-12 is asserted so that a
+    # coherent quadrature bias (e.g. inexact Gauss weights gave 1e-13) is caught.
     err = np.abs(ke - kb).max(axis=(1, 2)) / np.abs(ke).max(axis=(1, 2))
-    assert err.max() <= 1e-10, err
+    assert err.max() <= 1e-12, err
 
 
 @pytest.mark.parametrize("h_over_a", [0.7, 20.0, math.inf])
