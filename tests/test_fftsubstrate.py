@@ -1,0 +1,421 @@
+"""Tests of the FFT substrate operators (open patches and periodic supercells).
+
+References: the dense open-patch matrix (DenseSubstrate), a plain numpy.fft
+implementation of the same convolution, and the brute-force real-space image sum of
+the periodic cell (periodic_dense_matrix, independent of the Ewald kernel and of the
+Smith-normal-form grid).  All randomness is seeded.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import fftpillar as fp
+from fftpillar import greens, substrate
+from fftpillar.fftsubstrate import (FFTSubstrate, PeriodicDenseSubstrate,
+                                    open_padded_shape, periodic_dense_matrix)
+from fftpillar.lattice import Layer
+from fftpillar.substrate import DenseSubstrate, Material
+
+A = 20e-6  # m, lattice spacing
+R = 5e-6  # m, pillar radius
+HP = 16e-6  # m, pillar height
+G = 0.67e6  # Pa
+HALF = Material(shear_modulus=G, poisson=0.5)
+THIN = Material(shear_modulus=G, poisson=0.5, thickness=A)  # brute-force sums converge
+
+
+def _rel(x, ref):
+    return float(np.abs(np.asarray(x) - ref).max() / np.abs(ref).max())
+
+
+def _forces(n, seed=0):
+    return np.random.default_rng(seed).standard_normal((n, 2)) * 1e-6  # N
+
+
+def _matrix(op):
+    """Dense matrix of an operator on (N, 2) arrays, interleaved like the substrates."""
+    n = op.n_sites
+    eye = np.eye(2 * n)
+    return np.stack([op.displacement(e.reshape(n, 2)).reshape(-1) for e in eye], axis=1)
+
+
+# ------------------------------------------------------------------ open patches
+_disc = np.hypot(*np.meshgrid(np.arange(11) - 5, np.arange(11) - 5, indexing="ij")) <= 5.2
+OPEN_CASES = {
+    "odd-7x6": dict(shape=(7, 6), theta=0.0, material=HALF, mask=None),
+    "even-8x9-rotated": dict(shape=(8, 9), theta=0.3, material=HALF, mask=None),
+    "layer-9x9-rotated": dict(shape=(9, 9), theta=-0.2,
+                              material=Material(shear_modulus=G, poisson=0.25,
+                                                thickness=3 * A), mask=None),
+    "masked-disc-rotated": dict(shape=(11, 11), theta=0.7, material=HALF, mask=_disc),
+    "masked-random": dict(shape=(10, 7), theta=0.1, material=HALF,
+                          mask=np.random.default_rng(3).random((10, 7)) > 0.3),
+    "line-1x6": dict(shape=(1, 6), theta=0.0, material=HALF, mask=None),
+}
+
+
+def _open(case):
+    c = OPEN_CASES[case]
+    layer = Layer.patch(c["shape"], A, c["theta"], mask=c["mask"])
+    return layer, c["material"]
+
+
+@pytest.mark.parametrize("case", sorted(OPEN_CASES))
+def test_open_patch_equals_dense(case):
+    # MODEL 4.4: the zero-padded convolution is the dense matvec exactly; only
+    # rounding differs (measured ~5e-16), the contract is 1e-12 relative.
+    layer, mat = _open(case)
+    dense = DenseSubstrate(layer, mat, radius=R)
+    fft = FFTSubstrate(layer, mat, radius=R)
+    f = _forces(layer.n_sites, seed=1)
+    assert _rel(fft.displacement(f), dense.displacement(f)) <= 1e-12
+    assert all(m % 2 == 0 and m >= 2 * n - 1
+               for m, n in zip(fft.fft_shape, layer.grid_shape))
+
+
+@pytest.mark.parametrize("case", ["even-8x9-rotated", "masked-disc-rotated",
+                                  "layer-9x9-rotated"])
+def test_open_force_round_trip_and_energy(case):
+    layer, mat = _open(case)
+    fft = FFTSubstrate(layer, mat, radius=R)
+    dense = DenseSubstrate(layer, mat, radius=R)
+    f = _forces(layer.n_sites, seed=2)
+    u = fft.displacement(f)
+    # CG stops at |C f - u|_2 <= 1e-12 |u|_2; cond(C) is ~10 here, so the force is
+    # accurate to ~1e-11 relative: 1e-9 leaves margin.
+    assert _rel(fft.force(u), f) <= 1e-9
+    assert _rel(fft.force(u), dense.force(u)) <= 1e-9
+    # energy u.K.u/2 = f.C.f/2 (quadratic form, same accuracy)
+    assert fft.energy(u) == pytest.approx(dense.energy(u), rel=1e-10)
+    assert fft.energy(u) == pytest.approx(0.5 * float(np.vdot(f, u)), rel=1e-10)
+    assert fft.energy(2 * u) == pytest.approx(4 * fft.energy(u), rel=1e-10)
+
+
+def test_open_cg_preconditioner_keeps_iterations_low():
+    # the restricted circulant inverse preconditions C well: ~15 iterations at 32x32
+    # (unpreconditioned CG needs ~50); a generous bound catches a broken preconditioner.
+    layer = Layer.patch((32, 32), A, 0.2)
+    fft = FFTSubstrate(layer, HALF, radius=R)
+    f = _forces(layer.n_sites, seed=4)
+    fft.force(fft.displacement(f))
+    assert fft.last_cg_iterations <= 30
+
+
+def _numpy_open_convolution(layer, mat, f):
+    """Second implementation: complex numpy FFT, kernel built in the lab frame."""
+    n1, n2 = layer.grid_shape
+    m1, m2 = 2 * n1, 2 * n2                      # any M_i >= 2 N_i - 1 works
+    kpad = np.zeros((m1, m2, 2, 2))
+    rot = layer.rotation
+    for i in range(-(n1 - 1), n1):
+        for j in range(-(n2 - 1), n2):
+            if i == 0 and j == 0:
+                kpad[0, 0] = substrate._self_compliance(mat, R) * np.eye(2)
+                continue
+            r = layer.spacing * rot @ np.array([i, j], dtype=float)
+            kpad[i % m1, j % m2] = substrate._pair_compliance(r, mat)
+    fpad = np.zeros((m1, m2, 2))
+    fpad[layer.grid_index[:, 0], layer.grid_index[:, 1]] = f
+    kh = np.fft.fft2(kpad, axes=(0, 1))
+    fh = np.fft.fft2(fpad, axes=(0, 1))
+    u = np.fft.ifft2(np.einsum("xyab,xyb->xya", kh, fh), axes=(0, 1)).real
+    return u[layer.grid_index[:, 0], layer.grid_index[:, 1]]
+
+
+@pytest.mark.parametrize("case", ["odd-7x6", "masked-disc-rotated", "layer-9x9-rotated"])
+def test_open_pyfftw_equals_plain_numpy_fft(case):
+    # Independent in padding size, FFT library, complex vs real transforms and frame
+    # (lab-frame kernel instead of rotating forces): agreement to rounding.
+    layer, mat = _open(case)
+    fft = FFTSubstrate(layer, mat, radius=R)
+    f = _forces(layer.n_sites, seed=5)
+    assert _rel(fft.displacement(f), _numpy_open_convolution(layer, mat, f)) <= 1e-12
+
+
+def test_open_extreme_eigenvalues_match_dense():
+    layer, mat = _open("even-8x9-rotated")
+    fft = FFTSubstrate(layer, mat, radius=R)
+    dense = DenseSubstrate(layer, mat, radius=R)
+    # both use the same Lanczos iteration (rtol 1e-6)
+    assert fft.max_compliance() == pytest.approx(dense.max_compliance(), rel=1e-5)
+    assert fft.max_stiffness() == pytest.approx(dense.max_stiffness(), rel=1e-5)
+
+
+def test_open_precondition_is_symmetric_positive():
+    # approximate P on open patches: must still be SPD (what a preconditioner needs)
+    layer, mat = _open("masked-disc-rotated")
+    fft = FFTSubstrate(layer, mat, radius=R)
+    x, y = _forces(layer.n_sites, 6), _forces(layer.n_sites, 7)
+    kbar = 10.0  # N/m
+    xPy = float(np.vdot(x, fft.precondition(y, kbar)))
+    yPx = float(np.vdot(y, fft.precondition(x, kbar)))
+    assert xPy == pytest.approx(yPx, rel=1e-12)
+    assert float(np.vdot(x, fft.precondition(x, kbar))) > 0
+
+
+def test_padded_shape_even_and_fast():
+    assert open_padded_shape((1, 45)) == (2, 90)
+    assert open_padded_shape((64, 1013)) == (128, 2048)   # 2025 is odd; 2048 next
+    for n in range(1, 300, 7):
+        (m,) = open_padded_shape((n,))[:1]
+        assert m % 2 == 0 and m >= 2 * n - 1
+
+
+# ------------------------------------------------------------------ periodic cells
+PERIODIC_CASES = {
+    "square-6x6": ((6, 6), 0.0),
+    "rect-5x4": ((5, 4), 0.0),                          # SNF grid 1 x 20
+    "tilted-3-2": ([[3, -2], [2, 3]], 0.4),             # SNF grid 1 x 13
+    "tilted-4-2": ([[4, -2], [2, 4]], -0.3),            # SNF grid 2 x 10
+}
+
+
+@pytest.fixture(scope="module", params=sorted(PERIODIC_CASES))
+def periodic_pair(request):
+    S, theta = PERIODIC_CASES[request.param]
+    layer = Layer.cell(S, A, theta)
+    return FFTSubstrate(layer, THIN, radius=R), PeriodicDenseSubstrate(layer, THIN,
+                                                                        radius=R)
+
+
+def test_periodic_equals_bruteforce_image_sum(periodic_pair):
+    # Ewald kernel on the SNF grid vs real-space image sum (h = a, cutoff 54 h, tail
+    # ~exp(-40)); both routes agree to ~1e-15 (measured), contract 1e-10.
+    fft, dense = periodic_pair
+    f = _forces(fft.n_sites, seed=8)
+    assert _rel(fft.displacement(f), dense.displacement(f)) <= 1e-10
+    u = dense.displacement(f)
+    assert _rel(fft.force(u), f) <= 1e-10
+    assert fft.energy(u) == pytest.approx(dense.energy(u), rel=1e-10)
+    assert fft.max_compliance() == pytest.approx(dense.max_compliance(), rel=1e-10)
+    assert fft.max_stiffness() == pytest.approx(dense.max_stiffness(), rel=1e-10)
+
+
+def test_periodic_full_matrix_equals_bruteforce(periodic_pair):
+    # the whole operator, column by column: the SNF site -> grid map and the
+    # wavevectors of the tilted cells equal the cell done by brute force
+    fft, dense = periodic_pair
+    M = _matrix(fft)
+    assert np.abs(M - dense.matrix).max() <= 1e-10 * np.abs(dense.matrix).max()
+    # symmetric (K_hat real, even) and positive definite
+    assert np.abs(M - M.T).max() <= 1e-14 * np.abs(M).max()
+    assert np.linalg.eigvalsh(0.5 * (M + M.T))[0] > 0
+
+
+def test_periodic_kernel_real_symmetric_positive_definite():
+    layer = Layer.cell([[5, -3], [3, 5]], A, 0.2)
+    fft = FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.3, thickness=50 * A),
+                       radius=R)
+    xx, xy, yy = fft.kernel
+    assert fft.kernel.dtype == np.float64 and np.all(np.isfinite(fft.kernel))
+    assert np.all(xx > 0) and np.all(yy > 0) and np.all(xx * yy - xy * xy > 0)
+    # K_hat even in k: equal to the Ewald kernel at -k
+    k = layer.grid_wavevectors(half=True)
+    minus = greens.lattice_kernel(-k, A, 50 * A, G, 0.3, R)
+    assert np.abs(minus[..., 0, 1] - xy).max() <= 1e-13 * np.abs(xx).max()
+
+
+@pytest.mark.parametrize("h_over_a", [5, 20, 80])
+def test_uniform_force_gives_layer_shear(h_over_a):
+    # MODEL 9: mean displacement per site -> F h / (G a^2) + O(1/(G a)).  The
+    # correction is c1/(G a) with c1 = 0.2844 independent of h (the layer terms
+    # beyond the simple shear decay like exp(-2 pi h / a)); check it is O(1) and
+    # the same for every h.
+    layer = Layer.cell((8, 8), A, 0.1)
+    fft = FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.5,
+                                       thickness=h_over_a * A), radius=R)
+    F = np.array([1e-6, -2e-6])
+    u = fft.displacement(np.tile(F, (layer.n_sites, 1)))
+    np.testing.assert_allclose(u, np.tile(u[0], (layer.n_sites, 1)), rtol=1e-13)
+    c1 = (u.mean(axis=0) / F - h_over_a * A / (G * A * A)) * G * A
+    np.testing.assert_allclose(c1, 0.28444017, rtol=1e-6)
+
+
+def test_translation_invariance_on_tilted_cell():
+    # shifting the forces by a lattice vector shifts the displacements (a cyclic
+    # shift of the SNF grid: nontrivial for a 2 x 10 tilted grid)
+    layer = Layer.cell([[4, -2], [2, 4]], A, 0.3)
+    fft = FFTSubstrate(layer, THIN, radius=R)
+    f = _forces(layer.n_sites, seed=9)
+    u = fft.displacement(f)
+    for t in ([1, 0], [0, 1], [3, -2]):
+        dest = layer.site_index(layer.indices + np.array(t))
+        fs = np.empty_like(f)
+        fs[dest] = f
+        us = fft.displacement(fs)
+        assert _rel(us[dest], u) <= 1e-13
+
+
+def test_periodic_half_space_needs_explicit_k0():
+    layer = Layer.cell((6, 6), A)
+    with pytest.raises(ValueError, match="k0_compliance"):
+        FFTSubstrate(layer, HALF, radius=R)
+    k0 = 1e-3 / (G * A * A)  # m/N: a 1 mm regularising layer
+    fft = FFTSubstrate(layer, HALF, radius=R, k0_compliance=k0)
+    assert fft.kernel[0, 0, 0] == k0 and fft.kernel[2, 0, 0] == k0
+    assert fft.kernel[1, 0, 0] == 0.0
+    u = fft.displacement(np.tile([1e-6, 0.0], (layer.n_sites, 1)))
+    np.testing.assert_allclose(u[:, 0], k0 * 1e-6, rtol=1e-13)
+
+
+def test_periodic_precondition_inverts_shifted_stiffness():
+    # P = [K + kbar]^-1 exactly on periodic cells; kbar = 0 gives C
+    layer = Layer.cell([[3, -2], [2, 3]], A, 0.4)
+    fft = FFTSubstrate(layer, THIN, radius=R)
+    u = _forces(layer.n_sites, seed=10) * 1e-2
+    kbar = 25.0  # N/m, of the order of k_sii
+    F = fft.force(u) + kbar * u
+    assert _rel(fft.precondition(F, kbar), u) <= 1e-12
+    assert _rel(fft.precondition(F, 0.0), fft.displacement(F)) <= 1e-14
+    with pytest.raises(ValueError, match="kbar"):
+        fft.precondition(F, -1.0)
+
+
+def test_periodic_dense_reference_converges_with_cutoff():
+    # the image sum itself: doubling a short cutoff changes it only by the tail
+    layer = Layer.cell((4, 4), A)
+    full = periodic_dense_matrix(layer, THIN, R)
+    short = periodic_dense_matrix(layer, THIN, R, cutoff=30 * A)
+    assert np.abs(full - short).max() <= 1e-8 * np.abs(full).max()
+    with pytest.raises(ValueError, match="thickness"):
+        periodic_dense_matrix(layer, HALF, R)
+    with pytest.raises(ValueError, match="layer"):
+        periodic_dense_matrix(Layer.patch((3, 3), A), THIN, R)
+
+
+# ------------------------------------------------------------------ pyfftw and options
+def test_options_do_not_change_results(tmp_path):
+    layer = Layer.patch((9, 8), A, 0.2)
+    f = _forces(layer.n_sites, seed=11)
+    ref = FFTSubstrate(layer, HALF, radius=R).displacement(f)
+    wisdom = tmp_path / "wisdom.json"
+    for opts in (dict(threads=2), dict(planner_effort="FFTW_ESTIMATE"),
+                 dict(wisdom_file=wisdom), dict(wisdom_file=wisdom, threads=1)):
+        u = FFTSubstrate(layer, HALF, radius=R, **opts).displacement(f)
+        assert _rel(u, ref) <= 1e-14
+    assert wisdom.exists() and wisdom.stat().st_size > 0
+
+
+def test_kernel_cache_round_trip(tmp_path):
+    layer = Layer.cell([[4, -2], [2, 4]], A)
+    a = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
+    files = sorted(tmp_path.glob("kernel-*.npy"))
+    assert len(files) == 1
+    b = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
+    assert np.array_equal(a.kernel, b.kernel)
+    # a different parameter is a different file; no temporary files left behind
+    FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.4, thickness=A), radius=R,
+                 cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("kernel-*.npy"))) == 2
+    assert not list(tmp_path.glob(".tmp-*"))
+    # open patches are cached too (keyed by the box, not the mask)
+    FFTSubstrate(Layer.patch((5, 5), A), HALF, radius=R, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("kernel-*.npy"))) == 3
+
+
+def test_repeated_application_reuses_buffers_without_leaking_state():
+    # the planned buffers are reused: results must not depend on the previous call
+    layer, mat = _open("masked-random")
+    fft = FFTSubstrate(layer, mat, radius=R)
+    f, g = _forces(layer.n_sites, 12), _forces(layer.n_sites, 13)
+    u1 = fft.displacement(f)
+    fft.displacement(g)
+    fft.force(u1)
+    assert np.array_equal(fft.displacement(f), u1)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(planner_effort="FFTW_FAST"), "planner_effort"),
+    (dict(threads=0), "threads"),
+    (dict(cg_rtol=0.0), "cg_rtol"),
+    (dict(cg_maxiter=0), "cg_maxiter"),
+    (dict(k0_compliance=1.0), "k0_compliance"),
+    (dict(eta=1e5), "eta"),
+])
+def test_invalid_options_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        FFTSubstrate(Layer.patch((3, 3), A), HALF, radius=R, **kwargs)
+
+
+def test_invalid_inputs_raise():
+    layer = Layer.patch((3, 3), A)
+    with pytest.raises(ValueError, match="radius"):
+        FFTSubstrate(layer, HALF, radius=-1.0)
+    with pytest.raises(ValueError, match="radius"):
+        FFTSubstrate(layer, HALF, radius=A)
+    with pytest.raises(ValueError, match="material"):
+        FFTSubstrate(layer, "PDMS", radius=R)
+    with pytest.raises(ValueError, match="k0_compliance"):
+        FFTSubstrate(Layer.cell((3, 3), A), THIN, radius=R, k0_compliance=1.0)
+    fft = FFTSubstrate(layer, HALF, radius=R)
+    with pytest.raises(ValueError, match="force"):
+        fft.displacement(np.zeros((8, 2)))
+    with pytest.raises(ValueError, match="displacement"):
+        fft.force(np.zeros((9, 3)))
+
+
+def test_make_substrate_fft_mode():
+    layer = Layer.patch((4, 5), A)
+    op = substrate.make_substrate(layer, HALF, radius=R, mode="fft", threads=1)
+    assert isinstance(op, FFTSubstrate) and op.mode == "fft"
+
+
+# ------------------------------------------------------------------ slides
+def test_open_slide_dense_equals_fft():
+    # same equilibria to solver tolerance: ftol = 1e-12 N on pair forces ~1e-6 N
+    # -> curves agree to ~1e-6 relative at worst (measured ~1e-9)
+    iface = fp.Interface.open((5, 5), (9, 9), A, radius=R, height=HP,
+                              theta=math.radians(5), lam=1.006)
+    law = fp.BeamLaw(h_c=8e-6)
+    relax = fp.Relaxation(ftol=1e-12)
+    drive = fp.Drive(travel=10e-6, step=2e-6)
+    dense = fp.slide(iface, law, HALF, drive, relaxation=relax, mode="dense")
+    fft = fp.slide(iface, law, HALF, drive, relaxation=relax, mode="fft")
+    assert dense.all_converged and fft.all_converged
+    np.testing.assert_allclose(fft.shear_stress, dense.shear_stress, rtol=1e-6)
+    np.testing.assert_allclose(fft.final.u, dense.final.u, rtol=1e-6,
+                               atol=1e-6 * np.abs(dense.final.u).max())
+
+
+def _periodic_interface():
+    if not hasattr(fp.Interface, "periodic"):
+        pytest.skip("Interface.periodic has not landed in fftpillar.lattice")
+    return fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5), lam=1.0,
+                                 max_sites=400, tol=1e-2)
+
+
+def test_periodic_slide_fft_equals_bruteforce_dense(monkeypatch):
+    # A short periodic slide (243 sites, theta ~ 5.2 deg) with mode="fft", and the
+    # same slide on the brute-force periodic dense operator (registered only here).
+    iface = _periodic_interface()
+    law = fp.BeamLaw(h_c=8e-6)
+    relax = fp.Relaxation(ftol=1e-12)
+    drive = fp.Drive(travel=4e-6, step=2e-6)
+    fft = fp.slide(iface, law, THIN, drive, relaxation=relax, mode="fft")
+    assert fft.all_converged and np.all(fft.n_contacts > 0)
+    monkeypatch.setitem(substrate.SUBSTRATE_MODES, "periodic-dense",
+                        PeriodicDenseSubstrate)
+    ref = fp.slide(iface, law, THIN, drive, relaxation=relax, mode="periodic-dense")
+    np.testing.assert_allclose(fft.shear_stress, ref.shear_stress, rtol=1e-6)
+
+
+# ------------------------------------------------------------------ slow
+@pytest.mark.slow
+def test_open_64x64_rotated_equals_dense():
+    layer = Layer.patch((64, 64), A, math.radians(15))
+    dense = DenseSubstrate(layer, HALF, radius=R)
+    fft = FFTSubstrate(layer, HALF, radius=R)
+    f = _forces(layer.n_sites, seed=14)
+    assert _rel(fft.displacement(f), dense.displacement(f)) <= 1e-12
+    assert _rel(fft.force(dense.displacement(f)), f) <= 1e-9
+
+
+@pytest.mark.slow
+def test_periodic_tilted_cell_thicker_layer_equals_bruteforce():
+    layer = Layer.cell([[7, -4], [4, 7]], A, 0.25)           # 65 sites, SNF 1 x 65
+    mat = Material(shear_modulus=G, poisson=0.3, thickness=3 * A)
+    fft = FFTSubstrate(layer, mat, radius=R)
+    dense = PeriodicDenseSubstrate(layer, mat, radius=R)
+    assert np.abs(_matrix(fft) - dense.matrix).max() <= 1e-10 * np.abs(dense.matrix).max()
