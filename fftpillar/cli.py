@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import itertools
 import json
 import math
@@ -597,26 +598,20 @@ def cmd_info(args) -> int:
           "PYFFTW_NUM_THREADS or [substrate] options = {threads = N})")
     print(f"FFTW planner effort: {effort}")
     cache = config.cache_dir()
-    wisdom, kernels = cache / "wisdom", cache / "kernels"
-    if ok:
-        import fftpillar.fftsubstrate as fs
-        for attr in ("cache_dir", "CACHE_DIR"):
-            val = getattr(fs, attr, None)
-            if val is not None:
-                cache = Path(val() if callable(val) else val)
-        for attr in ("wisdom_path", "WISDOM_PATH", "wisdom_file"):
-            val = getattr(fs, attr, None)
-            if val is not None:
-                wisdom = Path(val() if callable(val) else val)
-        for attr in ("kernel_cache_dir", "KERNEL_CACHE", "kernel_dir"):
-            val = getattr(fs, attr, None)
-            if val is not None:
-                kernels = Path(val() if callable(val) else val)
     env = os.environ.get(config.CACHE_ENV)
-    print(f"cache folder: {cache} ({'$' + config.CACHE_ENV if env else 'default; set $' + config.CACHE_ENV + ' to move it'})"
-          f"{'' if cache.exists() else ' [does not exist yet]'}")
-    print(f"  FFTW wisdom: {wisdom}{'' if wisdom.exists() else ' [none yet]'}")
-    print(f"  kernel cache: {kernels}{'' if kernels.exists() else ' [none yet]'}")
+    if cache is None:
+        print(f"cache: disabled (${config.CACHE_ENV}={env!r})")
+    else:
+        how = f"${config.CACHE_ENV}" if env else \
+            f"default; set ${config.CACHE_ENV} to move it, 'off' to disable"
+        print(f"cache folder: {cache} ({how})"
+              f"{'' if cache.exists() else ' [does not exist yet]'}")
+        kc, wp = config.kernel_cache_dir(), config.wisdom_path()
+        n_k = len(list(kc.glob("kernel-*.npy"))) if kc.is_dir() else 0
+        print(f"  FFT kernel cache: {kc} ({n_k} kernel(s); used by fft runs unless "
+              "[substrate] options sets cache_dir)")
+        print(f"  FFTW wisdom file: {wp} ({'exists' if wp.exists() else 'none yet'}; "
+              "used only when [substrate] options sets wisdom_file)")
     print(f"cpu count: {os.cpu_count()}")
     return 0
 
@@ -634,7 +629,7 @@ def _shrink(data: dict) -> dict:
         for k in ("max_sites", "tol", "repeat", "supercell"):
             g.pop(k, None)
         g["kind"] = "open"
-        g["top_shape"], g["bottom_shape"] = [21, 21], [31, 31]
+        g["top_shape"], g["bottom_shape"] = [17, 17], [25, 25]
     else:
         nb = int(np.prod(g["bottom_shape"]))
         nt = int(np.prod(g["top_shape"]))
@@ -659,7 +654,10 @@ def validate_case(spec, *, seed: int = 0) -> dict:
     small = config.from_dict(_shrink(spec.data), source=spec.source + " (shrunk)",
                              base_dir=spec.base_dir)
     iface = small.interface()
-    opts = dict(spec.substrate.options) if spec.substrate.mode == "fft" else {}
+    opts = spec.substrate_options() if spec.substrate.mode == "fft" else {}
+    if spec.substrate.mode != "fft":
+        kc = config.kernel_cache_dir()
+        opts = {} if kc is None else {"cache_dir": str(kc)}
     rng = np.random.default_rng(seed)
     report = {"n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
               "theta_deg": math.degrees(iface.theta), "lam": iface.lam}
@@ -676,14 +674,19 @@ def validate_case(spec, *, seed: int = 0) -> dict:
             report[f"{name}_force_rel"] = float(np.max(np.abs(fd - ff)) / np.max(np.abs(fd)))
         except (NotImplementedError, AttributeError):
             report[f"{name}_force_rel"] = None
-    drive = sliding.Drive(travel=small.drive.step or iface.bottom.spacing / 100,
-                          step=small.drive.step, start=small.drive.start)
+    # One relaxed increment (the equilibrium at Y_0, from rest) in both modes, to a
+    # tolerance 1e-4 of the default so that the solver tolerance does not hide the
+    # operator difference: both runs stop within ftol of the same equilibrium.
+    drive = sliding.Drive(travel=0.0, start=small.drive.start)
     results = {}
     for mode, o in (("dense", {}), ("fft", opts)):
         model = Model(iface, small.law, small.material, bottom_material=small.bottom_material,
                       mode=mode, substrate_options=o or None)
-        res = sliding.collect(sliding.islide(model, drive, small.relaxation))
-        results[mode] = res
+        ftol = (small.relaxation.ftol or model.default_ftol()) * 1e-4
+        relax = dataclasses.replace(small.relaxation, ftol=ftol,
+                                    max_iter=max(small.relaxation.max_iter, 1_000_000))
+        results[mode] = sliding.collect(sliding.islide(model, drive, relax))
+    report["increment_ftol"] = ftol
     d, f = results["dense"], results["fft"]
     ud, uf = d.final.u, f.final.u
     vd, vf = d.final.v, f.final.v
@@ -717,7 +720,8 @@ def cmd_validate(args) -> int:
     for k, v in report.items():
         if k.endswith("_rel"):
             print(f"  {k:<30} {'n/a' if v is None else f'{v:.3e}'}")
-    print(f"  increment converged            {report['increment_converged']}")
+    print(f"  increment converged            {report['increment_converged']} "
+          f"(one increment relaxed to ftol = {report['increment_ftol']:.3g} N)")
     worst = max(v for k, v in report.items() if k.endswith("_rel") and v is not None)
     print(f"largest relative difference: {worst:.3e}")
     return 0 if worst < args.tol else 4

@@ -59,7 +59,7 @@ from .substrate import SUBSTRATE_MODES, Material
 
 __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
            "dumps", "fingerprint", "example_names", "example_path", "example_description",
-           "cache_dir", "CACHE_ENV", "TABLES", "REQUIRED_TABLES", "LAWS"]
+           "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES", "REQUIRED_TABLES", "LAWS"]
 
 #: Environment variable naming the cache folder (FFTW wisdom, lattice kernels).
 CACHE_ENV = "FFTPILLAR_CACHE"
@@ -67,15 +67,34 @@ CACHE_ENV = "FFTPILLAR_CACHE"
 LAWS = {"beam": contact.BeamLaw, "quartic": contact.QuarticLaw}
 
 
-def cache_dir() -> Path:
-    """Cache folder for FFTW wisdom and kernels: ``$FFTPILLAR_CACHE`` or ``~/.cache/fftpillar``.
+def cache_dir() -> Path | None:
+    """Cache folder: ``$FFTPILLAR_CACHE``, or ``~/.cache/fftpillar``; None when disabled.
 
-    The folder is not created here.
+    Setting ``FFTPILLAR_CACHE`` to ``off``, ``none`` or ``0`` disables caching.  The
+    folder is not created here.  Layout: ``kernels/`` holds the spectral kernels of
+    the FFT substrate (its ``cache_dir`` option, passed by :meth:`RunSpec.model`
+    unless the run file sets it); ``wisdom.json`` is the suggested FFTW wisdom file
+    (the substrate's ``wisdom_file`` option; not used unless set, because wisdom
+    changes FFTW plans and with them the last bits of results).
     """
     env = os.environ.get(CACHE_ENV)
+    if env is not None and env.strip().lower() in ("off", "none", "0", ""):
+        return None
     if env:
         return Path(env).expanduser()
     return Path.home() / ".cache" / "fftpillar"
+
+
+def kernel_cache_dir() -> Path | None:
+    """Folder of cached FFT substrate kernels (``cache_dir()/kernels``), or None."""
+    base = cache_dir()
+    return None if base is None else base / "kernels"
+
+
+def wisdom_path() -> Path | None:
+    """Suggested FFTW wisdom file (``cache_dir()/wisdom.json``), or None."""
+    base = cache_dir()
+    return None if base is None else base / "wisdom.json"
 
 
 # ------------------------------------------------------------------ run tables
@@ -290,9 +309,22 @@ class RunSpec:
         try:
             return Model(iface, self.law, self.material,
                          bottom_material=self.bottom_material, mode=self.substrate.mode,
-                         substrate_options=dict(self.substrate.options) or None)
+                         substrate_options=self.substrate_options() or None)
         except ValueError as exc:
             raise ValueError(f"{self.source}: {_one_line(exc)}") from None
+
+    def substrate_options(self) -> dict:
+        """Options for :func:`~fftpillar.substrate.make_substrate`.
+
+        ``[substrate] options`` as given; in FFT mode ``cache_dir`` defaults to
+        :func:`kernel_cache_dir` (when caching is enabled).
+        """
+        opts = dict(self.substrate.options)
+        if self.substrate.mode == "fft" and "cache_dir" not in opts:
+            kc = kernel_cache_dir()
+            if kc is not None:
+                opts["cache_dir"] = str(kc)
+        return opts
 
     def referenced_files(self) -> list[Path]:
         """Files the run file refers to (a quartic table CSV), resolved."""

@@ -1,0 +1,231 @@
+"""Run files: TOML -> run spec, one-line errors naming key and file, examples."""
+
+import math
+
+import numpy as np
+import pytest
+
+import fftpillar as fp
+from fftpillar import config
+
+TINY = """\
+description = "tiny test case"
+[geometry]
+kind = "open"
+spacing = 20e-6
+radius = 5e-6
+height = 16e-6
+theta_deg = 5.0
+lam = 1.006
+top_shape = [3, 3]
+bottom_shape = [6, 6]
+offset = [6e-6, 4e-6]
+[material]
+shear_modulus = 0.67e6
+poisson = 0.5
+[contact]
+law = "beam"
+h_c = 8e-6
+[drive]
+travel = 4e-6
+step = 0.5e-6
+"""
+
+# SYNTHETIC quartic coefficients (the paper's fits are not public): rows
+# [h_c_mm, p1, p2, p3, p4], chosen only to have one positive lobe.
+SYNTHETIC_TABLE = [[1.2, -0.001, 0.02, -0.15, 0.4], [3.6, -0.002, 0.03, -0.2, 0.6]]
+
+
+def write(tmp_path, text, name="case.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_tiny_maps_onto_library_objects(tmp_path):
+    spec = config.load(write(tmp_path, TINY))
+    assert spec.material == fp.Material(shear_modulus=0.67e6, poisson=0.5)
+    assert spec.material.half_space  # thickness omitted -> half-space default
+    assert spec.law == fp.BeamLaw(h_c=8e-6)
+    assert spec.drive == fp.Drive(travel=4e-6, step=0.5e-6)
+    assert spec.relaxation == fp.Relaxation()
+    assert spec.substrate.mode == "dense"
+    iface = spec.interface()
+    assert (iface.top.n_sites, iface.bottom.n_sites) == (9, 36)
+    assert iface.theta == pytest.approx(math.radians(5.0), rel=0, abs=1e-15)
+    assert iface.lam == 1.006
+    np.testing.assert_array_equal(iface.offset, [6e-6, 4e-6])
+
+
+def test_integers_accepted_for_floats_and_inf_thickness(tmp_path):
+    text = TINY.replace("poisson = 0.5", "poisson = 0\nthickness = inf")
+    spec = config.load(write(tmp_path, text))
+    assert spec.material.poisson == 0.0 and isinstance(spec.material.poisson, float)
+    assert math.isinf(spec.material.thickness)
+
+
+@pytest.mark.parametrize("edit, key", [
+    # unknown keys
+    (("[drive]", "[drive]\nspeed = 3"), "speed"),
+    (("[material]", "[material]\nyoung = 1e6"), "young"),
+    (('description = "tiny test case"', 'descr = "x"'), "descr"),
+    (("[drive]", "[drives]\nx = 1\n[drive]"), "drives"),
+    # wrong types
+    (("travel = 4e-6", 'travel = "4 um"'), "travel"),
+    (("top_shape = [3, 3]", "top_shape = [3.0, 3.0]"), "top_shape"),
+    (("top_shape = [3, 3]", "top_shape = [3, 3, 3]"), "top_shape"),
+    (("h_c = 8e-6", "h_c = true"), "h_c"),
+    (("[drive]", "[relaxation]\nmax_iter = 1e5\n[drive]"), "max_iter"),
+    (("[drive]", "[relaxation]\nftol = []\n[drive]"), "ftol"),
+    # missing required key
+    (("h_c = 8e-6", ""), "h_c"),
+    (('law = "beam"', ""), "law"),
+    (("top_shape = [3, 3]", ""), "top_shape"),
+    # bad values (rejected by the library, re-raised with file and table)
+    (("poisson = 0.5", "poisson = 0.7"), "poisson"),
+    (("travel = 4e-6", "travel = -1e-6"), "travel"),
+    (("h_c = 8e-6", "h_c = 20e-6"), "h_c"),
+    (('law = "beam"', 'law = "spring"'), "law"),
+    (("[drive]", '[substrate]\nmode = "gpu"\n[drive]'), "mode"),
+    (("[drive]", '[relaxation]\nsolver = "magic"\n[drive]'), "solver"),
+    (('kind = "open"', 'kind = "periodic"'), "top_shape"),
+    (("[material]", "tol = 1e-3\n[material]"), "tol"),
+    (("[drive]", "[output]\nsteady_window = [3e-6, 1e-6]\n[drive]"), "steady_window"),
+    (("[drive]", "[output]\nsnapshot_every = -1\n[drive]"), "snapshot_every"),
+])
+def test_malformed_run_files_give_one_line_errors_naming_key_and_file(tmp_path, edit, key):
+    old, new = edit
+    assert old in TINY
+    path = write(tmp_path, TINY.replace(old, new, 1))
+    with pytest.raises(ValueError) as info:
+        config.load(path)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert key in msg
+    assert str(path) in msg
+
+
+@pytest.mark.parametrize("table", ["geometry", "material", "contact", "drive"])
+def test_missing_required_table(tmp_path, table):
+    lines, skip = [], False
+    for line in TINY.splitlines():
+        if line.startswith("["):
+            skip = line == f"[{table}]"
+        if not skip:
+            lines.append(line)
+    path = write(tmp_path, "\n".join(lines))
+    with pytest.raises(ValueError, match=rf"{path}: \[{table}\]: missing required table"):
+        config.load(path)
+
+
+def test_invalid_toml_is_one_line(tmp_path):
+    path = write(tmp_path, TINY + "\nthis is not toml\n")
+    with pytest.raises(ValueError) as info:
+        config.load(path)
+    assert str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_quartic_table_inline_and_csv_relative_to_run_file(tmp_path):
+    rows = "[" + ", ".join(str(r) for r in SYNTHETIC_TABLE) + "]"
+    inline = TINY.replace('law = "beam"', f'law = "quartic"\ntable = {rows}')
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "fits.csv").write_text("# SYNTHETIC coefficients, for tests only\n"
+                                  "h_c_mm,p1,p2,p3,p4\n"
+                                  + "\n".join(",".join(map(str, r)) for r in SYNTHETIC_TABLE))
+    csv_case = TINY.replace('law = "beam"', 'law = "quartic"\ntable = "fits.csv"')
+    a = config.load(write(tmp_path, inline))
+    b = config.load(write(sub, csv_case))
+    np.testing.assert_array_equal(a.law.table, np.array(SYNTHETIC_TABLE))
+    np.testing.assert_array_equal(a.law.table, b.law.table)
+    assert b.referenced_files() == [sub / "fits.csv"]
+    # the fingerprint covers the table file
+    fp1 = config.fingerprint(b"x", b.referenced_files())
+    (sub / "fits.csv").write_text("1.2,0,0,0,1\n")
+    assert config.fingerprint(b"x", b.referenced_files()) != fp1
+
+
+def test_quartic_missing_csv_names_the_file(tmp_path):
+    text = TINY.replace('law = "beam"', 'law = "quartic"\ntable = "nope.csv"')
+    with pytest.raises(ValueError, match="table.*nope.csv"):
+        config.load(write(tmp_path, text))
+
+
+def test_beam_keys_rejected_for_quartic(tmp_path):
+    rows = "[" + ", ".join(str(r) for r in SYNTHETIC_TABLE) + "]"
+    text = TINY.replace('law = "beam"', f'law = "quartic"\ntable = {rows}\nlever_arm = 1e-6')
+    with pytest.raises(ValueError, match=r"\[contact\] lever_arm: unknown key"):
+        config.load(write(tmp_path, text))
+
+
+def test_dumps_round_trips(tmp_path):
+    for name in config.example_names():
+        spec = config.load(config.example_path(name))
+        again = config.loads(config.dumps(spec.data))
+        assert again.data == spec.data
+    spec = config.load(write(tmp_path, TINY))
+    assert config.loads(config.dumps(spec.data)).data == spec.data
+
+
+def test_examples_exist_load_and_build():
+    names = config.example_names()
+    for required in ("small", "paper-theta0", "paper-theta5", "paper-theta15", "periodic",
+                     "mm-5x5"):
+        assert required in names
+    counts = {"small": (196, 676), "paper-theta0": (1681, 3249),
+              "paper-theta5": (1681, 3249), "paper-theta15": (1681, 3249),
+              "mm-5x5": (1, 25)}
+    for name in names:
+        spec = config.load(config.example_path(name))
+        assert config.example_description(name)
+        if spec.geometry.kind == "open":
+            iface = spec.interface()
+            assert (iface.top.n_sites, iface.bottom.n_sites) == counts[name]
+    mm = config.load(config.example_path("mm-5x5")).interface()
+    np.testing.assert_allclose(mm.direction, [math.sqrt(0.5)] * 2)
+
+
+def test_open_examples_keep_the_top_patch_over_the_bottom():
+    """During the whole travel every top pillar stays inside the bottom patch."""
+    for name in config.example_names():
+        spec = config.load(config.example_path(name))
+        if spec.geometry.kind != "open":
+            continue
+        iface = spec.interface()
+        lo = iface.bottom.positions.min(axis=0) - iface.radius
+        hi = iface.bottom.positions.max(axis=0) + iface.radius
+        for y in (spec.drive.start, spec.drive.start + spec.drive.travel):
+            x = iface.top.positions + y * iface.direction
+            assert np.all(x >= lo) and np.all(x <= hi), name
+
+
+def test_periodic_example_builds_beyond_1e4_pillars():
+    if not callable(getattr(fp.Interface, "periodic", None)):
+        pytest.skip("Interface.periodic not available")
+    spec = config.load(config.example_path("periodic"))
+    iface = spec.interface()
+    assert iface.periodic
+    assert iface.top.n_sites + iface.bottom.n_sites > 10_000
+    assert abs(math.degrees(iface.theta) - 5.0) < 0.01
+    assert spec.material.thickness == 1e-3
+
+
+def test_cache_dir_env(monkeypatch, tmp_path):
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "c"))
+    assert config.cache_dir() == tmp_path / "c"
+    assert config.kernel_cache_dir() == tmp_path / "c" / "kernels"
+    monkeypatch.setenv(config.CACHE_ENV, "off")
+    assert config.cache_dir() is None and config.kernel_cache_dir() is None
+    monkeypatch.delenv(config.CACHE_ENV)
+    assert config.cache_dir().name == "fftpillar"
+
+
+def test_fft_mode_gets_the_kernel_cache_by_default(tmp_path, monkeypatch):
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path))
+    spec = config.load(config.example_path("paper-theta5"))
+    assert spec.substrate_options()["cache_dir"] == str(tmp_path / "kernels")
+    text = TINY + '[substrate]\nmode = "fft"\noptions = {threads = 1, cache_dir = "x"}\n'
+    spec = config.loads(text)
+    assert spec.substrate_options() == {"threads": 1, "cache_dir": "x"}
+    with pytest.raises(ValueError, match="options"):
+        config.loads(TINY + '[substrate]\nmode = "dense"\noptions = {threads = 1}\n')
