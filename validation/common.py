@@ -1,0 +1,224 @@
+"""Shared pieces of the validation studies: paper parameters, rows, figures, timing.
+
+Every study module ``validation/study_*.py`` exposes ``run(quick=False) -> Study``.
+A :class:`Study` holds the table rows (what was checked, the expectation or
+tolerance, the measured value, pass/fail), the figures it wrote under
+``validation/figures/``, a short interpretation and the numbers behind it (written
+as JSON under ``validation/results/``).  ``run_all.py`` only collects them.
+
+Units are SI inside (m, N, Pa, rad); tables quote micrometres, kPa and degrees.
+All randomness is seeded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import fftpillar as fp  # noqa: E402
+from fftpillar import relax as _relax  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+FIGURES = HERE / "figures"
+RESULTS = HERE / "results"
+
+# ----------------------------------------------------------- paper parameters
+A = 20e-6          # bottom lattice spacing a, m  [paper]
+R = 5e-6           # pillar radius, m              [paper]
+H_P = 16e-6        # pillar height h_p, m          [paper]
+H_C = 8e-6         # height of contact used when none is swept, m [our choice]
+LAM = 1.006        # lattice mismatch of the paper's main series
+G = 0.67e6         # shear modulus, Pa             [paper]
+NU = 0.5           # Poisson's ratio               [paper]
+SEED = 20260612    # every random draw in validation/ derives from this
+
+
+def material(thickness=math.inf, shear_modulus=G):
+    """PDMS substrate (half-space by default)."""
+    return fp.Material(shear_modulus=shear_modulus, poisson=NU, thickness=thickness)
+
+
+def rng(offset=0):
+    """A seeded generator (one stream per use site)."""
+    return np.random.default_rng(SEED + offset)
+
+
+# ------------------------------------------------------------ capabilities
+def have_fft() -> bool:
+    """True once fftpillar.fftsubstrate (mode='fft') is importable."""
+    try:
+        import fftpillar.fftsubstrate  # noqa: F401
+    except Exception:  # noqa: BLE001 - absent or half-written module
+        return False
+    return True
+
+
+def solvers() -> list:
+    """Solver names available in this checkout."""
+    return sorted(_relax.SOLVERS)
+
+
+def fast_relaxation(*, dense=False, **kw) -> fp.Relaxation:
+    """The fastest relaxation measured on this model.
+
+    FIRE 2.0 in compliance form.  With the FFT operators, with the Fourier pair
+    mass weighting (on the 41²/57² patch, θ = 5°: ~100 force evaluations per
+    a/25 increment, vs ~350 for Euler); with dense operators without it (the
+    weighting costs an eigen-decomposition and two dense products per call for
+    about the same iteration count).  Falls back to Euler where FIRE is absent.
+    """
+    solver = "fire" if "fire" in _relax.SOLVERS else "euler"
+    opts = dict(solver=solver, form="compliance")
+    import inspect
+    if "precondition" in inspect.signature(fp.Relaxation).parameters:
+        opts["precondition"] = kw.pop("precondition", "none" if dense else "pair")
+    opts.update(kw)
+    return fp.Relaxation(**opts)
+
+
+def open_interface(n_top, n_bottom, *, theta=0.0, lam=LAM, travel=0.0, spacing=A,
+                   radius=R, height=H_P, direction=(0.0, 1.0)):
+    """The paper's open set-up, top centre shifted back by half the travel.
+
+    The registry offset is the default (a/2, a/2) minus an integer number of
+    spacings along e_s, so that the top patch is centred over the bottom one in
+    the middle of the slide (same registry as the default; edge effects symmetric).
+    """
+    e = np.asarray(direction, float) / np.hypot(*direction)
+    back = spacing * round(0.5 * travel / spacing)
+    off = np.array([spacing / 2, spacing / 2]) - back * e
+    shape = lambda n: (n, n) if np.isscalar(n) else tuple(n)  # noqa: E731
+    return fp.Interface.open(shape(n_top), shape(n_bottom), spacing, radius=radius,
+                             height=height, theta=theta, lam=lam, offset=off,
+                             direction=direction)
+
+
+def steady_stats(res, window):
+    """Mean, std and peak-to-peak of tau over a drive window (m), Pa."""
+    sel = (res.drive >= window[0] - 1e-15) & (res.drive <= window[1] + 1e-15)
+    t = res.shear_stress[sel]
+    return {"mean": float(t.mean()), "std": float(t.std()),
+            "ptp": float(np.ptp(t)), "n": int(sel.sum()),
+            "sigma_n": float(res.normal_stress[sel].mean())}
+
+
+# ------------------------------------------------------------------ records
+@dataclass
+class Row:
+    """One line of a study table."""
+
+    check: str
+    expectation: str
+    measured: str
+    passed: bool | None  # None: informational (no pass/fail criterion)
+
+    @property
+    def verdict(self) -> str:
+        return {True: "pass", False: "**FAIL**", None: "info"}[self.passed]
+
+
+@dataclass
+class Study:
+    """What one study produced."""
+
+    key: str
+    title: str
+    rows: list = field(default_factory=list)
+    figures: list = field(default_factory=list)   # (relative path, caption)
+    text: str = ""
+    data: dict = field(default_factory=dict)
+    seconds: float = 0.0
+    notes: list = field(default_factory=list)
+
+    def row(self, check, expectation, measured, passed):
+        self.rows.append(Row(check, expectation, measured,
+                             None if passed is None else bool(passed)))
+
+    def figure(self, fig, name, caption, dpi=110):
+        FIGURES.mkdir(parents=True, exist_ok=True)
+        path = FIGURES / name
+        fig.savefig(path, dpi=dpi, bbox_inches="tight")
+        plt.close(fig)
+        self.figures.append((f"figures/{name}", caption))
+
+    def save(self):
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        out = {"key": self.key, "title": self.title, "seconds": self.seconds,
+               "rows": [r.__dict__ for r in self.rows], "figures": self.figures,
+               "notes": self.notes, "data": _jsonable(self.data)}
+        tmp = RESULTS / f".{self.key}.json.tmp"
+        tmp.write_text(json.dumps(out, indent=1))
+        os.replace(tmp, RESULTS / f"{self.key}.json")
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    return x
+
+
+class Timer:
+    """``with Timer() as t: ...; t.seconds``."""
+
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self.t0
+
+
+def log(msg):
+    """Progress to stderr (the studies print nothing else)."""
+    import sys
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def fmt(x, digits=3):
+    """Compact float."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return str(x)
+    return f"{x:.{digits}g}"
+
+
+def moire_map(ax, positions, values, *, vmax=None, s=6, title=None):
+    """Top pillars coloured by relative shear: black = largest along e_s, light red = less.
+
+    ``values`` in m (0 where no partner); the colour map runs from a light red
+    (0) to black (vmax) as in the paper's maps.
+    """
+    from matplotlib.colors import LinearSegmentedColormap
+    cmap = LinearSegmentedColormap.from_list("moire", ["#fde0dd", "#e34a33", "#67000d",
+                                                       "#000000"])
+    vmax = float(np.max(values)) if vmax is None else vmax
+    vmax = vmax if vmax > 0 else 1.0
+    sc = ax.scatter(positions[:, 0] * 1e3, positions[:, 1] * 1e3, c=np.asarray(values) * 1e6,
+                    cmap=cmap, vmin=0.0, vmax=vmax * 1e6, s=s, marker="s", linewidths=0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    if title:
+        ax.set_title(title, fontsize=9)
+    return sc
