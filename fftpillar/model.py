@@ -19,10 +19,31 @@ layers, i.e. ``u = C F_b``.  Two equivalent residuals are offered to the solvers
     ``u = C f`` one has ``K u = f``, so this residual *is* the force imbalance of the
     stiffness form; iterating on it is Euler preconditioned by C and needs only
     forward convolutions.
+
+Fast residuals
+--------------
+:meth:`Model.force_function` returns the residual of one increment as a closure
+``force_fn(x)`` for the solvers of :mod:`fftpillar.relax`.  It keeps a Verlet
+candidate list: all pairs closer than ``2R + skin`` when the list was built,
+rebuilt (with :func:`contact.find_pairs`, O(N)) only once some base has moved by
+more than ``skin / 2`` since; every pair within ``2R`` is then on the list, and
+its force is evaluated exactly as with a fresh search.  The list lives in the
+closure, so a relaxation depends only on its starting state (resumed slides are
+bit-identical).
+
+Mass weighting
+--------------
+:meth:`Model.preconditioner` gives the inverse mass of the Fourier-weighted
+solvers, ``P = [K + k I]^-1`` (stiffness form) or ``(I + k C)^-1 = K P``
+(compliance form), with ``k`` the mean active pair stiffness
+(:meth:`Model.mean_pair_stiffness`).  It uses the substrate's own
+``precondition`` where offered (FFT: a Fourier multiplier) and otherwise, for
+the dense reference, the eigen-decomposition of C.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,9 +52,13 @@ from . import contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
-__all__ = ["Model", "ContactState", "FORMS"]
+__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN"]
 
 FORMS = ("compliance", "stiffness")
+
+#: Default Verlet skin of :meth:`Model.force_function`, in units of the pillar
+#: radius R [choice, measured in benchmarks/bench_relax.py].
+DEFAULT_SKIN = 0.2
 
 
 @dataclass(frozen=True)
@@ -113,6 +138,8 @@ class Model:
         self._x_top = interface.top.positions
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
+        self._bounds = {}
+        self._eigen = {}
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -191,34 +218,204 @@ class Model:
         c = self.contact(u, v, drive, sense=sense)
         return self.stack(c.force_top, c.force_bottom) - restoring
 
-    def stable_step(self, form: str, *, coordination: int = 2) -> float:
+    def _bound(self, name):
+        """Cached spectral bounds of the substrates (eigen-solves are not free)."""
+        if name not in self._bounds:
+            if name == "c_max":
+                value = max(self.top.max_compliance(), self.bottom.max_compliance())
+            else:
+                value = max(self.top.max_stiffness(), self.bottom.max_stiffness())
+            self._bounds[name] = value
+        return self._bounds[name]
+
+    def stable_step(self, form: str, *, coordination: int = 2,
+                    k_bar: float | None = None) -> float:
         """A stable forward-Euler step for the residual of ``form``.
 
         The Jacobian of the residual is ``-(K + J_p)`` (stiffness form) or
         ``-(I + J_p C)`` (compliance form), with ``J_p`` the pair stiffness matrix.
-        Gershgorin bounds ``lambda_max(J_p) <= 2 z k_max`` for ``z`` pairs per
-        pillar and pair stiffness ``k_max``; the step returned is ``1/lambda`` with
-        lambda the resulting bound, half the forward-Euler stability limit.
+        Gershgorin bounds ``lambda_max(J_p) <= Lambda = 2 z k_max`` for ``z`` pairs
+        per pillar and pair stiffness ``k_max``; the step returned is ``1/lambda``
+        with lambda the resulting bound, half the forward-Euler stability limit.
+
+        With ``k_bar`` the bound is for the mass-weighted Jacobian of
+        :meth:`preconditioner` (either form, the two are similar matrices):
+        ``P (K + J_p)`` with ``P = [K + k_bar]^-1`` has generalised Rayleigh
+        quotients ``(t + Lambda) / (t + k_bar)`` at most, ``t >= 1 / c_max``, so
+        ``lambda <= max(1, (1 + Lambda c_max) / (1 + k_bar c_max))``
+        (``k_bar = 0`` is the plain compliance form).
 
         Parameters
         ----------
         form : {"compliance", "stiffness"}
         coordination : int, optional
             z, the largest number of partners of one pillar (2 for R <= a/4).
+        k_bar : float, optional
+            Stiffness of the mass weighting, N/m (see :meth:`preconditioner`).
 
         Returns
         -------
         float
-            m/N (stiffness form) or dimensionless (compliance form).
+            m/N (stiffness form) or dimensionless (compliance form, or with k_bar).
         """
+        if form not in FORMS:
+            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
         k_pair = 2.0 * coordination * contact.law_stiffness(self.law, self.pillars)
+        if k_bar is not None:
+            if not (math.isfinite(k_bar) and k_bar >= 0):
+                raise ValueError(f"k_bar: got {k_bar!r} N/m; expected >= 0")
+            c_sub = self._bound("c_max")
+            return 1.0 / max(1.0, (1.0 + k_pair * c_sub) / (1.0 + k_bar * c_sub))
         if form == "stiffness":
-            k_sub = max(self.top.max_stiffness(), self.bottom.max_stiffness())
-            return 1.0 / (k_sub + k_pair)
-        if form == "compliance":
-            c_sub = max(self.top.max_compliance(), self.bottom.max_compliance())
-            return 1.0 / (1.0 + k_pair * c_sub)
-        raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+            return 1.0 / (self._bound("k_max") + k_pair)
+        return 1.0 / (1.0 + k_pair * self._bound("c_max"))
+
+    # ------------------------------------------------------------ fast residual
+    def force_function(self, drive: float, *, form: str = "compliance",
+                       sense: int = 1, skin: float | None = None):
+        """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
+
+        Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
+        but the pair search runs only when needed: a Verlet candidate list of the
+        pairs within ``2R + skin`` is kept in the closure and rebuilt when some
+        base has moved by more than ``skin / 2`` since the last build.  A
+        non-finite state gives a non-finite residual on the offending nodes (so
+        the solver reports them) instead of an exception.
+
+        Parameters
+        ----------
+        drive : float
+            Drive Y, m.
+        form : {"compliance", "stiffness"}
+        sense : {1, -1}
+        skin : float, optional
+            Verlet skin, m (default ``DEFAULT_SKIN * R``); 0 searches at every call.
+
+        Returns
+        -------
+        callable
+            ``force_fn(x)``, x and F of shape (N+M, 2).  ``force_fn.stats`` counts
+            ``evaluations`` and ``builds``.
+        """
+        if form not in FORMS:
+            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        if sense not in (1, -1):
+            raise ValueError(f"sense: got {sense!r}; expected +1 or -1")
+        skin = DEFAULT_SKIN * self.interface.radius if skin is None else float(skin)
+        if not (math.isfinite(skin) and skin >= 0):
+            raise ValueError(f"skin: got {skin!r} m; expected a non-negative length")
+        e_s = np.asarray(self.interface.direction, dtype=float)
+        x_top0 = self._x_top + float(drive) * e_s
+        x_bot0 = self._x_bottom
+        bottom = self.interface.bottom
+        periodic = bottom.periodic
+        n_top, n_bot = self.n_top, self.n_bottom
+        law, pillars = self.law, self.pillars
+        cache = {}
+        stats = {"evaluations": 0, "builds": 0}
+
+        def force_fn(x):
+            stats["evaluations"] += 1
+            if form == "compliance":
+                uv = self.compliance(x)
+                restoring = x
+            else:
+                uv = x
+                restoring = self.stiffness(x)
+            x_top = x_top0 + uv[:n_top]
+            x_bot = x_bot0 + uv[n_top:]
+            if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
+                bad = ~np.isfinite(np.concatenate([x_top, x_bot])).all(axis=1)
+                out = -np.asarray(restoring, dtype=float)
+                out[bad] = np.nan
+                return out
+            if cache:
+                moved = max(_max_norm(x_top - cache["x_top"]),
+                            _max_norm(x_bot - cache["x_bot"]))
+            if not cache or moved > 0.5 * skin:
+                i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin)
+                cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
+                stats["builds"] += 1
+            i, j = cache["i"], cache["j"]
+            rel = x_top[i] - x_bot[j]
+            if periodic:
+                rel = bottom.minimum_image(rel)
+            pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
+            f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
+            return np.concatenate([f_top, f_bot], axis=0) - restoring
+
+        force_fn.stats = stats
+        return force_fn
+
+    def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
+        """Mean stiffness of the active pairs at (u, v; Y), N/m; 0 without contact.
+
+        The ``k_bar`` of the Fourier mass weighting (MODEL section 7), refreshed per
+        increment from the state the increment starts from.
+        """
+        pairs = self.contact(u, v, drive, sense=sense).pairs
+        k = pairs.stiffness[pairs.active]
+        return float(k.mean()) if k.size else 0.0
+
+    def preconditioner(self, form: str, k_bar: float):
+        """Inverse mass of the mass-weighted solvers, a callable on (N+M, 2) arrays.
+
+        Stiffness form (state u): ``P = [K + k_bar I]^-1``; compliance form (state
+        f = K u): ``(I + k_bar C)^-1 = K P``, the same dynamics mapped by C.  Both
+        are symmetric positive; ``k_bar = 0`` gives ``C`` and ``I`` (the plain
+        compliance form).  A substrate that offers ``precondition(force, k_bar)``
+        (applying ``[K(q) + k_bar I]^-1``) is used; the dense substrate is
+        diagonalised once (``C = Q diag(c) Q^T``).
+
+        Parameters
+        ----------
+        form : {"compliance", "stiffness"}
+        k_bar : float
+            N/m, >= 0.
+
+        Returns
+        -------
+        callable
+        """
+        if form not in FORMS:
+            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        if not (math.isfinite(k_bar) and k_bar >= 0):
+            raise ValueError(f"k_bar: got {k_bar!r} N/m; expected >= 0")
+        ops = [self._layer_preconditioner(sub, k_bar) for sub in (self.top, self.bottom)]
+        n = self.n_top
+
+        def apply_p(F):
+            return np.concatenate([ops[0](F[:n]), ops[1](F[n:])], axis=0)
+
+        if form == "stiffness":
+            return apply_p
+
+        def apply_kp(F):
+            out = apply_p(F)
+            out *= -k_bar
+            out += F
+            return out
+
+        return apply_kp
+
+    def _layer_preconditioner(self, sub, k_bar):
+        """``F -> [K + k_bar]^-1 F`` for one substrate."""
+        if hasattr(sub, "precondition"):
+            return lambda F: sub.precondition(F, k_bar)
+        key = id(sub)
+        if key not in self._eigen:
+            if not hasattr(sub, "matrix"):
+                raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
+                                 "precondition(force, k_bar); use precondition='none'")
+            c, Q = np.linalg.eigh(sub.matrix)
+            self._eigen[key] = (c, Q)
+        c, Q = self._eigen[key]
+        weight = c / (1.0 + k_bar * c)
+
+        def apply(F):
+            return (Q @ (weight * (Q.T @ F.reshape(-1)))).reshape(-1, 2)
+
+        return apply
 
     def default_ftol(self) -> float:
         """Default force tolerance, N: 1e-6 k_sii R (MODEL section 7)."""
@@ -258,3 +455,10 @@ class Model:
             "shear_force": shear_force,
             "normal_force": normal_force,
         }
+
+
+def _max_norm(d) -> float:
+    """Largest Euclidean norm of the rows of an (n, 2) array (0 if empty)."""
+    if d.shape[0] == 0:
+        return 0.0
+    return float(np.sqrt(np.einsum("na,na->n", d, d).max()))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RelaxResult", "euler", "node_norms", "SOLVERS"]
+__all__ = ["RelaxResult", "euler", "fire", "node_norms", "SOLVERS", "DEFAULT_SOLVER"]
 
 
 @dataclass(frozen=True)
@@ -65,6 +65,20 @@ def _check_finite_force(F, iteration):
     return None
 
 
+def _check_common(step, ftol, max_iter):
+    if not (np.isfinite(step) and step > 0):
+        raise ValueError(f"step: got {step!r}; expected a positive finite step")
+    if not (np.isfinite(ftol) and ftol > 0):
+        raise ValueError(f"ftol: got {ftol!r}; expected a positive finite tolerance")
+    if int(max_iter) != max_iter or max_iter < 0:
+        raise ValueError(f"max_iter: got {max_iter!r}; expected a non-negative integer")
+
+
+def _not_converged(it, residual, ftol):
+    return (f"not converged after {it} iterations "
+            f"(residual {residual:.3e} > ftol {ftol:.3e})")
+
+
 def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
           precondition=None) -> RelaxResult:
     """Overdamped forward Euler: ``x <- x + step * P(F(x))`` until ``max|F| <= ftol``.
@@ -94,12 +108,7 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     -------
     RelaxResult
     """
-    if not (np.isfinite(step) and step > 0):
-        raise ValueError(f"step: got {step!r}; expected a positive finite step")
-    if not (np.isfinite(ftol) and ftol > 0):
-        raise ValueError(f"ftol: got {ftol!r}; expected a positive finite tolerance")
-    if int(max_iter) != max_iter or max_iter < 0:
-        raise ValueError(f"max_iter: got {max_iter!r}; expected a non-negative integer")
+    _check_common(step, ftol, max_iter)
     x = np.array(x0, dtype=float, copy=True)
     it = 0
     while True:
@@ -112,10 +121,136 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             return RelaxResult(x, F, residual, it, True, "converged")
         if it >= max_iter:
             return RelaxResult(x, F, residual, it, False,
-                               f"not converged after {it} iterations "
-                               f"(residual {residual:.3e} > ftol {ftol:.3e})")
+                               _not_converged(it, residual, ftol))
         x += step * (F if precondition is None else precondition(F))
         it += 1
 
 
-SOLVERS = {"euler": euler}
+def _clip_per_node(dx, max_move):
+    """Scale each node's move down to at most ``max_move`` (in place); never globally."""
+    norms = node_norms(dx)
+    over = norms > max_move
+    if over.any():
+        dx[over] *= (max_move / norms[over])[:, None]
+    return dx
+
+
+def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
+         precondition=None, dt0_factor: float = 0.3, dt_max_factor: float = 10.0,
+         dt_min_factor: float = 0.02, n_delay: int = 20, f_inc: float = 1.1,
+         f_dec: float = 0.5, alpha0: float = 0.25, f_alpha: float = 0.99,
+         max_move: float | None = None) -> RelaxResult:
+    """FIRE 2.0 (fast inertial relaxation engine) with optional mass weighting.
+
+    Damped dynamics ``x'' = P F(x)`` with unit (or mass-weighted, inverse mass P)
+    masses, integrated by semi-implicit Euler, with the velocity mixed towards the
+    force direction and restarted whenever the power turns negative
+    (Bitzek et al., PRL 97, 170201 (2006); FIRE 2.0: Guenole et al., Comput. Mater.
+    Sci. 175, 109584 (2020), Algorithm 2 with the half step back).  Per iteration::
+
+        power = F . v
+        power > 0:  after n_delay such steps dt <- min(f_inc dt, dt_max),
+                    alpha <- f_alpha alpha
+        power <= 0: dt <- max(f_dec dt, dt_min) (not during the first n_delay
+                    iterations), alpha <- alpha0, x <- x - dt v / 2, v <- 0
+        v <- v + dt g,  g = P F
+        v <- (1 - alpha) v + alpha |v| g / |g|
+        x <- x + dt v   (the move clipped per node to max_move)
+
+    The mass weighting of Green's-function molecular dynamics is ``P = C`` (or
+    ``[K(q) + k I]^-1`` in Fourier space); any symmetric positive P leaves the
+    equilibrium unchanged.  The solver is deterministic: the same ``x0`` and
+    ``force_fn`` give bit-identical iterates.
+
+    Parameters
+    ----------
+    force_fn : callable
+        ``force_fn(x) -> F``, arrays of shape (n, 2).
+    x0 : ndarray, shape (n, 2)
+        Starting state (warm start), not modified.
+    step : float
+        Overdamped step scale ``1 / lambda_max`` of the (preconditioned) Jacobian of
+        ``-P F``, the same quantity as the Euler ``step``; the initial time step is
+        ``dt0 = dt0_factor * sqrt(step)``.
+    ftol : float
+        Absolute tolerance on ``max_n |F_n|`` (the unpreconditioned residual).
+    max_iter : int, optional
+        Iteration cap (one force evaluation per iteration, plus the first).
+    precondition : callable, optional
+        Inverse mass ``P(F)``, symmetric positive (default identity).
+    dt0_factor : float, optional
+        dt0 * sqrt(lambda_max) (0.3, MODEL section 7).
+    dt_max_factor, dt_min_factor : float, optional
+        dt_max = 10 dt0, dt_min = 0.02 dt0 (Guenole et al.).
+    n_delay : int, optional
+        N_delay, steps with positive power before dt may grow (20).
+    f_inc, f_dec : float, optional
+        Time-step growth and cut factors (1.1, 0.5).
+    alpha0, f_alpha : float, optional
+        alpha_start and its decay f_alpha (0.25, 0.99).
+    max_move : float, optional
+        Largest move of one node in one step, units of x (None: unlimited).
+        Clipping is per node: one fast node never freezes the others.
+
+    Returns
+    -------
+    RelaxResult
+    """
+    _check_common(step, ftol, max_iter)
+    if not (np.isfinite(dt0_factor) and dt0_factor > 0):
+        raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
+    if not 0 < dt_min_factor <= 1 <= dt_max_factor:
+        raise ValueError(f"dt_min_factor, dt_max_factor: got {dt_min_factor!r}, "
+                         f"{dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
+    if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
+        raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
+    dt0 = dt0_factor * float(np.sqrt(step))
+    dt_max, dt_min = dt_max_factor * dt0, dt_min_factor * dt0
+    x = np.array(x0, dtype=float, copy=True)
+    v = np.zeros_like(x)
+    dt, alpha, n_pos = dt0, alpha0, 0
+    it = 0
+    F = force_fn(x)
+    while True:
+        bad = _check_finite_force(F, it)
+        if bad:
+            return RelaxResult(x, F, float("nan"), it, False, bad)
+        residual = float(node_norms(F).max(initial=0.0))
+        if residual <= ftol:
+            return RelaxResult(x, F, residual, it, True, "converged")
+        if it >= max_iter:
+            return RelaxResult(x, F, residual, it, False,
+                               _not_converged(it, residual, ftol))
+        power = float(np.vdot(F, v))
+        if power > 0:
+            n_pos += 1
+            if n_pos > n_delay:
+                dt = min(dt * f_inc, dt_max)
+                alpha *= f_alpha
+        else:
+            n_pos = 0
+            if it >= n_delay:
+                dt = max(dt * f_dec, dt_min)
+                alpha = alpha0
+            if it > 0:
+                x -= (0.5 * dt) * v
+                v[:] = 0.0
+        g = F if precondition is None else precondition(F)
+        v += dt * g
+        g_norm = float(np.sqrt(np.vdot(g, g)))
+        if g_norm > 0:
+            v_norm = float(np.sqrt(np.vdot(v, v)))
+            v *= 1.0 - alpha
+            v += (alpha * v_norm / g_norm) * g
+        dx = dt * v
+        if max_move is not None:
+            _clip_per_node(dx, max_move)
+        x += dx
+        it += 1
+        F = force_fn(x)
+
+
+#: Solver used when none is named (chosen by benchmarks/bench_relax.py).
+DEFAULT_SOLVER = "fire"
+
+SOLVERS = {"euler": euler, "fire": fire}

@@ -10,6 +10,7 @@ Units: SI (m, N, Pa).
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from dataclasses import dataclass, field
@@ -19,7 +20,7 @@ import numpy as np
 from . import contact
 from .lattice import Interface
 from .model import FORMS, Model
-from .relax import SOLVERS
+from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
@@ -71,12 +72,19 @@ class Relaxation:
     Parameters
     ----------
     solver : str
-        A key of :data:`fftpillar.relax.SOLVERS` (``"euler"``: the paper's
-        overdamped forward Euler).
+        A key of :data:`fftpillar.relax.SOLVERS`: ``"euler"`` (the paper's
+        overdamped forward Euler) or ``"fire"`` (FIRE 2.0, the default, chosen by
+        ``benchmarks/bench_relax.py``).
     form : {"compliance", "stiffness"}
         Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
-        ``"euler"`` is the paper's scheme; ``"compliance"`` is the same dynamics
-        preconditioned by C.
+        ``"euler"`` and ``precondition="none"`` is the paper's scheme;
+        ``"compliance"`` is the same dynamics preconditioned by C (the mass
+        weighting of Green's-function MD) and needs only forward convolutions.
+    precondition : {"pair", "none"}
+        Mass weighting on top of the form: ``"pair"`` uses the Fourier inverse
+        mass ``[K(q) + k_bar I]^-1`` with k_bar the mean active pair stiffness at
+        the start of each increment (:meth:`Model.preconditioner`); ``"none"``
+        uses the form alone.
     ftol : float, optional
         Absolute tolerance on the largest nodal force imbalance, N; default
         1e-6 k_sii R.
@@ -86,15 +94,29 @@ class Relaxation:
         What to do after an increment that did not converge: record it (flagged)
         and go on, or record it and stop.  A non-finite residual always stops.
     step : float, optional
-        Solver step (Euler: mobility * dt); default from :meth:`Model.stable_step`.
+        Solver step scale (Euler: mobility * dt; FIRE: dt0^2 / dt0_factor^2);
+        default from :meth:`Model.stable_step` for each increment.
+    skin : float, optional
+        Verlet skin of the contact candidate list, m (default
+        ``model.DEFAULT_SKIN * R``; 0 searches pairs at every evaluation).
+    max_move : float, optional
+        FIRE's per-node cap on one step, m of base displacement (converted to N
+        in the compliance form by the punch stiffness); default R / 10.
+    options : dict, optional
+        Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
+        ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
     """
 
-    solver: str = "euler"
+    solver: str = DEFAULT_SOLVER
     form: str = "compliance"
     ftol: float | None = None  # N
     max_iter: int = 100_000
     on_fail: str = "continue"
     step: float | None = None
+    precondition: str = "pair"
+    skin: float | None = None  # m
+    max_move: float | None = None  # m
+    options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -111,6 +133,30 @@ class Relaxation:
         if self.step is not None and not (isinstance(self.step, (int, float))
                                           and math.isfinite(self.step) and self.step > 0):
             raise ValueError(f"step: got {self.step!r}; expected a positive step")
+        if self.precondition not in PRECONDITIONERS:
+            raise ValueError(f"precondition: got {self.precondition!r}; expected one of "
+                             f"{PRECONDITIONERS}")
+        if self.skin is not None and not (isinstance(self.skin, (int, float))
+                                          and math.isfinite(self.skin) and self.skin >= 0):
+            raise ValueError(f"skin: got {self.skin!r} m; expected a length >= 0")
+        if self.max_move is not None and not (
+                isinstance(self.max_move, (int, float)) and math.isfinite(self.max_move)
+                and self.max_move > 0):
+            raise ValueError(f"max_move: got {self.max_move!r} m; expected a positive "
+                             "length")
+        if not isinstance(self.options, dict):
+            raise ValueError(f"options: got {self.options!r}; expected a dict")
+        params = inspect.signature(SOLVERS[self.solver]).parameters
+        reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
+                    "max_move"}
+        for name in self.options:
+            if name not in params or name in reserved:
+                raise ValueError(f"options: got {name!r}; expected keyword parameters "
+                                 f"of the {self.solver!r} solver other than "
+                                 f"{sorted(reserved)}")
+
+
+PRECONDITIONERS = ("pair", "none")
 
 
 @dataclass(frozen=True)
@@ -272,7 +318,6 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     solver = SOLVERS[relaxation.solver]
     form = relaxation.form
     ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
-    step = model.stable_step(form) if relaxation.step is None else relaxation.step
     for k in range(state.index + 1, len(ys)):
         y = float(ys[k])
         sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
@@ -281,8 +326,22 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         else:
             x0 = model.stack(state.u, state.v)
         t0 = time.perf_counter()
-        res = solver(lambda x: model.residual(x, y, form=form, sense=sense), x0,
-                     step=step, ftol=ftol, max_iter=relaxation.max_iter)
+        # Everything adaptive is a function of the state this increment starts
+        # from (resumed slides are bit-identical to uninterrupted ones).
+        precondition, k_bar = None, None
+        if relaxation.precondition == "pair":
+            k_bar = 0.0
+            if np.isfinite(state.u).all() and np.isfinite(state.v).all():
+                k_bar = model.mean_pair_stiffness(state.u, state.v, y, sense=sense)
+            precondition = model.preconditioner(form, k_bar)
+        step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
+                else relaxation.step)
+        options = dict(relaxation.options)
+        if "max_move" in inspect.signature(solver).parameters:
+            options["max_move"] = _max_move(model, relaxation, form)
+        force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+        res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
+                     precondition=precondition, **options)
         if form == "compliance":
             f = res.x
             uv = model.compliance(f)
@@ -293,9 +352,16 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         u, v = model.split(uv)
         f_t, f_b = model.split(f)
         state = State(k, u, v, f_t, f_b)
-        c = model.contact(u, v, y, sense=sense)
-        obs = model.observables(c, f_t)
-        rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active, model.n_top)
+        if np.isfinite(uv).all() and np.isfinite(f).all():
+            c = model.contact(u, v, y, sense=sense)
+            obs = model.observables(c, f_t)
+            rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active,
+                                         model.n_top)
+        else:  # a non-finite state has no observables; the message names the node
+            obs = dict.fromkeys(("shear_stress", "substrate_shear_stress",
+                                 "normal_stress"), math.nan)
+            obs["n_contacts"] = 0
+            rel = np.zeros(model.n_top)
         yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
                         substrate_shear_stress=obs["substrate_shear_stress"],
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
@@ -306,6 +372,18 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
             return
         if not res.converged and relaxation.on_fail == "stop":
             return
+
+
+def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
+    """FIRE's per-node step cap in the units of the state (m, or N in compliance form)."""
+    move = 0.1 * model.interface.radius if relaxation.max_move is None \
+        else relaxation.max_move
+    if form == "compliance":
+        from .greens import punch_self_compliance
+        c = punch_self_compliance(model.interface.radius, model.material.shear_modulus,
+                                  model.material.poisson)
+        move = move / c
+    return move
 
 
 def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResult:

@@ -1,0 +1,161 @@
+"""Tests of the quasi-static driver: every solver reaches the reference equilibrium,
+increments warm-start and resume bit-identically, failures are reported."""
+
+import math
+
+import numpy as np
+import pytest
+
+import fftpillar as fp
+from fftpillar.model import Model
+from fftpillar.relax import SOLVERS
+from fftpillar.sliding import PRECONDITIONERS
+
+A = 20e-6  # m
+R = 5e-6  # m
+HP = 16e-6  # m
+LAW = fp.BeamLaw(h_c=8e-6)
+FTOL = 1e-13  # N; the pair forces below are ~1e-7 .. 1e-6 N
+
+# Every (solver, form, mass weighting) the driver offers.
+VARIANTS = [(s, f, p) for s in sorted(SOLVERS) for f in ("compliance", "stiffness")
+            for p in PRECONDITIONERS]
+
+
+def _open_model():
+    # theta = 5 deg, lam = 1.006 on a small open patch (half-space, dense reference)
+    iface = fp.Interface.open((5, 5), (9, 9), A, radius=R, height=HP,
+                              theta=math.radians(5), lam=1.006)
+    return Model(iface, LAW, fp.Material(), mode="dense")
+
+
+def _periodic_model():
+    # 4 x 4 aligned cell; the offset puts every top pillar in contact with one bottom
+    # pillar, loses it near Y = 0.3 a and regains it near 0.5 a (no drive sampled at
+    # exact tangency, where friction makes two equilibria).  A 0.1 mm layer (periodic
+    # cells need a finite thickness; thinner keeps the Euler reference fast).
+    iface = fp.Interface.periodic(A, radius=R, height=HP, theta=0.0, lam=1.0, repeat=4,
+                                  offset=(0.3 * A, 0.13 * A))
+    return Model(iface, LAW, fp.Material(thickness=1e-4), mode="fft")
+
+
+MODELS = {"open": _open_model, "periodic": _periodic_model}
+_CACHE = {}
+
+
+def _model(kind):
+    if kind not in _CACHE:
+        _CACHE[kind] = MODELS[kind]()
+    return _CACHE[kind]
+
+
+def _contact_sets(model, result_states, drives):
+    sets = []
+    for state, y in zip(result_states, drives):
+        c = model.contact(state.u, state.v, y)
+        act = c.pairs.active
+        sets.append(set(zip(c.i[act].tolist(), c.j[act].tolist())))
+    return sets
+
+
+def _run(model, relaxation, drive):
+    incs = list(fp.islide(model, drive, relaxation))
+    return incs
+
+
+def _reference(kind):
+    key = ("ref", kind)
+    if key not in _CACHE:
+        model = _model(kind)
+        drive = fp.Drive(travel=0.6 * A, step=0.1 * A)
+        rel = fp.Relaxation(solver="euler", form="stiffness", precondition="none",
+                            ftol=FTOL)
+        _CACHE[key] = (drive, _run(model, rel, drive))
+    return _CACHE[key]
+
+
+@pytest.mark.parametrize("kind", sorted(MODELS))
+def test_reference_slide_opens_and_closes_contacts(kind):
+    model = _model(kind)
+    drive, incs = _reference(kind)
+    assert all(inc.converged for inc in incs)
+    sets = _contact_sets(model, [inc.state for inc in incs], [inc.drive for inc in incs])
+    opened = any(b - a for a, b in zip(sets, sets[1:]))
+    closed = any(a - b for a, b in zip(sets, sets[1:]))
+    assert opened and closed and any(sets)
+
+
+@pytest.mark.parametrize("kind", sorted(MODELS))
+@pytest.mark.parametrize("solver, form, precondition", VARIANTS)
+def test_every_solver_reaches_the_euler_equilibrium(kind, solver, form, precondition):
+    model = _model(kind)
+    drive, ref = _reference(kind)
+    rel = fp.Relaxation(solver=solver, form=form, precondition=precondition, ftol=FTOL)
+    incs = _run(model, rel, drive)
+    assert len(incs) == len(ref) and all(inc.converged for inc in incs)
+    # Both end points have |F| <= ftol on every node; their distance is at most
+    # ~2 ftol / lambda_min(K + J_p) ~ 2e-13 N / 1e-2 N/m here (the softest mode of the
+    # 1 mm layer is stiffened by the contacts).  1e-10 m is 2e-5 R.
+    for a, b in zip(incs, ref):
+        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(a.state.v, b.state.v, rtol=0, atol=1e-10)
+        # tau sums N_top pair forces, each at a residual <= ftol: a few N ftol / A
+        tol = 4 * model.n_top * FTOL / model.interface.area
+        assert a.shear_stress == pytest.approx(b.shear_stress, rel=0, abs=tol)
+    assert _contact_sets(model, [i.state for i in incs], [i.drive for i in incs]) == \
+        _contact_sets(model, [i.state for i in ref], [i.drive for i in ref])
+
+
+@pytest.mark.parametrize("solver", sorted(SOLVERS))
+def test_resume_is_bit_identical(solver):
+    model = _model("periodic")
+    drive = fp.Drive(travel=0.5 * A, step=0.1 * A)
+    rel = fp.Relaxation(solver=solver)
+    full = list(fp.islide(model, drive, rel))
+    head = list(fp.islide(model, fp.Drive(travel=0.2 * A, step=0.1 * A), rel))
+    tail = list(fp.islide(model, drive, rel, state=head[-1].state))
+    assert [i.index for i in tail] == [i.index for i in full[len(head):]]
+    for a, b in zip(full, head + tail):
+        assert a.iterations == b.iterations
+        assert a.shear_stress == b.shear_stress
+        np.testing.assert_array_equal(a.state.u, b.state.u)
+        np.testing.assert_array_equal(a.state.f_bottom, b.state.f_bottom)
+
+
+def test_default_relaxation_is_the_measured_one():
+    rel = fp.Relaxation()
+    assert (rel.solver, rel.form, rel.precondition) == ("fire", "compliance", "pair")
+
+
+def test_iteration_cap_one_reports_every_solver_not_converged():
+    model = _model("open")
+    for solver in SOLVERS:
+        incs = list(fp.islide(model, fp.Drive(travel=0.2 * A, step=0.1 * A),
+                              fp.Relaxation(solver=solver, max_iter=1)))
+        assert all(not i.converged and i.iterations == 1 for i in incs)
+        assert all("not converged" in i.message for i in incs)
+
+
+def test_non_finite_state_stops_the_slide_naming_the_node():
+    model = _model("open")
+    nan_state = fp.State(-1, np.zeros((model.n_top, 2)), np.zeros((model.n_bottom, 2)),
+                         np.zeros((model.n_top, 2)), np.zeros((model.n_bottom, 2)))
+    nan_state.f_top[2, 0] = np.nan
+    incs = list(fp.islide(model, fp.Drive(travel=0.3 * A, step=0.1 * A),
+                          fp.Relaxation(precondition="none"), state=nan_state))
+    assert len(incs) == 1 and not incs[0].converged
+    assert "iteration 0" in incs[0].message and "node" in incs[0].message
+
+
+def test_relaxation_validation():
+    with pytest.raises(ValueError, match="precondition"):
+        fp.Relaxation(precondition="magic")
+    with pytest.raises(ValueError, match="skin"):
+        fp.Relaxation(skin=-1.0)
+    with pytest.raises(ValueError, match="max_move"):
+        fp.Relaxation(max_move=0.0)
+    with pytest.raises(ValueError, match="options"):
+        fp.Relaxation(solver="euler", options={"dt0_factor": 1.0})
+    with pytest.raises(ValueError, match="options"):
+        fp.Relaxation(options={"ftol": 1.0})
+    fp.Relaxation(solver="fire", options={"dt0_factor": 1.0})
