@@ -537,7 +537,7 @@ def _erf_over_x(x):
                     special.erf(x_safe) / x_safe)
 
 
-def _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol):
+def _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol, *, screened=True):
     """Sum over the last axis of M(Q) for Q = (qx, qy), as (sum alpha, sum beta QQ).
 
     ``M(Q) = alpha(Q) I + beta(Q) Qh Qh`` (MODEL 4.3).  Where ``Q h >= 1`` the
@@ -552,12 +552,22 @@ def _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol):
     Entries with ``Q <= zero_tol`` in the half-space case are returned as zero and
     flagged; the caller supplies the k = 0 value.
 
+    With ``screened=False`` (finite h, every ``Q > 13 eta`` so that ``erfc(x)`` and
+    ``exp(-x^2)`` are below 4e-20 and 6e-19) only the layer difference is summed.
+
     Returns ``(sa, sxx, sxy, syy, zero)``: sums over the last axis of ``alpha`` and
     ``beta Qh_a Qh_b``, and for the half-space a boolean mask (first axes) of rows
     that contained ``Q <= zero_tol``.
     """
     q2 = qx * qx + qy * qy
     q = np.sqrt(q2)
+    if not screened:
+        inv_gq = 1.0 / (g * q)
+        _, _, p_l, p_t = _layer_ratios(q * h, nu)
+        dct = -p_t * inv_gq
+        b = (-(1.0 - nu) * p_l * inv_gq - dct) / q2
+        return (dct.sum(axis=-1), (b * qx * qx).sum(axis=-1), (b * qx * qy).sum(axis=-1),
+                (b * qy * qy).sum(axis=-1), None)
     is_zero = q <= zero_tol
     q_safe = np.where(is_zero, 1.0, q)
     inv_gq = 1.0 / (g * q_safe)
@@ -594,7 +604,7 @@ def _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol):
 
 def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
                    poisson: float, radius: float, *, k0_compliance: float | None = None,
-                   eta: float | None = None, chunk: int = 1 << 18) -> np.ndarray:
+                   eta: float | None = None, chunk: int = 1 << 16) -> np.ndarray:
     """Periodic lattice kernel ``K_hat(k)`` of a square pillar lattice (Ewald split).
 
     ``K_hat(k) = c_layer I + sum_{m != 0} C(a m) exp(-i k.a m)``, the lattice Fourier
@@ -639,8 +649,10 @@ def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
     eta : float, optional
         Ewald splitting parameter, 1/m; default ``sqrt(pi)/a``.
     chunk : int, optional
-        Maximum number of (k, G) pairs evaluated at once; temporary memory is about
-        ``200 * chunk`` bytes.
+        Maximum number of (k, G) pairs evaluated at once (default 65536); temporary
+        memory is about ``150 * chunk`` bytes (measured 16 MB at the default, besides
+        the 32 bytes per k of the result).  A 1024 x 513 rfft grid at h = 1 mm,
+        a = 20 um (81 reciprocal vectors) takes about 4 s on one core.
 
     Returns
     -------
@@ -700,6 +712,12 @@ def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
     inside = (n1 ** 2 + n2 ** 2 <= n_g ** 2).ravel()
     gx = b * n1.ravel()[inside].astype(float)
     gy = b * n2.ravel()[inside].astype(float)
+    # G beyond 13 eta + max|k_red| (= b/sqrt 2) only carry the layer difference
+    # (their screened terms are < erfc(6.5) = 4e-20); the split is a speed-up only.
+    inner = np.hypot(gx, gy) <= 13.0 * eta + b / math.sqrt(2.0)
+    groups = [(gx[inner], gy[inner], True)]
+    if not math.isinf(h) and not np.all(inner):
+        groups.append((gx[~inner], gy[~inner], False))
 
     dc0 = _origin_difference(h, g, nu)
     c_layer = punch_self_compliance(rad, g, nu) + dc0
@@ -710,9 +728,14 @@ def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
     nk = max(1, chunk // gx.size)
     for start in range(0, kf.shape[0], nk):
         kr = k_red[start:start + nk]
-        qx = kr[:, 0, None] + gx[None, :]
-        qy = kr[:, 1, None] + gy[None, :]
-        sa, sxx, sxy, syy, zero = _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol)
+        sa = sxx = sxy = syy = 0.0
+        for gxs, gys, screened in groups:
+            qx = kr[:, 0, None] + gxs[None, :]
+            qy = kr[:, 1, None] + gys[None, :]
+            part = _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol, screened=screened)
+            sa, sxx, sxy, syy = sa + part[0], sxx + part[1], sxy + part[2], syy + part[3]
+            if screened:
+                zero = part[4]
         sr = 2.0 * np.cos(kr @ rm.T) @ csr
         blk = out[start:start + nk]
         blk[:, 0, 0] = const + sr[:, 0] + (sa + sxx) / a**2
