@@ -652,7 +652,9 @@ def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
         Maximum number of (k, G) pairs evaluated at once (default 65536); temporary
         memory is about ``150 * chunk`` bytes (measured 16 MB at the default, besides
         the 32 bytes per k of the result).  A 1024 x 513 rfft grid at h = 1 mm,
-        a = 20 um (81 reciprocal vectors) takes about 4 s on one core.
+        a = 20 um (81 reciprocal vectors) takes about 4 s on one core; the number
+        of reciprocal vectors, hence the cost, grows like (a/h)^2 for h < a/2
+        (h = a/4: ~50 s).
 
     Returns
     -------

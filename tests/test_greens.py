@@ -402,6 +402,22 @@ def test_bruteforce_cutoff_converged():
     assert _rel(k3, k1) > 1e-6
 
 
+@pytest.mark.slow
+def test_lattice_kernel_1024_grid_build_time():
+    """A 1024 x 1024 periodic cell (1024 x 513 rfft bins) at the micro-scale default
+    geometry builds in well under 60 s (measured ~4 s on one core)."""
+    import time
+    n = 1024
+    j1 = np.fft.fftfreq(n) * n
+    j2 = np.arange(n // 2 + 1)
+    k = 2 * math.pi / (n * A) * np.stack(np.meshgrid(j1, j2, indexing="ij"), -1)
+    t = time.perf_counter()
+    kk = gr.lattice_kernel(k, A, 1e-3, G, 0.5, R)
+    assert time.perf_counter() - t < 30.0
+    assert kk.shape == (n, n // 2 + 1, 2, 2) and np.all(np.isfinite(kk))
+    assert np.linalg.eigvalsh(kk[::37, ::29]).min() > 0
+
+
 # ------------------------------------------------------------------- bad input
 
 @pytest.mark.parametrize("call,name", [
