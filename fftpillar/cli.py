@@ -202,6 +202,7 @@ class _Recorder:
         self.last = None  # last Increment seen in this session
         self.last_state = None
         self.last_checkpoint = None
+        self.timings = None  # callable -> dict, stored with each checkpoint
 
     def __call__(self, inc):
         c = self.curve
@@ -231,6 +232,8 @@ class _Recorder:
             return
         if self.last_checkpoint == self.last_state.index:
             return
+        if self.timings is not None:
+            self.meta["timings"] = self.timings()
         fio.write_checkpoint(self.outdir, self.last_state, self.curve, meta=self.meta)
         fio.write_curve(self.outdir / "curve.csv", self.curve)
         self.last_checkpoint = self.last_state.index
@@ -362,6 +365,14 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
                     flag=flag, max_new=max_increments)
     if checkpoint is not None:
         rec.last_checkpoint = state.index
+
+    def timings():
+        return {"build_seconds": (t_built - t_start) + prior.get("build_seconds", 0.0),
+                "relax_seconds": float(np.sum(rec.curve["seconds"])),
+                "wall_seconds": (time.perf_counter() - t_start)
+                + prior.get("wall_seconds", 0.0),
+                "sessions": 1 + prior.get("sessions", 0)}
+    rec.timings = timings
     status, message, code = "complete", "", 0
     done_before = 0 if state is None else state.index + 1
     try:
@@ -386,13 +397,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     finally:
         if progress is not None:
             progress.close()
-    t_end = time.perf_counter()
-    timings = {"build_seconds": (t_built - t_start) + prior.get("build_seconds", 0.0),
-               "relax_seconds": float(np.sum(rec.curve["seconds"])),
-               "wall_seconds": (t_end - t_start) + prior.get("wall_seconds", 0.0),
-               "sessions": 1 + prior.get("sessions", 0)}
-    meta["timings"] = timings
-    rec.meta = meta
+    timings = rec.timings()
     rec.last_checkpoint = None if rec.new else rec.last_checkpoint
     if rec.new:
         rec.checkpoint()

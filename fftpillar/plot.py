@@ -34,8 +34,8 @@ __all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire
 
 #: Light red (small relative shear) -> red -> black (largest), as in the paper.
 MOIRE_CMAP = LinearSegmentedColormap.from_list(
-    "fftpillar_moire", ["#fde0dd", "#fb6a4a", "#cb181d", "#67000d", "#000000"])
-MOIRE_CMAP.set_bad("white")
+    "fftpillar_moire", ["#fde0dd", "#fb6a4a", "#cb181d", "#67000d", "#000000"]
+).with_extremes(bad="white")
 #: Pixels along the long side of a moire map (at most; at least one per pillar).
 TARGET_PIXELS = 900
 _BOTTOM_VALUE = -1.0  # marks bottom pillars in the raster
