@@ -10,7 +10,7 @@ Moire maps (MODEL section 8): the top pillars at their current positions
 ``X + Y e_s + u``, coloured by the relative shear displacement to their
 interacting partner (``relative_shear``, 0 when there is none): black is the
 largest displacement along e_s, lighter red less.  Bottom pillars are drawn in
-light grey underneath.  Maps are rasterised with numpy (each pillar stamps a
+light grey underneath.  Periodic runs are shown reduced into one supercell.  Maps are rasterised with numpy (each pillar stamps a
 disc of pixels into an image shown with ``imshow``), which stays fast at 10^6
 pillars: the pixel size is chosen so that the image has about
 :data:`TARGET_PIXELS` pixels along its long side, down to one pixel per pillar.
@@ -96,16 +96,26 @@ def rasterize(points, values, *, pixel: float, radius: float, extent, image=None
     return image
 
 
+def _into_cell(x, cell):
+    """Reduce points (N, 2) into the parallelogram of the cell vectors (columns)."""
+    frac = x @ np.linalg.inv(cell).T
+    return x - np.floor(frac) @ cell.T
+
+
 def _moire_frames(fields):
     """Positions, values and a common extent/pixel for all snapshots."""
     e_s = fields["direction"]
     top, bot = fields["top_positions"], fields["bottom_positions"]
     radius = float(fields["radius"])
+    cell = fields["cell"]
+    wrap = bool(fields["periodic"]) and np.all(np.isfinite(cell))
     frames = []
     for k, idx in enumerate(fields["snapshot_index"]):
         y = float(fields["snapshot_drive"][k])
         x_top = top + y * e_s + fields["u"][k]
         x_bot = bot + fields["v"][k]
+        if wrap:  # periodic: show both lattices reduced into one supercell
+            x_top, x_bot = _into_cell(x_top, cell), _into_cell(x_bot, cell)
         frames.append((int(idx), y, x_top, x_bot, fields["relative_shear"][k]))
     allpts = np.concatenate([np.concatenate([f[2] for f in frames]),
                              np.concatenate([f[3] for f in frames])])

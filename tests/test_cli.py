@@ -318,3 +318,55 @@ def test_sweep_on_dask_matches_local(case, tmp_path):
     for name in os.listdir(tmp_path / "local" / "cases"):
         assert (tmp_path / "dask" / "cases" / name / "curve.csv").read_bytes() == (
             tmp_path / "local" / "cases" / name / "curve.csv").read_bytes()
+
+
+def test_fft_mode_matches_dense_on_the_tiny_case(case, tmp_path):
+    if not _fft_works():
+        pytest.skip("FFT substrate not available")
+    fft = tmp_path / "fft.toml"
+    fft.write_text(TINY + '[substrate]\nmode = "fft"\noptions = {threads = 1}\n')
+    assert run("run", case, "-o", tmp_path / "d", "-q") == 0
+    assert run("run", fft, "-o", tmp_path / "f", "-q") == 0
+    d, f = fio.read_curve(tmp_path / "d" / "curve.csv"), fio.read_curve(tmp_path / "f" /
+                                                                          "curve.csv")
+    # both relax to ftol = 1e-6 k_sii R of the same equilibrium: stresses agree to
+    # ~1e-6 relative (validate checks the operators themselves to ~1e-15)
+    np.testing.assert_allclose(f["shear_stress"], d["shear_stress"], rtol=1e-5)
+    assert fio.read_summary(tmp_path / "f")["mode"] == "fft"
+
+
+def test_periodic_case_runs_and_plots(tmp_path):
+    if not _fft_works():
+        pytest.skip("FFT substrate not available")
+    p = tmp_path / "per.toml"
+    p.write_text('[geometry]\nkind = "periodic"\ntheta_deg = 5.0\nlam = 1.0\ntol = 1e-3\n'
+                 '[material]\nthickness = 1e-3\n[contact]\nlaw = "beam"\nh_c = 8e-6\n'
+                 '[drive]\ntravel = 1e-6\nstep = 0.5e-6\n[substrate]\nmode = "fft"\n')
+    out = tmp_path / "per"
+    assert run("run", p, "-o", out, "-q") == 0
+    s = fio.read_summary(out)
+    g = s["geometry"]
+    assert g["kind"] == "periodic" and g["n_top"] == g["n_bottom"] == 265
+    assert g["supercell"]["strain"] <= 1e-3 and abs(g["theta_deg"] - 5.0) < 0.05
+    assert s["n_not_converged"] == 0
+    assert cli.main(["plot", str(out), "--dpi", "40"]) == 0
+
+
+def test_progress_bar_mode_writes_a_tqdm_bar():
+    import io as _io
+
+    class Inc:
+        index, drive, shear_stress, iterations, residual, converged = 0, 0.0, 1.0, 5, 0., True
+    buf = _io.StringIO()
+    p = cli.Progress(3, mode="bar", stream=buf)
+    for k in range(3):
+        Inc.index = k
+        p(Inc)
+    p.close()
+    text = buf.getvalue()
+    assert "3/3" in text and "it=5" in text and "tau=" in text
+    quiet = _io.StringIO()
+    q = cli.Progress.auto(3, quiet=True, stream=quiet)
+    q(Inc)
+    q.note("x")
+    assert quiet.getvalue() == ""
