@@ -81,6 +81,9 @@ _THREADS_MIN_POINTS = 1 << 16
 # Lattice vectors whose point kernel is formed at once in the open-patch build
 # (bounds the temporaries to ~ 200 bytes x this).
 _CHUNK = 1 << 20
+# Floats per array in one row block of the per-bin product (256 kB; the five
+# blocks in flight stay in a ~1 MB cache).  Grids up to 4 blocks run in one block.
+_BLOCK_FLOATS = 32768
 
 
 # ------------------------------------------------------------------ validation
@@ -341,7 +344,9 @@ class FFTSubstrate:
         Spectral kernel components xx, xy, yy, m/N, lattice frame: the DFT of
         ``Kpad`` (open) or ``K_hat(k)`` (periodic); real (the real kernel is even).
     kernel_build_seconds : float
-        Time spent building (or loading) the kernel.
+        Time spent building (or loading) the kernel, s, including its inverse.
+    plan_seconds : float
+        Time spent planning the transforms (and reading/writing wisdom), s.
 
     Notes
     -----
@@ -416,7 +421,6 @@ class FFTSubstrate:
         self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
         self._prod = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
         self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-        self._tmp = pyfftw.empty_aligned((m1, hh), dtype=np.complex128)
         _load_wisdom(wisdom_file)
         flags = (planner_effort,)
         # Planning may overwrite the arrays: plan first, zero afterwards.
@@ -430,6 +434,8 @@ class FFTSubstrate:
                                 threads=self.threads)
         _save_wisdom(wisdom_file)
         self._real[...] = 0.0
+        self.plan_seconds = time.perf_counter() - t0
+        self._setup_multiply()
 
         # --- site <-> grid maps
         gi = layer.grid_index
@@ -443,6 +449,7 @@ class FFTSubstrate:
         self._rot = None if th == 0.0 else (math.cos(th), math.sin(th))
 
         # --- kernel (cached on disk if asked)
+        t1 = time.perf_counter()
         kernel = self._load_or_build_kernel(cache_dir)
         self.kernel = kernel
         self.kernel.flags.writeable = False
@@ -466,7 +473,7 @@ class FFTSubstrate:
             self._inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
         self._kinv = self._interleave(self._inverse, norm)
         self._precond_cache = (None, None)
-        self.kernel_build_seconds = time.perf_counter() - t0
+        self.kernel_build_seconds = time.perf_counter() - t1
 
     # ------------------------------------------------------------------ building
     def _cache_key(self):
@@ -557,8 +564,11 @@ class FFTSubstrate:
             f1 = c * f[:, 1] - s * f[:, 0]
         if self._box is not None:
             n1, n2 = self._box
-            buf[0, :n1, :n2] = f0.reshape(n1, n2)
-            buf[1, :n1, :n2] = f1.reshape(n1, n2)
+            if self._rot is None:              # one strided copy of both components
+                buf[:, :n1, :n2] = f.T.reshape(2, n1, n2)
+            else:
+                buf[0, :n1, :n2] = f0.reshape(n1, n2)
+                buf[1, :n1, :n2] = f1.reshape(n1, n2)
         else:
             buf[0].reshape(-1)[self._flat] = f0
             buf[1].reshape(-1)[self._flat] = f1
@@ -569,7 +579,7 @@ class FFTSubstrate:
         u = np.empty((self.n_sites, 2))
         if self._box is not None:
             n1, n2 = self._box
-            uv = u.reshape(n1, n2, 2)
+            uv = u.reshape(n1, n2, 2)            # a view: two strided copies
             uv[..., 0] = out[0, :n1, :n2]
             uv[..., 1] = out[1, :n1, :n2]
         else:
@@ -584,19 +594,55 @@ class FFTSubstrate:
             u[:, 1] += s * u0
         return u
 
-    def _multiply(self, k):
-        """prod = k . spec per bin (k: interleaved (3, M1, 2H) real components)."""
+    def _setup_multiply(self):
+        """Row blocks of the per-bin product, and the thread pool that runs them.
+
+        The product streams three kernel arrays and two spectra; in row blocks of
+        ~256 kB per array (large grids only) its six ufunc passes stay in cache,
+        and with ``threads > 1`` the blocks are split between threads (numpy
+        ufuncs release the GIL).
+        """
+        m1, width = self._spec.shape[1], 2 * self._spec.shape[2]
+        nthreads = min(self.threads if m1 * width >= _THREADS_MIN_POINTS else 1, m1)
+        rows = m1 if m1 * width <= 4 * _BLOCK_FLOATS else max(1, _BLOCK_FLOATS // width)
+        rows = min(rows, -(-m1 // nthreads))     # at least one block per thread
+        blocks = [slice(r, min(r + rows, m1)) for r in range(0, m1, rows)]
         s0 = self._spec[0].view(np.float64)
         s1 = self._spec[1].view(np.float64)
         p0 = self._prod[0].view(np.float64)
         p1 = self._prod[1].view(np.float64)
-        t = self._tmp.view(np.float64)
-        np.multiply(k[0], s0, out=p0)
-        np.multiply(k[1], s1, out=t)
-        np.add(p0, t, out=p0)
-        np.multiply(k[1], s0, out=p1)
-        np.multiply(k[2], s1, out=t)
-        np.add(p1, t, out=p1)
+        views = [(b, s0[b], s1[b], p0[b], p1[b]) for b in blocks]
+        # contiguous runs of blocks per thread
+        bounds = np.linspace(0, len(views), nthreads + 1).round().astype(int)
+        self._groups = [views[bounds[i]:bounds[i + 1]] for i in range(nthreads)]
+        self._pool = None
+        if nthreads > 1:
+            from concurrent.futures import ThreadPoolExecutor
+            self._pool = ThreadPoolExecutor(max_workers=nthreads - 1,
+                                            thread_name_prefix="fftpillar-mul")
+
+    @staticmethod
+    def _multiply_group(k, group):
+        """prod = k . spec on some row blocks; overwrites spec (rewritten each call)."""
+        mul, add = np.multiply, np.add
+        for b, s0, s1, p0, p1 in group:
+            k0, k1, k2 = k[0, b], k[1, b], k[2, b]
+            mul(k0, s0, out=p0)            # p0 = kxx s0
+            mul(k1, s0, out=p1)            # p1 = kxy s0
+            mul(k1, s1, out=s0)            # s0 is free now
+            add(p0, s0, out=p0)            # p0 += kxy s1
+            mul(k2, s1, out=s1)
+            add(p1, s1, out=p1)            # p1 += kyy s1
+
+    def _multiply(self, k):
+        """prod = k . spec per bin (k: interleaved (3, M1, 2H) real components)."""
+        if self._pool is None:
+            self._multiply_group(k, self._groups[0])
+            return
+        futures = [self._pool.submit(self._multiply_group, k, g) for g in self._groups[1:]]
+        self._multiply_group(k, self._groups[0])
+        for fut in futures:
+            fut.result()
 
     def _apply(self, k, f):
         f = self._check_field("force", f)

@@ -1,0 +1,202 @@
+"""Benchmark of the substrate operators (issue 3): dense matvec vs FFT, FFT alone.
+
+Usage::
+
+    python benchmarks/bench_substrate.py [--quick] [--output PATH] [--threads N]
+
+For each domain (open patch on a half-space; periodic L x L cell on a 1 mm layer)
+and size, one record with:
+
+``domain``, ``sites``, ``grid``
+    Domain, number of sites N of the layer, real-space FFT grid (padded for open).
+``dense_s``
+    One dense matvec ``C @ f`` (2N x 2N matrix, BLAS), s; null above 4,096 sites.
+    Open: :func:`fftpillar.substrate.dense_compliance_matrix`; periodic: the
+    brute-force image-sum matrix of a thin (h = a) layer,
+    :func:`fftpillar.fftsubstrate.periodic_dense_matrix` (only its timing is used).
+``fft_s``
+    One ``FFTSubstrate.displacement(f)``: scatter, batched rfft2, 2 x 2 product per
+    bin, batched irfft2, gather (rotation off), s.
+``bare_fft_s``
+    The same operator's planned transforms alone (one batched rfft2 and one
+    batched irfft2 of both components = two rfft2 + two irfft2 of the grid), s.
+``kernel_build_s``, ``plan_s``
+    Kernel construction (Ewald sums or padded point kernel, its transform and
+    inverse), and FFTW planning, s.
+``peak_bytes``
+    Peak of traced Python/numpy allocations (``tracemalloc``) while building the
+    operator: kernel, buffers and temporaries.  FFTW's internal plan memory is not
+    traced.
+
+Timings are the minimum over repetitions, with the operator and the bare
+transforms interleaved in one loop so that both see the same machine load.  The
+targets checked at the end (MODEL / issue 3): FFT >= 100x faster than the dense
+matvec at 4,096 sites; ``fft_s <= 1.5 bare_fft_s``; the 1024 x 1024 periodic kernel
+built in < 60 s.  Writes ``benchmarks/results/substrate.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+import tracemalloc
+
+import numpy as np
+
+from fftpillar.fftsubstrate import FFTSubstrate, periodic_dense_matrix
+from fftpillar.lattice import Layer
+from fftpillar.substrate import Material, dense_compliance_matrix
+
+A = 20e-6  # m
+R = 5e-6  # m
+OPEN_MAT = Material(shear_modulus=0.67e6, poisson=0.5)                   # half-space
+PERIODIC_MAT = Material(shear_modulus=0.67e6, poisson=0.5, thickness=1e-3)  # 1 mm
+THIN_MAT = Material(shear_modulus=0.67e6, poisson=0.5, thickness=A)       # dense ref
+
+FULL_SIDES = (32, 45, 64, 128, 256, 512, 1024)
+QUICK_SIDES = (32, 64, 256)
+DENSE_MAX_SITES = 4096
+
+
+def _min_time(fn, reps):
+    best = np.inf
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def _interleaved(fns, budget_s, max_reps=2000, min_reps=5):
+    """Minimum time of each callable, run alternately until the budget is spent."""
+    best = [np.inf] * len(fns)
+    start = time.perf_counter()
+    reps = 0
+    while reps < min_reps or (time.perf_counter() - start < budget_s and reps < max_reps):
+        for i, fn in enumerate(fns):
+            t = time.perf_counter()
+            fn()
+            best[i] = min(best[i], time.perf_counter() - t)
+        reps += 1
+    return best, reps
+
+
+def bench_one(domain, side, *, threads, budget_s, wisdom):
+    layer = Layer.cell((side, side), A) if domain == "periodic" else Layer.patch(
+        (side, side), A)
+    mat = PERIODIC_MAT if domain == "periodic" else OPEN_MAT
+    tracemalloc.start()
+    tracemalloc.reset_peak()
+    op = FFTSubstrate(layer, mat, radius=R, threads=threads, wisdom_file=wisdom)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    rng = np.random.default_rng(0)
+    f = rng.standard_normal((layer.n_sites, 2))
+    op.displacement(f)                                   # warm up
+    (fft_s, bare_s), reps = _interleaved([lambda: op.displacement(f), op.bare_transforms],
+                                         budget_s)
+    rec = {"domain": domain, "sites": layer.n_sites, "grid": list(op.fft_shape),
+           "threads": op.threads, "dense_s": None, "fft_s": fft_s, "bare_fft_s": bare_s,
+           "kernel_build_s": op.kernel_build_seconds, "plan_s": op.plan_seconds,
+           "peak_bytes": int(peak), "reps": reps, "dense_rel_err": None}
+    if layer.n_sites <= DENSE_MAX_SITES:
+        if domain == "open":
+            M = dense_compliance_matrix(layer.positions, mat, R)
+            u_ref = M @ f.reshape(-1)
+            rec["dense_rel_err"] = float(np.abs(op.displacement(f).reshape(-1) - u_ref).max()
+                                         / np.abs(u_ref).max())
+        else:
+            M = periodic_dense_matrix(layer, THIN_MAT, R)
+        x = f.reshape(-1)
+        M @ x
+        rec["dense_s"] = _min_time(lambda: M @ x, 5 if layer.n_sites > 2000 else 20)
+        del M
+    return rec
+
+
+def _fmt(x, unit="s"):
+    if x is None:
+        return "-"
+    if unit == "s":
+        return f"{x:.3g}"
+    return f"{x / 2**20:.1f}"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small subset (< 1 min)")
+    parser.add_argument("--output", default=os.path.join(os.path.dirname(__file__),
+                                                         "results", "substrate.json"))
+    parser.add_argument("--threads", type=int, default=None,
+                        help="FFTW threads (default: the operator's default)")
+    args = parser.parse_args(argv)
+    sides = QUICK_SIDES if args.quick else FULL_SIDES
+    budget = 0.5 if args.quick else 2.0
+    wisdom = None
+    records = []
+    t_start = time.perf_counter()
+    header = (f"{'domain':9s} {'sites':>8s} {'grid':>11s} {'dense_s':>9s} {'fft_s':>9s} "
+              f"{'bare_s':>9s} {'fft/bare':>8s} {'dense/fft':>9s} {'kernel_s':>8s} "
+              f"{'plan_s':>7s} {'peak_MiB':>8s}")
+    print(header)
+    print("-" * len(header))
+    for domain in ("open", "periodic"):
+        for side in sides:
+            rec = bench_one(domain, side, threads=args.threads, budget_s=budget,
+                            wisdom=wisdom)
+            records.append(rec)
+            ratio = rec["fft_s"] / rec["bare_fft_s"]
+            speed = None if rec["dense_s"] is None else rec["dense_s"] / rec["fft_s"]
+            print(f"{rec['domain']:9s} {rec['sites']:8d} "
+                  f"{'x'.join(map(str, rec['grid'])):>11s} {_fmt(rec['dense_s']):>9s} "
+                  f"{_fmt(rec['fft_s']):>9s} {_fmt(rec['bare_fft_s']):>9s} "
+                  f"{ratio:8.2f} {('-' if speed is None else f'{speed:.0f}'):>9s} "
+                  f"{rec['kernel_build_s']:8.2f} {rec['plan_s']:7.2f} "
+                  f"{_fmt(rec['peak_bytes'], 'MiB'):>8s}", flush=True)
+    # targets
+    checks = []
+    for rec in records:
+        if rec["sites"] == 4096 and rec["dense_s"] is not None:
+            checks.append((f"{rec['domain']} 4096 sites: dense/fft >= 100",
+                           rec["dense_s"] / rec["fft_s"] >= 100,
+                           f"{rec['dense_s'] / rec['fft_s']:.0f}x"))
+        checks.append((f"{rec['domain']} {rec['sites']} sites: fft/bare <= 1.5",
+                       rec["fft_s"] <= 1.5 * rec["bare_fft_s"],
+                       f"{rec['fft_s'] / rec['bare_fft_s']:.2f}"))
+        if rec["domain"] == "periodic" and rec["sites"] == 1024 ** 2:
+            checks.append(("periodic 1024x1024 kernel < 60 s", rec["kernel_build_s"] < 60,
+                           f"{rec['kernel_build_s']:.1f} s"))
+    print()
+    for name, ok, value in checks:
+        print(f"{'PASS' if ok else 'FAIL'}  {name}: {value}")
+    total = time.perf_counter() - t_start
+    print(f"\ntotal {total:.1f} s")
+    try:
+        load = os.getloadavg()
+    except OSError:  # pragma: no cover
+        load = None
+    out = {"command": "python benchmarks/bench_substrate.py" + (" --quick" if args.quick
+                                                                  else ""),
+           "quick": args.quick, "total_s": total,
+           "machine": {"platform": platform.platform(), "python": sys.version.split()[0],
+                       "cpus": os.cpu_count(), "load_average_at_end": load},
+           "memory_note": "peak_bytes: tracemalloc peak of Python/numpy allocations while "
+                          "building the operator; FFTW plan memory not traced",
+           "dense_note": "open: dense_compliance_matrix (half-space); periodic: "
+                         "periodic_dense_matrix of a thin (h = a) layer, timing only",
+           "targets": [{"name": n, "pass": bool(ok), "value": v} for n, ok, v in checks],
+           "records": records}
+    os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
+    tmp = args.output + ".part"
+    with open(tmp, "w") as fh:
+        json.dump(out, fh, indent=1)
+    os.replace(tmp, args.output)
+    print(f"wrote {args.output}")
+
+
+if __name__ == "__main__":
+    main()
