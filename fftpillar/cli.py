@@ -27,7 +27,6 @@ import argparse
 import contextlib
 import dataclasses
 import itertools
-import json
 import math
 import os
 import shutil
@@ -249,7 +248,8 @@ def _geometry_summary(iface) -> dict:
     sc = getattr(iface, "supercell", None)
     if sc is not None:
         out["supercell"] = {"w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top),
-                            "strain": sc.strain, "moire_period": sc.period * iface.bottom.spacing,
+                            "strain": sc.strain,
+                            "moire_period": sc.period * iface.bottom.spacing,
                             "theta_deg_requested": math.degrees(sc.theta_requested),
                             "lam_requested": sc.lam_requested}
     return out
@@ -989,7 +989,8 @@ def _positive_int(text):
     try:
         n = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"got {text!r}; expected a positive integer") from None
+        raise argparse.ArgumentTypeError(
+            f"got {text!r}; expected a positive integer") from None
     if n < 1:
         raise argparse.ArgumentTypeError(f"got {text!r}; expected a positive integer")
     return n

@@ -59,7 +59,8 @@ from .substrate import SUBSTRATE_MODES, Material
 
 __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
            "dumps", "fingerprint", "example_names", "example_path", "example_description",
-           "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES", "REQUIRED_TABLES", "LAWS"]
+           "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES",
+           "REQUIRED_TABLES", "LAWS"]
 
 #: Environment variable naming the cache folder (FFTW wisdom, lattice kernels).
 CACHE_ENV = "FFTPILLAR_CACHE"

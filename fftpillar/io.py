@@ -53,7 +53,8 @@ import numpy as np
 __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
            "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
-           "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT", "CHECKPOINT_PREV",
+           "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
+           "CHECKPOINT_PREV",
            "OUTPUT_FILES", "SNAPSHOT_DIR"]
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",

@@ -10,7 +10,8 @@ Moire maps (MODEL section 8): the top pillars at their current positions
 ``X + Y e_s + u``, coloured by the relative shear displacement to their
 interacting partner (``relative_shear``, 0 when there is none): black is the
 largest displacement along e_s, lighter red less.  Bottom pillars are drawn in
-light grey underneath.  Periodic runs are shown reduced into one supercell.  Maps are rasterised with numpy (each pillar stamps a
+light grey underneath; periodic runs are shown reduced into one supercell.
+Maps are rasterised with numpy (each pillar stamps a
 disc of pixels into an image shown with ``imshow``), which stays fast at 10^6
 pillars: the pixel size is chosen so that the image has about
 :data:`TARGET_PIXELS` pixels along its long side, down to one pixel per pillar.

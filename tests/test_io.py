@@ -18,7 +18,8 @@ def curve(n, seed=0):
             "shear_stress": list(rng.standard_normal(n) * 1e3),
             "substrate_shear_stress": list(rng.standard_normal(n)),
             "normal_stress": list(rng.standard_normal(n)),
-            "n_contacts": list(rng.integers(0, 10, n)), "iterations": list(rng.integers(0, 99, n)),
+            "n_contacts": list(rng.integers(0, 10, n)),
+            "iterations": list(rng.integers(0, 99, n)),
             "residual": list(rng.random(n) * 1e-10), "converged": [True] * (n - 1) + [False],
             "seconds": list(rng.random(n)), "messages": ["converged"] * n}
 

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from fftpillar import cli, config, plot
+from fftpillar import cli, plot
 from fftpillar import io as fio
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -108,4 +108,3 @@ def test_moire_colour_map_runs_light_red_to_black():
     lo, hi = plot.MOIRE_CMAP(0.0), plot.MOIRE_CMAP(1.0)
     assert hi[:3] == (0.0, 0.0, 0.0)
     assert lo[0] > 0.9 and lo[1] < lo[0]  # light red
-    assert config  # the module imports only results-side code
