@@ -75,9 +75,11 @@ PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUS
 
 # Bump when the kernel construction changes: part of the cache key.
 _KERNEL_VERSION = 1
-# Grid points below which the transforms run on one thread by default: smaller
-# grids finish in microseconds and only pay the thread start-up.
-_THREADS_MIN_POINTS = 1 << 16
+# Grid points below which the transforms (and the per-bin product) run on one
+# thread by default.  Measured on the 2-core, shared development machine: below
+# ~1e6 points a second thread saved at most 2x and, whenever the other core was
+# busy, cost up to 20x (each transform waits for a descheduled worker).
+_THREADS_MIN_POINTS = 1 << 19
 # Lattice vectors whose point kernel is formed at once in the open-patch build
 # (bounds the temporaries to ~ 200 bytes x this).
 _CHUNK = 1 << 20
@@ -307,8 +309,8 @@ class FFTSubstrate:
         Pillar radius R, m (self compliance ``(2 - nu)/(8 G R)``, plus the layer
         correction ``Delta_C(0)`` on a finite layer).
     threads : int, optional
-        FFTW threads.  Default: 1 for grids below 2**16 points, else every CPU
-        available to the process.
+        FFTW threads (also used for the per-bin product).  Default: 1 for grids
+        below 2**19 points, else every CPU available to the process.
     planner_effort : str, optional
         FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default ``"FFTW_MEASURE"``.
     wisdom_file : str or path, optional
