@@ -68,7 +68,7 @@ from .lattice import Layer
 from .substrate import Material, _self_compliance, largest_eigenvalue
 
 __all__ = ["FFTSubstrate", "PeriodicDenseSubstrate", "periodic_dense_matrix",
-           "open_padded_shape", "PLANNER_EFFORTS"]
+           "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
@@ -349,6 +349,8 @@ class FFTSubstrate:
         Time spent building (or loading) the kernel, s, including its inverse.
     plan_seconds : float
         Time spent planning the transforms (and reading/writing wisdom), s.
+    last_cg_iterations : int or None
+        Open patches: iterations of the last :meth:`force` solve (diagnostic).
 
     Notes
     -----
@@ -475,6 +477,7 @@ class FFTSubstrate:
             self._inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
         self._kinv = self._interleave(self._inverse, norm)
         self._precond_cache = (None, None)
+        self.last_cg_iterations = None
         self.kernel_build_seconds = time.perf_counter() - t1
 
     # ------------------------------------------------------------------ building
