@@ -308,7 +308,7 @@ class Model:
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
         bottom = self.interface.bottom
-        periodic = bottom.periodic
+        wrap = _minimum_image_function(bottom)
         n_top, n_bot = self.n_top, self.n_bottom
         law, pillars = self.law, self.pillars
         cache = {}
@@ -337,9 +337,7 @@ class Model:
                 cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
                 stats["builds"] += 1
             i, j = cache["i"], cache["j"]
-            rel = x_top[i] - x_bot[j]
-            if periodic:
-                rel = bottom.minimum_image(rel)
+            rel = wrap(x_top[i] - x_bot[j])
             pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
             f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
             return np.concatenate([f_top, f_bot], axis=0) - restoring
@@ -455,6 +453,36 @@ class Model:
             "shear_force": shear_force,
             "normal_force": normal_force,
         }
+
+
+def _minimum_image_function(layer):
+    """``d -> minimum image of d`` for one layer, with the cell set up once.
+
+    Rectangular cells (orthogonal integer cell vectors, e.g. the square cells of
+    ``Interface.periodic``): rounding the fractional coordinates is the exact
+    minimum image, done here component-wise (no per-call setup, no BLAS).  Other
+    cells fall back to ``layer.minimum_image``; open layers need no wrapping.
+    """
+    if not layer.periodic:
+        return lambda d: d
+    cell = np.asarray(layer.cell, dtype=np.int64)
+    if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
+        return layer.minimum_image
+    V = np.asarray(layer.cell_vectors, dtype=float)      # columns, m
+    W = np.linalg.inv(V)                                   # fractional = W d
+    (v00, v01), (v10, v11) = V.tolist()
+    (w00, w01), (w10, w11) = W.tolist()
+
+    def wrap(d):
+        d0, d1 = d[:, 0], d[:, 1]
+        n0 = np.rint(w00 * d0 + w01 * d1)
+        n1 = np.rint(w10 * d0 + w11 * d1)
+        out = np.empty_like(d)
+        out[:, 0] = d0 - (v00 * n0 + v01 * n1)
+        out[:, 1] = d1 - (v10 * n0 + v11 * n1)
+        return out
+
+    return wrap
 
 
 def _max_norm(d) -> float:

@@ -14,6 +14,7 @@ at once with the iteration and the offending node named in the message.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,8 +56,20 @@ def node_norms(F) -> np.ndarray:
     return np.sqrt(np.einsum("na,na->n", F, F))
 
 
+def _dot(a, b) -> float:
+    """Euclidean inner product of two (n, 2) arrays.
+
+    ``einsum`` rather than ``np.vdot``: the BLAS ``ddot`` behind ``vdot`` may start
+    threads, and on a busy machine one call then took milliseconds instead of
+    microseconds (measured: 4 ms vs 15 us at n = 2e4).
+    """
+    return float(np.einsum("na,na->", a, b))
+
+
 def _check_finite_force(F, iteration):
     """None if all finite, else a message naming the iteration and the first bad node."""
+    if np.isfinite(_dot(F, F)):  # one reduction instead of a mask on the hot path
+        return None
     bad = ~np.isfinite(F).all(axis=1)
     if bad.any():
         node = int(np.flatnonzero(bad)[0])
@@ -221,7 +234,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         if it >= max_iter:
             return RelaxResult(x, F, residual, it, False,
                                _not_converged(it, residual, ftol))
-        power = float(np.vdot(F, v))
+        power = _dot(F, v)
         if power > 0:
             n_pos += 1
             if n_pos > n_delay:
@@ -237,9 +250,9 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
                 v[:] = 0.0
         g = F if precondition is None else precondition(F)
         v += dt * g
-        g_norm = float(np.sqrt(np.vdot(g, g)))
+        g_norm = math.sqrt(_dot(g, g))
         if g_norm > 0:
-            v_norm = float(np.sqrt(np.vdot(v, v)))
+            v_norm = math.sqrt(_dot(v, v))
             v *= 1.0 - alpha
             v += (alpha * v_norm / g_norm) * g
         dx = dt * v

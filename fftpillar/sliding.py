@@ -158,6 +158,14 @@ class Relaxation:
 
 PRECONDITIONERS = ("pair", "none")
 
+#: FIRE parameters of the driver [choice, measured by benchmarks/bench_relax.py on
+#: the theta = 5 deg, lam ~ 1.006 periodic cells with the Fourier mass weighting,
+#: where they took ~45 instead of ~100 iterations per increment with the literature
+#: values dt0 = 0.3 sqrt(step), N_delay = 20, alpha0 = 0.25 of :func:`relax.fire`;
+#: the mass weighting makes the system well conditioned, so more damping pays].
+#: ``Relaxation.options`` overrides them.
+FIRE_OPTIONS = {"dt0_factor": 1.5, "n_delay": 5, "alpha0": 0.4}
+
 
 @dataclass(frozen=True)
 class State:
@@ -336,7 +344,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
             precondition = model.preconditioner(form, k_bar)
         step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
                 else relaxation.step)
-        options = dict(relaxation.options)
+        options = dict(FIRE_OPTIONS) if relaxation.solver == "fire" else {}
+        options.update(relaxation.options)
         if "max_move" in inspect.signature(solver).parameters:
             options["max_move"] = _max_move(model, relaxation, form)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
