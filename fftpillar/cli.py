@@ -67,13 +67,20 @@ class Progress:
     """
 
     def __init__(self, total: int, initial: int = 0, *, mode: str = "lines", stream=None):
-        self.total, self.done, self.mode = int(total), int(initial), mode
+        self.mode = mode
         self.stream = sys.stderr if stream is None else stream
-        self.t0 = time.perf_counter()
-        self.start_done = self.done
-        self._last_print = -math.inf
         self._bar = None
-        if mode == "bar":
+        self.start(total, initial)
+
+    def start(self, total: int, initial: int = 0) -> None:
+        """(Re)start counting: ``total`` increments, ``initial`` of them done."""
+        self.total, self.done, self.start_done = int(total), int(initial), int(initial)
+        self.t0 = time.perf_counter()
+        self._last_print = -math.inf
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        if self.mode == "bar" and self.total > 0:
             from tqdm import tqdm
             self._bar = tqdm(total=self.total, initial=self.done, unit="inc",
                              file=self.stream, dynamic_ncols=True, desc="sliding")
@@ -356,11 +363,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
                  for k, v in checkpoint.curve.items()}
         prior = checkpoint.meta.get("timings", {})
     if progress is not None:
-        progress.total = planned
-        progress.done = progress.start_done = 0 if state is None else state.index + 1
-        if progress._bar is not None:
-            progress._bar.reset(total=planned)
-            progress._bar.update(progress.done)
+        progress.start(planned, 0 if state is None else state.index + 1)
     rec = _Recorder(spec, model, outdir=outdir, curve=curve, meta=meta, progress=progress,
                     flag=flag, max_new=max_increments)
     if checkpoint is not None:
