@@ -88,7 +88,7 @@ def fast_relaxation(*, dense=False, **kw) -> fp.Relaxation:
 
 
 def open_interface(n_top, n_bottom, *, theta=0.0, lam=LAM, travel=0.0, spacing=A,
-                   radius=R, height=H_P, direction=(0.0, 1.0)):
+                   radius=R, height=H_P, direction=(0.0, 1.0), shift=(0.0, 0.0)):
     """The paper's open set-up, top centre shifted back by half the travel.
 
     The registry offset is the default (a/2, a/2) minus an integer number of
@@ -97,7 +97,7 @@ def open_interface(n_top, n_bottom, *, theta=0.0, lam=LAM, travel=0.0, spacing=A
     """
     e = np.asarray(direction, float) / np.hypot(*direction)
     back = spacing * round(0.5 * travel / spacing)
-    off = np.array([spacing / 2, spacing / 2]) - back * e
+    off = np.array([spacing / 2, spacing / 2]) - back * e + np.asarray(shift, float)
     shape = lambda n: (n, n) if np.isscalar(n) else tuple(n)  # noqa: E731
     return fp.Interface.open(shape(n_top), shape(n_bottom), spacing, radius=radius,
                              height=height, theta=theta, lam=lam, offset=off,
@@ -222,3 +222,63 @@ def moire_map(ax, positions, values, *, vmax=None, s=6, title=None):
     if title:
         ax.set_title(title, fontsize=9)
     return sc
+
+
+# ------------------------------------------------------------------- slides
+_MEMO = {}
+
+
+def k_pair(h_c=H_C):
+    """Beam-law pair stiffness, N/m (library formula)."""
+    from fftpillar import contact
+    pil = contact.Pillars(radius=R, height=H_P, shear_modulus=G, poisson=NU)
+    return 1.0 / (2.0 * contact.beam_compliance(fp.BeamLaw(h_c=h_c), pil))
+
+
+def pair_ftol(h_c=H_C, factor=1e-6):
+    """Force tolerance factor * k_pair * R, N (independent of the substrate modulus)."""
+    return factor * k_pair(h_c) * R
+
+
+def open_slide(n_top, n_bottom, *, theta, travel, step, h_c=H_C, lam=LAM, mat=None,
+               pillar_material=None, snapshot_every=0, mode=None, ftol=None,
+               direction=(0.0, 1.0), spacing=A, radius=R, height=H_P, shift=(0.0, 0.0),
+               label=""):
+    """A memoised open-patch slide with the validation defaults (FFT, FIRE).
+
+    Returns ``(SlideResult, Interface, seconds)``.  The same call twice in one
+    process (e.g. study 3 and study 4 share the θ = 0 run) is computed once.
+    """
+    mat = material() if mat is None else mat
+    mode = ("fft" if have_fft() else "dense") if mode is None else mode
+    key = (n_top if np.isscalar(n_top) else tuple(n_top),
+           n_bottom if np.isscalar(n_bottom) else tuple(n_bottom), round(theta, 12),
+           travel, step, h_c, lam, mat, pillar_material, snapshot_every, mode, ftol,
+           tuple(direction), spacing, radius, height, tuple(shift))
+    if key in _MEMO:
+        return _MEMO[key]
+    iface = open_interface(n_top, n_bottom, theta=theta, lam=lam, travel=travel,
+                           spacing=spacing, radius=radius, height=height,
+                           direction=direction, shift=shift)
+    relax = fast_relaxation(dense=(mode == "dense"),
+                            ftol=ftol)  # None: the library default 1e-6 k_sii R
+    with Timer() as t:
+        res = fp.slide(iface, fp.BeamLaw(h_c=h_c), mat,
+                       fp.Drive(travel=travel, step=step), relaxation=relax, mode=mode,
+                       pillar_material=pillar_material, snapshot_every=snapshot_every)
+    log(f"{label} slide {iface.top.n_sites}/{iface.bottom.n_sites} "
+        f"θ={math.degrees(theta):.1f}° h_c={h_c * 1e6:.2g}µm dY={step * 1e6:.3g}µm: "
+        f"{t.seconds:.0f} s, {int(res.iterations.sum())} it, "
+        f"unconverged {int((~res.converged).sum())}")
+    _MEMO[key] = (res, iface, t.seconds)
+    return _MEMO[key]
+
+
+def registry_map(iface):
+    """Geometric moiré before sliding: distance, m, of each top pillar (at Y = 0) to
+    the nearest bottom cell centre, i.e. to perfect interdigitation."""
+    xt = iface.top.positions
+    a = iface.bottom.spacing
+    frac = xt / a - 0.5
+    d = (frac - np.round(frac)) * a
+    return np.hypot(d[:, 0], d[:, 1])

@@ -1,0 +1,145 @@
+"""Study 5: size convergence of friction stress and oscillation amplitude.
+
+The paper states that results converge at ~1700 top over ~3200 bottom pillars.
+Tested at lambda = 1.006 for theta = 0 and 5 deg (beam law, h_c = 8 um):
+
+* open patches on PDMS half-spaces (FFT mode), n x n top pillars over
+  ceil(1.39 n) x ceil(1.39 n) bottom pillars (the paper's 41/57 ratio; the paper's
+  small case 14/26 kept as is), from 196 to >= 1e5 top pillars;
+* periodic supercells on 1 mm PDMS layers (bonded to a rigid backing; a periodic
+  half-space has no finite response to a net force), the primitive commensurate
+  cell and integer repeats of it.
+
+Friction stress = mean tau over Y in [a, 3a], oscillation = std over the same
+window, drive increment a/25 (study 3 shows a/25 and a/100 agree).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import fftpillar as fp
+from fftpillar import lattice
+
+from common import (A, H_C, H_P, LAM, R, Study, Timer, fast_relaxation, log, material,
+                    open_slide, plt, steady_stats)
+
+H_PERIODIC = 1e-3  # m, substrate thickness of the periodic cells
+
+
+def _bottom(n):
+    return 26 if n == 14 else (57 if n == 41 else int(math.ceil(1.39 * n)))
+
+
+def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
+    sc = lattice.find_supercell(theta, LAM, max_sites=200_000, tol=1e-3)
+    iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc, repeat=repeat)
+    with Timer() as t:
+        res = fp.slide(iface, fp.BeamLaw(h_c=h_c), material(thickness=H_PERIODIC),
+                       fp.Drive(travel=travel, step=step),
+                       relaxation=fast_relaxation(), mode="fft")
+    log(f"study 5 periodic θ={math.degrees(theta):.1f} repeat={repeat} "
+        f"{iface.top.n_sites}/{iface.bottom.n_sites}: {t.seconds:.0f} s")
+    return res, iface, t.seconds
+
+
+def run(quick: bool = False) -> Study:
+    st = Study("study_5", "Size convergence")
+    travel, step = 3 * A, A / 25
+    window = (A, travel)
+    if quick:
+        sizes = {0: (14, 29), 5: (14, 29)}
+        reps = {0: (), 5: (1, 2)}
+    else:
+        sizes = {0: (14, 29, 41, 81, 161, 320), 5: (14, 29, 41, 81, 161, 320)}
+        reps = {0: (1, 2), 5: (1, 2, 4, 8)}
+    rows = []
+    with Timer() as t_open:
+        for th, ns in sizes.items():
+            for n in ns:
+                res, iface, sec = open_slide(n, _bottom(n), theta=math.radians(th),
+                                             travel=travel, step=step, label="study 5")
+                s = steady_stats(res, window)
+                s.update(kind="open", theta=th, n_top=iface.top.n_sites,
+                         n_bottom=iface.bottom.n_sites, seconds=sec,
+                         unconverged=int((~res.converged).sum()))
+                rows.append(s)
+    with Timer() as t_per:
+        for th, rr in reps.items():
+            for rep in rr:
+                res, iface, sec = periodic_slide(math.radians(th), rep, travel=travel,
+                                                 step=step)
+                s = steady_stats(res, window)
+                sc = iface.supercell
+                s.update(kind="periodic", theta=th, n_top=iface.top.n_sites,
+                         n_bottom=iface.bottom.n_sites, seconds=sec, repeat=rep,
+                         theta_real=math.degrees(sc.theta), lam_real=sc.lam,
+                         unconverged=int((~res.converged).sum()))
+                rows.append(s)
+    st.data["rows"] = rows
+    st.notes.append(f"open patches {t_open.seconds:.0f} s, periodic cells "
+                    f"{t_per.seconds:.0f} s")
+
+    unconv = sum(r["unconverged"] for r in rows)
+    st.row(f"all increments converged ({len(rows)} slides)", "0 unconverged",
+           f"{unconv} unconverged", unconv == 0)
+    for th in sizes:
+        op = sorted((r for r in rows if r["kind"] == "open" and r["theta"] == th),
+                    key=lambda r: r["n_top"])
+        ref = op[-1]
+        p41 = [r for r in op if r["n_top"] == 1681]
+        for r in op:
+            pass
+        if p41:
+            r41 = p41[0]
+            dm = r41["mean"] / ref["mean"] - 1
+            ds = r41["std"] / ref["std"] - 1 if ref["std"] > 0 else float("nan")
+            st.row(f"θ = {th}°, open: 1681/3249 vs largest ({ref['n_top']}/"
+                   f"{ref['n_bottom']})", "paper: converged at ~1700/3200 — friction "
+                   "stress within 5 %", f"friction stress {100 * dm:+.1f} %, std "
+                   f"{100 * ds:+.0f} % ({r41['mean'] / 1e3:.3f} vs {ref['mean'] / 1e3:.3f}"
+                   f" kPa)", abs(dm) <= 0.05)
+        st.row(f"θ = {th}°, open: friction stress and std vs size",
+               "informational", "; ".join(
+                   f"{r['n_top']}: {r['mean'] / 1e3:.3f}±{r['std'] / 1e3:.3f}" for r in op)
+               + " kPa", None)
+        per = sorted((r for r in rows if r["kind"] == "periodic" and r["theta"] == th),
+                     key=lambda r: r["n_top"])
+        if per:
+            st.row(f"θ = {th}°, periodic (h = 1 mm, realised θ = "
+                   f"{per[0]['theta_real']:.3f}°, λ = {per[0]['lam_real']:.5f}): vs size",
+                   "repeats of one cell give the same τ̄ per area (to 1 %)",
+                   "; ".join(f"{r['n_top']}: {r['mean'] / 1e3:.4f}±{r['std'] / 1e3:.4f}"
+                             for r in per) + " kPa",
+                   (np.ptp([r["mean"] for r in per]) <= 0.01 * abs(per[-1]["mean"]))
+                   if len(per) > 1 else None)
+            st.row(f"θ = {th}°, largest open patch vs periodic cell",
+                   "informational (open half-space patch has edges; periodic layer has "
+                   "none, and is 1 mm thick)",
+                   f"{ref['mean'] / 1e3:.3f} vs {per[-1]['mean'] / 1e3:.3f} kPa", None)
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for th, col in zip(sizes, ("C0", "C1")):
+        op = sorted((r for r in rows if r["kind"] == "open" and r["theta"] == th),
+                    key=lambda r: r["n_top"])
+        per = sorted((r for r in rows if r["kind"] == "periodic" and r["theta"] == th),
+                     key=lambda r: r["n_top"])
+        for ax, key in zip(axes, ("mean", "std")):
+            ax.semilogx([r["n_top"] for r in op], [r[key] / 1e3 for r in op], "o-",
+                        color=col, label=f"open, θ = {th}°")
+            if per:
+                ax.semilogx([r["n_top"] for r in per], [r[key] / 1e3 for r in per], "s--",
+                            color=col, mfc="none", label=f"periodic h = 1 mm, θ = {th}°")
+    for ax, lab in zip(axes, ("friction stress τ̄ (kPa)", "oscillation std(τ) (kPa)")):
+        ax.axvline(1681, color="0.6", ls=":", lw=1)
+        ax.text(1681, ax.get_ylim()[1], " paper: 1700/3200", fontsize=7, va="top")
+        ax.set_xlabel("top pillars")
+        ax.set_ylabel(lab)
+        ax.legend(fontsize=7)
+    st.figure(fig, "study5_size_convergence.png", "Friction stress (left) and "
+              "oscillation amplitude (right) against the number of top pillars, open "
+              "patches (half-space) and periodic cells (1 mm layer), λ = 1.006.")
+    st.text = ""  # filled in by the report notes after inspection
+    return st
