@@ -147,3 +147,122 @@ def test_observables_of_snapshot():
     snap = res.snapshots[4]
     assert snap["u"].shape == (36, 2) and snap["relative_shear"].shape == (36,)
     assert np.count_nonzero(snap["relative_shear"]) <= res.n_contacts[-1]
+
+
+# ------------------------------------------------------- fast residual, mass weighting
+def _small_model(periodic=False):
+    law = fp.BeamLaw(h_c=8e-6)
+    if periodic:
+        iface = fp.Interface.periodic(A, radius=R, height=HP, theta=0.0, lam=1.0,
+                                      repeat=3, offset=(0.3 * A, 0.13 * A))
+        return Model(iface, law, fp.Material(thickness=1e-4), mode="fft")
+    iface = fp.Interface.open((4, 4), (7, 7), A, radius=R, height=HP,
+                              theta=math.radians(5), lam=1.006)
+    return Model(iface, law, MAT)
+
+
+def _random_state(model, form, scale, seed=0):
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal((model.n_top + model.n_bottom, 2)) * 0.05 * R
+    return x if form == "stiffness" else model.stiffness(x) * scale
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+@pytest.mark.parametrize("form", ["compliance", "stiffness"])
+def test_force_function_equals_residual(periodic, form):
+    model = _small_model(periodic)
+    ff = model.force_function(3e-6, form=form)
+    for k in range(4):  # several states: the candidate list is reused and rebuilt
+        x = _random_state(model, form, 1.0, seed=k)
+        ref = model.residual(x, 3e-6, form=form)
+        scale = np.abs(ref).max()
+        # the same pair forces (pairs beyond 2R give exact zeros); only the minimum
+        # image is computed differently (rounding of order 1e-16 of the cell size)
+        np.testing.assert_allclose(ff(x), ref, rtol=0, atol=1e-12 * scale)
+    assert ff.stats["evaluations"] == 4
+
+
+def test_verlet_list_is_rebuilt_only_past_half_the_skin():
+    model = _small_model()
+    skin = 0.2 * R
+    ff = model.force_function(0.0, form="stiffness", skin=skin)
+    x = np.zeros((model.n_top + model.n_bottom, 2))
+    ff(x)
+    x[3] = (0.4 * skin, 0.0)       # below skin / 2: keep the list
+    ff(x)
+    assert ff.stats["builds"] == 1
+    x[5] = (0.0, 0.6 * skin)       # beyond skin / 2: rebuild
+    ff(x)
+    assert ff.stats["builds"] == 2
+    every = model.force_function(0.0, form="stiffness", skin=0.0)
+    every(x)
+    x[5] += 1e-12
+    every(x)               # skin 0: any move rebuilds
+    assert every.stats["builds"] == 2
+
+
+def test_force_function_non_finite_state_marks_the_node():
+    model = _small_model()
+    x = np.zeros((model.n_top + model.n_bottom, 2))
+    x[4, 1] = np.nan
+    F = model.force_function(0.0, form="stiffness")(x)
+    assert not np.isfinite(F[4]).all()      # no exception from the pair search
+    res = fp.relax.euler(model.force_function(0.0, form="stiffness"), x, step=1e-3,
+                         ftol=1e-12)
+    assert not res.converged and "iteration 0" in res.message
+
+
+@pytest.mark.parametrize("k_bar", [0.0, 0.6])
+def test_dense_preconditioner_is_the_shifted_inverse(k_bar):
+    model = _small_model()
+    n = model.n_top
+    C = model.top.matrix
+    K = np.linalg.inv(C)
+    rng = np.random.default_rng(3)
+    F = rng.standard_normal((n + model.n_bottom, 2))
+    P_u = model.preconditioner("stiffness", k_bar)(F)
+    P_f = model.preconditioner("compliance", k_bar)(F)
+    expect_u = np.linalg.solve(K + k_bar * np.eye(2 * n), F[:n].reshape(-1))
+    expect_f = np.linalg.solve(np.eye(2 * n) + k_bar * C, F[:n].reshape(-1))
+    # both are well conditioned (cond(K + k) <= cond(K) ~ 1e2): ~1e-13 relative
+    np.testing.assert_allclose(P_u[:n].reshape(-1), expect_u, rtol=1e-10,
+                               atol=1e-12 * np.abs(expect_u).max())
+    np.testing.assert_allclose(P_f[:n].reshape(-1), expect_f, rtol=1e-10,
+                               atol=1e-12 * np.abs(expect_f).max())
+
+
+def _jacobian(fn, x, h):
+    n = x.size
+    J = np.empty((n, n))
+    for k in range(n):
+        e = np.zeros(n)
+        e[k] = h
+        J[:, k] = (fn((x.reshape(-1) + e).reshape(-1, 2))
+                   - fn((x.reshape(-1) - e).reshape(-1, 2))).reshape(-1) / (2 * h)
+    return J
+
+
+@pytest.mark.parametrize("form", ["compliance", "stiffness"])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
+    # A configuration with several contacts; the step must satisfy
+    # step * max |eig(P J)| <= 1 for the (finite-difference) Jacobian J of -F.
+    iface = fp.Interface.open((2, 2), (3, 3), A, radius=R, height=HP,
+                              theta=math.radians(5), lam=1.006, offset=(0.2 * A, 0.1 * A))
+    model = Model(iface, fp.BeamLaw(h_c=8e-6), MAT)
+    y = 4e-6
+    z = np.zeros((model.n_top + model.n_bottom, 2))
+    assert model.contact(z[:4], z[4:], y).n_contacts >= 2
+    fn = model.force_function(y, form=form)
+    x = z if form == "stiffness" else z
+    h = 1e-9 * R if form == "stiffness" else 1e-9 * R / model.top.matrix[0, 0]
+    J = -_jacobian(fn, x, h)
+    k_bar = contact.law_stiffness(model.law, model.pillars) / 1.4 if weighted else None
+    if weighted:
+        P = model.preconditioner(form, k_bar)
+        PJ = np.stack([P(J[:, k].reshape(-1, 2)).reshape(-1) for k in range(J.shape[1])],
+                      axis=1)
+    else:
+        PJ = J
+    lam = np.abs(np.linalg.eigvals(PJ)).max()
+    assert lam * model.stable_step(form, k_bar=k_bar) <= 1.0

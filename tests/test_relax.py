@@ -60,3 +60,81 @@ def test_bad_parameters():
         euler(lambda x: -x, np.ones((2, 2)), step=-1.0, ftol=1e-8)
     with pytest.raises(ValueError, match="ftol"):
         euler(lambda x: -x, np.ones((2, 2)), step=0.1, ftol=0.0)
+
+
+def test_fire_is_deterministic():
+    force, xstar, _ = _quadratic()
+    a = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10)
+    b = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10)
+    assert a.iterations == b.iterations
+    np.testing.assert_array_equal(a.x, b.x)
+
+
+def test_fire_beats_euler_on_an_ill_conditioned_quadratic():
+    # condition number 1e4: Euler needs ~kappa ln(1/tol) iterations, FIRE far fewer
+    # (measured 85219 vs 15208 at n = 30)
+    rng = np.random.default_rng(1)
+    n = 10
+    Q, _ = np.linalg.qr(rng.standard_normal((2 * n, 2 * n)))
+    A = Q @ np.diag(np.geomspace(1e-4, 1.0, 2 * n)) @ Q.T
+    xstar = rng.standard_normal((n, 2))
+
+    def force(x):
+        return -(A @ (x - xstar).reshape(-1)).reshape(-1, 2)
+
+    e = euler(force, np.zeros_like(xstar), step=1.0, ftol=1e-8, max_iter=500_000)
+    f = SOLVERS["fire"](force, np.zeros_like(xstar), step=1.0, ftol=1e-8)
+    assert e.converged and f.converged
+    assert f.iterations * 4 < e.iterations
+
+
+def test_fire_mass_weighting_by_the_inverse_removes_the_conditioning():
+    # P = A^-1 makes every mode unit stiffness (lambda_max(P A) = 1, step 1): the
+    # iteration count is that of the identity problem, below the unweighted one.
+    force, xstar, A = _quadratic(seed=2)
+    Ainv = np.linalg.inv(A)
+    plain = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10)
+    res = SOLVERS["fire"](force, np.zeros_like(xstar), step=1.0, ftol=1e-10,
+                          precondition=lambda F: (Ainv @ F.reshape(-1)).reshape(-1, 2))
+    ident = SOLVERS["fire"](lambda x: -(x - xstar), np.zeros_like(xstar), step=1.0,
+                            ftol=1e-10 / 10)  # |A^-1| <= 1: a tenth of the tolerance
+    assert res.converged and res.iterations < plain.iterations
+    assert res.iterations <= ident.iterations
+    # |x - x*| <= |F| / lambda_min(A) = 1e-10 per node (lambda_min = 1)
+    np.testing.assert_allclose(res.x, xstar, atol=2e-10)
+
+
+def test_fire_clips_each_node_not_the_global_step():
+    # One node with a huge force: its move is capped, the others move freely.
+    F0 = np.full((4, 2), 1e-3)
+    F0[2] = (1e3, 0.0)
+    res_free = SOLVERS["fire"](lambda x: F0.copy(), np.zeros((4, 2)), step=1.0,
+                               ftol=1e-12, max_iter=1)
+    res_clip = SOLVERS["fire"](lambda x: F0.copy(), np.zeros((4, 2)), step=1.0,
+                               ftol=1e-12, max_iter=1, max_move=0.01)
+    assert np.linalg.norm(res_clip.x[2]) == pytest.approx(0.01)
+    keep = [0, 1, 3]
+    np.testing.assert_array_equal(res_clip.x[keep], res_free.x[keep])
+    assert np.all(np.abs(res_free.x[keep]) > 0)
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_non_finite_residual_stops_every_solver(name):
+    def force(x):
+        F = -x.copy()
+        if np.any(x != 1.0):
+            F[1, 0] = np.inf
+        return F
+    res = SOLVERS[name](force, np.ones((3, 2)), step=0.1, ftol=1e-8)
+    assert not res.converged and res.iterations == 1 and np.isnan(res.residual)
+    assert "node 1" in res.message and "iteration 1" in res.message
+
+
+def test_fire_bad_parameters():
+    fire = SOLVERS["fire"]
+    with pytest.raises(ValueError, match="dt0_factor"):
+        fire(lambda x: -x, np.ones((2, 2)), step=0.1, ftol=1e-8, dt0_factor=0.0)
+    with pytest.raises(ValueError, match="max_move"):
+        fire(lambda x: -x, np.ones((2, 2)), step=0.1, ftol=1e-8, max_move=-1.0)
+    with pytest.raises(ValueError, match="step"):
+        fire(lambda x: -x, np.ones((2, 2)), step=0.0, ftol=1e-8)
