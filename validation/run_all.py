@@ -59,6 +59,11 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
     from fftpillar import relax
     files = sorted(results_dir.glob("study_*.json"))
     studies = [json.loads(f.read_text()) for f in files]
+    for s in studies:  # interpretation from the saved numbers, where a study offers it
+        mod = importlib.import_module(next(m for m in STUDIES
+                                           if m.split("_")[1] == s["key"].split("_")[1]))
+        if hasattr(mod, "interpret"):
+            s["text"] = mod.interpret(s["data"])
     lines = [
         "# fftpillar validation report" + (" (quick sanity pass)" if quick else ""),
         "",
@@ -123,6 +128,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sanity versions")
     ap.add_argument("--only", nargs="+", metavar="STUDY", help="run only these studies")
+    ap.add_argument("--report-only", action="store_true",
+                    help="rebuild REPORT.md from the saved results without running")
     args = ap.parse_args(argv)
     import common
     if args.quick:
@@ -130,7 +137,7 @@ def main(argv=None):
         common.FIGURES = HERE / "figures_quick"
     t0 = time.perf_counter()
     failed = []
-    for name in _select(args.only):
+    for name in ([] if args.report_only else _select(args.only)):
         mod = importlib.import_module(name)
         common.log(f"=== {name} {'(quick)' if args.quick else ''}")
         t = time.perf_counter()
@@ -149,7 +156,7 @@ def main(argv=None):
     total = time.perf_counter() - t0
     report = HERE / ("REPORT_quick.md" if args.quick else "REPORT.md")
     n = write_report(common.RESULTS, report, quick=args.quick,
-                     total_seconds=total)
+                     total_seconds=None if args.report_only else total)
     common.log(f"wrote {report} ({n[0]} pass, {n[1]} fail, {n[2]} info) in {total:.0f} s")
     if failed:
         common.log(f"studies that raised: {failed}")

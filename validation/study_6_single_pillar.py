@@ -102,5 +102,31 @@ def run(quick: bool = False) -> Study:
     st.figure(fig, "study6_single_pillar.png", "One top pillar sliding diagonally over "
               "5×5 bottom pillars at mm scale (beam law, G = 0.65 MPa, 12 mm layers): "
               "shear force along the path (top) and normal force (bottom).")
-    st.text = ""
     return st
+
+
+def interpret(data) -> str:
+    c = data["curves"]
+    ho, off = c["head-on|2.4mm"], c["offset R|2.4mm"]
+    neg = min(min(v["shear"]) for v in c.values())
+    nmin = min(min(v["normal"]) for v in c.values())
+    return (
+        "With the beam law every encounter is a linear spring in series with two punch "
+        "compliances: the shear force rises linearly, peaks at "
+        f"{max(ho['shear']):.2f} N head-on and {max(off['shear']):.2f} N at lateral "
+        "offset R for h_c = 2.4 mm, and the peaks scale exactly with the pair stiffness "
+        "k(h_c) (lever arm h_p − h_c/2), so larger height overlaps give larger forces as "
+        "in the FE results. Being a central repulsion plus Coulomb friction, the law "
+        "pushes the top pillar *forward* once it has passed the point of closest "
+        f"approach (shear force down to {neg:.2f} N); head-on the pillar snaps through "
+        "the symmetric position. The normal force from the bending-angle balance is "
+        f"negative (down to {nmin:.3f} N) while tan α = δ_y/2L < μ = 0.4 and becomes "
+        "positive only late in each encounter. The paper's FE curves (available only as "
+        "figures) show resisting shear forces with spikes at the transitions and a "
+        "normal force that agrees with its quartic-law model; our beam law reproduces "
+        "the ordering in h_c and the sequence of encounters (5 head-on; at offset R the "
+        "5 diagonal pillars plus 4 weak ones of the adjacent diagonal row, overlap "
+        "0.26 mm) but not the shape after the peak, which in "
+        "the experiment/FE comes from large-deflection bending and sliding-off that a "
+        "linear central-force law does not have. A quantitative comparison needs the "
+        "paper's quartic table (QuarticLaw with alpha = 1 accepts it).")

@@ -37,13 +37,20 @@ def run(quick: bool = False) -> Study:
                                              label="study 7")
                 s = steady_stats(res, window)
                 # positive-part normal stress: pairs pushing apart only
-                s.update(theta=th, h_c=h_c, seconds=sec,
+                eq = float(np.abs(res.shear_stress - res.substrate_shear_stress).max()
+                           / max(np.abs(res.shear_stress).max(), 1e-30))
+                s.update(theta=th, h_c=h_c, seconds=sec, equilibrium=eq,
                          unconverged=int((~res.converged).sum()))
                 pts.append(s)
     st.data["points"] = pts
     unconv = sum(p["unconverged"] for p in pts)
     st.row(f"all increments converged ({len(pts)} slides)", "0 unconverged",
            f"{unconv}", unconv == 0)
+    eq = max(p["equilibrium"] for p in pts)
+    # residual force per node <= ftol = 9e-11 N over ~1e3 nodes vs total ~1e-4 N
+    st.row("τ from the pair forces equals the force carried by the upper substrate "
+           "(K u) at every increment (MODEL 8)", "max rel. diff ≤ 1e-3",
+           f"{eq:.1e}", eq <= 1e-3)
     for th in thetas:
         pp = [p for p in pts if p["theta"] == th]
         sig = np.array([p["sigma_n"] for p in pp])
