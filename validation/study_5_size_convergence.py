@@ -141,5 +141,42 @@ def run(quick: bool = False) -> Study:
     st.figure(fig, "study5_size_convergence.png", "Friction stress (left) and "
               "oscillation amplitude (right) against the number of top pillars, open "
               "patches (half-space) and periodic cells (1 mm layer), λ = 1.006.")
-    st.text = ""  # filled in by the report notes after inspection
     return st
+
+
+def interpret(data) -> str:
+    rows = data["rows"]
+    parts = []
+    for th in sorted({r["theta"] for r in rows}):
+        op = sorted((r for r in rows if r["kind"] == "open" and r["theta"] == th),
+                    key=lambda r: r["n_top"])
+        per = sorted((r for r in rows if r["kind"] == "periodic" and r["theta"] == th),
+                     key=lambda r: r["n_top"])
+        big = op[-1]
+        r41 = next((r for r in op if r["n_top"] == 1681), op[0])
+        n = np.array([r["n_top"] for r in op], float)
+        sd = np.array([r["std"] for r in op])
+        ok = n >= 800
+        slope = float(np.polyfit(np.log(n[ok]), np.log(np.maximum(sd[ok], 1e-9)), 1)[0]) \
+            if ok.sum() >= 2 else float("nan")
+        txt = (f"At θ = {th}° the friction stress of the paper's 1681/3249 patch is "
+               f"{r41['mean'] / 1e3:.3f} kPa against {big['mean'] / 1e3:.3f} kPa at "
+               f"{big['n_top']} top pillars ({100 * (r41['mean'] / big['mean'] - 1):+.0f} %)"
+               f"; the oscillation std falls from {r41['std'] / 1e3:.3f} to "
+               f"{big['std'] / 1e3:.3f} kPa (log-log slope {slope:.2f} against N for "
+               "N ≥ 800)")
+        if per:
+            txt += (f"; periodic cells (no edges, 1 mm layers) give "
+                    f"{per[-1]['mean'] / 1e3:.3f} ± {per[-1]['std'] / 1e3:.4f} kPa")
+        parts.append(txt + ".")
+    return (" ".join(parts) + " At θ = 0 and λ = 1.006 the moiré period is 167 a, "
+            "four times the 41-pillar patch: the paper's patch sees only a fraction of one "
+            "moiré cell, so its θ = 0 friction stress is set by how much mismatch the "
+            "patch happens to contain, and it keeps changing until the patch spans "
+            "several moiré periods; the claim of convergence at ~1700/3200 does not hold "
+            "for θ = 0 at this λ. At θ = 5° (moiré period 11.5 a) the mean is close to "
+            "converged at 1681/3249, but the oscillation amplitude is not: it is an "
+            "edge effect of the finite top patch (moiré cells entering and leaving "
+            "through its boundary) that decays with size and is absent in periodic "
+            "cells. Part of the 'periodic oscillation' in open-patch simulations is "
+            "therefore a finite-size artefact.")

@@ -96,5 +96,34 @@ def run(quick: bool = False) -> Study:
     st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
               "from an h_c sweep (left; grey band: the experiments' normal-stress range) "
               "and both stresses against h_c (right).")
-    st.text = ""
     return st
+
+
+def interpret(data) -> str:
+    pts = data["points"]
+    sig = np.array([p["sigma_n"] for p in pts])
+    tau = np.array([p["mean"] for p in pts])
+    from common import k_pair
+    hcs = sorted({p["h_c"] for p in pts})
+    k_lo, k_hi = k_pair(hcs[0]), k_pair(hcs[-1])
+    return (
+        f"The h_c sweep gives normal stresses between {sig.min() / 1e3:.2f} and "
+        f"{sig.max() / 1e3:.2f} kPa and friction stresses between {tau.min() / 1e3:.2f} "
+        f"and {tau.max() / 1e3:.2f} kPa, far below the experiments' 4.7–25 kPa normal "
+        "range (the paper reports model friction of the same order as its measured "
+        "friction there). Three causes, in our reading: (i) the beam law is a linear "
+        f"spring (k = {k_lo:.2f}–{k_hi:.2f} N/m over h_c = {hcs[0] * 1e6:.0f}–"
+        f"{hcs[-1] * 1e6:.0f} µm) and, as a central force, pushes the pillars apart "
+        "both before and after closest approach, returning most of the stored work "
+        "as they slide off, whereas the paper's quartic law always resists sliding "
+        "(F_y = −s P(δ_y) with P ≥ 0); so only Coulomb friction and "
+        "snap-through dissipate; (ii) the normal force of the bending-angle balance, "
+        "N = F (tan α − μ)/(1 + μ tan α) with tan α = δ_y/(2h_p − h_c), is negative "
+        "(pillars pulled together) whenever δ_y < μ (2h_p − h_c), i.e. for most of each "
+        "encounter at μ = 0.4, so the mean normal stress is small or negative; "
+        "(iii) in the experiments the normal load is imposed and may include pillar tips "
+        "pressing on the opposite substrate, which this one-way-coupled in-plane model "
+        "does not represent. Where the sweep does give positive normal stress, friction "
+        "and normal stress grow together with h_c (a stiffer pair carries both), which "
+        "is the experimental trend; the magnitudes are not comparable without the "
+        "paper's quartic coefficients.")
