@@ -10,6 +10,24 @@ of each node's 2-vector), against an absolute tolerance ``ftol`` in the units of
 Every solver returns a :class:`RelaxResult`; a solver that fails to converge says so
 (``converged=False`` and a message), and a non-finite residual stops the iteration
 at once with the iteration and the offending node named in the message.
+
+Solvers (:data:`SOLVERS`, all ``solver(force_fn, x0, *, step, ftol, max_iter,
+precondition=None, ...) -> RelaxResult``):
+
+``"euler"``
+    The paper's overdamped forward Euler, the reference.
+``"fire"``
+    FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping.
+    With the Fourier mass weighting of :meth:`fftpillar.model.Model.preconditioner`
+    it is the default of :class:`fftpillar.sliding.Relaxation`: on the periodic
+    theta = 5 deg cells of ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64
+    iterations per increment from 1e4 to 1.2e5 pillars against 570-740 for the
+    paper's Euler in the stiffness form (11-12x fewer, 6x less time).
+
+``step`` means the same for every solver: ``1 / lambda_max`` of the
+(mass-weighted) Jacobian of ``-F``, the stable overdamped step scale.  No solver
+keeps state between calls: the result is a function of ``force_fn`` and ``x0``
+only (deterministic, bit-identical on repetition).
 """
 
 from __future__ import annotations
