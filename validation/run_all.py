@@ -59,6 +59,7 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
     from fftpillar import relax
     files = sorted(results_dir.glob("study_*.json"))
     studies = [json.loads(f.read_text()) for f in files]
+    studies = [s for s in studies if "key" in s and "rows" in s]  # skip partial caches
     for s in studies:  # interpretation from the saved numbers, where a study offers it
         mod = importlib.import_module(next(m for m in STUDIES
                                            if m.split("_")[1] == s["key"].split("_")[1]))

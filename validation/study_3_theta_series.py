@@ -193,3 +193,36 @@ def run(quick: bool = False) -> Study:
         )
     st.notes.append(f"all slides {t_all.seconds:.0f} s")
     return st
+
+
+def interpret(data) -> str:
+    st = {int(k): v for k, v in data["stats"].items()}
+    s0 = st[0]["std"]
+    reg = data["registry_shift"]
+    sc = data["step_check"]
+    dm = max(abs(c["mean"] / c["fine_mean"] - 1) for c in sc.values())
+    big = ", ".join(f"{t}°: {st[t]['mean'] / 1e3:.2f} ± {st[t]['std'] / 1e3:.2f}"
+                    for t in sorted(st))
+    return (
+        f"Friction stress ± oscillation std over Y ∈ [a, 4a] (kPa): {big}. The 0° curve "
+        "is a train of bumps with period a (τ returns to ≈ 0 between them: at the "
+        "default registry the central columns only graze, and contact comes from the "
+        "λ mismatch accumulated towards the patch edges). From 15° on the curves are "
+        f"smooth (std {st[15]['std'] / s0:.2f}, {st[30]['std'] / s0:.2f}, "
+        f"{st[45]['std'] / s0:.2f} of the 0° value), as the paper reports; but at 5° "
+        f"the oscillation is as large as at 0° (ratio {st[5]['std'] / s0:.2f}), so the "
+        "paper's 'fades at 5°' is not reproduced on its own 1681/3249 patch. Study 5 "
+        "shows why: the 5° oscillation is a finite-patch effect (3.6 moiré cells of "
+        "11.5 a across the patch; the non-integer number of cells crossing the edges "
+        "modulates τ with period a) that decays with patch size and is absent in "
+        "periodic cells. The mean friction stress is nearly independent of θ for "
+        f"θ ≥ 5° ({st[5]['mean'] / 1e3:.2f}–{max(st[t]['mean'] for t in (15, 30, 45)) / 1e3:.2f}"
+        f" kPa) and much lower at 0° ({st[0]['mean'] / 1e3:.2f} kPa), where it "
+        "depends on the registry offset, a [choice]: shifting the top lattice by R/2 "
+        f"across e_s gives {reg['mean'] / 1e3:.2f} ± {reg['std'] / 1e3:.2f} kPa. "
+        f"ΔY = a/25 reproduces a/100 to {100 * dm:.1f} % in the mean, so a/25 is used "
+        "in studies 5 and 7. The moiré maps show the expected patterns: a slowly "
+        "varying registry at 0° (167 a moiré period, larger than the patch), square "
+        "moiré cells of ≈ 11.5 a at 5° and ≈ 3.8 a at 15°, which persist while sliding. "
+        "Absolute stresses are those of our beam law at h_c = 8 µm, not of the paper's "
+        "quartic fits; negative mean normal stresses are discussed in study 7.")

@@ -71,15 +71,29 @@ def run(quick: bool = False) -> Study:
     np.atleast_1d(axes)[-1].set_xlabel("Y (µm)")
     st.figure(fig, "study4_rigid_vs_compliant.png", "τ(Y) at θ = 0° for rigid and "
               "compliant substrates.")
+    return st
+
+
+def interpret(data) -> str:
+    out = data["cases"]
     d0, d1 = out["default registry"], out["registry shifted R/2"]
-    st.text = (
+    jump = []
+    for d in (d0, d1):
+        tr = np.asarray(d["tau_r"])
+        jump.append(float(np.abs(np.diff(tr)).max() / np.ptp(tr)))
+    return (
         "Coupling the pillars through compliant substrates smooths the response: the "
         f"std of τ drops to {d0['ratio_std']:.2f} (default registry) and "
         f"{d1['ratio_std']:.2f} (shifted registry) of the independent-pillar value, the "
-        f"total variation to {d0['ratio_tv']:.2f} and {d1['ratio_tv']:.2f}. The mean "
-        f"friction stress changes by the factor {d0['ratio_mean']:.2f} / "
-        f"{d1['ratio_mean']:.2f}: substrate compliance in series with the pillars "
-        "lowers the force at a given drive and lets contacts release progressively "
-        "instead of all at once. This is the paper's central qualitative claim "
-        "(sawtooth → smoother curve), reproduced with our beam law.")
-    return st
+        f"total variation to {d0['ratio_tv']:.2f} and {d1['ratio_tv']:.2f}, and the "
+        f"friction stress by the factors {d0['ratio_mean']:.2f} and "
+        f"{d1['ratio_mean']:.2f} (substrate compliance in series with the pillars lowers "
+        "the force at a given drive). This reproduces the direction of the paper's "
+        "central claim. The shape differs: with the beam law the independent-pillar "
+        "curve is not a sawtooth but a train of smooth bumps (largest jump between "
+        f"increments {100 * max(jump):.1f} % of its range), because a central "
+        "repulsion k(2R − d) goes to zero continuously as a pair separates. The "
+        "paper's sawtooth comes from its quartic law, whose F_y is cut off abruptly "
+        "(δ_x > R, or past the lobe of P); with the beam law the smoothing by the "
+        "substrate is mainly a reduction of amplitude and a lag of the release, not "
+        "the removal of jumps.")

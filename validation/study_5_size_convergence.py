@@ -4,18 +4,21 @@ The paper states that results converge at ~1700 top over ~3200 bottom pillars.
 Tested at lambda = 1.006 for theta = 0 and 5 deg (beam law, h_c = 8 um):
 
 * open patches on PDMS half-spaces (FFT mode), n x n top pillars over
-  ceil(1.39 n) x ceil(1.39 n) bottom pillars (the paper's 41/57 ratio; the paper's
-  small case 14/26 kept as is), from 196 to >= 1e5 top pillars;
+  (ceil(1.1 n) + 6)^2 bottom pillars (the paper's 14/26 and 41/57 kept as they are),
+  from 196 to >= 1e5 top pillars;
 * periodic supercells on 1 mm PDMS layers (bonded to a rigid backing; a periodic
   half-space has no finite response to a net force), the primitive commensurate
   cell and integer repeats of it.
 
-Friction stress = mean tau over Y in [a, 3a], oscillation = std over the same
-window, drive increment a/25 (study 3 shows a/25 and a/100 agree).
+Friction stress = mean tau over Y in [a, 2a] (after the first spacing tau(Y) is
+periodic with period a, study 3), oscillation = std over the same window, drive
+increment a/25 (study 3 shows a/25 and a/100 agree).  Per-slide numbers are kept
+in ``results/study_5_partial.json`` so that an interrupted run resumes.
 """
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -30,11 +33,21 @@ H_PERIODIC = 1e-3  # m, substrate thickness of the periodic cells
 
 
 def _bottom(n):
-    return 26 if n == 14 else (57 if n == 41 else int(math.ceil(1.39 * n)))
+    """Bottom patch side: the paper's 26 and 57 for 14 and 41; otherwise just large
+    enough that the rotated (<= 5 deg) top patch stays over it for a travel of 2a."""
+    return 26 if n == 14 else (57 if n == 41 else int(math.ceil(1.1 * n)) + 6)
+
+
+# Strain tolerance of the commensurate cell.  At theta = 0 the moire period
+# a / (lam - 1) is set by the mismatch alone: tol = 1e-3 would give the 143/144
+# cell (lam = 1.00699, period 144 a instead of 167 a), so 2e-5 (the 167/168 cell,
+# lam = 1.005988).  At 5 deg, 1e-4 gives lam = 1.00594, theta = 5.0009 deg.
+CELL_TOL = {0: 2e-5, 5: 1e-4}
 
 
 def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
-    sc = lattice.find_supercell(theta, LAM, max_sites=200_000, tol=1e-3)
+    tol = CELL_TOL.get(round(math.degrees(theta)), 1e-4)
+    sc = lattice.find_supercell(theta, LAM, max_sites=200_000, tol=tol)
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc, repeat=repeat)
     with Timer() as t:
         res = fp.slide(iface, fp.BeamLaw(h_c=h_c), material(thickness=H_PERIODIC),
@@ -47,28 +60,46 @@ def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
 
 def run(quick: bool = False) -> Study:
     st = Study("study_5", "Size convergence")
-    travel, step = 3 * A, A / 25
+    travel, step = 2 * A, A / 25
     window = (A, travel)
     if quick:
         sizes = {0: (14, 29), 5: (14, 29)}
-        reps = {0: (), 5: (1, 2)}
+        reps = {0: (), 5: (1,)}
     else:
-        sizes = {0: (14, 29, 41, 81, 161, 320), 5: (14, 29, 41, 81, 161, 320)}
-        reps = {0: (1, 2), 5: (1, 2, 4, 8)}
+        sizes = {0: (14, 29, 41, 81, 161, 317), 5: (14, 29, 41, 81, 161, 317)}
+        reps = {0: (1, 2), 5: (1, 2, 3)}
     rows = []
+    import common
+    part_file = common.RESULTS / "study_5_partial.json"
+    done = json.loads(part_file.read_text()) if part_file.exists() else {}
+
+    def keep(key, s):
+        done[key] = s
+        part_file.parent.mkdir(parents=True, exist_ok=True)
+        part_file.write_text(json.dumps(common._jsonable(done), indent=1))
+        rows.append(s)
+
     with Timer() as t_open:
         for th, ns in sizes.items():
             for n in ns:
+                key = f"open|{th}|{n}|{travel}|{step}"
+                if key in done:
+                    rows.append(done[key])
+                    continue
                 res, iface, sec = open_slide(n, _bottom(n), theta=math.radians(th),
                                              travel=travel, step=step, label="study 5")
                 s = steady_stats(res, window)
                 s.update(kind="open", theta=th, n_top=iface.top.n_sites,
                          n_bottom=iface.bottom.n_sites, seconds=sec,
                          unconverged=int((~res.converged).sum()))
-                rows.append(s)
+                keep(key, s)
     with Timer() as t_per:
         for th, rr in reps.items():
             for rep in rr:
+                key = f"periodic|{th}|{rep}|{travel}|{step}|{CELL_TOL.get(th)}"
+                if key in done:
+                    rows.append(done[key])
+                    continue
                 res, iface, sec = periodic_slide(math.radians(th), rep, travel=travel,
                                                  step=step)
                 s = steady_stats(res, window)
@@ -77,7 +108,7 @@ def run(quick: bool = False) -> Study:
                          n_bottom=iface.bottom.n_sites, seconds=sec, repeat=rep,
                          theta_real=math.degrees(sc.theta), lam_real=sc.lam,
                          unconverged=int((~res.converged).sum()))
-                rows.append(s)
+                keep(key, s)
     st.data["rows"] = rows
     st.notes.append(f"open patches {t_open.seconds:.0f} s, periodic cells "
                     f"{t_per.seconds:.0f} s")
