@@ -15,6 +15,36 @@
 exit status 1 (2 for usage errors); an interrupted run exits with 128 + the
 signal number after writing a checkpoint.
 
+Robustness of ``fftpillar run``
+-------------------------------
+- Before any work: the run file is validated (one-line errors naming the key),
+  the whole run's memory is estimated and refused when the machine cannot hold
+  it (:mod:`fftpillar.resources`), and a top patch that would leave the bottom
+  patch during the slide gives a warning naming the increment
+  (:func:`fftpillar.lattice.check_travel`; also in ``summary.json`` ``warnings``).
+- SIGINT / SIGTERM: the current increment is finished, recorded and
+  checkpointed; the run exits with 128 + the signal number and resumes with
+  ``--resume``.  A second SIGINT interrupts at once (the last completed increment
+  is still checkpointed).  A checkpoint truncated mid-write is detected (zip CRC)
+  and the previous one is used, with a warning.
+- A non-converged increment is marked in every output: ``converged = 0`` in
+  ``curve.csv``, ``n_not_converged`` / ``not_converged_increments`` in
+  ``summary.json``, a ``warning: increment K ... did not converge`` line on the
+  terminal.  ``relaxation.on_fail = "continue"`` goes on from it (a warm start,
+  checkpointed like any other increment); ``"stop"`` records it and stops with
+  exit status 3.  A non-finite residual always stops; the message names the
+  increment, the iteration and the node (as top or bottom pillar), in the
+  terminal line, ``summary.json`` (``message``, ``failed_increment``) and the
+  CSV row (``residual = nan``, ``converged = 0``).
+- Resume after such a stop: the failed increment's state is not an equilibrium
+  and is never checkpointed; the checkpoint holds the last good equilibrium (or
+  the rest state when increment 0 failed) and the curve up to it, with
+  ``stopped_at``.  ``--resume`` restarts at the failed increment.  Unchanged, it
+  repeats the same computation (deterministically, so the same failure); the run
+  file may differ from the original in its ``[relaxation]`` table only (e.g. a
+  larger ``max_iter``), which is allowed only for a stopped run and recorded as
+  ``relaxation_changed_at`` in ``summary.json``.
+
 This module is the only place (with :mod:`fftpillar.plot`) that talks to the
 user: library code reports progress through the ``callback`` of
 :func:`fftpillar.sliding.collect`, which :class:`Progress` turns into a tqdm bar on
@@ -111,6 +141,9 @@ class Progress:
         if self.mode == "none":
             return
         flag = "" if inc.converged else " NOT CONVERGED"
+        if not inc.converged:
+            self.note(f"warning: increment {inc.index} (Y={inc.drive:.6g} m) did not "
+                      f"converge: {inc.message}")
         if self._bar is not None:
             self._bar.set_postfix_str(f"it={inc.iterations} tau={inc.shear_stress:.4g} Pa"
                                       f"{flag}", refresh=False)
@@ -209,6 +242,7 @@ class _Recorder:
         self.last_state = None
         self.last_checkpoint = None
         self.timings = None  # callable -> dict, stored with each checkpoint
+        self.failed = None  # the Increment that ended the run (on_fail / non-finite)
 
     def __call__(self, inc):
         c = self.curve
@@ -216,14 +250,27 @@ class _Recorder:
             c[name].append(getattr(inc, name))
         c["seconds"].append(inc.seconds)
         c["messages"].append(inc.message)
-        self.last, self.last_state = inc, inc.state
+        self.last = inc
         self.new += 1
+        if _ends_run(inc, self.spec.relaxation):
+            # The run stops here; this state is not an equilibrium and is never
+            # checkpointed: the checkpoint keeps the last good one (or the rest
+            # state before increment 0), so a resume retries this increment.
+            self.failed = inc
+            self.meta["stopped_at"] = int(inc.index)
+            if self.last_state is None and self.last_checkpoint is None:
+                n_t, n_b = self.model.n_top, self.model.n_bottom
+                z_t, z_b = np.zeros((n_t, 2)), np.zeros((n_b, 2))
+                self.last_state = sliding.State(-1, z_t, z_b, z_t, z_b)
+        else:
+            self.last_state = inc.state
         out = self.spec.output
         if self.outdir is not None:
             if out.snapshot_every and inc.index % out.snapshot_every == 0:
                 fio.write_snapshot(self.outdir, inc.index, inc.drive, inc.state.u,
                                    inc.state.v, inc.relative_shear)
-            if out.checkpoint_every and inc.index % out.checkpoint_every == 0:
+            if (out.checkpoint_every and inc.index % out.checkpoint_every == 0
+                    and self.failed is None):
                 self.checkpoint()
         if self.progress is not None:
             self.progress(inc)
@@ -240,9 +287,48 @@ class _Recorder:
             return
         if self.timings is not None:
             self.meta["timings"] = self.timings()
-        fio.write_checkpoint(self.outdir, self.last_state, self.curve, meta=self.meta)
+        # the checkpoint's curve ends at its state (a failed last row is left out)
+        n = len(self.curve["index"])
+        while n and self.curve["index"][n - 1] > self.last_state.index:
+            n -= 1
+        curve = {k: v[:n] for k, v in self.curve.items()}
+        fio.write_checkpoint(self.outdir, self.last_state, curve, meta=self.meta)
         fio.write_curve(self.outdir / "curve.csv", self.curve)
         self.last_checkpoint = self.last_state.index
+
+
+def _ends_run(inc, relaxation) -> bool:
+    """True for an increment after which :func:`sliding.islide` stops."""
+    if inc.converged:
+        return False
+    return relaxation.on_fail == "stop" or not math.isfinite(inc.residual)
+
+
+def failure_message(inc, n_top: int) -> str:
+    """One line naming the increment, drive and (for a non-finite residual) node.
+
+    The solvers number nodes in the stacked state ``[top; bottom]``; the node is
+    translated to its layer and site here.
+    """
+    import re
+    msg = inc.message
+    m = re.search(r"\bnode (\d+)", msg)
+    if m:
+        node = int(m.group(1))
+        where = (f"top pillar {node}" if node < n_top
+                 else f"bottom pillar {node - n_top}")
+        msg = f"{msg[:m.end()]} = {where}{msg[m.end():]}"
+    return f"increment {inc.index} (Y={inc.drive:.6g} m): {msg}"
+
+
+def _travel_warnings(iface, drive_values) -> list:
+    """Messages of :func:`lattice.check_travel` (also re-issued as warnings)."""
+    import warnings
+    from . import lattice
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", lattice.TravelWarning)
+        lattice.check_travel(iface, drive_values)
+    return [str(w.message) for w in caught if issubclass(w.category, lattice.TravelWarning)]
 
 
 def _geometry_summary(iface) -> dict:
@@ -303,6 +389,7 @@ def summarise(spec, iface, curve, *, status, message, planned, timings, extra=No
         "last_drive": float(curve["drive"][-1]) if curve["drive"] else None,
         "n_not_converged": int(bad.size),
         "not_converged_increments": bad[:1000].tolist(),
+        "failed_increment": None,
         "steady_window": list(window),
         **_steady(curve, window),
         "timings": timings,
@@ -344,10 +431,17 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     if progress is not None:
         progress.note(f"building the model ({spec.substrate.mode} mode)")
     iface = spec.interface()
+    drive_values = spec.drive.values(iface.bottom.spacing)
+    travel = _travel_warnings(iface, drive_values)
+    for text in travel:
+        if progress is not None:
+            progress.note(f"warning: {text}")
+    memory = spec.memory_estimate(iface)
     model = spec.model(iface)
     t_built = time.perf_counter()
-    planned = len(spec.drive.values(iface.bottom.spacing))
-    meta = {"fingerprint": fp, "source": spec.source,
+    planned = len(drive_values)
+    meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
+            "source": spec.source,
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
             "n_top": model.n_top, "n_bottom": model.n_bottom,
             "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
@@ -362,6 +456,8 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         curve = {k: list(v.tolist()) if isinstance(v, np.ndarray) else list(v)
                  for k, v in checkpoint.curve.items()}
         prior = checkpoint.meta.get("timings", {})
+        if checkpoint.meta.get("relaxation_changed_at"):
+            meta["relaxation_changed_at"] = list(checkpoint.meta["relaxation_changed_at"])
     if progress is not None:
         progress.start(planned, 0 if state is None else state.index + 1)
     rec = _Recorder(spec, model, outdir=outdir, curve=curve, meta=meta, progress=progress,
@@ -385,8 +481,13 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         n = len(rec.curve["index"])
         if n < planned:
             status, code = "stopped", 3
-            message = (rec.curve["messages"][-1] if n else "no increment") + \
-                " (relaxation.on_fail = 'stop' or a non-finite residual)"
+            if rec.failed is not None:
+                why = ("a non-finite residual always stops"
+                       if not math.isfinite(rec.failed.residual)
+                       else "relaxation.on_fail = 'stop'")
+                message = f"{failure_message(rec.failed, model.n_top)} ({why})"
+            else:  # pragma: no cover - islide stops early only on a failure
+                message = rec.curve["messages"][-1] if n else "no increment"
     except _Stop as stop:
         status, message = "incomplete", str(stop)
         code = 0 if stop.signum is None else 128 + stop.signum
@@ -411,11 +512,14 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         fio.write_snapshot(outdir, inc.index, inc.drive, inc.state.u, inc.state.v,
                            inc.relative_shear)
     snaps = fio.read_snapshots(outdir, upto=last_index)
+    extra = {"source": spec.source, "fingerprint": fp,
+             "resumed_from": None if checkpoint is None else checkpoint.index,
+             "failed_increment": None if rec.failed is None else int(rec.failed.index),
+             "warnings": travel, "memory_estimate_bytes": memory}
+    if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
+        extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
     summary = summarise(spec, iface, rec.curve, status=status, message=message,
-                        planned=planned, timings=timings,
-                        extra={"source": spec.source, "fingerprint": fp,
-                               "resumed_from": None if checkpoint is None
-                               else checkpoint.index})
+                        planned=planned, timings=timings, extra=extra)
     fio.write_curve(outdir / "curve.csv", rec.curve)
     fio.write_fields(outdir / "fields.npz", snaps, iface, seconds=rec.curve["seconds"],
                      messages=rec.curve["messages"],
@@ -502,12 +606,29 @@ def cmd_run(args) -> int:
             run_bytes, source, base = case
         spec = config.loads(run_bytes, source=source, base_dir=base)
         fp = config.fingerprint(run_bytes, spec.referenced_files())
+        stopped_at = ck.meta.get("stopped_at")
         if fp != ck.meta.get("fingerprint"):
-            raise CLIError(
-                f"{source}: differs from the run file {outdir} was started with "
-                f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run file "
-                "or its quartic table changed); refusing to resume -- start a new run "
-                "with -o NEWDIR, or overwrite with --force")
+            same_physics = (ck.meta.get("physics_fingerprint") is not None and
+                            config.physics_fingerprint(spec)
+                            == ck.meta.get("physics_fingerprint"))
+            if not (stopped_at is not None and same_physics):
+                only = (" (only [relaxation] may change, and only when resuming a run "
+                        "that stopped on a failed increment)" if same_physics else "")
+                raise CLIError(
+                    f"{source}: differs from the run file {outdir} was started with "
+                    f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run "
+                    f"file or its quartic table changed){only}; refusing to resume -- "
+                    "start a new run with -o NEWDIR, or overwrite with --force")
+            ck.meta["relaxation_changed_at"] = (
+                list(ck.meta.get("relaxation_changed_at", [])) + [int(stopped_at)])
+            if not args.quiet:
+                print(f"fftpillar run: note: [relaxation] changed; the run stopped at "
+                      f"increment {stopped_at} resumes there with the new settings "
+                      f"(increments up to {ck.index} keep the old ones)", file=sys.stderr)
+        elif stopped_at is not None and not args.quiet:
+            print(f"fftpillar run: note: the run stopped at increment {stopped_at}; "
+                  f"retrying it unchanged from the equilibrium of increment {ck.index} "
+                  "(change [relaxation], e.g. max_iter, to get past it)", file=sys.stderr)
         if ck.warning and not args.quiet:
             print(f"fftpillar run: warning: {ck.warning}", file=sys.stderr)
         if case is not None:
@@ -538,6 +659,10 @@ def cmd_run(args) -> int:
               + (f" ({summary['message']})" if summary["message"] else ""))
         if summary["status"] == "incomplete":
             print(f"resume with: fftpillar run --resume {outdir}")
+        elif summary["status"] == "stopped":
+            print(f"to continue, change [relaxation] (e.g. max_iter) in {outdir}/run.toml"
+                  f" or a copy, then: fftpillar run [CASE.toml] --resume {outdir} "
+                  f"(restarts at increment {summary['failed_increment']})")
     return code
 
 
@@ -806,6 +931,7 @@ def run_sweep_case(text: str, base_dir: str | None) -> dict:
     spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
     t0 = time.perf_counter()
     iface = spec.interface()
+    travel = _travel_warnings(iface, spec.drive.values(iface.bottom.spacing))
     model = spec.model(iface)
     t1 = time.perf_counter()
     rec = _Recorder(spec, model)
@@ -819,7 +945,12 @@ def run_sweep_case(text: str, base_dir: str | None) -> dict:
                         message="" if n == planned else curve["messages"][-1],
                         planned=planned,
                         timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
-                                 "wall_seconds": t2 - t0, "sessions": 1})
+                                 "wall_seconds": t2 - t0, "sessions": 1},
+                        extra={"warnings": travel,
+                               "failed_increment": None if rec.failed is None
+                               else int(rec.failed.index)})
+    if rec.failed is not None:
+        summary["message"] = failure_message(rec.failed, model.n_top)
     return {"curve": curve, "summary": summary}
 
 

@@ -53,12 +53,14 @@ from pathlib import Path
 import numpy as np
 
 from . import contact
+from . import resources as machine
 from .lattice import Interface
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
 __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
-           "dumps", "fingerprint", "example_names", "example_path", "example_description",
+           "dumps", "fingerprint", "physics_fingerprint", "example_names", "example_path",
+           "example_description",
            "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES",
            "REQUIRED_TABLES", "LAWS"]
 
@@ -303,10 +305,34 @@ class RunSpec:
         except ValueError as exc:
             raise ValueError(f"{self.source}: [geometry] {_one_line(exc)}") from None
 
+    def memory_estimate(self, interface: Interface | None = None) -> dict:
+        """Estimated peak memory of this run, bytes by part
+        (:func:`fftpillar.resources.estimate_run`)."""
+        iface = self.interface() if interface is None else interface
+        return machine.estimate_run(iface, mode=self.substrate.mode,
+                                      precondition=self.relaxation.precondition)
+
     def model(self, interface: Interface | None = None):
-        """Build the :class:`~fftpillar.model.Model` of this run."""
+        """Build the :class:`~fftpillar.model.Model` of this run.
+
+        The whole run's memory estimate (:meth:`memory_estimate`) is checked first
+        (:func:`fftpillar.resources.check_memory`); errors, including a refusal for
+        memory, are one-line ``ValueError`` naming the file.
+        """
         from .model import Model
         iface = self.interface() if interface is None else interface
+        est = self.memory_estimate(iface)
+        mode = self.substrate.mode
+        try:
+            machine.check_memory(
+                est["total"],
+                what=f"this run ({mode} mode, {iface.top.n_sites} + "
+                     f"{iface.bottom.n_sites} sites)",
+                suggestion=("use [substrate] mode = 'fft' (memory linear in the sites) "
+                            "or smaller patches" if mode == "dense" else
+                            "use smaller patches or a smaller cell (geometry.max_sites)"))
+        except ValueError as exc:
+            raise ValueError(f"{self.source}: {_one_line(exc)}") from None
         try:
             return Model(iface, self.law, self.material,
                          bottom_material=self.bottom_material, mode=self.substrate.mode,
@@ -616,6 +642,18 @@ def _value(v) -> str:
     if isinstance(v, np.generic):
         return _value(v.item())
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def physics_fingerprint(spec: "RunSpec") -> str:
+    """SHA-256 of everything in a run file except its ``[relaxation]`` table (hex).
+
+    Computed from the parsed data (so comments and layout do not count) and the
+    files it refers to.  A run that stopped on a failed increment may be resumed
+    with a changed ``[relaxation]`` table as long as this fingerprint is unchanged
+    (``fftpillar run --resume``).
+    """
+    data = {k: v for k, v in spec.data.items() if k not in ("relaxation", "description")}
+    return fingerprint(dumps(data).encode(), spec.referenced_files())
 
 
 def fingerprint(run_bytes: bytes, extra_files=()) -> str:

@@ -361,7 +361,7 @@ def _check_table(table):
 
 def _interpolate_coefficients(table, h_c, alpha):
     h_mm = 1e3 * alpha * h_c
-    lo, hi = table[0, 0], table[-1, 0]
+    lo, hi = float(table[0, 0]), float(table[-1, 0])
     rtol = 1e-9  # absorbs the rounding of the m -> mm conversion
     if not (lo * (1 - rtol) <= h_mm <= hi * (1 + rtol)):
         raise ValueError(

@@ -36,12 +36,23 @@ energies in J.  Point forces: each pillar base is one node; the punch radius ent
 only the self term.
 
 Performance: real transforms of both components in one batched pyFFTW plan
-(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_MEASURE`` by
-default, optional wisdom file, ``threads``); forces are scattered straight into the
+(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_ESTIMATE`` by
+default, see Determinism; optional wisdom file, ``threads``); forces are scattered straight into the
 planned input buffer and displacements gathered from the planned output buffer;
 the 2 x 2 multiply per bin runs on float views of preallocated complex buffers
 (ufuncs with ``out=``).  The kernel is built vectorised, in chunks, and can be
 cached on disk (``cache_dir``), keyed by a hash of every parameter it depends on.
+
+Determinism: with the default ``planner_effort="FFTW_ESTIMATE"`` the plans are a
+function of the grid shape and thread count alone, and the results were measured
+bit-identical between runs and between ``threads=1`` and ``threads=2`` (grids
+64^2 to 2048^2).  ``FFTW_MEASURE`` picks plans by timing them: results then
+differ in the last bits from run to run (and with the thread count), which the
+relaxation carries into the recorded curves (measured: ~1e-15 relative over
+7 increments of a 12 x 12 over 18 x 18 slide, same iteration counts; snaps can
+amplify such differences); its transforms ran up to ~1.5x faster on some sizes.
+Memory: the estimate of :func:`fftpillar.resources.fft_substrate_bytes` is checked before
+the buffers are allocated.
 
 Also here: :func:`periodic_dense_matrix` and :class:`PeriodicDenseSubstrate`, the
 dense matrix of a small periodic cell built by an independent route (brute-force
@@ -63,7 +74,7 @@ import pyfftw
 import scipy.fft
 import scipy.linalg
 
-from . import greens
+from . import greens, resources
 from .lattice import Layer
 from .substrate import Material, _self_compliance, largest_eigenvalue
 
@@ -312,7 +323,9 @@ class FFTSubstrate:
         FFTW threads (also used for the per-bin product).  Default: 1 for grids
         below 2**19 points, else every CPU available to the process.
     planner_effort : str, optional
-        FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default ``"FFTW_MEASURE"``.
+        FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default
+        ``"FFTW_ESTIMATE"`` (reproducible to the bit; the others time candidate
+        plans and are not, see the module docstring).
     wisdom_file : str or path, optional
         JSON file of FFTW wisdom: imported before planning if it exists, exported
         (atomically) after.
@@ -365,7 +378,7 @@ class FFTSubstrate:
     mode = "fft"
 
     def __init__(self, layer: Layer, material: Material, *, radius: float,
-                 threads: int | None = None, planner_effort: str = "FFTW_MEASURE",
+                 threads: int | None = None, planner_effort: str = "FFTW_ESTIMATE",
                  wisdom_file=None, cache_dir=None, k0_compliance: float | None = None,
                  eta: float | None = None, cg_rtol: float = 1e-12,
                  cg_maxiter: int | None = None):
@@ -419,6 +432,11 @@ class FFTSubstrate:
         hh = m2 // 2 + 1
         self.threads = _check_threads(threads, m1 * m2)
         self.planner_effort = planner_effort
+        resources.check_memory(
+            resources.fft_substrate_bytes(self.fft_shape),
+            what=f"the FFT substrate of {self.n_sites} sites on a {m1} x {m2} grid",
+            suggestion="use a smaller patch or cell (geometry.max_sites) or a machine "
+                       "with more memory")
 
         # --- plans (both components in one batched transform)
         self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)

@@ -160,9 +160,22 @@ def cerruti(r, shear_modulus: float, poisson: float) -> np.ndarray:
     ndarray, shape (..., 2, 2)
         Compliance tensor, m/N.  Symmetric; isotropic in the sense
         ``C(Q r) = Q C(r) Q^T`` for rotations ``Q``.
+
+    Raises
+    ------
+    ValueError
+        For ``r`` not of shape (..., 2), non-finite or zero separations, a
+        non-positive or non-finite modulus, or nu outside (-1, 0.5].
     """
+    shear_modulus = _check_positive("shear_modulus", shear_modulus)
+    poisson = _check_poisson(poisson)
     r = np.asarray(r, dtype=float)
+    if r.ndim < 1 or r.shape[-1] != 2:
+        raise ValueError(f"r: got shape {r.shape}; expected shape (..., 2)")
     rr = np.sqrt(np.einsum("...a,...a->...", r, r))
+    if not np.isfinite(rr).all():  # one pass over |r| instead of a mask over r
+        raise ValueError("r: got non-finite separation vectors; expected finite "
+                         "vectors (m)")
     if np.any(rr == 0.0):
         raise ValueError("r: the Cerruti kernel is singular at r = 0; "
                          "expected non-zero separation vectors")
@@ -193,7 +206,15 @@ def punch_self_compliance(radius: float, shear_modulus: float, poisson: float) -
     -------
     float
         Compliance, m/N (isotropic: the self tensor is ``c_self * I``).
+
+    Raises
+    ------
+    ValueError
+        For a non-positive or non-finite radius or modulus, or nu outside (-1, 0.5].
     """
+    radius = _check_positive("radius", radius)
+    shear_modulus = _check_positive("shear_modulus", shear_modulus)
+    poisson = _check_poisson(poisson)
     return (2.0 - poisson) / (8.0 * shear_modulus * radius)
 
 

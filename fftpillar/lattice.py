@@ -41,12 +41,14 @@ from __future__ import annotations
 import cmath
 import math
 import types
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 
 __all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell",
-           "find_supercell", "rotation", "smith_normal_form"]
+           "TravelWarning", "check_travel", "find_supercell", "rotation",
+           "smith_normal_form", "travel_exit"]
 
 #: Default bound on n_bottom + n_top of a searched supercell [choice].
 DEFAULT_MAX_SITES = 2_000_000
@@ -858,6 +860,12 @@ class Interface:
     def __post_init__(self):
         _check_positive("radius", self.radius)
         _check_positive("height", self.height)
+        _check_finite("theta", self.theta)
+        _check_positive("lam", self.lam)
+        _check_pair("offset", self.offset)
+        if not abs(float(np.hypot(*_check_pair("direction", self.direction))) - 1.0) <= 1e-12:
+            raise ValueError(f"direction: got {self.direction!r}; expected a unit vector "
+                             "(the builders normalise it)")
         for name, layer in (("top", self.top), ("bottom", self.bottom)):
             if not self.radius < layer.spacing / 2:
                 raise ValueError(
@@ -922,7 +930,7 @@ class Interface:
         lam = _check_positive("lam", lam)
         if offset is None:
             offset = (spacing / 2, spacing / 2)
-        offset = _check_finite("offset", offset).reshape(2)
+        offset = _check_pair("offset", offset)
         direction = _unit("direction", direction)
         bottom = Layer.patch(bottom_shape, spacing, 0.0, mask=bottom_mask)
         top = Layer.patch(top_shape, lam * spacing, theta, center=offset, mask=top_mask)
@@ -1007,7 +1015,7 @@ class Interface:
                     f", lam={lam!r} exceeds tol={tol:g}; expected a matching cell")
         if offset is None:
             offset = (spacing / 2, spacing / 2)
-        offset = _check_finite("offset", offset).reshape(2)
+        offset = _check_pair("offset", offset)
         direction = _unit("direction", direction)
         bottom = Layer.cell(sc.bottom_matrix, spacing, 0.0)
         top = Layer.cell(sc.top_matrix, sc.lam * spacing, sc.theta, origin=offset)
@@ -1028,9 +1036,143 @@ _layer_cell.__qualname__ = "Layer.cell"
 Layer.cell = _ClassBuilder(_layer_cell)
 
 
+def _check_pair(name, value):
+    arr = _check_finite(name, value)
+    if arr.shape != (2,):
+        raise ValueError(f"{name}: got {value!r} (shape {arr.shape}); expected two "
+                         "finite numbers (x, y)")
+    return arr
+
+
 def _unit(name, vector):
-    v = _check_finite(name, vector).reshape(2)
+    v = _check_pair(name, vector)
     norm = float(np.hypot(*v))
     if norm == 0.0:
         raise ValueError(f"{name}: got {vector!r}; expected a non-zero vector")
     return v / norm
+
+
+# ------------------------------------------------------------ travel check
+class TravelWarning(UserWarning):
+    """The top patch leaves the bottom patch's footprint during a requested slide.
+
+    Issued by :func:`check_travel` before a slide starts (open patches only).
+    """
+
+
+def _footprint_box(bottom):
+    """(lo, hi) lattice-coordinate box of an unmasked rectangular bottom patch, or None."""
+    n1, n2 = bottom.grid_shape
+    if bottom.periodic or bottom.n_sites != n1 * n2:
+        return None
+    lo = bottom.indices.min(axis=0) - 0.5
+    hi = bottom.indices.max(axis=0) + 0.5
+    return lo, hi
+
+
+def travel_exit(interface, drive_values):
+    """The first drive value at which a top pillar leaves the bottom patch's footprint.
+
+    A top pillar is over the bottom patch while the bottom lattice point nearest to
+    its (unrelaxed) base, ``X_i + Y e_s``, carries a site of the bottom patch: the
+    footprint is the union of the a_b x a_b cells centred on the bottom sites (for
+    an unmasked patch, its index box widened by a_b / 2 on every side; points on
+    the edge, to 1e-9 a_b, count as inside).  Beyond it a top pillar has fewer
+    partners than in the bulk and the finite patch no longer stands for the
+    interface.  Periodic interfaces never leave (returns None).
+
+    Parameters
+    ----------
+    interface : Interface
+    drive_values : array_like, shape (K,)
+        Drive Y of every increment, m (``Drive.values(a_b)``); increment ``k`` is
+        ``drive_values[k]``.
+
+    Returns
+    -------
+    tuple (increment, pillar) of int, or None
+        The first increment with a top pillar outside, and that pillar (the
+        first one outside, in site order); None if every pillar stays over the
+        bottom patch at every drive value.
+
+    Notes
+    -----
+    Cost O(N_top + K) for an unmasked bottom patch (each pillar's inside interval
+    of Y is intersected analytically); otherwise O(N_top) per drive value until
+    the first exit, in chunks.
+    """
+    ys = _check_finite("drive_values", drive_values).reshape(-1)
+    if interface.periodic or ys.size == 0:
+        return None
+    bottom = interface.bottom
+    f0 = bottom.to_lattice(interface.top.positions)                   # (N, 2)
+    d = (np.asarray(interface.direction, float) @ bottom.rotation) / bottom.spacing
+    eps = 1e-9
+    box = _footprint_box(bottom)
+    if box is not None:
+        lo, hi = box[0] - eps, box[1] + eps
+        y_lo = np.full(f0.shape[0], -np.inf)
+        y_hi = np.full(f0.shape[0], np.inf)
+        inside_always = np.ones(f0.shape[0], bool)
+        for c in range(2):
+            if d[c] == 0.0:
+                inside_always &= (f0[:, c] >= lo[c]) & (f0[:, c] <= hi[c])
+                continue
+            a = (lo[c] - f0[:, c]) / d[c]
+            b = (hi[c] - f0[:, c]) / d[c]
+            y_lo = np.maximum(y_lo, np.minimum(a, b))
+            y_hi = np.minimum(y_hi, np.maximum(a, b))
+        # a pillar outside for every Y (off the footprint across the sliding
+        # direction) leaves at the first increment
+        y_lo = np.where(inside_always, y_lo, np.inf)
+        y_hi = np.where(inside_always, y_hi, -np.inf)
+        A, B = float(y_lo.max()), float(y_hi.min())
+        out = np.flatnonzero((ys < A) | (ys > B))
+        if out.size == 0:
+            return None
+        k = int(out[0])
+        y = ys[k]
+        bad = np.flatnonzero((y < y_lo) | (y > y_hi))
+        return k, int(bad[0])
+    chunk = max(1, (1 << 22) // max(1, f0.shape[0]))
+    for start in range(0, ys.size, chunk):
+        yk = ys[start:start + chunk]
+        m = np.rint(f0[None, :, :] + yk[:, None, None] * d).astype(np.int64)
+        outside = bottom.site_index(m) < 0                             # (k, N)
+        rows = np.flatnonzero(outside.any(axis=1))
+        if rows.size:
+            k = int(rows[0])
+            return start + k, int(np.flatnonzero(outside[k])[0])
+    return None
+
+
+def check_travel(interface, drive_values):
+    """Warn (:class:`TravelWarning`) when the top patch leaves the bottom patch.
+
+    Call it before a slide starts: the warning names the first increment, its
+    drive value and the pillar (see :func:`travel_exit`).  Open patches only
+    (periodic interfaces never warn).  The slide itself is not changed.
+
+    Parameters
+    ----------
+    interface : Interface
+    drive_values : array_like, shape (K,)
+        Drive Y of every increment, m.
+
+    Returns
+    -------
+    tuple (increment, pillar) or None
+        As :func:`travel_exit`.
+    """
+    hit = travel_exit(interface, drive_values)
+    if hit is not None:
+        k, i = hit
+        ys = np.asarray(drive_values, dtype=float).reshape(-1)
+        where = "already at the start, increment 0" if k == 0 else f"at increment {k}"
+        warnings.warn(
+            f"travel: top pillar {i} (of {interface.top.n_sites}) leaves the bottom "
+            f"patch's footprint {where} (drive Y = {ys[k]:.6g} m of "
+            f"{ys[0]:.6g} .. {ys[-1]:.6g} m); from there on it has fewer partners "
+            "than in the bulk: enlarge bottom_shape, move the offset or shorten the "
+            "travel", TravelWarning, stacklevel=2)
+    return hit

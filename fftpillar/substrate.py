@@ -31,7 +31,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse.linalg
 
-from . import greens
+from . import greens, resources
 from .lattice import Layer
 
 __all__ = ["Material", "DenseSubstrate", "make_substrate", "largest_eigenvalue",
@@ -140,32 +140,60 @@ class DenseSubstrate:
     material : Material
         Substrate material.
     radius : float
-        Pillar radius R, m.
+        Pillar radius R, m (``0 < R < a/2``).
+
+    Raises
+    ------
+    ValueError
+        On invalid input, naming the parameter.
+    fftpillar.resources.MemoryLimitError
+        Before allocating, when the matrix and its factor (``2 (2N)^2 * 8`` bytes
+        plus build temporaries) exceed the available memory
+        (:func:`fftpillar.resources.check_memory`); the message suggests
+        ``mode='fft'``.
 
     Notes
     -----
-    Memory is ``(2N)^2 * 8`` bytes for the matrix plus as much for its factor;
-    intended for cross-checks up to a few thousand sites.
+    Memory is ``(2N)^2 * 8`` bytes for the matrix plus as much for its factor, and
+    ``(2N)^2 * 8`` more for the eigenvectors of :meth:`precondition` once used;
+    intended for cross-checks up to a few thousand sites.  The one-time
+    factorisations run on one BLAS thread (:func:`fftpillar.resources.blas_threads`)
+    so that results are bit-identical at any BLAS thread count.
     """
 
     mode = "dense"
 
     def __init__(self, layer: Layer, material: Material, *, radius: float):
+        if not isinstance(layer, Layer):
+            raise ValueError(f"layer: got {type(layer).__name__}; expected a fftpillar "
+                             "Layer")
+        if not isinstance(material, Material):
+            raise ValueError(f"material: got {type(material).__name__}; expected a "
+                             "fftpillar Material")
         if layer.periodic:
             raise ValueError("layer: the dense substrate takes open patches; "
                              "use mode='fft' (or the periodic dense reference) "
                              "for periodic cells")
+        self.radius = _check_radius(radius, layer)
         self.layer = layer
         self.material = material
-        self.radius = float(radius)
         self.n_sites = layer.n_sites
-        self.matrix = dense_compliance_matrix(layer.positions, material, radius)
+        resources.check_memory(
+            resources.dense_substrate_bytes(self.n_sites),
+            what=f"the dense substrate of {self.n_sites} sites (2N x 2N matrix and its "
+                 "factor)",
+            suggestion="use mode='fft' (same results, memory linear in N) or a smaller "
+                       "patch")
+        self.matrix = dense_compliance_matrix(layer.positions, material, self.radius)
         try:
-            self._factor = scipy.linalg.cho_factor(self.matrix, lower=False,
-                                                   check_finite=False)
+            with resources.blas_threads(1):
+                self._factor = scipy.linalg.cho_factor(self.matrix, lower=False,
+                                                       check_finite=False)
         except np.linalg.LinAlgError as exc:  # pragma: no cover - physics guarantees SPD
             raise ValueError("layer: the compliance matrix is not positive definite "
                              "(pillars too close for the point-kernel model?)") from exc
+        self._eigen = None
+        self._precond_cache = (None, None)
 
     def displacement(self, force) -> np.ndarray:
         """Base displacements ``u = C f``, shape (N, 2), m, for forces (N, 2), N."""
@@ -189,6 +217,55 @@ class DenseSubstrate:
     def max_stiffness(self) -> float:
         """Largest eigenvalue of K = C^-1, N/m."""
         return largest_eigenvalue(self.force, self.n_sites)
+
+    def precondition(self, force, kbar: float) -> np.ndarray:
+        """Apply the mass weighting ``P = [K + kbar I]^-1 = C (I + kbar C)^-1``.
+
+        Exact, through the eigen-decomposition ``C = Q diag(c) Q^T`` made on first
+        use (memory-checked, one BLAS thread): ``P = Q diag(c / (1 + kbar c)) Q^T``;
+        ``kbar = 0`` gives C itself.
+
+        Parameters
+        ----------
+        force : ndarray, shape (N, 2)
+            Residual forces, N.
+        kbar : float
+            Mean active pair stiffness k_bar, N/m (>= 0).
+
+        Returns
+        -------
+        ndarray, shape (N, 2)
+            m.
+        """
+        if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
+                and kbar >= 0):
+            raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
+        if self._eigen is None:
+            resources.check_memory(
+                resources.dense_eigen_bytes(self.n_sites),
+                what=f"the eigen-decomposition of the dense substrate of {self.n_sites} "
+                     "sites (mass weighting)",
+                suggestion="use mode='fft', a smaller patch, or relaxation.precondition "
+                           "= 'none'")
+            with resources.blas_threads(1):
+                self._eigen = np.linalg.eigh(self.matrix)
+        c, Q = self._eigen
+        key, weight = self._precond_cache
+        if key != float(kbar):
+            weight = c / (1.0 + float(kbar) * c)
+            self._precond_cache = (float(kbar), weight)
+        F = np.asarray(force, dtype=float).reshape(-1)
+        return (Q @ (weight * (Q.T @ F))).reshape(-1, 2)
+
+
+def _check_radius(radius, layer):
+    if isinstance(radius, bool) or not (isinstance(radius, (int, float, np.floating))
+                                        and math.isfinite(radius) and radius > 0):
+        raise ValueError(f"radius: got {radius!r} m; expected a positive finite radius")
+    if not radius < layer.spacing / 2:
+        raise ValueError(f"radius: got {radius!r} m with spacing {layer.spacing!r} m; "
+                         "expected 0 < R < a/2 (pillars of one lattice must not overlap)")
+    return float(radius)
 
 
 def largest_eigenvalue(apply, n_sites: int, *, rtol: float = 1e-6) -> float:

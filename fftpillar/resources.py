@@ -1,0 +1,274 @@
+"""Machine resources of a run: memory estimates and checks, BLAS thread control.
+
+Memory
+------
+Every operator estimates the memory it is about to allocate and refuses, with the
+estimate and a suggestion, when the machine cannot hold it (rather than swapping):
+:class:`~fftpillar.substrate.DenseSubstrate` and
+:class:`~fftpillar.fftsubstrate.FFTSubstrate` call :func:`check_memory` before
+their first large allocation, so every entry point (library, CLI, sweeps) is
+covered.  :func:`estimate_run` adds up a whole run (both substrates, the solver's
+per-node arrays, the pair search) for a check before anything is built.
+
+The memory available is, in this order: the ``FFTPILLAR_MEMORY`` environment
+variable (bytes, with an optional ``K``, ``M``, ``G``, ``T`` suffix, powers of
+1024; ``off`` disables the checks), else ``MemAvailable`` of ``/proc/meminfo``
+(Linux), else unknown (no check).  The estimates are upper bounds of the peak
+(they count the transient work arrays of the factorisations and kernel builds),
+in bytes:
+
+dense substrate, N sites, ``M = (2N)^2 * 8``
+    ``2 M`` (matrix and its Cholesky factor) plus the build temporaries
+    (``512 N * 160``); the eigen-decomposition of the mass weighting
+    (:meth:`DenseSubstrate.precondition`, made on first use) adds ``4 M`` at its
+    peak (eigenvectors ``M``, LAPACK's copy ``M`` and workspace ``2 M``) and is
+    checked when it is made.
+FFT substrate, real grid of ``P = M1 * M2`` points
+    ``160 P`` persistent (four planned transform buffers 64 P, the kernel and its
+    inverse with their interleaved copies 72 P, one mass-weighting kernel 24 P)
+    plus ``48 P`` and 64 MiB of build temporaries.
+solver and pairs, ``n`` nodes of both layers
+    ``320 n`` (some twenty (n, 2) float arrays of the solver and the residual)
+    plus ``64 * 16 * n_top`` (the pair-search candidates, bounded by its chunks).
+
+BLAS threads
+------------
+:func:`blas_threads` limits the threads of the OpenBLAS libraries loaded in the
+process (numpy's and scipy's own copies) inside a ``with`` block.  The dense
+substrate runs its one-time factorisations under ``blas_threads(1)``: threaded
+LAPACK (Cholesky, symmetric eigen-solver) gives results that differ in the last
+bits between thread counts, and through the mass weighting of the relaxation
+those bits reach the recorded curves.  Matrix-vector products (the hot path) are
+bit-identical at any thread count (measured) and are not limited.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import re
+
+__all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
+           "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
+           "solver_bytes", "estimate_run", "format_bytes", "blas_threads"]
+
+#: Environment variable that sets the memory available to fftpillar (or "off").
+MEMORY_ENV = "FFTPILLAR_MEMORY"
+
+_UNITS = {"": 1, "B": 1, "K": 1024, "M": 1024**2, "G": 1024**3, "T": 1024**4}
+# Build temporaries of the dense matrix: rows of 512 sites at a time, each entry
+# with r (2), the block (4), its transpose copy (4), and rr/inv (2) doubles, twice.
+_DENSE_CHUNK = 512
+_DENSE_TEMP_PER_ENTRY = 160
+_FFT_PERSISTENT_PER_POINT = 160
+_FFT_TRANSIENT_PER_POINT = 48
+_FFT_TRANSIENT_FIXED = 64 * 1024**2
+_SOLVER_PER_NODE = 320
+_PAIRS_PER_TOP = 64 * 16
+
+
+class MemoryLimitError(MemoryError, ValueError):
+    """A run (or operator) needs more memory than the machine has available.
+
+    A :class:`MemoryError` raised *before* allocating; also a :class:`ValueError`
+    (the requested size is the problem), so run-file error handling reports it as
+    one line.
+    """
+
+
+def format_bytes(n: float) -> str:
+    """Human-readable size in powers of 1024 (``"1.5 GiB"``)."""
+    n = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} TiB"  # pragma: no cover
+
+
+def _parse_size(text: str) -> int | None:
+    m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*([KMGTkmgt]?)(?:i?[bB])?\s*",
+                     text)
+    if m is None:
+        return None
+    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+
+
+def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
+    """Memory available to a run, bytes; None when unknown or checks are disabled.
+
+    ``$FFTPILLAR_MEMORY`` if set (``"off"``, ``"none"`` or ``""`` disable the
+    checks), else ``MemAvailable`` from ``meminfo``.
+
+    Raises
+    ------
+    ValueError
+        If ``$FFTPILLAR_MEMORY`` is set but not a size.
+    """
+    env = os.environ.get(MEMORY_ENV)
+    if env is not None:
+        if env.strip().lower() in ("off", "none", ""):
+            return None
+        size = _parse_size(env)
+        if size is None:
+            raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a size in bytes with "
+                             "an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
+        return size
+    try:
+        with open(meminfo) as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    parts = line.split()
+                    return int(parts[1]) * _UNITS.get(parts[2][:1].upper(), 1) \
+                        if len(parts) > 2 else int(parts[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+def check_memory(need: float, *, what: str, suggestion: str) -> None:
+    """Refuse before allocating when ``need`` bytes exceed the available memory.
+
+    Parameters
+    ----------
+    need : float
+        Estimated peak memory, bytes.
+    what : str
+        What needs it (for the message), e.g. ``"dense substrate of 9000 sites"``.
+    suggestion : str
+        What to do instead, e.g. ``"use mode='fft'"``.
+
+    Raises
+    ------
+    MemoryLimitError
+        With the estimate, the available memory and the suggestion.
+    """
+    avail = available_memory()
+    if avail is None or need <= avail:
+        return
+    source = f"${MEMORY_ENV}" if os.environ.get(MEMORY_ENV) else "MemAvailable"
+    raise MemoryLimitError(
+        f"memory: {what} needs about {format_bytes(need)} but only "
+        f"{format_bytes(avail)} is available ({source}); {suggestion} "
+        f"(set {MEMORY_ENV}=off to skip this check)")
+
+
+# ------------------------------------------------------------------ estimates
+def dense_substrate_bytes(n_sites: int) -> int:
+    """Peak bytes of building a :class:`DenseSubstrate` (matrix, factor, temporaries)."""
+    n = int(n_sites)
+    matrix = (2 * n) ** 2 * 8
+    temps = min(n, _DENSE_CHUNK) * n * _DENSE_TEMP_PER_ENTRY
+    return 2 * matrix + temps
+
+
+def dense_eigen_bytes(n_sites: int) -> int:
+    """Peak extra bytes of the dense eigen-decomposition (mass weighting)."""
+    return 4 * (2 * int(n_sites)) ** 2 * 8
+
+
+def fft_substrate_bytes(fft_shape) -> int:
+    """Peak bytes of building an :class:`FFTSubstrate` on a real grid ``fft_shape``."""
+    points = 1
+    for s in fft_shape:
+        points *= int(s)
+    return ((_FFT_PERSISTENT_PER_POINT + _FFT_TRANSIENT_PER_POINT) * points
+            + _FFT_TRANSIENT_FIXED)
+
+
+def solver_bytes(n_top: int, n_bottom: int) -> int:
+    """Bytes of the solver's per-node arrays and of the pair search."""
+    return _SOLVER_PER_NODE * (int(n_top) + int(n_bottom)) + _PAIRS_PER_TOP * int(n_top)
+
+
+def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
+    """Estimated peak memory of a whole run, bytes, by part.
+
+    Parameters
+    ----------
+    interface : fftpillar.lattice.Interface
+    mode : {"dense", "fft"}
+    precondition : {"pair", "none"}
+        The relaxation's mass weighting (dense mode: the eigen-decomposition).
+
+    Returns
+    -------
+    dict
+        ``{"top": ..., "bottom": ..., "solver": ..., "total": ...}`` in bytes.
+    """
+    out = {}
+    for name, layer in (("top", interface.top), ("bottom", interface.bottom)):
+        if mode == "dense":
+            need = dense_substrate_bytes(layer.n_sites)
+            if precondition == "pair":
+                need += dense_eigen_bytes(layer.n_sites)
+        else:
+            if layer.periodic:
+                shape = layer.grid_shape
+            else:
+                from .fftsubstrate import open_padded_shape
+                shape = open_padded_shape(layer.grid_shape)
+            need = fft_substrate_bytes(shape)
+        out[name] = int(need)
+    out["solver"] = solver_bytes(interface.top.n_sites, interface.bottom.n_sites)
+    out["total"] = out["top"] + out["bottom"] + out["solver"]
+    return out
+
+
+# --------------------------------------------------------------- BLAS threads
+_SET_NAMES = ("openblas_set_num_threads", "openblas_set_num_threads64_",
+              "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_")
+_GET_NAMES = ("openblas_get_num_threads", "openblas_get_num_threads64_",
+              "scipy_openblas_get_num_threads", "scipy_openblas_get_num_threads64_")
+_blas_cache = None
+
+
+def _openblas_controls():
+    """(get, set) ctypes functions of every OpenBLAS loaded in the process."""
+    global _blas_cache
+    if _blas_cache is not None:
+        return _blas_cache
+    # the libraries are loaded once numpy and scipy.linalg are imported
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+    controls = []
+    try:
+        with open("/proc/self/maps") as f:
+            paths = sorted({line.split()[-1] for line in f
+                            if "openblas" in line.rsplit("/", 1)[-1].lower()
+                            and line.split()[-1].startswith("/")})
+    except OSError:
+        paths = []
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        get = next((getattr(lib, n) for n in _GET_NAMES if hasattr(lib, n)), None)
+        set_ = next((getattr(lib, n) for n in _SET_NAMES if hasattr(lib, n)), None)
+        if get is not None and set_ is not None:
+            get.restype = ctypes.c_int
+            set_.argtypes = [ctypes.c_int]
+            controls.append((get, set_))
+    _blas_cache = controls
+    return controls
+
+
+@contextlib.contextmanager
+def blas_threads(n: int):
+    """Limit the threads of the loaded OpenBLAS libraries to ``n`` inside the block.
+
+    Best effort: a no-op for other BLAS implementations (set e.g.
+    ``MKL_NUM_THREADS`` there).  Not thread-safe: the limit is process-wide.
+    """
+    controls = _openblas_controls()
+    old = [get() for get, _ in controls]
+    for _, set_ in controls:
+        set_(int(n))
+    try:
+        yield
+    finally:
+        for (_, set_), k in zip(controls, old):
+            set_(k)
