@@ -333,3 +333,413 @@ def test_run_memory_is_checked_before_building(tmp_path, capsys, monkeypatch):
     assert run("run", p, "-o", tmp_path / "out2", "-q") == 0
     s = fio.read_summary(tmp_path / "out2")
     assert s["memory_estimate_bytes"]["total"] == total
+
+
+# ----------------------------------------------------- failing increments (CLI)
+STOP = TINY + '[relaxation]\non_fail = "stop"\n'
+
+
+def _inject(monkeypatch, at, *, kind):
+    """Make the relaxation of the ``at``-th solver call of a session fail.
+
+    ``kind="nan"``: the residual of node N_top + 3 (bottom pillar 3) turns NaN
+    from iteration 5 on; ``kind="slow"``: the solver gets ``max_iter=2``.
+    """
+    import functools
+    real = sliding.SOLVERS["fire"]
+    calls = {"n": 0}
+
+    @functools.wraps(real)
+    def solver(force_fn, x0, **kw):
+        calls["n"] += 1
+        if calls["n"] - 1 != at:
+            return real(force_fn, x0, **kw)
+        if kind == "slow":
+            kw["max_iter"] = 2
+            return real(force_fn, x0, **kw)
+        seen = {"n": 0}
+
+        def bad(x):
+            F = force_fn(x)
+            seen["n"] += 1
+            if seen["n"] > 5:
+                F = F.copy()
+                F[9 + 3] = np.nan
+            return F
+        return real(bad, x0, **kw)
+    monkeypatch.setitem(sliding.SOLVERS, "fire", solver)
+
+
+@pytest.fixture
+def stop_case(tmp_path):
+    p = tmp_path / "stop.toml"
+    p.write_text(STOP)
+    return p
+
+
+def test_non_finite_residual_stops_and_every_output_names_increment_iteration_node(
+        stop_case, tmp_path, capsys, monkeypatch):
+    p = tmp_path / "continue.toml"
+    p.write_text(TINY)           # on_fail = "continue": a non-finite residual stops anyway
+    _inject(monkeypatch, 4, kind="nan")
+    out = tmp_path / "out"
+    assert run("run", p, "-o", out) == 3
+    cap = capsys.readouterr()
+    what = "increment 4 (Y=2e-06 m): non-finite residual at iteration 5, node 12 = " \
+           "bottom pillar 3"
+    assert what in cap.out and "a non-finite residual always stops" in cap.out
+    assert "warning: increment 4 (Y=2e-06 m) did not converge: non-finite residual at " \
+           "iteration 5, node 12" in cap.err
+    s = fio.read_summary(out)
+    assert s["status"] == "stopped" and s["failed_increment"] == 4
+    assert what in s["message"] and s["not_converged_increments"] == [4]
+    c = fio.read_curve(out / "curve.csv")
+    assert c["index"].tolist() == [0, 1, 2, 3, 4]
+    assert math.isnan(c["residual"][4]) and not c["converged"][4]
+    assert np.isfinite(c["residual"][:4]).all() and c["converged"][:4].all()
+    assert "node 12" in fio.read_fields(out)["messages"][4]
+    ck = fio.read_checkpoint(out)                     # the failed state is not saved
+    assert ck.index == 3 and ck.curve["index"].tolist() == [0, 1, 2, 3]
+    assert ck.meta["stopped_at"] == 4 and np.isfinite(ck.u).all()
+
+
+def test_on_fail_continue_marks_the_increment_everywhere_and_goes_on(
+        tmp_path, capsys, monkeypatch):
+    p = tmp_path / "continue.toml"
+    p.write_text(TINY)
+    _inject(monkeypatch, 4, kind="slow")
+    out = tmp_path / "out"
+    assert run("run", p, "-o", out) == 0
+    cap = capsys.readouterr()
+    assert "warning: increment 4 (Y=2e-06 m) did not converge: not converged after 2 " \
+           "iterations" in cap.err
+    assert "1 not converged" in cap.out
+    c = fio.read_curve(out / "curve.csv")
+    assert c["index"].tolist() == list(range(9))
+    assert c["converged"].tolist() == [True] * 4 + [False] + [True] * 4
+    assert c["iterations"][4] == 2 and np.isfinite(c["residual"]).all()
+    s = fio.read_summary(out)
+    assert s["status"] == "complete" and s["n_not_converged"] == 1
+    assert s["not_converged_increments"] == [4] and s["failed_increment"] is None
+
+
+@pytest.mark.parametrize("at", [0, 4])
+def test_resume_after_on_fail_stop_restarts_at_the_failed_increment(
+        stop_case, tmp_path, capsys, monkeypatch, at):
+    full, out = tmp_path / "full", tmp_path / "out"
+    assert run("run", stop_case, "-o", full, "-q") == 0
+    _inject(monkeypatch, at, kind="slow")
+    assert run("run", stop_case, "-o", out) == 3
+    cap = capsys.readouterr()
+    assert f"restarts at increment {at}" in cap.out
+    s = fio.read_summary(out)
+    assert s["status"] == "stopped" and s["failed_increment"] == at
+    assert f"increment {at} (Y=" in s["message"] and "on_fail = 'stop'" in s["message"]
+    assert fio.read_curve(out / "curve.csv")["index"].tolist() == list(range(at + 1))
+    ck = fio.read_checkpoint(out)
+    assert ck.index == at - 1 and ck.meta["stopped_at"] == at  # -1: the rest state
+    monkeypatch.setitem(sliding.SOLVERS, "fire", sliding.SOLVERS["fire"].__wrapped__)
+    # unchanged: the failed increment is retried from the last equilibrium; here the
+    # failure was injected, so the retry converges and the run equals the full one
+    assert run("run", "--resume", out) == 0
+    assert f"stopped at increment {at}; retrying it unchanged" in capsys.readouterr().err
+    assert (out / "curve.csv").read_bytes() == (full / "curve.csv").read_bytes()
+    assert fio.read_summary(out)["status"] == "complete"
+
+
+def test_stopped_run_resumes_with_changed_relaxation_only(stop_case, tmp_path, capsys,
+                                                          monkeypatch):
+    out = tmp_path / "out"
+    _inject(monkeypatch, 4, kind="slow")
+    assert run("run", stop_case, "-o", out, "-q") == 3
+    monkeypatch.setitem(sliding.SOLVERS, "fire", sliding.SOLVERS["fire"].__wrapped__)
+    physics = tmp_path / "physics.toml"
+    physics.write_text(STOP.replace("h_c = 8e-6", "h_c = 7e-6"))
+    assert run("run", physics, "--resume", out, "-q") == 1
+    assert "refusing to resume" in capsys.readouterr().err
+    relax = tmp_path / "relax.toml"
+    relax.write_text(STOP + "max_iter = 50000\n")
+    assert run("run", relax, "--resume", out) == 0
+    assert "[relaxation] changed" in capsys.readouterr().err
+    s = fio.read_summary(out)
+    assert s["status"] == "complete" and s["relaxation_changed_at"] == [4]
+    assert (out / "run.toml").read_text() == relax.read_text()
+    # a run that did not stop on a failure may not change [relaxation]
+    done = tmp_path / "done"
+    assert run("run", stop_case, "-o", done, "-q", "--max-increments", "3") == 0
+    assert run("run", relax, "--resume", done, "-q") == 1
+    assert "only [relaxation] may change" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------- interrupted runs
+def test_real_sigint_finishes_the_increment_and_leaves_a_resumable_checkpoint(tmp_path):
+    """A real process, one SIGINT: exit 130, a checkpoint at the last recorded
+    increment, and a resume that continues exactly like an uninterrupted run."""
+    p = tmp_path / "long.toml"
+    p.write_text(TINY.replace("travel = 4e-6", "travel = 200e-6").replace(
+        "checkpoint_every = 3", "checkpoint_every = 50"))
+    out = tmp_path / "out"
+    env = dict(os.environ, **{config.CACHE_ENV: str(tmp_path / "cache")})
+    proc = subprocess.Popen([sys.executable, "-m", "fftpillar", "run", str(p), "-o",
+                             str(out)], stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        for line in proc.stderr:                       # lines mode: every 20 increments
+            if line.startswith("increment 20/") or time.monotonic() > deadline:
+                break
+        proc.send_signal(signal.SIGINT)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGINT, stdout
+    assert "resume with: fftpillar run --resume" in stdout
+    s = fio.read_summary(out)
+    assert s["status"] == "incomplete" and "SIGINT" in s["message"]
+    c = fio.read_curve(out / "curve.csv")
+    k = int(c["index"][-1])
+    assert 20 <= k < 400 and c["index"].tolist() == list(range(k + 1))
+    assert fio.read_checkpoint(out).index == k        # the last increment is saved
+    ref = tmp_path / "ref"
+    assert run("run", p, "-o", ref, "-q", "--max-increments", k + 3) == 0
+    assert run("run", "--resume", out, "-q", "--max-increments", 2) == 0
+    assert (out / "curve.csv").read_bytes() == (ref / "curve.csv").read_bytes()
+
+
+def test_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY)
+    full, out = tmp_path / "full", tmp_path / "out"
+    assert run("run", p, "-o", full, "-q") == 0
+    assert run("run", p, "-o", out, "-q", "--max-increments", "8") == 0
+    assert fio.read_checkpoint(out).index == 7
+    prev = fio._load_checkpoint(out / fio.CHECKPOINT_PREV).index
+    assert prev == 6                                  # checkpoint_every = 3
+    data = (out / fio.CHECKPOINT).read_bytes()
+    (out / fio.CHECKPOINT).write_bytes(data[: len(data) // 2])  # cut mid-write
+    capsys.readouterr()
+    assert run("run", "--resume", out) == 0
+    err = capsys.readouterr().err
+    assert "warning: checkpoint.npz:" in err and "resumed from checkpoint.prev.npz" in err
+    assert fio.read_summary(out)["resumed_from"] == prev
+    assert (out / "curve.csv").read_bytes() == (full / "curve.csv").read_bytes()
+
+
+# ------------------------------------------------------------------ determinism
+# 144 top over 324 bottom pillars: big enough that threaded LAPACK and FFTW's
+# measured plans would change the last bits (they did, before the fixes), small
+# enough for a few runs per test.
+DET = TINY.replace("top_shape = [3, 3]", "top_shape = [12, 12]").replace(
+    "bottom_shape = [6, 6]", "bottom_shape = [18, 18]").replace(
+    "offset = [6e-6, 4e-6]\n", "").replace("travel = 4e-6", "travel = 3e-6")
+DET_PERIODIC = DET.replace('kind = "open"', 'kind = "periodic"').replace(
+    "top_shape = [12, 12]\nbottom_shape = [18, 18]\n", "max_sites = 3000\ntol = 1e-3\n"
+).replace("poisson = 0.5\n", "poisson = 0.5\nthickness = 1e-3\n")
+
+
+def _with_threads(text, mode, threads):
+    if mode == "dense":
+        return text
+    return text + f'[substrate]\nmode = "fft"\noptions = {{threads = {threads}}}\n'
+
+
+@pytest.mark.parametrize("mode", ["dense", "fft"])
+def test_same_run_file_gives_bit_identical_csv_across_runs_and_threads(tmp_path, mode):
+    """Runs 1 and 2 with BLAS (and FFTW) on one thread, run 3 on two threads: the
+    curve files are byte-identical.  FFTW wisdom is forgotten before each run, so
+    every run plans afresh (as a new process would)."""
+    import pyfftw
+    outs = []
+    for k, threads in enumerate((1, 1, 2)):
+        p = tmp_path / f"det{k}.toml"
+        p.write_text(_with_threads(DET, mode, threads))
+        pyfftw.forget_wisdom()
+        with resources.blas_threads(threads):
+            assert run("run", p, "-o", tmp_path / f"out{k}", "-q") == 0
+        outs.append((tmp_path / f"out{k}" / "curve.csv").read_bytes())
+    c = fio.read_curve(tmp_path / "out0" / "curve.csv")
+    assert c["converged"].all() and (c["n_contacts"] > 0).all()
+    assert outs[0] == outs[1] == outs[2]
+
+
+@pytest.mark.slow
+def test_bit_identical_in_separate_processes_with_blas_and_fftw_threads(tmp_path):
+    """Separate processes, OPENBLAS_NUM_THREADS and FFTW threads 1 and 2, twice each;
+    dense, open FFT and periodic FFT."""
+    for name, text, mode in (("dense", DET, "dense"), ("fft", DET, "fft"),
+                             ("periodic", DET_PERIODIC, "fft")):
+        outs = set()
+        for threads in (1, 2):
+            p = tmp_path / f"{name}{threads}.toml"
+            p.write_text(_with_threads(text, mode, threads))
+            for rep in range(2):
+                out = tmp_path / f"{name}{threads}{rep}"
+                env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads),
+                           **{config.CACHE_ENV: "off"})
+                subprocess.run([sys.executable, "-m", "fftpillar", "run", str(p), "-o",
+                                str(out), "-q"], check=True, env=env, timeout=300)
+                outs.add((out / "curve.csv").read_bytes())
+        assert len(outs) == 1, name
+
+
+def test_fftw_measure_is_not_the_default():
+    """FFTW_MEASURE chooses plans by timing and gave different last bits from run to
+    run (measured); the default planner must be the reproducible one."""
+    sub = FFTSubstrate(Layer.patch((4, 4), A), Material(), radius=R)
+    assert sub.planner_effort == "FFTW_ESTIMATE"
+
+
+# ------------------------------------------------------------------------ fuzz
+def _synthetic_table(rng, h_c_mm, slope):
+    """A random synthetic (NOT the paper's) quartic table around h_c_mm: 1-3 rows,
+    strictly increasing h_c, each row with a positive first lobe near the origin
+    and an initial slope p4 within a factor 2 of ``slope`` (N/mm)."""
+    k = int(rng.integers(1, 4))
+    if k == 1:
+        hs = np.array([h_c_mm])
+    else:
+        hs = np.sort(h_c_mm * np.exp(rng.uniform(-0.5, 0.5, k)))
+        hs[int(rng.integers(k))] = h_c_mm       # keep h_c inside the range
+        hs = np.unique(hs)
+    p4 = slope * np.exp(rng.uniform(-0.7, 0.7, hs.size))  # N/mm, initial slope
+    p3 = -p4 * rng.uniform(0.1, 2.0, hs.size)            # N/mm^2
+    p2 = rng.uniform(-0.1, 0.1, hs.size)
+    p1 = rng.uniform(-0.02, 0.02, hs.size)
+    return np.column_stack([hs, p1, p2, p3, p4])
+
+
+def _random_case(rng, n_increments=3, slow=False):
+    """A random valid case: (interface, law, material, mode, drive)."""
+    a = A * float(np.exp(rng.uniform(-0.5, 0.5)))
+    periodic = rng.random() < 0.25
+    direction = tuple(rng.standard_normal(2) + 1e-3)
+    if periodic:
+        while True:                                 # small explicit commensurate cells
+            wt = tuple(int(x) for x in rng.integers(0, 4, 2))
+            wb = tuple(int(x) for x in rng.integers(0, 4, 2))
+            if wt != (0, 0) and wb != (0, 0) and 0.8 <= math.hypot(*wb) / math.hypot(*wt) <= 1.25:
+                break
+        lam = math.hypot(*wb) / math.hypot(*wt)
+        repeat = int(rng.integers(1, 4))
+    else:
+        lam = float(rng.uniform(0.9, 1.1))
+    radius = float(rng.uniform(0.05, 0.49)) * a * min(1.0, lam)
+    height = float(rng.uniform(0.5, 3.0)) * 4 * radius
+    offset = tuple(rng.uniform(-a, a, 2))
+    if periodic:
+        iface = Interface.periodic(a, radius=radius, height=height, supercell=(wb, wt),
+                                   repeat=repeat, offset=offset, direction=direction)
+    else:
+        top = tuple(int(x) for x in rng.integers(1, 5, 2))
+        bottom = tuple(int(t + rng.integers(0, 5)) for t in top)
+        iface = Interface.open(top, bottom, a, radius=radius, height=height,
+                               theta=float(rng.uniform(-math.pi, math.pi)), lam=lam,
+                               offset=offset, direction=direction)
+    h_c = float(rng.uniform(0.02, 1.0)) * height
+    material = Material(shear_modulus=float(np.exp(rng.uniform(math.log(1e5), math.log(1e8)))),
+                        poisson=float(rng.uniform(-0.95, 0.5)), thickness=INF)
+    if rng.random() < 0.5:
+        law = contact.BeamLaw(h_c=h_c, mu=float(rng.uniform(0, 1)),
+                              friction=bool(rng.random() < 0.7))
+    else:
+        # pair stiffness p4 1e3 / alpha between 1e-2 and 3 punch stiffnesses k_sii (the
+        # paper's regime is ~0.2; far stiffer pairs on soft substrates make FIRE
+        # wander off, which is slow, not wrong: see the report of issue 7)
+        alpha = float(np.exp(rng.uniform(0, math.log(1000))))
+        k_sii = 1.0 / greens.punch_self_compliance(radius, material.shear_modulus,
+                                                   material.poisson)
+        slope = k_sii * float(np.exp(rng.uniform(math.log(1e-2), math.log(3)))) \
+            * alpha / 1e3
+        law = contact.QuarticLaw(h_c=h_c, table=_synthetic_table(rng, 1e3 * alpha * h_c,
+                                                                 slope),
+                                 alpha=alpha, mu=float(rng.uniform(0, 1)),
+                                 cutoff_rule=str(rng.choice(["overlap_gt_radius", "never"])),
+                                 transverse=str(rng.choice(["ratio", "zero"])))
+    if periodic or rng.random() < 0.5:
+        material = Material(shear_modulus=material.shear_modulus, poisson=material.poisson,
+                            thickness=float(a * np.exp(rng.uniform(0, math.log(100)))))
+    fft = periodic or rng.random() < 0.3
+    if not fft and not slow:
+        # the dense matrix on a finite layer evaluates the Hankel integrals pair by
+        # pair (~0.1 s per small case): only in the slow fuzz
+        material = Material(shear_modulus=material.shear_modulus, poisson=material.poisson)
+    step = float(rng.uniform(0.01, 0.2)) * a
+    drive = sliding.Drive(travel=(n_increments - 1) * step, step=step,
+                          start=float(rng.uniform(-a, a)))
+    return iface, law, material, ("fft" if fft else "dense"), drive
+
+
+def _corrupt(rng, iface_kwargs_builders):
+    """One invalid input and the ValueError it must raise."""
+    bad = [NAN, INF, -INF, -1.0, 0.0]
+    choice = int(rng.integers(8))
+    v = bad[int(rng.integers(len(bad)))]
+    if choice == 0:
+        return lambda: Material(shear_modulus=v)
+    if choice == 1:
+        return lambda: Material(poisson=float(rng.choice([NAN, 0.51, -1.0, 2.0])))
+    if choice == 2:
+        return lambda: _open(radius=v if v != 0.0 else 10e-6)
+    if choice == 3:
+        return lambda: _open(offset=(v, 0.0) if not math.isfinite(v) else (0.0, NAN))
+    if choice == 4:
+        return lambda: contact.BeamLaw(h_c=v)
+    if choice == 5:
+        t = SYNTHETIC_TABLE.copy()
+        t[int(rng.integers(2)), int(rng.integers(5))] = NAN if v == 0.0 else v * INF
+        return lambda: contact.QuarticLaw(h_c=5e-6, table=t)
+    if choice == 6:
+        return lambda: sliding.Drive(travel=v if v != 0.0 else NAN)
+    return lambda: greens.cerruti([[1e-6, v]], 1e6, 0.5) if not math.isfinite(v) else \
+        greens.punch_self_compliance(v, 1e6, 0.5)
+
+
+def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
+    rng = np.random.default_rng(seed)
+    counts = {"dense": 0, "fft": 0, "periodic": 0, "quartic": 0, "not_converged": 0,
+              "invalid": 0}
+    relaxation = sliding.Relaxation(max_iter=max_iter)
+    for case in range(n_cases):
+        if rng.random() < 0.2:
+            with pytest.raises(ValueError):
+                _corrupt(rng, None)()
+            counts["invalid"] += 1
+            continue
+        iface, law, material, mode, drive = _random_case(rng, n_increments, slow)
+        opts = {"threads": 1} if mode == "fft" else None
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            warnings.simplefilter("ignore", TravelWarning)
+            check_travel(iface, drive.values(iface.bottom.spacing))
+            model = Model(iface, law, material, mode=mode, substrate_options=opts)
+            incs = list(sliding.islide(model, drive, relaxation))
+        assert len(incs) == n_increments, (case, incs[-1].message)
+        for inc in incs:
+            values = [inc.drive, inc.shear_stress, inc.substrate_shear_stress,
+                      inc.normal_stress, inc.residual]
+            arrays = [inc.state.u, inc.state.v, inc.state.f_top, inc.state.f_bottom,
+                      inc.relative_shear]
+            assert all(math.isfinite(x) for x in values), (case, inc)
+            assert all(np.isfinite(x).all() for x in arrays), (case, inc.index)
+            counts["not_converged"] += not inc.converged
+        counts[mode] += 1
+        counts["periodic"] += iface.periodic
+        counts["quartic"] += isinstance(law, contact.QuarticLaw)
+    return counts
+
+
+def test_fuzz_valid_parameters_give_finite_outputs_and_invalid_ones_valueerror():
+    """200 seeded random cases (2 increments, at most 50 iterations each, so that
+    the test stays fast; the slow variant relaxes further) over geometry and law
+    parameters: every valid one slides without an exception and without a
+    non-finite output; every corrupted one raises ValueError."""
+    counts = _fuzz(200, seed=2024, n_increments=2, max_iter=50, slow=False)
+    assert counts["periodic"] > 10 and counts["fft"] > 30 and counts["quartic"] > 40
+    assert counts["invalid"] > 20
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_fuzz_more_seeds(seed):
+    _fuzz(400, seed=seed)
