@@ -416,11 +416,21 @@ class Model:
         return apply
 
     def default_ftol(self) -> float:
-        """Default force tolerance, N: 1e-6 k_sii R (MODEL section 7)."""
+        """Default force tolerance, N: ``1e-6 R min(k_sii, 20 k_pair)``.
+
+        ``1e-6 k_sii R`` is MODEL section 7's default (k_sii = 1/c_self, the
+        punch stiffness of the softer substrate).  It is capped at ``2e-5`` of the
+        pair force at an overlap of R (``k_pair R``, k_pair the law's stiffness
+        bound) so that stiff substrates (the rigid limit) cannot loosen it past the
+        pair forces it must resolve; for PDMS pillars on PDMS the two agree within
+        10 %.
+        """
         from .greens import punch_self_compliance
-        c = punch_self_compliance(self.interface.radius, self.material.shear_modulus,
-                                  self.material.poisson)
-        return 1e-6 * self.interface.radius / c
+        R = self.interface.radius
+        c = max(punch_self_compliance(R, m.shear_modulus, m.poisson)
+                for m in (self.material, self.bottom_material))
+        k_pair = contact.law_stiffness(self.law, self.pillars)
+        return 1e-6 * R * min(1.0 / c, 20.0 * k_pair)
 
     def observables(self, state: ContactState, substrate_force_top) -> dict:
         """Recorded quantities of one equilibrium (MODEL section 8).

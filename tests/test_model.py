@@ -266,3 +266,18 @@ def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
         PJ = J
     lam = np.abs(np.linalg.eigvals(PJ)).max()
     assert lam * model.stable_step(form, k_bar=k_bar) <= 1.0
+
+
+def test_default_ftol_resolves_pair_forces_on_stiff_substrates():
+    # MODEL's 1e-6 k_sii R grows with the substrate modulus; with rigid substrates
+    # it would exceed the pair forces and every increment would "converge" unrelaxed.
+    iface = fp.Interface.open((3, 3), (5, 5), A, radius=R, height=HP, theta=0.2)
+    law = fp.BeamLaw(h_c=8e-6)
+    soft = Model(iface, law, MAT)
+    stiff = Model(iface, law, fp.Material(shear_modulus=1e12, poisson=0.5),
+                  pillar_material=MAT)
+    k_pair = contact.law_stiffness(law, soft.pillars)
+    k_sii = 1 / punch_self_compliance(R, MAT.shear_modulus, MAT.poisson)
+    assert soft.default_ftol() == pytest.approx(1e-6 * R * min(k_sii, 20 * k_pair))
+    assert soft.default_ftol() > 0.9 * 1e-6 * R * k_sii  # MODEL's value for PDMS
+    assert stiff.default_ftol() == pytest.approx(2e-5 * k_pair * R)
