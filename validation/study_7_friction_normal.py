@@ -5,7 +5,8 @@ experiments (normal loads 0.075-0.4 N on 16 mm^2, i.e. 4.7-25 kPa; friction rise
 with normal stress).  In the model the normal load is an output of the height
 overlap h_c (MODEL 6: N = F (tan a - mu)/(1 + mu tan a), tan a = delta_y / 2L,
 2L = 2 h_p - h_c), so a sweep of h_c traces friction against normal stress.
-41 x 41 over 57 x 57, lambda = 1.006, beam law, PDMS half-spaces, Y in [a, 3a].
+41 x 41 over 57 x 57, lambda = 1.006, beam law, PDMS half-spaces, Y in [a, 2a]
+(tau(Y) is periodic with period a after the first spacing, study 3).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ def run(quick: bool = False) -> Study:
         n_t, n_b, hcs, thetas = 14, 26, (4e-6, 8e-6, 14e-6), (0, 5)
     else:
         n_t, n_b, hcs, thetas = 41, 57, HCS, (0, 5, 15)
-    travel, step = 3 * A, A / 25
+    travel, step = 2 * A, A / 25
     window = (A, travel)
     pts = []
     with Timer():
@@ -83,12 +84,12 @@ def run(quick: bool = False) -> Study:
     ax.set_ylabel("friction stress τ̄ (kPa)")
     ax.legend(fontsize=7)
     ax = axes[1]
-    for th in thetas:
+    for k, th in enumerate(thetas):
         pp = sorted((p for p in pts if p["theta"] == th), key=lambda p: p["h_c"])
         ax.plot([p["h_c"] * 1e6 for p in pp], [p["mean"] / 1e3 for p in pp], "o-",
-                label=f"τ̄, θ = {th}°")
+                color=f"C{k}", label=f"τ̄, θ = {th}°")
         ax.plot([p["h_c"] * 1e6 for p in pp], [p["sigma_n"] / 1e3 for p in pp], "x--",
-                label=f"σ̄_n, θ = {th}°")
+                color=f"C{k}", label=f"σ̄_n, θ = {th}°")
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel("h_c (µm)")
     ax.set_ylabel("stress (kPa)")
@@ -123,7 +124,11 @@ def interpret(data) -> str:
         "encounter at μ = 0.4, so the mean normal stress is small or negative; "
         "(iii) in the experiments the normal load is imposed and may include pillar tips "
         "pressing on the opposite substrate, which this one-way-coupled in-plane model "
-        "does not represent. Where the sweep does give positive normal stress, friction "
-        "and normal stress grow together with h_c (a stiffer pair carries both), which "
-        "is the experimental trend; the magnitudes are not comparable without the "
-        "paper's quartic coefficients.")
+        "does not represent. At 5° and 15° friction and normal stress grow together "
+        "with h_c (a stiffer pair at a shorter lever arm carries more shear, and the "
+        "shorter gap 2L raises tan α, so N turns positive for h_c ≳ 11 µm): the "
+        "experimental trend, at normal stresses 6–30× below the experimental range. "
+        "At 0° the normal stress stays negative and becomes *more* negative as h_c "
+        "and the friction grow (only small-δ_y grazing contacts at this registry), so "
+        "friction falls with normal stress there, against the experiments. The "
+        "magnitudes are not comparable without the paper's quartic coefficients.")
