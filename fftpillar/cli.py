@@ -729,7 +729,14 @@ def cmd_info(args) -> int:
         effort = None
     print(f"FFTW threads: {threads} (pyfftw.config.NUM_THREADS; set with "
           "PYFFTW_NUM_THREADS or [substrate] options = {threads = N})")
-    print(f"FFTW planner effort: {effort}")
+    print(f"FFTW planner effort: FFTW_ESTIMATE for fftpillar substrates (bit-reproducible;"
+          f" set [substrate] options = {{planner_effort = ...}} to change; pyfftw.config "
+          f"default {effort})")
+    from . import resources
+    avail = resources.available_memory()
+    avail_text = "unknown, not checked" if avail is None else resources.format_bytes(avail)
+    print(f"memory available: {avail_text} (${resources.MEMORY_ENV} or MemAvailable; runs "
+          "that need more are refused)")
     cache = config.cache_dir()
     env = os.environ.get(config.CACHE_ENV)
     if cache is None:

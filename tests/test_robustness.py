@@ -532,7 +532,7 @@ def test_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
 # enough for a few runs per test.
 DET = TINY.replace("top_shape = [3, 3]", "top_shape = [12, 12]").replace(
     "bottom_shape = [6, 6]", "bottom_shape = [18, 18]").replace(
-    "offset = [6e-6, 4e-6]\n", "").replace("travel = 4e-6", "travel = 3e-6")
+    "offset = [6e-6, 4e-6]\n", "").replace("travel = 4e-6", "travel = 1.5e-6")
 DET_PERIODIC = DET.replace('kind = "open"', 'kind = "periodic"').replace(
     "top_shape = [12, 12]\nbottom_shape = [18, 18]\n", "max_sites = 3000\ntol = 1e-3\n"
 ).replace("poisson = 0.5\n", "poisson = 0.5\nthickness = 1e-3\n")
@@ -618,9 +618,10 @@ def _random_case(rng, n_increments=3, slow=False):
         while True:                                 # small explicit commensurate cells
             wt = tuple(int(x) for x in rng.integers(0, 4, 2))
             wb = tuple(int(x) for x in rng.integers(0, 4, 2))
-            if wt != (0, 0) and wb != (0, 0) and 0.8 <= math.hypot(*wb) / math.hypot(*wt) <= 1.25:
-                break
-        lam = math.hypot(*wb) / math.hypot(*wt)
+            if wt != (0, 0) and wb != (0, 0):
+                lam = math.hypot(*wb) / math.hypot(*wt)
+                if 0.8 <= lam <= 1.25:
+                    break
         repeat = int(rng.integers(1, 4))
     else:
         lam = float(rng.uniform(0.9, 1.1))
