@@ -83,6 +83,9 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         "ftol = 1e-6 k_sii R unless stated; substrate operators FFT unless stated. "
         "All random inputs are seeded.",
         "",
+        "Where the results disagree with the paper, the library issues found, the run "
+        "time of the whole suite and how to run it: see the sections at the end.",
+        "",
     ]
     if total_seconds is not None:
         lines += [f"**Run time of this invocation:** {total_seconds / 60:.1f} min on the "

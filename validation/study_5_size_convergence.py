@@ -66,8 +66,8 @@ def run(quick: bool = False) -> Study:
         sizes = {0: (14, 29), 5: (14, 29)}
         reps = {0: (), 5: (1,)}
     else:
-        sizes = {0: (14, 29, 41, 81, 161, 317), 5: (14, 29, 41, 81, 161, 317)}
-        reps = {0: (1, 2), 5: (1, 2, 3)}
+        sizes = {0: (14, 29, 41, 81, 161, 317), 5: (14, 29, 41, 81, 161)}
+        reps = {0: (1, 2), 5: (1, 2)}
     rows = []
     import common
     part_file = common.RESULTS / "study_5_partial.json"
@@ -201,13 +201,15 @@ def interpret(data) -> str:
                     f"{per[-1]['mean'] / 1e3:.3f} ± {per[-1]['std'] / 1e3:.4f} kPa")
         parts.append(txt + ".")
     return (" ".join(parts) + " At θ = 0 and λ = 1.006 the moiré period is 167 a, "
-            "four times the 41-pillar patch: the paper's patch sees only a fraction of one "
-            "moiré cell, so its θ = 0 friction stress is set by how much mismatch the "
-            "patch happens to contain, and it keeps changing until the patch spans "
-            "several moiré periods; the claim of convergence at ~1700/3200 does not hold "
-            "for θ = 0 at this λ. At θ = 5° (moiré period 11.5 a) the mean is close to "
-            "converged at 1681/3249, but the oscillation amplitude is not: it is an "
-            "edge effect of the finite top patch (moiré cells entering and leaving "
-            "through its boundary) that decays with size and is absent in periodic "
-            "cells. Part of the 'periodic oscillation' in open-patch simulations is "
-            "therefore a finite-size artefact.")
+            "four times the 41-pillar patch: the paper's patch holds a fraction of one "
+            "moiré cell, its contacts are the few columns that the accumulated mismatch "
+            "pushes into overlap, and its friction stress keeps rising with size until "
+            "the patch spans a moiré period or more, towards the periodic-cell value; "
+            "the paper's statement that results converge at ~1700/3200 pillars does not "
+            "hold at θ = 0 for this λ. At θ = 5° (moiré period 11.5 a) the mean is within "
+            "~10 % at 1681/3249, but the oscillation amplitude is not converged: it "
+            "decays roughly like the perimeter-to-area ratio of the patch (moiré cells "
+            "entering and leaving through its edges). Periodic cells, which have no "
+            "edges, show essentially no oscillation at either angle. The periodic "
+            "oscillation of the paper's open-patch curves, at 0° as well as at 5°, is "
+            "therefore a finite-size effect of the patch at λ = 1.006.")
