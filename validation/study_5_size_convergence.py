@@ -66,6 +66,8 @@ def run(quick: bool = False) -> Study:
         sizes = {0: (14, 29), 5: (14, 29)}
         reps = {0: (), 5: (1,)}
     else:
+        # >= 1e5 pillars only at 0 deg: the 317^2 slide took 14 min on the shared
+        # machine; at 5 deg (moire period 11.5 a) 161^2 already spans 14 moire periods
         sizes = {0: (14, 29, 41, 81, 161, 317), 5: (14, 29, 41, 81, 161)}
         reps = {0: (1, 2), 5: (1, 2)}
     rows = []
@@ -208,8 +210,9 @@ def interpret(data) -> str:
             "the paper's statement that results converge at ~1700/3200 pillars does not "
             "hold at θ = 0 for this λ. At θ = 5° (moiré period 11.5 a) the mean is within "
             "~10 % at 1681/3249, but the oscillation amplitude is not converged: it "
-            "decays roughly like the perimeter-to-area ratio of the patch (moiré cells "
-            "entering and leaving through its edges). Periodic cells, which have no "
+            "falls steeply with patch size (moiré cells entering and leaving through the "
+            "patch edges; at θ = 0 it is non-monotonic, set by the fractional number of "
+            "167 a moiré periods across the patch). Periodic cells, which have no "
             "edges, show essentially no oscillation at either angle. The periodic "
             "oscillation of the paper's open-patch curves, at 0° as well as at 5°, is "
             "therefore a finite-size effect of the patch at λ = 1.006.")
