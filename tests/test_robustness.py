@@ -741,6 +741,10 @@ def test_fuzz_valid_parameters_give_finite_outputs_and_invalid_ones_valueerror()
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+@pytest.mark.parametrize("seed", [1, 2, 3])
 def test_fuzz_more_seeds(seed):
-    _fuzz(400, seed=seed)
+    """More cases, 3 increments of up to 100 iterations, dense mode on finite layers
+    too.  (With 300 iterations some quartic cases take ~30 s: FIRE with the pair
+    mass weighting wanders off to base displacements of 100+ spacings, where the
+    pair search slows down; the outputs stay finite.  Reported in issue 7.)"""
+    _fuzz(300, seed=seed, max_iter=100)
