@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import contact
-from .lattice import Interface
+from .lattice import Interface, check_travel
 from .model import FORMS, Model
 from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
@@ -468,7 +468,14 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
     Returns
     -------
     SlideResult
+
+    Warns
+    -----
+    lattice.TravelWarning
+        Before any work, if a top pillar of an open interface leaves the bottom
+        patch during the requested travel (naming the increment).
     """
+    check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,
                   substrate_options=substrate_options)

@@ -281,3 +281,10 @@ def test_default_ftol_resolves_pair_forces_on_stiff_substrates():
     assert soft.default_ftol() == pytest.approx(1e-6 * R * min(k_sii, 20 * k_pair))
     assert soft.default_ftol() > 0.9 * 1e-6 * R * k_sii  # MODEL's value for PDMS
     assert stiff.default_ftol() == pytest.approx(2e-5 * k_pair * R)
+
+
+def test_slide_warns_when_the_top_patch_leaves_the_bottom_one():
+    iface = fp.Interface.open((3, 3), (5, 5), A, radius=R, height=HP, theta=0.2)
+    from fftpillar.lattice import TravelWarning
+    with pytest.warns(TravelWarning, match="increment"):
+        fp.slide(iface, fp.BeamLaw(h_c=8e-6), MAT, fp.Drive(travel=3 * A, step=A))
