@@ -650,6 +650,9 @@ def cmd_run(args) -> int:
                                 progress=progress, max_increments=args.max_increments,
                                 flag=flag)
     if not args.quiet:
+        curve_file = outdir / "curve.csv"
+        if curve_file.exists():
+            print(curve_table(fio.read_curve(curve_file)))
         fs = summary["friction_stress"]
         fs_text = "n/a" if fs is None else f"{fs:.6g} Pa"
         print(f"{summary['status']}: {summary['n_increments']}/"
@@ -664,6 +667,36 @@ def cmd_run(args) -> int:
                   f" or a copy, then: fftpillar run [CASE.toml] --resume {outdir} "
                   f"(restarts at increment {summary['failed_increment']})")
     return code
+
+
+def curve_table(curve: dict, *, rows: int = 11) -> str:
+    """A short text table of a recorded curve: drive vs shear and normal stress.
+
+    Parameters
+    ----------
+    curve : dict
+        As read by :func:`fftpillar.io.read_curve` (``drive`` in m, stresses in Pa).
+    rows : int, optional
+        Largest number of increments shown, evenly spaced, first and last included.
+
+    Returns
+    -------
+    str
+        Lines ``drive_um  shear_stress_Pa  normal_stress_Pa  contacts  iterations
+        converged``.
+    """
+    n = len(curve["drive"])
+    if n == 0:
+        return "(no increments recorded)"
+    picks = sorted(set(np.linspace(0, n - 1, min(rows, n)).round().astype(int).tolist()))
+    lines = [f"{'drive_um':>10} {'shear_stress_Pa':>16} {'normal_stress_Pa':>17} "
+             f"{'contacts':>9} {'iterations':>10} {'converged':>9}"]
+    for k in picks:
+        lines.append(f"{1e6 * curve['drive'][k]:10.3f} {curve['shear_stress'][k]:16.6g} "
+                     f"{curve['normal_stress'][k]:17.6g} {int(curve['n_contacts'][k]):9d} "
+                     f"{int(curve['iterations'][k]):10d} "
+                     f"{'yes' if curve['converged'][k] else 'NO':>9}")
+    return "\n".join(lines)
 
 
 def cmd_plot(args) -> int:
@@ -727,8 +760,9 @@ def cmd_info(args) -> int:
         effort = getattr(pyfftw.config, "PLANNER_EFFORT", None)
     except Exception:  # pragma: no cover - pyfftw is a dependency
         effort = None
-    print(f"FFTW threads: {threads} (pyfftw.config.NUM_THREADS; set with "
-          "PYFFTW_NUM_THREADS or [substrate] options = {threads = N})")
+    print(f"FFTW threads: fftpillar substrates use 1 below 2**19 grid points and all "
+          f"cores above (set [substrate] options = {{threads = N}}); pyfftw.config "
+          f"default {threads}")
     print(f"FFTW planner effort: FFTW_ESTIMATE for fftpillar substrates (bit-reproducible;"
           f" set [substrate] options = {{planner_effort = ...}} to change; pyfftw.config "
           f"default {effort})")

@@ -370,3 +370,17 @@ def test_progress_bar_mode_writes_a_tqdm_bar():
     q(Inc)
     q.note("x")
     assert quiet.getvalue() == ""
+
+
+def test_curve_table_samples_first_and_last_increments():
+    from fftpillar.cli import curve_table
+    n = 21
+    curve = {"drive": np.linspace(0, 10e-6, n), "shear_stress": np.arange(n) * 1.5,
+             "normal_stress": -np.arange(n) * 0.5, "n_contacts": np.full(n, 3),
+             "iterations": np.arange(n), "converged": np.arange(n) != 7}
+    lines = curve_table(curve, rows=5).splitlines()
+    assert lines[0].split() == ["drive_um", "shear_stress_Pa", "normal_stress_Pa",
+                                "contacts", "iterations", "converged"]
+    assert len(lines) == 6
+    assert lines[1].split()[:2] == ["0.000", "0"] and lines[-1].split()[:2] == ["10.000", "30"]
+    assert curve_table({k: v[:0] for k, v in curve.items()}) == "(no increments recorded)"
