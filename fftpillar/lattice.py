@@ -890,8 +890,17 @@ class Interface:
 
     @property
     def area(self) -> float:
-        """Nominal contact area A_top, m^2: N a_t^2 (open) or the cell area (periodic)."""
-        return self.top.area
+        """Nominal contact area, m^2, that stresses are divided by.
+
+        Periodic: the cell area.  Open: the smaller of the two patch areas,
+        ``min(N a_t^2, M a_b^2)`` -- the paper's ``A_top = N a_t^2`` whenever the
+        top patch is the smaller one (its set-up), and the bottom sample's area when
+        a larger top sample slides over it (the experiment's set-up, where forces are
+        divided by the 16 mm^2 of the smaller sample).
+        """
+        if self.periodic:
+            return self.top.area
+        return min(self.top.area, self.bottom.area)
 
     @classmethod
     def open(cls, top_shape, bottom_shape, spacing: float, *, radius: float,

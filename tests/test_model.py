@@ -288,3 +288,10 @@ def test_slide_warns_when_the_top_patch_leaves_the_bottom_one():
     from fftpillar.lattice import TravelWarning
     with pytest.warns(TravelWarning, match="increment"):
         fp.slide(iface, fp.BeamLaw(h_c=8e-6), MAT, fp.Drive(travel=3 * A, step=A))
+
+
+def test_nominal_area_is_the_smaller_patch():
+    small_top = fp.Interface.open((3, 4), (9, 9), A, radius=R, height=HP, lam=1.01)
+    assert small_top.area == pytest.approx(12 * (1.01 * A) ** 2)
+    big_top = fp.Interface.open((12, 12), (5, 6), A, radius=R, height=HP)
+    assert big_top.area == pytest.approx(30 * A**2)
