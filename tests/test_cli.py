@@ -13,31 +13,7 @@ from fftpillar import cli, config
 from fftpillar import io as fio
 
 # A tiny open case with contacts at every increment: 9 increments, checkpoints every 3.
-TINY = """\
-description = "tiny test case"
-[geometry]
-kind = "open"
-spacing = 20e-6
-radius = 5e-6
-height = 16e-6
-theta_deg = 5.0
-lam = 1.006
-top_shape = [3, 3]
-bottom_shape = [6, 6]
-offset = [6e-6, 4e-6]
-[material]
-shear_modulus = 0.67e6
-poisson = 0.5
-[contact]
-law = "beam"
-h_c = 8e-6
-[drive]
-travel = 4e-6
-step = 0.5e-6
-[output]
-snapshot_every = 2
-checkpoint_every = 3
-"""
+from cases import TINY
 
 
 @pytest.fixture(autouse=True)

@@ -8,28 +8,7 @@ import pytest
 import fftpillar as fp
 from fftpillar import config
 
-TINY = """\
-description = "tiny test case"
-[geometry]
-kind = "open"
-spacing = 20e-6
-radius = 5e-6
-height = 16e-6
-theta_deg = 5.0
-lam = 1.006
-top_shape = [3, 3]
-bottom_shape = [6, 6]
-offset = [6e-6, 4e-6]
-[material]
-shear_modulus = 0.67e6
-poisson = 0.5
-[contact]
-law = "beam"
-h_c = 8e-6
-[drive]
-travel = 4e-6
-step = 0.5e-6
-"""
+from cases import TINY_CORE as TINY
 
 # SYNTHETIC quartic coefficients (the paper's fits are not public): rows
 # [h_c_mm, p1, p2, p3, p4], chosen only to have one positive lobe.

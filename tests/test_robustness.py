@@ -34,30 +34,7 @@ NAN, INF = math.nan, math.inf
 SYNTHETIC_TABLE = np.array([[1.0, 0.0, 0.02, -0.12, 0.15],
                             [4.0, 0.0, 0.03, -0.15, 0.20]])
 
-TINY = """\
-[geometry]
-kind = "open"
-spacing = 20e-6
-radius = 5e-6
-height = 16e-6
-theta_deg = 5.0
-lam = 1.006
-top_shape = [3, 3]
-bottom_shape = [6, 6]
-offset = [6e-6, 4e-6]
-[material]
-shear_modulus = 0.67e6
-poisson = 0.5
-[contact]
-law = "beam"
-h_c = 8e-6
-[drive]
-travel = 4e-6
-step = 0.5e-6
-[output]
-snapshot_every = 2
-checkpoint_every = 3
-"""
+from cases import TINY
 
 
 @pytest.fixture(autouse=True)
