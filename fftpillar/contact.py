@@ -452,13 +452,15 @@ def gap_length(law, pillars: Pillars) -> float:
 
 
 # ----------------------------------------------------------------- pair search
-def find_pairs(x_top, x_bot, bottom, cutoff: float):
+def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None):
     """All (top, bottom) pillar pairs closer than ``cutoff``, in O(N).
 
     Candidates are taken from the bottom lattice's own indexing: for each top
-    pillar, the lattice points within ``cutoff + D`` of it (D = the largest
-    current displacement of a bottom pillar from its reference site, minimum
-    image), mapped to sites with ``bottom.site_index``.  Works for open patches
+    pillar at x, the lattice points within ``cutoff + D`` of ``x - s`` (s = the
+    mean displacement of the bottom pillars from their reference sites, minimum
+    image; D = the largest distance of one bottom pillar's displacement from s),
+    mapped to sites with ``bottom.site_index``.  A rigid shift of the whole bottom
+    layer therefore costs nothing; the stencil (and the time) grows like D^2.  Works for open patches
     (lattice points without a site are skipped) and periodic layers (every lattice
     point is a site; a pair reached through several images is kept once, with the
     minimum-image separation).  No all-pairs search.
@@ -477,6 +479,10 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float):
     cutoff : float
         Search radius, m (2R for the contact laws).  In periodic cells it should be
         below half the cell size, so that the minimum image is the only candidate.
+    max_spread : float, optional
+        Largest D accepted, m (None: no limit).  Beyond it the search raises
+        ``OverflowError`` instead of building a stencil of ~(D/a)^2 points per
+        pillar (a diverging solver must not hang or exhaust memory here).
 
     Returns
     -------
@@ -499,7 +505,17 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float):
         return empty
 
     disp = np.asarray(bottom.minimum_image(x_bot - ref), dtype=float)
-    reach = (cutoff + float(np.max(np.hypot(disp[:, 0], disp[:, 1])))) / a
+    shift = disp.mean(axis=0)
+    disp -= shift
+    spread = float(np.max(np.hypot(disp[:, 0], disp[:, 1])))
+    if not math.isfinite(spread) or (max_spread is not None and spread > max_spread):
+        worst = int(np.nanargmax(np.where(np.isfinite(disp).all(axis=1),
+                                          np.hypot(disp[:, 0], disp[:, 1]), np.inf)))
+        raise OverflowError(
+            f"pair search: bottom pillar {worst} is displaced {spread:.3e} m from the "
+            f"layer's mean displacement, beyond max_spread {max_spread!r} m "
+            f"({spread / a:.3g} spacings); the state is out of range")
+    reach = (cutoff + spread) / a
     reach = reach * (1 + 1e-12) + 1e-9  # margin against rounding in to_lattice
     # Stencil of offsets o from floor(f): keep o if the unit cell [0, 1]^2 (where
     # f - floor(f) lies) comes within `reach` of o, so no lattice point within
@@ -514,7 +530,7 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float):
     keys, rels = [], []
     for start in range(0, n_top, chunk):
         xt = x_top[start:start + chunk]
-        base = np.floor(np.asarray(bottom.to_lattice(xt))).astype(np.int64)
+        base = np.floor(np.asarray(bottom.to_lattice(xt - shift))).astype(np.int64)
         m = base[:, None, :] + offsets[None, :, :]
         jj = np.asarray(bottom.site_index(m), dtype=np.int64)
         ii, kk = np.nonzero(jj >= 0)

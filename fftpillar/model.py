@@ -52,13 +52,20 @@ from . import contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
-__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN"]
+__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD"]
 
 FORMS = ("compliance", "stiffness")
 
 #: Default Verlet skin of :meth:`Model.force_function`, in units of the pillar
 #: radius R [choice, measured in benchmarks/bench_relax.py].
 DEFAULT_SKIN = 0.2
+
+#: Default largest spread of the bottom base displacements (about their mean)
+#: that :meth:`Model.force_function` accepts, in bottom lattice spacings
+#: [choice].  Equilibria measured so far spread by < 1 spacing; the pair search
+#: stencil grows like the square of the spread, so a solver that wanders further
+#: is stopped (increment not converged, with a message) instead of slowing down.
+MAX_SPREAD = 8.0
 
 
 @dataclass(frozen=True)
@@ -272,7 +279,8 @@ class Model:
 
     # ------------------------------------------------------------ fast residual
     def force_function(self, drive: float, *, form: str = "compliance",
-                       sense: int = 1, skin: float | None = None):
+                       sense: int = 1, skin: float | None = None,
+                       max_spread: float | None = None):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -290,6 +298,11 @@ class Model:
         sense : {1, -1}
         skin : float, optional
             Verlet skin, m (default ``DEFAULT_SKIN * R``); 0 searches at every call.
+        max_spread : float, optional
+            Largest displacement of a bottom base from the bottom layer's mean
+            displacement, m (default ``MAX_SPREAD`` bottom spacings).  A state
+            beyond it makes ``force_fn`` raise ``OverflowError``, which the solvers
+            of :mod:`fftpillar.relax` report as a not-converged increment.
 
         Returns
         -------
@@ -304,6 +317,12 @@ class Model:
         skin = DEFAULT_SKIN * self.interface.radius if skin is None else float(skin)
         if not (math.isfinite(skin) and skin >= 0):
             raise ValueError(f"skin: got {skin!r} m; expected a non-negative length")
+        if max_spread is None:
+            max_spread = MAX_SPREAD * self.interface.bottom.spacing
+        max_spread = float(max_spread)
+        if not (max_spread > 0):
+            raise ValueError(f"max_spread: got {max_spread!r} m; expected a positive "
+                             "length")
         e_s = np.asarray(self.interface.direction, dtype=float)
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
@@ -333,7 +352,8 @@ class Model:
                 moved = max(_max_norm(x_top - cache["x_top"]),
                             _max_norm(x_bot - cache["x_bot"]))
             if not cache or moved > 0.5 * skin:
-                i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin)
+                i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
+                                             max_spread=max_spread)
                 cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
                 stats["builds"] += 1
             i, j = cache["i"], cache["j"]

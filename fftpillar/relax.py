@@ -9,7 +9,10 @@ Convergence is tested on the max norm over nodes, ``max_n |F_n|`` (Euclidean nor
 of each node's 2-vector), against an absolute tolerance ``ftol`` in the units of F.
 Every solver returns a :class:`RelaxResult`; a solver that fails to converge says so
 (``converged=False`` and a message), and a non-finite residual stops the iteration
-at once with the iteration and the offending node named in the message.
+at once with the iteration and the offending node named in the message.  A force
+function may raise ``OverflowError`` for a state outside its range (the model's
+pair search does so for absurd displacements): the solver stops, not converged,
+with the error in the message and the last state it has a force for.
 
 Solvers (:data:`SOLVERS`, all ``solver(force_fn, x0, *, step, ftol, max_iter,
 precondition=None, ...) -> RelaxResult``):
@@ -96,6 +99,24 @@ def _check_finite_force(F, iteration):
     return None
 
 
+def _evaluate(force_fn, x, it, x_last=None, F_last=None):
+    """``force_fn(x)``, or a not-converged RelaxResult if it raised OverflowError.
+
+    A force function signals a state out of its range (e.g. displacements the pair
+    search refuses) by raising ``OverflowError``; the solver then stops and returns
+    the last state whose force it has (or ``x`` with a NaN force at the start).
+    """
+    try:
+        return force_fn(x)
+    except OverflowError as err:
+        message = f"state out of range at iteration {it}: {err}"
+        if F_last is None:
+            return RelaxResult(x, np.full_like(x, np.nan), float("inf"), it, False,
+                               message)
+        residual = float(node_norms(F_last).max(initial=0.0))
+        return RelaxResult(x_last, F_last, residual, it - 1, False, message)
+
+
 def _check_common(step, ftol, max_iter):
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"step: got {step!r}; expected a positive finite step")
@@ -142,8 +163,10 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     _check_common(step, ftol, max_iter)
     x = np.array(x0, dtype=float, copy=True)
     it = 0
+    F = _evaluate(force_fn, x, it)
+    if isinstance(F, RelaxResult):
+        return F
     while True:
-        F = force_fn(x)
         bad = _check_finite_force(F, it)
         if bad:
             return RelaxResult(x, F, float("nan"), it, False, bad)
@@ -153,17 +176,25 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         if it >= max_iter:
             return RelaxResult(x, F, residual, it, False,
                                _not_converged(it, residual, ftol))
-        x += step * (F if precondition is None else precondition(F))
+        x_next = x + step * (F if precondition is None else precondition(F))
         it += 1
+        F_next = _evaluate(force_fn, x_next, it, x, F)
+        if isinstance(F_next, RelaxResult):
+            return F_next
+        x, F = x_next, F_next
 
 
 def _clip_per_node(dx, max_move):
-    """Scale each node's move down to at most ``max_move`` (in place); never globally."""
+    """Scale each node's move down to at most ``max_move`` (in place); never globally.
+
+    Returns the boolean mask of the clipped nodes, or None when none was clipped.
+    """
     norms = node_norms(dx)
     over = norms > max_move
     if over.any():
         dx[over] *= (max_move / norms[over])[:, None]
-    return dx
+        return over
+    return None
 
 
 def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
@@ -241,7 +272,9 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, alpha0, 0
     it = 0
-    F = force_fn(x)
+    F = _evaluate(force_fn, x, it)
+    if isinstance(F, RelaxResult):
+        return F
     while True:
         bad = _check_finite_force(F, it)
         if bad:
@@ -252,6 +285,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         if it >= max_iter:
             return RelaxResult(x, F, residual, it, False,
                                _not_converged(it, residual, ftol))
+        x_next = x
         power = _dot(F, v)
         if power > 0:
             n_pos += 1
@@ -264,7 +298,10 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
                 dt = max(dt * f_dec, dt_min)
                 alpha = alpha0
             if it > 0:
-                x -= (0.5 * dt) * v
+                back = (-0.5 * dt) * v
+                if max_move is not None:
+                    _clip_per_node(back, max_move)
+                x_next = x + back
                 v[:] = 0.0
         g = F if precondition is None else precondition(F)
         v += dt * g
@@ -275,10 +312,20 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             v += (alpha * v_norm / g_norm) * g
         dx = dt * v
         if max_move is not None:
-            _clip_per_node(dx, max_move)
-        x += dx
+            over = _clip_per_node(dx, max_move)
+            if over is not None:
+                # The velocity is the move actually made: an unclipped v would keep
+                # growing and the next half step back (-dt v / 2) would be unbounded.
+                v[over] = dx[over] / dt
+        if x_next is x:
+            x_next = x + dx
+        else:
+            x_next += dx
         it += 1
-        F = force_fn(x)
+        F_next = _evaluate(force_fn, x_next, it, x, F)
+        if isinstance(F_next, RelaxResult):
+            return F_next
+        x, F = x_next, F_next
 
 
 #: Solver used when none is named (chosen by benchmarks/bench_relax.py).

@@ -131,6 +131,36 @@ def test_find_pairs_periodic_matches_minimum_image_brute_force(L, seed):
         check_same(got, want)
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+def test_find_pairs_rigid_shift_of_the_bottom_is_free_and_exact(periodic):
+    # The stencil is centred on the bottom layer's mean displacement: a rigid shift
+    # by many spacings finds the same pairs as brute force within a spread limit of
+    # half a spacing, which an unshifted stencil could not meet.
+    rng = np.random.default_rng(7)
+    if periodic:
+        bottom = FakePeriodicLayer(12, A)
+        x_top = rng.uniform(-3 * 12 * A, 3 * 12 * A, (60, 2))
+    else:
+        bottom = Layer.patch((21, 23), A)
+        x_top = rng.uniform(-8 * A, 8 * A, (60, 2)) + (7.3 * A, -4.1 * A)
+    x_bot = bottom.positions + (7.3 * A, -4.1 * A) \
+        + rng.uniform(-0.2, 0.2, (len(bottom.positions), 2)) * A
+    wrap = bottom.minimum_image if periodic else None
+    got = find_pairs(x_top, x_bot, bottom, 0.8 * A, max_spread=0.5 * A)
+    want = brute_pairs(x_top, x_bot, 0.8 * A, wrap=wrap)
+    assert want[0].size > 0
+    check_same(got, want)
+
+
+def test_find_pairs_refuses_a_spread_beyond_the_limit():
+    bottom = Layer.patch((5, 5), A)
+    x_bot = bottom.positions.copy()
+    x_bot[7] += (300 * A, 0.0)          # one absurd displacement: no 600^2 stencil
+    with pytest.raises(OverflowError, match="bottom pillar 7"):
+        find_pairs(bottom.positions, x_bot, bottom, 2 * R, max_spread=8 * A)
+    assert find_pairs(bottom.positions, x_bot, bottom, 2 * R)[0].size == 24
+
+
 def test_find_pairs_rejects_bad_input():
     bottom = Layer.patch((3, 3), A)
     with pytest.raises(ValueError, match="cutoff"):

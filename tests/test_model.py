@@ -295,3 +295,23 @@ def test_nominal_area_is_the_smaller_patch():
     assert small_top.area == pytest.approx(12 * (1.01 * A) ** 2)
     big_top = fp.Interface.open((12, 12), (5, 6), A, radius=R, height=HP)
     assert big_top.area == pytest.approx(30 * A**2)
+
+
+def test_absurd_displacements_end_the_increment_not_converged_quickly():
+    # A state far beyond the pair-search range: the force function raises
+    # OverflowError (no stencil of (300 a)^2 points) and the solver reports it.
+    import time
+
+    from fftpillar.relax import fire
+    iface = fp.Interface.open((3, 3), (5, 5), 20e-6, radius=5e-6, height=16e-6)
+    model = Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(), mode="dense")
+    x0 = np.zeros((model.n_top + model.n_bottom, 2))
+    x0[model.n_top + 3] = (300 * 20e-6, 0.0)
+    f_fn = model.force_function(0.0, form="stiffness")
+    t0 = time.perf_counter()
+    res = fire(f_fn, x0, step=1e-3, ftol=1e-12, max_iter=100)
+    assert time.perf_counter() - t0 < 5.0
+    assert not res.converged and "bottom pillar 3" in res.message
+    assert "max_spread" in res.message
+    with pytest.raises(ValueError, match="max_spread"):
+        model.force_function(0.0, max_spread=0.0)

@@ -138,3 +138,41 @@ def test_fire_bad_parameters():
         fire(lambda x: -x, np.ones((2, 2)), step=0.1, ftol=1e-8, max_move=-1.0)
     with pytest.raises(ValueError, match="step"):
         fire(lambda x: -x, np.ones((2, 2)), step=0.0, ftol=1e-8)
+
+
+def test_fire_moves_every_node_by_at_most_max_move_also_on_restarts():
+    # A stiff non-convex force (a washboard) with a steep step scale: the unclipped
+    # velocity would grow without bound, and the half step back of a restart used to
+    # apply it unclipped (a jump of ~400 spacings on a fuzz case).  Each iteration is
+    # a back step of <= max_move / 2 plus a move of <= max_move.
+    rng = np.random.default_rng(3)
+    x0 = rng.standard_normal((30, 2))
+    seen = []
+
+    def force(x):
+        seen.append(x.copy())
+        return -np.sin(50 * x) * 1e3 - 0.01 * x
+
+    max_move = 1e-3
+    res = SOLVERS["fire"](force, x0, step=1.0, ftol=1e-12, max_iter=300,
+                          max_move=max_move)
+    moves = [np.sqrt(((b - a) ** 2).sum(axis=1)).max() for a, b in zip(seen, seen[1:])]
+    assert max(moves) <= 1.5 * max_move * (1 + 1e-12)
+    assert res.iterations == len(seen) - 1
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_force_function_overflow_ends_the_relaxation_not_converged(name):
+    # A force function refuses states out of its range with OverflowError: the
+    # solver returns the last state it has a force for, with the reason.
+    def force(x):
+        if np.abs(x).max() > 5.0:
+            raise OverflowError("state out of the pair-search range")
+        return np.ones_like(x)              # pushes every node away forever
+
+    res = SOLVERS[name](force, np.zeros((3, 2)), step=0.5, ftol=1e-8)
+    assert not res.converged and "out of the pair-search range" in res.message
+    assert np.abs(res.x).max() <= 5.0 and np.all(res.force == 1.0)
+    assert res.residual == pytest.approx(np.sqrt(2))
+    res = SOLVERS[name](force, np.full((3, 2), 6.0), step=0.5, ftol=1e-8)
+    assert not res.converged and res.iterations == 0 and res.residual == np.inf

@@ -159,3 +159,48 @@ def test_relaxation_validation():
     with pytest.raises(ValueError, match="options"):
         fp.Relaxation(options={"ftol": 1.0})
     fp.Relaxation(solver="fire", options={"dt0_factor": 1.0})
+
+
+def _quartic_runaway_case():
+    """Fuzz case (tests/test_robustness.py, seed 2, case 61): a synthetic quartic law
+    (NOT the paper's fits) with a falling lobe, an auxetic half-space, a 4x4 patch on
+    7x5.  FIRE with the pair mass weighting once wandered to u ~ 123 a here."""
+    iface = fp.Interface.open(
+        (4, 4), (7, 5), 2.2171191456158234e-05, radius=6.680847820086177e-06,
+        height=5.602404615974048e-05, theta=-1.583592631441004, lam=1.0008080758190685,
+        offset=(-1.8529377760865766e-05, 1.8459685172950475e-05),
+        direction=(1.2718759345559085, 0.0890065930090965))
+    table = [[1.6238593716973508, -0.003357320480144095, -0.012457119939420822,
+              -1.959822603971466, 8.790639843199463],
+             [1.6873616952815174, -0.003199790509853244, 0.021780315083026205,
+              -2.9947881279096054, 3.5587805927014697]]
+    law = fp.QuarticLaw(h_c=2.8329661127831418e-05, table=np.array(table),
+                        alpha=57.3201128093287, mu=0.06436788847091968,
+                        cutoff_rule="never", transverse="zero")
+    material = fp.Material(shear_modulus=7471252.1740143495, poisson=-0.664347091393727)
+    drive = fp.Drive(travel=8.081318709044923e-06, step=4.040659354522462e-06,
+                     start=2.041841824079945e-05)
+    return Model(iface, law, material, mode="dense"), drive
+
+
+@pytest.mark.parametrize("solver, form, precondition", VARIANTS)
+def test_quartic_fuzz_case_every_solver_reaches_the_euler_equilibrium(
+        solver, form, precondition):
+    # Cause of the runaway: FIRE clipped each node's move but not its velocity, so
+    # v grew while the moves stayed capped, and the half step back of the next
+    # restart (x -= dt v / 2) jumped by hundreds of spacings.
+    model, drive = _quartic_runaway_case()
+    a = model.interface.bottom.spacing
+    ref = _run(model, fp.Relaxation(solver="euler", form="stiffness",
+                                    precondition="none"), drive)
+    assert all(inc.converged for inc in ref)
+    assert 0.5 * a < np.abs(ref[0].state.u).max() < a
+    rel = fp.Relaxation(solver=solver, form=form, precondition=precondition,
+                        max_iter=1000)
+    incs = _run(model, rel, drive)
+    assert all(inc.converged for inc in incs), [inc.message for inc in incs]
+    # default ftol 1e-6 k_sii R; the pair stiffness (~k_sii) is of the order of the
+    # softest stiffness here, so the end points agree to ~1e-6 R: allow 1e-5 a
+    for inc, r in zip(incs, ref):
+        np.testing.assert_allclose(inc.state.u, r.state.u, rtol=0, atol=1e-5 * a)
+        np.testing.assert_allclose(inc.state.v, r.state.v, rtol=0, atol=1e-5 * a)
