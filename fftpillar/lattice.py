@@ -372,22 +372,54 @@ class Layer:
         d = np.asarray(d, dtype=float)
         if self.cell is None:
             return d
-        b1, b2 = _gauss_reduce(self.cell.tolist())
-        B = np.array([b1, b2], dtype=float).T                 # reduced basis, columns
-        V = self.spacing * self.rotation @ B                   # physical, m
-        frac = d @ np.linalg.inv(V).T
-        x = d - np.rint(frac) @ V.T
-        if b1[0] * b2[0] + b1[1] * b2[1] == 0:
+        if d.ndim == 1:
+            return self.minimum_image(d[None])[0]
+        (v00, v01, v10, v11), (w00, w01, w10, w11), shifts = self._image_basis()
+        d0, d1 = d[..., 0], d[..., 1]
+        n0 = np.rint(w00 * d0 + w01 * d1)
+        n1 = np.rint(w10 * d0 + w11 * d1)
+        x = np.empty_like(d)
+        x0, x1 = x[..., 0], x[..., 1]
+        np.subtract(d0, v00 * n0 + v01 * n1, out=x0)
+        np.subtract(d1, v10 * n0 + v11 * n1, out=x1)
+        if not shifts:
             return x
-        best = x.copy()
-        best_n2 = np.einsum("...k,...k->...", x, x)
-        for i, j in ((-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)):
-            cand = x - (i * V[:, 0] + j * V[:, 1])
-            n2 = np.einsum("...k,...k->...", cand, cand)
+        best0, best1 = x0.copy(), x1.copy()
+        best_n2 = x0 * x0 + x1 * x1
+        for s0, s1 in shifts:
+            c0 = x0 - s0
+            c1 = x1 - s1
+            n2 = c0 * c0 + c1 * c1
             closer = n2 < best_n2
-            best[closer] = cand[closer]
-            best_n2 = np.where(closer, n2, best_n2)
-        return best
+            np.copyto(best0, c0, where=closer)
+            np.copyto(best1, c1, where=closer)
+            np.copyto(best_n2, n2, where=closer)
+        x0[...] = best0
+        x1[...] = best1
+        return x
+
+    def _image_basis(self):
+        """Reduced cell basis of :meth:`minimum_image`, computed once per layer.
+
+        Returns ``(V entries, V^-1 entries, shifts)``: the physical reduced basis V
+        (columns, m) and its inverse in row-major order, and the 8 neighbouring
+        image shifts ``i V[:, 0] + j V[:, 1]`` to compare (empty for an orthogonal
+        basis, where rounding is exact).
+        """
+        cached = self.__dict__.get("_image_cache")
+        if cached is None:
+            b1, b2 = _gauss_reduce(self.cell.tolist())
+            B = np.array([b1, b2], dtype=float).T                 # reduced basis
+            V = self.spacing * self.rotation @ B                   # physical, m
+            W = np.linalg.inv(V)
+            shifts = ()
+            if b1[0] * b2[0] + b1[1] * b2[1] != 0:
+                shifts = tuple(tuple((i * V[:, 0] + j * V[:, 1]).tolist())
+                               for i, j in ((-1, -1), (-1, 0), (-1, 1), (0, -1),
+                                            (0, 1), (1, -1), (1, 0), (1, 1)))
+            cached = (tuple(V.ravel().tolist()), tuple(W.ravel().tolist()), shifts)
+            object.__setattr__(self, "_image_cache", cached)
+        return cached
 
     def grid_wavevectors(self, *, half: bool = True) -> np.ndarray:
         """Wavevector of every FFT bin of a periodic layer's grid.
