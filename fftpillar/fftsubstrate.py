@@ -305,6 +305,16 @@ def _sym_inverse(xx, xy, yy):
 
 
 # ------------------------------------------------------------------ FFT operator
+
+def _dot(a, b) -> float:
+    """Euclidean inner product of two (N, 2) arrays.
+
+    ``einsum`` rather than ``np.vdot``: the BLAS ``ddot`` behind ``vdot`` may start
+    threads, and on a busy 2-core machine one call then took milliseconds.
+    """
+    return float(np.einsum("na,na->", a, b))
+
+
 class FFTSubstrate:
     """Compliance of one pillar layer as an FFT convolution on the lattice grid.
 
@@ -700,7 +710,7 @@ class FFTSubstrate:
 
     def _cg(self, b):
         """Preconditioned CG for C x = b (lab frame, (N, 2) arrays)."""
-        bnorm = math.sqrt(float(np.vdot(b, b)))
+        bnorm = math.sqrt(_dot(b, b))
         if bnorm == 0.0:
             return np.zeros_like(b)
         tol = self.cg_rtol * bnorm
@@ -708,32 +718,32 @@ class FFTSubstrate:
         r = b - self._apply(self._k, x)
         z = self._apply(self._kinv, r)
         p = z.copy()
-        rz = float(np.vdot(r, z))
+        rz = _dot(r, z)
         for it in range(1, self.cg_maxiter + 1):
-            if math.sqrt(float(np.vdot(r, r))) <= tol:
+            if math.sqrt(_dot(r, r)) <= tol:
                 self.last_cg_iterations = it - 1
                 return x
             q = self._apply(self._k, p)
-            alpha = rz / float(np.vdot(p, q))
+            alpha = rz / _dot(p, q)
             x += alpha * p
             r -= alpha * q
             z = self._apply(self._kinv, r)
-            rz_new = float(np.vdot(r, z))
+            rz_new = _dot(r, z)
             p *= rz_new / rz
             p += z
             rz = rz_new
-        if math.sqrt(float(np.vdot(r, r))) <= tol:
+        if math.sqrt(_dot(r, r)) <= tol:
             self.last_cg_iterations = self.cg_maxiter
             return x
         raise RuntimeError(
             f"cg_maxiter: the conjugate-gradient solve of C f = u did not reach "
             f"cg_rtol={self.cg_rtol:g} in {self.cg_maxiter} iterations (relative residual "
-            f"{math.sqrt(float(np.vdot(r, r))) / bnorm:.3e})")
+            f"{math.sqrt(_dot(r, r)) / bnorm:.3e})")
 
     def energy(self, displacement) -> float:
         """Elastic energy ``u.K.u / 2``, J, of displacements u (N, 2), m."""
         u = self._check_field("displacement", displacement)
-        return 0.5 * float(np.vdot(u, self.force(u)))
+        return 0.5 * _dot(u, self.force(u))
 
     def max_compliance(self) -> float:
         """Largest eigenvalue of C, m/N.
@@ -944,7 +954,7 @@ class PeriodicDenseSubstrate:
     def energy(self, displacement) -> float:
         """``u.K.u / 2``, J."""
         u = np.asarray(displacement, dtype=float)
-        return 0.5 * float(np.vdot(u, self.force(u)))
+        return 0.5 * _dot(u, self.force(u))
 
     def max_compliance(self) -> float:
         """Largest eigenvalue of C, m/N (exact, dense)."""
