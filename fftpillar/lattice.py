@@ -1111,16 +1111,28 @@ def _footprint_box(bottom):
     return lo, hi
 
 
-def travel_exit(interface, drive_values):
-    """The first drive value at which a top pillar leaves the bottom patch's footprint.
+def _smaller_first(interface):
+    """(smaller, larger, sign): the patch that must stay covered, the one covering it,
+    and the sign of its motion relative to the other along e_s (+1: the top moves)."""
+    if interface.top.area <= interface.bottom.area:
+        return "top", interface.top, interface.bottom, 1.0
+    return "bottom", interface.bottom, interface.top, -1.0
 
-    A top pillar is over the bottom patch while the bottom lattice point nearest to
-    its (unrelaxed) base, ``X_i + Y e_s``, carries a site of the bottom patch: the
+
+def travel_exit(interface, drive_values):
+    """The first drive value at which the smaller patch leaves the larger one's footprint.
+
+    The paper's set-up has the smaller top patch sliding over a larger bottom one:
+    then a top pillar is over the bottom patch while the bottom lattice point nearest
+    to its (unrelaxed) base, ``X_i + Y e_s``, carries a site of the bottom patch: the
     footprint is the union of the a_b x a_b cells centred on the bottom sites (for
     an unmasked patch, its index box widened by a_b / 2 on every side; points on
-    the edge, to 1e-9 a_b, count as inside).  Beyond it a top pillar has fewer
-    partners than in the bulk and the finite patch no longer stands for the
-    interface.  Periodic interfaces never leave (returns None).
+    the edge, to 1e-9 a_b, count as inside).  When the top patch is the larger one
+    (a big top sample over a small bottom sample, as in the experiments) the roles
+    swap: every bottom pillar must stay under the top patch, which moves by
+    ``Y e_s`` relative to it.  Beyond the footprint a pillar has fewer partners
+    than in the bulk and the finite patches no longer stand for the interface.
+    Periodic interfaces never leave (returns None).
 
     Parameters
     ----------
@@ -1132,22 +1144,24 @@ def travel_exit(interface, drive_values):
     Returns
     -------
     tuple (increment, pillar) of int, or None
-        The first increment with a top pillar outside, and that pillar (the
-        first one outside, in site order); None if every pillar stays over the
-        bottom patch at every drive value.
+        The first increment with a pillar of the smaller patch (by area, see
+        :attr:`Interface.area`) outside, and that pillar (the first one outside,
+        in that patch's site order); None if every pillar stays covered at every
+        drive value.
 
     Notes
     -----
-    Cost O(N_top + K) for an unmasked bottom patch (each pillar's inside interval
-    of Y is intersected analytically); otherwise O(N_top) per drive value until
+    Cost O(N + K) for an unmasked covering patch (each pillar's inside interval
+    of Y is intersected analytically); otherwise O(N) per drive value until
     the first exit, in chunks.
     """
     ys = _check_finite("drive_values", drive_values).reshape(-1)
     if interface.periodic or ys.size == 0:
         return None
-    bottom = interface.bottom
-    f0 = bottom.to_lattice(interface.top.positions)                   # (N, 2)
-    d = (np.asarray(interface.direction, float) @ bottom.rotation) / bottom.spacing
+    _, moving, bottom, sign = _smaller_first(interface)
+    # "bottom" is the covering patch, "moving" the one that must stay over it
+    f0 = bottom.to_lattice(moving.positions)                          # (N, 2)
+    d = sign * (np.asarray(interface.direction, float) @ bottom.rotation) / bottom.spacing
     eps = 1e-9
     box = _footprint_box(bottom)
     if box is not None:
@@ -1188,7 +1202,7 @@ def travel_exit(interface, drive_values):
 
 
 def check_travel(interface, drive_values):
-    """Warn (:class:`TravelWarning`) when the top patch leaves the bottom patch.
+    """Warn (:class:`TravelWarning`) when the smaller patch leaves the larger one.
 
     Call it before a slide starts: the warning names the first increment, its
     drive value and the pillar (see :func:`travel_exit`).  Open patches only
@@ -1208,12 +1222,14 @@ def check_travel(interface, drive_values):
     hit = travel_exit(interface, drive_values)
     if hit is not None:
         k, i = hit
+        name, moving, _, _ = _smaller_first(interface)
+        other = "bottom" if name == "top" else "top"
         ys = np.asarray(drive_values, dtype=float).reshape(-1)
         where = "already at the start, increment 0" if k == 0 else f"at increment {k}"
         warnings.warn(
-            f"travel: top pillar {i} (of {interface.top.n_sites}) leaves the bottom "
+            f"travel: {name} pillar {i} (of {moving.n_sites}) leaves the {other} "
             f"patch's footprint {where} (drive Y = {ys[k]:.6g} m of "
             f"{ys[0]:.6g} .. {ys[-1]:.6g} m); from there on it has fewer partners "
-            "than in the bulk: enlarge bottom_shape, move the offset or shorten the "
+            f"than in the bulk: enlarge {other}_shape, move the offset or shorten the "
             "travel", TravelWarning, stacklevel=2)
     return hit

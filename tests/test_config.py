@@ -153,7 +153,7 @@ def test_examples_exist_load_and_build():
         assert required in names
     counts = {"small": (196, 676), "paper-theta0": (1681, 3249),
               "paper-theta5": (1681, 3249), "paper-theta15": (1681, 3249),
-              "mm-5x5": (1, 25)}
+              "mm-5x5": (1, 25), "experiment": (203 * 354, 200 * 200)}
     for name in names:
         spec = config.load(config.example_path(name))
         assert config.example_description(name)
@@ -164,18 +164,22 @@ def test_examples_exist_load_and_build():
     np.testing.assert_allclose(mm.direction, [math.sqrt(0.5)] * 2)
 
 
-def test_open_examples_keep_the_top_patch_over_the_bottom():
-    """During the whole travel every top pillar stays inside the bottom patch."""
+def test_open_examples_keep_the_smaller_patch_covered():
+    """During the whole travel the smaller patch stays inside the larger one."""
     for name in config.example_names():
         spec = config.load(config.example_path(name))
         if spec.geometry.kind != "open":
             continue
         iface = spec.interface()
-        lo = iface.bottom.positions.min(axis=0) - iface.radius
-        hi = iface.bottom.positions.max(axis=0) + iface.radius
+        top_small = iface.top.area <= iface.bottom.area
+        inner, outer = (iface.top, iface.bottom) if top_small else (iface.bottom, iface.top)
+        sign = 1.0 if top_small else -1.0
+        # box of the covering patch in its own lattice frame, widened by half a cell
+        lo = outer.indices.min(axis=0) - 0.5
+        hi = outer.indices.max(axis=0) + 0.5
         for y in (spec.drive.start, spec.drive.start + spec.drive.travel):
-            x = iface.top.positions + y * iface.direction
-            assert np.all(x >= lo) and np.all(x <= hi), name
+            f = outer.to_lattice(inner.positions + sign * y * iface.direction)
+            assert np.all(f >= lo - 1e-9) and np.all(f <= hi + 1e-9), name
 
 
 def test_periodic_example_builds_beyond_1e4_pillars():

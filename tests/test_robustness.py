@@ -725,3 +725,20 @@ def test_fuzz_more_seeds(seed):
     mass weighting wanders off to base displacements of 100+ spacings, where the
     pair search slows down; the outputs stay finite.  Reported in issue 7.)"""
     _fuzz(300, seed=seed, max_iter=100)
+
+
+def test_check_travel_with_a_larger_top_patch_watches_the_bottom():
+    # A 12x20 top sample over a 6x6 bottom sample sliding along +y: the bottom stays
+    # under the top while the top's trailing edge has not passed it.  Top rows are at
+    # y = a/2 + a (m2 - 9); bottom footprint y in [-2.5 a, 3.5 a]; the top footprint's
+    # lower edge, at (-9.5 + 0.5) a + Y, reaches the bottom's lowest row (-2 a) at Y = 7 a,
+    # so the first bottom pillar leaves just after that.
+    a = 20e-6
+    iface = Interface.open((12, 20), (6, 6), a, radius=5e-6, height=16e-6)
+    ys = np.arange(0, 12) * a
+    with pytest.warns(TravelWarning, match="bottom pillar"):
+        k, j = check_travel(iface, ys)
+    assert k == 8 and iface.bottom.positions[j, 1] == pytest.approx(-2 * a)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert check_travel(iface, ys[:8]) is None
