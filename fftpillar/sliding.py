@@ -87,7 +87,7 @@ class Relaxation:
         uses the form alone.
     ftol : float, optional
         Absolute tolerance on the largest nodal force imbalance, N; default
-        1e-6 k_sii R.
+        :meth:`Model.default_ftol` (1e-6 k_sii R, capped at 2e-5 k_pair R).
     max_iter : int
         Iteration cap per increment.
     on_fail : {"continue", "stop"}
