@@ -34,6 +34,7 @@ STUDIES = [
     "study_5_size_convergence",
     "study_6_single_pillar",
     "study_7_friction_normal",
+    "study_8_experiment",
 ]
 
 
