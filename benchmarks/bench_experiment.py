@@ -1,0 +1,150 @@
+"""Experiment-scale benchmark: seconds and iterations per increment vs the step dY.
+
+The case is the built-in example ``experiment`` (fftpillar/examples/experiment.toml):
+a 200 x 200 bottom sample (4 x 4 mm, 40,000 pillars) under a 203 x 354 top patch,
+theta = 0, lambda = 1.006, beam law h_c = 8 um, FFT, 1 mm layers.  One model is built,
+relaxed once at Y = 0, and every step size then slides ``--n`` increments from that
+same equilibrium.  The steps are interleaved (one increment of each step in turn,
+each step with its own model built from the same run file), so that a change in the
+load of the shared machine during the run affects every step alike.  Reported per step: mean and median seconds per increment, mean
+iterations per increment, convergence, and the implied wall time of the 3 mm slide
+(increments x mean seconds; an extrapolation from the first increments of the slide).
+
+Usage::
+
+    python benchmarks/bench_experiment.py                # a/100, a/20, a/10, a/5 x 12 increments
+    python benchmarks/bench_experiment.py --quick        # a/10, a/5 x 3 increments
+    python benchmarks/bench_experiment.py --steps 100,20,10,5 --n 12
+
+Prints a table and writes benchmarks/results/experiment.json (``--out`` to change).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fftpillar import config
+from fftpillar.sliding import Drive, islide
+
+HERE = Path(__file__).resolve().parent
+TRAVEL = 3e-3  # m, the full slide whose wall time is extrapolated
+
+
+def _loadavg():
+    try:
+        return list(os.getloadavg())
+    except OSError:  # pragma: no cover
+        return None
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--steps", default="100,20,10,5",
+                   help="comma-separated divisors d of the spacing: dY = a/d")
+    p.add_argument("--n", type=int, default=12, help="increments per step")
+    p.add_argument("--quick", action="store_true", help="a/10 and a/5, 3 increments")
+    p.add_argument("--example", default="experiment")
+    p.add_argument("--out", default=str(HERE / "results" / "experiment.json"))
+    args = p.parse_args(argv)
+    if args.quick:
+        args.steps, args.n = "10,5", 3
+    divisors = [int(x) for x in args.steps.split(",") if x.strip()]
+
+    t_all = time.perf_counter()
+    load0 = _loadavg()
+    spec = config.load(config.example_path(args.example))
+    iface = spec.interface()
+    a = iface.bottom.spacing
+    t = time.perf_counter()
+    model = spec.model(iface)
+    build_s = time.perf_counter() - t
+    relax = spec.relaxation
+    t = time.perf_counter()
+    first = next(islide(model, Drive(travel=0.0), relax))
+    initial_s = time.perf_counter() - t
+    state0 = first.state
+    print(f"{args.example}: {iface.top.n_sites} top + {iface.bottom.n_sites} bottom "
+          f"sites, model build {build_s:.1f} s, Y = 0 equilibrium {initial_s:.1f} s "
+          f"({first.iterations} iterations, converged {first.converged})", flush=True)
+
+    gens, logs = {}, {}
+    for d in divisors:
+        step = a / d
+        m = model if d == divisors[0] else spec.model(iface)
+        gens[d] = islide(m, Drive(travel=args.n * step, step=step), relax, state=state0)
+        logs[d] = dict(secs=[], iters=[], conv=[], tau=[])
+    t_loop = time.perf_counter()
+    for _ in range(args.n):  # round robin: one increment of every step in turn
+        for d in divisors:
+            inc = next(gens[d])
+            lg = logs[d]
+            lg["secs"].append(inc.seconds)
+            lg["iters"].append(inc.iterations)
+            lg["conv"].append(bool(inc.converged))
+            lg["tau"].append(inc.shear_stress)
+    loop_s = time.perf_counter() - t_loop
+    records = []
+    for d in divisors:
+        step = a / d
+        lg = logs[d]
+        secs, iters, conv, tau = lg["secs"], lg["iters"], lg["conv"], lg["tau"]
+        n_total = int(round(TRAVEL / step))
+        rec = dict(step_divisor=d, step_m=step, increments=len(secs),
+                   seconds_per_increment=float(np.mean(secs)),
+                   seconds_per_increment_median=float(np.median(secs)),
+                   iterations_per_increment=float(np.mean(iters)),
+                   iterations_max=int(np.max(iters)),
+                   seconds_per_iteration=float(np.sum(secs) / max(1, np.sum(iters))),
+                   n_converged=int(np.sum(conv)),
+                   shear_stress_first_last=[float(tau[0]), float(tau[-1])],
+                   increments_for_3mm=n_total,
+                   extrapolated_hours_for_3mm=n_total * float(np.mean(secs)) / 3600)
+        records.append(rec)
+        print(f"  dY = a/{d}: {rec['seconds_per_increment']:.2f} s/inc, "
+              f"{rec['iterations_per_increment']:.1f} it/inc, "
+              f"{rec['n_converged']}/{len(secs)} converged, 3 mm ~ "
+              f"{rec['extrapolated_hours_for_3mm']:.1f} h", flush=True)
+
+    head = (f"| dY | increments | s / increment | iterations / increment | "
+            f"s / iteration | converged | increments for 3 mm | 3 mm (h, extrapolated) |")
+    lines = [head, "|" + "---|" * 8]
+    for r in records:
+        lines.append(f"| a/{r['step_divisor']} | {r['increments']} | "
+                     f"{r['seconds_per_increment']:.2f} | {r['iterations_per_increment']:.1f} | "
+                     f"{r['seconds_per_iteration']:.3f} | {r['n_converged']}/{r['increments']} | "
+                     f"{r['increments_for_3mm']} | {r['extrapolated_hours_for_3mm']:.2f} |")
+    table = "\n".join(lines)
+    print(table)
+    out = dict(benchmark="experiment", quick=args.quick, command=" ".join(sys.argv),
+               example=args.example,
+               machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
+                            python=sys.version.split()[0]),
+               settings=dict(top_sites=iface.top.n_sites, bottom_sites=iface.bottom.n_sites,
+                             thickness=spec.material.thickness, h_c=spec.law.h_c,
+                             spacing=a, n_per_step=args.n,
+                             note="every step slides from the same Y = 0 equilibrium; "
+                                  "3 mm times are increments x mean s/increment of the "
+                                  "first increments (extrapolated)"),
+               model_build_seconds=build_s, interleaved_loop_seconds=loop_s,
+               loadavg_start=load0, initial_equilibrium_seconds=initial_s,
+               initial_iterations=int(first.iterations),
+               max_rss_bytes=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+               total_seconds=time.perf_counter() - t_all, records=records, table=table,
+               loadavg_end=_loadavg())
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
