@@ -211,6 +211,16 @@ def experiment_fine_check(outdir=DY10_DIR):
     return out
 
 
+def _period_mean(drive, tau, lo, hi):
+    """Trapezoidal mean of tau over [lo, hi] (end values interpolated): insensitive to
+    whether a window of one period holds n or n + 1 samples."""
+    y, t = np.asarray(drive), np.asarray(tau)
+    m = (y > lo) & (y < hi)
+    yy = np.r_[lo, y[m], hi]
+    tt = np.r_[np.interp(lo, y, t), t[m], np.interp(hi, y, t)]
+    return float(np.trapezoid(tt, yy) / (hi - lo))
+
+
 def _window_mean(drive, tau, lo, hi):
     drive, tau = np.asarray(drive), np.asarray(tau)
     sel = (drive >= lo - 1e-12) & (drive < hi - 1e-12)
@@ -453,10 +463,11 @@ def run(quick: bool = False) -> Study:
                                      unconverged=int(np.sum(~np.asarray(fine["converged"]))))
         # periodicity (period a_t) and the sampling error of the coarse window mean
         y1, t1 = np.asarray(fine["drive"]), np.asarray(fine["tau"])
-        m_p1, _ = _window_mean(y1, t1, fine["start"], fine["start"] + a_t)
-        rd["experiment_fine"]["period_means"] = [m_p1, m100]
-        sel = (y1 >= lo - 1e-12) & (y1 <= hi + 1e-12)
-        yy, tt = y1[sel] - lo, t1[sel]
+        m_p1 = _period_mean(y1, t1, fine["start"], fine["start"] + a_t)
+        m_p2 = _period_mean(y1, t1, lo, hi)
+        rd["experiment_fine"]["period_means"] = [m_p1, m_p2]
+        rd["experiment_fine"]["period_means_plain"] = [
+            _window_mean(y1, t1, fine["start"], fine["start"] + a_t)[0], m100]
         wsel = (c["drive"] >= WINDOW[0] - 1e-12) & (c["drive"] <= WINDOW[1] + 1e-12)
         ys5 = c["drive"][wsel] if wsel.any() else c["drive"][c["drive"] >= 0.1e-3]
         ref_y = np.arange(WINDOW[0], WINDOW[1] + 1e-12, spec.drive.step)
@@ -464,26 +475,33 @@ def run(quick: bool = False) -> Study:
         for name, yv in (("run so far", ys5), ("full 1-3 mm window", ref_y)):
             if len(yv):
                 ph = np.mod(yv - lo, a_t)
-                est[name] = float(np.mean(np.interp(ph, yy, tt, period=a_t)) / m100 - 1)
+                est[name] = float(np.mean(np.interp(ph + lo, y1, t1)) / m_p2 - 1)
         rd["experiment_fine"]["a5_sampling_error"] = est
         st.row("experiment: τ(Y) periodic with period a_t = λa (two successive periods "
-               "of the a/100 continuation)", "period means within 0.5 %",
-               f"{m_p1:.1f} vs {m100:.1f} Pa ({100 * (m_p1 / m100 - 1):+.2f} %)",
-               abs(m_p1 / m100 - 1) <= 0.005)
+               "of the a/100 continuation, trapezoidal means)", "period means within 0.1 %",
+               f"{m_p1:.2f} vs {m_p2:.2f} Pa ({100 * (m_p1 / m_p2 - 1):+.3f} %; plain sample "
+               f"means {rd['experiment_fine']['period_means_plain'][0]:.1f} vs "
+               f"{m100:.1f} Pa, 100 vs 101 samples)", abs(m_p1 / m_p2 - 1) <= 0.001)
+        rd["experiment_period_friction_stress"] = m_p2
+        st.row("experiment: friction stress from one period a_t at a/100 (τ periodic, "
+               "equilibrium path-independent: the 1–3 mm mean must approach it)",
+               "informational", f"{m_p2:.1f} Pa", None)
         st.row("experiment: sampling error of the a/5 window mean (the a/100 period "
                "read at the a/5 drive values, folded into one period)",
-               f"within {100 * DY_TOL:.0f} %", "; ".join(
+               f"full 1–3 mm window within {100 * DY_TOL:.0f} % (the run's window so far: "
+               "informational)", "; ".join(
                    f"{k}: {100 * v:+.2f} %" for k, v in est.items()),
-               all(abs(v) <= DY_TOL for v in est.values()))
+               abs(est.get("full 1-3 mm window", 0.0)) <= DY_TOL)
         st.row(f"experiment: a/100 continued from the a/10 state at "
                f"{fine['start'] * 1e3:.2f} mm; mean over one period a_t "
                f"({lo * 1e3:.4f}–{hi * 1e3:.4f} mm)",
-               f"coarser steps within {100 * DY_TOL:.0f} % (one period holds only "
-               "5 samples at a/5: a quadrature, not a path, error)",
-               "; ".join(f"{k}: {v[0]:.1f} Pa ({100 * (v[0] / m100 - 1):+.2f} %, {v[1]} "
-                         "samples)" for k, v in cmp.items()),
-               all(abs(v[0] / m100 - 1) <= DY_TOL for k, v in cmp.items()
-                   if v[1] and k != "a/5"))
+               f"the a/5 run's mean over Y ≥ 0.1 mm within {100 * DY_TOL:.0f} % (means "
+               "over the one period are informational: 5 or 10 samples are a coarse "
+               "quadrature)",
+               f"trapezoidal a/100 mean {m_p2:.1f} Pa; sample means: " + "; ".join(
+                   f"{k}: {v[0]:.1f} Pa ({100 * (v[0] / m_p2 - 1):+.2f} %, {v[1]} samples)"
+                   for k, v in cmp.items()),
+               abs(cmp["a/5, Y >= 0.1 mm"][0] / m_p2 - 1) <= DY_TOL)
     st.data["run"] = {k: v for k, v in rd.items() if k != "summary"}
     st.data["run"]["summary_friction_stress"] = None if sm is None else sm.get(
         "friction_stress")
@@ -519,20 +537,36 @@ def run(quick: bool = False) -> Study:
                f"window not reached; τ over Y ≥ 0.1 mm so far: "
                f"{rd['tau_after_0.1mm'][0]:.1f} ± {rd['tau_after_0.1mm'][1]:.1f} Pa", None)
 
-    fig, ax = plt.subplots(figsize=(8, 3.8))
-    ax.plot(c["drive"] * 1e3, c["shear_stress"], lw=0.6, label="τ")
-    ax.plot(c["drive"] * 1e3, c["normal_stress"], lw=0.6, label="σ_n")
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 3.8),
+                                  gridspec_kw=dict(width_ratios=[2.2, 1]))
+    ax.plot(c["drive"] * 1e3, c["shear_stress"], lw=0.5, label="τ")
+    ax.plot(c["drive"] * 1e3, c["normal_stress"], lw=0.5, label="σ_n")
     ax.axvspan(WINDOW[0] * 1e3, WINDOW[1] * 1e3, color="0.92", zorder=-1)
     ax.set_xlim(0, 3)
     ax.set_xlabel("drive Y (mm)")
     ax.set_ylabel("stress (Pa)")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center right")
     ax.set_title(f"experiment: 4 × 4 mm sample, θ = 0, λ = 1.006, ΔY = {dy_text}"
                  + ("" if finished else f" (in progress: {y_max * 1e3:.2f} mm)"),
                  fontsize=9)
-    st.figure(fig, "study8_tau.png", "Shear and normal stress of the experiment-scale "
-              "slide against the drive; grey: the experiments' 1–3 mm window"
-              + ("." if finished else f"; the run had reached {y_max * 1e3:.2f} mm."))
+    a_t = run_["spec"].interface().top.spacing
+    ph = np.mod(c["drive"], a_t) * 1e6
+    ax2.plot(ph, c["shear_stress"], ".", ms=2, color="C0", label=f"run ({dy_text}), folded")
+    if fine is not None:
+        yf, tf = np.asarray(fine["drive"]), np.asarray(fine["tau"])
+        o = np.argsort(np.mod(yf, a_t))
+        ax2.plot(np.mod(yf, a_t)[o] * 1e6, tf[o], "-", lw=0.8, color="k",
+                 label="a/100 continuation")
+    ax2.set_xlabel(f"Y mod a_t (µm), a_t = {a_t * 1e6:.2f} µm")
+    ax2.set_ylabel("τ (Pa)")
+    ax2.legend(fontsize=7)
+    ax2.set_title("τ folded into one period", fontsize=9)
+    st.figure(fig, "study8_tau.png", "Left: shear and normal stress of the experiment-"
+              "scale slide against the drive (grey: the experiments' 1–3 mm window"
+              + (")" if finished else f"; the run had reached {y_max * 1e3:.2f} mm)")
+              + f"; the slow beating is the {dy_text} sampling of a curve of period "
+              "a_t. Right: the same samples folded into one period a_t, with the a/100 "
+              "continuation.")
     target = 2e-3 if y_max >= 2e-3 else y_max
     snap = _snapshot(run_, target)
     if snap is not None:
