@@ -169,6 +169,7 @@ def dy_study(quick=False):
 
 
 # ------------------------------------------- step check on the experiment itself
+RUN5_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_THETA5", str(RUN_DIR) + "-theta5"))
 DY10_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_DY10", str(RUN_DIR) + "-dy10"))
 FINE_PERIODS = 2  # periods a_t of the a/100 continuation
 
@@ -567,6 +568,53 @@ def run(quick: bool = False) -> Study:
               + f"; the slow beating is the {dy_text} sampling of a curve of period "
               "a_t. Right: the same samples folded into one period a_t, with the a/100 "
               "continuation.")
+    # the theta = 5 deg copy, if it was run (/work/runs/experiment-theta5.toml)
+    r5 = read_run(RUN5_DIR)
+    if r5 is not None:
+        c5, sm5 = r5["curve"], r5["summary"]
+        n5 = len(c5["drive"]) - 1
+        n5_plan = len(r5["spec"].drive.values(A)) - 1
+        fin5 = sm5 is not None and sm5.get("status") == "complete"
+        t5 = (sm5["timings"]["wall_seconds"] if fin5 else
+              r5["mtime"] - (r5["outdir"] / "run.toml").stat().st_mtime)
+        w5 = (c5["drive"] >= WINDOW[0] - 1e-12) & (c5["drive"] <= WINDOW[1] + 1e-12)
+        if not w5.any():
+            w5 = c5["drive"] >= 0.1e-3
+        d5 = dict(finished=fin5, increments_done=n5, increments_planned=n5_plan,
+                  drive_reached=float(c5["drive"][-1]), wall_seconds=t5,
+                  seconds_per_increment=t5 / n5 if n5 else None,
+                  unconverged=int(np.sum(~np.asarray(c5["converged"], bool))),
+                  top_shape=r5["spec"].geometry.top_shape)
+        if w5.any():
+            d5.update(window_reached=[float(c5["drive"][w5][0]), float(c5["drive"][w5][-1])],
+                      friction_stress=float(np.mean(c5["shear_stress"][w5])),
+                      tau_std=float(np.std(c5["shear_stress"][w5])),
+                      normal_stress=float(np.mean(c5["normal_stress"][w5])))
+        st.data["run_theta5"] = d5
+        st.row(f"θ = 5° copy ({r5['spec'].geometry.top_shape[0]} × "
+               f"{r5['spec'].geometry.top_shape[1]} top, ΔY = a/"
+               f"{A / r5['spec'].drive.step:.0f})", "informational (if time allowed)",
+               ("finished" if fin5 else f"NOT finished: {n5}/{n5_plan} increments, "
+                f"Y = {d5['drive_reached'] * 1e3:.2f} mm")
+               + (f"; {d5['seconds_per_increment']:.2f} s/increment, "
+                  f"{d5['unconverged']} unconverged" if n5 else "")
+               + (f"; τ = {d5['friction_stress']:.1f} ± {d5['tau_std']:.1f} Pa, σ_n = "
+                  f"{d5['normal_stress']:.1f} Pa over Y = {d5['window_reached'][0] * 1e3:.2f}"
+                  f"–{d5['window_reached'][1] * 1e3:.2f} mm" if w5.any() else ""), None)
+        fig, ax = plt.subplots(figsize=(8, 3.4))
+        ax.plot(c["drive"] * 1e3, c["shear_stress"], lw=0.4, color="0.6", label="θ = 0")
+        ax.plot(c5["drive"] * 1e3, c5["shear_stress"], lw=0.8, color="C3", label="θ = 5°")
+        ax.plot(c5["drive"] * 1e3, c5["normal_stress"], lw=0.8, color="C1",
+                label="σ_n, θ = 5°")
+        ax.axvspan(WINDOW[0] * 1e3, WINDOW[1] * 1e3, color="0.92", zorder=-1)
+        ax.set_xlim(0, 3)
+        ax.set_xlabel("drive Y (mm)")
+        ax.set_ylabel("stress (Pa)")
+        ax.legend(fontsize=8)
+        st.figure(fig, "study8_tau_theta5.png", "Shear stress of the experiment at θ = 5° "
+                  "(red; normal stress orange) and θ = 0 (grey), ΔY = a/5"
+                  + ("." if fin5 else f"; the θ = 5° run had reached "
+                     f"{d5['drive_reached'] * 1e3:.2f} mm."))
     target = 2e-3 if y_max >= 2e-3 else y_max
     snap = _snapshot(run_, target)
     if snap is not None:
