@@ -131,6 +131,23 @@ def _not_converged(it, residual, ftol):
             f"(residual {residual:.3e} > ftol {ftol:.3e})")
 
 
+def _finished(x, F, it, ftol, max_iter):
+    """The RelaxResult to return at iteration ``it``, or None to go on.
+
+    Stops on a non-finite residual (naming the node), on convergence
+    (``max|F| <= ftol``) and at the iteration cap.
+    """
+    bad = _check_finite_force(F, it)
+    if bad:
+        return RelaxResult(x, F, float("nan"), it, False, bad)
+    residual = float(node_norms(F).max(initial=0.0))
+    if residual <= ftol:
+        return RelaxResult(x, F, residual, it, True, "converged")
+    if it >= max_iter:
+        return RelaxResult(x, F, residual, it, False, _not_converged(it, residual, ftol))
+    return None
+
+
 def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
           precondition=None) -> RelaxResult:
     """Overdamped forward Euler: ``x <- x + step * P(F(x))`` until ``max|F| <= ftol``.
@@ -167,15 +184,9 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     if isinstance(F, RelaxResult):
         return F
     while True:
-        bad = _check_finite_force(F, it)
-        if bad:
-            return RelaxResult(x, F, float("nan"), it, False, bad)
-        residual = float(node_norms(F).max(initial=0.0))
-        if residual <= ftol:
-            return RelaxResult(x, F, residual, it, True, "converged")
-        if it >= max_iter:
-            return RelaxResult(x, F, residual, it, False,
-                               _not_converged(it, residual, ftol))
+        done = _finished(x, F, it, ftol, max_iter)
+        if done is not None:
+            return done
         x_next = x + step * (F if precondition is None else precondition(F))
         it += 1
         F_next = _evaluate(force_fn, x_next, it, x, F)
@@ -276,15 +287,9 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     if isinstance(F, RelaxResult):
         return F
     while True:
-        bad = _check_finite_force(F, it)
-        if bad:
-            return RelaxResult(x, F, float("nan"), it, False, bad)
-        residual = float(node_norms(F).max(initial=0.0))
-        if residual <= ftol:
-            return RelaxResult(x, F, residual, it, True, "converged")
-        if it >= max_iter:
-            return RelaxResult(x, F, residual, it, False,
-                               _not_converged(it, residual, ftol))
+        done = _finished(x, F, it, ftol, max_iter)
+        if done is not None:
+            return done
         x_next = x
         power = _dot(F, v)
         if power > 0:
