@@ -76,7 +76,7 @@ import scipy.linalg
 
 from . import greens, resources
 from .lattice import Layer
-from .substrate import Material, _self_compliance, largest_eigenvalue
+from .substrate import Material, _self_compliance, check_kbar, largest_eigenvalue
 
 __all__ = ["FFTSubstrate", "PeriodicDenseSubstrate", "periodic_dense_matrix",
            "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS"]
@@ -786,10 +786,7 @@ class FFTSubstrate:
         ndarray, shape (N, 2)
             m.
         """
-        if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
-                and kbar >= 0):
-            raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
-        kbar = float(kbar)
+        kbar = check_kbar(kbar)
         key, kern = self._precond_cache
         if key != kbar:
             m1, m2 = self.fft_shape

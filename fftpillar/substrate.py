@@ -130,6 +130,14 @@ def dense_compliance_matrix(positions, material: Material, radius: float, *,
     return C.reshape(2 * n, 2 * n)
 
 
+def check_kbar(kbar) -> float:
+    """Validate the mean pair stiffness k_bar of a mass weighting, N/m (finite, >= 0)."""
+    if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
+            and kbar >= 0):
+        raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
+    return float(kbar)
+
+
 class DenseSubstrate:
     """Dense reference compliance of one layer, Cholesky-factorised once.
 
@@ -237,9 +245,7 @@ class DenseSubstrate:
         ndarray, shape (N, 2)
             m.
         """
-        if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
-                and kbar >= 0):
-            raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
+        kbar = check_kbar(kbar)
         if self._eigen is None:
             resources.check_memory(
                 resources.dense_eigen_bytes(self.n_sites),
