@@ -763,8 +763,9 @@ def cmd_info(args) -> int:
     print(f"FFTW threads: fftpillar substrates use 1 below 2**19 grid points and all "
           f"cores above (set [substrate] options = {{threads = N}}); pyfftw.config "
           f"default {threads}")
-    print(f"FFTW planner effort: FFTW_ESTIMATE for fftpillar substrates (bit-reproducible;"
-          f" set [substrate] options = {{planner_effort = ...}} to change; pyfftw.config "
+    print(f"FFTW planner effort: FFTW_MEASURE for fftpillar substrates (plans kept in the "
+          f"wisdom file below; set [substrate] options = {{planner_effort = ...}} to "
+          f"change, FFTW_ESTIMATE is bit-reproducible without wisdom; pyfftw.config "
           f"default {effort})")
     from . import resources
     avail = resources.available_memory()
@@ -785,7 +786,7 @@ def cmd_info(args) -> int:
         print(f"  FFT kernel cache: {kc} ({n_k} kernel(s); used by fft runs unless "
               "[substrate] options sets cache_dir)")
         print(f"  FFTW wisdom file: {wp} ({'exists' if wp.exists() else 'none yet'}; "
-              "used only when [substrate] options sets wisdom_file)")
+              "used by fft runs unless [substrate] options sets wisdom_file)")
     print(f"cpu count: {os.cpu_count()}")
     return 0
 

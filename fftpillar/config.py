@@ -76,9 +76,9 @@ def cache_dir() -> Path | None:
     Setting ``FFTPILLAR_CACHE`` to ``off``, ``none`` or ``0`` disables caching.  The
     folder is not created here.  Layout: ``kernels/`` holds the spectral kernels of
     the FFT substrate (its ``cache_dir`` option, passed by :meth:`RunSpec.model`
-    unless the run file sets it); ``wisdom.json`` is the suggested FFTW wisdom file
-    (the substrate's ``wisdom_file`` option; not used unless set, because wisdom
-    changes FFTW plans and with them the last bits of results).
+    unless the run file sets it); ``wisdom.json`` is the FFTW wisdom file (its
+    ``wisdom_file`` option, likewise): the plans ``FFTW_MEASURE`` chose, so that every
+    run on this machine uses the same plans and gives the same bits.
     """
     env = os.environ.get(CACHE_ENV)
     if env is not None and env.strip().lower() in ("off", "none", "0", ""):
@@ -95,7 +95,7 @@ def kernel_cache_dir() -> Path | None:
 
 
 def wisdom_path() -> Path | None:
-    """Suggested FFTW wisdom file (``cache_dir()/wisdom.json``), or None."""
+    """FFTW wisdom file of fft runs (``cache_dir()/wisdom.json``), or None."""
     base = cache_dir()
     return None if base is None else base / "wisdom.json"
 
@@ -344,13 +344,17 @@ class RunSpec:
         """Options for :func:`~fftpillar.substrate.make_substrate`.
 
         ``[substrate] options`` as given; in FFT mode ``cache_dir`` defaults to
-        :func:`kernel_cache_dir` (when caching is enabled).
+        :func:`kernel_cache_dir` and ``wisdom_file`` to :func:`wisdom_path` (when
+        caching is enabled).  The shared wisdom makes ``FFTW_MEASURE`` plans, and with
+        them the results, the same in every run and resume on this machine.
         """
         opts = dict(self.substrate.options)
-        if self.substrate.mode == "fft" and "cache_dir" not in opts:
-            kc = kernel_cache_dir()
-            if kc is not None:
+        if self.substrate.mode == "fft":
+            kc, wp = kernel_cache_dir(), wisdom_path()
+            if kc is not None and "cache_dir" not in opts:
                 opts["cache_dir"] = str(kc)
+            if wp is not None and "wisdom_file" not in opts:
+                opts["wisdom_file"] = str(wp)
         return opts
 
     def referenced_files(self) -> list[Path]:

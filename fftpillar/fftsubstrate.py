@@ -26,9 +26,11 @@ Periodic supercell (``layer.periodic``), MODEL 4.3 and 4.5
 DFT convention: ``F_hat[j] = sum_g f[g] exp(-2 pi i j.g / M)`` (``numpy.fft.rfft2``
 on the last two axes); the inverse carries ``1/(M1 M2)``, folded here into the
 stored kernel.  A lattice kernel is isotropic, ``C(Q r) = Q C(r) Q^T`` for a
-rotation Q (MODEL 4.5), so a rotated lattice (``layer.theta``) is handled by
-rotating forces into the lattice frame (``R^T f``) and displacements out
-(``R u``); the grid and kernel never see the rotation.
+rotation Q (MODEL 4.5): the kernel is computed in the lattice's own frame
+(:attr:`FFTSubstrate.kernel`) and, for a rotated lattice (``layer.theta``), turned
+once into the lab frame per bin, ``R K_hat(k) R^T``, which equals rotating forces in
+(``R^T f``) and displacements out (``R u``) without doing so at every application;
+the grid never sees the rotation.
 
 Arrays: forces (N, shape (N, 2)) and displacements (m, shape (N, 2)) in the site
 order of ``layer.positions``, lab frame; compliances in m/N, stiffnesses in N/m,
@@ -36,21 +38,27 @@ energies in J.  Point forces: each pillar base is one node; the punch radius ent
 only the self term.
 
 Performance: real transforms of both components in one batched pyFFTW plan
-(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_ESTIMATE`` by
-default, see Determinism; optional wisdom file, ``threads``); forces are scattered straight into the
-planned input buffer and displacements gathered from the planned output buffer;
-the 2 x 2 multiply per bin runs on float views of preallocated complex buffers
-(ufuncs with ``out=``).  The kernel is built vectorised, in chunks, and can be
+(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_MEASURE`` by
+default, see Determinism; optional wisdom file, ``threads``).  Forces are scattered
+straight into the planned input buffer, the 2 x 2 product per bin is one compiled
+pass over preallocated buffers, and displacements are gathered from the planned
+output buffer (:mod:`fftpillar._loops`, numba; row-major boxes, masked patches use
+numpy fancy indexing).  The kernel is built vectorised, in chunks, and can be
 cached on disk (``cache_dir``), keyed by a hash of every parameter it depends on.
 
-Determinism: with the default ``planner_effort="FFTW_ESTIMATE"`` the plans are a
-function of the grid shape and thread count alone, and the results were measured
-bit-identical between runs and between ``threads=1`` and ``threads=2`` (grids
-64^2 to 2048^2).  ``FFTW_MEASURE`` picks plans by timing them: results then
-differ in the last bits from run to run (and with the thread count), which the
-relaxation carries into the recorded curves (measured: ~1e-15 relative over
-7 increments of a 12 x 12 over 18 x 18 slide, same iteration counts; snaps can
-amplify such differences); its transforms ran up to ~1.5x faster on some sizes.
+Determinism: ``FFTW_MEASURE`` (the default) picks plans by timing candidates, and
+two plans of one transform may round differently in the last bits.  Within one
+process FFTW remembers its plans (wisdom), so an operator rebuilt for the same grid
+and thread count gets the same plan; across processes the same holds when they
+share a ``wisdom_file`` (``fftpillar run`` uses ``config.wisdom_path()`` by
+default): the first run times the candidates and stores its choice, later runs
+import it.  Plans differ between thread counts, so ``threads=1`` and ``threads=2``
+agree only to rounding, which the relaxation carries into the curves (measured
+and tested in tests/test_robustness.py).  ``FFTW_ESTIMATE`` plans are a function of
+the grid shape alone: bit-identical between runs and between ``threads=1`` and 2
+(measured on grids 64^2 to 2048^2), but its transforms ran 1.1-1.5x slower on
+large grids, and up to 28x slower on two threads for some odd sizes
+(benchmarks/results/planner.json).
 Memory: the estimate of :func:`fftpillar.resources.fft_substrate_bytes` is checked before
 the buffers are allocated.
 
@@ -74,7 +82,7 @@ import pyfftw
 import scipy.fft
 import scipy.linalg
 
-from . import greens, resources
+from . import _loops, greens, resources
 from .lattice import Layer
 from .substrate import Material, _self_compliance, check_kbar, largest_eigenvalue
 
@@ -94,9 +102,6 @@ _THREADS_MIN_POINTS = 1 << 19
 # Lattice vectors whose point kernel is formed at once in the open-patch build
 # (bounds the temporaries to ~ 200 bytes x this).
 _CHUNK = 1 << 20
-# Floats per array in one row block of the per-bin product (256 kB; the five
-# blocks in flight stay in a ~1 MB cache).  Grids up to 4 blocks run in one block.
-_BLOCK_FLOATS = 32768
 
 
 # ------------------------------------------------------------------ validation
@@ -304,6 +309,22 @@ def _sym_inverse(xx, xy, yy):
     return yy / det, -xy / det, xx / det
 
 
+def _rotate_sym(components, rot):
+    """``R K R^T`` of symmetric 2 x 2 matrices given as (3, ...) components xx, xy, yy.
+
+    ``rot = (cos theta, sin theta)`` of the rotation R from the lattice frame to the
+    lab frame, or None (no rotation: the components are returned as an array).
+    """
+    xx, xy, yy = np.asarray(components, dtype=np.float64)
+    if rot is None:
+        return np.array([xx, xy, yy])
+    c, s = rot
+    cc, ss, cs = c * c, s * s, c * s
+    return np.array([cc * xx - 2.0 * cs * xy + ss * yy,
+                     cs * (xx - yy) + (cc - ss) * xy,
+                     ss * xx + 2.0 * cs * xy + cc * yy])
+
+
 # ------------------------------------------------------------------ FFT operator
 
 def _dot(a, b) -> float:
@@ -334,8 +355,9 @@ class FFTSubstrate:
         below 2**19 points, else every CPU available to the process.
     planner_effort : str, optional
         FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default
-        ``"FFTW_ESTIMATE"`` (reproducible to the bit; the others time candidate
-        plans and are not, see the module docstring).
+        ``"FFTW_MEASURE"`` (plans chosen by timing; reproducible to the bit only
+        with the same wisdom, see the module docstring).  ``"FFTW_ESTIMATE"`` plans
+        without timing and is reproducible to the bit everywhere, at some speed.
     wisdom_file : str or path, optional
         JSON file of FFTW wisdom: imported before planning if it exists, exported
         (atomically) after.
@@ -388,7 +410,7 @@ class FFTSubstrate:
     mode = "fft"
 
     def __init__(self, layer: Layer, material: Material, *, radius: float,
-                 threads: int | None = None, planner_effort: str = "FFTW_ESTIMATE",
+                 threads: int | None = None, planner_effort: str = "FFTW_MEASURE",
                  wisdom_file=None, cache_dir=None, k0_compliance: float | None = None,
                  eta: float | None = None, cg_rtol: float = 1e-12,
                  cg_maxiter: int | None = None):
@@ -475,19 +497,16 @@ class FFTSubstrate:
         rowmajor = (self.n_sites == n1 * n2
                     and np.array_equal(gi[:, 0], np.arange(self.n_sites) // n2)
                     and np.array_equal(gi[:, 1], np.arange(self.n_sites) % n2))
-        self._box = (n1, n2) if rowmajor else None
+        self._box = (int(n1), int(n2)) if rowmajor else None
         self._flat = None if rowmajor else (gi[:, 0] * m2 + gi[:, 1]).astype(np.intp)
         th = float(layer.theta)
-        self._rot = None if th == 0.0 else (math.cos(th), math.sin(th))
+        rot = None if th == 0.0 else (math.cos(th), math.sin(th))
 
         # --- kernel (cached on disk if asked)
         t1 = time.perf_counter()
         kernel = self._load_or_build_kernel(cache_dir)
         self.kernel = kernel
         self.kernel.flags.writeable = False
-        # normalised, repeated for the interleaved float view of complex arrays
-        norm = 1.0 / (m1 * m2)
-        self._k = self._interleave(kernel, norm)
         lo, hi = _sym_eigvals(*kernel)
         self._eig_min = float(lo.min())
         self._eig_max = float(hi.max())
@@ -498,12 +517,18 @@ class FFTSubstrate:
                     f"definite (smallest eigenvalue {self._eig_min:.3e} m/N); check "
                     "k0_compliance and the geometry")
         if self.periodic:
-            self._inverse = np.array(_sym_inverse(*kernel))
+            inverse = np.array(_sym_inverse(*kernel))
         else:
             # circulant embedding, eigenvalues floored positive: the CG preconditioner
             # and the approximate mass weighting of open patches
-            self._inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
-        self._kinv = self._interleave(self._inverse, norm)
+            inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
+        # The hot path works in the lab frame: the kernels are rotated once here,
+        # R K R^T per bin (MODEL 4.5), instead of rotating every force and
+        # displacement; the 1/(M1 M2) of the inverse transform is folded in.
+        norm = 1.0 / (m1 * m2)
+        self._inverse = _rotate_sym(inverse, rot)              # lab frame, unscaled
+        self._k = np.ascontiguousarray(_rotate_sym(kernel, rot) * norm)
+        self._kinv = np.ascontiguousarray(self._inverse * norm)
         self._precond_cache = (None, None)
         self.last_cg_iterations = None
         self.kernel_build_seconds = time.perf_counter() - t1
@@ -573,11 +598,6 @@ class FFTSubstrate:
         return out
 
     @staticmethod
-    def _interleave(components, scale):
-        """Components (3, M1, H) -> (3, M1, 2H), each value twice (re, im), scaled."""
-        return np.ascontiguousarray(np.repeat(np.asarray(components) * scale, 2, axis=-1))
-
-    @staticmethod
     def _clipped_inverse(kernel, floor):
         xx, xy, yy = kernel
         lo, _ = _sym_eigvals(xx, xy, yy)
@@ -587,93 +607,55 @@ class FFTSubstrate:
 
     # ------------------------------------------------------------------ hot path
     def _scatter(self, f):
-        """Forces (N, 2), lab frame -> planned input buffer, lattice frame."""
-        buf = self._real
-        if self._rot is None:
-            f0, f1 = f[:, 0], f[:, 1]
-        else:                                    # R^T f
-            c, s = self._rot
-            f0 = c * f[:, 0] + s * f[:, 1]
-            f1 = c * f[:, 1] - s * f[:, 0]
+        """Forces (N, 2), lab frame -> the planned input buffer (grid order)."""
         if self._box is not None:
-            n1, n2 = self._box
-            if self._rot is None:              # one strided copy of both components
-                buf[:, :n1, :n2] = f.T.reshape(2, n1, n2)
-            else:
-                buf[0, :n1, :n2] = f0.reshape(n1, n2)
-                buf[1, :n1, :n2] = f1.reshape(n1, n2)
+            _loops.scatter_box(f, self._real, *self._box)
         else:
-            buf[0].reshape(-1)[self._flat] = f0
-            buf[1].reshape(-1)[self._flat] = f1
+            buf = self._real
+            buf[0].reshape(-1)[self._flat] = f[:, 0]
+            buf[1].reshape(-1)[self._flat] = f[:, 1]
 
     def _gather(self):
-        """Planned output buffer, lattice frame -> new (N, 2) array, lab frame."""
+        """The planned output buffer -> new (N, 2) array, lab frame."""
         out = self._out
         u = np.empty((self.n_sites, 2))
         if self._box is not None:
-            n1, n2 = self._box
-            uv = u.reshape(n1, n2, 2)            # a view: two strided copies
-            uv[..., 0] = out[0, :n1, :n2]
-            uv[..., 1] = out[1, :n1, :n2]
+            _loops.gather_box(out, u, *self._box)
         else:
             u[:, 0] = out[0].reshape(-1)[self._flat]
             u[:, 1] = out[1].reshape(-1)[self._flat]
-        if self._rot is not None:                # R u
-            c, s = self._rot
-            u0 = u[:, 0].copy()
-            u[:, 0] *= c
-            u[:, 0] -= s * u[:, 1]
-            u[:, 1] *= c
-            u[:, 1] += s * u0
         return u
 
     def _setup_multiply(self):
-        """Row blocks of the per-bin product, and the thread pool that runs them.
+        """Row ranges of the per-bin product, and the thread pool that runs them.
 
-        The product streams three kernel arrays and two spectra; in row blocks of
-        ~256 kB per array (large grids only) its six ufunc passes stay in cache,
-        and with ``threads > 1`` the blocks are split between threads (numpy
-        ufuncs release the GIL).
+        The product is one compiled pass (:func:`fftpillar._loops.multiply_rows`)
+        that releases the GIL; with ``threads > 1`` on large grids the rows are split
+        into one contiguous range per thread.
         """
         m1, width = self._spec.shape[1], 2 * self._spec.shape[2]
         nthreads = min(self.threads if m1 * width >= _THREADS_MIN_POINTS else 1, m1)
-        rows = m1 if m1 * width <= 4 * _BLOCK_FLOATS else max(1, _BLOCK_FLOATS // width)
-        rows = min(rows, -(-m1 // nthreads))     # at least one block per thread
-        blocks = [slice(r, min(r + rows, m1)) for r in range(0, m1, rows)]
-        s0 = self._spec[0].view(np.float64)
-        s1 = self._spec[1].view(np.float64)
-        p0 = self._prod[0].view(np.float64)
-        p1 = self._prod[1].view(np.float64)
-        views = [(b, s0[b], s1[b], p0[b], p1[b]) for b in blocks]
-        # contiguous runs of blocks per thread
-        bounds = np.linspace(0, len(views), nthreads + 1).round().astype(int)
-        self._groups = [views[bounds[i]:bounds[i + 1]] for i in range(nthreads)]
+        bounds = np.linspace(0, m1, nthreads + 1).round().astype(int)
+        self._rows = [(int(bounds[i]), int(bounds[i + 1])) for i in range(nthreads)]
+        self._spec_f = self._spec.view(np.float64)
+        self._prod_f = self._prod.view(np.float64)
         self._pool = None
         if nthreads > 1:
             from concurrent.futures import ThreadPoolExecutor
             self._pool = ThreadPoolExecutor(max_workers=nthreads - 1,
                                             thread_name_prefix="fftpillar-mul")
 
-    @staticmethod
-    def _multiply_group(k, group):
-        """prod = k . spec on some row blocks; overwrites spec (rewritten each call)."""
-        mul, add = np.multiply, np.add
-        for b, s0, s1, p0, p1 in group:
-            k0, k1, k2 = k[0, b], k[1, b], k[2, b]
-            mul(k0, s0, out=p0)            # p0 = kxx s0
-            mul(k1, s0, out=p1)            # p1 = kxy s0
-            mul(k1, s1, out=s0)            # s0 is free now
-            add(p0, s0, out=p0)            # p0 += kxy s1
-            mul(k2, s1, out=s1)
-            add(p1, s1, out=p1)            # p1 += kyy s1
-
     def _multiply(self, k):
-        """prod = k . spec per bin (k: interleaved (3, M1, 2H) real components)."""
+        """prod = k . spec per bin (k: (3, M1, H) real components xx, xy, yy)."""
+        s, p = self._spec_f, self._prod_f
         if self._pool is None:
-            self._multiply_group(k, self._groups[0])
+            r0, r1 = self._rows[0]
+            _loops.multiply_rows(k, s, p, r0, r1)
             return
-        futures = [self._pool.submit(self._multiply_group, k, g) for g in self._groups[1:]]
-        self._multiply_group(k, self._groups[0])
+        futures = [self._pool.submit(_loops.multiply_rows, k, s, p, r0, r1)
+                   for r0, r1 in self._rows[1:]]
+        r0, r1 = self._rows[0]
+        _loops.multiply_rows(k, s, p, r0, r1)
         for fut in futures:
             fut.result()
 
@@ -791,8 +773,8 @@ class FFTSubstrate:
         if key != kbar:
             m1, m2 = self.fft_shape
             inv = self._inverse
-            kern = self._interleave(np.array(_sym_inverse(inv[0] + kbar, inv[1],
-                                                          inv[2] + kbar)), 1.0 / (m1 * m2))
+            kern = np.ascontiguousarray(np.array(_sym_inverse(
+                inv[0] + kbar, inv[1], inv[2] + kbar)) / (m1 * m2))
             self._precond_cache = (kbar, kern)
         return self._apply(kern, force)
 

@@ -203,12 +203,17 @@ def test_cache_dir_env(monkeypatch, tmp_path):
     assert config.cache_dir().name == "fftpillar"
 
 
-def test_fft_mode_gets_the_kernel_cache_by_default(tmp_path, monkeypatch):
+def test_fft_mode_gets_the_kernel_cache_and_wisdom_by_default(tmp_path, monkeypatch):
     monkeypatch.setenv(config.CACHE_ENV, str(tmp_path))
     spec = config.load(config.example_path("paper-theta5"))
     assert spec.substrate_options()["cache_dir"] == str(tmp_path / "kernels")
-    text = TINY + '[substrate]\nmode = "fft"\noptions = {threads = 1, cache_dir = "x"}\n'
+    assert spec.substrate_options()["wisdom_file"] == str(tmp_path / "wisdom.json")
+    text = TINY + ('[substrate]\nmode = "fft"\noptions = {threads = 1, cache_dir = "x", '
+                   'wisdom_file = "w.json"}\n')
     spec = config.loads(text)
-    assert spec.substrate_options() == {"threads": 1, "cache_dir": "x"}
+    assert spec.substrate_options() == {"threads": 1, "cache_dir": "x",
+                                        "wisdom_file": "w.json"}
+    monkeypatch.setenv(config.CACHE_ENV, "off")            # caching off: neither
+    assert config.loads(TINY + '[substrate]\nmode = "fft"\n').substrate_options() == {}
     with pytest.raises(ValueError, match="options"):
         config.loads(TINY + '[substrate]\nmode = "dense"\noptions = {threads = 1}\n')

@@ -298,6 +298,21 @@ def test_options_do_not_change_results(tmp_path):
     assert wisdom.exists() and wisdom.stat().st_size > 0
 
 
+def test_threaded_product_equals_one_thread_to_the_bit(monkeypatch):
+    # The per-bin product split into row ranges on two threads (normally only above
+    # 2**19 grid points; lowered here) is the same arithmetic: identical bits, given
+    # the same transforms (FFTW_ESTIMATE plans do not depend on the thread count).
+    from fftpillar import fftsubstrate
+    monkeypatch.setattr(fftsubstrate, "_THREADS_MIN_POINTS", 1)
+    layer = Layer.cell([[6, -2], [2, 6]], A, 0.3)          # 2 x 20 grid, rotated
+    f = _forces(layer.n_sites, seed=21)
+    one = FFTSubstrate(layer, THIN, radius=R, threads=1, planner_effort="FFTW_ESTIMATE")
+    two = FFTSubstrate(layer, THIN, radius=R, threads=2, planner_effort="FFTW_ESTIMATE")
+    assert len(two._rows) == 2 and two._pool is not None
+    assert np.array_equal(two.displacement(f), one.displacement(f))
+    assert np.array_equal(two.force(f * 1e-3), one.force(f * 1e-3))
+
+
 def test_kernel_cache_round_trip(tmp_path):
     layer = Layer.cell([[4, -2], [2, 4]], A)
     a = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)

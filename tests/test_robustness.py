@@ -515,17 +515,33 @@ DET_PERIODIC = DET.replace('kind = "open"', 'kind = "periodic"').replace(
 ).replace("poisson = 0.5\n", "poisson = 0.5\nthickness = 1e-3\n")
 
 
-def _with_threads(text, mode, threads):
+def _with_threads(text, mode, threads, planner=None):
     if mode == "dense":
         return text
-    return text + f'[substrate]\nmode = "fft"\noptions = {{threads = {threads}}}\n'
+    extra = "" if planner is None else f', planner_effort = "{planner}"'
+    return text + f'[substrate]\nmode = "fft"\noptions = {{threads = {threads}{extra}}}\n'
+
+
+def _agree_to_solver_tolerance(a, b):
+    """Curves of one run file whose FFTW plans differ (threads 1 vs 2 under
+    FFTW_MEASURE): the transforms differ by rounding (~1e-16 relative), and each run
+    stops within ftol of its own equilibrium, so stresses agree to the solver's
+    tolerance; 1e-6 of the largest stress is that bound with a margin of ~100 over
+    the ~1e-8 seen when rounding changes the last iteration (measured: 1e-15)."""
+    ca, cb = fio.read_curve(a), fio.read_curve(b)
+    for key in ("shear_stress", "normal_stress"):
+        scale = np.abs(ca[key]).max()
+        np.testing.assert_allclose(cb[key], ca[key], rtol=0, atol=1e-6 * scale)
+    np.testing.assert_array_equal(cb["n_contacts"], ca["n_contacts"])
 
 
 @pytest.mark.parametrize("mode", ["dense", "fft"])
-def test_same_run_file_gives_bit_identical_csv_across_runs_and_threads(tmp_path, mode):
-    """Runs 1 and 2 with BLAS (and FFTW) on one thread, run 3 on two threads: the
-    curve files are byte-identical.  FFTW wisdom is forgotten before each run, so
-    every run plans afresh (as a new process would)."""
+def test_same_run_file_gives_bit_identical_csv_across_runs(tmp_path, mode):
+    """Runs 1 and 2 with BLAS (and FFTW) on one thread, run 3 on two threads.  FFTW's
+    in-memory wisdom is forgotten before each run, as in a new process: under the
+    default FFTW_MEASURE the plans come back from the cache's wisdom file, so runs 1
+    and 2 are byte-identical; dense runs are byte-identical on two threads as well,
+    FFT runs on two threads (other plans) agree to the solver tolerance."""
     import pyfftw
     outs = []
     for k, threads in enumerate((1, 1, 2)):
@@ -537,34 +553,67 @@ def test_same_run_file_gives_bit_identical_csv_across_runs_and_threads(tmp_path,
         outs.append((tmp_path / f"out{k}" / "curve.csv").read_bytes())
     c = fio.read_curve(tmp_path / "out0" / "curve.csv")
     assert c["converged"].all() and (c["n_contacts"] > 0).all()
-    assert outs[0] == outs[1] == outs[2]
+    assert outs[0] == outs[1]
+    if mode == "dense":
+        assert outs[2] == outs[0]
+    else:
+        assert config.wisdom_path().exists()
+        _agree_to_solver_tolerance(tmp_path / "out0" / "curve.csv",
+                                   tmp_path / "out2" / "curve.csv")
+
+
+def test_fftw_estimate_is_bit_identical_across_thread_counts(tmp_path):
+    """FFTW_ESTIMATE plans depend on the grid alone: threads 1 and 2 give the same
+    bytes, with the wisdom forgotten before each run."""
+    import pyfftw
+    outs = []
+    for threads in (1, 2):
+        p = tmp_path / f"est{threads}.toml"
+        p.write_text(_with_threads(DET, "fft", threads, planner="FFTW_ESTIMATE"))
+        pyfftw.forget_wisdom()
+        with resources.blas_threads(threads):
+            assert run("run", p, "-o", tmp_path / f"est{threads}", "-q") == 0
+        outs.append((tmp_path / f"est{threads}" / "curve.csv").read_bytes())
+    assert outs[0] == outs[1]
 
 
 @pytest.mark.slow
 def test_bit_identical_in_separate_processes_with_blas_and_fftw_threads(tmp_path):
-    """Separate processes, OPENBLAS_NUM_THREADS and FFTW threads 1 and 2, twice each;
-    dense, open FFT and periodic FFT."""
+    """Separate processes sharing one cache folder (FFTW wisdom), OPENBLAS_NUM_THREADS
+    and FFTW threads 1 and 2, twice each; dense, open FFT and periodic FFT.  Same
+    thread count: byte-identical.  Other thread count: byte-identical for dense, to
+    the solver tolerance for FFT (FFTW_MEASURE plans per thread count)."""
+    cache = tmp_path / "cache"
     for name, text, mode in (("dense", DET, "dense"), ("fft", DET, "fft"),
                              ("periodic", DET_PERIODIC, "fft")):
-        outs = set()
+        outs = {}
         for threads in (1, 2):
             p = tmp_path / f"{name}{threads}.toml"
             p.write_text(_with_threads(text, mode, threads))
             for rep in range(2):
                 out = tmp_path / f"{name}{threads}{rep}"
                 env = dict(os.environ, OPENBLAS_NUM_THREADS=str(threads),
-                           **{config.CACHE_ENV: "off"})
+                           **{config.CACHE_ENV: str(cache)})
                 subprocess.run([sys.executable, "-m", "fftpillar", "run", str(p), "-o",
                                 str(out), "-q"], check=True, env=env, timeout=300)
-                outs.add((out / "curve.csv").read_bytes())
-        assert len(outs) == 1, name
+                outs.setdefault(threads, set()).add((out / "curve.csv").read_bytes())
+        assert len(outs[1]) == 1 and len(outs[2]) == 1, name
+        if mode == "dense":
+            assert outs[1] == outs[2], name
+        else:
+            _agree_to_solver_tolerance(tmp_path / f"{name}10" / "curve.csv",
+                                       tmp_path / f"{name}20" / "curve.csv")
 
 
-def test_fftw_measure_is_not_the_default():
-    """FFTW_MEASURE chooses plans by timing and gave different last bits from run to
-    run (measured); the default planner must be the reproducible one."""
+def test_fftw_measure_is_the_default_and_runs_share_its_wisdom(tmp_path):
+    """Issue 3: FFTW_MEASURE by default; fft runs keep the chosen plans in the cache's
+    wisdom file (what makes them reproducible, above)."""
     sub = FFTSubstrate(Layer.patch((4, 4), A), Material(), radius=R)
-    assert sub.planner_effort == "FFTW_ESTIMATE"
+    assert sub.planner_effort == "FFTW_MEASURE"
+    spec = config.loads(_with_threads(DET, "fft", 1), source="x.toml")
+    opts = spec.substrate_options()
+    assert opts["wisdom_file"] == str(config.wisdom_path())
+    assert opts["cache_dir"] == str(config.kernel_cache_dir())
 
 
 # ------------------------------------------------------------------------ fuzz
