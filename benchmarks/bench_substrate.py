@@ -15,11 +15,25 @@ and size, one record with:
     brute-force image-sum matrix of a thin (h = a) layer,
     :func:`fftpillar.fftsubstrate.periodic_dense_matrix` (only its timing is used).
 ``fft_s``
-    One ``FFTSubstrate.displacement(f)``: scatter, batched rfft2, 2 x 2 product per
-    bin, batched irfft2, gather (rotation off), s.
+    One ``FFTSubstrate.displacement(f)``: (scatter,) batched rfft2, 2 x 2 product
+    per bin, batched irfft2 (, gather), s.
 ``bare_fft_s``
-    The same operator's planned transforms alone (one batched rfft2 and one
-    batched irfft2 of both components = two rfft2 + two irfft2 of the grid), s.
+    The transforms alone: one batched rfft2 and one batched irfft2 of both
+    components (= two rfft2 + two irfft2 of the grid) in the plain
+    component-major layout (2, M1, M2), planned apart from the operator with the
+    same planner and threads, s.  The target is checked against this one.
+``separate_fft_s``
+    The same as four single-grid transforms, s: the issue's wording of the
+    baseline ("two rfft2 and two irfft2"), reported beside it (``fft/4sep``).
+``own_plans_s``, ``direct_layout``
+    The operator's own planned transforms alone (``bare_transforms``), s, and
+    whether they read and write the (N, 2) arrays directly (periodic cells: the
+    components interleaved in the grid, no scatter or gather) or go through the
+    component-major buffers (open patches).
+``stages_s``
+    The stages of ``fft_s`` timed one after the other in one chain (forward with
+    the scatter, product, backward with the gather), minimum over repetitions, s:
+    where the time above the bare transforms goes.
 ``kernel_build_s``, ``plan_s``
     Kernel construction (Ewald sums or padded point kernel, its transform and
     inverse), and FFTW planning, s.
@@ -85,6 +99,53 @@ def _interleaved(fns, budget_s, max_reps=2000, min_reps=5):
     return best, reps
 
 
+def _stages(op, f, reps):
+    """Minimum time of each stage of ``op.displacement(f)``, run as a chain (so each
+    stage sees the caches the previous one left, as in the operator), s: forward
+    (scatter and rfft2), product, backward (irfft2 and gather)."""
+    names = ("forward", "product", "backward")
+    best = dict.fromkeys(names, np.inf)
+    for _ in range(reps):
+        t = [time.perf_counter()]
+        op._forward(f)
+        t.append(time.perf_counter())
+        op._multiply(op._k)
+        t.append(time.perf_counter())
+        op._backward()
+        t.append(time.perf_counter())
+        for name, a, b in zip(names, t, t[1:]):
+            best[name] = min(best[name], b - a)
+    return best
+
+
+def _plain_transforms(op, batched):
+    """rfft2 and irfft2 of both components of the operator's grid, planned apart
+    from it (same planner effort and threads) in the plain component-major layout:
+    one batched (2, M1, M2) pair, or four single-grid transforms (the issue's
+    wording, "two rfft2 and two irfft2").  The baseline of ``fft/bare``, whatever
+    layout the operator itself uses."""
+    import pyfftw
+    m1, m2 = op.fft_shape
+    lead = (2,) if batched else ()
+    real = pyfftw.empty_aligned(lead + (m1, m2), dtype=np.float64)
+    spec = pyfftw.empty_aligned(lead + (m1, m2 // 2 + 1), dtype=np.complex128)
+    out = pyfftw.empty_aligned(lead + (m1, m2), dtype=np.float64)
+    fwd = pyfftw.FFTW(real, spec, axes=(-2, -1), flags=(op.planner_effort,),
+                      threads=op.threads)
+    bwd = pyfftw.FFTW(spec, out, axes=(-2, -1), direction="FFTW_BACKWARD",
+                      flags=(op.planner_effort, "FFTW_DESTROY_INPUT"), threads=op.threads)
+    real[...] = np.random.default_rng(1).standard_normal(real.shape)
+
+    def pair():
+        fwd.execute()
+        bwd.execute()
+
+    def four():
+        pair()
+        pair()
+    return pair if batched else four
+
+
 def bench_one(domain, side, *, threads, budget_s, wisdom):
     layer = Layer.cell((side, side), A) if domain == "periodic" else Layer.patch(
         (side, side), A)
@@ -97,12 +158,17 @@ def bench_one(domain, side, *, threads, budget_s, wisdom):
     rng = np.random.default_rng(0)
     f = rng.standard_normal((layer.n_sites, 2))
     op.displacement(f)                                   # warm up
-    (fft_s, bare_s), reps = _interleaved([lambda: op.displacement(f), op.bare_transforms],
-                                         budget_s)
+    (fft_s, bare_s, sep_s, own_s), reps = _interleaved(
+        [lambda: op.displacement(f), _plain_transforms(op, batched=True),
+         _plain_transforms(op, batched=False), op.bare_transforms], budget_s)
+    stages = _stages(op, f, reps=min(reps, 200))
     rec = {"domain": domain, "sites": layer.n_sites, "grid": list(op.fft_shape),
-           "threads": op.threads, "dense_s": None, "fft_s": fft_s, "bare_fft_s": bare_s,
+           "threads": op.threads, "planner": op.planner_effort, "dense_s": None,
+           "fft_s": fft_s, "bare_fft_s": bare_s, "separate_fft_s": sep_s,
+           "own_plans_s": own_s, "direct_layout": bool(op._direct),
            "kernel_build_s": op.kernel_build_seconds, "plan_s": op.plan_seconds,
-           "peak_bytes": int(peak), "reps": reps, "dense_rel_err": None}
+           "peak_bytes": int(peak), "reps": reps, "stages_s": stages,
+           "dense_rel_err": None}
     if layer.n_sites <= DENSE_MAX_SITES:
         if domain == "open":
             M = dense_compliance_matrix(layer.positions, mat, R)
@@ -140,8 +206,8 @@ def main(argv=None):
     records = []
     t_start = time.perf_counter()
     header = (f"{'domain':9s} {'sites':>8s} {'grid':>11s} {'dense_s':>9s} {'fft_s':>9s} "
-              f"{'bare_s':>9s} {'fft/bare':>8s} {'dense/fft':>9s} {'kernel_s':>8s} "
-              f"{'plan_s':>7s} {'peak_MiB':>8s}")
+              f"{'bare_s':>9s} {'fft/bare':>8s} {'fft/4sep':>8s} {'dense/fft':>9s} "
+              f"{'kernel_s':>8s} {'plan_s':>7s} {'peak_MiB':>8s}")
     print(header)
     print("-" * len(header))
     for domain in ("open", "periodic"):
@@ -150,11 +216,13 @@ def main(argv=None):
                             wisdom=wisdom)
             records.append(rec)
             ratio = rec["fft_s"] / rec["bare_fft_s"]
+            ratio4 = rec["fft_s"] / rec["separate_fft_s"]
             speed = None if rec["dense_s"] is None else rec["dense_s"] / rec["fft_s"]
             print(f"{rec['domain']:9s} {rec['sites']:8d} "
                   f"{'x'.join(map(str, rec['grid'])):>11s} {_fmt(rec['dense_s']):>9s} "
                   f"{_fmt(rec['fft_s']):>9s} {_fmt(rec['bare_fft_s']):>9s} "
-                  f"{ratio:8.2f} {('-' if speed is None else f'{speed:.0f}'):>9s} "
+                  f"{ratio:8.2f} {ratio4:8.2f} "
+                  f"{('-' if speed is None else f'{speed:.0f}'):>9s} "
                   f"{rec['kernel_build_s']:8.2f} {rec['plan_s']:7.2f} "
                   f"{_fmt(rec['peak_bytes'], 'MiB'):>8s}", flush=True)
     # targets
@@ -166,7 +234,8 @@ def main(argv=None):
                            f"{rec['dense_s'] / rec['fft_s']:.0f}x"))
         checks.append((f"{rec['domain']} {rec['sites']} sites: fft/bare <= 1.5",
                        rec["fft_s"] <= 1.5 * rec["bare_fft_s"],
-                       f"{rec['fft_s'] / rec['bare_fft_s']:.2f}"))
+                       f"{rec['fft_s'] / rec['bare_fft_s']:.2f} (batched transforms; "
+                       f"{rec['fft_s'] / rec['separate_fft_s']:.2f} of four separate)"))
         if rec["domain"] == "periodic" and rec["sites"] == 1024 ** 2:
             checks.append(("periodic 1024x1024 kernel < 60 s", rec["kernel_build_s"] < 60,
                            f"{rec['kernel_build_s']:.1f} s"))

@@ -38,10 +38,10 @@ def multiply_rows(k, s, p, r0, r1):  # pragma: no cover - compiled
     k : ndarray, shape (3, M1, H), float64
         Symmetric 2 x 2 kernel per bin: components xx, xy, yy (real).
     s : ndarray, shape (2, M1, 2 H), float64
-        The two spectra (x, y components) as float views of complex (re, im) pairs;
-        read only.
+        The two spectra (x, y components) as float views of complex (re, im) pairs.
     p : ndarray, shape (2, M1, 2 H), float64
-        Output, same layout as ``s``.
+        Output, same layout as ``s``; may be ``s`` itself (each bin's four inputs
+        are read before its four outputs are written).
     r0, r1 : int
         Row range.
     """
@@ -62,32 +62,38 @@ def multiply_rows(k, s, p, r0, r1):  # pragma: no cover - compiled
 
 
 @numba.njit(**_JIT)
-def scatter_box(f, buf, n1, n2):  # pragma: no cover - compiled
-    """``buf[c, i, j] = f[i n2 + j, c]`` for ``i < n1``, ``j < n2`` (rest untouched).
+def scatter_box(f, buf, n2, r0, r1):  # pragma: no cover - compiled
+    """``buf[c, i, j] = f[i n2 + j, c]`` for rows ``r0 <= i < r1``, ``j < n2``.
 
     Parameters
     ----------
     f : ndarray, shape (n1 n2, 2), float64
+        Row-major box of n1 x n2 sites (``r1 <= n1``).
     buf : ndarray, shape (2, M1, M2), float64, ``M1 >= n1``, ``M2 >= n2``
-    n1, n2 : int
+        Only the box part of the given rows is written.
+    n2 : int
+    r0, r1 : int
+        Row range.
     """
-    for i in range(n1):
+    for i in range(r0, r1):
         for j in range(n2):
             buf[0, i, j] = f[i * n2 + j, 0]
             buf[1, i, j] = f[i * n2 + j, 1]
 
 
 @numba.njit(**_JIT)
-def gather_box(out, u, n1, n2):  # pragma: no cover - compiled
-    """``u[i n2 + j, c] = out[c, i, j]`` for ``i < n1``, ``j < n2``.
+def gather_box(out, u, n2, r0, r1):  # pragma: no cover - compiled
+    """``u[i n2 + j, c] = out[c, i, j]`` for rows ``r0 <= i < r1``, ``j < n2``.
 
     Parameters
     ----------
     out : ndarray, shape (2, M1, M2), float64
     u : ndarray, shape (n1 n2, 2), float64
-    n1, n2 : int
+    n2 : int
+    r0, r1 : int
+        Row range.
     """
-    for i in range(n1):
+    for i in range(r0, r1):
         for j in range(n2):
             u[i * n2 + j, 0] = out[0, i, j]
             u[i * n2 + j, 1] = out[1, i, j]

@@ -37,14 +37,24 @@ order of ``layer.positions``, lab frame; compliances in m/N, stiffnesses in N/m,
 energies in J.  Point forces: each pillar base is one node; the punch radius enters
 only the self term.
 
-Performance: real transforms of both components in one batched pyFFTW plan
-(shape (2, M1, M2), axes (-2, -1)), planned once per operator (``FFTW_MEASURE`` by
-default, see Determinism; optional wisdom file, ``threads``).  Forces are scattered
-straight into the planned input buffer, the 2 x 2 product per bin is one compiled
-pass over preallocated buffers, and displacements are gathered from the planned
-output buffer (:mod:`fftpillar._loops`, numba; row-major boxes, masked patches use
-numpy fancy indexing).  The kernel is built vectorised, in chunks, and can be
-cached on disk (``cache_dir``), keyed by a hash of every parameter it depends on.
+Performance: real transforms of both components in one batched pyFFTW plan,
+planned once per operator (``FFTW_MEASURE`` by default, see Determinism; optional
+wisdom file, ``threads``); the 2 x 2 product per bin is one compiled pass, in
+place on the spectrum (:mod:`fftpillar._loops`, numba).  Two layouts:
+
+* open patches: forces are scattered into a zero-padded component-major buffer
+  (2, M1, M2), transformed over axes (-2, -1), and displacements gathered back
+  (compiled loops for the row-major box, numpy fancy indexing for masked patches);
+* periodic cells (the sites fill the grid in row-major order): the (N, 2) force
+  array *is* the grid (M1, M2, 2) with interleaved components, so the forward plan
+  reads it in place and the inverse plan writes straight into the new displacement
+  array; both are planned on 16-byte-aligned buffers so that numpy arrays can be
+  bound to them (others are copied first).  This saves the two memory passes of
+  scatter and gather: measured on a 1024 x 1024 cell on two threads, the operator
+  went from 1.74x to 1.29x the bare transforms.
+
+The kernel is built vectorised, in chunks, and can be cached on disk
+(``cache_dir``), keyed by a hash of every parameter it depends on.
 
 Determinism: ``FFTW_MEASURE`` (the default) picks plans by timing candidates, and
 two plans of one transform may round differently in the last bits.  Within one
@@ -56,9 +66,10 @@ import it.  Plans differ between thread counts, so ``threads=1`` and ``threads=2
 agree only to rounding, which the relaxation carries into the curves (measured
 and tested in tests/test_robustness.py).  ``FFTW_ESTIMATE`` plans are a function of
 the grid shape alone: bit-identical between runs and between ``threads=1`` and 2
-(measured on grids 64^2 to 2048^2), but its transforms ran 1.1-1.5x slower on
-large grids, and up to 28x slower on two threads for some odd sizes
-(benchmarks/results/planner.json).
+(measured on open grids 64^2 to 2048^2 and periodic cells of 1,609 to 1024^2
+sites), but its transforms ran slower: median 1.22x,
+up to 1.45x on 1024^2, and 22x on two threads for a 45 x 45 grid
+(``python benchmarks/bench_planner.py``, benchmarks/results/planner.json).
 Memory: the estimate of :func:`fftpillar.resources.fft_substrate_bytes` is checked before
 the buffers are allocated.
 
@@ -202,6 +213,21 @@ def _atomic_write(path, write):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def _empty_16(shape):
+    """Empty float64 array whose data start 16 bytes past a SIMD boundary.
+
+    Planned on such a buffer, FFTW assumes only 16-byte alignment (what numpy's
+    allocations give), so that arrays from callers can be passed to the plan.
+    """
+    n = int(np.prod(shape))
+    align = max(int(pyfftw.simd_alignment), 16)
+    raw = pyfftw.empty_aligned(n + align // 8, dtype=np.float64, n=align)
+    off = 2 if align > 16 else 0                # 16 bytes = 2 doubles
+    buf = raw[off:off + n].reshape(shape)
+    assert buf.ctypes.data % 16 == 0
+    return buf
 
 
 # ------------------------------------------------------------------ kernels
@@ -470,27 +496,6 @@ class FFTSubstrate:
             suggestion="use a smaller patch or cell (geometry.max_sites) or a machine "
                        "with more memory")
 
-        # --- plans (both components in one batched transform)
-        self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-        self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
-        self._prod = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
-        self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-        _load_wisdom(wisdom_file)
-        flags = (planner_effort,)
-        # Planning may overwrite the arrays: plan first, zero afterwards.
-        self._fwd = pyfftw.FFTW(self._real, self._spec, axes=(-2, -1),
-                                direction="FFTW_FORWARD", flags=flags,
-                                threads=self.threads)
-        # c2r may destroy its input (the product buffer, rewritten every call).
-        self._bwd = pyfftw.FFTW(self._prod, self._out, axes=(-2, -1),
-                                direction="FFTW_BACKWARD",
-                                flags=flags + ("FFTW_DESTROY_INPUT",),
-                                threads=self.threads)
-        _save_wisdom(wisdom_file)
-        self._real[...] = 0.0
-        self.plan_seconds = time.perf_counter() - t0
-        self._setup_multiply()
-
         # --- site <-> grid maps
         gi = layer.grid_index
         n1, n2 = layer.grid_shape
@@ -499,6 +504,47 @@ class FFTSubstrate:
                     and np.array_equal(gi[:, 1], np.arange(self.n_sites) % n2))
         self._box = (int(n1), int(n2)) if rowmajor else None
         self._flat = None if rowmajor else (gi[:, 0] * m2 + gi[:, 1]).astype(np.intp)
+        # Sites filling the whole grid in row-major order (every periodic cell): the
+        # (N, 2) force array *is* the grid with the components interleaved, and the
+        # transforms read and write it in place (no scatter and gather passes).
+        self._direct = rowmajor and (int(n1), int(n2)) == (m1, m2)
+
+        # --- plans (both components in one batched transform)
+        _load_wisdom(wisdom_file)
+        flags = (planner_effort,)
+        self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
+        # Planning may overwrite the arrays: plan first, zero afterwards.  The
+        # per-bin product runs in place on the spectrum, and c2r may destroy its
+        # input: the forward transform rewrites the spectrum at every application.
+        bflags = flags + ("FFTW_DESTROY_INPUT",)
+        if self._direct:
+            # grids (M1, M2, 2) -> spectra (2, M1, H): FFTW reads the interleaved
+            # components itself.  Input and output are planned 16-byte aligned (what
+            # numpy's allocations give), so that the caller's force array and a new
+            # numpy array for the displacements can be bound to the plans.
+            self._real = _empty_16((m1, m2, 2))
+            self._out = _empty_16((m1, m2, 2))
+            self._spec_t = self._spec.transpose(1, 2, 0)
+            self._fwd = pyfftw.FFTW(self._real, self._spec_t, axes=(0, 1),
+                                    direction="FFTW_FORWARD", flags=flags,
+                                    threads=self.threads)
+            self._bwd = pyfftw.FFTW(self._spec_t, self._out, axes=(0, 1),
+                                    direction="FFTW_BACKWARD", flags=bflags,
+                                    threads=self.threads)
+        else:
+            self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            self._fwd = pyfftw.FFTW(self._real, self._spec, axes=(-2, -1),
+                                    direction="FFTW_FORWARD", flags=flags,
+                                    threads=self.threads)
+            self._bwd = pyfftw.FFTW(self._spec, self._out, axes=(-2, -1),
+                                    direction="FFTW_BACKWARD", flags=bflags,
+                                    threads=self.threads)
+        _save_wisdom(wisdom_file)
+        self._real[...] = 0.0
+        self.plan_seconds = time.perf_counter() - t0
+
+        self._setup_threads()
         th = float(layer.theta)
         rot = None if th == 0.0 else (math.cos(th), math.sin(th))
 
@@ -609,7 +655,7 @@ class FFTSubstrate:
     def _scatter(self, f):
         """Forces (N, 2), lab frame -> the planned input buffer (grid order)."""
         if self._box is not None:
-            _loops.scatter_box(f, self._real, *self._box)
+            self._run(_loops.scatter_box, self._box_rows, f, self._real, self._box[1])
         else:
             buf = self._real
             buf[0].reshape(-1)[self._flat] = f[:, 0]
@@ -620,52 +666,90 @@ class FFTSubstrate:
         out = self._out
         u = np.empty((self.n_sites, 2))
         if self._box is not None:
-            _loops.gather_box(out, u, *self._box)
+            self._run(_loops.gather_box, self._box_rows, out, u, self._box[1])
         else:
             u[:, 0] = out[0].reshape(-1)[self._flat]
             u[:, 1] = out[1].reshape(-1)[self._flat]
         return u
 
-    def _setup_multiply(self):
-        """Row ranges of the per-bin product, and the thread pool that runs them.
+    def _multiply(self, k):
+        """spec = k . spec per bin, in place (k: (3, M1, H) components xx, xy, yy)."""
+        self._run(_loops.multiply_rows, self._rows, k, self._spec_f, self._spec_f)
 
-        The product is one compiled pass (:func:`fftpillar._loops.multiply_rows`)
-        that releases the GIL; with ``threads > 1`` on large grids the rows are split
-        into one contiguous range per thread.
+    def _setup_threads(self):
+        """Row ranges of the compiled passes, and the thread pool that runs them.
+
+        The per-bin product, scatter and gather are compiled loops over rows
+        (:mod:`fftpillar._loops`) that release the GIL; with ``threads > 1`` on large
+        grids the rows are split into one contiguous range per thread, so that they
+        share the cores like the transforms do.  The split does not change the
+        arithmetic (tested to the bit).
         """
         m1, width = self._spec.shape[1], 2 * self._spec.shape[2]
         nthreads = min(self.threads if m1 * width >= _THREADS_MIN_POINTS else 1, m1)
-        bounds = np.linspace(0, m1, nthreads + 1).round().astype(int)
-        self._rows = [(int(bounds[i]), int(bounds[i + 1])) for i in range(nthreads)]
+
+        def split(rows):
+            bounds = np.linspace(0, rows, nthreads + 1).round().astype(int)
+            return [(int(bounds[i]), int(bounds[i + 1])) for i in range(nthreads)]
+
+        self._rows = split(m1)
+        self._box_rows = None if self._box is None else split(self._box[0])
         self._spec_f = self._spec.view(np.float64)
-        self._prod_f = self._prod.view(np.float64)
         self._pool = None
         if nthreads > 1:
             from concurrent.futures import ThreadPoolExecutor
             self._pool = ThreadPoolExecutor(max_workers=nthreads - 1,
-                                            thread_name_prefix="fftpillar-mul")
+                                            thread_name_prefix="fftpillar-loop")
 
-    def _multiply(self, k):
-        """prod = k . spec per bin (k: (3, M1, H) real components xx, xy, yy)."""
-        s, p = self._spec_f, self._prod_f
+    def _run(self, loop, ranges, *args):
+        """``loop(*args, r0, r1)`` over the row ranges, the first on this thread."""
         if self._pool is None:
-            r0, r1 = self._rows[0]
-            _loops.multiply_rows(k, s, p, r0, r1)
+            loop(*args, *ranges[0])
             return
-        futures = [self._pool.submit(_loops.multiply_rows, k, s, p, r0, r1)
-                   for r0, r1 in self._rows[1:]]
-        r0, r1 = self._rows[0]
-        _loops.multiply_rows(k, s, p, r0, r1)
+        futures = [self._pool.submit(loop, *args, r0, r1) for r0, r1 in ranges[1:]]
+        loop(*args, *ranges[0])
         for fut in futures:
             fut.result()
 
-    def _apply(self, k, f):
-        f = self._check_field("force", f)
-        self._scatter(f)
+    def _forward(self, f):
+        """Forces (N, 2), lab frame -> the spectrum buffer (both components)."""
+        if self._direct:
+            grid = f.reshape(self._real.shape)
+            try:
+                self._fwd.update_arrays(grid, self._spec_t)
+            except ValueError:                 # misaligned or strided: copy first
+                np.copyto(self._real, grid)
+                self._fwd.update_arrays(self._real, self._spec_t)
+        else:
+            self._scatter(f)
         self._fwd.execute()
-        self._multiply(k)
+
+    def _backward(self):
+        """The spectrum buffer -> new displacement array (N, 2), lab frame.
+
+        Direct layout: the inverse transform writes straight into the new array;
+        until the next application the plans keep references to the last input and
+        output arrays (and never write to them again).
+        """
+        if self._direct:
+            u = np.empty((self.n_sites, 2))
+            try:
+                self._bwd.update_arrays(self._spec_t, u.reshape(self._out.shape))
+            except ValueError:                 # pragma: no cover - numpy gives 16 B
+                self._bwd.update_arrays(self._spec_t, self._out)
+                self._bwd.execute()
+                u[...] = self._out.reshape(u.shape)
+                return u
+            self._bwd.execute()
+            return u
         self._bwd.execute()
         return self._gather()
+
+    def _apply(self, k, f):
+        f = self._check_field("force", f)
+        self._forward(f)
+        self._multiply(k)
+        return self._backward()
 
     def _check_field(self, name, x):
         x = np.asarray(x, dtype=np.float64)
@@ -783,9 +867,13 @@ class FFTSubstrate:
 
         For benchmarks: the transform work of one operator application without
         scatter, multiply and gather (rfft2 and irfft2 of both components, one
-        batched call each).  The operator stays usable: the r2c transform preserves
-        its input and the c2r input is rewritten by every application.
+        batched call each), on the operator's own internal buffers.  The operator
+        stays usable: the r2c transform preserves its input and the c2r input is
+        rewritten by every application.
         """
+        if self._direct:                     # never write into a caller's array
+            self._fwd.update_arrays(self._real, self._spec_t)
+            self._bwd.update_arrays(self._spec_t, self._out)
         self._fwd.execute()
         self._bwd.execute()
 

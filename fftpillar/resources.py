@@ -62,7 +62,11 @@ _UNITS = {"": 1, "B": 1, "K": 1024, "M": 1024**2, "G": 1024**3, "T": 1024**4}
 # with r (2), the block (4), its transpose copy (4), and rr/inv (2) doubles, twice.
 _DENSE_CHUNK = 512
 _DENSE_TEMP_PER_ENTRY = 160
-_FFT_PERSISTENT_PER_POINT = 160
+# Per real grid point: input, spectrum and output buffers (16 B each), kernel,
+# inverse and their scaled lab-frame copies (4 x 12 B), a preconditioner kernel
+# (12 B), the last force and displacement arrays the periodic plans still reference
+# (2 x 16 B), with a margin for FFTW's own plan storage.
+_FFT_PERSISTENT_PER_POINT = 150
 _FFT_TRANSIENT_PER_POINT = 48
 _FFT_TRANSIENT_FIXED = 64 * 1024**2
 _SOLVER_PER_NODE = 320

@@ -308,9 +308,37 @@ def test_threaded_product_equals_one_thread_to_the_bit(monkeypatch):
     f = _forces(layer.n_sites, seed=21)
     one = FFTSubstrate(layer, THIN, radius=R, threads=1, planner_effort="FFTW_ESTIMATE")
     two = FFTSubstrate(layer, THIN, radius=R, threads=2, planner_effort="FFTW_ESTIMATE")
-    assert len(two._rows) == 2 and two._pool is not None
+    assert len(two._rows) == 2 and len(two._box_rows) == 2 and two._pool is not None
     assert np.array_equal(two.displacement(f), one.displacement(f))
     assert np.array_equal(two.force(f * 1e-3), one.force(f * 1e-3))
+
+
+def test_periodic_direct_layout_accepts_any_input_and_never_aliases():
+    # Periodic cells hand the (N, 2) arrays to FFTW as they are (16-byte aligned
+    # plans); misaligned or non-contiguous inputs are copied first.  Same bits
+    # either way, inputs untouched, and returned arrays never reused.
+    layer = Layer.cell([[5, -3], [3, 5]], A, 0.2)
+    fft = FFTSubstrate(layer, THIN, radius=R)
+    assert fft._direct and fft._fwd.input_alignment == 16
+    f, g = _forces(layer.n_sites, 31), _forces(layer.n_sites, 32)
+    f_keep = f.copy()
+    u = fft.displacement(f)
+    assert np.array_equal(f, f_keep)
+    raw = np.zeros(2 * layer.n_sites + 1)
+    odd = np.frombuffer(raw.data, dtype=np.float64, count=2 * layer.n_sites,
+                        offset=8).reshape(-1, 2)           # 8 bytes past alignment
+    odd[...] = f
+    if odd.ctypes.data % 16 == 0:                          # pragma: no cover
+        odd = raw[1:].reshape(-1, 2)
+    assert np.array_equal(fft.displacement(odd), u)
+    assert np.array_equal(fft.displacement(np.asfortranarray(f)), u)
+    v = fft.displacement(g)
+    fft.bare_transforms()
+    assert np.array_equal(fft.displacement(f), u)           # u was not overwritten
+    assert np.array_equal(v, FFTSubstrate(layer, THIN, radius=R).displacement(g))
+    assert not np.shares_memory(u, v)
+    # open patches keep the scatter/gather layout (zero padding)
+    assert not FFTSubstrate(Layer.patch((4, 5), A), HALF, radius=R)._direct
 
 
 def test_kernel_cache_round_trip(tmp_path):

@@ -33,6 +33,9 @@ def test_multiply_rows_equals_numpy_to_the_bit(m1, h):
     assert np.abs(prod - ref).max() <= 1e-14 * np.abs(ref).max()
     # the input is only read
     assert np.array_equal(s.view(np.complex128), spec)
+    # in place (output = input), as the substrate runs it: the same bits
+    _loops.multiply_rows(k, s, s, 0, m1)
+    assert np.array_equal(s, p)
 
 
 def test_multiply_rows_touches_only_its_rows():
@@ -57,11 +60,18 @@ def test_scatter_and_gather_equal_numpy_transposes(n1, n2, m1, m2):
     rng = _rng(n1 * n2)
     f = rng.standard_normal((n1 * n2, 2))
     buf = np.full((2, m1, m2), 7.0)            # padding must stay as it was
-    _loops.scatter_box(f, buf, n1, n2)
+    _loops.scatter_box(f, buf, n2, 0, n1)
     assert np.array_equal(buf[:, :n1, :n2], f.T.reshape(2, n1, n2))
     pad = np.ones((2, m1, m2), dtype=bool)
     pad[:, :n1, :n2] = False
     assert (buf[pad] == 7.0).all()
     u = np.empty_like(f)
-    _loops.gather_box(buf, u, n1, n2)
+    _loops.gather_box(buf, u, n2, 0, n1)
+    assert np.array_equal(u, f)
+    # in two row ranges, as two threads do
+    u = np.zeros_like(f)
+    half = n1 // 2
+    _loops.gather_box(buf, u, n2, 0, half)
+    assert not u[half * n2:].any() or half == n1
+    _loops.gather_box(buf, u, n2, half, n1)
     assert np.array_equal(u, f)
