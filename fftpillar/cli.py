@@ -1019,6 +1019,31 @@ def _map_dask(texts, base_dir, address):
             yield fut.result()
 
 
+def _sweep_workers_that_fit(texts, base_dir, workers, quiet) -> int:
+    """Local sweeps: no more simultaneous cases than fit in memory together.
+
+    Each worker checks its own case against the memory available when it starts,
+    which does not see the cases starting beside it; here the ``workers`` largest
+    estimates must fit together (:func:`fftpillar.resources.concurrent_runs`).
+    """
+    from . import resources
+    estimates = [config.loads(t, source="<sweep case>", base_dir=base_dir)
+                 .memory_estimate()["total"] for t in texts]
+    avail = resources.available_memory()
+    k = resources.concurrent_runs(estimates, min(workers, len(texts)), avail)
+    if k == 0:
+        raise CLIError(
+            f"memory: the largest sweep case needs about "
+            f"{resources.format_bytes(max(estimates))} but only "
+            f"{resources.format_bytes(avail)} is available; use smaller cases "
+            f"(set {resources.MEMORY_ENV}=off to skip this check)")
+    if k < min(workers, len(texts)) and not quiet:
+        print(f"sweep: memory: {min(workers, len(texts))} cases at once would need more "
+              f"than the {resources.format_bytes(avail)} available; running {k} at a "
+              "time", file=sys.stderr)
+    return k
+
+
 SWEEP_COLUMNS = ("case", "theta_deg", "lam", "h_c", "friction_stress",
                  "mean_normal_stress", "n_increments", "n_not_converged", "status")
 
@@ -1047,6 +1072,8 @@ def cmd_sweep(args) -> int:
     _prepare_outdir(outdir, args.force)
     fio.write_bytes(outdir / "sweep.toml", raw)
     texts = [t for *_, t in cases]
+    if not args.scheduler:
+        workers = _sweep_workers_that_fit(texts, base_dir, workers, args.quiet)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
             f"{workers} local process(es)"

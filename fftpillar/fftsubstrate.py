@@ -87,6 +87,7 @@ import math
 import os
 import tempfile
 import time
+import warnings
 
 import numpy as np
 import pyfftw
@@ -186,16 +187,27 @@ def open_padded_shape(grid_shape) -> tuple:
 
 # ------------------------------------------------------------------ wisdom
 def _load_wisdom(path):
+    """Import FFTW wisdom from a JSON file if it exists; an unreadable file is
+    ignored with a ``RuntimeWarning`` (it is replaced at the next save)."""
     if path is None or not os.path.exists(path):
         return
-    with open(path, encoding="ascii") as fh:
-        data = json.load(fh)
-    pyfftw.import_wisdom(tuple(s.encode("ascii") for s in data["wisdom"]))
+    try:
+        with open(path, encoding="ascii") as fh:
+            data = json.load(fh)
+        pyfftw.import_wisdom(tuple(s.encode("ascii") for s in data["wisdom"]))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        warnings.warn(f"wisdom_file: ignoring unreadable FFTW wisdom {path}: {exc}",
+                      RuntimeWarning, stacklevel=3)
 
 
 def _save_wisdom(path):
     if path is None:
         return
+    # merge what another process may have written since we imported (parallel
+    # sweep workers share one file), then replace the file atomically
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        _load_wisdom(path)
     data = {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()]}
     _atomic_write(path, lambda fh: fh.write(json.dumps(data).encode("ascii")))
 

@@ -52,7 +52,8 @@ import re
 
 __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
            "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
-           "solver_bytes", "estimate_run", "format_bytes", "blas_threads"]
+           "solver_bytes", "estimate_run", "concurrent_runs", "format_bytes",
+           "blas_threads"]
 
 #: Environment variable that sets the memory available to fftpillar (or "off").
 MEMORY_ENV = "FFTPILLAR_MEMORY"
@@ -185,6 +186,38 @@ def fft_substrate_bytes(fft_shape) -> int:
 def solver_bytes(n_top: int, n_bottom: int) -> int:
     """Bytes of the solver's per-node arrays and of the pair search."""
     return _SOLVER_PER_NODE * (int(n_top) + int(n_bottom)) + _PAIRS_PER_TOP * int(n_top)
+
+
+def concurrent_runs(estimates, workers: int, available: int | None) -> int:
+    """How many runs may go at once without overcommitting memory.
+
+    The largest ``k <= workers`` such that the ``k`` largest estimates together fit
+    in ``available`` (any ``k`` runs may coincide); ``workers`` when ``available``
+    is None (checks disabled); 0 when not even the largest run fits alone.
+
+    Parameters
+    ----------
+    estimates : sequence of int
+        Estimated peak memory of each run, bytes.
+    workers : int
+        Requested number of simultaneous runs (>= 1).
+    available : int or None
+        Available memory, bytes (:func:`available_memory`).
+
+    Returns
+    -------
+    int
+    """
+    if available is None or not len(estimates):
+        return int(workers)
+    largest = sorted((int(e) for e in estimates), reverse=True)
+    k, total = 0, 0
+    for e in largest[:int(workers)]:
+        if total + e > available:
+            break
+        total += e
+        k += 1
+    return k
 
 
 def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:

@@ -26,6 +26,12 @@ from .substrate import Material
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
 
 
+#: Most increments a Drive may ask for (travel / step): 10^7 increments of a
+#: 10^4-pillar cell would take weeks, and their drive values alone 80 MB; beyond
+#: it a step is almost surely in the wrong unit.
+MAX_INCREMENTS = 10_000_000
+
+
 @dataclass(frozen=True)
 class Drive:
     """The imposed sliding of layer I.
@@ -55,10 +61,24 @@ class Drive:
         if self.step is not None and not (isinstance(self.step, (int, float))
                                           and math.isfinite(self.step) and self.step > 0):
             raise ValueError(f"step: got {self.step!r} m; expected a positive increment")
+        if self.step is not None:
+            self._check_count(self.step)
+
+    def _check_count(self, step):
+        n = self.travel / step
+        if n > MAX_INCREMENTS:
+            raise ValueError(
+                f"travel, step: {self.travel!r} m in steps of {step!r} m is {n:.3g} "
+                f"increments; expected at most {MAX_INCREMENTS:.0e} (check the units: "
+                "both are in m)")
 
     def values(self, spacing: float) -> np.ndarray:
-        """Drive values Y_0, Y_0 + dY, ..., shape (n_increments + 1,), m."""
+        """Drive values Y_0, Y_0 + dY, ..., shape (n_increments + 1,), m.
+
+        Raises ``ValueError`` beyond :data:`MAX_INCREMENTS` increments.
+        """
         step = spacing / 100.0 if self.step is None else self.step
+        self._check_count(step)
         n = int(round(self.travel / step))
         if not math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15):
             n = int(math.ceil(self.travel / step))

@@ -341,6 +341,19 @@ def test_periodic_direct_layout_accepts_any_input_and_never_aliases():
     assert not FFTSubstrate(Layer.patch((4, 5), A), HALF, radius=R)._direct
 
 
+def test_unreadable_wisdom_file_is_ignored_and_replaced(tmp_path):
+    import json
+    wisdom = tmp_path / "wisdom.json"
+    wisdom.write_text("{not json")
+    layer = Layer.patch((5, 4), A)
+    with pytest.warns(RuntimeWarning, match="wisdom"):
+        fft = FFTSubstrate(layer, HALF, radius=R, wisdom_file=wisdom)
+    f = _forces(layer.n_sites, seed=3)
+    assert _rel(fft.displacement(f), DenseSubstrate(layer, HALF, radius=R).displacement(f)) \
+        <= 1e-12
+    assert json.loads(wisdom.read_text())["wisdom"]          # valid again
+
+
 def test_kernel_cache_round_trip(tmp_path):
     layer = Layer.cell([[4, -2], [2, 4]], A)
     a = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)

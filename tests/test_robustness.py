@@ -116,6 +116,8 @@ INVALID = [
     (lambda: sliding.Drive(travel=NAN), "travel", "nan"),
     (lambda: sliding.Drive(travel=1e-6, step=INF), "step", "inf"),
     (lambda: sliding.Drive(travel=1e-6, start=-INF), "start", "-inf"),
+    (lambda: sliding.Drive(travel=3.0, step=1e-9), "travel, step", "3e+09 increments"),
+    (lambda: sliding.Drive(travel=3e3).values(A), "travel, step", "1.5e+10 increments"),
     (lambda: sliding.Relaxation(ftol=NAN), "ftol", "nan"),
     (lambda: sliding.Relaxation(on_fail="retry"), "on_fail", "retry"),
 ]
@@ -310,6 +312,51 @@ def test_run_memory_is_checked_before_building(tmp_path, capsys, monkeypatch):
     assert run("run", p, "-o", tmp_path / "out2", "-q") == 0
     s = fio.read_summary(tmp_path / "out2")
     assert s["memory_estimate_bytes"]["total"] == total
+
+
+def test_concurrent_runs_fit_the_largest_together():
+    cr = resources.concurrent_runs
+    assert cr([5, 1, 3], 2, None) == 2                  # checks off
+    assert cr([5, 1, 3], 2, 8) == 2                     # 5 + 3 fit
+    assert cr([5, 1, 3], 2, 7) == 1                     # 5 + 3 do not; 5 alone does
+    assert cr([5, 1, 3], 3, 9) == 3
+    assert cr([5, 1, 3], 2, 4) == 0                     # the largest alone does not
+    assert cr([], 2, 1) == 2
+
+
+SWEEP2 = """\
+base = "tiny.toml"
+workers = 2
+[sweep]
+h_c = [6e-6, 8e-6]
+[drive]
+travel = 1e-6
+"""
+
+
+def test_local_sweep_runs_no_more_cases_at_once_than_fit(tmp_path, capsys, monkeypatch):
+    # Each worker checks only its own case; the sweep must not start two cases whose
+    # estimates together exceed the available memory (issue 7's overcommit gap).
+    (tmp_path / "tiny.toml").write_text(TINY)
+    sw = tmp_path / "sweep.toml"
+    sw.write_text(SWEEP2)
+    one = config.load(tmp_path / "tiny.toml").memory_estimate()["total"]
+    seen = {}
+
+    def fake_map(texts, base_dir, workers):
+        seen["workers"] = workers
+        return (cli.run_sweep_case(t, base_dir) for t in texts)
+    monkeypatch.setattr(cli, "_map_local", fake_map)
+    monkeypatch.setenv(resources.MEMORY_ENV, str(int(1.5 * one)))
+    assert run("sweep", sw, "-o", tmp_path / "a") == 0
+    assert seen["workers"] == 1
+    assert "running 1 at a time" in capsys.readouterr().err
+    monkeypatch.setenv(resources.MEMORY_ENV, str(3 * one))
+    assert run("sweep", sw, "-o", tmp_path / "b", "-q") == 0
+    assert seen["workers"] == 2
+    monkeypatch.setenv(resources.MEMORY_ENV, str(one // 2))
+    assert run("sweep", sw, "-o", tmp_path / "c", "-q") == 1
+    assert "memory: the largest sweep case needs" in capsys.readouterr().err
 
 
 # ----------------------------------------------------- failing increments (CLI)
