@@ -25,11 +25,11 @@ and size, one record with:
 ``separate_fft_s``
     The same as four single-grid transforms, s: the issue's wording of the
     baseline ("two rfft2 and two irfft2"), reported beside it (``fft/4sep``).
-``own_plans_s``, ``direct_layout``
-    The operator's own planned transforms alone (``bare_transforms``), s, and
-    whether they read and write the (N, 2) arrays directly (periodic cells: the
-    components interleaved in the grid, no scatter or gather) or go through the
-    component-major buffers (open patches).
+``own_plans_s``, ``layout``
+    The operator's own planned transforms alone (``bare_transforms``), s, and its
+    layout: ``"direct"`` (the transforms read and write the (N, 2) arrays as an
+    interleaved grid, no scatter or gather; periodic cells where it measured
+    faster) or ``"split"`` (component-major buffers; open patches always).
 ``stages_s``
     The stages of ``fft_s`` timed one after the other in one chain (forward with
     the scatter, product, backward with the gather), minimum over repetitions, s:
@@ -165,7 +165,7 @@ def bench_one(domain, side, *, threads, budget_s, wisdom):
     rec = {"domain": domain, "sites": layer.n_sites, "grid": list(op.fft_shape),
            "threads": op.threads, "planner": op.planner_effort, "dense_s": None,
            "fft_s": fft_s, "bare_fft_s": bare_s, "separate_fft_s": sep_s,
-           "own_plans_s": own_s, "direct_layout": bool(op._direct),
+           "own_plans_s": own_s, "layout": op.layout,
            "kernel_build_s": op.kernel_build_seconds, "plan_s": op.plan_seconds,
            "peak_bytes": int(peak), "reps": reps, "stages_s": stages,
            "dense_rel_err": None}
@@ -207,7 +207,7 @@ def main(argv=None):
     t_start = time.perf_counter()
     header = (f"{'domain':9s} {'sites':>8s} {'grid':>11s} {'dense_s':>9s} {'fft_s':>9s} "
               f"{'bare_s':>9s} {'fft/bare':>8s} {'fft/4sep':>8s} {'dense/fft':>9s} "
-              f"{'kernel_s':>8s} {'plan_s':>7s} {'peak_MiB':>8s}")
+              f"{'kernel_s':>8s} {'plan_s':>7s} {'peak_MiB':>8s} {'layout':>7s}")
     print(header)
     print("-" * len(header))
     for domain in ("open", "periodic"):
@@ -224,7 +224,7 @@ def main(argv=None):
                   f"{ratio:8.2f} {ratio4:8.2f} "
                   f"{('-' if speed is None else f'{speed:.0f}'):>9s} "
                   f"{rec['kernel_build_s']:8.2f} {rec['plan_s']:7.2f} "
-                  f"{_fmt(rec['peak_bytes'], 'MiB'):>8s}", flush=True)
+                  f"{_fmt(rec['peak_bytes'], 'MiB'):>8s} {rec['layout']:>7s}", flush=True)
     # targets
     checks = []
     for rec in records:

@@ -45,13 +45,16 @@ place on the spectrum (:mod:`fftpillar._loops`, numba).  Two layouts:
 * open patches: forces are scattered into a zero-padded component-major buffer
   (2, M1, M2), transformed over axes (-2, -1), and displacements gathered back
   (compiled loops for the row-major box, numpy fancy indexing for masked patches);
-* periodic cells (the sites fill the grid in row-major order): the (N, 2) force
-  array *is* the grid (M1, M2, 2) with interleaved components, so the forward plan
-  reads it in place and the inverse plan writes straight into the new displacement
-  array; both are planned on 16-byte-aligned buffers so that numpy arrays can be
-  bound to them (others are copied first).  This saves the two memory passes of
-  scatter and gather: measured on a 1024 x 1024 cell on two threads, the operator
-  went from 1.74x to 1.29x the bare transforms.
+* periodic cells (the sites fill the grid in row-major order) may also take the
+  ``"direct"`` layout: the (N, 2) force array *is* the grid (M1, M2, 2) with
+  interleaved components, so the forward plan reads it in place and the inverse
+  plan writes straight into the new displacement array; both are planned on
+  16-byte-aligned buffers so that numpy arrays can be bound to them (others are
+  copied first).  This saves the two memory passes of scatter and gather
+  (measured on a 1024 x 1024 cell on two threads: 1.74x -> 1.29x the bare
+  transforms) but FFTW's strided transforms are slower on some grids, so the
+  layout is chosen by timing both once per grid, like FFTW_MEASURE's plans, and
+  remembered with them (``layout`` option, :meth:`FFTSubstrate._choose_layout`).
 
 The kernel is built vectorised, in chunks, and can be cached on disk
 (``cache_dir``), keyed by a hash of every parameter it depends on.
@@ -99,10 +102,19 @@ from .lattice import Layer
 from .substrate import Material, _self_compliance, check_kbar, largest_eigenvalue
 
 __all__ = ["FFTSubstrate", "PeriodicDenseSubstrate", "periodic_dense_matrix",
-           "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS"]
+           "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS", "LAYOUTS"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
+
+#: Transform layouts of an FFTSubstrate: ``"split"`` scatters the (N, 2) forces
+#: into a component-major (2, M1, M2) buffer and gathers the result back (open
+#: patches, always); ``"direct"`` transforms the (N, 2) arrays in place as an
+#: interleaved (M1, M2, 2) grid (periodic cells, when it measures faster).
+LAYOUTS = ("direct", "split")
+# Layout choices made in this process, keyed by grid, threads and planner effort;
+# merged with the "layouts" of wisdom files on import and written back on export.
+_LAYOUT_CHOICES: dict = {}
 
 # Bump when the kernel construction changes: part of the cache key.
 _KERNEL_VERSION = 1
@@ -195,6 +207,11 @@ def _load_wisdom(path):
         with open(path, encoding="ascii") as fh:
             data = json.load(fh)
         pyfftw.import_wisdom(tuple(s.encode("ascii") for s in data["wisdom"]))
+        layouts = data.get("layouts", {})
+        if not all(isinstance(k, str) and v in LAYOUTS for k, v in layouts.items()):
+            raise ValueError("bad 'layouts' entry")
+        for k, v in layouts.items():
+            _LAYOUT_CHOICES.setdefault(k, v)       # this process's choices stand
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         warnings.warn(f"wisdom_file: ignoring unreadable FFTW wisdom {path}: {exc}",
                       RuntimeWarning, stacklevel=3)
@@ -208,7 +225,8 @@ def _save_wisdom(path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         _load_wisdom(path)
-    data = {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()]}
+    data = {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()],
+            "layouts": dict(sorted(_LAYOUT_CHOICES.items()))}
     _atomic_write(path, lambda fh: fh.write(json.dumps(data).encode("ascii")))
 
 
@@ -415,6 +433,11 @@ class FFTSubstrate:
     cg_maxiter : int, optional
         Open patches: iteration cap of that solve (default ``max(200, 2 N)``);
         exceeding it raises ``RuntimeError``.
+    layout : {None, "direct", "split"}, optional
+        How forces reach the transforms (:data:`LAYOUTS`).  None (default): open
+        patches split; periodic cells ``"direct"`` under ``FFTW_ESTIMATE``, else
+        whichever measured faster on this grid (remembered per process and in the
+        wisdom file, so that it is the same in every run that shares the file).
 
     Attributes
     ----------
@@ -431,7 +454,11 @@ class FFTSubstrate:
     kernel_build_seconds : float
         Time spent building (or loading) the kernel, s, including its inverse.
     plan_seconds : float
-        Time spent planning the transforms (and reading/writing wisdom), s.
+        Time spent planning the transforms (and reading/writing wisdom, and timing
+        the two layouts when a periodic grid is new to this process and file), s.
+    layout : str
+        ``"split"`` or ``"direct"`` (:data:`LAYOUTS`): how forces reach the
+        transforms; open patches are always split, periodic cells take the faster.
     last_cg_iterations : int or None
         Open patches: iterations of the last :meth:`force` solve (diagnostic).
 
@@ -451,7 +478,7 @@ class FFTSubstrate:
                  threads: int | None = None, planner_effort: str = "FFTW_MEASURE",
                  wisdom_file=None, cache_dir=None, k0_compliance: float | None = None,
                  eta: float | None = None, cg_rtol: float = 1e-12,
-                 cg_maxiter: int | None = None):
+                 cg_maxiter: int | None = None, layout: str | None = None):
         t0 = time.perf_counter()
         self.layer = _check_layer(layer)
         self.material = _check_material(material)
@@ -516,47 +543,25 @@ class FFTSubstrate:
                     and np.array_equal(gi[:, 1], np.arange(self.n_sites) % n2))
         self._box = (int(n1), int(n2)) if rowmajor else None
         self._flat = None if rowmajor else (gi[:, 0] * m2 + gi[:, 1]).astype(np.intp)
-        # Sites filling the whole grid in row-major order (every periodic cell): the
-        # (N, 2) force array *is* the grid with the components interleaved, and the
-        # transforms read and write it in place (no scatter and gather passes).
-        self._direct = rowmajor and (int(n1), int(n2)) == (m1, m2)
 
         # --- plans (both components in one batched transform)
-        _load_wisdom(wisdom_file)
-        flags = (planner_effort,)
         self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
-        # Planning may overwrite the arrays: plan first, zero afterwards.  The
-        # per-bin product runs in place on the spectrum, and c2r may destroy its
-        # input: the forward transform rewrites the spectrum at every application.
-        bflags = flags + ("FFTW_DESTROY_INPUT",)
-        if self._direct:
-            # grids (M1, M2, 2) -> spectra (2, M1, H): FFTW reads the interleaved
-            # components itself.  Input and output are planned 16-byte aligned (what
-            # numpy's allocations give), so that the caller's force array and a new
-            # numpy array for the displacements can be bound to the plans.
-            self._real = _empty_16((m1, m2, 2))
-            self._out = _empty_16((m1, m2, 2))
-            self._spec_t = self._spec.transpose(1, 2, 0)
-            self._fwd = pyfftw.FFTW(self._real, self._spec_t, axes=(0, 1),
-                                    direction="FFTW_FORWARD", flags=flags,
-                                    threads=self.threads)
-            self._bwd = pyfftw.FFTW(self._spec_t, self._out, axes=(0, 1),
-                                    direction="FFTW_BACKWARD", flags=bflags,
-                                    threads=self.threads)
-        else:
-            self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-            self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-            self._fwd = pyfftw.FFTW(self._real, self._spec, axes=(-2, -1),
-                                    direction="FFTW_FORWARD", flags=flags,
-                                    threads=self.threads)
-            self._bwd = pyfftw.FFTW(self._spec, self._out, axes=(-2, -1),
-                                    direction="FFTW_BACKWARD", flags=bflags,
-                                    threads=self.threads)
+        self._setup_threads()
+        _load_wisdom(wisdom_file)
+        # Sites filling the whole grid in row-major order (every periodic cell) can
+        # use either layout; open patches need the zero-padded split one.
+        full = rowmajor and (int(n1), int(n2)) == (m1, m2)
+        if layout is not None and layout not in LAYOUTS:
+            raise ValueError(f"layout: got {layout!r}; expected None or one of {LAYOUTS}")
+        if layout == "direct" and not full:
+            raise ValueError("layout: got 'direct' for sites that do not fill the FFT "
+                             "grid in row-major order (open patches); expected None or "
+                             "'split'")
+        self.layout = layout or (self._choose_layout() if full else "split")
+        self._install_plans(self.layout)
         _save_wisdom(wisdom_file)
-        self._real[...] = 0.0
         self.plan_seconds = time.perf_counter() - t0
 
-        self._setup_threads()
         th = float(layer.theta)
         rot = None if th == 0.0 else (math.cos(th), math.sin(th))
 
@@ -590,6 +595,84 @@ class FFTSubstrate:
         self._precond_cache = (None, None)
         self.last_cg_iterations = None
         self.kernel_build_seconds = time.perf_counter() - t1
+
+    # ------------------------------------------------------------------ planning
+    def _install_plans(self, layout):
+        """Plan the batched transforms of one layout (see :data:`LAYOUTS`)."""
+        m1, m2 = self.fft_shape
+        flags = (self.planner_effort,)
+        # The per-bin product runs in place on the spectrum, and c2r may destroy its
+        # input: the forward transform rewrites the spectrum at every application.
+        bflags = flags + ("FFTW_DESTROY_INPUT",)
+        self._direct = layout == "direct"
+        if self._direct:
+            # grids (M1, M2, 2) -> spectra (2, M1, H): FFTW reads the interleaved
+            # components itself.  Input and output are planned 16-byte aligned (what
+            # numpy's allocations give), so that the caller's force array and a new
+            # numpy array for the displacements can be bound to the plans.
+            self._real = _empty_16((m1, m2, 2))
+            self._out = _empty_16((m1, m2, 2))
+            self._spec_t = self._spec.transpose(1, 2, 0)
+            fwd_io, bwd_io, axes = ((self._real, self._spec_t), (self._spec_t, self._out),
+                                    (0, 1))
+        else:
+            self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            fwd_io, bwd_io, axes = (self._real, self._spec), (self._spec, self._out), (-2, -1)
+        # Planning may overwrite the arrays: plan first, zero afterwards.
+        self._fwd = pyfftw.FFTW(*fwd_io, axes=axes, direction="FFTW_FORWARD",
+                                flags=flags, threads=self.threads)
+        self._bwd = pyfftw.FFTW(*bwd_io, axes=axes, direction="FFTW_BACKWARD",
+                                flags=bflags, threads=self.threads)
+        self._real[...] = 0.0
+
+    def _choose_layout(self):
+        """The faster layout of a full row-major grid, chosen once per grid, threads
+        and planner effort, and remembered like FFTW's own wisdom.
+
+        ``FFTW_ESTIMATE`` takes ``"direct"`` without timing (reproducible anywhere).
+        Otherwise the choice comes from this process's memory or the wisdom file,
+        or else both layouts are planned and their whole application (forward,
+        product with a unit kernel, backward) is timed alternately, best of >= 5,
+        and the faster is kept (measured: "direct" saves the scatter and gather
+        passes and won by up to 1.74x -> 1.29x of the bare transforms on 1024^2, but
+        lost on some power-of-two grids, 128^2 and 256^2, where FFTW's strided
+        transforms were slower than the passes they save).
+        """
+        if self.planner_effort == "FFTW_ESTIMATE":
+            return "direct"
+        m1, m2 = self.fft_shape
+        key = f"{m1}x{m2} threads={self.threads} {self.planner_effort}"
+        if key in _LAYOUT_CHOICES:
+            return _LAYOUT_CHOICES[key]
+        f = np.random.default_rng(0).standard_normal((self.n_sites, 2))
+        unit = np.zeros((3,) + self._spec.shape[1:])
+        unit[0] = unit[2] = 1.0
+        runs = {}
+        for layout in LAYOUTS:
+            self._install_plans(layout)
+            fwd, bwd, direct = self._fwd, self._bwd, self._direct
+            real, out = self._real, self._out
+            spec_t = getattr(self, "_spec_t", None)
+
+            def run(fwd=fwd, bwd=bwd, direct=direct, real=real, out=out, spec_t=spec_t):
+                self._fwd, self._bwd, self._direct = fwd, bwd, direct
+                self._real, self._out, self._spec_t = real, out, spec_t
+                self._forward(f)
+                self._multiply(unit)
+                self._backward()
+            runs[layout] = run
+        best = dict.fromkeys(LAYOUTS, math.inf)
+        start, reps = time.perf_counter(), 0
+        while reps < 5 or (reps < 50 and time.perf_counter() - start < 0.2):
+            for layout, run in runs.items():
+                t = time.perf_counter()
+                run()
+                best[layout] = min(best[layout], time.perf_counter() - t)
+            reps += 1
+        choice = min(LAYOUTS, key=lambda name: best[name])
+        _LAYOUT_CHOICES[key] = choice
+        return choice
 
     # ------------------------------------------------------------------ building
     def _cache_key(self):

@@ -314,11 +314,11 @@ def test_threaded_product_equals_one_thread_to_the_bit(monkeypatch):
 
 
 def test_periodic_direct_layout_accepts_any_input_and_never_aliases():
-    # Periodic cells hand the (N, 2) arrays to FFTW as they are (16-byte aligned
+    # The direct layout hands the (N, 2) arrays to FFTW as they are (16-byte aligned
     # plans); misaligned or non-contiguous inputs are copied first.  Same bits
     # either way, inputs untouched, and returned arrays never reused.
     layer = Layer.cell([[5, -3], [3, 5]], A, 0.2)
-    fft = FFTSubstrate(layer, THIN, radius=R)
+    fft = FFTSubstrate(layer, THIN, radius=R, layout="direct")
     assert fft._direct and fft._fwd.input_alignment == 16
     f, g = _forces(layer.n_sites, 31), _forces(layer.n_sites, 32)
     f_keep = f.copy()
@@ -335,10 +335,42 @@ def test_periodic_direct_layout_accepts_any_input_and_never_aliases():
     v = fft.displacement(g)
     fft.bare_transforms()
     assert np.array_equal(fft.displacement(f), u)           # u was not overwritten
-    assert np.array_equal(v, FFTSubstrate(layer, THIN, radius=R).displacement(g))
+    assert np.array_equal(v, FFTSubstrate(layer, THIN, radius=R,
+                                          layout="direct").displacement(g))
     assert not np.shares_memory(u, v)
+    # the split layout gives the same operator to rounding
+    split = FFTSubstrate(layer, THIN, radius=R, layout="split")
+    assert _rel(split.displacement(f), u) <= 1e-14
     # open patches keep the scatter/gather layout (zero padding)
-    assert not FFTSubstrate(Layer.patch((4, 5), A), HALF, radius=R)._direct
+    assert FFTSubstrate(Layer.patch((4, 5), A), HALF, radius=R).layout == "split"
+    with pytest.raises(ValueError, match="layout"):
+        FFTSubstrate(Layer.patch((4, 5), A), HALF, radius=R, layout="direct")
+    with pytest.raises(ValueError, match="layout"):
+        FFTSubstrate(layer, THIN, radius=R, layout="fast")
+
+
+def test_layout_choice_is_remembered_in_the_wisdom_file(tmp_path, monkeypatch):
+    # FFTW_MEASURE: periodic cells time both layouts once; the choice is kept for the
+    # process and written with the wisdom, and a new process (emulated by clearing
+    # the memory) reads it back instead of timing again.
+    from fftpillar import fftsubstrate
+    monkeypatch.setattr(fftsubstrate, "_LAYOUT_CHOICES", {})
+    wisdom = tmp_path / "w.json"
+    layer = Layer.cell((12, 10), A)
+    first = FFTSubstrate(layer, THIN, radius=R, wisdom_file=wisdom)
+    assert first.layout in fftsubstrate.LAYOUTS
+    import json
+    key = "{}x{} threads=1 FFTW_MEASURE".format(*first.fft_shape)
+    saved = json.loads(wisdom.read_text())["layouts"]
+    assert saved == {key: first.layout}
+    other = "split" if first.layout == "direct" else "direct"
+    wisdom.write_text(json.dumps({"wisdom": json.loads(wisdom.read_text())["wisdom"],
+                                  "layouts": {key: other}}))
+    monkeypatch.setattr(fftsubstrate, "_LAYOUT_CHOICES", {})
+    assert FFTSubstrate(layer, THIN, radius=R, wisdom_file=wisdom).layout == other
+    # FFTW_ESTIMATE never times: always direct
+    assert FFTSubstrate(layer, THIN, radius=R,
+                        planner_effort="FFTW_ESTIMATE").layout == "direct"
 
 
 def test_unreadable_wisdom_file_is_ignored_and_replaced(tmp_path):
