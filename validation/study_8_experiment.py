@@ -169,6 +169,7 @@ def dy_study(quick=False):
 
 
 # ------------------------------------------- step check on the experiment itself
+# fftpillar run --example experiment-theta5 -o <RUN_DIR>-theta5
 RUN5_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_THETA5", str(RUN_DIR) + "-theta5"))
 DY10_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_DY10", str(RUN_DIR) + "-dy10"))
 FINE_PERIODS = 2  # periods a_t of the a/100 continuation
@@ -568,7 +569,7 @@ def run(quick: bool = False) -> Study:
               + f"; the slow beating is the {dy_text} sampling of a curve of period "
               "a_t. Right: the same samples folded into one period a_t, with the a/100 "
               "continuation.")
-    # the theta = 5 deg copy, if it was run (/work/runs/experiment-theta5.toml)
+    # the theta = 5 deg copy, if it was run (the experiment-theta5 example)
     r5 = read_run(RUN5_DIR)
     if r5 is not None:
         c5, sm5 = r5["curve"], r5["summary"]
