@@ -153,7 +153,8 @@ def test_examples_exist_load_and_build():
         assert required in names
     counts = {"small": (196, 676), "paper-theta0": (1681, 3249),
               "paper-theta5": (1681, 3249), "paper-theta15": (1681, 3249),
-              "mm-5x5": (1, 25), "experiment": (203 * 354, 200 * 200)}
+              "mm-5x5": (1, 25), "experiment": (203 * 354, 200 * 200),
+              "experiment-theta5": (233 * 369, 200 * 200)}
     for name in names:
         spec = config.load(config.example_path(name))
         assert config.example_description(name)
