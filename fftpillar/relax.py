@@ -61,6 +61,10 @@ class RelaxResult:
         True when ``residual <= ftol``.
     message : str
         Why the solver stopped.
+    out_of_range : bool
+        True when the force function refused a state (``OverflowError``, e.g. the
+        pair search beyond its range): ``x`` is then the last state it accepted,
+        or the start state with ``residual = inf`` if it refused that one.
     """
 
     x: np.ndarray
@@ -69,6 +73,7 @@ class RelaxResult:
     iterations: int
     converged: bool
     message: str
+    out_of_range: bool = False
 
 
 def node_norms(F) -> np.ndarray:
@@ -112,9 +117,10 @@ def _evaluate(force_fn, x, it, x_last=None, F_last=None):
         message = f"state out of range at iteration {it}: {err}"
         if F_last is None:
             return RelaxResult(x, np.full_like(x, np.nan), float("inf"), it, False,
-                               message)
+                               message, out_of_range=True)
         residual = float(node_norms(F_last).max(initial=0.0))
-        return RelaxResult(x_last, F_last, residual, it - 1, False, message)
+        return RelaxResult(x_last, F_last, residual, it - 1, False, message,
+                           out_of_range=True)
 
 
 def _check_common(step, ftol, max_iter):

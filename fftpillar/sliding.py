@@ -112,7 +112,9 @@ class Relaxation:
         Iteration cap per increment.
     on_fail : {"continue", "stop"}
         What to do after an increment that did not converge: record it (flagged)
-        and go on, or record it and stop.  A non-finite residual always stops.
+        and go on, or record it and stop.  A non-finite residual, or a state the
+        force function refuses as out of range (a pillar displaced beyond the pair
+        search's ``max_spread``), always stops: there is no state to continue from.
     step : float, optional
         Solver step scale (Euler: mobility * dt; FIRE: dt0^2 / dt0_factor^2);
         default from :meth:`Model.stable_step` for each increment.
@@ -337,9 +339,9 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     Yields
     ------
     Increment
-        One per drive value after ``state.index``.  After a non-finite residual, or
-        a failed increment with ``on_fail="stop"``, the failed increment is yielded
-        (flagged) and the generator returns.
+        One per drive value after ``state.index``.  After a non-finite residual, a
+        state out of range, or a failed increment with ``on_fail="stop"``, the
+        failed increment is yielded (flagged) and the generator returns.
     """
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
@@ -397,8 +399,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
                         state=state, relative_shear=rel)
-        if not np.isfinite(res.residual):
-            return
+        if not np.isfinite(res.residual) or res.out_of_range:
+            return           # nothing sensible to continue from
         if not res.converged and relaxation.on_fail == "stop":
             return
 

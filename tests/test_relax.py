@@ -173,6 +173,7 @@ def test_force_function_overflow_ends_the_relaxation_not_converged(name):
     res = SOLVERS[name](force, np.zeros((3, 2)), step=0.5, ftol=1e-8)
     assert not res.converged and "out of the pair-search range" in res.message
     assert np.abs(res.x).max() <= 5.0 and np.all(res.force == 1.0)
-    assert res.residual == pytest.approx(np.sqrt(2))
+    assert res.residual == pytest.approx(np.sqrt(2)) and res.out_of_range
     res = SOLVERS[name](force, np.full((3, 2), 6.0), step=0.5, ftol=1e-8)
     assert not res.converged and res.iterations == 0 and res.residual == np.inf
+    assert res.out_of_range

@@ -772,7 +772,7 @@ def _corrupt(rng, iface_kwargs_builders):
 def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
     rng = np.random.default_rng(seed)
     counts = {"dense": 0, "fft": 0, "periodic": 0, "quartic": 0, "not_converged": 0,
-              "invalid": 0}
+              "invalid": 0, "out_of_range": 0}
     relaxation = sliding.Relaxation(max_iter=max_iter)
     for case in range(n_cases):
         if rng.random() < 0.2:
@@ -788,13 +788,21 @@ def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
             check_travel(iface, drive.values(iface.bottom.spacing))
             model = Model(iface, law, material, mode=mode, substrate_options=opts)
             incs = list(sliding.islide(model, drive, relaxation))
-        assert len(incs) == n_increments, (case, incs[-1].message)
+        # a slide ends early only when a pillar wandered beyond the pair search's
+        # range (the solver then stops and says so; the fuzz's stiff quartic cases
+        # on soft substrates can do that); it ends at the last state it accepted
+        if len(incs) < n_increments:
+            assert "state out of range" in incs[-1].message, (case, incs[-1].message)
+            counts["out_of_range"] += 1
         for inc in incs:
             values = [inc.drive, inc.shear_stress, inc.substrate_shear_stress,
-                      inc.normal_stress, inc.residual]
+                      inc.normal_stress]
             arrays = [inc.state.u, inc.state.v, inc.state.f_top, inc.state.f_bottom,
                       inc.relative_shear]
             assert all(math.isfinite(x) for x in values), (case, inc)
+            # the residual is unknown (inf) only when the very first state was refused
+            assert math.isfinite(inc.residual) or \
+                "state out of range at iteration 0" in inc.message, (case, inc)
             assert all(np.isfinite(x).all() for x in arrays), (case, inc.index)
             counts["not_converged"] += not inc.converged
         counts[mode] += 1

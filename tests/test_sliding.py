@@ -147,6 +147,31 @@ def test_non_finite_state_stops_the_slide_naming_the_node():
     assert "iteration 0" in incs[0].message and "node" in incs[0].message
 
 
+def test_state_out_of_range_stops_the_slide_even_with_on_fail_continue(monkeypatch):
+    # A pillar beyond the pair search's range: the solver returns the last state it
+    # accepted, flagged out_of_range; the slide must stop there (the next increment
+    # would start out of range too), whatever on_fail says.
+    model = _model("open")
+    real = SOLVERS["fire"]
+    calls = {"n": 0}
+
+    def solver(force_fn, x0, **kw):
+        calls["n"] += 1
+        res = real(force_fn, x0, **kw)
+        if calls["n"] == 2:
+            res = type(res)(res.x, res.force, res.residual, res.iterations, False,
+                            "state out of range at iteration 7: pair search: ...",
+                            out_of_range=True)
+        return res
+    monkeypatch.setitem(fp.sliding.SOLVERS, "fire", solver)
+    result = fp.slide(model.interface, model.law, model.material,
+                      fp.Drive(travel=0.5 * A, step=0.1 * A),
+                      relaxation=fp.Relaxation(on_fail="continue"), mode=model.mode)
+    assert len(result.drive) == 2 and not result.converged[1]
+    assert result.stopped.startswith("state out of range")
+    assert np.isfinite(result.shear_stress).all()
+
+
 def test_relaxation_validation():
     with pytest.raises(ValueError, match="precondition"):
         fp.Relaxation(precondition="magic")
