@@ -173,7 +173,8 @@ def versions() -> dict:
     """Versions of fftpillar, Python and the numerical stack (None if absent)."""
     from . import __version__
     out = {"fftpillar": __version__, "python": sys.version.split()[0]}
-    for dist in ("numpy", "scipy", "pyFFTW", "matplotlib", "tqdm", "dask", "distributed"):
+    for dist in ("numpy", "scipy", "pyFFTW", "numba", "matplotlib", "tqdm", "dask",
+                 "distributed"):
         try:
             out[dist.lower()] = metadata.version(dist)
         except metadata.PackageNotFoundError:
