@@ -51,7 +51,7 @@ place on the spectrum (:mod:`fftpillar._loops`, numba).  Two layouts:
   plan writes straight into the new displacement array; both are planned on
   16-byte-aligned buffers so that numpy arrays can be bound to them (others are
   copied first).  This saves the two memory passes of scatter and gather
-  (measured on a 1024 x 1024 cell on two threads: 1.74x -> 1.29x the bare
+  (measured on a 1024 x 1024 cell on two threads: 1.74x -> 1.21x the bare
   transforms) but FFTW's strided transforms are slower on some grids, so the
   layout is chosen by timing both once per grid, like FFTW_MEASURE's plans, and
   remembered with them (``layout`` option, :meth:`FFTSubstrate._choose_layout`).
@@ -557,8 +557,12 @@ class FFTSubstrate:
             raise ValueError("layout: got 'direct' for sites that do not fill the FFT "
                              "grid in row-major order (open patches); expected None or "
                              "'split'")
-        self.layout = layout or (self._choose_layout() if full else "split")
-        self._install_plans(self.layout)
+        if layout is None and full:
+            self.layout, plans = self._choose_layout()
+        else:
+            self.layout = layout or "split"
+            plans = self._make_plans(self.layout)
+        self._use(plans)
         _save_wisdom(wisdom_file)
         self.plan_seconds = time.perf_counter() - t0
 
@@ -597,82 +601,83 @@ class FFTSubstrate:
         self.kernel_build_seconds = time.perf_counter() - t1
 
     # ------------------------------------------------------------------ planning
-    def _install_plans(self, layout):
-        """Plan the batched transforms of one layout (see :data:`LAYOUTS`)."""
+    def _make_plans(self, layout):
+        """Buffers and batched plans of one layout (see :data:`LAYOUTS`), as a dict
+        of the attributes :meth:`_use` installs."""
         m1, m2 = self.fft_shape
         flags = (self.planner_effort,)
         # The per-bin product runs in place on the spectrum, and c2r may destroy its
         # input: the forward transform rewrites the spectrum at every application.
         bflags = flags + ("FFTW_DESTROY_INPUT",)
-        self._direct = layout == "direct"
-        if self._direct:
+        if layout == "direct":
             # grids (M1, M2, 2) -> spectra (2, M1, H): FFTW reads the interleaved
             # components itself.  Input and output are planned 16-byte aligned (what
             # numpy's allocations give), so that the caller's force array and a new
             # numpy array for the displacements can be bound to the plans.
-            self._real = _empty_16((m1, m2, 2))
-            self._out = _empty_16((m1, m2, 2))
-            self._spec_t = self._spec.transpose(1, 2, 0)
-            fwd_io, bwd_io, axes = ((self._real, self._spec_t), (self._spec_t, self._out),
-                                    (0, 1))
+            real, out = _empty_16((m1, m2, 2)), _empty_16((m1, m2, 2))
+            spec, axes = self._spec.transpose(1, 2, 0), (0, 1)
         else:
-            self._real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-            self._out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
-            fwd_io, bwd_io, axes = (self._real, self._spec), (self._spec, self._out), (-2, -1)
+            real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+            spec, axes = self._spec, (-2, -1)
         # Planning may overwrite the arrays: plan first, zero afterwards.
-        self._fwd = pyfftw.FFTW(*fwd_io, axes=axes, direction="FFTW_FORWARD",
-                                flags=flags, threads=self.threads)
-        self._bwd = pyfftw.FFTW(*bwd_io, axes=axes, direction="FFTW_BACKWARD",
-                                flags=bflags, threads=self.threads)
-        self._real[...] = 0.0
+        fwd = pyfftw.FFTW(real, spec, axes=axes, direction="FFTW_FORWARD", flags=flags,
+                          threads=self.threads)
+        bwd = pyfftw.FFTW(spec, out, axes=axes, direction="FFTW_BACKWARD", flags=bflags,
+                          threads=self.threads)
+        real[...] = 0.0
+        direct = layout == "direct"
+        return {"_direct": direct, "_real": real, "_out": out,
+                "_spec_t": spec if direct else None, "_fwd": fwd, "_bwd": bwd}
+
+    def _use(self, plans):
+        """Install the buffers and plans of :meth:`_make_plans`."""
+        for name, value in plans.items():
+            setattr(self, name, value)
 
     def _choose_layout(self):
-        """The faster layout of a full row-major grid, chosen once per grid, threads
-        and planner effort, and remembered like FFTW's own wisdom.
+        """Plans of the faster layout of a full row-major grid, chosen once per grid,
+        threads and planner effort, and remembered like FFTW's own wisdom.
 
         ``FFTW_ESTIMATE`` takes ``"direct"`` without timing (reproducible anywhere).
         Otherwise the choice comes from this process's memory or the wisdom file,
         or else both layouts are planned and their whole application (forward,
         product with a unit kernel, backward) is timed alternately, best of >= 5,
         and the faster is kept (measured: "direct" saves the scatter and gather
-        passes and won by up to 1.74x -> 1.29x of the bare transforms on 1024^2, but
-        lost on some power-of-two grids, 128^2 and 256^2, where FFTW's strided
-        transforms were slower than the passes they save).
+        passes and took 1024^2 from 1.74x to 1.21x the bare transforms, but lost on
+        some power-of-two grids, e.g. 128^2, where FFTW's strided transforms were
+        slower than the passes they save).
+
+        Returns
+        -------
+        (str, dict)
+            The layout and its plans (:meth:`_make_plans`).
         """
         if self.planner_effort == "FFTW_ESTIMATE":
-            return "direct"
+            return "direct", self._make_plans("direct")
         m1, m2 = self.fft_shape
         key = f"{m1}x{m2} threads={self.threads} {self.planner_effort}"
         if key in _LAYOUT_CHOICES:
-            return _LAYOUT_CHOICES[key]
+            layout = _LAYOUT_CHOICES[key]
+            return layout, self._make_plans(layout)
         f = np.random.default_rng(0).standard_normal((self.n_sites, 2))
         unit = np.zeros((3,) + self._spec.shape[1:])
         unit[0] = unit[2] = 1.0
-        runs = {}
-        for layout in LAYOUTS:
-            self._install_plans(layout)
-            fwd, bwd, direct = self._fwd, self._bwd, self._direct
-            real, out = self._real, self._out
-            spec_t = getattr(self, "_spec_t", None)
-
-            def run(fwd=fwd, bwd=bwd, direct=direct, real=real, out=out, spec_t=spec_t):
-                self._fwd, self._bwd, self._direct = fwd, bwd, direct
-                self._real, self._out, self._spec_t = real, out, spec_t
-                self._forward(f)
-                self._multiply(unit)
-                self._backward()
-            runs[layout] = run
+        plans = {layout: self._make_plans(layout) for layout in LAYOUTS}
         best = dict.fromkeys(LAYOUTS, math.inf)
         start, reps = time.perf_counter(), 0
         while reps < 5 or (reps < 50 and time.perf_counter() - start < 0.2):
-            for layout, run in runs.items():
+            for layout in LAYOUTS:
                 t = time.perf_counter()
-                run()
+                self._use(plans[layout])
+                self._forward(f)
+                self._multiply(unit)
+                self._backward()
                 best[layout] = min(best[layout], time.perf_counter() - t)
             reps += 1
-        choice = min(LAYOUTS, key=lambda name: best[name])
-        _LAYOUT_CHOICES[key] = choice
-        return choice
+        layout = min(LAYOUTS, key=lambda name: best[name])
+        _LAYOUT_CHOICES[key] = layout
+        return layout, plans[layout]
 
     # ------------------------------------------------------------------ building
     def _cache_key(self):
