@@ -230,7 +230,8 @@ def run(quick: bool = False) -> Study:
            "rel. diff ≤ 1e-5 (residual substrate compliance ~1e-6)", f"{e_r:.1e}",
            e_r <= 1e-5)
     it0 = int(res_def.iterations.max())
-    st.row("same with the default ftol (1e-6 k_sii R of the *substrate*)",
+    st.row("same with the default ftol (Model.default_ftol: 1e-6 R min(k_sii, "
+           "20 k_pair); it was 1e-6 k_sii R of the *substrate*, see the notes)",
            "informational: relaxations take ≥ 1 iteration",
            f"max iterations per increment = {it0}"
            + (" — every increment 'converges' at the unrelaxed state (see bugs)"
