@@ -54,7 +54,8 @@ CELLS = {
     1_088_725: ((700, 240), (714, 177)),
 }
 
-#: label -> Relaxation.  "euler-stiffness" is the paper's scheme; "fire" the default.
+#: label -> Relaxation.  "euler-stiffness" is the paper's scheme; "fire" the default;
+#: "lbfgs" the opt-in quasi-Newton solver (fftpillar.relax.lbfgs).
 SOLVERS = {
     "euler-stiffness": dict(solver="euler", form="stiffness", precondition="none"),
     "euler-compliance": dict(solver="euler", form="compliance", precondition="none"),
@@ -63,6 +64,8 @@ SOLVERS = {
     "fire-compliance": dict(solver="fire", form="compliance", precondition="none"),
     "fire-stiffness-pair": dict(solver="fire", form="stiffness", precondition="pair"),
     "fire-compliance-pair": dict(solver="fire", form="compliance", precondition="pair"),
+    "lbfgs-compliance-pair": dict(solver="lbfgs", form="compliance", precondition="pair"),
+    "lbfgs-stiffness-pair": dict(solver="lbfgs", form="stiffness", precondition="pair"),
 }
 BEST = "fire-compliance-pair"
 REFERENCE = "euler-stiffness"
@@ -142,9 +145,10 @@ def main(argv=None):
         slide_sites, slide_inc, skins = None, 0, []
     else:
         every = list(SOLVERS)
-        fast = [s for s in SOLVERS if s.startswith("fire")]
+        fast = [s for s in SOLVERS if s.startswith(("fire", "lbfgs"))]
         plan = [(10_665, every, 5), (29_469, every, 3), (119_185, [REFERENCE] + fast, 2),
-                (253_266, [BEST, "fire-stiffness"], 2), (1_088_725, [BEST], 2)]
+                (253_266, [BEST, "fire-stiffness", "lbfgs-stiffness-pair"], 2),
+                (1_088_725, [BEST, "lbfgs-stiffness-pair"], 2)]
         slide_sites, slide_inc, skins = 119_185, 100, [0.0, 0.1 * R, 0.2 * R, 0.5 * R]
     records = []
     t_start = time.perf_counter()

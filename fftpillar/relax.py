@@ -27,6 +27,12 @@ precondition=None, ...) -> RelaxResult``):
     iterations per increment from 1e4 to 1.2e5 pillars against 570-740 for the
     paper's Euler in the stiffness form (11-12x fewer, 6x less time).
 
+``"lbfgs"``
+    Limited-memory BFGS on the force alone, with the same mass weighting as H0 and
+    per-node step clipping as its trust region (no energy is needed, so friction is
+    allowed).  Opt-in: ``benchmarks/bench_relax.py`` measured it faster than FIRE
+    (see the README), but the validation suite has not been run with it yet.
+
 ``step`` means the same for every solver: ``1 / lambda_max`` of the
 (mass-weighted) Jacobian of ``-F``, the stable overdamped step scale.  No solver
 keeps state between calls: the result is a function of ``force_fn`` and ``x0``
@@ -40,7 +46,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RelaxResult", "euler", "fire", "node_norms", "SOLVERS", "DEFAULT_SOLVER"]
+__all__ = ["RelaxResult", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
+           "DEFAULT_SOLVER"]
 
 
 @dataclass(frozen=True)
@@ -342,4 +349,95 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
 #: Solver used when none is named (chosen by benchmarks/bench_relax.py).
 DEFAULT_SOLVER = "fire"
 
-SOLVERS = {"euler": euler, "fire": fire}
+def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
+          precondition=None, memory: int = 8,
+          max_move: float | None = None) -> RelaxResult:
+    """Limited-memory BFGS on the force alone (no energy, no line search).
+
+    The quasi-Newton direction ``d = H F`` from the two-loop recursion over the last
+    ``memory`` pairs ``s = x_{k+1} - x_k``, ``y = F_k - F_{k+1}`` (Nocedal, Math. Comp.
+    35, 773 (1980); Liu & Nocedal, Math. Prog. 45, 503 (1989)), with the initial
+    inverse Hessian ``H0 = gamma * step * P`` (``P`` the mass weighting, identity by
+    default; ``gamma = s.y / y.H0 y`` of the newest pair).  The step ``x <- x + d`` is
+    taken whole, clipped per node to ``max_move`` (the trust region that stands in
+    for a line search, as in ASE's force-based LBFGS), and a pair is kept only if
+    ``s.y > 0``.  When ``d`` is not a descent direction (``F.d <= 0``; friction makes
+    the force non-conservative, contacts make it non-smooth) the memory is dropped
+    and the step restarts from ``step * P F``, the overdamped Euler step.  The solver
+    is deterministic: the same ``x0`` and ``force_fn`` give bit-identical iterates.
+
+    Parameters
+    ----------
+    force_fn : callable
+        ``force_fn(x) -> F``, arrays of shape (n, 2).
+    x0 : ndarray, shape (n, 2)
+        Starting state (warm start), not modified.
+    step : float
+        Overdamped step scale ``1 / lambda_max`` of the (preconditioned) Jacobian of
+        ``-P F`` (as for Euler): the first step and every restart are Euler steps.
+    ftol : float
+        Absolute tolerance on ``max_n |F_n|`` (the unpreconditioned residual).
+    max_iter : int, optional
+        Iteration cap (one force evaluation per iteration, plus the first).
+    precondition : callable, optional
+        Mass weighting ``P(F)``, symmetric positive (default identity).
+    memory : int, optional
+        Correction pairs kept (8).
+    max_move : float, optional
+        Largest move of one node in one step, units of x (None: unlimited); per node.
+
+    Returns
+    -------
+    RelaxResult
+    """
+    _check_common(step, ftol, max_iter)
+    if isinstance(memory, bool) or not isinstance(memory, int) or memory < 1:
+        raise ValueError(f"memory: got {memory!r}; expected a positive integer")
+    if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
+        raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
+
+    def h0(g):
+        return step * (g if precondition is None else precondition(g))
+
+    x = np.array(x0, dtype=float, copy=True)
+    it = 0
+    F = _evaluate(force_fn, x, it)
+    if isinstance(F, RelaxResult):
+        return F
+    pairs = []                                # (s, y, 1 / s.y), oldest first
+    gamma = 1.0
+    while True:
+        done = _finished(x, F, it, ftol, max_iter)
+        if done is not None:
+            return done
+        q = F.copy()
+        coef = []
+        for s, y, rho in reversed(pairs):
+            a = rho * _dot(s, q)
+            coef.append(a)
+            q -= a * y
+        d = h0(q)
+        d *= gamma
+        for (s, y, rho), a in zip(pairs, reversed(coef)):
+            d += (a - rho * _dot(y, d)) * s
+        if not _dot(F, d) > 0:                # not a descent direction: restart
+            pairs, gamma = [], 1.0
+            d = h0(F)
+        if max_move is not None:
+            _clip_per_node(d, max_move)
+        x_next = x + d
+        it += 1
+        F_next = _evaluate(force_fn, x_next, it, x, F)
+        if isinstance(F_next, RelaxResult):
+            return F_next
+        y = F - F_next
+        sy = _dot(d, y)
+        if sy > 1e-12 * math.sqrt(_dot(d, d) * _dot(y, y)):
+            pairs.append((d, y, 1.0 / sy))
+            if len(pairs) > memory:
+                pairs.pop(0)
+            gamma = sy / _dot(y, h0(y))
+        x, F = x_next, F_next
+
+
+SOLVERS = {"euler": euler, "fire": fire, "lbfgs": lbfgs}

@@ -122,8 +122,11 @@ class Relaxation:
         Verlet skin of the contact candidate list, m (default
         ``model.DEFAULT_SKIN * R``; 0 searches pairs at every evaluation).
     max_move : float, optional
-        FIRE's per-node cap on one step, m of base displacement (converted to N
-        in the compliance form by the punch stiffness); default R / 10.
+        The per-node cap on one step of FIRE and L-BFGS, m of base displacement
+        (converted to N in the compliance form by the punch stiffness); default
+        R / 10 for FIRE and R / 20 for L-BFGS, whose steps are its trust region: at
+        R / 10 it reached another of the equilibria of a multi-stable quartic case
+        than the overdamped path does (tests/test_sliding.py), at R / 20 the same.
     options : dict, optional
         Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
         ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
@@ -406,8 +409,9 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
 
 
 def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
-    """FIRE's per-node step cap in the units of the state (m, or N in compliance form)."""
-    move = 0.1 * model.interface.radius if relaxation.max_move is None \
+    """The per-node step cap in the units of the state (m, or N in compliance form)."""
+    default = 0.05 if relaxation.solver == "lbfgs" else 0.1
+    move = default * model.interface.radius if relaxation.max_move is None \
         else relaxation.max_move
     if form == "compliance":
         from .greens import punch_self_compliance

@@ -177,3 +177,71 @@ def test_force_function_overflow_ends_the_relaxation_not_converged(name):
     res = SOLVERS[name](force, np.full((3, 2), 6.0), step=0.5, ftol=1e-8)
     assert not res.converged and res.iterations == 0 and res.residual == np.inf
     assert res.out_of_range
+
+
+# ------------------------------------------------------------------ L-BFGS
+def _ill_conditioned(n=30, cond=1e4, seed=3):
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.standard_normal((2 * n, 2 * n)))
+    A = Q @ np.diag(np.geomspace(1.0, cond, 2 * n)) @ Q.T
+    xstar = rng.standard_normal((n, 2))
+    return (lambda x: -(A @ (x - xstar).reshape(-1)).reshape(-1, 2)), xstar, A
+
+
+def test_lbfgs_beats_fire_on_an_ill_conditioned_quadratic():
+    # A quadratic is where quasi-Newton is exact in the limit: with 60 unknowns and
+    # memory 8 it must still need far fewer force evaluations than FIRE (measured:
+    # 1030 against 30881 iterations; Euler does not converge in 1e5), and reach the
+    # same minimum.
+    force, xstar, A = _ill_conditioned()
+    step = 1.0 / np.linalg.eigvalsh(A).max()
+    kw = dict(step=step, ftol=1e-8, max_iter=100_000)
+    lb = SOLVERS["lbfgs"](force, np.zeros_like(xstar), **kw)
+    fi = SOLVERS["fire"](force, np.zeros_like(xstar), **kw)
+    assert lb.converged and fi.converged
+    assert lb.iterations * 10 < fi.iterations          # measured 30x: margin 3
+    # |x - x*| <= |F| / lambda_min = 1e-8 per node
+    np.testing.assert_allclose(lb.x, xstar, atol=2e-8)
+
+
+def test_lbfgs_with_the_exact_inverse_as_h0_converges_at_once():
+    # H0 = step * P with P = A^-1 / step makes the first quasi-Newton step Newton's.
+    force, xstar, A = _ill_conditioned(n=10, cond=1e3)
+    Ainv = np.linalg.inv(A)
+    step = 0.5
+    res = SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=step, ftol=1e-9,
+                           precondition=lambda F: (Ainv @ F.reshape(-1)).reshape(-1, 2)
+                           / step)
+    assert res.converged and res.iterations == 1
+
+
+def test_lbfgs_is_deterministic_clips_per_node_and_validates():
+    force, xstar, A = _quadratic()
+    kw = dict(step=0.1, ftol=1e-10, max_iter=500, max_move=0.05)
+    a = SOLVERS["lbfgs"](force, np.zeros_like(xstar), **kw)
+    b = SOLVERS["lbfgs"](force, np.zeros_like(xstar), **kw)
+    assert a.converged and np.array_equal(a.x, b.x) and a.iterations == b.iterations
+    # one clipped step moves no node by more than max_move
+    one = SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=10.0, ftol=1e-10,
+                           max_iter=1, max_move=0.05)
+    assert np.sqrt((one.x ** 2).sum(axis=1)).max() <= 0.05 * (1 + 1e-12)
+    with pytest.raises(ValueError, match="memory"):
+        SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.1, ftol=1e-9, memory=0)
+    with pytest.raises(ValueError, match="max_move"):
+        SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.1, ftol=1e-9, max_move=-1.0)
+
+
+def test_lbfgs_restarts_on_a_non_conservative_force():
+    # A rotational (non-gradient) part, like friction: the curvature pairs can make
+    # d uphill; the solver must restart instead of diverging, and converge.
+    force0, xstar, A = _quadratic(n=10)
+    W = np.zeros((20, 20))
+    W[::2, 1::2] = np.eye(10) * 0.8
+    W -= W.T                                     # antisymmetric: no potential
+
+    def force(x):
+        return force0(x) + (W @ (x - xstar).reshape(-1)).reshape(-1, 2)
+    res = SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.05, ftol=1e-10,
+                           max_iter=20_000)
+    assert res.converged
+    np.testing.assert_allclose(res.x, xstar, atol=1e-9)
