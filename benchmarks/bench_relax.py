@@ -9,7 +9,7 @@ Y = 0 and relaxes the same increments; the table reports their mean.
 
 Usage::
 
-    python benchmarks/bench_relax.py            # full run (~30 min on 2 cores)
+    python benchmarks/bench_relax.py            # full run (~15 min on 2 cores)
     python benchmarks/bench_relax.py --quick    # Euler and the default at ~1e4 (< 2 min)
 
 Prints a table and writes benchmarks/results/relax.json: one record per solver and
