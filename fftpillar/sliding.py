@@ -93,8 +93,9 @@ class Relaxation:
     ----------
     solver : str
         A key of :data:`fftpillar.relax.SOLVERS`: ``"euler"`` (the paper's
-        overdamped forward Euler) or ``"fire"`` (FIRE 2.0, the default, chosen by
-        ``benchmarks/bench_relax.py``).
+        overdamped forward Euler), ``"fire"`` (FIRE 2.0, the default, chosen by
+        ``benchmarks/bench_relax.py``) or ``"lbfgs"`` (force-based L-BFGS, opt-in:
+        fewer iterations, not yet validated as the default).
     form : {"compliance", "stiffness"}
         Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
         ``"euler"`` and ``precondition="none"`` is the paper's scheme;
