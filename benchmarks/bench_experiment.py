@@ -22,7 +22,6 @@ Prints a table and writes benchmarks/results/experiment.json (``--out`` to chang
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
@@ -33,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from fftpillar import config
+from fftpillar import io as fio
 from fftpillar.sliding import Drive, islide
 
 HERE = Path(__file__).resolve().parent
@@ -141,7 +141,7 @@ def main(argv=None) -> int:
                total_seconds=time.perf_counter() - t_all, records=records, table=table,
                loadavg_end=_loadavg())
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    fio.write_json(args.out, out)
     print(f"wrote {args.out}")
     return 0
 

@@ -20,7 +20,6 @@ tilted cells (1 x 1609, 3 x 219).  Writes ``benchmarks/results/planner.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -28,6 +27,8 @@ import time
 
 import numpy as np
 import pyfftw
+
+from fftpillar import io as fio
 
 FULL_GRIDS = ((64, 64), (45, 45), (89, 89), (127, 127), (256, 256), (338, 338),
               (512, 512), (1024, 1024), (1, 1609), (3, 219))
@@ -97,10 +98,7 @@ def main(argv=None):
                        "cpus": os.cpu_count(), "pyfftw": pyfftw.__version__},
            "records": records}
     os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
-    tmp = args.output + ".part"
-    with open(tmp, "w") as fh:
-        json.dump(out, fh, indent=1)
-    os.replace(tmp, args.output)
+    fio.write_json(args.output, out)
     print(f"wrote {args.output}")
 
 

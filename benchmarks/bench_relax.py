@@ -21,7 +21,6 @@ numpy and FFTW buffers included), plus the realised cell and the run settings.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
@@ -33,6 +32,7 @@ import tracemalloc
 import numpy as np
 
 import fftpillar as fp
+from fftpillar import io as fio
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide
 
@@ -192,10 +192,7 @@ def main(argv=None):
         "table": text,
     }
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(result, fh, indent=1)
-    os.replace(tmp, args.out)
+    fio.write_json(args.out, result)
 
 
 if __name__ == "__main__":

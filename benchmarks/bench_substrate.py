@@ -52,7 +52,6 @@ built in < 60 s.  Writes ``benchmarks/results/substrate.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -61,6 +60,7 @@ import tracemalloc
 
 import numpy as np
 
+from fftpillar import io as fio
 from fftpillar.fftsubstrate import FFTSubstrate, periodic_dense_matrix
 from fftpillar.lattice import Layer
 from fftpillar.substrate import Material, dense_compliance_matrix
@@ -260,10 +260,7 @@ def main(argv=None):
            "targets": [{"name": n, "pass": bool(ok), "value": v} for n, ok, v in checks],
            "records": records}
     os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
-    tmp = args.output + ".part"
-    with open(tmp, "w") as fh:
-        json.dump(out, fh, indent=1)
-    os.replace(tmp, args.output)
+    fio.write_json(args.output, out)
     print(f"wrote {args.output}")
 
 
