@@ -130,13 +130,15 @@ def _evaluate(force_fn, x, it, x_last=None, F_last=None):
                            out_of_range=True)
 
 
-def _check_common(step, ftol, max_iter):
+def _check_common(step, ftol, max_iter, max_move=None):
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"step: got {step!r}; expected a positive finite step")
     if not (np.isfinite(ftol) and ftol > 0):
         raise ValueError(f"ftol: got {ftol!r}; expected a positive finite tolerance")
     if int(max_iter) != max_iter or max_iter < 0:
         raise ValueError(f"max_iter: got {max_iter!r}; expected a non-negative integer")
+    if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
+        raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
 
 
 def _not_converged(it, residual, ftol):
@@ -282,14 +284,12 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     -------
     RelaxResult
     """
-    _check_common(step, ftol, max_iter)
+    _check_common(step, ftol, max_iter, max_move)
     if not (np.isfinite(dt0_factor) and dt0_factor > 0):
         raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
     if not 0 < dt_min_factor <= 1 <= dt_max_factor:
         raise ValueError(f"dt_min_factor, dt_max_factor: got {dt_min_factor!r}, "
                          f"{dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
-    if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
-        raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
     dt0 = dt0_factor * float(np.sqrt(step))
     dt_max, dt_min = dt_max_factor * dt0, dt_min_factor * dt0
     x = np.array(x0, dtype=float, copy=True)
@@ -390,11 +390,9 @@ def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     -------
     RelaxResult
     """
-    _check_common(step, ftol, max_iter)
+    _check_common(step, ftol, max_iter, max_move)
     if isinstance(memory, bool) or not isinstance(memory, int) or memory < 1:
         raise ValueError(f"memory: got {memory!r}; expected a positive integer")
-    if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
-        raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
 
     def h0(g):
         return step * (g if precondition is None else precondition(g))
