@@ -9,26 +9,12 @@ import pytest
 from fftpillar import cli, plot
 from fftpillar import io as fio
 
+from cases import TINY_CORE
+
 PNG = b"\x89PNG\r\n\x1a\n"
 
-TINY = """\
-[geometry]
-kind = "open"
-top_shape = [3, 3]
-bottom_shape = [6, 6]
-theta_deg = 5.0
-lam = 1.006
-offset = [6e-6, 4e-6]
-[material]
-[contact]
-law = "beam"
-h_c = 8e-6
-[drive]
-travel = 2e-6
-step = 0.5e-6
-[output]
-snapshot_every = 1
-"""
+# the shared tiny case (tests/cases.py), half the travel, a snapshot every increment
+TINY = TINY_CORE.replace("travel = 4e-6", "travel = 2e-6") + "[output]\nsnapshot_every = 1\n"
 
 
 @pytest.fixture(scope="module")
