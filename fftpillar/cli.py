@@ -1020,28 +1020,31 @@ def _map_dask(texts, base_dir, address):
             yield fut.result()
 
 
-def _sweep_workers_that_fit(texts, base_dir, workers, quiet) -> int:
+def _sweep_workers_that_fit(specs, workers, quiet) -> int:
     """Local sweeps: no more simultaneous cases than fit in memory together.
 
     Each worker checks its own case against the memory available when it starts,
     which does not see the cases starting beside it; here the ``workers`` largest
-    estimates must fit together (:func:`fftpillar.resources.concurrent_runs`).
+    estimates (of the parsed cases ``specs``) must fit together
+    (:func:`fftpillar.resources.concurrent_runs`).
     """
     from . import resources
-    estimates = [config.loads(t, source="<sweep case>", base_dir=base_dir)
-                 .memory_estimate()["total"] for t in texts]
+    wanted = min(workers, len(specs))
     avail = resources.available_memory()
-    k = resources.concurrent_runs(estimates, min(workers, len(texts)), avail)
+    if avail is None:                        # checks disabled: nothing to estimate
+        return wanted
+    estimates = [spec.memory_estimate()["total"] for spec in specs]
+    k = resources.concurrent_runs(estimates, wanted, avail)
     if k == 0:
         raise CLIError(
             f"memory: the largest sweep case needs about "
             f"{resources.format_bytes(max(estimates))} but only "
             f"{resources.format_bytes(avail)} is available; use smaller cases "
             f"(set {resources.MEMORY_ENV}=off to skip this check)")
-    if k < min(workers, len(texts)) and not quiet:
-        print(f"sweep: memory: {min(workers, len(texts))} cases at once would need more "
-              f"than the {resources.format_bytes(avail)} available; running {k} at a "
-              "time", file=sys.stderr)
+    if k < wanted and not quiet:
+        print(f"sweep: memory: {wanted} cases at once would need more than the "
+              f"{resources.format_bytes(avail)} available; running {k} at a time",
+              file=sys.stderr)
     return k
 
 
@@ -1060,21 +1063,22 @@ def cmd_sweep(args) -> int:
     axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
             "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
             "h_c": grid.get("h_c", [c.get("h_c", math.nan)])}
-    cases = []
+    cases, specs = [], []
     for theta, lam, h_c in itertools.product(axes["theta_deg"], axes["lam"], axes["h_c"]):
         d = _deepcopy(base)
         d.setdefault("geometry", {})["theta_deg"] = theta
         d["geometry"]["lam"] = lam
         d.setdefault("contact", {})["h_c"] = h_c
         name = _case_name(theta, lam, h_c)
-        config.from_dict(d, source=f"{path} (case {name})", base_dir=base_dir)
+        specs.append(config.from_dict(d, source=f"{path} (case {name})",
+                                      base_dir=base_dir))
         cases.append((name, theta, lam, h_c, config.dumps(d)))
     outdir = Path(args.output) if args.output else _default_outdir(path.stem)
     _prepare_outdir(outdir, args.force)
     fio.write_bytes(outdir / "sweep.toml", raw)
     texts = [t for *_, t in cases]
     if not args.scheduler:
-        workers = _sweep_workers_that_fit(texts, base_dir, workers, args.quiet)
+        workers = _sweep_workers_that_fit(specs, workers, args.quiet)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
             f"{workers} local process(es)"
