@@ -45,8 +45,9 @@ Robustness of ``fftpillar run``
   larger ``max_iter``), which is allowed only for a stopped run and recorded as
   ``relaxation_changed_at`` in ``summary.json``.
 
-This module is the only place (with :mod:`fftpillar.plot`) that talks to the
-user: library code reports progress through the ``callback`` of
+The run engine (recording, checkpoints, ``summary.json``) is
+:mod:`fftpillar.runner`; this module parses arguments and calls it.  It is the
+only place (with :mod:`fftpillar.plot`) that talks to the user: library code reports progress through the ``callback`` of
 :func:`fftpillar.sliding.collect`, which :class:`Progress` turns into a tqdm bar on
 a terminal, plain lines otherwise, or nothing with ``--quiet``.
 """
@@ -60,12 +61,9 @@ import itertools
 import math
 import os
 import shutil
-import signal
 import sys
-import threading
 import time
 import tomllib
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -73,11 +71,13 @@ import numpy as np
 from . import config
 from . import io as fio
 from . import sliding
+from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
+                     versions)
 
 __all__ = ["main", "build_parser", "execute", "Progress", "versions", "run_sweep_case"]
 
 
-class CLIError(Exception):
+class CLIError(RunError):
     """A user-facing error: printed as one line, exit status 1."""
 
 
@@ -166,371 +166,6 @@ class Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
-
-
-# ----------------------------------------------------------------- versions
-def versions() -> dict:
-    """Versions of fftpillar, Python and the numerical stack (None if absent)."""
-    from . import __version__
-    out = {"fftpillar": __version__, "python": sys.version.split()[0]}
-    for dist in ("numpy", "scipy", "pyFFTW", "numba", "matplotlib", "tqdm", "dask",
-                 "distributed"):
-        try:
-            out[dist.lower()] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist.lower()] = None
-    return out
-
-
-# --------------------------------------------------------------- running a case
-class _Stop(Exception):
-    """Raised by the increment callback to end a run early (resumable)."""
-
-    def __init__(self, reason, signum=None):
-        super().__init__(reason)
-        self.signum = signum
-
-
-class _StopFlag:
-    """Set from a signal handler; checked between increments."""
-
-    def __init__(self):
-        self.signum = None
-
-
-@contextlib.contextmanager
-def _signal_handlers(flag: _StopFlag):
-    """SIGINT/SIGTERM: finish the current increment, checkpoint, stop.
-
-    A second SIGINT interrupts at once (KeyboardInterrupt); the last completed
-    increment is still checkpointed.  Only installed in the main thread.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        if flag.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        flag.signum = signum
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-def _empty_curve() -> dict:
-    curve = {name: [] for name in fio.CURVE_COLUMNS}
-    curve["seconds"] = []
-    curve["messages"] = []
-    return curve
-
-
-class _Recorder:
-    """The increment callback of a run: curve, snapshots, checkpoints, progress."""
-
-    def __init__(self, spec, model, *, outdir=None, curve=None, meta=None, progress=None,
-                 flag=None, max_new=None):
-        self.spec, self.model, self.outdir = spec, model, outdir
-        self.curve = _empty_curve() if curve is None else curve
-        self.meta = meta or {}
-        self.progress, self.flag, self.max_new = progress, flag, max_new
-        self.new = 0
-        self.last = None  # last Increment seen in this session
-        self.last_state = None
-        self.last_checkpoint = None
-        self.timings = None  # callable -> dict, stored with each checkpoint
-        self.failed = None  # the Increment that ended the run (on_fail / non-finite)
-
-    def __call__(self, inc):
-        c = self.curve
-        for name in fio.CURVE_COLUMNS:
-            c[name].append(getattr(inc, name))
-        c["seconds"].append(inc.seconds)
-        c["messages"].append(inc.message)
-        self.last = inc
-        self.new += 1
-        if _ends_run(inc, self.spec.relaxation):
-            # The run stops here; this state is not an equilibrium and is never
-            # checkpointed: the checkpoint keeps the last good one (or the rest
-            # state before increment 0), so a resume retries this increment.
-            self.failed = inc
-            self.meta["stopped_at"] = int(inc.index)
-            if self.last_state is None and self.last_checkpoint is None:
-                n_t, n_b = self.model.n_top, self.model.n_bottom
-                z_t, z_b = np.zeros((n_t, 2)), np.zeros((n_b, 2))
-                self.last_state = sliding.State(-1, z_t, z_b, z_t, z_b)
-        else:
-            self.last_state = inc.state
-        out = self.spec.output
-        if self.outdir is not None:
-            if out.snapshot_every and inc.index % out.snapshot_every == 0:
-                fio.write_snapshot(self.outdir, inc.index, inc.drive, inc.state.u,
-                                   inc.state.v, inc.relative_shear)
-            if (out.checkpoint_every and inc.index % out.checkpoint_every == 0
-                    and self.failed is None):
-                self.checkpoint()
-        if self.progress is not None:
-            self.progress(inc)
-        if self.flag is not None and self.flag.signum is not None:
-            raise _Stop(f"interrupted by {signal.Signals(self.flag.signum).name}",
-                        self.flag.signum)
-        if self.max_new is not None and self.new >= self.max_new:
-            raise _Stop(f"stopped after --max-increments {self.max_new}")
-
-    def checkpoint(self):
-        if self.outdir is None or self.last_state is None:
-            return
-        if self.last_checkpoint == self.last_state.index:
-            return
-        if self.timings is not None:
-            self.meta["timings"] = self.timings()
-        # the checkpoint's curve ends at its state (a failed last row is left out)
-        n = len(self.curve["index"])
-        while n and self.curve["index"][n - 1] > self.last_state.index:
-            n -= 1
-        curve = {k: v[:n] for k, v in self.curve.items()}
-        fio.write_checkpoint(self.outdir, self.last_state, curve, meta=self.meta)
-        fio.write_curve(self.outdir / "curve.csv", self.curve)
-        self.last_checkpoint = self.last_state.index
-
-
-def _ends_run(inc, relaxation) -> bool:
-    """True for an increment after which :func:`sliding.islide` stops."""
-    if inc.converged:
-        return False
-    return relaxation.on_fail == "stop" or not math.isfinite(inc.residual)
-
-
-def failure_message(inc, n_top: int) -> str:
-    """One line naming the increment, drive and (for a non-finite residual) node.
-
-    The solvers number nodes in the stacked state ``[top; bottom]``; the node is
-    translated to its layer and site here.
-    """
-    import re
-    msg = inc.message
-    m = re.search(r"\bnode (\d+)", msg)
-    if m:
-        node = int(m.group(1))
-        where = (f"top pillar {node}" if node < n_top
-                 else f"bottom pillar {node - n_top}")
-        msg = f"{msg[:m.end()]} = {where}{msg[m.end():]}"
-    return f"increment {inc.index} (Y={inc.drive:.6g} m): {msg}"
-
-
-def _travel_warnings(iface, drive_values) -> list:
-    """Messages of :func:`lattice.check_travel` (also re-issued as warnings)."""
-    import warnings
-    from . import lattice
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", lattice.TravelWarning)
-        lattice.check_travel(iface, drive_values)
-    return [str(w.message) for w in caught if issubclass(w.category, lattice.TravelWarning)]
-
-
-def _geometry_summary(iface) -> dict:
-    out = {"kind": "periodic" if iface.periodic else "open",
-           "theta_deg": math.degrees(iface.theta), "lam": float(iface.lam),
-           "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
-           "top_spacing": iface.top.spacing, "bottom_spacing": iface.bottom.spacing,
-           "radius": iface.radius, "height": iface.height,
-           "direction": list(map(float, iface.direction)), "area": iface.area}
-    sc = getattr(iface, "supercell", None)
-    if sc is not None:
-        out["supercell"] = {"w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top),
-                            "strain": sc.strain,
-                            "moire_period": sc.period * iface.bottom.spacing,
-                            "theta_deg_requested": math.degrees(sc.theta_requested),
-                            "lam_requested": sc.lam_requested}
-    return out
-
-
-def _law_summary(law) -> dict:
-    name = {v: k for k, v in config.LAWS.items()}.get(type(law), type(law).__name__)
-    out = {"law": name}
-    for key in ("h_c", "mu", "friction", "alpha", "cutoff_rule", "transverse"):
-        if hasattr(law, key):
-            out[key] = getattr(law, key)
-    return out
-
-
-def _steady(curve, window) -> dict:
-    drive = np.asarray(curve["drive"], dtype=float)
-    sel = (drive >= window[0] - 1e-12 * abs(window[0])) & (
-        drive <= window[1] + 1e-12 * abs(window[1]))
-    if not sel.any():
-        return {"friction_stress": None, "mean_normal_stress": None, "n_steady": 0}
-    return {"friction_stress": float(np.mean(np.asarray(curve["shear_stress"])[sel])),
-            "mean_normal_stress": float(np.mean(np.asarray(curve["normal_stress"])[sel])),
-            "n_steady": int(sel.sum())}
-
-
-def summarise(spec, iface, curve, *, status, message, planned, timings, extra=None) -> dict:
-    """The ``summary.json`` content of a run (or of a sweep case)."""
-    conv = np.asarray(curve["converged"], dtype=bool)
-    bad = np.asarray(curve["index"], dtype=np.int64)[~conv]
-    window = spec.output.window(spec.drive)
-    out = {
-        "status": status,
-        "message": message,
-        "description": spec.description,
-        "geometry": _geometry_summary(iface),
-        "mode": spec.substrate.mode,
-        "substrate_options": dict(spec.substrate.options),
-        "material": {"shear_modulus": spec.material.shear_modulus,
-                     "poisson": spec.material.poisson,
-                     "thickness": spec.material.thickness},
-        "contact": _law_summary(spec.law),
-        "n_increments": len(curve["index"]),
-        "n_increments_planned": planned,
-        "last_drive": float(curve["drive"][-1]) if curve["drive"] else None,
-        "n_not_converged": int(bad.size),
-        "not_converged_increments": bad[:1000].tolist(),
-        "failed_increment": None,
-        "steady_window": list(window),
-        **_steady(curve, window),
-        "timings": timings,
-        "versions": versions(),
-    }
-    if extra:
-        out.update(extra)
-    return out
-
-
-def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None) -> tuple[dict, int]:
-    """Run (or resume) one case into an output folder.
-
-    Parameters
-    ----------
-    spec : config.RunSpec
-    outdir : Path
-        Existing output folder (``run.toml`` already written).
-    run_bytes : bytes
-        The run file's bytes (for the fingerprint stored in checkpoints).
-    checkpoint : io.Checkpoint, optional
-        Resume from it.
-    progress : Progress, optional
-    max_increments : int, optional
-        Stop (resumably) after this many new increments.
-    flag : _StopFlag, optional
-        Set by signal handlers.
-
-    Returns
-    -------
-    summary : dict
-    status : int
-        Exit status: 0 done (or stopped on request), 3 the solver stopped the
-        run, 128 + signal number when interrupted.
-    """
-    t_start = time.perf_counter()
-    fp = config.fingerprint(run_bytes, spec.referenced_files())
-    if progress is not None:
-        progress.note(f"building the model ({spec.substrate.mode} mode)")
-    iface = spec.interface()
-    drive_values = spec.drive.values(iface.bottom.spacing)
-    travel = _travel_warnings(iface, drive_values)
-    for text in travel:
-        if progress is not None:
-            progress.note(f"warning: {text}")
-    memory = spec.memory_estimate(iface)
-    model = spec.model(iface)
-    t_built = time.perf_counter()
-    planned = len(drive_values)
-    meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
-            "source": spec.source,
-            "base_dir": None if spec.base_dir is None else str(spec.base_dir),
-            "n_top": model.n_top, "n_bottom": model.n_bottom,
-            "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
-    state, curve, prior = None, None, {}
-    if checkpoint is not None:
-        if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (
-                model.n_top, model.n_bottom):
-            raise CLIError(f"{outdir}: checkpoint has {checkpoint.meta.get('n_top')} + "
-                           f"{checkpoint.meta.get('n_bottom')} sites but the run file "
-                           f"builds {model.n_top} + {model.n_bottom}; cannot resume")
-        state = checkpoint.state()
-        curve = {k: list(v.tolist()) if isinstance(v, np.ndarray) else list(v)
-                 for k, v in checkpoint.curve.items()}
-        prior = checkpoint.meta.get("timings", {})
-        if checkpoint.meta.get("relaxation_changed_at"):
-            meta["relaxation_changed_at"] = list(checkpoint.meta["relaxation_changed_at"])
-    if progress is not None:
-        progress.start(planned, 0 if state is None else state.index + 1)
-    rec = _Recorder(spec, model, outdir=outdir, curve=curve, meta=meta, progress=progress,
-                    flag=flag, max_new=max_increments)
-    if checkpoint is not None:
-        rec.last_checkpoint = state.index
-
-    def timings():
-        return {"build_seconds": (t_built - t_start) + prior.get("build_seconds", 0.0),
-                "relax_seconds": float(np.sum(rec.curve["seconds"])),
-                "wall_seconds": (time.perf_counter() - t_start)
-                + prior.get("wall_seconds", 0.0),
-                "sessions": 1 + prior.get("sessions", 0)}
-    rec.timings = timings
-    status, message, code = "complete", "", 0
-    done_before = 0 if state is None else state.index + 1
-    try:
-        if done_before < planned:
-            sliding.collect(sliding.islide(model, spec.drive, spec.relaxation, state=state),
-                            snapshot_every=0, callback=rec)
-        n = len(rec.curve["index"])
-        if n < planned:
-            status, code = "stopped", 3
-            if rec.failed is not None:
-                why = ("a non-finite residual always stops"
-                       if not math.isfinite(rec.failed.residual)
-                       else "relaxation.on_fail = 'stop'")
-                message = f"{failure_message(rec.failed, model.n_top)} ({why})"
-            else:  # pragma: no cover - islide stops early only on a failure
-                message = rec.curve["messages"][-1] if n else "no increment"
-    except _Stop as stop:
-        status, message = "incomplete", str(stop)
-        code = 0 if stop.signum is None else 128 + stop.signum
-    except KeyboardInterrupt:
-        status, message, code = "incomplete", "interrupted (KeyboardInterrupt)", 130
-    except Exception:
-        # save what was finished, then report the error
-        with contextlib.suppress(Exception):
-            rec.checkpoint()
-        raise
-    finally:
-        if progress is not None:
-            progress.close()
-    timings = rec.timings()
-    rec.last_checkpoint = None if rec.new else rec.last_checkpoint
-    if rec.new:
-        rec.checkpoint()
-    # fields: snapshots written so far, plus the last increment
-    last_index = rec.curve["index"][-1] if rec.curve["index"] else None
-    if rec.last is not None:
-        inc = rec.last
-        fio.write_snapshot(outdir, inc.index, inc.drive, inc.state.u, inc.state.v,
-                           inc.relative_shear)
-    snaps = fio.read_snapshots(outdir, upto=last_index)
-    extra = {"source": spec.source, "fingerprint": fp,
-             "resumed_from": None if checkpoint is None else checkpoint.index,
-             "failed_increment": None if rec.failed is None else int(rec.failed.index),
-             "warnings": travel, "memory_estimate_bytes": memory}
-    if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
-        extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
-    summary = summarise(spec, iface, rec.curve, status=status, message=message,
-                        planned=planned, timings=timings, extra=extra)
-    fio.write_curve(outdir / "curve.csv", rec.curve)
-    fio.write_fields(outdir / "fields.npz", snaps, iface, seconds=rec.curve["seconds"],
-                     messages=rec.curve["messages"],
-                     metadata={k: summary[k] for k in ("status", "source", "fingerprint",
-                                                        "geometry", "mode", "contact",
-                                                        "material", "versions")})
-    fio.write_json(outdir / "summary.json", summary)
-    if status == "complete":
-        fio.remove_snapshots(outdir)
-    return summary, code
 
 
 # ---------------------------------------------------------------- subcommands
@@ -966,37 +601,6 @@ def _case_name(theta, lam, h_c) -> str:
     return f"theta{theta:g}_lam{lam:g}_hc{h_c:g}"
 
 
-def run_sweep_case(text: str, base_dir: str | None) -> dict:
-    """Run one case in memory (a sweep worker; picklable arguments and result).
-
-    Returns ``{"curve": {...}, "summary": {...}}`` with plain Python types.
-    """
-    spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
-    t0 = time.perf_counter()
-    iface = spec.interface()
-    travel = _travel_warnings(iface, spec.drive.values(iface.bottom.spacing))
-    model = spec.model(iface)
-    t1 = time.perf_counter()
-    rec = _Recorder(spec, model)
-    sliding.collect(sliding.islide(model, spec.drive, spec.relaxation), callback=rec)
-    t2 = time.perf_counter()
-    planned = len(spec.drive.values(iface.bottom.spacing))
-    n = len(rec.curve["index"])
-    curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
-             for k, v in rec.curve.items()}
-    summary = summarise(spec, iface, curve, status="complete" if n == planned else "stopped",
-                        message="" if n == planned else curve["messages"][-1],
-                        planned=planned,
-                        timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
-                                 "wall_seconds": t2 - t0, "sessions": 1},
-                        extra={"warnings": travel,
-                               "failed_increment": None if rec.failed is None
-                               else int(rec.failed.index)})
-    if rec.failed is not None:
-        summary["message"] = failure_message(rec.failed, model.n_top)
-    return {"curve": curve, "summary": summary}
-
-
 def _map_local(texts, base_dir, workers):
     import concurrent.futures as cf
     import multiprocessing as mp
@@ -1210,7 +814,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (CLIError, ValueError) as exc:
+    except (RunError, ValueError) as exc:
         print(f"fftpillar {args.command}: error: {' '.join(str(exc).split())}",
               file=sys.stderr)
         return 1

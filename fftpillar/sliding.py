@@ -244,6 +244,11 @@ class Increment:
         The equilibrium (displacements and substrate forces).
     relative_shear : ndarray, shape (N,)
         Per top pillar, relative shear displacement to its partner, m (0 if none).
+    stop : str or None
+        None, or why :func:`islide` ends the slide after this increment:
+        ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
+        left the pair search's range) or ``"on_fail"`` (not converged with
+        ``on_fail="stop"``).  Such a state is not an equilibrium.
     """
 
     index: int
@@ -259,6 +264,7 @@ class Increment:
     seconds: float
     state: State
     relative_shear: np.ndarray
+    stop: str | None = None
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
@@ -397,15 +403,20 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                                  "normal_stress"), math.nan)
             obs["n_contacts"] = 0
             rel = np.zeros(model.n_top)
+        stop = None
+        if not np.isfinite(res.residual):
+            stop = "non-finite"      # nothing sensible to continue from
+        elif res.out_of_range:
+            stop = "out-of-range"
+        elif not res.converged and relaxation.on_fail == "stop":
+            stop = "on_fail"
         yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
                         substrate_shear_stress=obs["substrate_shear_stress"],
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel)
-        if not np.isfinite(res.residual) or res.out_of_range:
-            return           # nothing sensible to continue from
-        if not res.converged and relaxation.on_fail == "stop":
+                        state=state, relative_shear=rel, stop=stop)
+        if stop is not None:
             return
 
 

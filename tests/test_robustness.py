@@ -367,7 +367,9 @@ def _inject(monkeypatch, at, *, kind):
     """Make the relaxation of the ``at``-th solver call of a session fail.
 
     ``kind="nan"``: the residual of node N_top + 3 (bottom pillar 3) turns NaN
-    from iteration 5 on; ``kind="slow"``: the solver gets ``max_iter=2``.
+    from iteration 5 on; ``kind="slow"``: the solver gets ``max_iter=2``;
+    ``kind="range"``: the (finite) result is flagged out of the pair search's range,
+    as :func:`fftpillar.relax` does when a pillar leaves it (tests/test_sliding.py).
     """
     import functools
     real = sliding.SOLVERS["fire"]
@@ -381,6 +383,11 @@ def _inject(monkeypatch, at, *, kind):
         if kind == "slow":
             kw["max_iter"] = 2
             return real(force_fn, x0, **kw)
+        if kind == "range":
+            res = real(force_fn, x0, **kw)
+            return type(res)(res.x, res.force, res.residual, res.iterations, False,
+                             "state out of range at iteration 7: pair search: ...",
+                             out_of_range=True)
         seen = {"n": 0}
 
         def bad(x):
@@ -425,6 +432,31 @@ def test_non_finite_residual_stops_and_every_output_names_increment_iteration_no
     ck = fio.read_checkpoint(out)                     # the failed state is not saved
     assert ck.index == 3 and ck.curve["index"].tolist() == [0, 1, 2, 3]
     assert ck.meta["stopped_at"] == 4 and np.isfinite(ck.u).all()
+
+
+def test_out_of_range_stop_is_recorded_and_never_checkpointed(tmp_path, capsys,
+                                                              monkeypatch):
+    # Issue 16: islide stops on an out-of-range state (whatever on_fail says); the
+    # CLI used to miss it (failed_increment None, the state checkpointed at 4 as if
+    # it were an equilibrium, a resume going on at 5).
+    p, full, out = tmp_path / "continue.toml", tmp_path / "full", tmp_path / "out"
+    p.write_text(TINY)           # on_fail = "continue"
+    assert run("run", p, "-o", full, "-q") == 0
+    _inject(monkeypatch, 4, kind="range")
+    assert run("run", p, "-o", out) == 3
+    cap = capsys.readouterr()
+    assert "increment 4 (Y=2e-06 m): state out of range at iteration 7" in cap.out
+    assert "left the pair search's range" in cap.out
+    s = fio.read_summary(out)
+    assert s["status"] == "stopped" and s["failed_increment"] == 4
+    assert "state out of range" in s["message"]
+    assert fio.read_curve(out / "curve.csv")["index"].tolist() == [0, 1, 2, 3, 4]
+    ck = fio.read_checkpoint(out)                     # the failed state is not saved
+    assert ck.index == 3 and ck.meta["stopped_at"] == 4
+    assert ck.curve["index"].tolist() == [0, 1, 2, 3]
+    monkeypatch.setitem(sliding.SOLVERS, "fire", sliding.SOLVERS["fire"].__wrapped__)
+    assert run("run", "--resume", out, "-q") == 0     # retries increment 4
+    assert (out / "curve.csv").read_bytes() == (full / "curve.csv").read_bytes()
 
 
 def test_on_fail_continue_marks_the_increment_everywhere_and_goes_on(
