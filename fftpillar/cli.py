@@ -71,6 +71,7 @@ import numpy as np
 from . import config
 from . import io as fio
 from . import sliding
+from . import runner
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
 
@@ -205,15 +206,145 @@ def _clear_outdir(outdir: Path) -> None:
             shutil.rmtree(outdir / sub)
 
 
-def _prepare_outdir(outdir: Path, force: bool) -> None:
+def _entries(outdir: Path) -> list:
+    """What a folder holds besides a run's lock file."""
+    return [p for p in outdir.iterdir() if p.name != fio.LOCK_FILE]
+
+
+def _check_outdir(outdir: Path, force: bool) -> None:
+    """Refuse an output folder that cannot be used, before anything is written."""
     if outdir.exists() and not outdir.is_dir():
         raise CLIError(f"{outdir}: exists and is not a folder")
-    if outdir.is_dir() and any(outdir.iterdir()):
-        if not force:
-            raise CLIError(f"{outdir}: output folder exists and is not empty; use "
-                           "--force to overwrite it or --resume to continue its run")
-        _clear_outdir(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
+    for parent in outdir.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise CLIError(f"{outdir}: cannot create the output folder ({parent} is "
+                               "not a folder)")
+            break
+    try:
+        busy = outdir.is_dir() and _entries(outdir)
+    except OSError as exc:
+        raise CLIError(f"{outdir}: cannot read the output folder ({exc.strerror})") from None
+    if busy and not force:
+        raise CLIError(f"{outdir}: output folder exists and is not empty; use "
+                       "--force to overwrite it or --resume to continue its run")
+
+
+def _open_outdir(outdir: Path, force: bool):
+    """Create (or clear, with ``force``) and lock an output folder.
+
+    Returns ``(lock, created)``: the held :class:`fftpillar.io.OutdirLock` and
+    whether the folder was made here.  The emptiness check is repeated under the
+    lock (another run may have written into it meanwhile).
+    """
+    _check_outdir(outdir, force)
+    created = not outdir.exists()
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CLIError(f"{outdir}: cannot create the output folder "
+                       f"({exc.strerror or exc})") from None
+    try:
+        lock = fio.OutdirLock(outdir).acquire()
+    except OSError as exc:
+        if created:
+            with contextlib.suppress(OSError):
+                outdir.rmdir()
+        raise CLIError(f"{outdir}: cannot write into the output folder "
+                       f"({exc.strerror or exc})") from None
+    try:
+        if _entries(outdir):
+            if not force:
+                raise CLIError(f"{outdir}: output folder exists and is not empty; use "
+                               "--force to overwrite it or --resume to continue its run")
+            _clear_outdir(outdir)
+    except BaseException:
+        lock.release()
+        raise
+    return lock, created
+
+
+def _prepare_outdir(outdir: Path, force: bool) -> None:
+    """Create (or clear) an output folder without holding a lock (sweeps)."""
+    lock, _ = _open_outdir(outdir, force)
+    lock.release()
+
+
+def _undo_outdir(outdir: Path, created: bool) -> None:
+    """After a run that failed before recording anything: leave nothing behind."""
+    if any((outdir / name).exists() for name in ("curve.csv", fio.CHECKPOINT)):
+        return
+    with contextlib.suppress(OSError):
+        (outdir / "run.toml").unlink()
+    with contextlib.suppress(OSError):
+        shutil.rmtree(outdir / fio.SNAPSHOT_DIR)
+    if created:
+        with contextlib.suppress(OSError):
+            outdir.rmdir()     # only if empty
+
+
+def _note(args, text: str) -> None:
+    if not args.quiet:
+        print(f"fftpillar run: note: {text}", file=sys.stderr)
+
+
+def _resume_spec(args, case, outdir: Path):
+    """(spec, run_bytes, checkpoint, warnings) of ``--resume OUTDIR`` (lock held)."""
+    try:
+        ck = fio.read_checkpoint(outdir)
+    except ValueError as exc:
+        raise CLIError(f"{exc}; nothing to resume (start the run again with "
+                       "--force)") from None
+    if case is None:
+        stored = outdir / "run.toml"
+        try:
+            run_bytes = stored.read_bytes()
+        except OSError:
+            raise CLIError(f"{stored}: missing; give the run file: fftpillar run "
+                           f"CASE.toml --resume {outdir}") from None
+        base = ck.meta.get("base_dir")
+        source = str(stored)
+    else:
+        run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    fp = config.fingerprint(run_bytes, spec.referenced_files())
+    stopped_at = ck.meta.get("stopped_at")
+    if fp != ck.meta.get("fingerprint"):
+        same_physics = (ck.meta.get("physics_fingerprint") is not None and
+                        config.physics_fingerprint(spec)
+                        == ck.meta.get("physics_fingerprint"))
+        if not (stopped_at is not None and same_physics):
+            only = (" (only [relaxation] may change, and only when resuming a run "
+                    "that stopped on a failed increment)" if same_physics else "")
+            raise CLIError(
+                f"{source}: differs from the run file {outdir} was started with "
+                f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run "
+                f"file or its quartic table changed){only}; refusing to resume -- "
+                "start a new run with -o NEWDIR, or overwrite with --force")
+        ck.meta["relaxation_changed_at"] = (
+            list(ck.meta.get("relaxation_changed_at", [])) + [int(stopped_at)])
+        _note(args, f"[relaxation] changed; the run stopped at increment {stopped_at} "
+                    f"resumes there with the new settings (increments up to {ck.index} "
+                    "keep the old ones)")
+    elif stopped_at is not None:
+        _note(args, f"the run stopped at increment {stopped_at}; retrying it unchanged "
+                    f"from the equilibrium of increment {ck.index} (change [relaxation], "
+                    "e.g. max_iter, to get past it)")
+    warnings = []
+    if ck.warning:
+        # shown even with --quiet: the run goes on from an older checkpoint
+        print(f"fftpillar run: warning: {ck.warning}", file=sys.stderr)
+        warnings.append(f"checkpoint: {ck.warning}")
+    return spec, run_bytes, ck, warnings
+
+
+def _run_session(args, spec, outdir, run_bytes, ck, plan, warnings) -> dict:
+    progress = Progress.auto(0, quiet=args.quiet)
+    flag = _StopFlag()
+    with _signal_handlers(flag):
+        return execute(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
+                       progress=progress, max_increments=args.max_increments,
+                       flag=flag, plan=plan, warnings=warnings)
 
 
 def cmd_run(args) -> int:
@@ -225,50 +356,24 @@ def cmd_run(args) -> int:
         if not outdir.is_dir():
             raise CLIError(f"{outdir}: no such output folder to resume")
         try:
-            ck = fio.read_checkpoint(outdir)
-        except ValueError as exc:
-            raise CLIError(f"{exc}; nothing to resume (start the run again with "
-                           "--force)") from None
-        if case is None:
-            stored = outdir / "run.toml"
-            try:
-                run_bytes = stored.read_bytes()
-            except OSError:
-                raise CLIError(f"{stored}: missing; give the run file: fftpillar run "
-                               f"CASE.toml --resume {outdir}") from None
-            base = ck.meta.get("base_dir")
-            source = str(stored)
-        else:
-            run_bytes, source, base = case
-        spec = config.loads(run_bytes, source=source, base_dir=base)
-        fp = config.fingerprint(run_bytes, spec.referenced_files())
-        stopped_at = ck.meta.get("stopped_at")
-        if fp != ck.meta.get("fingerprint"):
-            same_physics = (ck.meta.get("physics_fingerprint") is not None and
-                            config.physics_fingerprint(spec)
-                            == ck.meta.get("physics_fingerprint"))
-            if not (stopped_at is not None and same_physics):
-                only = (" (only [relaxation] may change, and only when resuming a run "
-                        "that stopped on a failed increment)" if same_physics else "")
-                raise CLIError(
-                    f"{source}: differs from the run file {outdir} was started with "
-                    f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run "
-                    f"file or its quartic table changed){only}; refusing to resume -- "
-                    "start a new run with -o NEWDIR, or overwrite with --force")
-            ck.meta["relaxation_changed_at"] = (
-                list(ck.meta.get("relaxation_changed_at", [])) + [int(stopped_at)])
-            if not args.quiet:
-                print(f"fftpillar run: note: [relaxation] changed; the run stopped at "
-                      f"increment {stopped_at} resumes there with the new settings "
-                      f"(increments up to {ck.index} keep the old ones)", file=sys.stderr)
-        elif stopped_at is not None and not args.quiet:
-            print(f"fftpillar run: note: the run stopped at increment {stopped_at}; "
-                  f"retrying it unchanged from the equilibrium of increment {ck.index} "
-                  "(change [relaxation], e.g. max_iter, to get past it)", file=sys.stderr)
-        if ck.warning and not args.quiet:
-            print(f"fftpillar run: warning: {ck.warning}", file=sys.stderr)
-        if case is not None:
-            fio.write_bytes(outdir / "run.toml", run_bytes)
+            lock = fio.OutdirLock(outdir).acquire()
+        except OSError as exc:
+            raise CLIError(f"{outdir}: cannot write into the output folder "
+                           f"({exc.strerror or exc})") from None
+        try:
+            spec, run_bytes, ck, warnings = _resume_spec(args, case, outdir)
+            plan = runner.prepare(spec)
+            if runner.completed(ck, plan):
+                _note(args, f"the run in {outdir} is complete ({plan.planned} "
+                            "increments); nothing to resume, nothing written")
+                return 0
+            plan.build()
+            if case is not None:
+                fio.write_bytes(outdir / "run.toml", run_bytes)
+            summary, code = _run_session(args, spec, outdir, run_bytes, ck, plan,
+                                         warnings)
+        finally:
+            lock.release()
     else:
         if case is None:
             raise CLIError("give a run file, --example NAME, or --resume OUTDIR")
@@ -276,15 +381,23 @@ def cmd_run(args) -> int:
         spec = config.loads(run_bytes, source=source, base_dir=base)
         name = args.example if args.example else Path(args.case).stem
         outdir = Path(args.output) if args.output else _default_outdir(name)
-        _prepare_outdir(outdir, args.force)
-        fio.write_bytes(outdir / "run.toml", run_bytes)
-        ck = None
-    progress = Progress.auto(0, quiet=args.quiet)
-    flag = _StopFlag()
-    with _signal_handlers(flag):
-        summary, code = execute(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
-                                progress=progress, max_increments=args.max_increments,
-                                flag=flag)
+        _check_outdir(outdir, args.force)
+        # the whole run is checked, and its model built, before anything is written
+        if not args.quiet:
+            print(f"building the model ({spec.substrate.mode} mode)", file=sys.stderr,
+                  flush=True)
+        plan = runner.prepare(spec, build=True)
+        lock, created = _open_outdir(outdir, args.force)
+        try:
+            fio.write_bytes(outdir / "run.toml", run_bytes)
+            summary, code = _run_session(args, spec, outdir, run_bytes, None, plan, [])
+        except BaseException:
+            _undo_outdir(outdir, False)
+            raise
+        finally:
+            lock.release()
+            if created and not any(outdir.iterdir()):
+                outdir.rmdir()
     if not args.quiet:
         curve_file = outdir / "curve.csv"
         if curve_file.exists():
@@ -815,9 +928,26 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except (RunError, ValueError) as exc:
-        print(f"fftpillar {args.command}: error: {' '.join(str(exc).split())}",
-              file=sys.stderr)
-        return 1
+        return _error(args, str(exc))
+    except OSError as exc:          # read-only or full disk, a folder that vanished...
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _error(args, f"{where}{exc.strerror or exc}")
+    except MemoryError:
+        return _error(args, "out of memory (the estimate before the run was too low; "
+                            f"set {resources_env()} to the memory this machine can give)")
+    except KeyboardInterrupt:
+        print(f"fftpillar {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _error(args, text: str) -> int:
+    print(f"fftpillar {args.command}: error: {' '.join(text.split())}", file=sys.stderr)
+    return 1
+
+
+def resources_env() -> str:
+    from .resources import MEMORY_ENV
+    return MEMORY_ENV
 
 
 if __name__ == "__main__":  # pragma: no cover

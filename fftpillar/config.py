@@ -31,7 +31,29 @@ writes a half-space as ``thickness = inf``.
 
 Errors are one line, ``ValueError("<file>: [table] key: ...")``: unknown keys,
 wrong types, missing required tables or keys, and values rejected by the
-library's own validation (re-raised with the file and table prepended).
+library's own validation (re-raised with the file and table prepended).  Numbers
+must be TOML numbers (``"0.4"`` and ``true`` are refused); a UTF-8 byte-order
+mark at the start of the file is ignored.
+
+Files named in a run file
+-------------------------
+A run file may only make fftpillar *read* files, and only inside its own
+folder: a path (the quartic ``table`` CSV) is resolved against the run file's
+folder, and one that leads outside it (an absolute path elsewhere, ``..``, a
+symbolic link out of it) is refused.  Error messages about such a file give
+line numbers, never its content.  ``[substrate] options`` may not set
+``wisdom_file`` or ``cache_dir`` in a run file: both are files fftpillar
+*writes*; they are machine settings, chosen by ``$FFTPILLAR_CACHE`` (the
+library's :class:`~fftpillar.fftsubstrate.FFTSubstrate` still takes them as
+arguments).  So every file a run writes is in its output folder or the cache.
+
+Checks before anything is built
+-------------------------------
+:meth:`RunSpec.sizes` gives the site counts and FFT grids of both layers from
+the ``[geometry]`` table alone (no lattice array), so that
+:meth:`RunSpec.memory_estimate` and :meth:`RunSpec.check_memory` can refuse a run
+too large for the machine before any of it is built.  :meth:`RunSpec.warnings`
+lists suspicious but valid values (an angle that looks like radians).
 
 Also here: the built-in examples (:func:`example_names`, :func:`example_path`),
 a small TOML writer for the data this module reads (:func:`dumps`), and the cache
@@ -43,6 +65,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
+import inspect
 import math
 import os
 import tomllib
@@ -54,7 +77,7 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
-from .lattice import Interface
+from .lattice import Interface, find_supercell
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
@@ -166,6 +189,72 @@ class Geometry:
                 if getattr(self, name) is None:
                     raise ValueError(f"{name}: missing; required with kind = 'open' "
                                      "(two positive integers [n1, n2])")
+                shape = getattr(self, name)
+                if not all(_is_int(n) and n >= 1 for n in shape):
+                    raise ValueError(f"{name}: got {list(shape)!r}; expected two positive "
+                                     "integers [n1, n2] (sites of the patch)")
+        for name in ("spacing", "radius", "height"):
+            _positive(name, getattr(self, name), " m")
+        if self.theta_deg is not None and not (_is_number(self.theta_deg)
+                                               and math.isfinite(self.theta_deg)):
+            raise ValueError(f"theta_deg: got {self.theta_deg!r}; expected a finite "
+                             "angle in degrees")
+        if self.lam is not None:
+            _positive("lam", self.lam, "")
+        for name in ("offset", "direction"):
+            v = getattr(self, name)
+            if v is not None and not all(_is_number(x) and math.isfinite(x) for x in v):
+                raise ValueError(f"{name}: got {list(v)!r}; expected two finite numbers")
+        for name in ("max_sites", "repeat"):
+            v = getattr(self, name)
+            if v is not None and not (_is_int(v) and v >= 1):
+                raise ValueError(f"{name}: got {v!r}; expected a positive integer")
+        if self.tol is not None:
+            _positive("tol", self.tol, "")
+        spacings = [("bottom", self.spacing)]
+        if self.kind == "open":
+            spacings.append(("top", self.spacing * (1.0 if self.lam is None else self.lam)))
+        for which, a in spacings:
+            if not self.radius < a / 2:
+                raise ValueError(f"radius: got {self.radius!r} m with a {which} spacing "
+                                 f"of {a!r} m; expected R < a/2 (pillars of one lattice "
+                                 "must not overlap)")
+
+    def sizes(self) -> tuple:
+        """Site counts and FFT grids of both layers, without building them.
+
+        Returns
+        -------
+        top, bottom : (int, (int, int))
+            ``(n_sites, grid_shape)`` of each layer: an open patch's index box, or
+            the Smith-normal-form grid ``(d1, d2)`` of a periodic cell (``d1`` the
+            gcd of the cell matrix's entries, ``d1 d2`` its determinant, the sites
+            per cell).  Exact Python integers however large.  A periodic cell is
+            found by :func:`fftpillar.lattice.find_supercell` (integer search only).
+        """
+        if self.kind == "open":
+            t, b = (tuple(int(n) for n in s) for s in (self.top_shape, self.bottom_shape))
+            return (t[0] * t[1], t), (b[0] * b[1], b)
+        if self.supercell is None:
+            extra = {name: getattr(self, name) for name in ("max_sites", "tol", "repeat")
+                     if getattr(self, name) is not None}
+            sc = find_supercell(0.0 if self.theta is None else self.theta,
+                                1.0 if self.lam is None else self.lam, **extra)
+            cells = (sc.w_top, sc.w_bottom)
+        else:
+            r = 1 if self.repeat is None else int(self.repeat)
+            wb, wt = self.supercell
+            cells = ((r * wt[0], r * wt[1]), (r * wb[0], r * wb[1]))
+        out = []
+        for p, q in cells:
+            p, q = int(p), int(q)
+            det = p * p + q * q
+            if det == 0:
+                raise ValueError(f"supercell: got {[list(w) for w in self.supercell]!r};"
+                                 " expected non-zero Gaussian integers")
+            d1 = math.gcd(p, q)
+            out.append((det, (d1, det // d1)))
+        return tuple(out)
 
     @property
     def theta(self) -> float | None:
@@ -212,9 +301,13 @@ class Substrate:
         if self.mode not in SUBSTRATE_MODES:
             raise ValueError(f"mode: got {self.mode!r}; expected one of "
                              f"{sorted(SUBSTRATE_MODES)}")
+        if not isinstance(self.options, dict):
+            raise ValueError(f"options: got {self.options!r}; expected a table of options")
         if self.mode == "dense" and self.options:
             raise ValueError(f"options: {sorted(self.options)} apply to mode = 'fft' "
                              "only; got them with mode = 'dense'")
+        if self.mode == "fft":
+            _check_fft_options(self.options)
 
 
 @dataclass(frozen=True)
@@ -255,6 +348,79 @@ class Output:
         if self.steady_window is not None:
             return tuple(float(x) for x in self.steady_window)
         return (drive.start + 0.5 * drive.travel, drive.start + drive.travel)
+
+
+def _fft_option_names() -> list:
+    from .fftsubstrate import FFTSubstrate  # pyfftw: imported only for fft runs
+    params = inspect.signature(FFTSubstrate.__init__).parameters
+    return [n for n, p in params.items() if p.kind is p.KEYWORD_ONLY and n != "radius"]
+
+
+def _check_fft_options(options: dict) -> None:
+    """Names and types of FFT substrate options (their ranges need the geometry
+    and are checked by the substrate, which :func:`fftpillar.runner.prepare` builds
+    before anything is written)."""
+    names = _fft_option_names()
+    for key, v in options.items():
+        if key not in names:
+            raise ValueError(f"options: got {key!r}; expected FFT substrate options "
+                             f"{names}")
+        if v is None:
+            continue
+        if key in ("threads", "cg_maxiter"):
+            if not (_is_int(v) and v >= 1):
+                raise ValueError(f"options: {key}: got {v!r}; expected a positive integer")
+        elif key in ("k0_compliance", "eta", "cg_rtol"):
+            _positive(f"options: {key}", v, "")
+        elif key in ("planner_effort", "layout", "wisdom_file", "cache_dir"):
+            if not isinstance(v, (str, os.PathLike)):
+                raise ValueError(f"options: {key}: got {v!r}; expected a string")
+
+
+#: Options of a run file's ``[substrate]`` table that name files fftpillar
+#: writes; refused in run files (the cache is chosen by ``$FFTPILLAR_CACHE``).
+WRITTEN_FILE_OPTIONS = ("wisdom_file", "cache_dir")
+
+
+def _is_number(v) -> bool:
+    """A real number, not a bool (numpy scalars count)."""
+    return (isinstance(v, (int, float, np.integer, np.floating))
+            and not isinstance(v, (bool, np.bool_)))
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _positive(name, v, unit) -> None:
+    if not (_is_number(v) and math.isfinite(v) and v > 0):
+        raise ValueError(f"{name}: got {v!r}{unit}; expected a positive finite number")
+
+
+#: Range rules of solver options given in ``[relaxation] options`` (the solvers'
+#: other checks run in :func:`_check_solver_options`).
+_SOLVER_INT_OPTIONS = {"n_delay": 0, "memory": 1}
+
+
+def _check_solver_options(relaxation) -> None:
+    """Validate ``Relaxation.options`` by their types and one call of the solver
+    on a trivial problem (its own checks run before any iteration)."""
+    from .relax import SOLVERS
+    for key, v in relaxation.options.items():
+        if not _is_number(v):
+            raise ValueError(f"options: {key}: got {v!r}; expected a number")
+        if key in _SOLVER_INT_OPTIONS and not (_is_int(v) and v >= _SOLVER_INT_OPTIONS[key]):
+            raise ValueError(f"options: {key}: got {v!r}; expected an integer >= "
+                             f"{_SOLVER_INT_OPTIONS[key]}")
+        if not math.isfinite(v):
+            raise ValueError(f"options: {key}: got {v!r}; expected a finite number")
+    if not relaxation.options:
+        return
+    try:
+        SOLVERS[relaxation.solver](lambda x: np.zeros_like(x), np.zeros((1, 2)), step=1.0,
+                                   ftol=1.0, max_iter=0, **relaxation.options)
+    except (ValueError, TypeError, ZeroDivisionError) as exc:
+        raise ValueError(f"options: {_one_line(exc)}") from None
 
 
 #: TOML table name -> class whose fields are its keys (contact: chosen by ``law``).
@@ -299,18 +465,79 @@ class RunSpec:
     data: dict = field(default_factory=dict, repr=False)
 
     def interface(self) -> Interface:
-        """Build the geometry (errors name the file and ``[geometry]``)."""
+        """Build the geometry (errors name the file and ``[geometry]``).
+
+        Call :meth:`check_memory` first: building a patch too large for the
+        machine fails with a one-line error here, after trying to allocate it.
+        """
         try:
             return self.geometry.build()
         except ValueError as exc:
             raise ValueError(f"{self.source}: [geometry] {_one_line(exc)}") from None
+        except MemoryError:
+            (nt, _), (nb, _) = self.sizes()
+            raise ValueError(f"{self.source}: [geometry] memory: the lattices of {nt} + "
+                             f"{nb} sites do not fit in memory; use smaller patches or "
+                             "a smaller cell") from None
+
+    def sizes(self) -> tuple:
+        """``((n_top, grid_top), (n_bottom, grid_bottom))`` from the geometry table
+        alone (:meth:`Geometry.sizes`; errors name the file and ``[geometry]``)."""
+        try:
+            return self.geometry.sizes()
+        except ValueError as exc:
+            raise ValueError(f"{self.source}: [geometry] {_one_line(exc)}") from None
 
     def memory_estimate(self, interface: Interface | None = None) -> dict:
-        """Estimated peak memory of this run, bytes by part
-        (:func:`fftpillar.resources.estimate_run`)."""
-        iface = self.interface() if interface is None else interface
-        return machine.estimate_run(iface, mode=self.substrate.mode,
-                                      precondition=self.relaxation.precondition)
+        """Estimated peak memory of this run, bytes by part.
+
+        From the built ``interface`` (:func:`fftpillar.resources.estimate_run`) or,
+        without one, from the sizes alone (:meth:`sizes`,
+        :func:`fftpillar.resources.estimate_shapes`): the same numbers, before any
+        lattice array exists.
+        """
+        if interface is not None:
+            return machine.estimate_run(interface, mode=self.substrate.mode,
+                                          precondition=self.relaxation.precondition)
+        top, bottom = self.sizes()
+        return machine.estimate_shapes(top, bottom, periodic=self.geometry.kind == "periodic",
+                                         mode=self.substrate.mode,
+                                         precondition=self.relaxation.precondition)
+
+    def check_memory(self, estimate: dict | None = None) -> dict:
+        """Refuse (one-line ``ValueError`` naming the file) a run whose memory
+        estimate exceeds the memory available
+        (:func:`fftpillar.resources.check_memory`); returns the estimate.
+
+        Without ``estimate`` it is computed from the sizes alone, so nothing is built.
+        """
+        est = self.memory_estimate() if estimate is None else estimate
+        (nt, _), (nb, _) = self.sizes()
+        mode = self.substrate.mode
+        try:
+            machine.check_memory(
+                est["total"],
+                what=f"this run ({mode} mode, {nt} + {nb} sites)",
+                suggestion=("use [substrate] mode = 'fft' (memory linear in the sites) "
+                            "or smaller patches" if mode == "dense" else
+                            "use smaller patches or a smaller cell (geometry.max_sites)"))
+        except ValueError as exc:
+            raise ValueError(f"{self.source}: {_one_line(exc)}") from None
+        return est
+
+    def warnings(self) -> list:
+        """Messages about valid but suspicious values (an angle that looks like
+        radians, or one beyond +-90 degrees); the command line prints them and
+        records them in ``summary.json``."""
+        out = []
+        t = self.geometry.theta_deg
+        if t is not None and t != 0 and abs(t) <= math.pi / 4:
+            out.append(f"[geometry] theta_deg = {t!r} is in degrees; if it was meant in "
+                       f"radians that is {math.degrees(t):.6g} degrees")
+        elif t is not None and abs(t) > 90:
+            out.append(f"[geometry] theta_deg = {t!r} lies beyond +-90 degrees (square "
+                       f"lattices repeat every 90; is it in the right unit?)")
+        return out
 
     def model(self, interface: Interface | None = None):
         """Build the :class:`~fftpillar.model.Model` of this run.
@@ -320,19 +547,11 @@ class RunSpec:
         memory, are one-line ``ValueError`` naming the file.
         """
         from .model import Model
-        iface = self.interface() if interface is None else interface
-        est = self.memory_estimate(iface)
-        mode = self.substrate.mode
-        try:
-            machine.check_memory(
-                est["total"],
-                what=f"this run ({mode} mode, {iface.top.n_sites} + "
-                     f"{iface.bottom.n_sites} sites)",
-                suggestion=("use [substrate] mode = 'fft' (memory linear in the sites) "
-                            "or smaller patches" if mode == "dense" else
-                            "use smaller patches or a smaller cell (geometry.max_sites)"))
-        except ValueError as exc:
-            raise ValueError(f"{self.source}: {_one_line(exc)}") from None
+        if interface is None:
+            self.check_memory()              # before any lattice array is built
+            interface = self.interface()
+        iface = interface
+        self.check_memory(self.memory_estimate(iface))
         try:
             return Model(iface, self.law, self.material,
                          bottom_material=self.bottom_material, mode=self.substrate.mode,
@@ -393,6 +612,7 @@ def loads(text, *, source: str = "<string>", base_dir=None) -> RunSpec:
             text = text.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ValueError(f"{source}: not UTF-8 text ({exc})") from None
+    text = text.removeprefix("\ufeff")     # a byte-order mark some editors write
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -436,6 +656,15 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     relaxation = build("relaxation", Relaxation, data.get("relaxation", {}))
     drive = build("drive", Drive, data["drive"])
     substrate = build("substrate", Substrate, data.get("substrate", {}))
+    for key in WRITTEN_FILE_OPTIONS:
+        if key in substrate.options:
+            raise ValueError(f"{source}: [substrate] options: {key}: a run file may not "
+                             "name files fftpillar writes; the FFT cache and wisdom live "
+                             f"in ${CACHE_ENV} (see fftpillar info)")
+    try:
+        _check_solver_options(relaxation)
+    except ValueError as exc:
+        raise ValueError(f"{source}: [relaxation] {_one_line(exc)}") from None
     output = build("output", Output, data.get("output", {}))
     try:
         contact.check_law(law, contact.Pillars(radius=geometry.radius,
@@ -469,6 +698,7 @@ def _read_table(value, source, base_dir):
     where = f"{source}: [contact] table"
     if isinstance(value, str):
         path = _resolve(value, base_dir)
+        _check_inside(path, base_dir, where)
         try:
             text = path.read_text()
         except OSError as exc:
@@ -483,17 +713,32 @@ def _read_table(value, source, base_dir):
             except ValueError:
                 if not rows:  # a header line
                     continue
-                raise ValueError(f"{where}: {path.name} line {n}: got {line!r}; "
-                                 "expected 5 comma-separated numbers") from None
+                raise ValueError(f"{where}: {path.name} line {n}: expected 5 "
+                                 "comma-separated numbers") from None
         value = rows
     if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
         raise ValueError(f"{where}: got {_tname(value)}; expected an array of rows "
                          "[h_c_mm, p1, p2, p3, p4] or the path of a CSV file")
-    for r in value:
+    for k, r in enumerate(value):
         for x in r:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise ValueError(f"{where}: got entry {x!r}; expected numbers")
+                raise ValueError(f"{where}: row {k + 1}: got entry {_short(x)}; expected "
+                                 "numbers")
+        if len(r) != len(value[0]):
+            raise ValueError(f"{where}: row {k + 1} has {len(r)} entries but row 1 has "
+                             f"{len(value[0])}; expected rows [h_c_mm, p1, p2, p3, p4] of "
+                             "equal length")
     return np.array(value, dtype=float)
+
+
+def _check_inside(path: Path, base_dir, where: str) -> None:
+    """A run file reads files inside its own folder only (see the module notes)."""
+    base = Path("." if base_dir is None else base_dir).resolve()
+    target = Path(path).resolve()
+    if not target.is_relative_to(base):
+        raise ValueError(f"{where}: got a path outside the run file's folder; expected a "
+                         "file in that folder or below it (copy the table next to the "
+                         "run file)")
 
 
 def _resolve(path, base_dir) -> Path:

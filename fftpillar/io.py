@@ -35,6 +35,19 @@ Files of an output folder (written by ``fftpillar run``)
 ``snapshots/``
     Snapshot files of a run in progress (gathered into ``fields.npz``; removed
     when the run completes).
+``.fftpillar.lock``
+    The lock of the run writing into the folder (:class:`OutdirLock`): it holds
+    the writer's process id while the run lasts and is removed at its end.  A lock
+    file left by a killed process is not locked and is taken over.
+
+Locking
+-------
+One run at a time writes into an output folder: ``fftpillar run`` (and
+``sweep``) hold an exclusive lock on ``OUTDIR/.fftpillar.lock`` for the run's
+lifetime (``fcntl.flock`` on POSIX, ``msvcrt.locking`` on Windows); a second
+run into the same folder is refused with one line naming the holder's pid.
+The lock is an advisory OS lock, so it is released by the OS when its holder
+dies, whatever the signal.
 """
 
 from __future__ import annotations
@@ -55,7 +68,7 @@ __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_j
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
-           "OUTPUT_FILES", "SNAPSHOT_DIR"]
+           "OUTPUT_FILES", "SNAPSHOT_DIR", "LOCK_FILE", "OutdirLock", "OutdirLocked"]
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
                  "normal_stress", "n_contacts", "iterations", "residual", "converged")
@@ -69,6 +82,8 @@ SNAPSHOT_DIR = "snapshots"
 OUTPUT_FILES = ("run.toml", "curve.csv", "fields.npz", "summary.json", CHECKPOINT,
                 CHECKPOINT_PREV)
 _CHECKPOINT_FORMAT = 1
+#: Lock file of the run writing into an output folder (:class:`OutdirLock`).
+LOCK_FILE = ".fftpillar.lock"
 
 
 # ---------------------------------------------------------------- atomic writes
@@ -460,3 +475,92 @@ def read_fields(path) -> dict:
         out = {k: z[k] for k in z.files}
     out["metadata"] = json.loads(str(out["metadata"]))
     return out
+
+
+# ------------------------------------------------------------------------ lock
+class OutdirLocked(ValueError):
+    """Another process holds the lock of an output folder."""
+
+
+def _try_lock(fd) -> bool:
+    """Exclusive non-blocking lock of an open file; False when another holds it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        import msvcrt
+        try:
+            os.lseek(fd, 0, os.SEEK_SET)
+            msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+        except OSError:
+            return False
+        return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True
+
+
+class OutdirLock:
+    """An exclusive lock on an output folder, held while a run writes into it.
+
+    ``with OutdirLock(outdir):`` takes the lock (the folder must exist) and
+    releases it on exit; the lock file :data:`LOCK_FILE` holds the process id.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        The output folder.
+
+    Raises
+    ------
+    OutdirLocked
+        (a ``ValueError``) when another process holds the lock; the message names
+        the folder and the holder's pid.
+    """
+
+    def __init__(self, outdir):
+        self.outdir = Path(outdir)
+        self.path = self.outdir / LOCK_FILE
+        self._fd = None
+
+    def acquire(self) -> "OutdirLock":
+        """Take the lock (see the class); returns ``self``."""
+        for _ in range(100):
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            if not _try_lock(fd):
+                with contextlib.suppress(OSError):
+                    holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
+                os.close(fd)
+                who = f" (pid {holder})" if holder else ""
+                raise OutdirLocked(f"{self.outdir}: another fftpillar run{who} is "
+                                   "writing into this folder; wait for it to end or "
+                                   "use another -o OUTDIR")
+            # the previous holder may have removed the file between our open and
+            # lock: then we hold a lock on a deleted file; retry on the new one
+            try:
+                same = os.path.samestat(os.fstat(fd), os.stat(self.path))
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                self._fd = fd
+                return self
+            os.close(fd)
+        raise OutdirLocked(f"{self.outdir}: could not take the lock {self.path}")  # pragma: no cover
+
+    def release(self) -> None:
+        """Remove the lock file and release the lock."""
+        if self._fd is None:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)
+        os.close(self._fd)
+        self._fd = None
+
+    def __enter__(self):
+        return self.acquire()
+
+    def __exit__(self, *exc):
+        self.release()

@@ -52,7 +52,7 @@ import re
 
 __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
            "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
-           "solver_bytes", "estimate_run", "concurrent_runs", "format_bytes",
+           "solver_bytes", "estimate_run", "estimate_shapes", "concurrent_runs", "format_bytes",
            "blas_threads"]
 
 #: Environment variable that sets the memory available to fftpillar (or "off").
@@ -98,7 +98,10 @@ def _parse_size(text: str) -> int | None:
                      text)
     if m is None:
         return None
-    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+    size = float(m.group(1)) * _UNITS[m.group(2).upper()]
+    if not math.isfinite(size):          # e.g. 1e400: not a size
+        return None
+    return int(size)
 
 
 def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
@@ -118,8 +121,8 @@ def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
             return None
         size = _parse_size(env)
         if size is None:
-            raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a size in bytes with "
-                             "an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
+            raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a finite size in bytes "
+                             "with an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
         return size
     try:
         with open(meminfo) as f:
@@ -235,21 +238,58 @@ def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
     dict
         ``{"top": ..., "bottom": ..., "solver": ..., "total": ...}`` in bytes.
     """
+    return estimate_shapes((interface.top.n_sites, interface.top.grid_shape),
+                           (interface.bottom.n_sites, interface.bottom.grid_shape),
+                           periodic=interface.periodic, mode=mode,
+                           precondition=precondition)
+
+
+def _padded_shape(grid_shape) -> tuple:
+    """The open FFT grid of a patch; 2 N per axis (a lower bound) beyond FFT sizes."""
+    from .fftsubstrate import open_padded_shape
+    try:
+        return open_padded_shape(grid_shape)
+    except ValueError:               # too large for any FFT: refused by the size alone
+        return tuple(2 * int(n) for n in grid_shape)
+
+
+def estimate_shapes(top, bottom, *, periodic: bool, mode: str,
+                    precondition: str = "pair") -> dict:
+    """Estimated peak memory of a whole run from its sizes alone, bytes, by part.
+
+    The same numbers as :func:`estimate_run`, from the site counts and grid
+    shapes only, so that a run can be refused before any lattice array is built
+    (:meth:`fftpillar.config.RunSpec.memory_estimate`).
+
+    Parameters
+    ----------
+    top, bottom : (int, (int, int))
+        ``(n_sites, grid_shape)`` of each layer (``grid_shape``: the patch's index
+        box, or the Smith-normal-form grid of a periodic cell).
+    periodic : bool
+    mode : {"dense", "fft"}
+    precondition : {"pair", "none"}
+
+    Returns
+    -------
+    dict
+        ``{"top": ..., "bottom": ..., "solver": ..., "total": ...}`` in bytes
+        (Python integers: exact however large).
+    """
     out = {}
-    for name, layer in (("top", interface.top), ("bottom", interface.bottom)):
+    for name, (n_sites, grid_shape) in (("top", top), ("bottom", bottom)):
         if mode == "dense":
-            need = dense_substrate_bytes(layer.n_sites)
+            need = dense_substrate_bytes(n_sites)
             if precondition == "pair":
-                need += dense_eigen_bytes(layer.n_sites)
+                need += dense_eigen_bytes(n_sites)
         else:
-            if layer.periodic:
-                shape = layer.grid_shape
+            if periodic:
+                shape = tuple(int(g) for g in grid_shape)
             else:
-                from .fftsubstrate import open_padded_shape
-                shape = open_padded_shape(layer.grid_shape)
+                shape = _padded_shape(grid_shape)
             need = fft_substrate_bytes(shape)
         out[name] = int(need)
-    out["solver"] = solver_bytes(interface.top.n_sites, interface.bottom.n_sites)
+    out["solver"] = solver_bytes(top[0], bottom[0])
     out["total"] = out["top"] + out["bottom"] + out["solver"]
     return out
 

@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 import warnings
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
@@ -38,7 +39,7 @@ from . import io as fio
 from . import lattice
 from . import sliding
 
-__all__ = ["RunError", "execute", "summarise", "failure_message", "versions",
+__all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise", "failure_message", "versions",
            "run_sweep_case", "steady_means", "STOP_REASONS"]
 
 
@@ -163,6 +164,8 @@ class _Recorder:
                 self.checkpoint()
         if self.progress is not None:
             self.progress(inc)
+        if inc.stop is not None:
+            return  # islide ends the run here: a failure outranks a stop on request
         if self.flag is not None and self.flag.signum is not None:
             raise _Stop(f"interrupted by {signal.Signals(self.flag.signum).name}",
                         self.flag.signum)
@@ -296,19 +299,104 @@ def summarise(spec, iface, curve, *, status, message, planned, timings, extra=No
     return out
 
 
+@dataclass
+class Plan:
+    """A run checked and ready to build: everything :func:`prepare` found.
+
+    Attributes
+    ----------
+    spec : config.RunSpec
+    interface : fftpillar.lattice.Interface
+    drive_values : ndarray, shape (n_increments,)
+        Y of every increment, m.
+    warnings : list of str
+        Suspicious values (:meth:`config.RunSpec.warnings`) and travel warnings
+        (:func:`fftpillar.lattice.check_travel`).
+    memory : dict
+        The memory estimate, bytes by part.
+    started : float
+        ``time.perf_counter()`` when the preparation started (build timings).
+    model : fftpillar.model.Model or None
+        Set by :meth:`build`.
+    """
+
+    spec: object
+    interface: object
+    drive_values: np.ndarray
+    warnings: list
+    memory: dict
+    started: float
+    model: object = None
+
+    @property
+    def planned(self) -> int:
+        """Number of increments of the whole run."""
+        return len(self.drive_values)
+
+    def build(self):
+        """Build (once) and return the model; errors are one-line ``ValueError``."""
+        if self.model is None:
+            self.model = self.spec.model(self.interface)
+        return self.model
+
+
+def prepare(spec, *, build: bool = False) -> Plan:
+    """Check a whole run before anything is written: sizes, memory, geometry, drive.
+
+    In this order: the memory estimate from the sizes alone
+    (:meth:`config.RunSpec.check_memory`; nothing is built yet), the geometry
+    (:meth:`config.RunSpec.interface`), the drive values, the warnings; with
+    ``build`` also the model (the substrates check their options then).  Every
+    error is a one-line ``ValueError`` naming the file and table.
+
+    Parameters
+    ----------
+    spec : config.RunSpec
+    build : bool, optional
+        Also build the model (:meth:`Plan.build`).
+
+    Returns
+    -------
+    Plan
+    """
+    t0 = time.perf_counter()
+    spec.check_memory()
+    iface = spec.interface()
+    try:
+        drive_values = spec.drive.values(iface.bottom.spacing)
+    except ValueError as exc:
+        raise ValueError(f"{spec.source}: [drive] {' '.join(str(exc).split())}") from None
+    memory = spec.check_memory(spec.memory_estimate(iface))
+    plan = Plan(spec, iface, drive_values,
+                spec.warnings() + _travel_warnings(iface, drive_values), memory, t0)
+    if build:
+        plan.build()
+    return plan
+
+
+def completed(checkpoint, plan: Plan) -> bool:
+    """True when ``checkpoint`` holds the last increment of a run that did not stop
+    on a failure (a resume has nothing to do)."""
+    return (checkpoint is not None and checkpoint.meta.get("stopped_at") is None
+            and checkpoint.index + 1 >= plan.planned)
+
+
 def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None) -> tuple[dict, int]:
+            max_increments=None, flag=None, plan: Plan | None = None,
+            warnings=()) -> tuple[dict, int]:
     """Run (or resume) one case into an output folder.
 
     Parameters
     ----------
     spec : config.RunSpec
     outdir : Path
-        Existing output folder (``run.toml`` already written).
+        Existing output folder (``run.toml`` already written; the caller holds its
+        lock, :class:`fftpillar.io.OutdirLock`).
     run_bytes : bytes
         The run file's bytes (for the fingerprint stored in checkpoints).
     checkpoint : io.Checkpoint, optional
-        Resume from it.
+        Resume from it.  A resume of a completed run (:func:`completed`) writes
+        nothing and returns the stored summary.
     progress : object, optional
         Progress reporter (:class:`fftpillar.cli.Progress`): ``note(text)``,
         ``start(total, initial)``, called with each increment, ``close()``.
@@ -316,6 +404,10 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Stop (resumably) after this many new increments.
     flag : _StopFlag, optional
         Set by signal handlers.
+    plan : Plan, optional
+        From :func:`prepare` (default: prepared here).
+    warnings : sequence of str, optional
+        More warnings for ``summary.json`` (e.g. a checkpoint fallback).
 
     Returns
     -------
@@ -324,20 +416,20 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Exit status: 0 done (or stopped on request), 3 the solver stopped the
         run, 128 + signal number when interrupted.
     """
-    t_start = time.perf_counter()
+    if plan is None:
+        plan = prepare(spec)
+    t_start = plan.started
     fp = config.fingerprint(run_bytes, spec.referenced_files())
+    if completed(checkpoint, plan):
+        return fio.read_summary(outdir), 0
+    iface, planned = plan.interface, plan.planned
     if progress is not None:
-        progress.note(f"building the model ({spec.substrate.mode} mode)")
-    iface = spec.interface()
-    drive_values = spec.drive.values(iface.bottom.spacing)
-    travel = _travel_warnings(iface, drive_values)
-    for text in travel:
-        if progress is not None:
+        if plan.model is None:
+            progress.note(f"building the model ({spec.substrate.mode} mode)")
+        for text in plan.warnings:
             progress.note(f"warning: {text}")
-    memory = spec.memory_estimate(iface)
-    model = spec.model(iface)
+    model = plan.build()
     t_built = time.perf_counter()
-    planned = len(drive_values)
     meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
             "source": spec.source,
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
@@ -377,13 +469,13 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             sliding.collect(sliding.islide(model, spec.drive, spec.relaxation, state=state),
                             snapshot_every=0, callback=rec)
         n = len(rec.curve["index"])
-        if n < planned:
+        if rec.failed is not None:       # also when the last increment failed
             status, code = "stopped", 3
-            if rec.failed is not None:
-                why = STOP_REASONS.get(rec.failed.stop, rec.failed.stop)
-                message = f"{failure_message(rec.failed, model.n_top)} ({why})"
-            else:  # islide returned early without flagging a stop
-                message = rec.curve["messages"][-1] if n else "no increment"
+            why = STOP_REASONS.get(rec.failed.stop, rec.failed.stop)
+            message = f"{failure_message(rec.failed, model.n_top)} ({why})"
+        elif n < planned:  # islide returned early without flagging a stop
+            status, code = "stopped", 3
+            message = rec.curve["messages"][-1] if n else "no increment"
     except _Stop as stop:
         status, message = "incomplete", str(stop)
         code = 0 if stop.signum is None else 128 + stop.signum
@@ -401,17 +493,20 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     rec.last_checkpoint = None if rec.new else rec.last_checkpoint
     if rec.new:
         rec.checkpoint()
-    # fields: snapshots written so far, plus the last increment
+    # fields: the snapshots of the stored increments, plus the last increment (kept
+    # in memory only: a file in snapshots/ would make a resumed run's fields.npz
+    # hold one snapshot more than an uninterrupted run's)
     last_index = rec.curve["index"][-1] if rec.curve["index"] else None
+    snaps = fio.read_snapshots(outdir, upto=last_index)
     if rec.last is not None:
         inc = rec.last
-        fio.write_snapshot(outdir, inc.index, inc.drive, inc.state.u, inc.state.v,
-                           inc.relative_shear)
-    snaps = fio.read_snapshots(outdir, upto=last_index)
+        snaps[inc.index] = {"drive": inc.drive, "u": inc.state.u, "v": inc.state.v,
+                            "relative_shear": inc.relative_shear}
     extra = {"source": spec.source, "fingerprint": fp,
              "resumed_from": None if checkpoint is None else checkpoint.index,
              "failed_increment": None if rec.failed is None else int(rec.failed.index),
-             "warnings": travel, "memory_estimate_bytes": memory}
+             "warnings": list(plan.warnings) + list(warnings),
+             "memory_estimate_bytes": plan.memory}
     if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
         extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
     summary = summarise(spec, iface, rec.curve, status=status, message=message,
@@ -434,24 +529,24 @@ def run_sweep_case(text: str, base_dir: str | None) -> dict:
     Returns ``{"curve": {...}, "summary": {...}}`` with plain Python types.
     """
     spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
-    t0 = time.perf_counter()
-    iface = spec.interface()
-    travel = _travel_warnings(iface, spec.drive.values(iface.bottom.spacing))
-    model = spec.model(iface)
+    plan = prepare(spec)
+    t0 = plan.started
+    model = plan.build()
+    iface, planned = plan.interface, plan.planned
     t1 = time.perf_counter()
     rec = _Recorder(spec, model)
     sliding.collect(sliding.islide(model, spec.drive, spec.relaxation), callback=rec)
     t2 = time.perf_counter()
-    planned = len(spec.drive.values(iface.bottom.spacing))
     n = len(rec.curve["index"])
+    ok = n == planned and rec.failed is None
     curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
              for k, v in rec.curve.items()}
-    summary = summarise(spec, iface, curve, status="complete" if n == planned else "stopped",
-                        message="" if n == planned else curve["messages"][-1],
+    summary = summarise(spec, iface, curve, status="complete" if ok else "stopped",
+                        message="" if ok else curve["messages"][-1],
                         planned=planned,
                         timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
                                  "wall_seconds": t2 - t0, "sessions": 1},
-                        extra={"warnings": travel,
+                        extra={"warnings": plan.warnings,
                                "failed_increment": None if rec.failed is None
                                else int(rec.failed.index)})
     if rec.failed is not None:

@@ -209,11 +209,11 @@ def test_fft_mode_gets_the_kernel_cache_and_wisdom_by_default(tmp_path, monkeypa
     spec = config.load(config.example_path("paper-theta5"))
     assert spec.substrate_options()["cache_dir"] == str(tmp_path / "kernels")
     assert spec.substrate_options()["wisdom_file"] == str(tmp_path / "wisdom.json")
-    text = TINY + ('[substrate]\nmode = "fft"\noptions = {threads = 1, cache_dir = "x", '
-                   'wisdom_file = "w.json"}\n')
-    spec = config.loads(text)
-    assert spec.substrate_options() == {"threads": 1, "cache_dir": "x",
-                                        "wisdom_file": "w.json"}
+    # a run file may not name files fftpillar writes (issue 15 item 2): refused
+    for key in ("cache_dir", "wisdom_file"):
+        text = TINY + f'[substrate]\nmode = "fft"\noptions = {{threads = 1, {key} = "x"}}\n'
+        with pytest.raises(ValueError, match=f"options: {key}: a run file may not"):
+            config.loads(text)
     monkeypatch.setenv(config.CACHE_ENV, "off")            # caching off: neither
     assert config.loads(TINY + '[substrate]\nmode = "fft"\n').substrate_options() == {}
     with pytest.raises(ValueError, match="options"):
