@@ -234,11 +234,12 @@ def _open_outdir(outdir: Path, force: bool):
     """Create (or clear, with ``force``) and lock an output folder.
 
     Returns ``(lock, created)``: the held :class:`fftpillar.io.OutdirLock` and
-    whether the folder was made here.  The emptiness check is repeated under the
-    lock (another run may have written into it meanwhile).
+    the folders made here (the output folder and missing parents, innermost
+    first).  The emptiness check is repeated under the lock (another run may have
+    written into it meanwhile).
     """
     _check_outdir(outdir, force)
-    created = not outdir.exists()
+    created = [d for d in (outdir, *outdir.parents) if not d.exists()]
     try:
         outdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -247,9 +248,7 @@ def _open_outdir(outdir: Path, force: bool):
     try:
         lock = fio.OutdirLock(outdir).acquire()
     except OSError as exc:
-        if created:
-            with contextlib.suppress(OSError):
-                outdir.rmdir()
+        _remove_empty(created)
         raise CLIError(f"{outdir}: cannot write into the output folder "
                        f"({exc.strerror or exc})") from None
     try:
@@ -270,17 +269,23 @@ def _prepare_outdir(outdir: Path, force: bool) -> None:
     lock.release()
 
 
-def _undo_outdir(outdir: Path, created: bool) -> None:
-    """After a run that failed before recording anything: leave nothing behind."""
+def _remove_empty(folders) -> None:
+    """Remove the folders made for a run that left nothing in them."""
+    for d in folders:
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _undo_outdir(outdir: Path) -> None:
+    """After a run that failed before recording anything: remove what it wrote."""
     if any((outdir / name).exists() for name in ("curve.csv", fio.CHECKPOINT)):
         return
     with contextlib.suppress(OSError):
         (outdir / "run.toml").unlink()
     with contextlib.suppress(OSError):
         shutil.rmtree(outdir / fio.SNAPSHOT_DIR)
-    if created:
-        with contextlib.suppress(OSError):
-            outdir.rmdir()     # only if empty
 
 
 def _note(args, text: str) -> None:
@@ -381,23 +386,25 @@ def cmd_run(args) -> int:
         spec = config.loads(run_bytes, source=source, base_dir=base)
         name = args.example if args.example else Path(args.case).stem
         outdir = Path(args.output) if args.output else _default_outdir(name)
+        # the whole run is checked before anything is written, and its model is
+        # built before run.toml is; a failure before the first increment is
+        # recorded leaves nothing behind (a folder made here is removed)
         _check_outdir(outdir, args.force)
-        # the whole run is checked, and its model built, before anything is written
-        if not args.quiet:
-            print(f"building the model ({spec.substrate.mode} mode)", file=sys.stderr,
-                  flush=True)
-        plan = runner.prepare(spec, build=True)
+        plan = runner.prepare(spec)
         lock, created = _open_outdir(outdir, args.force)
         try:
+            if not args.quiet:
+                print(f"building the model ({spec.substrate.mode} mode)",
+                      file=sys.stderr, flush=True)
+            plan.build()
             fio.write_bytes(outdir / "run.toml", run_bytes)
             summary, code = _run_session(args, spec, outdir, run_bytes, None, plan, [])
         except BaseException:
-            _undo_outdir(outdir, False)
+            _undo_outdir(outdir)
             raise
         finally:
             lock.release()
-            if created and not any(outdir.iterdir()):
-                outdir.rmdir()
+            _remove_empty(created)
     if not args.quiet:
         curve_file = outdir / "curve.csv"
         if curve_file.exists():

@@ -69,6 +69,7 @@ import inspect
 import math
 import os
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -77,7 +78,7 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
-from .lattice import Interface, find_supercell
+from .lattice import AngleWarning, Interface, find_supercell
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
@@ -262,7 +263,16 @@ class Geometry:
         return None if self.theta_deg is None else math.radians(self.theta_deg)
 
     def build(self) -> Interface:
-        """The :class:`~fftpillar.lattice.Interface` of this table."""
+        """The :class:`~fftpillar.lattice.Interface` of this table.
+
+        ``theta_deg`` is in degrees by its name, so the library's warning about a
+        large angle in radians is not issued here (see :meth:`RunSpec.warnings`).
+        """
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AngleWarning)
+            return self._build()
+
+    def _build(self) -> Interface:
         common = dict(radius=self.radius, height=self.height, direction=self.direction,
                       offset=self.offset)
         if self.kind == "open":

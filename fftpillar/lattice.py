@@ -64,7 +64,14 @@ def rotation(theta: float) -> np.ndarray:
 
 
 def _check_finite(name, value):
-    arr = np.asarray(value, dtype=float)
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ValueError(f"{name}: got {value!r}; expected finite numbers")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: got {value!r}; expected finite numbers") from None
+    if arr.dtype == bool:  # pragma: no cover - dtype=float above converts
+        raise ValueError(f"{name}: got {value!r}; expected finite numbers")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: got {value!r}; expected finite values")
     return arr
@@ -975,7 +982,9 @@ class Interface:
         direction = _unit("direction", direction)
         bottom = Layer.patch(bottom_shape, spacing, 0.0, mask=bottom_mask)
         top = Layer.patch(top_shape, lam * spacing, theta, center=offset, mask=top_mask)
-        return cls(top=top, bottom=bottom, radius=float(radius), height=float(height),
+        _warn_angle(theta)
+        return cls(top=top, bottom=bottom, radius=_check_positive("radius", radius),
+                   height=_check_positive("height", height),
                    direction=direction, theta=float(theta), lam=lam, offset=offset)
 
     def _periodic(cls, spacing: float, *, radius: float, height: float,
@@ -1026,6 +1035,8 @@ class Interface:
         """
         spacing = _check_positive("spacing", spacing)
         repeat = _check_int("repeat", repeat, 1)
+        if theta is not None:
+            _warn_angle(float(_check_finite("theta", theta)))
         if supercell is None:
             sc = find_supercell(0.0 if theta is None else theta,
                                 1.0 if lam is None else lam,
@@ -1091,6 +1102,18 @@ def _unit(name, vector):
     if norm == 0.0:
         raise ValueError(f"{name}: got {vector!r}; expected a non-zero vector")
     return v / norm
+
+
+class AngleWarning(UserWarning):
+    """An angle in radians larger than pi/4: perhaps degrees given as radians."""
+
+
+def _warn_angle(theta) -> None:
+    """Square lattices repeat every 90 degrees: |theta| > pi/4 rad is unusual."""
+    theta = float(theta)
+    if abs(theta) > math.pi / 4:
+        warnings.warn(f"theta: got {theta!r} rad = {math.degrees(theta):.6g} degrees; "
+                      "theta is in radians (is it degrees?)", AngleWarning, stacklevel=3)
 
 
 # ------------------------------------------------------------ travel check

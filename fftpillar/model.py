@@ -125,6 +125,14 @@ class Model:
                  bottom_material: Material | None = None,
                  pillar_material: Material | None = None, mode: str = "dense",
                  substrate_options: dict | None = None):
+        if not isinstance(interface, Interface):
+            raise ValueError(f"interface: got {type(interface).__name__}; expected an "
+                             "Interface (Interface.open or Interface.periodic)")
+        for name, m in (("material", material), ("bottom_material", bottom_material),
+                        ("pillar_material", pillar_material)):
+            if m is not None and not isinstance(m, Material):
+                raise ValueError(f"{name}: got {type(m).__name__} {str(m)[:40]!r}; "
+                                 "expected a Material")
         self.interface = interface
         self.law = law
         self.material = material

@@ -353,6 +353,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         state out of range, or a failed increment with ``on_fail="stop"``, the
         failed increment is yielded (flagged) and the generator returns.
     """
+    _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
     solver = SOLVERS[relaxation.solver]
@@ -418,6 +419,13 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                         state=state, relative_shear=rel, stop=stop)
         if stop is not None:
             return
+
+
+def _check_types(drive, relaxation) -> None:
+    for name, value, cls in (("drive", drive, Drive), ("relaxation", relaxation, Relaxation)):
+        if not isinstance(value, cls):
+            raise ValueError(f"{name}: got {type(value).__name__}; expected a "
+                             f"{cls.__name__} (e.g. {cls.__name__}(**{name}) for a dict)")
 
 
 def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
@@ -513,6 +521,7 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    _check_types(drive, relaxation)
     check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,

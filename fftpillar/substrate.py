@@ -58,9 +58,15 @@ class Material:
     thickness: float = math.inf  # m
 
     def __post_init__(self):
+        for name in ("shear_modulus", "poisson", "thickness"):
+            value = getattr(self, name)
+            if (isinstance(value, (bool, np.bool_))
+                    or not isinstance(value, (int, float, np.integer, np.floating))):
+                raise ValueError(f"{name}: got {value!r}; expected a number")
+            object.__setattr__(self, name, float(value))  # numpy scalars: plain floats
         for name in ("shear_modulus", "poisson"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
+            if not math.isfinite(value):
                 raise ValueError(f"{name}: got {value!r}; expected a finite number")
         if not self.shear_modulus > 0:
             raise ValueError(f"shear_modulus: got {self.shear_modulus!r} Pa; "

@@ -878,3 +878,438 @@ def test_check_travel_with_a_larger_top_patch_watches_the_bottom():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert check_travel(iface, ys[:8]) is None
+
+
+# ------------------------------------------------- issue 15: second pass (items)
+def _files(root):
+    """Every file below ``root`` (relative paths), for "nothing else was written"."""
+    root = os.fspath(root)
+    return sorted(os.path.relpath(os.path.join(d, f), root)
+                  for d, _, fs in os.walk(root) for f in fs)
+
+
+def _bytes(folder):
+    return {name: (folder / name).read_bytes() for name in _files(folder)}
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY)
+    return p
+
+
+def test_resume_of_a_completed_run_writes_nothing(tiny, tmp_path, capsys):
+    # item 1: a resume of a completed run used to empty fields.npz (snapshots
+    # [0 2 4 6 8] -> []) and rewrite summary.json.
+    out = tmp_path / "out"
+    assert run("run", tiny, "-o", out, "-q") == 0
+    before = _bytes(out)
+    assert fio.read_fields(out)["snapshot_index"].tolist() == [0, 2, 4, 6, 8]
+    capsys.readouterr()
+    assert run("run", "--resume", out) == 0
+    assert "is complete (9 increments); nothing to resume" in capsys.readouterr().err
+    assert _bytes(out) == before
+    assert run("run", tiny, "--resume", out, "-q") == 0
+    assert _bytes(out) == before
+
+
+def test_every_file_a_run_writes_is_in_outdir_or_the_cache(tmp_path, monkeypatch):
+    # item 2: an fft run from another working directory; the run file's folder and
+    # the working directory gain nothing but OUTDIR.
+    work, case_dir, cache = tmp_path / "work", tmp_path / "cases", tmp_path / "cache"
+    work.mkdir(), case_dir.mkdir()
+    p = case_dir / "fft.toml"
+    p.write_text(TINY + '[substrate]\nmode = "fft"\n')
+    monkeypatch.chdir(work)
+    assert run("run", p, "-o", "out", "-q") == 0
+    assert _files(case_dir) == ["fft.toml"]
+    assert {f.split(os.sep)[0] for f in _files(work)} == {"out"}
+    assert set(_files(work / "out")) == {"run.toml", "curve.csv", "fields.npz",
+                                         "summary.json", fio.CHECKPOINT,
+                                         fio.CHECKPOINT_PREV}
+    assert any(f.startswith("kernels") for f in _files(cache))
+    assert sorted(os.listdir(tmp_path)) == ["cache", "cases", "work"]
+
+
+@pytest.mark.parametrize("key", ["wisdom_file", "cache_dir"])
+def test_a_run_file_may_not_name_a_file_to_write(tmp_path, capsys, key):
+    # item 2: a wisdom_file in a run file replaced its target with FFTW JSON
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    p = tmp_path / "evil.toml"
+    p.write_text(TINY + f'[substrate]\nmode = "fft"\noptions = {{{key} = "{victim}"}}\n')
+    assert run("run", p, "-o", tmp_path / "out") == 1
+    err = capsys.readouterr().err
+    assert f"options: {key}: a run file may not name files fftpillar writes" in err
+    assert victim.read_text() == "precious\n" and not (tmp_path / "out").exists()
+
+
+def test_quartic_table_paths_stay_in_the_run_files_folder(tmp_path, capsys, monkeypatch):
+    # item 2: a table path is resolved against the run file's folder (not the
+    # working directory) and may not leave it; an error gives no line of the file
+    secret = tmp_path / "secret.csv"
+    secret.write_text("password = hunter2\n")
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    quartic = TINY.replace('law = "beam"\nh_c = 8e-6\n',
+                           'law = "quartic"\nh_c = 8e-6\ntable = "{}"\n')
+    (cases / "t.csv").write_text("h_c_mm,p1,p2,p3,p4\n"
+                                 + "\n".join(",".join(map(repr, r)) for r in
+                                             SYNTHETIC_TABLE.tolist()) + "\n")
+    monkeypatch.chdir(tmp_path)                       # a t.csv here would be wrong
+    for where in ("../secret.csv", str(secret), "sub/../../secret.csv"):
+        p = cases / "q.toml"
+        p.write_text(quartic.format(where))
+        assert run("validate", p) == 1
+        err = capsys.readouterr().err
+        assert "path outside the run file's folder" in err and "hunter2" not in err
+    os.symlink(secret, cases / "link.csv")
+    p.write_text(quartic.format("link.csv"))
+    assert run("validate", p) == 1
+    assert "outside the run file's folder" in capsys.readouterr().err
+    (cases / "bad.csv").write_text("1,2,3,4,5\nhunter2,x\n")
+    p.write_text(quartic.format("bad.csv"))
+    with pytest.raises(ValueError, match="bad.csv line 2: expected 5") as exc:
+        config.load(p)
+    assert "hunter2" not in str(exc.value)
+    p.write_text(quartic.format("t.csv"))
+    assert isinstance(config.load(p).law, contact.QuarticLaw)
+
+
+def test_a_second_run_into_a_locked_outdir_is_refused(tiny, tmp_path, capsys):
+    # item 3: two runs into one folder both reported success
+    out = tmp_path / "out"
+    assert run("run", tiny, "-o", out, "-q", "--max-increments", 3) == 0
+    before = _bytes(out)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from fftpillar import io; "
+         f"l = io.OutdirLock({str(out)!r}).acquire(); print('locked', flush=True); "
+         "sys.stdin.read()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        for argv in (("run", tiny, "-o", out, "--force", "-q"), ("run", "--resume", out)):
+            assert run(*argv) == 1
+            err = capsys.readouterr().err.strip()
+            assert f"another fftpillar run (pid {holder.pid}) is writing" in err
+            assert len(err.splitlines()) == 1
+        assert _bytes(out) == {**before, fio.LOCK_FILE: f"{holder.pid}\n".encode()}
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=60)
+    # a lock file left by a dead process is not locked: taken over
+    (out / fio.LOCK_FILE).write_text("999999999\n")
+    assert run("run", "--resume", out, "-q") == 0
+    assert fio.read_summary(out)["status"] == "complete"
+    assert not (out / fio.LOCK_FILE).exists()
+
+
+def test_the_lock_is_held_for_the_runs_lifetime(tiny, tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    seen = []
+    original = cli.Progress.__call__
+
+    def call(self, inc):
+        original(self, inc)
+        with pytest.raises(fio.OutdirLocked, match=f"pid {os.getpid()}"):
+            fio.OutdirLock(out).acquire()
+        seen.append(inc.index)
+    monkeypatch.setattr(cli.Progress, "__call__", call)
+    assert run("run", tiny, "-o", out, "-q") == 0
+    assert seen == list(range(9))
+    with fio.OutdirLock(out):                         # released at the end
+        pass
+
+
+def _bad(text, old, new):
+    assert old in text
+    return text.replace(old, new)
+
+
+# Rejected after OUTDIR and run.toml existed (30 of 104 in the hostile test):
+# geometry, memory and FFT-option errors.  (run file, expected message)
+LATE_ERRORS = [
+    (_bad(TINY, "lam = 1.006", "lam = 0.4"), "[geometry] radius: got 5e-06 m with a top"),
+    (_bad(TINY, 'kind = "open"', 'kind = "periodic"').replace(
+        "top_shape = [3, 3]\nbottom_shape = [6, 6]\n", "max_sites = 3\n"),
+     "[geometry] max_sites"),
+    (_bad(TINY, "top_shape = [3, 3]", "top_shape = [3000, 3000]"), "memory: this run"),
+    (TINY + '[substrate]\nmode = "fft"\noptions = {eta = 1.0}\n',
+     "eta: applies to periodic cells only"),
+    (TINY + '[substrate]\nmode = "fft"\noptions = {planner_effort = "FAST"}\n',
+     "planner_effort: got 'FAST'"),
+    (TINY + '[substrate]\nmode = "fft"\noptions = {bogus = 1}\n',
+     "options: got 'bogus'; expected FFT substrate options"),
+    (_bad(TINY, "step = 0.5e-6", "step = 1e-14"), "[drive] travel, step"),
+]
+
+
+@pytest.mark.parametrize("text, message", LATE_ERRORS)
+def test_a_rejected_run_leaves_nothing_and_the_corrected_rerun_goes(
+        tmp_path, capsys, monkeypatch, text, message):
+    # items 6, 7: validate everything before OUTDIR exists
+    monkeypatch.setenv(resources.MEMORY_ENV, "1G")
+    p, out = tmp_path / "case.toml", tmp_path / "runs" / "out"
+    p.write_text(text)
+    assert run("run", p, "-o", out, "-q") == 1
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+    p.write_text(TINY)
+    assert run("run", p, "-o", out, "-q") == 0
+
+
+def test_memory_is_refused_from_the_sizes_before_any_lattice_is_built(
+        tmp_path, capsys, monkeypatch):
+    # item 7: a 6000^2 FFT patch used 2.35 GB and 9.6 s before it was refused;
+    # 2**62 sites gave numpy's "array is too big"
+    monkeypatch.setattr(lattice.Layer, "patch", classmethod(
+        lambda *a, **k: pytest.fail("a lattice was built before the memory check")))
+    monkeypatch.setenv(resources.MEMORY_ENV, "2G")
+    p = tmp_path / "big.toml"
+    for shape in ("[6000, 6000]", "[20000, 20000]", "[100000, 100000]", "[4611686018427387904, 2]"):
+        p.write_text(TINY.replace("top_shape = [3, 3]", f"top_shape = {shape}")
+                     + '[substrate]\nmode = "fft"\n')
+        t0 = time.perf_counter()
+        assert run("run", p, "-o", tmp_path / "out", "-q") == 1
+        assert time.perf_counter() - t0 < 30       # a refusal, not a build (was 9.6 s)
+        err = capsys.readouterr().err.strip()
+        assert "memory: this run (fft mode" in err and len(err.splitlines()) == 1
+        assert not (tmp_path / "out").exists()
+
+
+def test_huge_lattices_with_the_memory_check_off_give_one_line(tmp_path, capsys,
+                                                                monkeypatch):
+    monkeypatch.setenv(resources.MEMORY_ENV, "off")
+    p = tmp_path / "big.toml"
+    p.write_text(TINY.replace("top_shape = [3, 3]", "top_shape = [4611686018427387904, 2]"))
+    assert run("run", p, "-o", tmp_path / "out", "-q") == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fftpillar run: error: ") and "[geometry]" in err
+    assert len(err.splitlines()) == 1 and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name", config.example_names())
+def test_sizes_from_the_geometry_table_match_the_built_lattices(name):
+    # the memory check before building relies on these being the built sizes
+    spec = config.load(config.example_path(name))
+    iface = spec.interface()
+    assert spec.sizes() == tuple((layer.n_sites, tuple(layer.grid_shape))
+                                 for layer in (iface.top, iface.bottom))
+    for mode in ("dense", "fft"):
+        est = resources.estimate_shapes(*spec.sizes(), periodic=iface.periodic, mode=mode)
+        assert est == resources.estimate_run(iface, mode=mode)
+
+
+def test_sizes_of_explicit_and_repeated_supercells():
+    base = config.load(config.example_path("periodic")).data
+    for cell, repeat in (([[3, 1], [3, 1]], None), ([[3, 1], [3, 1]], 2),
+                         ([[4, 2], [4, 2]], 3), ([[5, 0], [5, 0]], None)):
+        d = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+        g = d["geometry"]
+        for k in ("max_sites", "tol", "theta_deg", "lam", "repeat"):
+            g.pop(k, None)
+        g["supercell"] = cell
+        if repeat:
+            g["repeat"] = repeat
+        spec = config.from_dict(d)
+        iface = spec.interface()
+        assert spec.sizes() == tuple((layer.n_sites, tuple(layer.grid_shape))
+                                     for layer in (iface.top, iface.bottom))
+
+
+def test_max_increments_does_not_hide_a_non_finite_stop(tmp_path, capsys, monkeypatch):
+    # item 8: the run reported "incomplete" with exit 0
+    p = tmp_path / "continue.toml"
+    p.write_text(TINY)
+    _inject(monkeypatch, 2, kind="nan")
+    out = tmp_path / "out"
+    assert run("run", p, "-o", out, "--max-increments", 3) == 3
+    assert "a non-finite residual always stops" in capsys.readouterr().out
+    s = fio.read_summary(out)
+    assert s["status"] == "stopped" and s["failed_increment"] == 2
+
+
+def test_a_failure_at_the_last_increment_is_a_stop_not_a_completion(tmp_path,
+                                                                    monkeypatch):
+    p = tmp_path / "stop.toml"
+    p.write_text(STOP)
+    _inject(monkeypatch, 8, kind="slow")
+    out = tmp_path / "out"
+    assert run("run", p, "-o", out, "-q") == 3
+    s = fio.read_summary(out)
+    assert s["status"] == "stopped" and s["failed_increment"] == 8
+    assert fio.read_checkpoint(out).index == 7
+
+
+def test_outdir_errors_are_one_line(tiny, tmp_path, capsys):
+    # item 9: an OUTDIR under a file, -o /proc/x
+    f = tmp_path / "file"
+    f.write_text("x")
+    for out, message in ((f / "out", "is not a folder"), (f, "exists and is not a folder"),
+                         ("/proc/x", "cannot create the output folder")):
+        assert run("run", tiny, "-o", out) == 1
+        err = capsys.readouterr().err.strip()
+        assert message in err and len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("errno_name", ["EROFS", "ENOSPC"])
+@pytest.mark.parametrize("where", ["run.toml", "checkpoint", "fields"])
+def test_read_only_or_full_disk_is_one_line_and_keeps_the_data(
+        tiny, tmp_path, capsys, monkeypatch, errno_name, where):
+    # item 9: a read-only filesystem and a full disk gave tracebacks
+    import errno
+    code = getattr(errno, errno_name)
+    out = tmp_path / "out"
+    real = {"run.toml": fio.write_bytes, "checkpoint": fio.write_checkpoint,
+            "fields": fio.write_fields}[where]
+    calls = {"n": 0}
+
+    def failing(path, *a, **k):
+        calls["n"] += 1
+        if where != "checkpoint" or calls["n"] == 2:      # the second checkpoint
+            raise OSError(code, os.strerror(code), str(path))
+        return real(path, *a, **k)
+    monkeypatch.setattr(fio, {"run.toml": "write_bytes", "checkpoint": "write_checkpoint",
+                              "fields": "write_fields"}[where], failing)
+    assert run("run", tiny, "-o", out, "-q") == 1
+    err = capsys.readouterr().err.strip()
+    assert os.strerror(code) in err and len(err.splitlines()) == 1
+    if where == "run.toml":
+        assert not out.exists()                       # nothing left behind
+    else:
+        ck = fio.read_checkpoint(out)                 # what was saved is readable
+        assert ck.index >= 0 and not ck.warning
+
+
+def test_memory_env_overflow_is_one_line(tiny, tmp_path, capsys, monkeypatch):
+    # item 9: FFTPILLAR_MEMORY=1e400 raised OverflowError
+    for value in ("1e400", "inf", "nan", "12Q"):
+        monkeypatch.setenv(resources.MEMORY_ENV, value)
+        assert run("run", tiny, "-o", tmp_path / "out") == 1
+        err = capsys.readouterr().err.strip()
+        assert f"{resources.MEMORY_ENV}: got {value!r}; expected a finite size" in err
+        assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("build, name", [
+    (lambda: Interface.open((2, 2), (4, 4), "20e-6", radius=R, height=HP), "spacing"),
+    (lambda: Interface.open((2, 2), (4, 4), A, radius=None, height=HP), "radius"),
+    (lambda: Interface.open((2, 2), (4, 4), A, radius="5e-6", height=HP), "radius"),
+    (lambda: Interface.open((2, 2), (4, 4), A, radius=R, height=None), "height"),
+    (lambda: Interface.open((2, 2), (4, 4), A, radius=R, height=HP, theta="5"), "theta"),
+    (lambda: Interface.open((2, 2), (4, 4), A, radius=True, height=HP), "radius"),
+    (lambda: Model(_open(), contact.BeamLaw(h_c=8e-6), "rubber"), "material"),
+    (lambda: Model(_open(), contact.BeamLaw(h_c=8e-6), Material(1e6, 0.5),
+                   bottom_material={"shear_modulus": 1e6}), "bottom_material"),
+    (lambda: fp.slide(_open(), contact.BeamLaw(h_c=8e-6), Material(1e6, 0.5),
+                      fp.Drive(travel=1e-6), relaxation={"max_iter": 3}), "relaxation"),
+    (lambda: fp.slide(_open(), contact.BeamLaw(h_c=8e-6), Material(1e6, 0.5),
+                      {"travel": 1e-6}), "drive"),
+    (lambda: Material(True, 0.5), "shear_modulus"),
+    (lambda: Material("1e6", 0.5), "shear_modulus"),
+    (lambda: Material(1e6, 0.5, thickness="1e-3"), "thickness"),
+])
+def test_api_type_errors_are_valueerrors_naming_the_parameter(build, name):
+    # item 9: TypeError or AttributeError before
+    with pytest.raises(ValueError, match=rf"^{name}: got"):
+        build()
+
+
+def test_numpy_scalars_are_accepted_as_numbers():
+    # item 10: numpy float32 and int64 were rejected for Material
+    m = Material(np.float32(0.67e6), np.int64(0), thickness=np.float64(1e-3))
+    assert m == Material(float(np.float32(0.67e6)), 0.0, thickness=1e-3)
+    assert type(m.shear_modulus) is float and type(m.poisson) is float
+    ok = config.from_dict(config.loads(TINY).data | {"material": {
+        "shear_modulus": 0.67e6, "poisson": 0.5}})
+    assert ok.material.shear_modulus == 0.67e6
+
+
+def test_geometry_errors_are_labelled_geometry(tmp_path):
+    # item 10: radius and height errors were labelled [contact]
+    for old, new, key in (("radius = 5e-6", "radius = -5e-6", "radius"),
+                          ("radius = 5e-6", "radius = 0.0", "radius"),
+                          ("height = 16e-6", "height = 0.0", "height"),
+                          ("radius = 5e-6", "radius = 12e-6", "radius"),
+                          ("spacing = 20e-6", "spacing = inf", "spacing")):
+        with pytest.raises(ValueError, match=rf"\[geometry\] {key}: got"):
+            config.loads(TINY.replace(old, new))
+
+
+def test_a_byte_order_mark_is_ignored():
+    # item 10: "Invalid statement (line 1, column 1)"
+    bom = "\ufeff" + TINY
+    assert config.loads(bom.encode("utf-8")).geometry == config.loads(TINY).geometry
+    assert config.loads(bom).geometry == config.loads(TINY).geometry
+
+
+def test_solver_options_are_checked_before_the_run(tmp_path, capsys):
+    # item 10: n_delay = -5 was accepted
+    for opts, message in (("{n_delay = -5}", "n_delay: got -5; expected an integer >= 0"),
+                          ("{n_delay = 2.5}", "n_delay: got 2.5"),
+                          ("{dt0_factor = -1.0}", "dt0_factor: got -1.0"),
+                          ("{alpha0 = true}", "alpha0: got True; expected a number")):
+        p = tmp_path / "s.toml"
+        p.write_text(TINY + f"[relaxation]\noptions = {opts}\n")
+        assert run("run", p, "-o", tmp_path / "out") == 1
+        err = capsys.readouterr().err
+        assert "[relaxation] options: " in err and message in err, err
+        assert not (tmp_path / "out").exists()
+    p.write_text(TINY + "[relaxation]\noptions = {n_delay = 0}\n")
+    assert config.load(p).relaxation.options == {"n_delay": 0}
+
+
+def test_angles_that_look_like_the_wrong_unit_warn(tmp_path, capsys):
+    # item 10: theta in radians beyond pi/4 (API); theta_deg small or beyond +-90
+    with pytest.warns(lattice.AngleWarning, match="got 5.0 rad = 286.479 degrees"):
+        Interface.open((2, 2), (4, 4), A, radius=R, height=HP, theta=5.0)
+    with pytest.warns(lattice.AngleWarning):
+        Interface.periodic(A, radius=R, height=HP, theta=1.0, max_sites=5000, tol=1e-2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Interface.open((2, 2), (4, 4), A, radius=R, height=HP, theta=math.radians(5))
+        config.loads(TINY.replace("theta_deg = 5.0", "theta_deg = 60.0")).interface()
+    assert config.loads(TINY).warnings() == []
+    spec = config.loads(TINY.replace("theta_deg = 5.0", "theta_deg = 0.0873"))
+    assert "if it was meant in radians that is 5.00192 degrees" in spec.warnings()[0]
+    assert "beyond +-90" in config.loads(
+        TINY.replace("theta_deg = 5.0", "theta_deg = 286.5")).warnings()[0]
+    p = tmp_path / "rad.toml"
+    p.write_text(TINY.replace("theta_deg = 5.0", "theta_deg = 0.0873"))
+    assert run("run", p, "-o", tmp_path / "out") == 0
+    assert "warning: [geometry] theta_deg = 0.0873 is in degrees" in capsys.readouterr().err
+    assert "theta_deg = 0.0873" in fio.read_summary(tmp_path / "out")["warnings"][0]
+
+
+def test_interrupted_and_resumed_fields_match_an_uninterrupted_run(tiny, tmp_path):
+    # item 11: after SIGINT + resume fields.npz had an extra snapshot (the
+    # increment the run was interrupted at); --max-increments stops the same way
+    full, out = tmp_path / "full", tmp_path / "out"
+    assert run("run", tiny, "-o", full, "-q") == 0
+    assert run("run", tiny, "-o", out, "-q", "--max-increments", 4) == 0
+    assert fio.read_fields(out)["snapshot_index"].tolist() == [0, 2, 3]
+    assert run("run", "--resume", out, "-q") == 0
+    a, b = fio.read_fields(full), fio.read_fields(out)
+    assert b["snapshot_index"].tolist() == a["snapshot_index"].tolist() == [0, 2, 4, 6, 8]
+    for key in ("snapshot_drive", "u", "v", "relative_shear"):
+        np.testing.assert_array_equal(b[key], a[key])
+    assert (out / "curve.csv").read_bytes() == (full / "curve.csv").read_bytes()
+
+
+def test_checkpoint_fallback_warning_shows_with_quiet_and_is_recorded(tiny, tmp_path,
+                                                                     capsys):
+    # item 11: hidden by -q and missing from summary.json
+    out = tmp_path / "out"
+    assert run("run", tiny, "-o", out, "-q", "--max-increments", "8") == 0
+    data = (out / fio.CHECKPOINT).read_bytes()
+    (out / fio.CHECKPOINT).write_bytes(data[: len(data) // 2])
+    capsys.readouterr()
+    assert run("run", "--resume", out, "-q") == 0
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fftpillar run: warning: checkpoint.npz:")
+    assert "resumed from checkpoint.prev.npz" in err and len(err.splitlines()) == 1
+    w = fio.read_summary(out)["warnings"]
+    assert any(x.startswith("checkpoint: checkpoint.npz:") for x in w)
