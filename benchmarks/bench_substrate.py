@@ -13,7 +13,7 @@ and size, one record with:
     One dense matvec ``C @ f`` (2N x 2N matrix, BLAS), s; null above 4,096 sites.
     Open: :func:`fftpillar.substrate.dense_compliance_matrix`; periodic: the
     brute-force image-sum matrix of a thin (h = a) layer,
-    :func:`fftpillar.fftsubstrate.periodic_dense_matrix` (only its timing is used).
+    ``periodic_dense_matrix`` of tests/periodic_dense.py (only its timing is used).
 ``fft_s``
     One ``FFTSubstrate.displacement(f)``: (scatter,) batched rfft2, 2 x 2 product
     per bin, batched irfft2 (, gather), s.
@@ -61,9 +61,13 @@ import tracemalloc
 import numpy as np
 
 from fftpillar import io as fio
-from fftpillar.fftsubstrate import FFTSubstrate, periodic_dense_matrix
+from fftpillar.fftsubstrate import FFTSubstrate
 from fftpillar.lattice import Layer
 from fftpillar.substrate import Material, dense_compliance_matrix
+
+# the periodic dense reference lives with the tests (it is not part of the package)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+from periodic_dense import periodic_dense_matrix  # noqa: E402
 
 A = 20e-6  # m
 R = 5e-6  # m

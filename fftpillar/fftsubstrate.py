@@ -76,10 +76,9 @@ up to 1.45x on 1024^2, and 22x on two threads for a 45 x 45 grid
 Memory: the estimate of :func:`fftpillar.resources.fft_substrate_bytes` is checked before
 the buffers are allocated.
 
-Also here: :func:`periodic_dense_matrix` and :class:`PeriodicDenseSubstrate`, the
-dense matrix of a small periodic cell built by an independent route (brute-force
-real-space image sum of the layer kernel) for cross-checks; not registered as a
-mode.
+The periodic dense reference of the tests (a brute-force real-space image sum of
+the layer kernel, an independent route to the periodic operator) lives with the
+tests, not in the package.
 """
 
 from __future__ import annotations
@@ -94,15 +93,16 @@ import warnings
 
 import numpy as np
 import pyfftw
-import scipy.fft
-import scipy.linalg
 
 from . import _loops, greens, resources
-from .lattice import Layer
-from .substrate import Material, _self_compliance, check_kbar, largest_eigenvalue
+from ._checks import (check_count, check_kbar, check_layer, check_material,
+                      check_positive, check_radius, largest_eigenvalue)
+from ._checks import dot as _dot
+from .lattice import Layer, open_padded_shape
+from .material import Material, lattice_pair_components, self_compliance
 
-__all__ = ["FFTSubstrate", "PeriodicDenseSubstrate", "periodic_dense_matrix",
-           "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS", "LAYOUTS"]
+__all__ = ["FFTSubstrate", "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS",
+           "LAYOUTS"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
@@ -123,35 +123,9 @@ _KERNEL_VERSION = 1
 # ~1e6 points a second thread saved at most 2x and, whenever the other core was
 # busy, cost up to 20x (each transform waits for a descheduled worker).
 _THREADS_MIN_POINTS = 1 << 19
-# Lattice vectors whose point kernel is formed at once in the open-patch build
-# (bounds the temporaries to ~ 200 bytes x this).
-_CHUNK = 1 << 20
 
 
 # ------------------------------------------------------------------ validation
-def _check_layer(layer):
-    if not isinstance(layer, Layer):
-        raise ValueError(f"layer: got {type(layer).__name__}; expected a fftpillar Layer")
-    return layer
-
-
-def _check_material(material):
-    if not isinstance(material, Material):
-        raise ValueError(f"material: got {type(material).__name__}; "
-                         "expected a fftpillar Material")
-    return material
-
-
-def _check_radius(radius, layer):
-    if not (isinstance(radius, (int, float)) and not isinstance(radius, bool)
-            and math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius: got {radius!r} m; expected a positive radius")
-    if not radius < layer.spacing / 2:
-        raise ValueError(f"radius: got {radius!r} m with spacing {layer.spacing!r} m; "
-                         "expected R < a/2")
-    return float(radius)
-
-
 def _check_threads(threads, points):
     if threads is None:
         if points < _THREADS_MIN_POINTS:
@@ -163,38 +137,6 @@ def _check_threads(threads, points):
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
         raise ValueError(f"threads: got {threads!r}; expected a positive integer or None")
     return int(threads)
-
-
-def _check_positive_option(name, value, unit):
-    if not (isinstance(value, (int, float)) and not isinstance(value, bool)
-            and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: got {value!r}{unit}; expected a positive finite number")
-    return float(value)
-
-
-def open_padded_shape(grid_shape) -> tuple:
-    """Padded FFT shape of an open patch: even FFTW-friendly ``M_i >= 2 N_i - 1``.
-
-    ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth), raised to the next
-    even number if odd (odd sizes ran ~3x slower per point, MODEL 7).
-
-    Parameters
-    ----------
-    grid_shape : tuple of int
-        The patch's index box (N1, N2).
-
-    Returns
-    -------
-    tuple of int
-        (M1, M2).
-    """
-    out = []
-    for n in grid_shape:
-        m = scipy.fft.next_fast_len(2 * int(n) - 1, real=True)
-        while m % 2:
-            m = scipy.fft.next_fast_len(m + 1, real=True)
-        out.append(int(m))
-    return tuple(out)
 
 
 # ------------------------------------------------------------------ wisdom
@@ -261,48 +203,6 @@ def _empty_16(shape):
 
 
 # ------------------------------------------------------------------ kernels
-def _point_kernel_components(n, spacing, material):
-    """C(a n) in the lattice frame for integer vectors n != 0, shape (P, 2).
-
-    Returns (xx, xy, yy), each shape (P,).  Half-space: the Cerruti formula;
-    finite thickness: ``C = A(r) I + B(r) rh rh^T`` with A, B from
-    :func:`greens.layer_real_space` at each distinct radius (one Hankel quadrature
-    per distinct ``|n|^2``).
-    """
-    g, nu, h = material.shear_modulus, material.poisson, material.thickness
-    n = np.asarray(n, dtype=np.int64)
-    key = n[:, 0] ** 2 + n[:, 1] ** 2
-    if material.half_space:
-        out_xx = np.empty(n.shape[0])
-        out_xy = np.empty(n.shape[0])
-        out_yy = np.empty(n.shape[0])
-        for s in range(0, n.shape[0], _CHUNK):
-            sl = slice(s, s + _CHUNK)
-            r = spacing * n[sl].astype(float)
-            inv = 1.0 / np.sqrt(r[:, 0] ** 2 + r[:, 1] ** 2)
-            diag = (1.0 - nu) * inv
-            off = nu * inv ** 3
-            c = 1.0 / (2.0 * math.pi * g)
-            out_xx[sl] = (diag + off * r[:, 0] ** 2) * c
-            out_xy[sl] = (off * r[:, 0] * r[:, 1]) * c
-            out_yy[sl] = (diag + off * r[:, 1] ** 2) * c
-        return out_xx, out_xy, out_yy
-    uniq, inverse = np.unique(key, return_inverse=True)
-    rho = spacing * np.sqrt(uniq.astype(float))
-    ab = np.empty((uniq.size, 2))
-    for s in range(0, uniq.size, _CHUNK // 8):
-        sl = slice(s, s + _CHUNK // 8)
-        r = np.stack([rho[sl], np.zeros_like(rho[sl])], axis=-1)
-        c = greens.layer_real_space(r, h, g, nu)           # along x: xx = A + B, yy = A
-        ab[sl, 0] = c[:, 1, 1]
-        ab[sl, 1] = c[:, 0, 0] - c[:, 1, 1]
-    A = ab[inverse, 0]
-    B = ab[inverse, 1] / key            # B / |n|^2; times n_a n_b gives B rh_a rh_b
-    nx = n[:, 0].astype(float)
-    ny = n[:, 1].astype(float)
-    return A + B * nx * nx, B * nx * ny, A + B * ny * ny
-
-
 def open_kernel_grid(grid_shape, fft_shape, spacing, material, radius):
     """The zero-padded real-space kernel ``Kpad`` of an open patch (MODEL 4.4).
 
@@ -333,12 +233,12 @@ def open_kernel_grid(grid_shape, fft_shape, spacing, material, radius):
     # are even in each component, the xy part odd in each.
     i1, i2 = np.meshgrid(np.arange(n1), np.arange(n2), indexing="ij")
     n = np.stack([i1.ravel(), i2.ravel()], axis=-1)[1:]
-    xx, xy, yy = _point_kernel_components(n, spacing, material)
+    xx, xy, yy = lattice_pair_components(n, spacing, material)
     quad = np.zeros((3, n1, n2))
     quad[0].flat[1:] = xx
     quad[1].flat[1:] = xy
     quad[2].flat[1:] = yy
-    quad[0, 0, 0] = quad[2, 0, 0] = _self_compliance(material, radius)
+    quad[0, 0, 0] = quad[2, 0, 0] = self_compliance(material, radius)
     r1 = (-np.arange(n1)) % m1                       # rows of -n1 (mod M1)
     r2 = (-np.arange(n2)) % m2
     c1 = np.arange(n1)
@@ -382,15 +282,6 @@ def _rotate_sym(components, rot):
 
 
 # ------------------------------------------------------------------ FFT operator
-
-def _dot(a, b) -> float:
-    """Euclidean inner product of two (N, 2) arrays.
-
-    ``einsum`` rather than ``np.vdot``: the BLAS ``ddot`` behind ``vdot`` may start
-    threads, and on a busy 2-core machine one call then took milliseconds.
-    """
-    return float(np.einsum("na,na->", a, b))
-
 
 class FFTSubstrate:
     """Compliance of one pillar layer as an FFT convolution on the lattice grid.
@@ -480,15 +371,15 @@ class FFTSubstrate:
                  eta: float | None = None, cg_rtol: float = 1e-12,
                  cg_maxiter: int | None = None, layout: str | None = None):
         t0 = time.perf_counter()
-        self.layer = _check_layer(layer)
-        self.material = _check_material(material)
-        self.radius = _check_radius(radius, layer)
+        self.layer = check_layer(layer)
+        self.material = check_material(material)
+        self.radius = check_radius(radius, layer)
         self.n_sites = layer.n_sites
         self.periodic = bool(layer.periodic)
         if planner_effort not in PLANNER_EFFORTS:
             raise ValueError(f"planner_effort: got {planner_effort!r}; expected one of "
                              f"{PLANNER_EFFORTS}")
-        self.cg_rtol = _check_positive_option("cg_rtol", cg_rtol, "")
+        self.cg_rtol = check_positive("cg_rtol", cg_rtol, "")
         if cg_maxiter is None:
             cg_maxiter = max(200, 2 * self.n_sites)
         if isinstance(cg_maxiter, bool) or not isinstance(cg_maxiter, (int, np.integer)) \
@@ -496,7 +387,7 @@ class FFTSubstrate:
             raise ValueError(f"cg_maxiter: got {cg_maxiter!r}; expected a positive integer")
         self.cg_maxiter = int(cg_maxiter)
         if eta is not None:
-            eta = _check_positive_option("eta", eta, " 1/m")
+            eta = check_positive("eta", eta, " 1/m")
             if not self.periodic:
                 raise ValueError("eta: applies to periodic cells only; got "
                                  f"{eta!r} 1/m for an open patch")
@@ -509,7 +400,7 @@ class FFTSubstrate:
                         "(thickness = inf); the response to a net force is infinite, so "
                         "either give the material a finite thickness or supply the "
                         "k = 0 compliance explicitly (m/N, ~h_r/(G a^2))")
-                k0_compliance = _check_positive_option("k0_compliance", k0_compliance,
+                k0_compliance = check_positive("k0_compliance", k0_compliance,
                                                        " m/N")
             elif k0_compliance is not None:
                 raise ValueError(f"k0_compliance: got {k0_compliance!r} with finite "
@@ -976,157 +867,3 @@ class FFTSubstrate:
             self._bwd.update_arrays(self._spec_t, self._out)
         self._fwd.execute()
         self._bwd.execute()
-
-
-# ------------------------------------------------------------------ periodic dense
-def _reduce_into_cell(m, S):
-    """Lattice points m (P, 2) reduced into the cell parallelogram of S (exact ints)."""
-    S = np.asarray(S, dtype=np.int64)
-    det = int(S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0])
-    adj = np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]], dtype=np.int64)
-    sign = 1 if det > 0 else -1
-    shift = ((m @ adj.T) * sign) // abs(det)          # floor(S^-1 m)
-    return m - shift @ S.T
-
-
-def periodic_dense_matrix(layer: Layer, material: Material, radius: float, *,
-                          cutoff: float | None = None) -> np.ndarray:
-    """Dense 2N x 2N compliance of a small periodic cell by a real-space image sum.
-
-    An independent route to the periodic operator (MODEL 4.3, for cross-checks):
-    ``C_ij = sum_t C(a (m_i - m_j + S t))`` over all images within ``cutoff``, with
-    the layer kernel :func:`greens.layer_real_space` at non-zero separations and
-    ``(c_self + Delta_C(0)) I`` at zero.  The cell is handled through its matrix S
-    alone (reduction into the cell parallelogram), not through the Smith-normal-form
-    grid.  Converges because the finite-layer kernel decays like ``exp(-0.739 r/h)``;
-    intended for thin layers (h of a few spacings) and cells of a few hundred sites.
-
-    Parameters
-    ----------
-    layer : Layer
-        A periodic layer (:meth:`Layer.cell`).
-    material : Material
-        Finite thickness required.
-    radius : float
-        Pillar radius R, m.
-    cutoff : float, optional
-        Image distance cutoff, m; default ``40 h / LAYER_DECAY_RATE`` (neglected tail
-        ~exp(-40) relative).
-
-    Returns
-    -------
-    ndarray, shape (2N, 2N)
-        Symmetric compliance, m/N, lab frame, interleaved site-major (row ``2 n + a``)
-        like :func:`fftpillar.substrate.dense_compliance_matrix`.
-    """
-    _check_layer(layer)
-    _check_material(material)
-    radius = _check_radius(radius, layer)
-    if not layer.periodic:
-        raise ValueError("layer: got an open patch; expected a periodic cell (Layer.cell)")
-    if material.half_space:
-        raise ValueError("material: got thickness = inf; expected a finite thickness (the "
-                         "image sum of the half-space kernel diverges)")
-    h, g, nu, a = material.thickness, material.shear_modulus, material.poisson, \
-        layer.spacing
-    rc = (40.0 * h / greens.LAYER_DECAY_RATE if cutoff is None
-          else _check_positive_option("cutoff", cutoff, " m"))
-    S = np.asarray(layer.cell, dtype=np.int64)
-    n = layer.n_sites
-    # classes of lattice points mod S, keyed by their reduced representative
-    reps = _reduce_into_cell(np.asarray(layer.indices, dtype=np.int64), S)
-    span = int(np.abs(reps).max()) + 1
-    base = 4 * span + 1
-
-    def code(mm):
-        return (mm[:, 0] + 2 * span) * base + (mm[:, 1] + 2 * span)
-
-    rep_codes = code(reps)
-    order = np.argsort(rep_codes)
-    if np.unique(rep_codes).size != n:
-        raise ValueError("layer: two sites reduce to the same point of the cell; "
-                         "expected one site per class")
-
-    def classify(mm):
-        cc = code(_reduce_into_cell(mm, S))
-        pos = np.searchsorted(rep_codes[order], cc)
-        return order[pos]
-
-    nmax = int(math.floor(rc / a))
-    i1, i2 = np.meshgrid(np.arange(-nmax, nmax + 1), np.arange(-nmax, nmax + 1),
-                         indexing="ij")
-    m = np.stack([i1.ravel(), i2.ravel()], axis=-1).astype(np.int64)
-    keep = (m[:, 0] ** 2 + m[:, 1] ** 2 > 0) & (a * a * (m[:, 0] ** 2 + m[:, 1] ** 2)
-                                               <= rc * rc)
-    m = m[keep]
-    c = greens.layer_real_space(a * m.astype(float), h, g, nu)     # (P, 2, 2)
-    kper = np.zeros((n, 2, 2))
-    np.add.at(kper, classify(m), c)
-    zero_class = classify(np.zeros((1, 2), dtype=np.int64))[0]
-    kper[zero_class] += _self_compliance(material, radius) * np.eye(2)
-    Rm = layer.rotation
-    kper = Rm @ kper @ Rm.T                                           # lab frame
-    idx = np.asarray(layer.indices, dtype=np.int64)
-    d = (idx[:, None, :] - idx[None, :, :]).reshape(-1, 2)
-    blocks = kper[classify(d)].reshape(n, n, 2, 2)
-    return np.ascontiguousarray(blocks.transpose(0, 2, 1, 3).reshape(2 * n, 2 * n))
-
-
-class PeriodicDenseSubstrate:
-    """Dense reference operator of a small periodic cell (cross-checks only).
-
-    The matrix of :func:`periodic_dense_matrix` (brute-force image sum),
-    Cholesky-factorised once; same interface as
-    :class:`~fftpillar.substrate.DenseSubstrate`.  Not registered as a mode.
-
-    Parameters
-    ----------
-    layer : Layer
-        A periodic layer.
-    material : Material
-        Finite thickness required.
-    radius : float
-        Pillar radius R, m.
-    cutoff : float, optional
-        Image cutoff, m (see :func:`periodic_dense_matrix`).
-    """
-
-    mode = "periodic-dense"
-
-    def __init__(self, layer: Layer, material: Material, *, radius: float,
-                 cutoff: float | None = None):
-        self.layer = layer
-        self.material = material
-        self.radius = float(radius)
-        self.n_sites = layer.n_sites
-        self.matrix = periodic_dense_matrix(layer, material, radius, cutoff=cutoff)
-        self._factor = scipy.linalg.cho_factor(self.matrix, lower=False,
-                                               check_finite=False)
-
-    def _field(self, name, x):
-        x = np.asarray(x, dtype=float)
-        if x.shape != (self.n_sites, 2):
-            raise ValueError(f"{name}: got shape {x.shape}; expected ({self.n_sites}, 2)")
-        return x.reshape(-1)
-
-    def displacement(self, force) -> np.ndarray:
-        """``u = C f``, (N, 2), m."""
-        return (self.matrix @ self._field("force", force)).reshape(-1, 2)
-
-    def force(self, displacement) -> np.ndarray:
-        """``f = K u``, (N, 2), N."""
-        u = self._field("displacement", displacement)
-        return scipy.linalg.cho_solve(self._factor, u, check_finite=False).reshape(-1, 2)
-
-    def energy(self, displacement) -> float:
-        """``u.K.u / 2``, J."""
-        u = np.asarray(displacement, dtype=float)
-        return 0.5 * _dot(u, self.force(u))
-
-    def max_compliance(self) -> float:
-        """Largest eigenvalue of C, m/N (exact, dense)."""
-        return float(np.linalg.eigvalsh(self.matrix)[-1])
-
-    def max_stiffness(self) -> float:
-        """Largest eigenvalue of K, N/m (exact, dense)."""
-        return 1.0 / float(np.linalg.eigvalsh(self.matrix)[0])

@@ -55,7 +55,9 @@ from scipy import special
 
 __all__ = [
     "cerruti",
+    "cerruti_components",
     "punch_self_compliance",
+    "check_poisson",
     "layer_compliance",
     "layer_compliance_difference",
     "layer_origin_difference",
@@ -103,7 +105,11 @@ def _check_positive(name, value, *, allow_inf=False):
     return v
 
 
-def _check_poisson(value):
+def check_poisson(value) -> float:
+    """Validate Poisson's ratio: a number in (-1, 0.5]; the project's one range check.
+
+    Returns the value as a float; raises ``ValueError`` naming ``poisson`` otherwise.
+    """
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -111,6 +117,9 @@ def _check_poisson(value):
     if not (-1.0 < v <= 0.5):
         raise ValueError(f"poisson: got {value!r}; expected a number in (-1, 0.5]")
     return v
+
+
+_check_poisson = check_poisson
 
 
 def _check_vectors(name, value):
@@ -185,6 +194,39 @@ def cerruti(r, shear_modulus: float, poisson: float) -> np.ndarray:
     out[..., 0, 0] += diag
     out[..., 1, 1] += diag
     return out / (2.0 * math.pi * shear_modulus)
+
+
+def cerruti_components(r, shear_modulus: float, poisson: float) -> np.ndarray:
+    """The Cerruti kernel of :func:`cerruti` as its three components, for many vectors.
+
+    ``(xx, xy, yy)`` of ``C(r)`` for separations ``r`` of shape (P, 2), evaluated as
+    ``(1 - nu)/|r| + (nu/|r|^3) r_a r_b`` times ``1/(2 pi G)`` (the form the FFT
+    kernels are built from; equal to :func:`cerruti` to rounding, tested).  The
+    separations are not checked (callers pass non-zero lattice vectors).
+
+    Parameters
+    ----------
+    r : ndarray, shape (P, 2)
+        Non-zero separation vectors, m.
+    shear_modulus : float
+        Shear modulus G, Pa.
+    poisson : float
+        Poisson's ratio nu.
+
+    Returns
+    -------
+    ndarray, shape (3, P)
+        Components xx, xy, yy, m/N.
+    """
+    g = _check_positive("shear_modulus", shear_modulus)
+    nu = _check_poisson(poisson)
+    inv = 1.0 / np.sqrt(r[:, 0] ** 2 + r[:, 1] ** 2)
+    diag = (1.0 - nu) * inv
+    off = nu * inv ** 3
+    c = 1.0 / (2.0 * math.pi * g)
+    return np.array([(diag + off * r[:, 0] ** 2) * c,
+                     (off * r[:, 0] * r[:, 1]) * c,
+                     (diag + off * r[:, 1] ** 2) * c])
 
 
 def punch_self_compliance(radius: float, shear_modulus: float, poisson: float) -> float:

@@ -44,11 +44,14 @@ import io as _io
 import json
 import math
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
+
+# The atomic writer lives in the leaf module fftpillar._atomic (the substrate
+# layer's caches use it too, below this module); re-exported here.
+from ._atomic import _fsync_dir, _mkstemp, atomic_open, write_bytes, write_text
 
 __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
            "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
@@ -69,87 +72,6 @@ SNAPSHOT_DIR = "snapshots"
 OUTPUT_FILES = ("run.toml", "curve.csv", "fields.npz", "summary.json", CHECKPOINT,
                 CHECKPOINT_PREV)
 _CHECKPOINT_FORMAT = 1
-
-
-# ---------------------------------------------------------------- atomic writes
-def _umask() -> int:
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
-_FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp makes 0600
-
-
-def _mkstemp(path: Path):
-    """A temporary file next to ``path`` with ordinary permissions: (fd, name)."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    with contextlib.suppress(OSError):
-        os.chmod(tmp, _FILE_MODE)
-    return fd, tmp
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-@contextlib.contextmanager
-def atomic_open(path, mode: str = "wb"):
-    """Open a temporary file next to ``path``; on success it replaces ``path``.
-
-    The temporary file is flushed and fsync'ed before :func:`os.replace`; on an
-    exception it is removed and ``path`` is left untouched.
-
-    Parameters
-    ----------
-    path : str or Path
-        Target file.
-    mode : {"wb", "w"}
-        Binary or text (UTF-8, ``\\n`` line ends).
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = _mkstemp(path)
-    try:
-        if mode == "wb":
-            f = os.fdopen(fd, "wb")
-        elif mode == "w":
-            f = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        else:
-            os.close(fd)
-            raise ValueError(f"mode: got {mode!r}; expected 'wb' or 'w'")
-        with f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(folder)
-
-
-def write_bytes(path, data: bytes) -> None:
-    """Write bytes atomically."""
-    with atomic_open(path, "wb") as f:
-        f.write(data)
-
-
-def write_text(path, text: str) -> None:
-    """Write UTF-8 text atomically."""
-    with atomic_open(path, "w") as f:
-        f.write(text)
 
 
 def _jsonable(obj):

@@ -1233,3 +1233,37 @@ def check_travel(interface, drive_values):
             f"than in the bulk: enlarge {other}_shape, move the offset or shorten the "
             "travel", TravelWarning, stacklevel=2)
     return hit
+
+
+# ------------------------------------------------------------------ FFT grid rule
+def open_padded_shape(grid_shape) -> tuple:
+    """Padded FFT grid of an open patch: even FFTW-friendly sizes ``M_i >= 2 N_i - 1``.
+
+    The rule that places an open patch's index box ``(N1, N2)`` on the grid of its
+    zero-padded linear convolution (the FFT substrate, and the memory estimate that
+    precedes it): ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth),
+    raised to the next such even number if odd (odd sizes ran ~3x slower per point,
+    MODEL 7).
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        The patch's index box (N1, N2).
+
+    Returns
+    -------
+    tuple of int
+        (M1, M2).
+    """
+    import scipy.fft  # third-party only: lattice imports no other fftpillar module
+
+    out = []
+    for n in grid_shape:
+        m = scipy.fft.next_fast_len(2 * int(n) - 1, real=True)
+        while m % 2:
+            m = scipy.fft.next_fast_len(m + 1, real=True)
+        out.append(int(m))
+    return tuple(out)
+
+
+__all__ += ["open_padded_shape"]

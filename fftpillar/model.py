@@ -146,7 +146,6 @@ class Model:
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
         self._bounds = {}
-        self._eigen = {}
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -417,23 +416,11 @@ class Model:
         return apply_kp
 
     def _layer_preconditioner(self, sub, k_bar):
-        """``F -> [K + k_bar]^-1 F`` for one substrate."""
-        if hasattr(sub, "precondition"):
-            return lambda F: sub.precondition(F, k_bar)
-        key = id(sub)
-        if key not in self._eigen:
-            if not hasattr(sub, "matrix"):
-                raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
-                                 "precondition(force, k_bar); use precondition='none'")
-            c, Q = np.linalg.eigh(sub.matrix)
-            self._eigen[key] = (c, Q)
-        c, Q = self._eigen[key]
-        weight = c / (1.0 + k_bar * c)
-
-        def apply(F):
-            return (Q @ (weight * (Q.T @ F.reshape(-1)))).reshape(-1, 2)
-
-        return apply
+        """``F -> [K + k_bar]^-1 F`` for one substrate (its ``precondition``)."""
+        if not hasattr(sub, "precondition"):
+            raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
+                             "precondition(force, k_bar); use precondition='none'")
+        return lambda F: sub.precondition(F, k_bar)
 
     def default_ftol(self) -> float:
         """Default force tolerance, N: ``1e-6 R min(k_sii, 20 k_pair)``.

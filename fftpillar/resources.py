@@ -245,7 +245,7 @@ def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
             if layer.periodic:
                 shape = layer.grid_shape
             else:
-                from .fftsubstrate import open_padded_shape
+                from .lattice import open_padded_shape
                 shape = open_padded_shape(layer.grid_shape)
             need = fft_substrate_bytes(shape)
         out[name] = int(need)

@@ -20,79 +20,67 @@ Modes (MODEL section 4.6), selected by :func:`make_substrate`:
 ``"fft"``
     The Green's-function convolution on the lattice grid (see
     :mod:`fftpillar.fftsubstrate`).
+
+Every operator offers the interface :class:`Substrate` (a :class:`typing.Protocol`);
+:class:`MatrixSubstrate` is the common base of operators given by an explicit
+compliance matrix (the dense reference here, and the periodic dense reference of
+the tests).  Layering: :mod:`fftpillar.material` (the material and the
+compliances) and :mod:`fftpillar._checks` (the shared checks) sit below both
+operators; this module imports :mod:`fftpillar.fftsubstrate` only when an FFT
+operator is made, and nothing below imports this module.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse.linalg
 
-from . import greens, resources
+from . import resources
+from ._checks import (check_kbar, check_layer, check_material, check_radius,
+                      largest_eigenvalue)
 from .lattice import Layer
+from .material import Material, pair_compliance, self_compliance
 
-__all__ = ["Material", "DenseSubstrate", "make_substrate", "largest_eigenvalue",
-           "SUBSTRATE_MODES"]
+# Material, check_kbar and largest_eigenvalue are re-exported here (their home
+# before the substrate layer was split); _self_compliance and _pair_compliance too.
+_self_compliance = self_compliance
+_pair_compliance = pair_compliance
+
+__all__ = ["Material", "Substrate", "MatrixSubstrate", "DenseSubstrate",
+           "dense_compliance_matrix", "make_substrate", "largest_eigenvalue",
+           "check_kbar", "SUBSTRATE_MODES"]
 
 
-@dataclass(frozen=True)
-class Material:
-    """Elastic substrate (and pillar) material.
+@runtime_checkable
+class Substrate(Protocol):
+    """The interface of a compliance operator of one layer (dense or FFT).
 
-    Parameters
-    ----------
-    shear_modulus : float
-        Shear modulus G, Pa (PDMS: 0.67e6).
-    poisson : float
-        Poisson's ratio nu, in (-1, 0.5] (PDMS: 0.5, incompressible).
-    thickness : float
-        Substrate thickness h, m, bonded to a rigid backing; ``math.inf`` for an
-        elastic half-space (the paper's dense model).
+    Arrays are (N, 2) in the site order of ``layer.positions``, lab frame: forces
+    in N, displacements in m; ``C`` the compliance (m/N), ``K = C^-1``.
     """
 
-    shear_modulus: float = 0.67e6  # Pa
-    poisson: float = 0.5  # -
-    thickness: float = math.inf  # m
+    mode: str
+    n_sites: int
 
-    def __post_init__(self):
-        for name in ("shear_modulus", "poisson"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"{name}: got {value!r}; expected a finite number")
-        if not self.shear_modulus > 0:
-            raise ValueError(f"shear_modulus: got {self.shear_modulus!r} Pa; "
-                             "expected a positive modulus")
-        if not -1.0 < self.poisson <= 0.5:
-            raise ValueError(f"poisson: got {self.poisson!r}; expected a value in (-1, 0.5]")
-        t = self.thickness
-        if not isinstance(t, (int, float)) or math.isnan(t) or not t > 0:
-            raise ValueError(f"thickness: got {t!r} m; expected a positive thickness "
-                             "or math.inf for a half-space")
+    def displacement(self, force) -> np.ndarray:
+        """``u = C f``."""
 
-    @property
-    def half_space(self) -> bool:
-        """True for an infinitely thick substrate."""
-        return math.isinf(self.thickness)
+    def force(self, displacement) -> np.ndarray:
+        """``f = K u``."""
 
+    def energy(self, displacement) -> float:
+        """``u.K.u / 2``, J."""
 
-def _self_compliance(material: Material, radius: float) -> float:
-    """Self compliance of one pillar base, m/N (punch, plus the layer correction)."""
-    c = greens.punch_self_compliance(radius, material.shear_modulus, material.poisson)
-    if not material.half_space:
-        c += greens.layer_origin_difference(material.thickness, material.shear_modulus,
-                                            material.poisson)
-    return c
+    def max_compliance(self) -> float:
+        """Largest eigenvalue of C, m/N."""
 
+    def max_stiffness(self) -> float:
+        """Largest eigenvalue of K, N/m."""
 
-def _pair_compliance(r, material: Material) -> np.ndarray:
-    """Compliance tensor between two distinct bases at separations r (..., 2)."""
-    if material.half_space:
-        return greens.cerruti(r, material.shear_modulus, material.poisson)
-    return greens.layer_real_space(r, material.thickness, material.shear_modulus,
-                                   material.poisson)
+    def precondition(self, force, kbar: float) -> np.ndarray:
+        """The mass weighting ``[K + kbar I]^-1 f``, m."""
 
 
 def dense_compliance_matrix(positions, material: Material, radius: float, *,
@@ -118,81 +106,54 @@ def dense_compliance_matrix(positions, material: Material, radius: float, *,
     X = np.asarray(positions, dtype=float)
     n = X.shape[0]
     C = np.empty((n, 2, n, 2))
-    c_self = _self_compliance(material, radius)
+    c_self = self_compliance(material, radius)
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         r = X[start:stop, None, :] - X[None, :, :]  # (b, n, 2)
         rows = np.arange(start, stop)
         r[rows - start, rows] = 1.0  # placeholder, overwritten below
-        block = _pair_compliance(r, material)  # (b, n, 2, 2)
+        block = pair_compliance(r, material)  # (b, n, 2, 2)
         block[rows - start, rows] = c_self * np.eye(2)
         C[start:stop] = block.transpose(0, 2, 1, 3)
     return C.reshape(2 * n, 2 * n)
 
 
-def check_kbar(kbar) -> float:
-    """Validate the mean pair stiffness k_bar of a mass weighting, N/m (finite, >= 0)."""
-    if not (isinstance(kbar, (int, float, np.floating)) and math.isfinite(kbar)
-            and kbar >= 0):
-        raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
-    return float(kbar)
+class MatrixSubstrate:
+    """A compliance operator given by an explicit symmetric positive matrix.
 
-
-class DenseSubstrate:
-    """Dense reference compliance of one layer, Cholesky-factorised once.
+    The common base of the dense operators: it Cholesky-factorises the matrix once
+    and offers the :class:`Substrate` interface on it.  Subclasses build the
+    matrix and call ``super().__init__``.
 
     Parameters
     ----------
     layer : Layer
-        The pillar lattice (open patch).
+        The layer the matrix belongs to.
     material : Material
-        Substrate material.
+        Its substrate material.
     radius : float
-        Pillar radius R, m (``0 < R < a/2``).
-
-    Raises
-    ------
-    ValueError
-        On invalid input, naming the parameter.
-    fftpillar.resources.MemoryLimitError
-        Before allocating, when the matrix and its factor (``2 (2N)^2 * 8`` bytes
-        plus build temporaries) exceed the available memory
-        (:func:`fftpillar.resources.check_memory`); the message suggests
-        ``mode='fft'``.
+        Pillar radius R, m.
+    matrix : ndarray, shape (2N, 2N)
+        Symmetric positive definite compliance, m/N, interleaved site-major (row
+        ``2 n + a`` is component ``a`` of site ``n``), lab frame.
 
     Notes
     -----
     Memory is ``(2N)^2 * 8`` bytes for the matrix plus as much for its factor, and
-    ``(2N)^2 * 8`` more for the eigenvectors of :meth:`precondition` once used;
-    intended for cross-checks up to a few thousand sites.  The one-time
-    factorisations run on one BLAS thread (:func:`fftpillar.resources.blas_threads`)
-    so that results are bit-identical at any BLAS thread count.
+    ``(2N)^2 * 8`` more for the eigenvectors of :meth:`precondition` once used.
+    The one-time factorisations run on one BLAS thread
+    (:func:`fftpillar.resources.blas_threads`) so that results are bit-identical at
+    any BLAS thread count.
     """
 
-    mode = "dense"
+    mode = "matrix"
 
-    def __init__(self, layer: Layer, material: Material, *, radius: float):
-        if not isinstance(layer, Layer):
-            raise ValueError(f"layer: got {type(layer).__name__}; expected a fftpillar "
-                             "Layer")
-        if not isinstance(material, Material):
-            raise ValueError(f"material: got {type(material).__name__}; expected a "
-                             "fftpillar Material")
-        if layer.periodic:
-            raise ValueError("layer: the dense substrate takes open patches; "
-                             "use mode='fft' (or the periodic dense reference) "
-                             "for periodic cells")
-        self.radius = _check_radius(radius, layer)
+    def __init__(self, layer: Layer, material: Material, radius: float, matrix):
         self.layer = layer
         self.material = material
+        self.radius = float(radius)
         self.n_sites = layer.n_sites
-        resources.check_memory(
-            resources.dense_substrate_bytes(self.n_sites),
-            what=f"the dense substrate of {self.n_sites} sites (2N x 2N matrix and its "
-                 "factor)",
-            suggestion="use mode='fft' (same results, memory linear in N) or a smaller "
-                       "patch")
-        self.matrix = dense_compliance_matrix(layer.positions, material, self.radius)
+        self.matrix = matrix
         try:
             with resources.blas_threads(1):
                 self._factor = scipy.linalg.cho_factor(self.matrix, lower=False,
@@ -203,14 +164,19 @@ class DenseSubstrate:
         self._eigen = None
         self._precond_cache = (None, None)
 
+    def _field(self, name, x) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if x.shape != (self.n_sites, 2):
+            raise ValueError(f"{name}: got shape {x.shape}; expected ({self.n_sites}, 2)")
+        return x.reshape(-1)
+
     def displacement(self, force) -> np.ndarray:
         """Base displacements ``u = C f``, shape (N, 2), m, for forces (N, 2), N."""
-        f = np.asarray(force, dtype=float).reshape(-1)
-        return (self.matrix @ f).reshape(-1, 2)
+        return (self.matrix @ self._field("force", force)).reshape(-1, 2)
 
     def force(self, displacement) -> np.ndarray:
         """Forces ``f = K u`` (N, shape (N, 2)) that produce displacements u (m)."""
-        u = np.asarray(displacement, dtype=float).reshape(-1)
+        u = self._field("displacement", displacement)
         return scipy.linalg.cho_solve(self._factor, u, check_finite=False).reshape(-1, 2)
 
     def energy(self, displacement) -> float:
@@ -249,60 +215,65 @@ class DenseSubstrate:
         if self._eigen is None:
             resources.check_memory(
                 resources.dense_eigen_bytes(self.n_sites),
-                what=f"the eigen-decomposition of the dense substrate of {self.n_sites} "
-                     "sites (mass weighting)",
+                what=f"the eigen-decomposition of the {self.mode} substrate of "
+                     f"{self.n_sites} sites (mass weighting)",
                 suggestion="use mode='fft', a smaller patch, or relaxation.precondition "
                            "= 'none'")
             with resources.blas_threads(1):
                 self._eigen = np.linalg.eigh(self.matrix)
         c, Q = self._eigen
         key, weight = self._precond_cache
-        if key != float(kbar):
-            weight = c / (1.0 + float(kbar) * c)
-            self._precond_cache = (float(kbar), weight)
+        if key != kbar:
+            weight = c / (1.0 + kbar * c)
+            self._precond_cache = (kbar, weight)
         F = np.asarray(force, dtype=float).reshape(-1)
         return (Q @ (weight * (Q.T @ F))).reshape(-1, 2)
 
 
-def _check_radius(radius, layer):
-    if isinstance(radius, bool) or not (isinstance(radius, (int, float, np.floating))
-                                        and math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius: got {radius!r} m; expected a positive finite radius")
-    if not radius < layer.spacing / 2:
-        raise ValueError(f"radius: got {radius!r} m with spacing {layer.spacing!r} m; "
-                         "expected 0 < R < a/2 (pillars of one lattice must not overlap)")
-    return float(radius)
+class DenseSubstrate(MatrixSubstrate):
+    """Dense reference compliance of one open patch, Cholesky-factorised once.
 
-
-def largest_eigenvalue(apply, n_sites: int, *, rtol: float = 1e-6) -> float:
-    """Largest eigenvalue of a symmetric positive operator on (N, 2) site vectors.
+    The matrix of :func:`dense_compliance_matrix`; the interface and the notes of
+    :class:`MatrixSubstrate`.  Intended for cross-checks up to a few thousand sites.
 
     Parameters
     ----------
-    apply : callable
-        Maps an (N, 2) array to an (N, 2) array (e.g. ``substrate.displacement``).
-    n_sites : int
-        N.
-    rtol : float, optional
-        Relative tolerance of the Lanczos iteration.
+    layer : Layer
+        The pillar lattice (open patch).
+    material : Material
+        Substrate material.
+    radius : float
+        Pillar radius R, m (``0 < R < a/2``).
 
-    Returns
-    -------
-    float
-        The eigenvalue, in the units of the operator.
+    Raises
+    ------
+    ValueError
+        On invalid input, naming the parameter.
+    fftpillar.resources.MemoryLimitError
+        Before allocating, when the matrix and its factor (``2 (2N)^2 * 8`` bytes
+        plus build temporaries) exceed the available memory
+        (:func:`fftpillar.resources.check_memory`); the message suggests
+        ``mode='fft'``.
     """
-    n = 2 * n_sites
-    if n <= 64:
-        eye = np.eye(n)
-        A = np.stack([apply(e.reshape(-1, 2)).reshape(-1) for e in eye], axis=1)
-        return float(np.linalg.eigvalsh(0.5 * (A + A.T))[-1])
-    op = scipy.sparse.linalg.LinearOperator(
-        (n, n), matvec=lambda x: apply(x.reshape(-1, 2)).reshape(-1), dtype=float)
-    rng = np.random.default_rng(0)
-    vals = scipy.sparse.linalg.eigsh(op, k=1, which="LA", tol=rtol,
-                                     v0=rng.standard_normal(n),
-                                     return_eigenvectors=False)
-    return float(vals[0])
+
+    mode = "dense"
+
+    def __init__(self, layer: Layer, material: Material, *, radius: float):
+        check_layer(layer)
+        check_material(material)
+        if layer.periodic:
+            raise ValueError("layer: the dense substrate takes open patches; "
+                             "use mode='fft' (or the periodic dense reference) "
+                             "for periodic cells")
+        radius = check_radius(radius, layer)
+        resources.check_memory(
+            resources.dense_substrate_bytes(layer.n_sites),
+            what=f"the dense substrate of {layer.n_sites} sites (2N x 2N matrix and its "
+                 "factor)",
+            suggestion="use mode='fft' (same results, memory linear in N) or a smaller "
+                       "patch")
+        super().__init__(layer, material, radius,
+                         dense_compliance_matrix(layer.positions, material, radius))
 
 
 def _fft_substrate(layer, material, *, radius, **options):
@@ -326,24 +297,22 @@ def make_substrate(layer: Layer, material: Material, *, radius: float,
     radius : float
         Pillar radius R, m (self compliance of a base).
     mode : {"dense", "fft"}
-        Dense reference matrix or FFT convolution.
+        Dense reference matrix or FFT convolution (:data:`SUBSTRATE_MODES`).
     **options
         Passed to the FFT substrate (threads, planner effort, cache).
 
     Returns
     -------
-    object
+    Substrate
         With ``displacement(force)``, ``force(displacement)``, ``energy(displacement)``
-        (arrays (N, 2) in the site order of ``layer.positions``), ``max_compliance()``
-        and ``max_stiffness()``.
+        (arrays (N, 2) in the site order of ``layer.positions``), ``max_compliance()``,
+        ``max_stiffness()`` and ``precondition(force, kbar)``.
     """
     try:
         factory = SUBSTRATE_MODES[mode]
     except KeyError:
         raise ValueError(f"mode: got {mode!r}; expected one of "
                          f"{sorted(SUBSTRATE_MODES)}") from None
-    if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius: got {radius!r} m; expected a positive radius")
     if mode == "dense" and options:
         raise ValueError(f"options: {sorted(options)} apply to mode='fft' only")
     return factory(layer, material, radius=radius, **options)

@@ -13,10 +13,10 @@ import pytest
 
 import fftpillar as fp
 from fftpillar import greens, substrate
-from fftpillar.fftsubstrate import (FFTSubstrate, PeriodicDenseSubstrate,
-                                    open_padded_shape, periodic_dense_matrix)
+from fftpillar.fftsubstrate import FFTSubstrate, open_padded_shape
 from fftpillar.lattice import Layer
 from fftpillar.substrate import DenseSubstrate, Material
+from periodic_dense import PeriodicDenseSubstrate, periodic_dense_matrix
 
 A = 20e-6  # m, lattice spacing
 R = 5e-6  # m, pillar radius

@@ -8,19 +8,25 @@ Checks
 * A relaxed slide (a few increments) on the same open interface with both modes.
 * Periodic cells: the FFT operator (Ewald lattice kernel on the Smith-normal-form
   grid) against the dense matrix built by a brute-force real-space image sum
-  (:class:`fftpillar.fftsubstrate.PeriodicDenseSubstrate`), and a relaxed slide
+  (``PeriodicDenseSubstrate`` of tests/periodic_dense.py), and a relaxed slide
   in the cell with both operators.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 
 import fftpillar as fp
 from fftpillar import lattice
 from fftpillar.substrate import dense_compliance_matrix
+
+# the periodic dense reference lives with the tests (it is not part of the package)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from periodic_dense import PeriodicDenseSubstrate  # noqa: E402
 
 from common import (A, H_C, H_P, LAM, R, Study, Timer, fast_relaxation, fmt, log,
                     material, open_interface, plt, rng)
@@ -133,7 +139,7 @@ def run(quick: bool = False) -> Study:
         for k, (name, sc) in enumerate(cells):
             iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc)
             for side, lay in (("top", iface.top), ("bottom", iface.bottom)):
-                D = fs.PeriodicDenseSubstrate(lay, pmat, radius=R)
+                D = PeriodicDenseSubstrate(lay, pmat, radius=R)
                 F = fs.FFTSubstrate(lay, pmat, radius=R)
                 f = rng(50 + k).standard_normal((lay.n_sites, 2)) * 1e-6
                 ud, uf = D.displacement(f), F.displacement(f)
@@ -153,8 +159,8 @@ def run(quick: bool = False) -> Study:
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc)
 
     def swap(model):
-        model.top = fs.PeriodicDenseSubstrate(iface.top, pmat, radius=R)
-        model.bottom = fs.PeriodicDenseSubstrate(iface.bottom, pmat, radius=R)
+        model.top = PeriodicDenseSubstrate(iface.top, pmat, radius=R)
+        model.bottom = PeriodicDenseSubstrate(iface.bottom, pmat, radius=R)
 
     with Timer() as t_ps:
         drive = fp.Drive(travel=10 * A / 20, step=A / 20)

@@ -1,0 +1,125 @@
+"""The package's import graph has no cycle, counting imports inside functions.
+
+Every ``import`` and ``from ... import`` of every module of fftpillar, at any depth
+of the syntax tree (module level, functions, methods, ``try`` blocks), is an edge
+of a directed graph between fftpillar's modules; the test fails on any cycle and
+names it.  Imports of the package itself (``fftpillar/__init__.py`` importing its
+public names) are edges too, except those from ``__init__`` (every submodule's
+import runs the package's ``__init__`` first, so edges into it are Python's, not
+the code's).
+"""
+
+import ast
+from pathlib import Path
+
+import fftpillar
+
+PACKAGE = Path(fftpillar.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _targets(node, module: str, is_package: bool, modules: set) -> set:
+    """fftpillar modules an import node refers to."""
+    out = set()
+    if isinstance(node, ast.Import):
+        for alias in node.names:
+            if alias.name in modules:
+                out.add(alias.name)
+        return out
+    if node.level:
+        base = module.split(".")
+        if not is_package:
+            base = base[:-1]
+        base = base[:len(base) - (node.level - 1)]
+        prefix = ".".join(base + ([node.module] if node.module else []))
+    else:
+        prefix = node.module or ""
+    if prefix in modules:
+        out.add(prefix)
+    for alias in node.names:                       # "from . import greens"
+        if f"{prefix}.{alias.name}" in modules:
+            out.add(f"{prefix}.{alias.name}")
+    return out
+
+
+def import_graph() -> dict:
+    paths = sorted(PACKAGE.rglob("*.py"))
+    modules = {_module_name(p) for p in paths}
+    graph = {}
+    for path in paths:
+        name = _module_name(path)
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        edges = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                edges |= _targets(node, name, path.name == "__init__.py", modules)
+        edges.discard(name)
+        edges.discard("fftpillar")                 # the package's own __init__
+        graph[name] = edges
+    return graph
+
+
+def find_cycle(graph: dict):
+    """One cycle as a list of modules (first == last), or None."""
+    state = {}
+    stack = []
+
+    def visit(node):
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if nxt not in state:
+                found = visit(nxt)
+                if found:
+                    return found
+        stack.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return None
+
+
+def test_import_graph_sees_function_level_imports():
+    # the walk must see imports inside functions: substrate imports fftsubstrate
+    # only inside _fft_substrate, and the registry depends on it
+    graph = import_graph()
+    assert "fftpillar.fftsubstrate" in graph["fftpillar.substrate"]
+    assert "fftpillar.lattice" in graph["fftpillar.resources"]
+
+
+def test_find_cycle_detects_a_cycle():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_no_import_cycle():
+    cycle = find_cycle(import_graph())
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_substrate_layer_leaves():
+    # the layering of the substrate layer: lattice, greens, _atomic and _loops import
+    # no fftpillar module; resources only the lattice rule (open_padded_shape);
+    # the two operators do not import each other's modules
+    graph = import_graph()
+    for leaf in ("lattice", "greens", "_atomic", "_loops"):
+        assert graph[f"fftpillar.{leaf}"] == set(), (leaf, graph[f"fftpillar.{leaf}"])
+    assert graph["fftpillar.resources"] == {"fftpillar.lattice"}
+    assert "fftpillar.substrate" not in graph["fftpillar.fftsubstrate"]
+    for below in ("material", "_checks", "_atomic", "greens", "lattice", "resources"):
+        assert graph[f"fftpillar.{below}"] <= {"fftpillar.greens", "fftpillar.lattice",
+                                                "fftpillar.material"}, below
