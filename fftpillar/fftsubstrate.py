@@ -56,8 +56,14 @@ place on the spectrum (:mod:`fftpillar._loops`, numba).  Two layouts:
   layout is chosen by timing both once per grid, like FFTW_MEASURE's plans, and
   remembered with them (``layout`` option, :meth:`FFTSubstrate._choose_layout`).
 
-The kernel is built vectorised, in chunks, and can be cached on disk
-(``cache_dir``), keyed by a hash of every parameter it depends on.
+Structure: the options are one validated frozen record (:class:`FFTOptions`);
+the plan-and-multiply core (buffers, batched plans, layouts, compiled passes) is
+shared by both domains (``_Convolution``), which differ only in their grid,
+kernel, inverse and checks (``_Open``, ``_Periodic``).  The kernel is built
+vectorised, in chunks, and can be cached on disk (``cache_dir``), keyed by a hash
+of every parameter it depends on and checked on load (:mod:`fftpillar._cache`,
+which also keeps the FFTW wisdom; :func:`export_wisdom` and :func:`import_wisdom`
+carry the plans of one process to another).
 
 Determinism: ``FFTW_MEASURE`` (the default) picks plans by timing candidates, and
 two plans of one transform may round differently in the last bits.  Within one
@@ -87,104 +93,165 @@ import hashlib
 import json
 import math
 import os
-import tempfile
 import time
-import warnings
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pyfftw
 
-from . import _loops, greens, resources
+from . import _cache, _loops, greens, resources
+from ._cache import LAYOUTS, export_wisdom, import_wisdom
 from ._checks import (check_count, check_kbar, check_layer, check_material,
                       check_positive, check_radius, largest_eigenvalue)
 from ._checks import dot as _dot
 from .lattice import Layer, open_padded_shape
 from .material import Material, lattice_pair_components, self_compliance
 
-__all__ = ["FFTSubstrate", "open_kernel_grid", "open_padded_shape", "PLANNER_EFFORTS",
-           "LAYOUTS"]
+__all__ = ["FFTSubstrate", "FFTOptions", "open_kernel_grid", "open_padded_shape",
+           "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
 
-#: Transform layouts of an FFTSubstrate: ``"split"`` scatters the (N, 2) forces
-#: into a component-major (2, M1, M2) buffer and gathers the result back (open
-#: patches, always); ``"direct"`` transforms the (N, 2) arrays in place as an
-#: interleaved (M1, M2, 2) grid (periodic cells, when it measures faster).
-LAYOUTS = ("direct", "split")
-# Layout choices made in this process, keyed by grid, threads and planner effort;
-# merged with the "layouts" of wisdom files on import and written back on export.
-_LAYOUT_CHOICES: dict = {}
+# LAYOUTS (from fftpillar._cache): ``"split"`` scatters the (N, 2) forces into a
+# component-major (2, M1, M2) buffer and gathers the result back (open patches,
+# always); ``"direct"`` transforms the (N, 2) arrays in place as an interleaved
+# (M1, M2, 2) grid (periodic cells, when it measures faster).  The choices made
+# in this process, by grid, threads and planner effort, are _cache.LAYOUT_CHOICES.
 
 # Bump when the kernel construction changes: part of the cache key.
 _KERNEL_VERSION = 1
 # Grid points below which the transforms (and the per-bin product) run on one
-# thread by default.  Measured on the 2-core, shared development machine: below
-# ~1e6 points a second thread saved at most 2x and, whenever the other core was
-# busy, cost up to 20x (each transform waits for a descheduled worker).
+# thread by default: 2**19, about 5e5 points.  Measured on the 2-core, shared
+# development machine: below it a second thread saved at most 2x and, whenever the
+# other core was busy, cost up to 20x (each transform waits for a descheduled
+# worker).
 _THREADS_MIN_POINTS = 1 << 19
 
 
-# ------------------------------------------------------------------ validation
-def _check_threads(threads, points):
-    if threads is None:
-        if points < _THREADS_MIN_POINTS:
-            return 1
-        try:
-            return max(1, len(os.sched_getaffinity(0)))
-        except AttributeError:  # pragma: no cover - not Linux
-            return max(1, os.cpu_count() or 1)
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise ValueError(f"threads: got {threads!r}; expected a positive integer or None")
-    return int(threads)
+# ------------------------------------------------------------------ options
+def _optional(check, name, value, *args):
+    return None if value is None else check(name, value, *args)
 
 
-# ------------------------------------------------------------------ wisdom
-def _load_wisdom(path):
-    """Import FFTW wisdom from a JSON file if it exists; an unreadable file is
-    ignored with a ``RuntimeWarning`` (it is replaced at the next save)."""
-    if path is None or not os.path.exists(path):
-        return
+def _check_path(name, value):
+    if not isinstance(value, (str, os.PathLike)) or not os.fspath(value):
+        raise ValueError(f"{name}: got {value!r}; expected a path (str or os.PathLike) "
+                         "or None")
+    return value
+
+
+@dataclass(frozen=True)
+class FFTOptions:
+    """Options of an :class:`FFTSubstrate`, validated on construction.
+
+    Parameters
+    ----------
+    threads : int, optional
+        FFTW threads (also used for the per-bin product).  Default: 1 for grids
+        below 2**19 points, else every CPU available to the process.
+    planner_effort : str
+        FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default
+        ``"FFTW_MEASURE"`` (plans chosen by timing; reproducible to the bit only
+        with the same wisdom, see the module docstring).  ``"FFTW_ESTIMATE"`` plans
+        without timing and is reproducible to the bit everywhere, at some speed.
+    wisdom_file : str or path, optional
+        JSON file of FFTW wisdom: imported before planning if it exists, merged
+        and written back (atomically, locked) after.
+    wisdom : dict, optional
+        FFTW wisdom as exported by :func:`export_wisdom` (e.g. :attr:`FFTSubstrate.
+        wisdom` stored in a checkpoint): installed in place of the process's
+        wisdom before planning (:func:`import_wisdom`), so that the plans are the
+        exported ones whatever ``wisdom_file`` holds; ``wisdom_file`` is then
+        neither read nor written.
+    cache_dir : str or path, optional
+        Directory of cached spectral kernels (:mod:`fftpillar._cache`: one checked
+        ``.npz`` per kernel, named by a SHA-256 hash of every parameter it depends
+        on).  Default: no cache.
+    k0_compliance : float, optional
+        Periodic half-space only (required there, an error otherwise): the value of
+        ``K_hat(k = 0)``, m/N, e.g. about ``h_r / (G a^2)`` for a regularising layer
+        of thickness ``h_r``.  See :func:`greens.lattice_kernel`.
+    eta : float, optional
+        Periodic cells only: Ewald parameter of the lattice kernel, 1/m (default
+        ``sqrt(pi)/a``).
+    cg_rtol : float
+        Open patches: relative residual ``|C f - u|_2 / |u|_2`` at which the
+        conjugate-gradient solve of :meth:`FFTSubstrate.force` stops; default 1e-12.
+    cg_maxiter : int, optional
+        Open patches: iteration cap of that solve (default ``max(200, 2 N)``);
+        exceeding it raises ``RuntimeError``.
+    layout : {None, "direct", "split"}
+        How forces reach the transforms (:data:`LAYOUTS`).  None (default): open
+        patches split; periodic cells ``"direct"`` under ``FFTW_ESTIMATE``, else
+        whichever measured faster on this grid (remembered per process and in the
+        wisdom file, so that it is the same in every run that shares the file).
+
+    Notes
+    -----
+    The checks that depend on the layer (``eta``, ``k0_compliance`` and a
+    ``"direct"`` layout on open patches) are made by :class:`FFTSubstrate`.
+    """
+
+    threads: int | None = None
+    planner_effort: str = "FFTW_MEASURE"
+    wisdom_file: str | os.PathLike | None = None
+    wisdom: dict | None = None
+    cache_dir: str | os.PathLike | None = None
+    k0_compliance: float | None = None      # m/N
+    eta: float | None = None                # 1/m
+    cg_rtol: float = 1e-12
+    cg_maxiter: int | None = None
+    layout: str | None = None
+
+    def __post_init__(self):
+        if self.threads is not None:
+            try:
+                check_count("threads", self.threads)
+            except ValueError:
+                raise ValueError(f"threads: got {self.threads!r}; expected a positive "
+                                 "integer or None") from None
+        if self.planner_effort not in PLANNER_EFFORTS:
+            raise ValueError(f"planner_effort: got {self.planner_effort!r}; expected "
+                             f"one of {PLANNER_EFFORTS}")
+        _optional(_check_path, "wisdom_file", self.wisdom_file)
+        _optional(_check_path, "cache_dir", self.cache_dir)
+        if self.wisdom is not None:
+            try:
+                _cache._check_wisdom(self.wisdom)
+            except (ValueError, TypeError, AttributeError, UnicodeError) as exc:
+                raise ValueError(f"wisdom: got {type(self.wisdom).__name__}; expected "
+                                 f"the dict of export_wisdom() or None ({exc})") from None
+        object.__setattr__(self, "k0_compliance", _optional(
+            check_positive, "k0_compliance", self.k0_compliance, " m/N"))
+        object.__setattr__(self, "eta", _optional(check_positive, "eta", self.eta, " 1/m"))
+        object.__setattr__(self, "cg_rtol", check_positive("cg_rtol", self.cg_rtol))
+        _optional(check_count, "cg_maxiter", self.cg_maxiter)
+        if self.layout is not None and self.layout not in LAYOUTS:
+            raise ValueError(f"layout: got {self.layout!r}; expected None or one of "
+                             f"{LAYOUTS}")
+
+    @classmethod
+    def from_kwargs(cls, **options) -> "FFTOptions":
+        """Options from keyword arguments; an unknown name raises ``ValueError``."""
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(options) - set(names))
+        if unknown:
+            raise ValueError(f"options: got unknown FFT substrate option(s) {unknown}; "
+                             f"expected some of {names}")
+        return cls(**options)
+
+
+def _resolve_threads(threads, points):
+    """The FFTW thread count: as given, else 1 below 2**19 points, else every CPU."""
+    if threads is not None:
+        return int(threads)
+    if points < _THREADS_MIN_POINTS:
+        return 1
     try:
-        with open(path, encoding="ascii") as fh:
-            data = json.load(fh)
-        pyfftw.import_wisdom(tuple(s.encode("ascii") for s in data["wisdom"]))
-        layouts = data.get("layouts", {})
-        if not all(isinstance(k, str) and v in LAYOUTS for k, v in layouts.items()):
-            raise ValueError("bad 'layouts' entry")
-        for k, v in layouts.items():
-            _LAYOUT_CHOICES.setdefault(k, v)       # this process's choices stand
-    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
-        warnings.warn(f"wisdom_file: ignoring unreadable FFTW wisdom {path}: {exc}",
-                      RuntimeWarning, stacklevel=3)
-
-
-def _save_wisdom(path):
-    if path is None:
-        return
-    # merge what another process may have written since we imported (parallel
-    # sweep workers share one file), then replace the file atomically
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        _load_wisdom(path)
-    data = {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()],
-            "layouts": dict(sorted(_LAYOUT_CHOICES.items()))}
-    _atomic_write(path, lambda fh: fh.write(json.dumps(data).encode("ascii")))
-
-
-def _atomic_write(path, write):
-    """Write a file through a temporary file in the same directory and os.replace."""
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".part")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def _empty_16(shape):
@@ -281,152 +348,35 @@ def _rotate_sym(components, rot):
                      ss * xx + 2.0 * cs * xy + cc * yy])
 
 
-# ------------------------------------------------------------------ FFT operator
+# ------------------------------------------------------------------ the shared core
+class _Convolution:
+    """The plan-and-multiply core shared by open patches and periodic cells.
 
-class FFTSubstrate:
-    """Compliance of one pillar layer as an FFT convolution on the lattice grid.
+    Owns the buffers and the batched pyFFTW plans of one real grid ``fft_shape``
+    (both force components in one transform each way), the site <-> grid maps,
+    and the compiled passes (scatter, per-bin 2 x 2 product, gather) with their
+    thread pool; :meth:`_apply` is ``u = irfft2(k . rfft2(f))`` for a kernel ``k``
+    given per bin.  :class:`FFTSubstrate` adds the domain: its kernel, inverse and
+    the interface.
 
     Parameters
     ----------
     layer : Layer
-        The pillar lattice: an open patch (:meth:`Layer.patch`, masks allowed) or a
-        periodic supercell (:meth:`Layer.cell`).
-    material : Material
-        Substrate material.  Open patches: half-space or finite thickness.
-        Periodic cells: finite thickness, or a half-space with ``k0_compliance``.
-    radius : float
-        Pillar radius R, m (self compliance ``(2 - nu)/(8 G R)``, plus the layer
-        correction ``Delta_C(0)`` on a finite layer).
-    threads : int, optional
-        FFTW threads (also used for the per-bin product).  Default: 1 for grids
-        below 2**19 points, else every CPU available to the process.
-    planner_effort : str, optional
-        FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default
-        ``"FFTW_MEASURE"`` (plans chosen by timing; reproducible to the bit only
-        with the same wisdom, see the module docstring).  ``"FFTW_ESTIMATE"`` plans
-        without timing and is reproducible to the bit everywhere, at some speed.
-    wisdom_file : str or path, optional
-        JSON file of FFTW wisdom: imported before planning if it exists, exported
-        (atomically) after.
-    cache_dir : str or path, optional
-        Directory of cached spectral kernels (``.npy``), one file per kernel, named by
-        a SHA-256 hash of every parameter the kernel depends on; written through a
-        temporary file and ``os.replace``.  Default: no cache.
-    k0_compliance : float, optional
-        Periodic half-space only (required there, an error otherwise): the value of
-        ``K_hat(k = 0)``, m/N, e.g. about ``h_r / (G a^2)`` for a regularising layer
-        of thickness ``h_r``.  See :func:`greens.lattice_kernel`.
-    eta : float, optional
-        Ewald parameter of the periodic kernel, 1/m (default ``sqrt(pi)/a``).
-    cg_rtol : float, optional
-        Open patches: relative residual ``|C f - u|_2 / |u|_2`` at which the
-        conjugate-gradient solve of :meth:`force` stops; default 1e-12.
-    cg_maxiter : int, optional
-        Open patches: iteration cap of that solve (default ``max(200, 2 N)``);
-        exceeding it raises ``RuntimeError``.
-    layout : {None, "direct", "split"}, optional
-        How forces reach the transforms (:data:`LAYOUTS`).  None (default): open
-        patches split; periodic cells ``"direct"`` under ``FFTW_ESTIMATE``, else
-        whichever measured faster on this grid (remembered per process and in the
-        wisdom file, so that it is the same in every run that shares the file).
-
-    Attributes
-    ----------
-    layer, material, radius, n_sites
-        As given; ``n_sites = layer.n_sites``.
-    periodic : bool
-        ``layer.periodic``.
+        The sites (``grid_index``, ``grid_shape``, ``n_sites``).
     fft_shape : tuple of int
-        The real-space FFT grid (M1, M2): the padded box (open) or the
-        Smith-normal-form grid (periodic).
-    kernel : ndarray, shape (3, M1, M2 // 2 + 1)
-        Spectral kernel components xx, xy, yy, m/N, lattice frame: the DFT of
-        ``Kpad`` (open) or ``K_hat(k)`` (periodic); real (the real kernel is even).
-    kernel_build_seconds : float
-        Time spent building (or loading) the kernel, s, including its inverse.
-    plan_seconds : float
-        Time spent planning the transforms (and reading/writing wisdom, and timing
-        the two layouts when a periodic grid is new to this process and file), s.
-    layout : str
-        ``"split"`` or ``"direct"`` (:data:`LAYOUTS`): how forces reach the
-        transforms; open patches are always split, periodic cells take the faster.
-    last_cg_iterations : int or None
-        Open patches: iterations of the last :meth:`force` solve (diagnostic).
-
-    Notes
-    -----
-    On an open patch only C is a convolution; :meth:`force` (``K u = C^-1 u``)
-    solves ``C f = u`` by preconditioned conjugate gradients with the FFT matvec
-    (preconditioner: the inverse of the padded circulant embedding, restricted to
-    the sites), to ``cg_rtol``.  It serves the stiffness-form reference solver and
-    energies; the compliance form (MODEL 7) needs only :meth:`displacement`.
-    On a periodic cell both directions are exact per-bin 2 x 2 products.
+        The real grid (M1, M2) (>= ``layer.grid_shape``).
+    threads : int
+    planner_effort : str
+    layout : {None, "direct", "split"}
+        As :class:`FFTOptions`; None chooses (see :meth:`_choose_layout`).
     """
 
-    mode = "fft"
-
-    def __init__(self, layer: Layer, material: Material, *, radius: float,
-                 threads: int | None = None, planner_effort: str = "FFTW_MEASURE",
-                 wisdom_file=None, cache_dir=None, k0_compliance: float | None = None,
-                 eta: float | None = None, cg_rtol: float = 1e-12,
-                 cg_maxiter: int | None = None, layout: str | None = None):
-        t0 = time.perf_counter()
-        self.layer = check_layer(layer)
-        self.material = check_material(material)
-        self.radius = check_radius(radius, layer)
+    def _plan(self, layer, fft_shape, threads, planner_effort, layout):
         self.n_sites = layer.n_sites
-        self.periodic = bool(layer.periodic)
-        if planner_effort not in PLANNER_EFFORTS:
-            raise ValueError(f"planner_effort: got {planner_effort!r}; expected one of "
-                             f"{PLANNER_EFFORTS}")
-        self.cg_rtol = check_positive("cg_rtol", cg_rtol, "")
-        if cg_maxiter is None:
-            cg_maxiter = max(200, 2 * self.n_sites)
-        if isinstance(cg_maxiter, bool) or not isinstance(cg_maxiter, (int, np.integer)) \
-                or cg_maxiter < 1:
-            raise ValueError(f"cg_maxiter: got {cg_maxiter!r}; expected a positive integer")
-        self.cg_maxiter = int(cg_maxiter)
-        if eta is not None:
-            eta = check_positive("eta", eta, " 1/m")
-            if not self.periodic:
-                raise ValueError("eta: applies to periodic cells only; got "
-                                 f"{eta!r} 1/m for an open patch")
-        self.eta = eta
-        if self.periodic:
-            if material.half_space:
-                if k0_compliance is None:
-                    raise ValueError(
-                        "k0_compliance: got None for a periodic cell on a half-space "
-                        "(thickness = inf); the response to a net force is infinite, so "
-                        "either give the material a finite thickness or supply the "
-                        "k = 0 compliance explicitly (m/N, ~h_r/(G a^2))")
-                k0_compliance = check_positive("k0_compliance", k0_compliance,
-                                                       " m/N")
-            elif k0_compliance is not None:
-                raise ValueError(f"k0_compliance: got {k0_compliance!r} with finite "
-                                 f"thickness {material.thickness!r} m; expected None (the "
-                                 "k = 0 value follows from the thickness)")
-        elif k0_compliance is not None:
-            raise ValueError(f"k0_compliance: got {k0_compliance!r} for an open patch; "
-                             "expected None (it applies to periodic half-space cells)")
-        self.k0_compliance = k0_compliance
-        if not self.periodic and not np.array_equal(layer.grid_matrix, np.eye(2)):
-            raise ValueError("layer: open patch with a non-identity grid_matrix; expected "
-                             "the patch's own index box (Layer.patch)")
-
-        self.fft_shape = (tuple(int(s) for s in layer.grid_shape) if self.periodic
-                          else open_padded_shape(layer.grid_shape))
-        m1, m2 = self.fft_shape
-        hh = m2 // 2 + 1
-        self.threads = _check_threads(threads, m1 * m2)
+        self.fft_shape = tuple(int(s) for s in fft_shape)
+        self.threads = threads
         self.planner_effort = planner_effort
-        resources.check_memory(
-            resources.fft_substrate_bytes(self.fft_shape),
-            what=f"the FFT substrate of {self.n_sites} sites on a {m1} x {m2} grid",
-            suggestion="use a smaller patch or cell (geometry.max_sites) or a machine "
-                       "with more memory")
-
-        # --- site <-> grid maps
+        m1, m2 = self.fft_shape
         gi = layer.grid_index
         n1, n2 = layer.grid_shape
         rowmajor = (self.n_sites == n1 * n2
@@ -434,16 +384,11 @@ class FFTSubstrate:
                     and np.array_equal(gi[:, 1], np.arange(self.n_sites) % n2))
         self._box = (int(n1), int(n2)) if rowmajor else None
         self._flat = None if rowmajor else (gi[:, 0] * m2 + gi[:, 1]).astype(np.intp)
-
-        # --- plans (both components in one batched transform)
-        self._spec = pyfftw.empty_aligned((2, m1, hh), dtype=np.complex128)
+        self._spec = pyfftw.empty_aligned((2, m1, m2 // 2 + 1), dtype=np.complex128)
         self._setup_threads()
-        _load_wisdom(wisdom_file)
         # Sites filling the whole grid in row-major order (every periodic cell) can
         # use either layout; open patches need the zero-padded split one.
         full = rowmajor and (int(n1), int(n2)) == (m1, m2)
-        if layout is not None and layout not in LAYOUTS:
-            raise ValueError(f"layout: got {layout!r}; expected None or one of {LAYOUTS}")
         if layout == "direct" and not full:
             raise ValueError("layout: got 'direct' for sites that do not fill the FFT "
                              "grid in row-major order (open patches); expected None or "
@@ -454,44 +399,7 @@ class FFTSubstrate:
             self.layout = layout or "split"
             plans = self._make_plans(self.layout)
         self._use(plans)
-        _save_wisdom(wisdom_file)
-        self.plan_seconds = time.perf_counter() - t0
 
-        th = float(layer.theta)
-        rot = None if th == 0.0 else (math.cos(th), math.sin(th))
-
-        # --- kernel (cached on disk if asked)
-        t1 = time.perf_counter()
-        kernel = self._load_or_build_kernel(cache_dir)
-        self.kernel = kernel
-        self.kernel.flags.writeable = False
-        lo, hi = _sym_eigvals(*kernel)
-        self._eig_min = float(lo.min())
-        self._eig_max = float(hi.max())
-        if not self._eig_min > 0:
-            if self.periodic:
-                raise ValueError(
-                    "layer, material: the periodic lattice kernel is not positive "
-                    f"definite (smallest eigenvalue {self._eig_min:.3e} m/N); check "
-                    "k0_compliance and the geometry")
-        if self.periodic:
-            inverse = np.array(_sym_inverse(*kernel))
-        else:
-            # circulant embedding, eigenvalues floored positive: the CG preconditioner
-            # and the approximate mass weighting of open patches
-            inverse = self._clipped_inverse(kernel, 1e-3 * self._eig_max)
-        # The hot path works in the lab frame: the kernels are rotated once here,
-        # R K R^T per bin (MODEL 4.5), instead of rotating every force and
-        # displacement; the 1/(M1 M2) of the inverse transform is folded in.
-        norm = 1.0 / (m1 * m2)
-        self._inverse = _rotate_sym(inverse, rot)              # lab frame, unscaled
-        self._k = np.ascontiguousarray(_rotate_sym(kernel, rot) * norm)
-        self._kinv = np.ascontiguousarray(self._inverse * norm)
-        self._precond_cache = (None, None)
-        self.last_cg_iterations = None
-        self.kernel_build_seconds = time.perf_counter() - t1
-
-    # ------------------------------------------------------------------ planning
     def _make_plans(self, layout):
         """Buffers and batched plans of one layout (see :data:`LAYOUTS`), as a dict
         of the attributes :meth:`_use` installs."""
@@ -526,18 +434,22 @@ class FFTSubstrate:
         for name, value in plans.items():
             setattr(self, name, value)
 
+    def _layout_key(self):
+        m1, m2 = self.fft_shape
+        return f"{m1}x{m2} threads={self.threads} {self.planner_effort}"
+
     def _choose_layout(self):
         """Plans of the faster layout of a full row-major grid, chosen once per grid,
         threads and planner effort, and remembered like FFTW's own wisdom.
 
         ``FFTW_ESTIMATE`` takes ``"direct"`` without timing (reproducible anywhere).
-        Otherwise the choice comes from this process's memory or the wisdom file,
-        or else both layouts are planned and their whole application (forward,
-        product with a unit kernel, backward) is timed alternately, best of >= 5,
-        and the faster is kept (measured: "direct" saves the scatter and gather
-        passes and took 1024^2 from 1.74x to 1.21x the bare transforms, but lost on
-        some power-of-two grids, e.g. 128^2, where FFTW's strided transforms were
-        slower than the passes they save).
+        Otherwise the choice comes from this process's memory or the wisdom file
+        (``_cache.LAYOUT_CHOICES``), or else both layouts are planned and their
+        whole application (forward, product with a unit kernel, backward) is timed
+        alternately, best of >= 5, and the faster is kept (measured: "direct" saves
+        the scatter and gather passes and took 1024^2 from 1.74x to 1.21x the bare
+        transforms, but lost on some power-of-two grids, e.g. 128^2, where FFTW's
+        strided transforms were slower than the passes they save).
 
         Returns
         -------
@@ -546,10 +458,9 @@ class FFTSubstrate:
         """
         if self.planner_effort == "FFTW_ESTIMATE":
             return "direct", self._make_plans("direct")
-        m1, m2 = self.fft_shape
-        key = f"{m1}x{m2} threads={self.threads} {self.planner_effort}"
-        if key in _LAYOUT_CHOICES:
-            layout = _LAYOUT_CHOICES[key]
+        key = self._layout_key()
+        if key in _cache.LAYOUT_CHOICES:
+            layout = _cache.LAYOUT_CHOICES[key]
             return layout, self._make_plans(layout)
         f = np.random.default_rng(0).standard_normal((self.n_sites, 2))
         unit = np.zeros((3,) + self._spec.shape[1:])
@@ -567,105 +478,8 @@ class FFTSubstrate:
                 best[layout] = min(best[layout], time.perf_counter() - t)
             reps += 1
         layout = min(LAYOUTS, key=lambda name: best[name])
-        _LAYOUT_CHOICES[key] = layout
+        _cache.LAYOUT_CHOICES[key] = layout
         return layout, plans[layout]
-
-    # ------------------------------------------------------------------ building
-    def _cache_key(self):
-        lay = self.layer
-        params = {
-            "version": _KERNEL_VERSION,
-            "domain": "periodic" if self.periodic else "open",
-            "grid_shape": [int(s) for s in lay.grid_shape],
-            "fft_shape": list(self.fft_shape),
-            "grid_matrix": np.asarray(lay.grid_matrix).astype(int).tolist(),
-            "spacing": repr(float(lay.spacing)),
-            "shear_modulus": repr(float(self.material.shear_modulus)),
-            "poisson": repr(float(self.material.poisson)),
-            "thickness": repr(float(self.material.thickness)),
-            "radius": repr(self.radius),
-            "k0_compliance": repr(self.k0_compliance),
-            "eta": repr(self.eta),
-        }
-        text = json.dumps(params, sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()
-
-    def _load_or_build_kernel(self, cache_dir):
-        m1, m2 = self.fft_shape
-        shape = (3, m1, m2 // 2 + 1)
-        path = None
-        if cache_dir is not None:
-            path = os.path.join(os.fspath(cache_dir), f"kernel-{self._cache_key()}.npy")
-            if os.path.exists(path):
-                kernel = np.load(path)
-                if kernel.shape == shape and kernel.dtype == np.float64:
-                    return kernel
-        kernel = self._build_periodic() if self.periodic else self._build_open()
-        if path is not None:
-            _atomic_write(path, lambda fh: np.save(fh, kernel))
-        return kernel
-
-    def _build_periodic(self):
-        mat = self.material
-        k = self.layer.grid_wavevectors(half=True)              # (d1, H, 2), own frame
-        thick = mat.thickness
-        K = greens.lattice_kernel(k, self.layer.spacing, thick, mat.shear_modulus,
-                                  mat.poisson, self.radius,
-                                  k0_compliance=self.k0_compliance, eta=self.eta)
-        return np.ascontiguousarray(np.stack([K[..., 0, 0], K[..., 0, 1], K[..., 1, 1]]))
-
-    def _build_open(self):
-        kpad = open_kernel_grid(self.layer.grid_shape, self.fft_shape, self.layer.spacing,
-                                self.material, self.radius)
-        out = np.empty((3,) + self._spec.shape[1:])
-        # transform through the operator's own plan: (xx, xy), then (yy, .)
-        self._real[0] = kpad[0]
-        self._real[1] = kpad[1]
-        self._fwd.execute()
-        out[0] = self._spec[0].real
-        out[1] = self._spec[1].real
-        imag = max(np.abs(self._spec[0].imag).max(), np.abs(self._spec[1].imag).max())
-        self._real[0] = kpad[2]
-        self._fwd.execute()
-        out[2] = self._spec[0].real
-        imag = max(imag, np.abs(self._spec[0].imag).max())
-        self._real[...] = 0.0
-        # Kpad is even (n -> -n mod M), so its DFT is real up to rounding.
-        assert imag <= 1e-9 * np.abs(out).max(), imag
-        return out
-
-    @staticmethod
-    def _clipped_inverse(kernel, floor):
-        xx, xy, yy = kernel
-        lo, _ = _sym_eigvals(xx, xy, yy)
-        # shift each bin by the amount its smallest eigenvalue is below the floor
-        shift = np.maximum(floor - lo, 0.0)
-        return np.array(_sym_inverse(xx + shift, xy, yy + shift))
-
-    # ------------------------------------------------------------------ hot path
-    def _scatter(self, f):
-        """Forces (N, 2), lab frame -> the planned input buffer (grid order)."""
-        if self._box is not None:
-            self._run(_loops.scatter_box, self._box_rows, f, self._real, self._box[1])
-        else:
-            buf = self._real
-            buf[0].reshape(-1)[self._flat] = f[:, 0]
-            buf[1].reshape(-1)[self._flat] = f[:, 1]
-
-    def _gather(self):
-        """The planned output buffer -> new (N, 2) array, lab frame."""
-        out = self._out
-        u = np.empty((self.n_sites, 2))
-        if self._box is not None:
-            self._run(_loops.gather_box, self._box_rows, out, u, self._box[1])
-        else:
-            u[:, 0] = out[0].reshape(-1)[self._flat]
-            u[:, 1] = out[1].reshape(-1)[self._flat]
-        return u
-
-    def _multiply(self, k):
-        """spec = k . spec per bin, in place (k: (3, M1, H) components xx, xy, yy)."""
-        self._run(_loops.multiply_rows, self._rows, k, self._spec_f, self._spec_f)
 
     def _setup_threads(self):
         """Row ranges of the compiled passes, and the thread pool that runs them.
@@ -702,6 +516,31 @@ class FFTSubstrate:
         for fut in futures:
             fut.result()
 
+    # ------------------------------------------------------------------ hot path
+    def _scatter(self, f):
+        """Forces (N, 2), lab frame -> the planned input buffer (grid order)."""
+        if self._box is not None:
+            self._run(_loops.scatter_box, self._box_rows, f, self._real, self._box[1])
+        else:
+            buf = self._real
+            buf[0].reshape(-1)[self._flat] = f[:, 0]
+            buf[1].reshape(-1)[self._flat] = f[:, 1]
+
+    def _gather(self):
+        """The planned output buffer -> new (N, 2) array, lab frame."""
+        out = self._out
+        u = np.empty((self.n_sites, 2))
+        if self._box is not None:
+            self._run(_loops.gather_box, self._box_rows, out, u, self._box[1])
+        else:
+            u[:, 0] = out[0].reshape(-1)[self._flat]
+            u[:, 1] = out[1].reshape(-1)[self._flat]
+        return u
+
+    def _multiply(self, k):
+        """spec = k . spec per bin, in place (k: (3, M1, H) components xx, xy, yy)."""
+        self._run(_loops.multiply_rows, self._rows, k, self._spec_f, self._spec_f)
+
     def _forward(self, f):
         """Forces (N, 2), lab frame -> the spectrum buffer (both components)."""
         if self._direct:
@@ -736,17 +575,291 @@ class FFTSubstrate:
         self._bwd.execute()
         return self._gather()
 
-    def _apply(self, k, f):
-        f = self._check_field("force", f)
-        self._forward(f)
-        self._multiply(k)
-        return self._backward()
-
     def _check_field(self, name, x):
         x = np.asarray(x, dtype=np.float64)
         if x.shape != (self.n_sites, 2):
             raise ValueError(f"{name}: got shape {x.shape}; expected ({self.n_sites}, 2)")
         return x
+
+    def _apply(self, k, f):
+        """``irfft2(k . rfft2(f))`` for forces f (N, 2) and a per-bin kernel k."""
+        f = self._check_field("force", f)
+        self._forward(f)
+        self._multiply(k)
+        return self._backward()
+
+    def _transform_real(self, grids):
+        """Real spectra of real, even grids (P, M1, M2) through the split plan.
+
+        For the kernel build of open patches: each grid is transformed with the
+        operator's own forward plan, two at a time; the imaginary parts (rounding
+        only, the grids being even) are checked small and dropped.
+        """
+        out = np.empty((len(grids),) + self._spec.shape[1:])
+        imag = 0.0
+        for start in range(0, len(grids), 2):
+            pair = grids[start:start + 2]
+            for c, grid in enumerate(pair):
+                self._real[c] = grid
+            self._fwd.execute()
+            for c in range(len(pair)):
+                out[start + c] = self._spec[c].real
+                imag = max(imag, np.abs(self._spec[c].imag).max())
+        self._real[...] = 0.0
+        # an even grid (n -> -n mod M) has a real DFT up to rounding
+        assert imag <= 1e-9 * np.abs(out).max(), imag
+        return out
+
+    def bare_transforms(self):
+        """Run the planned forward and backward transforms once, on the buffers.
+
+        For benchmarks: the transform work of one operator application without
+        scatter, multiply and gather (rfft2 and irfft2 of both components, one
+        batched call each), on the operator's own internal buffers.  The operator
+        stays usable: the r2c transform preserves its input and the c2r input is
+        rewritten by every application.
+        """
+        if self._direct:                     # never write into a caller's array
+            self._fwd.update_arrays(self._real, self._spec_t)
+            self._bwd.update_arrays(self._spec_t, self._out)
+        self._fwd.execute()
+        self._bwd.execute()
+
+
+# ------------------------------------------------------------------ the two domains
+class _Open:
+    """Open patches: zero-padded linear convolution, CG for the stiffness (MODEL 4.4)."""
+
+    name = "open"
+
+    @staticmethod
+    def check(opts, layer, material):
+        if opts.eta is not None:
+            raise ValueError("eta: applies to periodic cells only; got "
+                             f"{opts.eta!r} 1/m for an open patch")
+        if opts.k0_compliance is not None:
+            raise ValueError(f"k0_compliance: got {opts.k0_compliance!r} for an open "
+                             "patch; expected None (it applies to periodic half-space "
+                             "cells)")
+        if not np.array_equal(layer.grid_matrix, np.eye(2)):
+            raise ValueError("layer: open patch with a non-identity grid_matrix; expected "
+                             "the patch's own index box (Layer.patch)")
+
+    @staticmethod
+    def fft_shape(layer):
+        return open_padded_shape(layer.grid_shape)
+
+    @staticmethod
+    def build(sub):
+        kpad = open_kernel_grid(sub.layer.grid_shape, sub.fft_shape, sub.layer.spacing,
+                                sub.material, sub.radius)
+        return sub._transform_real(kpad)
+
+    @staticmethod
+    def inverse(kernel, eig_min, eig_max):
+        # circulant embedding, eigenvalues floored positive: the CG preconditioner
+        # and the approximate mass weighting of open patches
+        xx, xy, yy = kernel
+        floor = 1e-3 * eig_max
+        lo, _ = _sym_eigvals(xx, xy, yy)
+        # shift each bin by the amount its smallest eigenvalue is below the floor
+        shift = np.maximum(floor - lo, 0.0)
+        return np.array(_sym_inverse(xx + shift, xy, yy + shift))
+
+
+class _Periodic:
+    """Periodic cells: the Ewald lattice kernel on the SNF grid (MODEL 4.3, 4.5)."""
+
+    name = "periodic"
+
+    @staticmethod
+    def check(opts, layer, material):
+        if material.half_space and opts.k0_compliance is None:
+            raise ValueError(
+                "k0_compliance: got None for a periodic cell on a half-space "
+                "(thickness = inf); the response to a net force is infinite, so "
+                "either give the material a finite thickness or supply the "
+                "k = 0 compliance explicitly (m/N, ~h_r/(G a^2))")
+        if not material.half_space and opts.k0_compliance is not None:
+            raise ValueError(f"k0_compliance: got {opts.k0_compliance!r} with finite "
+                             f"thickness {material.thickness!r} m; expected None (the "
+                             "k = 0 value follows from the thickness)")
+
+    @staticmethod
+    def fft_shape(layer):
+        return tuple(int(s) for s in layer.grid_shape)
+
+    @staticmethod
+    def build(sub):
+        mat = sub.material
+        k = sub.layer.grid_wavevectors(half=True)              # (d1, H, 2), own frame
+        K = greens.lattice_kernel(k, sub.layer.spacing, mat.thickness, mat.shear_modulus,
+                                  mat.poisson, sub.radius,
+                                  k0_compliance=sub.k0_compliance, eta=sub.eta)
+        return np.ascontiguousarray(np.stack([K[..., 0, 0], K[..., 0, 1], K[..., 1, 1]]))
+
+    @staticmethod
+    def inverse(kernel, eig_min, eig_max):
+        if not eig_min > 0:
+            raise ValueError(
+                "layer, material: the periodic lattice kernel is not positive "
+                f"definite (smallest eigenvalue {eig_min:.3e} m/N); check "
+                "k0_compliance and the geometry")
+        return np.array(_sym_inverse(*kernel))
+
+
+# ------------------------------------------------------------------ FFT operator
+class FFTSubstrate(_Convolution):
+    """Compliance of one pillar layer as an FFT convolution on the lattice grid.
+
+    Parameters
+    ----------
+    layer : Layer
+        The pillar lattice: an open patch (:meth:`Layer.patch`, masks allowed) or a
+        periodic supercell (:meth:`Layer.cell`).
+    material : Material
+        Substrate material.  Open patches: half-space or finite thickness.
+        Periodic cells: finite thickness, or a half-space with ``k0_compliance``.
+    radius : float
+        Pillar radius R, m (self compliance ``(2 - nu)/(8 G R)``, plus the layer
+        correction ``Delta_C(0)`` on a finite layer).
+    options : FFTOptions, optional
+        The options as one validated record; or give them as keywords.
+    **kwargs
+        The fields of :class:`FFTOptions` (``threads``, ``planner_effort``,
+        ``wisdom_file``, ``wisdom``, ``cache_dir``, ``k0_compliance``, ``eta``,
+        ``cg_rtol``, ``cg_maxiter``, ``layout``); not together with ``options``.
+
+    Attributes
+    ----------
+    layer, material, radius, n_sites
+        As given; ``n_sites = layer.n_sites``.
+    options : FFTOptions
+        The options.
+    periodic : bool
+        ``layer.periodic``.
+    threads, planner_effort, k0_compliance, eta, cg_rtol, cg_maxiter
+        The options in effect (``threads`` and ``cg_maxiter`` resolved).
+    fft_shape : tuple of int
+        The real-space FFT grid (M1, M2): the padded box (open) or the
+        Smith-normal-form grid (periodic).
+    kernel : ndarray, shape (3, M1, M2 // 2 + 1)
+        Spectral kernel components xx, xy, yy, m/N, lattice frame: the DFT of
+        ``Kpad`` (open) or ``K_hat(k)`` (periodic); real (the real kernel is even).
+    kernel_build_seconds : float
+        Time spent building (or loading) the kernel, s, including its inverse.
+    plan_seconds : float
+        Time spent planning the transforms (and reading/writing wisdom, and timing
+        the two layouts when a periodic grid is new to this process and file), s.
+    layout : str
+        ``"split"`` or ``"direct"`` (:data:`LAYOUTS`): how forces reach the
+        transforms; open patches are always split, periodic cells take the faster.
+    wisdom : dict
+        The FFTW wisdom and layout choices of the process right after this
+        operator planned (:func:`export_wisdom`): pass it back as the ``wisdom``
+        option to plan identically in another process (e.g. on resuming a run).
+    last_cg_iterations : int or None
+        Open patches: iterations of the last :meth:`force` solve (diagnostic).
+
+    Notes
+    -----
+    On an open patch only C is a convolution; :meth:`force` (``K u = C^-1 u``)
+    solves ``C f = u`` by preconditioned conjugate gradients with the FFT matvec
+    (preconditioner: the inverse of the padded circulant embedding, restricted to
+    the sites), to ``cg_rtol``.  It serves the stiffness-form reference solver and
+    energies; the compliance form (MODEL 7) needs only :meth:`displacement`.
+    On a periodic cell both directions are exact per-bin 2 x 2 products.
+    """
+
+    mode = "fft"
+
+    def __init__(self, layer: Layer, material: Material, *, radius: float,
+                 options: FFTOptions | None = None, **kwargs):
+        t0 = time.perf_counter()
+        self.layer = check_layer(layer)
+        self.material = check_material(material)
+        self.radius = check_radius(radius, layer)
+        self.options = opts = _options(options, kwargs)
+        self.periodic = bool(layer.periodic)
+        self._domain = domain = _Periodic if self.periodic else _Open
+        domain.check(opts, layer, material)
+        self.k0_compliance, self.eta, self.cg_rtol = opts.k0_compliance, opts.eta, \
+            opts.cg_rtol
+        self.cg_maxiter = (max(200, 2 * layer.n_sites) if opts.cg_maxiter is None
+                           else int(opts.cg_maxiter))
+        fft_shape = domain.fft_shape(layer)
+        m1, m2 = fft_shape
+        resources.check_memory(
+            resources.fft_substrate_bytes(fft_shape),
+            what=f"the FFT substrate of {layer.n_sites} sites on a {m1} x {m2} grid",
+            suggestion="use a smaller patch or cell (geometry.max_sites) or a machine "
+                       "with more memory")
+        if opts.wisdom is not None:
+            import_wisdom(opts.wisdom)
+        else:
+            _cache.load_wisdom(opts.wisdom_file)
+        self._plan(layer, fft_shape, _resolve_threads(opts.threads, m1 * m2),
+                   opts.planner_effort, opts.layout)
+        if opts.wisdom is None:
+            _cache.save_wisdom(opts.wisdom_file)
+        self.wisdom = export_wisdom()
+        self.plan_seconds = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        self._install_kernel(self._load_or_build_kernel(opts.cache_dir))
+        self.last_cg_iterations = None
+        self.kernel_build_seconds = time.perf_counter() - t1
+
+    # ------------------------------------------------------------------ building
+    def _cache_key(self):
+        lay = self.layer
+        params = {
+            "version": _KERNEL_VERSION,
+            "domain": self._domain.name,
+            "grid_shape": [int(s) for s in lay.grid_shape],
+            "fft_shape": list(self.fft_shape),
+            "grid_matrix": np.asarray(lay.grid_matrix).astype(int).tolist(),
+            "spacing": repr(float(lay.spacing)),
+            "shear_modulus": repr(float(self.material.shear_modulus)),
+            "poisson": repr(float(self.material.poisson)),
+            "thickness": repr(float(self.material.thickness)),
+            "radius": repr(self.radius),
+            "k0_compliance": repr(self.k0_compliance),
+            "eta": repr(self.eta),
+        }
+        text = json.dumps(params, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def _load_or_build_kernel(self, cache_dir):
+        m1, m2 = self.fft_shape
+        shape = (3, m1, m2 // 2 + 1)
+        if cache_dir is None:
+            return self._domain.build(self)
+        key = self._cache_key()
+        kernel = _cache.load_kernel(cache_dir, key, shape)
+        if kernel is None:
+            kernel = self._domain.build(self)
+            _cache.save_kernel(cache_dir, key, kernel)
+        return kernel
+
+    def _install_kernel(self, kernel):
+        """The kernel, its eigenvalue range, and the lab-frame kernels of the hot path."""
+        self.kernel = kernel
+        self.kernel.flags.writeable = False
+        lo, hi = _sym_eigvals(*kernel)
+        self._eig_min = float(lo.min())
+        self._eig_max = float(hi.max())
+        inverse = self._domain.inverse(kernel, self._eig_min, self._eig_max)
+        # The hot path works in the lab frame: the kernels are rotated once here,
+        # R K R^T per bin (MODEL 4.5), instead of rotating every force and
+        # displacement; the 1/(M1 M2) of the inverse transform is folded in.
+        th = float(self.layer.theta)
+        rot = None if th == 0.0 else (math.cos(th), math.sin(th))
+        m1, m2 = self.fft_shape
+        norm = 1.0 / (m1 * m2)
+        self._inverse = _rotate_sym(inverse, rot)              # lab frame, unscaled
+        self._k = np.ascontiguousarray(_rotate_sym(kernel, rot) * norm)
+        self._kinv = np.ascontiguousarray(self._inverse * norm)
+        self._precond_cache = (None, None)
 
     # ------------------------------------------------------------------ interface
     def displacement(self, force) -> np.ndarray:
@@ -853,17 +966,15 @@ class FFTSubstrate:
             self._precond_cache = (kbar, kern)
         return self._apply(kern, force)
 
-    def bare_transforms(self):
-        """Run the planned forward and backward transforms once, on the buffers.
 
-        For benchmarks: the transform work of one operator application without
-        scatter, multiply and gather (rfft2 and irfft2 of both components, one
-        batched call each), on the operator's own internal buffers.  The operator
-        stays usable: the r2c transform preserves its input and the c2r input is
-        rewritten by every application.
-        """
-        if self._direct:                     # never write into a caller's array
-            self._fwd.update_arrays(self._real, self._spec_t)
-            self._bwd.update_arrays(self._spec_t, self._out)
-        self._fwd.execute()
-        self._bwd.execute()
+def _options(options, kwargs) -> FFTOptions:
+    """The FFTOptions of a constructor call: ``options`` or the keywords."""
+    if options is None:
+        return FFTOptions.from_kwargs(**kwargs)
+    if not isinstance(options, FFTOptions):
+        raise ValueError(f"options: got {type(options).__name__}; expected FFTOptions "
+                         "or None")
+    if kwargs:
+        raise ValueError(f"options: got FFTOptions and keywords {sorted(kwargs)}; "
+                         "expected one or the other")
+    return options

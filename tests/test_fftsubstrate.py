@@ -353,8 +353,8 @@ def test_layout_choice_is_remembered_in_the_wisdom_file(tmp_path, monkeypatch):
     # FFTW_MEASURE: periodic cells time both layouts once; the choice is kept for the
     # process and written with the wisdom, and a new process (emulated by clearing
     # the memory) reads it back instead of timing again.
-    from fftpillar import fftsubstrate
-    monkeypatch.setattr(fftsubstrate, "_LAYOUT_CHOICES", {})
+    from fftpillar import _cache, fftsubstrate
+    monkeypatch.setattr(_cache, "LAYOUT_CHOICES", {})
     wisdom = tmp_path / "w.json"
     layer = Layer.cell((12, 10), A)
     first = FFTSubstrate(layer, THIN, radius=R, wisdom_file=wisdom)
@@ -366,7 +366,7 @@ def test_layout_choice_is_remembered_in_the_wisdom_file(tmp_path, monkeypatch):
     other = "split" if first.layout == "direct" else "direct"
     wisdom.write_text(json.dumps({"wisdom": json.loads(wisdom.read_text())["wisdom"],
                                   "layouts": {key: other}}))
-    monkeypatch.setattr(fftsubstrate, "_LAYOUT_CHOICES", {})
+    monkeypatch.setattr(_cache, "LAYOUT_CHOICES", {})
     assert FFTSubstrate(layer, THIN, radius=R, wisdom_file=wisdom).layout == other
     # FFTW_ESTIMATE never times: always direct
     assert FFTSubstrate(layer, THIN, radius=R,
@@ -389,18 +389,18 @@ def test_unreadable_wisdom_file_is_ignored_and_replaced(tmp_path):
 def test_kernel_cache_round_trip(tmp_path):
     layer = Layer.cell([[4, -2], [2, 4]], A)
     a = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
-    files = sorted(tmp_path.glob("kernel-*.npy"))
+    files = sorted(tmp_path.glob("kernel-*.npz"))
     assert len(files) == 1
     b = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
     assert np.array_equal(a.kernel, b.kernel)
     # a different parameter is a different file; no temporary files left behind
     FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.4, thickness=A), radius=R,
                  cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("kernel-*.npy"))) == 2
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert len(list(tmp_path.glob("kernel-*.npz"))) == 2
+    assert not list(tmp_path.glob(".*.tmp"))
     # open patches are cached too (keyed by the box, not the mask)
     FFTSubstrate(Layer.patch((5, 5), A), HALF, radius=R, cache_dir=tmp_path)
-    assert len(list(tmp_path.glob("kernel-*.npy"))) == 3
+    assert len(list(tmp_path.glob("kernel-*.npz"))) == 3
 
 
 def test_repeated_application_reuses_buffers_without_leaking_state():

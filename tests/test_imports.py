@@ -123,3 +123,36 @@ def test_substrate_layer_leaves():
     for below in ("material", "_checks", "_atomic", "greens", "lattice", "resources"):
         assert graph[f"fftpillar.{below}"] <= {"fftpillar.greens", "fftpillar.lattice",
                                                 "fftpillar.material"}, below
+
+
+# ------------------------------------------------------------------ function size
+SUBSTRATE_LAYER = ("substrate.py", "fftsubstrate.py", "greens.py", "_loops.py",
+                   "material.py", "_checks.py", "_cache.py", "_atomic.py")
+
+
+def _code_lines(src_lines, node) -> int:
+    """Lines of a function that are neither blank, comments nor its docstring."""
+    first = node.body[0]
+    doc = set()
+    if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+            and isinstance(first.value.value, str)):
+        doc = set(range(first.lineno, first.end_lineno + 1))
+    count = 0
+    for i in range(node.lineno, node.end_lineno + 1):
+        text = src_lines[i - 1].strip()
+        if text and not text.startswith("#") and i not in doc:
+            count += 1
+    return count
+
+
+def test_substrate_layer_functions_are_short():
+    long = []
+    for name in SUBSTRATE_LAYER:
+        src = (PACKAGE / name).read_text(encoding="utf-8")
+        lines = src.splitlines()
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = _code_lines(lines, node)
+                if n > 80:
+                    long.append(f"{name}:{node.name} ({n} lines)")
+    assert not long, long

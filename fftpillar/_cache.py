@@ -1,0 +1,219 @@
+"""FFTW wisdom and the on-disk kernel cache of the FFT substrate (private).
+
+Wisdom
+------
+FFTW remembers the plans it measured (its *wisdom*); :func:`load_wisdom` imports a
+JSON wisdom file before planning and :func:`save_wisdom` merges this process's
+wisdom back into it, so that every process sharing the file uses the same plans
+(and gives the same bits).  The file also holds the transform layout each grid
+took (:data:`LAYOUT_CHOICES`, chosen by timing like FFTW's own plans).
+:func:`export_wisdom` returns the wisdom of this process as a JSON-able dict, and
+:func:`import_wisdom` installs such a dict *in place of* the process's wisdom
+(FFTW's and the layouts), so that a run resumed from a checkpoint that stored it
+plans exactly as the interrupted run did, whatever the cache holds.
+
+Kernel cache
+------------
+One ``.npz`` file per spectral kernel, ``kernel-<key>.npz``, ``key`` the SHA-256
+of every parameter the kernel depends on.  Each file carries the key and a
+SHA-256 checksum over the key and the kernel's bytes; :func:`load_kernel`
+verifies both, the shape and the dtype, and a file that fails (truncated,
+altered, or another geometry's) is reported with a ``RuntimeWarning`` naming it
+and rebuilt.
+
+Writes
+------
+Every file goes through the project's one atomic writer
+(:func:`fftpillar._atomic.atomic_open`: temporary file, fsync, ``os.replace``,
+fsync of the folder), under an exclusive ``fcntl`` lock on a ``.lock`` file next
+to it, so that concurrent processes neither interleave their read-merge-write of
+the wisdom nor race on one kernel.  Where ``fcntl`` does not exist (Windows) the
+writes are still atomic, but not locked.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import warnings
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pyfftw
+
+from ._atomic import atomic_open
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None
+
+__all__ = ["LAYOUTS", "LAYOUT_CHOICES", "load_wisdom", "save_wisdom", "export_wisdom",
+           "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "locked"]
+
+#: Transform layouts of an FFT substrate (see :data:`fftpillar.fftsubstrate.LAYOUTS`).
+LAYOUTS = ("direct", "split")
+#: Layout choices made in (or imported into) this process, keyed by grid, threads
+#: and planner effort; merged with the ``"layouts"`` of wisdom files.
+LAYOUT_CHOICES: dict = {}
+
+
+@contextlib.contextmanager
+def locked(path):
+    """Hold an exclusive lock on ``<path>.lock`` (created if needed) in the block."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if fcntl is None:  # pragma: no cover - not POSIX
+        yield
+        return
+    fd = os.open(f"{path}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)                          # closing releases the lock
+
+
+# ------------------------------------------------------------------ wisdom
+def _check_wisdom(data) -> tuple:
+    """(FFTW wisdom as bytes, layouts) of an exported dict; ValueError otherwise."""
+    if not isinstance(data, dict) or not isinstance(data.get("wisdom"), (list, tuple)):
+        raise ValueError("expected a dict with a 'wisdom' list")
+    layouts = data.get("layouts", {})
+    if not (isinstance(layouts, dict)
+            and all(isinstance(k, str) and v in LAYOUTS for k, v in layouts.items())):
+        raise ValueError("bad 'layouts' entry")
+    return tuple(s.encode("ascii") for s in data["wisdom"]), dict(layouts)
+
+
+def load_wisdom(path) -> None:
+    """Merge a JSON wisdom file into this process's wisdom, if it exists.
+
+    The layouts already chosen in this process stand.  An unreadable file is
+    ignored with a ``RuntimeWarning`` naming it (it is replaced at the next save).
+    """
+    if path is None or not os.path.exists(path):
+        return
+    try:
+        with open(path, encoding="ascii") as fh:
+            wisdom, layouts = _check_wisdom(json.load(fh))
+        pyfftw.import_wisdom(wisdom)
+        for k, v in layouts.items():
+            LAYOUT_CHOICES.setdefault(k, v)       # this process's choices stand
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        warnings.warn(f"wisdom_file: ignoring unreadable FFTW wisdom {path}: {exc}",
+                      RuntimeWarning, stacklevel=3)
+
+
+def export_wisdom() -> dict:
+    """This process's FFTW wisdom and layout choices, JSON-able.
+
+    Returns
+    -------
+    dict
+        ``{"wisdom": [str, str, str], "layouts": {grid key: layout}}``: the input
+        of :func:`import_wisdom` and the content of a wisdom file.
+    """
+    return {"wisdom": [w.decode("ascii") for w in pyfftw.export_wisdom()],
+            "layouts": dict(sorted(LAYOUT_CHOICES.items()))}
+
+
+def import_wisdom(data) -> None:
+    """Replace this process's FFTW wisdom and layout choices by ``data``.
+
+    ``data`` as returned by :func:`export_wisdom`.  FFTW forgets its wisdom first,
+    so that every plan of a problem ``data`` holds is the one it holds; plans made
+    before stay as they are.
+
+    Raises
+    ------
+    ValueError
+        If ``data`` is not exported wisdom.
+    """
+    try:
+        wisdom, layouts = _check_wisdom(data)
+    except (ValueError, TypeError, AttributeError, UnicodeError) as exc:
+        raise ValueError(f"wisdom: got {type(data).__name__}; expected the dict of "
+                         f"export_wisdom() ({exc})") from None
+    pyfftw.forget_wisdom()
+    pyfftw.import_wisdom(wisdom)
+    LAYOUT_CHOICES.clear()
+    LAYOUT_CHOICES.update(layouts)
+
+
+def save_wisdom(path) -> None:
+    """Merge this process's wisdom into the file ``path`` (atomic, locked, fsync'ed)."""
+    if path is None:
+        return
+    with locked(path):
+        # merge what another process may have written since we imported (parallel
+        # sweep workers share one file), then replace the file atomically
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            load_wisdom(path)
+        text = json.dumps(export_wisdom())
+        with atomic_open(path, "w") as fh:
+            fh.write(text)
+
+
+# ------------------------------------------------------------------ kernels
+def kernel_path(cache_dir, key: str) -> Path:
+    """The cache file of the kernel with hash ``key``."""
+    return Path(os.fspath(cache_dir)) / f"kernel-{key}.npz"
+
+
+def _checksum(key: str, kernel: np.ndarray) -> str:
+    h = hashlib.sha256(key.encode("ascii"))
+    h.update(np.ascontiguousarray(kernel, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _read(path: Path, key: str, shape: tuple):
+    """The kernel of a cache file, or the reason it cannot be used (a str)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            kernel, stored_key, checksum = z["kernel"], str(z["key"]), str(z["checksum"])
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        return f"unreadable ({type(exc).__name__}: {exc})"
+    if stored_key != key:
+        return "written for another geometry (key mismatch)"
+    if kernel.shape != shape or kernel.dtype != np.float64:
+        return f"shape {kernel.shape} {kernel.dtype}, expected {shape} float64"
+    if _checksum(key, kernel) != checksum:
+        return "checksum mismatch (altered values)"
+    return kernel
+
+
+def load_kernel(cache_dir, key: str, shape: tuple):
+    """The cached kernel of ``key``, or None (absent, or failed its checks).
+
+    A file that exists but fails its checks is reported with a ``RuntimeWarning``
+    that names it; the caller rebuilds the kernel and :func:`save_kernel`
+    replaces the file.
+    """
+    path = kernel_path(cache_dir, key)
+    if not path.exists():
+        return None
+    got = _read(path, key, tuple(shape))
+    if isinstance(got, str):
+        warnings.warn(f"cache_dir: rebuilding the kernel of cache file {path}: {got}",
+                      RuntimeWarning, stacklevel=3)
+        return None
+    return got
+
+
+def save_kernel(cache_dir, key: str, kernel: np.ndarray) -> Path:
+    """Write ``kernel`` with its key and checksum (atomic, locked, fsync'ed)."""
+    path = kernel_path(cache_dir, key)
+    buf = io.BytesIO()
+    np.savez(buf, kernel=kernel, key=np.array(key), checksum=np.array(_checksum(key, kernel)))
+    with locked(Path(path.parent) / ".kernels"):
+        if isinstance(_read(path, key, kernel.shape), np.ndarray):
+            return path                          # another process has written it
+        with atomic_open(path, "wb") as fh:
+            fh.write(buf.getvalue())
+    return path
