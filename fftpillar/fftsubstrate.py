@@ -231,16 +231,6 @@ class FFTOptions:
             raise ValueError(f"layout: got {self.layout!r}; expected None or one of "
                              f"{LAYOUTS}")
 
-    @classmethod
-    def from_kwargs(cls, **options) -> "FFTOptions":
-        """Options from keyword arguments; an unknown name raises ``ValueError``."""
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(set(options) - set(names))
-        if unknown:
-            raise ValueError(f"options: got unknown FFT substrate option(s) {unknown}; "
-                             f"expected some of {names}")
-        return cls(**options)
-
 
 def _resolve_threads(threads, points):
     """The FFTW thread count: as given, else 1 below 2**19 points, else every CPU."""
@@ -723,12 +713,11 @@ class FFTSubstrate(_Convolution):
     radius : float
         Pillar radius R, m (self compliance ``(2 - nu)/(8 G R)``, plus the layer
         correction ``Delta_C(0)`` on a finite layer).
-    options : FFTOptions, optional
-        The options as one validated record; or give them as keywords.
-    **kwargs
-        The fields of :class:`FFTOptions` (``threads``, ``planner_effort``,
-        ``wisdom_file``, ``wisdom``, ``cache_dir``, ``k0_compliance``, ``eta``,
-        ``cg_rtol``, ``cg_maxiter``, ``layout``); not together with ``options``.
+    threads, planner_effort, wisdom_file, wisdom, cache_dir, k0_compliance, eta, \
+    cg_rtol, cg_maxiter, layout
+        The fields of :class:`FFTOptions` (documented there, with the same
+        defaults), validated into :attr:`options`; :meth:`from_options` takes the
+        record itself.
 
     Attributes
     ----------
@@ -774,12 +763,22 @@ class FFTSubstrate(_Convolution):
     mode = "fft"
 
     def __init__(self, layer: Layer, material: Material, *, radius: float,
-                 options: FFTOptions | None = None, **kwargs):
+                 threads: int | None = FFTOptions.threads,
+                 planner_effort: str = FFTOptions.planner_effort,
+                 wisdom_file=FFTOptions.wisdom_file, wisdom: dict | None = FFTOptions.wisdom,
+                 cache_dir=FFTOptions.cache_dir,
+                 k0_compliance: float | None = FFTOptions.k0_compliance,
+                 eta: float | None = FFTOptions.eta, cg_rtol: float = FFTOptions.cg_rtol,
+                 cg_maxiter: int | None = FFTOptions.cg_maxiter,
+                 layout: str | None = FFTOptions.layout):
         t0 = time.perf_counter()
         self.layer = check_layer(layer)
         self.material = check_material(material)
         self.radius = check_radius(radius, layer)
-        self.options = opts = _options(options, kwargs)
+        self.options = opts = FFTOptions(
+            threads=threads, planner_effort=planner_effort, wisdom_file=wisdom_file,
+            wisdom=wisdom, cache_dir=cache_dir, k0_compliance=k0_compliance, eta=eta,
+            cg_rtol=cg_rtol, cg_maxiter=cg_maxiter, layout=layout)
         self.periodic = bool(layer.periodic)
         self._domain = domain = _Periodic if self.periodic else _Open
         domain.check(opts, layer, material)
@@ -808,6 +807,15 @@ class FFTSubstrate(_Convolution):
         self._install_kernel(self._load_or_build_kernel(opts.cache_dir))
         self.last_cg_iterations = None
         self.kernel_build_seconds = time.perf_counter() - t1
+
+    @classmethod
+    def from_options(cls, layer: Layer, material: Material, *, radius: float,
+                     options: FFTOptions) -> "FFTSubstrate":
+        """The operator of ``layer`` with an :class:`FFTOptions` record."""
+        if not isinstance(options, FFTOptions):
+            raise ValueError(f"options: got {type(options).__name__}; expected FFTOptions")
+        return cls(layer, material, radius=radius,
+                   **{f.name: getattr(options, f.name) for f in fields(FFTOptions)})
 
     # ------------------------------------------------------------------ building
     def _cache_key(self):
@@ -965,16 +973,3 @@ class FFTSubstrate(_Convolution):
                 inv[0] + kbar, inv[1], inv[2] + kbar)) / (m1 * m2))
             self._precond_cache = (kbar, kern)
         return self._apply(kern, force)
-
-
-def _options(options, kwargs) -> FFTOptions:
-    """The FFTOptions of a constructor call: ``options`` or the keywords."""
-    if options is None:
-        return FFTOptions.from_kwargs(**kwargs)
-    if not isinstance(options, FFTOptions):
-        raise ValueError(f"options: got {type(options).__name__}; expected FFTOptions "
-                         "or None")
-    if kwargs:
-        raise ValueError(f"options: got FFTOptions and keywords {sorted(kwargs)}; "
-                         "expected one or the other")
-    return options
