@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 import warnings
+import dataclasses
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -318,6 +319,11 @@ class Plan:
         ``time.perf_counter()`` when the preparation started (build timings).
     model : fftpillar.model.Model or None
         Set by :meth:`build`.
+    wisdom : dict or None
+        FFT mode: the FFTW wisdom a checkpoint stored
+        (:func:`fftpillar.fftsubstrate.export_wisdom`); :meth:`build` then plans
+        the transforms with it, so that a resume computes with the interrupted
+        run's plans whatever the wisdom cache holds.
     """
 
     spec: object
@@ -327,6 +333,7 @@ class Plan:
     memory: dict
     started: float
     model: object = None
+    wisdom: dict | None = None
 
     @property
     def planned(self) -> int:
@@ -336,7 +343,12 @@ class Plan:
     def build(self):
         """Build (once) and return the model; errors are one-line ``ValueError``."""
         if self.model is None:
-            self.model = self.spec.model(self.interface)
+            spec = self.spec
+            if self.wisdom is not None and spec.substrate.mode == "fft":
+                options = {**spec.substrate.options, "wisdom": self.wisdom}
+                spec = dataclasses.replace(
+                    spec, substrate=dataclasses.replace(spec.substrate, options=options))
+            self.model = spec.model(self.interface)
         return self.model
 
 
@@ -428,6 +440,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             progress.note(f"building the model ({spec.substrate.mode} mode)")
         for text in plan.warnings:
             progress.note(f"warning: {text}")
+    wisdom = None if checkpoint is None else checkpoint.meta.get("fftw_wisdom")
+    if wisdom is not None and plan.wisdom is None:
+        plan.wisdom, plan.model = wisdom, None     # (re)build with the stored plans
     model = plan.build()
     t_built = time.perf_counter()
     meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
@@ -435,6 +450,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
             "n_top": model.n_top, "n_bottom": model.n_bottom,
             "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
+    if spec.substrate.mode == "fft":
+        from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
+        meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume
     state, curve, prior = None, None, {}
     if checkpoint is not None:
         if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (
