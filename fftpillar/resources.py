@@ -12,10 +12,10 @@ per-node arrays, the pair search) for a check before anything is built.
 
 The memory available is, in this order: the ``FFTPILLAR_MEMORY`` environment
 variable (bytes, with an optional ``K``, ``M``, ``G``, ``T`` suffix, powers of
-1024; ``off`` disables the checks), else ``MemAvailable`` of ``/proc/meminfo``
-(Linux), else unknown (no check).  The estimates are upper bounds of the peak
-(they count the transient work arrays of the factorisations and kernel builds),
-in bytes:
+1024; ``off`` disables the checks), else the available memory psutil reports
+(``MemAvailable`` of ``/proc/meminfo`` on Linux; macOS and Windows too).  The
+estimates are upper bounds of the peak (they count the transient work arrays of
+the factorisations and kernel builds), in bytes:
 
 dense substrate, N sites, ``M = (2N)^2 * 8``
     ``2 M`` (matrix and its Cholesky factor) plus the build temporaries
@@ -104,11 +104,14 @@ def _parse_size(text: str) -> int | None:
     return int(size)
 
 
-def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
+def available_memory(*, meminfo: str | None = None) -> int | None:
     """Memory available to a run, bytes; None when unknown or checks are disabled.
 
     ``$FFTPILLAR_MEMORY`` if set (``"off"``, ``"none"`` or ``""`` disable the
-    checks), else ``MemAvailable`` from ``meminfo``.
+    checks), else the memory the system can give without swapping,
+    ``psutil.virtual_memory().available`` (on Linux ``MemAvailable`` of
+    /proc/meminfo; also macOS and Windows); ``meminfo``: read ``MemAvailable`` from
+    that file instead (and from /proc/meminfo when psutil is not installed).
 
     Raises
     ------
@@ -124,6 +127,13 @@ def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
             raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a finite size in bytes "
                              "with an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
         return size
+    if meminfo is None:
+        try:
+            import psutil
+        except ImportError:  # pragma: no cover - psutil is a dependency
+            meminfo = "/proc/meminfo"
+        else:
+            return int(psutil.virtual_memory().available)
     try:
         with open(meminfo) as f:
             for line in f:
