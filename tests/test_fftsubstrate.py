@@ -16,6 +16,7 @@ from fftpillar import greens, substrate
 from fftpillar.fftsubstrate import FFTSubstrate, open_padded_shape
 from fftpillar.lattice import Layer
 from fftpillar.substrate import DenseSubstrate, Material
+from lattice_sums import uniform_force_c1
 from periodic_dense import PeriodicDenseSubstrate, periodic_dense_matrix
 
 A = 20e-6  # m, lattice spacing
@@ -217,20 +218,25 @@ def test_periodic_kernel_real_symmetric_positive_definite():
     assert np.abs(minus[..., 0, 1] - xy).max() <= 1e-13 * np.abs(xx).max()
 
 
+@pytest.mark.parametrize("nu", [0.5, 0.25])
 @pytest.mark.parametrize("h_over_a", [5, 20, 80])
-def test_uniform_force_gives_layer_shear(h_over_a):
-    # MODEL 9: mean displacement per site -> F h / (G a^2) + O(1/(G a)).  The
-    # correction is c1/(G a) with c1 = 0.2844 independent of h (the layer terms
-    # beyond the simple shear decay like exp(-2 pi h / a)); check it is O(1) and
-    # the same for every h.
+def test_uniform_force_gives_layer_shear(h_over_a, nu):
+    # MODEL 9: mean displacement per site -> F h / (G a^2) + c1/(G a), with the
+    # closed form c1 = a (2 - nu)/(8 R) + (2 - nu)/(4 pi) 4 zeta(1/2) beta(1/2)
+    # (tests/lattice_sums.py: 0.284440169 at nu = 1/2), independent of h (the layer
+    # terms beyond the simple shear decay like exp(-4 pi h / a), < 1e-27 here).
     layer = Layer.cell((8, 8), A, 0.1)
-    fft = FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.5,
+    fft = FFTSubstrate(layer, Material(shear_modulus=G, poisson=nu,
                                        thickness=h_over_a * A), radius=R)
     F = np.array([1e-6, -2e-6])
     u = fft.displacement(np.tile(F, (layer.n_sites, 1)))
     np.testing.assert_allclose(u, np.tile(u[0], (layer.n_sites, 1)), rtol=1e-13)
     c1 = (u.mean(axis=0) / F - h_over_a * A / (G * A * A)) * G * A
-    np.testing.assert_allclose(c1, 0.28444017, rtol=1e-6)
+    # rounding: u ~ (h/a + c1)/(G a) F to ~1e-15 relative through the transforms,
+    # and h/(G a^2) is subtracted, so c1 carries ~1e-15 (h/a + 1) absolute
+    # (measured <= 3e-14 at h = 80 a); 2e-14 (h/a + 1) leaves margin
+    np.testing.assert_allclose(c1, uniform_force_c1(nu, A, R), rtol=0,
+                               atol=2e-14 * (h_over_a + 1))
 
 
 def test_translation_invariance_on_tilted_cell():
@@ -386,12 +392,17 @@ def test_unreadable_wisdom_file_is_ignored_and_replaced(tmp_path):
     assert json.loads(wisdom.read_text())["wisdom"]          # valid again
 
 
-def test_kernel_cache_round_trip(tmp_path):
+def test_kernel_cache_round_trip(tmp_path, monkeypatch):
+    from fftpillar import fftsubstrate
     layer = Layer.cell([[4, -2], [2, 4]], A)
     a = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
     files = sorted(tmp_path.glob("kernel-*.npz"))
     assert len(files) == 1
-    b = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
+    # the second operator must read the file: building is forbidden for it
+    with monkeypatch.context() as m:
+        m.setattr(fftsubstrate._Periodic, "build",
+                  staticmethod(lambda sub: pytest.fail("cache miss: kernel rebuilt")))
+        b = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
     assert np.array_equal(a.kernel, b.kernel)
     # a different parameter is a different file; no temporary files left behind
     FFTSubstrate(layer, Material(shear_modulus=G, poisson=0.4, thickness=A), radius=R,
@@ -468,8 +479,6 @@ def test_open_slide_dense_equals_fft():
 
 
 def _periodic_interface():
-    if not hasattr(fp.Interface, "periodic"):
-        pytest.skip("Interface.periodic has not landed in fftpillar.lattice")
     return fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5), lam=1.0,
                                  max_sites=400, tol=1e-2)
 
@@ -507,3 +516,100 @@ def test_periodic_tilted_cell_thicker_layer_equals_bruteforce():
     fft = FFTSubstrate(layer, mat, radius=R)
     dense = PeriodicDenseSubstrate(layer, mat, radius=R)
     assert np.abs(_matrix(fft) - dense.matrix).max() <= 1e-10 * np.abs(dense.matrix).max()
+
+
+# ------------------------------------------------------------------ memory estimate
+@pytest.mark.parametrize("layer, mat", [
+    (Layer.patch((64, 64), A), HALF),                       # open: 128 x 128 split
+    (Layer.cell((128, 128), A), THIN),                      # periodic: direct or split
+], ids=["open", "periodic"])
+def test_fft_memory_estimate_from_both_sides(layer, mat):
+    """The estimate of resources.fft_substrate_bytes bounds the measured peak from
+    above, and its persistent part (150 bytes per grid point) is neither loose nor
+    short: tracemalloc sees the numpy and pyFFTW buffers an operator keeps after
+    building, preconditioning and one application (its kernels, buffers, the
+    arrays the direct plans still reference), which must lie within [0.6, 1] of
+    150 P (measured 113 P open, 141 P periodic direct)."""
+    import tracemalloc
+    from fftpillar import resources
+    FFTSubstrate(Layer.patch((2, 2), A), HALF, radius=R)   # compile the loops first
+    tracemalloc.start()
+    try:
+        fft = FFTSubstrate(layer, mat, radius=R)
+        fft.precondition(np.zeros((layer.n_sites, 2)), 1.0)
+        fft.displacement(np.ones((layer.n_sites, 2)))
+        kept, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    points = int(np.prod(fft.fft_shape))
+    assert peak <= resources.fft_substrate_bytes(fft.fft_shape)
+    persistent = resources._FFT_PERSISTENT_PER_POINT * points
+    assert 0.6 * persistent <= kept <= persistent, (kept / points, fft.layout)
+
+
+# ------------------------------------------------------------------ options in effect
+def test_eta_changes_the_ewald_split_not_the_kernel(tmp_path):
+    # the Ewald parameter only moves work between the real and reciprocal sums:
+    # the kernel is the same to the sums' accuracy (~1e-13 of its size), and eta is
+    # part of the cache key (a different eta is a different file)
+    layer = Layer.cell([[5, -3], [3, 5]], A, 0.2)
+    ref = FFTSubstrate(layer, THIN, radius=R, cache_dir=tmp_path)
+    assert ref.eta is None
+    for eta in (0.5 * math.sqrt(math.pi) / A, 2.0 * math.sqrt(math.pi) / A):
+        fft = FFTSubstrate(layer, THIN, radius=R, eta=eta, cache_dir=tmp_path)
+        assert fft.eta == eta
+        assert np.abs(fft.kernel - ref.kernel).max() <= 1e-12 * np.abs(ref.kernel).max()
+        assert not np.array_equal(fft.kernel, ref.kernel)   # really recomputed
+    assert len(list(tmp_path.glob("kernel-*.npz"))) == 3
+
+
+def test_cg_rtol_sets_the_residual_of_the_force_solve():
+    layer = Layer.patch((16, 16), A, 0.2)
+    f = _forces(layer.n_sites, seed=21)
+    tight = FFTSubstrate(layer, HALF, radius=R)
+    u = tight.displacement(f)
+    for rtol in (1e-3, 1e-6, 1e-10):
+        fft = FFTSubstrate(layer, HALF, radius=R, cg_rtol=rtol)
+        x = fft.force(u)
+        res = np.linalg.norm(tight.displacement(x) - u) / np.linalg.norm(u)
+        assert res <= rtol
+        assert fft.last_cg_iterations >= 1
+    loose = FFTSubstrate(layer, HALF, radius=R, cg_rtol=1e-3)
+    loose.force(u)
+    tight.force(u)
+    assert loose.last_cg_iterations < tight.last_cg_iterations
+
+
+def test_cg_maxiter_caps_the_force_solve():
+    layer = Layer.patch((16, 16), A, 0.2)
+    fft = FFTSubstrate(layer, HALF, radius=R)
+    assert fft.cg_maxiter == max(200, 2 * layer.n_sites)      # the default
+    u = fft.displacement(_forces(layer.n_sites, seed=22))
+    fft.force(u)
+    needed = fft.last_cg_iterations
+    assert needed >= 2
+    capped = FFTSubstrate(layer, HALF, radius=R, cg_maxiter=needed - 1)
+    with pytest.raises(RuntimeError, match="cg_maxiter"):
+        capped.force(u)
+    enough = FFTSubstrate(layer, HALF, radius=R, cg_maxiter=needed)
+    assert np.array_equal(enough.force(u), fft.force(u))
+
+
+def test_option_names_are_the_fields_of_fftoptions():
+    # the constructor's keywords and the options record cannot drift apart
+    import dataclasses
+    import inspect
+    from fftpillar.fftsubstrate import FFTOptions
+    params = inspect.signature(FFTSubstrate.__init__).parameters
+    kw = [n for n, p in params.items() if p.kind is p.KEYWORD_ONLY and n != "radius"]
+    assert kw == [f.name for f in dataclasses.fields(FFTOptions)]
+    for f in dataclasses.fields(FFTOptions):
+        assert params[f.name].default == f.default
+    layer = Layer.patch((4, 5), A)
+    opts = FFTOptions(threads=1, cg_rtol=1e-10)
+    sub = FFTSubstrate.from_options(layer, HALF, radius=R, options=opts)
+    assert sub.options == opts and sub.cg_rtol == 1e-10
+    with pytest.raises(ValueError, match="layout"):
+        FFTOptions(layout="diagonal")
+    with pytest.raises(ValueError, match="wisdom_file"):
+        FFTOptions(wisdom_file=3)

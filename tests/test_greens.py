@@ -17,6 +17,8 @@ from scipy import integrate, linalg, special
 
 from fftpillar import greens as gr
 
+from lattice_sums import BETA_HALF, ZETA_HALF, uniform_force_c1
+
 G = 0.67e6        # Pa (paper)
 R = 5e-6          # m
 A = 20e-6         # m, lattice spacing
@@ -351,25 +353,39 @@ def test_lattice_kernel_properties(h_over_a):
     assert np.linalg.eigvalsh(kk).min() > 0
 
 
-def test_lattice_kernel_uniform_shear_limit():
-    """K_hat(0) = h/(G a^2) + O(1/(G a)) (MODEL 9): the remainder stays O(1) in units
-    of 1/(G a) and converges as h grows.  In fact it converges exponentially: the
-    G = 0 term is exactly h/G and the layer enters the G != 0 terms only through
-    exp(-2 |G| h) = exp(-4 pi h / a)."""
+def test_lattice_sum_constants_are_the_known_values():
+    # the independent series of tests/lattice_sums.py against published digits
+    # (zeta(1/2) = -1.4603545088095868..., beta(1/2) = 0.6676914571896091...) and
+    # scipy's zeta: the references of the c1 tests are right to rounding
+    from scipy.special import zeta
+    assert ZETA_HALF == pytest.approx(-1.4603545088095868, rel=1e-15)
+    assert ZETA_HALF == pytest.approx(zeta(0.5), rel=1e-15)
+    assert BETA_HALF == pytest.approx(0.6676914571896091, rel=1e-15)
+    assert uniform_force_c1(0.5, A, R) == pytest.approx(0.284440169, abs=1e-9)
+
+
+@pytest.mark.parametrize("nu", [0.5, 0.25])
+def test_lattice_kernel_uniform_shear_limit(nu):
+    """K_hat(0) = h/(G a^2) + c1/(G a) + O(exp(-4 pi h/a)) (MODEL 9): the G = 0 term
+    of the Ewald sum is exactly h/G and the layer enters the G != 0 terms only
+    through exp(-2 |G| h) = exp(-4 pi h / a).  c1 is the closed form of
+    tests/lattice_sums.py (punch self term plus 4 zeta(1/2) beta(1/2) times the
+    Cerruti prefactor), exactly, from h = 3 a on."""
+    c1 = uniform_force_c1(nu, A, R)
     rem = []
     hs = np.array([0.5, 1.0, 3.0, 10.0, 30.0, 100.0, 1000.0])
     for t in hs:
-        k0 = gr.lattice_kernel([0.0, 0.0], A, t * A, G, 0.5, R)
+        k0 = gr.lattice_kernel([0.0, 0.0], A, t * A, G, nu, R)
         # isotropic at k = 0 by square symmetry (rounding only)
         assert abs(k0[0, 1]) < 1e-15 * k0[0, 0] and k0[0, 0] == pytest.approx(k0[1, 1], rel=1e-14)
         rem.append((k0[0, 0] - t * A / (G * A * A)) * G * A)
     rem = np.array(rem)
-    assert np.all(np.abs(rem) < 1.0), rem                     # O(1) in units of 1/(G a)
-    d = np.abs(rem - rem[4])                # reference: h = 30 a
-    # exponential convergence, bounded by a generous prefactor times exp(-4 pi h/a),
-    # plus the rounding of K_hat(0) ~ (h/a)/(G a) before subtracting h/(G a^2)
-    assert np.all(d <= 1e2 * np.exp(-4 * math.pi * np.minimum(hs, 30)) + 1e-15 * (hs + 30)), d
-    assert d[0] > 1e-6                      # ...and thin layers do differ
+    # |rem - c1| <= the layer's exp(-4 pi h/a) (prefactor bounded generously by 10)
+    # plus the rounding of K_hat(0) ~ (h/a + c1)/(G a) before subtracting h/(G a^2):
+    # ~1e-16 (h/a + 1) per operation, a few tens of them (measured 2e-14 at h = 80 a)
+    bound = 10 * np.exp(-4 * math.pi * hs) + 1e-14 * (hs + 1)
+    assert np.all(np.abs(rem - c1)[2:] <= bound[2:]), (rem - c1, bound)
+    assert abs(rem[0] - c1) > 1e-6           # ...and thin layers do differ
 
 
 def test_lattice_kernel_halfspace_small_k():

@@ -425,3 +425,56 @@ def test_periodic_interface_radius_and_mismatched_layers_raise():
     with pytest.raises(ValueError, match="top, bottom"):
         Interface(top=top, bottom=Layer.patch((2, 2), A), radius=R, height=H,
                   direction=np.array([0, 1.0]), theta=0.0, lam=1.0, offset=np.zeros(2))
+
+
+# ------------------------------------------------------------------ periodic pair search
+def _brute_periodic_pairs(x_top, x_bot, cell_vectors, cutoff, reach=3):
+    """All (i, j) with the shortest periodic image of x_top[i] - x_bot[j] within the
+    cutoff, by trying every image V n, |n_k| <= reach (independent of the lattice's
+    own minimum_image); returns (i, j, shortest image vector)."""
+    n = np.arange(-reach, reach + 1)
+    shifts = (np.stack(np.meshgrid(n, n, indexing="ij"), -1).reshape(-1, 2)
+              @ np.asarray(cell_vectors).T)                           # (K, 2)
+    d = x_top[:, None, None, :] - x_bot[None, :, None, :] + shifts[None, None]
+    dist = np.hypot(d[..., 0], d[..., 1])
+    best = dist.argmin(axis=-1)
+    i, j = np.nonzero(np.take_along_axis(dist, best[..., None], -1)[..., 0] <= cutoff)
+    return i, j, d[i, j, best[i, j]]
+
+
+def _check_pairs_against_brute_force(top, bottom, seed):
+    from fftpillar.contact import find_pairs
+    rng = np.random.default_rng(seed)
+    x_top = top.positions + rng.uniform(-0.3, 0.3, (top.n_sites, 2)) * A
+    x_bot = bottom.positions + rng.uniform(-0.3, 0.3, (bottom.n_sites, 2)) * A
+    found = 0
+    for cutoff in (2 * R, 0.8 * A, 1.7 * A):
+        i, j, rel = find_pairs(x_top, x_bot, bottom, cutoff)
+        bi, bj, brel = _brute_periodic_pairs(x_top, x_bot, bottom.cell_vectors, cutoff)
+        order = np.lexsort((j, i))
+        np.testing.assert_array_equal(i[order], bi)
+        np.testing.assert_array_equal(j[order], bj)
+        # the same image, computed two ways: rounding of ~10 a sized sums
+        np.testing.assert_allclose(rel[order], brel, rtol=0, atol=1e-12 * A)
+        found += bi.size
+    assert found > 0
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_periodic_pair_search_on_a_tilted_cell_matches_brute_force(seed):
+    # the cell [[4, -2], [2, 4]]: a square cell tilted by atan(1/2) against the
+    # lattice axes (20 sites, SNF grid 2 x 10), so that the minimum image is not a
+    # component-wise rounding in lattice coordinates; both layers on it, the
+    # pillars displaced at random by up to 0.3 a
+    bottom = Layer.cell([[4, -2], [2, 4]], A)
+    top = Layer.cell([[4, -2], [2, 4]], A)
+    assert np.all(bottom.cell != 0) and bottom.n_sites == 20
+    _check_pairs_against_brute_force(top, bottom, seed)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_periodic_pair_search_on_a_moire_supercell_matches_brute_force(seed):
+    iface = Interface.periodic(A, radius=R, height=16e-6, theta=math.radians(5),
+                               lam=1.0, max_sites=400, tol=1e-2)
+    assert iface.top.periodic and abs(iface.theta - math.radians(5)) < 0.02
+    _check_pairs_against_brute_force(iface.top, iface.bottom, seed)

@@ -72,12 +72,55 @@ def test_eigenvalue_bounds(dense):
 
 
 def test_two_far_sites_decouple():
-    # Two bases 1000 spacings apart: coupling ~ c_self * R / r, i.e. ~1e-4 relative.
-    layer = Layer.patch((1, 2), 1000 * A)
+    # Two bases 1000 spacings apart, a unit force on the first along x.  The
+    # responses are exact closed forms: the punch self compliance (2 - nu)/(8 G R)
+    # at the loaded base, and the Cerruti kernel at the other, written out here:
+    # u_x = [(1 - nu)/r + nu r_x^2 / r^3] / (2 pi G), u_y = nu r_x r_y / r^3 / (2 pi G)
+    # (~2e-4 of the self term: the bases decouple).  Rounding only: 1e-14.
+    layer = Layer.patch((1, 2), 1000 * A, theta=0.3)
     sub = DenseSubstrate(layer, MAT, radius=R)
     u = sub.displacement(np.array([[1.0, 0.0], [0.0, 0.0]]))
-    assert u[0, 0] == pytest.approx(punch_self_compliance(R, 0.67e6, 0.5), rel=1e-15)
+    G, nu = MAT.shear_modulus, MAT.poisson
+    assert u[0, 0] == pytest.approx((2 - nu) / (8 * G * R), rel=1e-15)
+    assert u[0, 1] == 0.0
+    rx, ry = layer.positions[1] - layer.positions[0]
+    r = math.hypot(rx, ry)
+    assert r == pytest.approx(1000 * A, rel=1e-15)
+    assert u[1, 0] == pytest.approx(((1 - nu) / r + nu * rx * rx / r**3)
+                                    / (2 * math.pi * G), rel=1e-14)
+    assert u[1, 1] == pytest.approx(nu * rx * ry / r**3 / (2 * math.pi * G), rel=1e-14)
     assert abs(u[1, 0]) < 1e-3 * u[0, 0]
+
+
+def test_precondition_is_the_shifted_inverse(dense):
+    # P = [K + kbar I]^-1 exactly (eigen-decomposition), P(0) = C; kbar validated
+    rng = np.random.default_rng(4)
+    u = 1e-7 * rng.standard_normal((dense.n_sites, 2))
+    kbar = 20.0                                  # N/m, of the order of k_sii
+    F = dense.force(u) + kbar * u
+    np.testing.assert_allclose(dense.precondition(F, kbar), u, rtol=0,
+                               atol=1e-10 * np.abs(u).max())
+    np.testing.assert_allclose(dense.precondition(F, 0.0), dense.displacement(F),
+                               rtol=0, atol=1e-12 * np.abs(dense.displacement(F)).max())
+    with pytest.raises(ValueError, match="kbar"):
+        dense.precondition(F, float("nan"))
+
+
+def test_every_mode_offers_the_substrate_protocol():
+    from fftpillar.substrate import SUBSTRATE_MODES, Substrate
+    layer = Layer.patch((3, 4), A)
+    for mode in SUBSTRATE_MODES:
+        assert isinstance(make_substrate(layer, MAT, radius=R, mode=mode), Substrate)
+
+
+def test_cerruti_components_equal_the_tensor():
+    # the component form the FFT kernels are built from, against greens.cerruti
+    from fftpillar.greens import cerruti_components
+    r = np.random.default_rng(5).standard_normal((50, 2)) * A
+    xx, xy, yy = cerruti_components(r, 0.67e6, 0.3)
+    C = cerruti(r, 0.67e6, 0.3)
+    np.testing.assert_allclose(np.stack([xx, xy, yy]), [C[:, 0, 0], C[:, 0, 1], C[:, 1, 1]],
+                               rtol=1e-14, atol=0)
 
 
 @pytest.mark.parametrize("kwargs, name", [
