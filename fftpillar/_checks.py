@@ -19,7 +19,7 @@ from .lattice import Layer
 from .material import Material
 
 __all__ = ["check_layer", "check_material", "check_radius", "check_positive",
-           "check_count", "check_kbar", "largest_eigenvalue", "dot"]
+           "check_count", "check_k_bar", "largest_eigenvalue", "dot"]
 
 
 def check_layer(layer) -> Layer:
@@ -67,11 +67,11 @@ def check_count(name: str, value) -> int:
     return int(value)
 
 
-def check_kbar(kbar) -> float:
+def check_k_bar(k_bar) -> float:
     """The mean pair stiffness k_bar of a mass weighting, N/m: finite and >= 0."""
-    if not (_is_real(kbar) and math.isfinite(kbar) and kbar >= 0):
-        raise ValueError(f"kbar: got {kbar!r} N/m; expected a finite stiffness >= 0")
-    return float(kbar)
+    if not (_is_real(k_bar) and math.isfinite(k_bar) and k_bar >= 0):
+        raise ValueError(f"k_bar: got {k_bar!r} N/m; expected a finite stiffness >= 0")
+    return float(k_bar)
 
 
 def dot(a, b) -> float:

@@ -101,7 +101,7 @@ import pyfftw
 
 from . import _cache, _loops, greens, resources
 from ._cache import LAYOUTS, export_wisdom, import_wisdom
-from ._checks import (check_count, check_kbar, check_layer, check_material,
+from ._checks import (check_count, check_k_bar, check_layer, check_material,
                       check_positive, check_radius, largest_eigenvalue)
 from ._checks import dot as _dot
 from .lattice import Layer, open_padded_shape
@@ -942,21 +942,21 @@ class FFTSubstrate(_Convolution):
             return 1.0 / self._eig_min
         return largest_eigenvalue(self.force, self.n_sites)
 
-    def precondition(self, force, kbar: float) -> np.ndarray:
-        """Apply the Fourier mass-weighting ``P = [K + kbar I]^-1`` (MODEL 7).
+    def precondition(self, force, k_bar: float) -> np.ndarray:
+        """Apply the Fourier mass-weighting ``P = [K + k_bar I]^-1`` (MODEL 7).
 
-        Per bin ``P(k) = [K_hat(k)^-1 + kbar I]^-1`` (2 x 2), which at ``kbar = 0``
+        Per bin ``P(k) = [K_hat(k)^-1 + k_bar I]^-1`` (2 x 2), which at ``k_bar = 0``
         is the compliance itself.  Periodic cells: exact.  Open patches: an
         approximation, the same formula on the padded circulant embedding of C
         (eigenvalues floored at 1e-3 of the largest) restricted to the sites; it is
         symmetric positive definite, which is all a preconditioner needs, but it is
-        not ``[C^-1 + kbar]^-1`` exactly.
+        not ``[C^-1 + k_bar]^-1`` exactly.
 
         Parameters
         ----------
         force : ndarray, shape (N, 2)
             Residual forces, N.
-        kbar : float
+        k_bar : float
             Mean active pair stiffness k_bar, N/m (>= 0).
 
         Returns
@@ -964,12 +964,12 @@ class FFTSubstrate(_Convolution):
         ndarray, shape (N, 2)
             m.
         """
-        kbar = check_kbar(kbar)
+        k_bar = check_k_bar(k_bar)
         key, kern = self._precond_cache
-        if key != kbar:
+        if key != k_bar:
             m1, m2 = self.fft_shape
             inv = self._inverse
             kern = np.ascontiguousarray(np.array(_sym_inverse(
-                inv[0] + kbar, inv[1], inv[2] + kbar)) / (m1 * m2))
-            self._precond_cache = (kbar, kern)
+                inv[0] + k_bar, inv[1], inv[2] + k_bar)) / (m1 * m2))
+            self._precond_cache = (k_bar, kern)
         return self._apply(kern, force)

@@ -24,9 +24,11 @@ dense substrate, N sites, ``M = (2N)^2 * 8``
     peak (eigenvectors ``M``, LAPACK's copy ``M`` and workspace ``2 M``) and is
     checked when it is made.
 FFT substrate, real grid of ``P = M1 * M2`` points
-    ``160 P`` persistent (four planned transform buffers 64 P, the kernel and its
-    inverse with their interleaved copies 72 P, one mass-weighting kernel 24 P)
-    plus ``48 P`` and 64 MiB of build temporaries.
+    ``150 P`` persistent (input, spectrum and output buffers 48 P; the kernel, its
+    inverse and their scaled lab-frame copies 48 P; one mass-weighting kernel
+    12 P; the force and displacement arrays the direct plans still reference 32 P;
+    a margin for FFTW's plans; measured 113 P open, 141 P periodic) plus ``48 P``
+    and 64 MiB of build temporaries.
 solver and pairs, ``n`` nodes of both layers
     ``320 n`` (some twenty (n, 2) float arrays of the solver and the residual)
     plus ``64 * 16 * n_top`` (the pair-search candidates, bounded by its chunks).

@@ -38,19 +38,20 @@ import numpy as np
 import scipy.linalg
 
 from . import resources
-from ._checks import (check_kbar, check_layer, check_material, check_radius,
+from ._checks import (check_k_bar, check_layer, check_material, check_radius,
                       largest_eigenvalue)
 from .lattice import Layer
 from .material import Material, pair_compliance, self_compliance
 
-# Material, check_kbar and largest_eigenvalue are re-exported here (their home
-# before the substrate layer was split); _self_compliance and _pair_compliance too.
+# Material, largest_eigenvalue and the k_bar check are re-exported here (their home
+# before the substrate layer was split), under their old names too.
 _self_compliance = self_compliance
 _pair_compliance = pair_compliance
+check_kbar = check_k_bar
 
 __all__ = ["Material", "Substrate", "MatrixSubstrate", "DenseSubstrate",
            "dense_compliance_matrix", "make_substrate", "largest_eigenvalue",
-           "check_kbar", "SUBSTRATE_MODES"]
+           "check_k_bar", "SUBSTRATE_MODES"]
 
 
 @runtime_checkable
@@ -79,8 +80,8 @@ class Substrate(Protocol):
     def max_stiffness(self) -> float:
         """Largest eigenvalue of K, N/m."""
 
-    def precondition(self, force, kbar: float) -> np.ndarray:
-        """The mass weighting ``[K + kbar I]^-1 f``, m."""
+    def precondition(self, force, k_bar: float) -> np.ndarray:
+        """The mass weighting ``[K + k_bar I]^-1 f``, m."""
 
 
 def dense_compliance_matrix(positions, material: Material, radius: float, *,
@@ -192,18 +193,18 @@ class MatrixSubstrate:
         """Largest eigenvalue of K = C^-1, N/m."""
         return largest_eigenvalue(self.force, self.n_sites)
 
-    def precondition(self, force, kbar: float) -> np.ndarray:
-        """Apply the mass weighting ``P = [K + kbar I]^-1 = C (I + kbar C)^-1``.
+    def precondition(self, force, k_bar: float) -> np.ndarray:
+        """Apply the mass weighting ``P = [K + k_bar I]^-1 = C (I + k_bar C)^-1``.
 
         Exact, through the eigen-decomposition ``C = Q diag(c) Q^T`` made on first
-        use (memory-checked, one BLAS thread): ``P = Q diag(c / (1 + kbar c)) Q^T``;
-        ``kbar = 0`` gives C itself.
+        use (memory-checked, one BLAS thread): ``P = Q diag(c / (1 + k_bar c)) Q^T``;
+        ``k_bar = 0`` gives C itself.
 
         Parameters
         ----------
         force : ndarray, shape (N, 2)
             Residual forces, N.
-        kbar : float
+        k_bar : float
             Mean active pair stiffness k_bar, N/m (>= 0).
 
         Returns
@@ -211,7 +212,7 @@ class MatrixSubstrate:
         ndarray, shape (N, 2)
             m.
         """
-        kbar = check_kbar(kbar)
+        k_bar = check_k_bar(k_bar)
         if self._eigen is None:
             resources.check_memory(
                 resources.dense_eigen_bytes(self.n_sites),
@@ -223,9 +224,9 @@ class MatrixSubstrate:
                 self._eigen = np.linalg.eigh(self.matrix)
         c, Q = self._eigen
         key, weight = self._precond_cache
-        if key != kbar:
-            weight = c / (1.0 + kbar * c)
-            self._precond_cache = (kbar, weight)
+        if key != k_bar:
+            weight = c / (1.0 + k_bar * c)
+            self._precond_cache = (k_bar, weight)
         F = np.asarray(force, dtype=float).reshape(-1)
         return (Q @ (weight * (Q.T @ F))).reshape(-1, 2)
 
@@ -306,7 +307,7 @@ def make_substrate(layer: Layer, material: Material, *, radius: float,
     Substrate
         With ``displacement(force)``, ``force(displacement)``, ``energy(displacement)``
         (arrays (N, 2) in the site order of ``layer.positions``), ``max_compliance()``,
-        ``max_stiffness()`` and ``precondition(force, kbar)``.
+        ``max_stiffness()`` and ``precondition(force, k_bar)``.
     """
     try:
         factory = SUBSTRATE_MODES[mode]

@@ -149,11 +149,11 @@ def test_open_precondition_is_symmetric_positive():
     layer, mat = _open("masked-disc-rotated")
     fft = FFTSubstrate(layer, mat, radius=R)
     x, y = _forces(layer.n_sites, 6), _forces(layer.n_sites, 7)
-    kbar = 10.0  # N/m
-    xPy = float(np.vdot(x, fft.precondition(y, kbar)))
-    yPx = float(np.vdot(y, fft.precondition(x, kbar)))
+    k_bar = 10.0  # N/m
+    xPy = float(np.vdot(x, fft.precondition(y, k_bar)))
+    yPx = float(np.vdot(y, fft.precondition(x, k_bar)))
     assert xPy == pytest.approx(yPx, rel=1e-12)
-    assert float(np.vdot(x, fft.precondition(x, kbar))) > 0
+    assert float(np.vdot(x, fft.precondition(x, k_bar))) > 0
 
 
 def test_padded_shape_even_and_fast():
@@ -267,15 +267,15 @@ def test_periodic_half_space_needs_explicit_k0():
 
 
 def test_periodic_precondition_inverts_shifted_stiffness():
-    # P = [K + kbar]^-1 exactly on periodic cells; kbar = 0 gives C
+    # P = [K + k_bar]^-1 exactly on periodic cells; k_bar = 0 gives C
     layer = Layer.cell([[3, -2], [2, 3]], A, 0.4)
     fft = FFTSubstrate(layer, THIN, radius=R)
     u = _forces(layer.n_sites, seed=10) * 1e-2
-    kbar = 25.0  # N/m, of the order of k_sii
-    F = fft.force(u) + kbar * u
-    assert _rel(fft.precondition(F, kbar), u) <= 1e-12
+    k_bar = 25.0  # N/m, of the order of k_sii
+    F = fft.force(u) + k_bar * u
+    assert _rel(fft.precondition(F, k_bar), u) <= 1e-12
     assert _rel(fft.precondition(F, 0.0), fft.displacement(F)) <= 1e-14
-    with pytest.raises(ValueError, match="kbar"):
+    with pytest.raises(ValueError, match="k_bar"):
         fft.precondition(F, -1.0)
 
 

@@ -93,16 +93,16 @@ def test_two_far_sites_decouple():
 
 
 def test_precondition_is_the_shifted_inverse(dense):
-    # P = [K + kbar I]^-1 exactly (eigen-decomposition), P(0) = C; kbar validated
+    # P = [K + k_bar I]^-1 exactly (eigen-decomposition), P(0) = C; k_bar validated
     rng = np.random.default_rng(4)
     u = 1e-7 * rng.standard_normal((dense.n_sites, 2))
-    kbar = 20.0                                  # N/m, of the order of k_sii
-    F = dense.force(u) + kbar * u
-    np.testing.assert_allclose(dense.precondition(F, kbar), u, rtol=0,
+    k_bar = 20.0                                  # N/m, of the order of k_sii
+    F = dense.force(u) + k_bar * u
+    np.testing.assert_allclose(dense.precondition(F, k_bar), u, rtol=0,
                                atol=1e-10 * np.abs(u).max())
     np.testing.assert_allclose(dense.precondition(F, 0.0), dense.displacement(F),
                                rtol=0, atol=1e-12 * np.abs(dense.displacement(F)).max())
-    with pytest.raises(ValueError, match="kbar"):
+    with pytest.raises(ValueError, match="k_bar"):
         dense.precondition(F, float("nan"))
 
 
