@@ -14,14 +14,14 @@ Quick start::
 
     iface = fp.Interface.open((15, 15), (27, 27), 20e-6, radius=5e-6,
                               height=16e-6, theta=math.radians(5), lam=1.006)
-    law = fp.BeamLaw(h_c=8e-6)
+    law = fp.BendingLaw(h_c=8e-6)
     result = fp.slide(iface, law, fp.Material(), fp.Drive(travel=40e-6))
     result.shear_stress  # Pa, one value per increment
 
 Units are SI throughout (m, N, Pa, rad).  See ``MODEL.md`` for the equations.
 """
 
-from .contact import BeamLaw, Pillars, QuarticLaw
+from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw
 from .lattice import Interface, Layer
 from .model import Model
 from .relax import RelaxResult
@@ -31,7 +31,7 @@ from .substrate import DenseSubstrate, Material, make_substrate
 __version__ = "0.1.0"
 
 __all__ = [
-    "BeamLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
+    "BeamLaw", "BendingLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
     "collect", "islide", "make_substrate", "slide",
 ]

@@ -350,12 +350,7 @@ def _geometry_summary(iface) -> dict:
 
 
 def _law_summary(law) -> dict:
-    name = {v: k for k, v in config.LAWS.items()}.get(type(law), type(law).__name__)
-    out = {"law": name}
-    for key in ("h_c", "mu", "friction", "alpha", "cutoff_rule", "transverse"):
-        if hasattr(law, key):
-            out[key] = getattr(law, key)
-    return out
+    return law.summary()
 
 
 def _steady(curve, window) -> dict:

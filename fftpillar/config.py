@@ -11,8 +11,10 @@ table                  maps onto
                        the pillars)
 ``[bottom_material]``  :class:`~fftpillar.substrate.Material` (optional; default
                        the same as ``[material]``)
-``[contact]``          ``law = "beam"`` -> :class:`fftpillar.contact.BeamLaw`,
-                       ``law = "quartic"`` -> :class:`~fftpillar.contact.QuarticLaw`
+``[contact]``          ``law = <name>`` -> the class ``LAWS[name]``: ``"bending"``
+                       :class:`fftpillar.contact.BendingLaw` (the default law of
+                       the examples), ``"beam"`` :class:`~fftpillar.contact.BeamLaw`,
+                       ``"quartic"`` :class:`~fftpillar.contact.QuarticLaw`
                        (``table``: inline array of rows ``[h_c_mm, p1, p2, p3, p4]``
                        or the path of a CSV file, relative to the run file)
 ``[relaxation]``       :class:`fftpillar.sliding.Relaxation` (optional)
@@ -67,7 +69,8 @@ __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_
 #: Environment variable naming the cache folder (FFTW wisdom, lattice kernels).
 CACHE_ENV = "FFTPILLAR_CACHE"
 
-LAWS = {"beam": contact.BeamLaw, "quartic": contact.QuarticLaw}
+#: TOML ``[contact] law`` name -> law class: the one registry of the pair laws.
+LAWS = contact.LAWS
 
 
 def cache_dir() -> Path | None:
@@ -273,7 +276,7 @@ class RunSpec:
     ----------
     geometry, material, bottom_material, law, relaxation, drive, substrate, output
         The tables as library objects (``bottom_material`` None when absent;
-        ``law`` a BeamLaw or QuarticLaw).
+        ``law`` a pair law of :data:`LAWS`).
     description : str
         The top-level ``description``.
     source : str

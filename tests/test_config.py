@@ -218,3 +218,45 @@ def test_fft_mode_gets_the_kernel_cache_and_wisdom_by_default(tmp_path, monkeypa
     assert config.loads(TINY + '[substrate]\nmode = "fft"\n').substrate_options() == {}
     with pytest.raises(ValueError, match="options"):
         config.loads(TINY + '[substrate]\nmode = "dense"\noptions = {threads = 1}\n')
+
+
+# ----------------------------------------------------------------- pair laws
+def test_laws_is_the_one_registry():
+    from fftpillar import contact
+    assert config.LAWS is contact.LAWS
+    assert config.LAWS == {"bending": fp.BendingLaw, "beam": fp.BeamLaw,
+                           "quartic": fp.QuarticLaw}
+
+
+def test_bending_law_keys_map_onto_the_class(tmp_path):
+    text = TINY.replace('law = "beam"', 'law = "bending"\nrelease = "both"\n'
+                        'transverse = "contact"\nfriction_mu = 0.6\nmu = 0.3\n'
+                        'gap_rule = "cantilever"\nlever_arm = 1.1e-5')
+    spec = config.load(write(tmp_path, text))
+    assert spec.law == fp.BendingLaw(h_c=8e-6, release="both", transverse="contact",
+                                     friction_mu=0.6, mu=0.3, gap_rule="cantilever",
+                                     lever_arm=1.1e-5)
+    assert spec.law.summary()["release"] == "both"
+    bad = TINY.replace('law = "beam"', 'law = "bending"\nrelease = "late"')
+    with pytest.raises(ValueError, match=r"\[contact\] release: got 'late'") as info:
+        config.load(write(tmp_path, bad))
+    assert "\n" not in str(info.value)
+    unknown = TINY.replace('law = "beam"', 'law = "bending"\neps = 0.1')  # a beam key
+    with pytest.raises(ValueError, match=r"\[contact\] eps: unknown key"):
+        config.load(write(tmp_path, unknown))
+
+
+def test_beam_law_coulomb_keys(tmp_path):
+    text = TINY.replace('law = "beam"', 'law = "beam"\nfriction_mu = 0.5\neps = 0.1')
+    spec = config.load(write(tmp_path, text))
+    assert spec.law == fp.BeamLaw(h_c=8e-6, friction_mu=0.5, eps=0.1)
+
+
+def test_every_example_uses_the_bending_law():
+    # The built-in examples use the default law (none states another); h_c and mu as
+    # before the law changed.
+    for name in config.example_names():
+        spec = config.load(config.example_path(name))
+        assert isinstance(spec.law, fp.BendingLaw), name
+        assert spec.law == fp.BendingLaw(h_c=spec.law.h_c, mu=0.4), name
+        assert spec.law.h_c == (2.4e-3 if name == "mm-5x5" else 8e-6), name

@@ -1,17 +1,26 @@
-"""Tests of fftpillar.contact: pair search, pair laws, normal force, assembly.
+"""Tests of fftpillar.contact (and fftpillar.laws): pair search, pair laws, normal
+force, assembly.
 
 Every quartic coefficient table in this file is SYNTHETIC (made-up polynomials
 with chosen roots); the paper's fits are not public.
 """
 
+from __future__ import annotations  # config reads the toy law's annotations as text
+
+import dataclasses
+import json
 import math
+import warnings
 
 import numpy as np
 import pytest
 
-from fftpillar.contact import (BeamLaw, Pillars, QuarticLaw, assemble,
-                               beam_compliance, check_law, find_pairs, gap_length,
-                               law_stiffness, pair_forces, relative_shear)
+import fftpillar as fp
+from fftpillar import cli, config, contact
+from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, PairGeometry, PairLaw,
+                               Pillars, QuarticLaw, assemble, beam_compliance,
+                               check_law, find_pairs, gap_length, law_stiffness,
+                               pair_forces, pair_geometry, relative_shear)
 from fftpillar.lattice import Layer
 
 # Micro-scale pillars of the paper: R = 5 um, h_p = 16 um, PDMS G = 0.67 MPa, nu = 0.5.
@@ -169,11 +178,7 @@ def test_find_pairs_rejects_bad_input():
         find_pairs(np.zeros((1, 2)), bottom.positions[:4], bottom, 2 * R)
 
 
-# =================================================================== beam law
-BEAM = BeamLaw(h_c=8e-6)
-BEAM_NOFRIC = BeamLaw(h_c=8e-6, friction=False)
-
-
+# ============================================================ beam mechanics
 def test_timoshenko_compliance_by_hand():
     # Hand computation, micro scale, h_c = 8 um -> l = 16 - 4 = 12 um:
     # E = 2 G (1 + nu) = 2.01 MPa, I = pi R^4/4, A = pi R^2, kappa_s = 9/10 at nu = 1/2.
@@ -183,9 +188,270 @@ def test_timoshenko_compliance_by_hand():
     assert bending == pytest.approx(0.583794, rel=1e-5)         # m/N
     assert shear == pytest.approx(0.253381, rel=1e-5)
     assert beam_compliance(BEAM, PILLARS) == pytest.approx(bending + shear, rel=1e-13)
+    c_p, f_b, f_s, l_got = contact.timoshenko(PILLARS, 8e-6)
+    assert (f_b, f_s, l_got) == pytest.approx(
+        (bending / (bending + shear), shear / (bending + shear), ell), rel=1e-13)
+    # The bending law shares the same cantilever (one implementation).
+    assert beam_compliance(BENDING, PILLARS) == c_p
+    assert BENDING.pair_stiffness(PILLARS) == BEAM.pair_stiffness(PILLARS) == 1 / (2 * c_p)
     # An explicit lever arm overrides h_p - h_c/2.
     other = BeamLaw(h_c=2e-6, lever_arm=ell)
     assert beam_compliance(other, PILLARS) == pytest.approx(bending + shear, rel=1e-13)
+
+
+def _timoshenko_shortening_by_quadrature(ell, w_b, w_s):
+    """Axial shortening of a tip-loaded Timoshenko cantilever, m: half the integral of
+    the squared centre-line slope (theta + gamma), by adaptive quadrature."""
+    from scipy.integrate import quad
+
+    def slope(x):  # bending slope of a tip load, w_b = F l^3 / (3 E I), + shear strain
+        return 3 * w_b / ell**3 * (ell * x - x * x / 2) + w_s / ell
+
+    return 0.5 * quad(lambda x: slope(x) ** 2, 0.0, ell, epsabs=0, epsrel=1e-13)[0]
+
+
+@pytest.mark.parametrize("h_c", [4e-6, 8e-6, 12e-6, 16e-6])
+def test_bending_shortening_matches_quadrature(h_c):
+    # s(w) = c_sh w^2 / l against quadrature of the Timoshenko slope, with w_b and w_s
+    # from the physical compliances of a tip load F (not from timoshenko()).
+    law = BendingLaw(h_c=h_c)
+    ell = H - h_c / 2
+    E, I, Area = 2 * 0.67e6 * 1.5, math.pi * R**4 / 4, math.pi * R**2
+    F = 1e-6
+    w_b, w_s = F * ell**3 / (3 * E * I), F * ell / (0.9 * 0.67e6 * Area)
+    w = w_b + w_s
+    got = law.shortening_coefficient(PILLARS) * w**2 / ell
+    # quad converges to ~1e-13 relative on a quartic integrand.
+    assert got == pytest.approx(_timoshenko_shortening_by_quadrature(ell, w_b, w_s),
+                                rel=1e-11)
+    # The release: the two shortenings at w = delta_rel/2 add up to h_c.
+    d_rel = law.release_displacement(PILLARS)
+    w_rel = d_rel / 2
+    s_rel = _timoshenko_shortening_by_quadrature(ell, w_rel * w_b / w, w_rel * w_s / w)
+    assert 2 * s_rel == pytest.approx(h_c, rel=1e-11)
+
+
+def test_bending_release_pure_bending_limit_and_table():
+    # Pure bending: s = 0.6 w^2/l, so delta_rel = sqrt(h_c l / 0.3).  Slender pillars
+    # (R = 0.05 um, l = 12 um) have f_s = 2.5 R^2/l^2 / (1 + ...) ~ 4e-5, and
+    # delta_rel moves by ~f_s/(2*0.6)... < 1e-4 relative.
+    slender = Pillars(radius=0.05e-6, height=H, shear_modulus=0.67e6, poisson=0.5)
+    law = BendingLaw(h_c=8e-6)
+    assert law.release_displacement(slender) == pytest.approx(
+        math.sqrt(8e-6 * 12e-6 / 0.3), rel=1e-4)
+    assert law.shortening_coefficient(slender) == pytest.approx(0.6, rel=1e-4)
+    # Micro scale of the paper, by hand (f_s/f_b = 3EI/(kappa G A l^2) = 2.5 R^2/l^2 at
+    # nu = 1/2): h_c = 8 um -> l = 12 um, f_b = 1/(1 + 0.4340) = 0.6973, c_sh = 0.5486,
+    # delta_rel = sqrt(2 h_c l / c_sh) = 18.71 um.
+    ratio = 2.5 * R**2 / 12e-6**2
+    f_b = 1 / (1 + ratio)
+    f_s = 1 - f_b
+    c_sh = 0.6 * f_b**2 + f_b * f_s + 0.5 * f_s**2
+    assert law.shortening_coefficient(PILLARS) == pytest.approx(c_sh, rel=1e-13)
+    assert law.release_displacement(PILLARS) == pytest.approx(
+        math.sqrt(2 * 8e-6 * 12e-6 / c_sh), rel=1e-13)
+    assert law.release_displacement(PILLARS) == pytest.approx(18.71e-6, rel=1e-3)
+    # Larger h_c: shorter lever, larger release displacement (beyond 4R at 12 um).
+    d = [BendingLaw(h_c=h).release_displacement(PILLARS) for h in (4e-6, 8e-6, 12e-6)]
+    assert d[0] < d[1] < 4 * R < d[2]
+    assert BendingLaw(h_c=8e-6, release="stick").release_displacement(PILLARS) == math.inf
+
+
+# ================================================================= bending law
+BENDING = BendingLaw(h_c=8e-6)
+K = 1 / (2 * beam_compliance(BENDING, PILLARS))
+D_REL = BENDING.release_displacement(PILLARS)
+
+
+def test_bending_defaults():
+    assert (BENDING.mu, BENDING.release, BENDING.transverse, BENDING.friction_mu,
+            BENDING.gap_rule) == (0.4, "shortening", "zero", 0.4, "tilt")
+    assert BENDING.lever_arm is None and BENDING.gap_length is None
+    assert isinstance(BENDING, PairLaw)
+
+
+@pytest.mark.parametrize("sense", [1, -1])
+def test_bending_force_resists_linearly_then_releases(sense):
+    # Head-on (dx = 0): F_y = -s k delta_y for 0 <= delta_y < delta_rel, then 0.
+    delta = np.array([0.0, 1e-6, 0.5 * D_REL, D_REL * (1 - 1e-9), D_REL * (1 + 1e-9),
+                      19.9e-6])
+    pf = pair_forces(BENDING, rel_for(delta, 0.0, sense=sense), PILLARS, sense=sense)
+    assert pf.active.all()
+    np.testing.assert_allclose(pf.delta_y, delta, rtol=1e-12, atol=1e-20)
+    want = np.where(delta < D_REL, -sense * K * delta, 0.0)
+    # 1e-12: the same product, delta_y recomputed from rel (rounding ~1e-16 of 2R).
+    np.testing.assert_allclose(pf.force[:, 1], want, rtol=1e-9, atol=1e-12 * K * R)
+    np.testing.assert_array_equal(pf.force[:, 0], 0.0)
+    np.testing.assert_array_equal(pf.engaged, delta < D_REL)
+    np.testing.assert_array_equal(pf.stiffness, np.where(delta < D_REL, K, 0.0))
+    # Out of contact: nothing.
+    far = pair_forces(BENDING, np.array([[0.0, 2.01 * R], [2.01 * R, 0.0]]), PILLARS)
+    assert not far.active.any() and not far.engaged.any()
+    assert np.all(far.force == 0) and np.all(far.normal == 0)
+
+
+def test_bending_rigid_single_pair_is_a_sawtooth():
+    # Rigid limit of one pair: the top base moves by Y along e_s, rel = (dx, Y - Y0).
+    # The force rises linearly with slope k from first contact and drops to 0 at the
+    # release (head-on: delta_rel; glancing: the exit, delta_y = 2 sqrt(4R^2 - dx^2)).
+    for dx, end in ((0.0, D_REL), (0.8 * R, 2 * math.sqrt(4 * R**2 - (0.8 * R)**2))):
+        Y = np.linspace(0, 6 * R, 6001)
+        rel = np.stack([np.full_like(Y, dx), Y - 3 * R], axis=1)
+        f = -pair_forces(BENDING, rel, PILLARS).force[:, 1]
+        first = 3 * R - math.sqrt(4 * R**2 - dx**2)
+        on = (Y >= first) & (Y - first < end)
+        np.testing.assert_allclose(f[on], K * (Y[on] - first), rtol=1e-9,
+                                   atol=1e-9 * K * R)
+        np.testing.assert_array_equal(f[~on], 0.0)
+        jumps = -np.diff(f)
+        # One abrupt drop, by the whole peak (within one grid step of the slope).
+        assert jumps.max() >= f.max() - K * (Y[1] - Y[0]) * 1.01
+        assert np.sum(jumps > 0.1 * f.max()) == 1
+
+
+def test_bending_stick_and_both_releases():
+    limit = 2 * R * math.sin(math.atan(0.4))  # 3.714 um
+    law = BendingLaw(h_c=8e-6, release="stick")
+    assert law.stick_offset(PILLARS) == pytest.approx(2 * R * 0.4 / math.sqrt(1.16),
+                                                      rel=1e-14)
+    dx = np.array([0.0, limit * (1 - 1e-9), limit * (1 + 1e-9), -limit * (1 + 1e-9),
+                   -0.5 * limit])
+    pf = pair_forces(law, rel_for(2e-6, dx), PILLARS)
+    np.testing.assert_array_equal(pf.engaged, [True, True, False, False, True])
+    np.testing.assert_allclose(pf.force[:, 1], np.where(pf.engaged, -K * 2e-6, 0.0),
+                               rtol=1e-9)
+    # "stick" alone never releases head-on before the exit; "shortening" does.
+    head = rel_for(np.array([0.99 * 4 * R]), 0.0)
+    assert pair_forces(law, head, PILLARS).engaged.all()
+    assert not pair_forces(BENDING, head, PILLARS).engaged.any()
+    # A friction coefficient of its own.
+    wide = BendingLaw(h_c=8e-6, release="stick", friction_mu=1.0)
+    assert pair_forces(wide, rel_for(2e-6, np.array([1.2 * limit])), PILLARS).engaged.all()
+    # "both": engaged only where both hold.
+    both = BendingLaw(h_c=8e-6, release="both")
+    rng = np.random.default_rng(11)
+    rel = rng.uniform(-2 * R, 2 * R, (400, 2))
+    e_both = pair_forces(both, rel, PILLARS).engaged
+    e_short = pair_forces(BENDING, rel, PILLARS).engaged
+    e_stick = pair_forces(law, rel, PILLARS).engaged
+    np.testing.assert_array_equal(e_both, e_short & e_stick)
+    assert e_short.sum() > e_both.sum() and e_stick.sum() > e_both.sum() > 0
+
+
+def test_bending_contact_transverse_is_the_tip_contact_normal():
+    law = BendingLaw(h_c=8e-6, transverse="contact")
+    rng = np.random.default_rng(12)
+    rel = rng.uniform(-2 * R, 2 * R, (500, 2))
+    pf = pair_forces(law, rel, PILLARS)
+    zero = pair_forces(BENDING, rel, PILLARS)
+    np.testing.assert_array_equal(pf.force[:, 1], zero.force[:, 1])
+    dx = rel[:, 0]
+    chord = np.sqrt(np.maximum(4 * R**2 - dx**2, 0))
+    P = -pf.force[:, 1]
+    # The force is along the contact normal (dx, -chord)/(2R) at the touching tips.
+    on = pf.engaged & (P > 0)
+    assert on.sum() > 50
+    cross = pf.force[on, 0] * (-chord[on]) - pf.force[on, 1] * dx[on]
+    np.testing.assert_allclose(cross, 0, atol=1e-12 * K * R * R)
+    # Bounded by 2 k |dx| and zero at incipient contact.
+    assert np.all(np.abs(pf.force[:, 0]) <= 2 * K * np.abs(dx) * (1 + 1e-12))
+    start = pair_forces(law, rel_for(0.0, np.array([0.3, 1.1, 1.9]) * R), PILLARS)
+    np.testing.assert_array_equal(start.force, 0.0)
+
+
+def _fd_jacobian(law, rel, h, sense=1):
+    jac = np.empty((2, 2))
+    for c in range(2):
+        step = np.zeros(2)
+        step[c] = h
+        fp_ = pair_forces(law, (rel + step)[None], PILLARS, sense=sense).force[0]
+        fm_ = pair_forces(law, (rel - step)[None], PILLARS, sense=sense).force[0]
+        jac[:, c] = (fp_ - fm_) / (2 * h)
+    return jac
+
+
+def test_bending_forces_match_finite_differences():
+    # Where smooth (engaged, away from the release): "zero": dF_y/d(dy) = -k,
+    # dF_y/d(dx) = s k dx/chord, dF_x = 0.  "contact": F = -grad(k delta_y^2/2), checked
+    # against central differences of the potential (h = 1e-12 m: truncation ~h^2 F'''
+    # ~1e-14 relative, rounding ~1e-16 F/h ~ 1e-4 of k h / (k h) -> rtol 1e-5).
+    rng = np.random.default_rng(13)
+    law_c = BendingLaw(h_c=8e-6, transverse="contact")
+    for sense in (1, -1):
+        for _ in range(40):
+            dx = rng.uniform(-1.6, 1.6) * R
+            delta = rng.uniform(0.1, 0.9) * min(D_REL, 2 * math.sqrt(4 * R**2 - dx**2))
+            rel = rel_for(np.array([delta]), np.array([dx]), sense=sense)[0]
+            chord = math.sqrt(4 * R**2 - dx**2)
+            jac = _fd_jacobian(BENDING, rel, 1e-12, sense)
+            np.testing.assert_allclose(jac, [[0, 0], [sense * K * dx / chord, -K]],
+                                       rtol=1e-5, atol=1e-6 * K)
+
+            def energy(r):
+                d_y = sense * r[1] + math.sqrt(4 * R**2 - r[0]**2)
+                return 0.5 * K * d_y**2
+
+            h = 1e-12
+            grad = [(energy(rel + h * e) - energy(rel - h * e)) / (2 * h)
+                    for e in np.eye(2)]
+            f = pair_forces(law_c, rel[None], PILLARS, sense=sense).force[0]
+            np.testing.assert_allclose(f, -np.array(grad), rtol=1e-5, atol=1e-6 * K * R)
+
+
+def test_bending_stiffness_bound_against_finite_difference_jacobians():
+    assert law_stiffness(BENDING, PILLARS) == pytest.approx(K, rel=1e-14)
+    law_c = BendingLaw(h_c=8e-6, transverse="contact")
+    assert law_stiffness(law_c, PILLARS) == pytest.approx(4 * K, rel=1e-14)
+    rng = np.random.default_rng(14)
+    worst = {BENDING: 0.0, law_c: 0.0}
+    for _ in range(200):
+        dx = rng.uniform(-math.sqrt(3), math.sqrt(3)) * R   # the bound's range
+        delta = rng.uniform(0.05, 0.95) * min(D_REL, 2 * math.sqrt(4 * R**2 - dx**2))
+        rel = rel_for(np.array([delta]), np.array([dx]))[0]
+        for law in worst:
+            ev = np.linalg.eigvals(_fd_jacobian(law, rel, 1e-12))
+            worst[law] = max(worst[law], -ev.real.min())
+    # FD errors ~1e-5 relative (see above): margin 1e-4; and the bound is attained.
+    assert worst[BENDING] <= K * (1 + 1e-4) and worst[BENDING] >= K * (1 - 1e-4)
+    assert worst[law_c] <= 4 * K * (1 + 1e-4) and worst[law_c] >= 2 * K
+
+
+@pytest.mark.parametrize("law", [BENDING, BendingLaw(h_c=8e-6, transverse="contact"),
+                                 BeamLaw(h_c=8e-6)])
+def test_newton_third_law_seen_from_the_bottom_pillar(law):
+    # Swapping the roles (the bottom pillar as "top": rel -> -rel, and it slides the
+    # other way, s -> -s) must give it minus the force on the top pillar.
+    rng = np.random.default_rng(15)
+    rel = rng.uniform(-2 * R, 2 * R, (400, 2))
+    for s in (1, -1):
+        top = pair_forces(law, rel, PILLARS, sense=s)
+        bot = pair_forces(law, -rel, PILLARS, sense=-s)
+        np.testing.assert_allclose(bot.force, -top.force, rtol=1e-12,
+                                   atol=1e-12 * K * R)
+        np.testing.assert_array_equal(bot.engaged, top.engaged)
+        assert top.engaged.sum() > 20
+
+
+def test_gap_rules_and_normal_balance_mu():
+    tilt = 2 * H - 8e-6
+    assert gap_length(BENDING, PILLARS) == pytest.approx(tilt, rel=1e-15)
+    cant = BendingLaw(h_c=8e-6, gap_rule="cantilever")
+    assert gap_length(cant, PILLARS) == pytest.approx(tilt / 1.5, rel=1e-15)
+    assert gap_length(BendingLaw(h_c=8e-6, gap_length=7e-6), PILLARS) == 7e-6
+    rel = rel_for(np.array([6e-6]), 0.0)
+    for law in (BENDING, cant, BendingLaw(h_c=8e-6, mu=0.1)):
+        pf = pair_forces(law, rel, PILLARS)
+        t = 6e-6 / gap_length(law, PILLARS)
+        F = K * 6e-6
+        assert pf.normal[0] == pytest.approx(F * (t - law.mu) / (1 + law.mu * t),
+                                             rel=1e-12)
+    with pytest.raises(ValueError, match="gap_rule"):
+        BendingLaw(h_c=8e-6, gap_rule="bent")
+
+
+# =================================================================== beam law
+BEAM = BeamLaw(h_c=8e-6)
+BEAM_NOFRIC = BeamLaw(h_c=8e-6, friction=False)
 
 
 def test_beam_repulsion_along_normal():
@@ -197,7 +463,7 @@ def test_beam_repulsion_along_normal():
     pf = pair_forces(BEAM_NOFRIC, d[:, None] * n, PILLARS)
     np.testing.assert_allclose(pf.force, (k * (2 * R - d))[:, None] * n,
                                rtol=1e-12, atol=0)
-    assert pf.active.all()
+    assert pf.active.all() and pf.engaged.all()
     np.testing.assert_allclose(pf.stiffness, k, rtol=1e-14)
     # Out of contact: nothing, and inactive.
     far = pair_forces(BEAM, np.array([[2.01 * R, 0.0], [0.0, -3 * R]]), PILLARS)
@@ -207,25 +473,50 @@ def test_beam_repulsion_along_normal():
 
 
 @pytest.mark.parametrize("sense", [1, -1])
-def test_beam_friction_tangential_and_zero_head_on(sense):
+def test_beam_friction_is_coulomb_along_the_unit_tangent(sense):
     k = 1 / (2 * beam_compliance(BEAM, PILLARS))
     rng = np.random.default_rng(2)
     phi = rng.uniform(0, 2 * np.pi, 40)
     d = rng.uniform(0.1, 0.99, 40) * 2 * R
     n = np.stack([np.cos(phi), np.sin(phi)], axis=1)
-    e_s = np.array([0.0, 1.0])
     with_f = pair_forces(BEAM, d[:, None] * n, PILLARS, sense=sense).force
     without = pair_forces(BEAM_NOFRIC, d[:, None] * n, PILLARS, sense=sense).force
     fric = with_f - without
     P = k * (2 * R - d)
     np.testing.assert_allclose(np.einsum("pk,pk->p", fric, n), 0, atol=1e-15 * k * R)
-    t_s = sense * (e_s - (n @ e_s)[:, None] * n)
-    np.testing.assert_allclose(fric, -0.4 * P[:, None] * t_s, rtol=1e-12, atol=1e-20)
+    # Independent form: |t_s| = |sin| of the angle between n and e_s = |cos phi| here.
+    sin_abs = np.abs(np.cos(phi))
+    np.testing.assert_allclose(np.hypot(fric[:, 0], fric[:, 1]),
+                               0.4 * P * sin_abs / np.sqrt(sin_abs**2 + 0.05**2),
+                               rtol=1e-12)
+    # Coulomb away from head-on: |friction| = mu P within 1 % once |t_s| > 7 eps.
+    far = sin_abs > 0.35
+    np.testing.assert_allclose(np.hypot(fric[far, 0], fric[far, 1]), 0.4 * P[far],
+                               rtol=0.01)
     # Friction opposes the sliding sense.
-    assert np.all(sense * (fric @ e_s) <= 1e-20)
+    assert np.all(sense * (fric @ [0.0, 1.0]) <= 1e-20)
     # Head-on (n = -s e_s, the top pillar straight behind): no friction force.
     head = pair_forces(BEAM, np.array([[0.0, -sense * R]]), PILLARS, sense=sense)
     np.testing.assert_allclose(head.force, [[0.0, -sense * k * R]], rtol=1e-12)
+    # friction_mu is its own coefficient; mu (normal balance) does not change F.
+    other = pair_forces(BeamLaw(h_c=8e-6, mu=0.9), d[:, None] * n, PILLARS,
+                        sense=sense).force
+    np.testing.assert_array_equal(other, with_f)
+    double = pair_forces(BeamLaw(h_c=8e-6, friction_mu=0.8), d[:, None] * n, PILLARS,
+                         sense=sense).force
+    np.testing.assert_allclose(double - without, 2 * fric, rtol=1e-12, atol=1e-20)
+
+
+def test_beam_friction_is_continuous_through_head_on():
+    # Passing the head-on direction, the regularised tangent turns smoothly: the force
+    # changes by O(step / eps), no jump (a unit tangent without eps would flip sign).
+    k = 1 / (2 * beam_compliance(BEAM, PILLARS))
+    phi = -np.pi / 2 + np.linspace(-1e-3, 1e-3, 2001)
+    rel = 1.2 * R * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    f = pair_forces(BEAM, rel, PILLARS).force
+    step = np.hypot(*np.diff(f, axis=0).T).max()
+    # |dF/dphi| <= mu P / eps with P = 0.8 k R; dphi = 1e-6.
+    assert step <= 0.4 * 0.8 * k * R / 0.05 * 1e-6 * 1.01
 
 
 def test_beam_stiffness_is_dF_dg_by_finite_differences():
@@ -236,37 +527,31 @@ def test_beam_stiffness_is_dF_dg_by_finite_differences():
     d = rng.uniform(0.2, 0.9, 20) * 2 * R
     n = np.stack([np.cos(phi), np.sin(phi)], axis=1)
     h = 1e-9
-    fp = pair_forces(BEAM, (d - h)[:, None] * n, PILLARS).force   # overlap g + h
-    fm = pair_forces(BEAM, (d + h)[:, None] * n, PILLARS).force   # overlap g - h
-    dP_dg = np.einsum("pk,pk->p", fp - fm, n) / (2 * h)
+    fp_ = pair_forces(BEAM, (d - h)[:, None] * n, PILLARS).force   # overlap g + h
+    fm_ = pair_forces(BEAM, (d + h)[:, None] * n, PILLARS).force   # overlap g - h
+    dP_dg = np.einsum("pk,pk->p", fp_ - fm_, n) / (2 * h)
     stiff = pair_forces(BEAM, d[:, None] * n, PILLARS).stiffness
     np.testing.assert_allclose(dP_dg, stiff, rtol=1e-6)
 
 
-def test_beam_law_stiffness_bounds_jacobian_eigenvalues():
-    # law_stiffness claims |most negative eigenvalue of dF/drel| <= k (1 + mu) for
-    # overlaps <= R.  Check with finite-difference Jacobians (h = 1e-11 m, errors
-    # ~1e-5 relative; margin 1e-4).
-    bound = law_stiffness(BEAM, PILLARS)
-    k = 1 / (2 * beam_compliance(BEAM, PILLARS))
-    assert bound == pytest.approx(1.4 * k, rel=1e-14)
+@pytest.mark.parametrize("eps", [0.05, 0.2])
+def test_beam_law_stiffness_bounds_jacobian_eigenvalues(eps):
+    # stiffness_bound claims |most negative eigenvalue of dF/drel| <= k (1 + mu (1 +
+    # 1/eps)) for overlaps <= R.  Finite-difference Jacobians (h = 1e-12 m, errors ~1e-4
+    # relative; margin 1e-3), half of the samples near head-on where 1/eps matters.
+    law = BeamLaw(h_c=8e-6, eps=eps)
+    bound = law_stiffness(law, PILLARS)
+    k = 1 / (2 * beam_compliance(law, PILLARS))
+    assert bound == pytest.approx(k * (1 + 0.4 * (1 + 1 / eps)), rel=1e-14)
     assert law_stiffness(BEAM_NOFRIC, PILLARS) == pytest.approx(k, rel=1e-14)
     rng = np.random.default_rng(4)
-    h = 1e-11
     worst = 0.0
-    for _ in range(200):
-        phi = rng.uniform(0, 2 * np.pi)
+    for n in range(400):
+        phi = rng.uniform(0, 2 * np.pi) if n % 2 else -np.pi / 2 + 0.1 * rng.normal()
         rel = rng.uniform(1.0, 1.99) * R * np.array([np.cos(phi), np.sin(phi)])
-        jac = np.empty((2, 2))
-        for c in range(2):
-            step = np.zeros(2)
-            step[c] = h
-            fp = pair_forces(BEAM, (rel + step)[None], PILLARS).force[0]
-            fm = pair_forces(BEAM, (rel - step)[None], PILLARS).force[0]
-            jac[:, c] = (fp - fm) / (2 * h)
-        worst = max(worst, -np.linalg.eigvals(jac).real.min())
-    assert worst <= bound * (1 + 1e-4)
-    assert worst >= 0.9 * k  # the bound is not vacuous
+        worst = max(worst, -np.linalg.eigvals(_fd_jacobian(law, rel, 1e-12)).real.min())
+    assert worst <= bound * (1 + 1e-3)
+    assert worst >= 0.3 * bound  # the bound is not vacuous (measured 0.70 and 0.32)
 
 
 def test_assemble_newton_third_law():
@@ -287,13 +572,13 @@ def test_assemble_newton_third_law():
 
 
 def test_forces_on_a_patch_balance():
-    # End to end: search + beam law + assembly on a rotated patch.
+    # End to end: search + bending law + assembly on a rotated patch.
     bottom = Layer.patch((15, 15), A)
     top = Layer.patch((8, 8), 1.006 * A, math.radians(15), center=(A / 2, A / 2))
     i, j, rel = find_pairs(top.positions, bottom.positions, bottom, 2 * R)
-    pf = pair_forces(BEAM, rel, PILLARS)
+    pf = pair_forces(BENDING, rel, PILLARS)
     F_top, F_bot = assemble(i, j, pf.force, top.n_sites, bottom.n_sites)
-    assert pf.active.sum() > 5
+    assert pf.engaged.sum() > 5
     scale = np.abs(pf.force).sum()
     np.testing.assert_allclose(F_top.sum(0), -F_bot.sum(0), atol=1e-14 * scale)
 
@@ -302,59 +587,86 @@ def test_forces_on_a_patch_balance():
 QUARTIC = QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, alpha=ALPHA)
 
 
-def test_quartic_zero_at_incipient_contact():
+def quartic(**kw):
+    """A QuarticLaw on the SYNTHETIC table (the "ratio" warning silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return QuarticLaw(h_c=kw.pop("h_c", H_C_ROW0), table=kw.pop("table", SYNTHETIC_TABLE),
+                          **kw)
+
+
+def test_quartic_defaults():
+    assert (QUARTIC.cutoff_rule, QUARTIC.transverse, QUARTIC.mu, QUARTIC.gap_rule) == (
+        "never", "contact", 0.4, "tilt")
+
+
+@pytest.mark.parametrize("transverse", ["zero", "contact", "ratio"])
+def test_quartic_zero_at_incipient_contact(transverse):
+    law = quartic(transverse=transverse)
     dx = np.array([0.0, 0.5 * R, 1.2 * R, 1.9 * R])
-    pf = pair_forces(QUARTIC, rel_for(0.0, dx), PILLARS)
+    pf = pair_forces(law, rel_for(0.0, dx), PILLARS)
     assert pf.active.all()
     np.testing.assert_array_equal(pf.force, 0.0)
     np.testing.assert_allclose(pf.delta_y, 0.0, atol=1e-20)
     # Just past contact F_y grows like p4 delta 1e3/alpha (linear term of P).
-    small = pair_forces(QUARTIC, rel_for(1e-12, np.array([1.2 * R])), PILLARS)
+    small = pair_forces(law, rel_for(1e-12, np.array([1.2 * R])), PILLARS)
     p4 = SYNTH_ROOTS[3]
     assert small.force[0, 1] == pytest.approx(-p4 * 1e-12 * 1e3 / ALPHA, rel=1e-6)
+    if transverse == "ratio":
+        # The old rule's jump: F_x -> p4 delta_x 1e3/alpha as delta_y -> 0+.
+        assert small.force[0, 0] == pytest.approx(p4 * 0.8 * R * 1e3 / ALPHA, rel=1e-6)
+    else:
+        assert abs(small.force[0, 0]) <= 2 * abs(small.force[0, 1])  # continuous
+
+
+def test_quartic_ratio_warns_of_the_missing_equilibrium():
+    with pytest.warns(UserWarning, match="no equilibrium"):
+        QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, transverse="ratio")
 
 
 @pytest.mark.parametrize("alpha", [300.0, 1.0])
 def test_quartic_matches_P_over_alpha_squared(alpha):
-    # |dx| >= R so that delta_x <= R and F_y is on.
     pil = PILLARS if alpha == 300.0 else Pillars(1.5e-3, 4.8e-3, 0.67e6, 0.5)
     Rp = pil.radius
-    law = QuarticLaw(h_c=1.2e-3 / alpha, table=SYNTHETIC_TABLE, alpha=alpha)
     d_mm = np.array([0.1, 0.7, 1.5, 2.2, 2.9])
     dx = np.array([1.0, 1.1, 1.2, 1.3, 1.05]) * Rp
     delta_y = d_mm * 1e-3 / alpha
     rel = np.stack([dx, delta_y - np.sqrt(4 * Rp**2 - dx**2)], axis=1)
-    pf = pair_forces(law, rel, pil)
     P = synthetic_p(SYNTH_ROOTS, d_mm)
     assert np.all(P > 0)
-    # 1e-12: same polynomial, different evaluation order, ~10 flops.
-    np.testing.assert_allclose(pf.delta_y, delta_y, rtol=1e-12)
-    np.testing.assert_allclose(pf.force[:, 1], -P / alpha**2, rtol=1e-12)
+    chord = np.sqrt(4 * Rp**2 - dx**2)
     delta_x_mm = (2 * Rp - np.abs(dx)) * 1e3 * alpha
-    np.testing.assert_allclose(pf.force[:, 0], np.sign(dx) * P / d_mm * delta_x_mm
-                               / alpha**2, rtol=1e-12)
+    want_x = {"zero": 0 * P, "contact": P / alpha**2 * dx / chord,
+              "ratio": np.sign(dx) * P / d_mm * delta_x_mm / alpha**2}
+    for transverse, fx in want_x.items():
+        law = quartic(h_c=1.2e-3 / alpha, alpha=alpha, transverse=transverse)
+        pf = pair_forces(law, rel, pil)
+        # 1e-12: same polynomial, different evaluation order, ~10 flops.
+        np.testing.assert_allclose(pf.delta_y, delta_y, rtol=1e-12)
+        np.testing.assert_allclose(pf.force[:, 1], -P / alpha**2, rtol=1e-12)
+        np.testing.assert_allclose(pf.force[:, 0], fx, rtol=1e-12, atol=0)
 
 
 def test_quartic_clipped_past_first_lobe():
     # P < 0 on (3, 5) mm -> clipped to 0; P > 0 past 5 mm -> still 0 (past the end
-    # of the first lobe).  cutoff_rule="never" so deep overlaps (dx = 0) keep F_y.
-    law = QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, cutoff_rule="never")
-    assert law.lobe == pytest.approx((0.0, 3.0), rel=1e-12)
+    # of the first lobe).
+    assert QUARTIC.lobe == pytest.approx((0.0, 3.0), rel=1e-12)
     d_mm = np.array([2.99, 3.01, 4.0, 4.99, 5.5, 5.9])
     P = synthetic_p(SYNTH_ROOTS, d_mm)
     assert P[0] > 0 and np.all(P[1:4] < 0) and np.all(P[4:] > 0)
-    pf = pair_forces(law, rel_for(d_mm * 1e-3 / ALPHA, 0.0), PILLARS)
+    pf = pair_forces(QUARTIC, rel_for(d_mm * 1e-3 / ALPHA, 0.0), PILLARS)
     assert pf.active.all()
-    assert pf.force[0, 1] < 0
+    assert pf.force[0, 1] < 0 and pf.engaged[0]
     np.testing.assert_array_equal(pf.force[1:], 0.0)
     np.testing.assert_array_equal(pf.stiffness[1:], 0.0)
+    assert not pf.engaged[1:].any()
 
 
 def test_quartic_negative_start_uses_first_positive_lobe():
     # SYNTHETIC: P = -0.01 d (d - 1)(d - 4)(d + 1): negative on (0, 1), positive on
     # (1, 4) mm; the lobe is (1, 4).
     coef = -0.01 * np.array([1.0, -4.0, -1.0, 4.0])
-    law = QuarticLaw(h_c=H_C_ROW0, table=[[1.2, *coef]], cutoff_rule="never")
+    law = QuarticLaw(h_c=H_C_ROW0, table=[[1.2, *coef]])
     assert law.lobe == pytest.approx((1.0, 4.0), rel=1e-10)
     d_mm = np.array([0.5, 2.0, 4.5])
     pf = pair_forces(law, rel_for(d_mm * 1e-3 / ALPHA, 0.0), PILLARS)
@@ -362,27 +674,30 @@ def test_quartic_negative_start_uses_first_positive_lobe():
     assert pf.force[1, 1] == pytest.approx(-synthetic_p(coef, 2.0) / ALPHA**2, rel=1e-12)
 
 
-def test_quartic_cutoff_rule():
-    # |dx| = 0.5 R -> delta_x = 1.5 R > R: F_y off by default, on with "never";
-    # F_x is the same either way.
-    rel = rel_for(np.array([1.0, 2.0]) * 1e-3 / ALPHA, np.array([0.5 * R, -0.5 * R]))
-    off = pair_forces(QUARTIC, rel, PILLARS)
-    never = pair_forces(QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, cutoff_rule="never"),
+def test_quartic_cutoff_rules():
+    # |dx| = 0.5 R (delta_x = 1.5 R, head-on-ish) and 1.5 R (delta_x = 0.5 R, glancing).
+    dx = np.array([0.5 * R, -0.5 * R, 1.5 * R, -1.5 * R])
+    rel = rel_for(np.array([1.0, 2.0, 1.0, 2.0]) * 1e-3 / ALPHA, dx)
+    never = pair_forces(quartic(cutoff_rule="never"), rel, PILLARS)
+    literal = pair_forces(quartic(cutoff_rule="overlap_gt_radius"), rel, PILLARS)
+    slip = pair_forces(quartic(cutoff_rule="offset_gt_radius"), rel, PILLARS)
+    assert never.engaged.all() and np.all(never.force[:, 1] < 0)
+    # Literal: off where delta_x = 2R - |dx| > R (the head-on pairs), both components.
+    np.testing.assert_array_equal(literal.engaged, [False, False, True, True])
+    np.testing.assert_array_equal(literal.force[:2], 0.0)
+    np.testing.assert_array_equal(literal.force[2:], never.force[2:])
+    # Slip reading: off where |dx| > R (the glancing pairs).
+    np.testing.assert_array_equal(slip.engaged, [True, True, False, False])
+    np.testing.assert_array_equal(slip.force[2:], 0.0)
+    np.testing.assert_array_equal(slip.force[:2], never.force[:2])
+    np.testing.assert_array_equal(slip.stiffness[2:], 0.0)
+    # With "ratio" the cut-off acts on F_y only (the old behaviour).
+    r_lit = pair_forces(quartic(cutoff_rule="overlap_gt_radius", transverse="ratio"),
                         rel, PILLARS)
-    np.testing.assert_array_equal(off.force[:, 1], 0.0)
-    assert np.all(never.force[:, 1] < 0)
-    np.testing.assert_array_equal(off.force[:, 0], never.force[:, 0])
-    assert off.force[0, 0] > 0 and off.force[1, 0] < 0  # pushed apart across e_s
-
-
-def test_quartic_transverse_zero():
-    rel = rel_for(np.array([0.5, 1.5, 2.5]) * 1e-3 / ALPHA, 1.2 * R)
-    ratio = pair_forces(QUARTIC, rel, PILLARS)
-    zero = pair_forces(QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, transverse="zero"),
-                       rel, PILLARS)
-    np.testing.assert_array_equal(zero.force[:, 0], 0.0)
-    np.testing.assert_array_equal(zero.force[:, 1], ratio.force[:, 1])
-    assert np.all(ratio.force[:, 0] > 0)
+    r_never = pair_forces(quartic(cutoff_rule="never", transverse="ratio"), rel, PILLARS)
+    np.testing.assert_array_equal(r_lit.force[:2, 1], 0.0)
+    np.testing.assert_array_equal(r_lit.force[:, 0], r_never.force[:, 0])
+    assert r_lit.force[0, 0] > 0 and r_lit.force[1, 0] < 0  # pushed apart across e_s
 
 
 def test_quartic_interpolation_midpoint_is_mean():
@@ -402,32 +717,40 @@ def test_quartic_interpolation_midpoint_is_mean():
     QuarticLaw(h_c=3.0e-3 / ALPHA, table=[row0, row1])
 
 
-def test_quartic_sense_mirror():
+ALL_LAWS = [BENDING, BendingLaw(h_c=8e-6, transverse="contact", release="both"), BEAM,
+            QUARTIC, quartic(transverse="zero", cutoff_rule="offset_gt_radius"),
+            quartic(transverse="ratio", cutoff_rule="overlap_gt_radius")]
+
+
+@pytest.mark.parametrize("law", ALL_LAWS, ids=lambda law: type(law).__name__)
+def test_sense_mirror(law):
     rng = np.random.default_rng(6)
     rel = rng.uniform(-2 * R, 2 * R, (200, 2))
     mirrored = rel * np.array([1.0, -1.0])
-    for law in (QUARTIC, BEAM):
-        plus = pair_forces(law, rel, PILLARS, sense=1)
-        minus = pair_forces(law, mirrored, PILLARS, sense=-1)
-        np.testing.assert_allclose(minus.force, plus.force * np.array([1.0, -1.0]),
-                                   rtol=1e-13, atol=1e-22)
-        np.testing.assert_allclose(minus.delta_y, plus.delta_y, rtol=1e-13, atol=1e-21)
-        np.testing.assert_array_equal(minus.active, plus.active)
-        np.testing.assert_allclose(minus.normal, plus.normal, rtol=1e-12, atol=1e-22)
+    plus = pair_forces(law, rel, PILLARS, sense=1)
+    minus = pair_forces(law, mirrored, PILLARS, sense=-1)
+    np.testing.assert_allclose(minus.force, plus.force * np.array([1.0, -1.0]),
+                               rtol=1e-13, atol=1e-22)
+    np.testing.assert_allclose(minus.delta_y, plus.delta_y, rtol=1e-13, atol=1e-21)
+    np.testing.assert_array_equal(minus.active, plus.active)
+    np.testing.assert_array_equal(minus.engaged, plus.engaged)
+    np.testing.assert_allclose(minus.normal, plus.normal, rtol=1e-12, atol=1e-22)
 
 
-def test_sliding_direction_rotates_forces():
+@pytest.mark.parametrize("law", ALL_LAWS, ids=lambda law: type(law).__name__)
+def test_sliding_direction_rotates_forces(law):
     # Rotating both rel and e_s by phi rotates the forces: the laws are isotropic.
+    # Pairs within 1e-9 R of a release edge may flip under rounding: excluded.
     rng = np.random.default_rng(7)
     rel = rng.uniform(-2 * R, 2 * R, (100, 2))
     phi = 0.7
     rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
-    for law in (QUARTIC, BEAM):
-        ref = pair_forces(law, rel, PILLARS)
-        turned = pair_forces(law, rel @ rot.T, PILLARS, direction=rot @ [0.0, 1.0])
-        np.testing.assert_allclose(turned.force, ref.force @ rot.T, rtol=1e-9,
-                                   atol=1e-12 * np.abs(ref.force).max())
-        np.testing.assert_allclose(turned.delta_y, ref.delta_y, rtol=1e-9, atol=1e-18)
+    ref = pair_forces(law, rel, PILLARS)
+    turned = pair_forces(law, rel @ rot.T, PILLARS, direction=rot @ [0.0, 1.0])
+    np.testing.assert_array_equal(turned.engaged, ref.engaged)
+    np.testing.assert_allclose(turned.force, ref.force @ rot.T, rtol=1e-9,
+                               atol=1e-12 * np.abs(ref.force).max())
+    np.testing.assert_allclose(turned.delta_y, ref.delta_y, rtol=1e-9, atol=1e-18)
 
 
 def test_quartic_stiffness_finite_differences_and_bound():
@@ -441,17 +764,21 @@ def test_quartic_stiffness_finite_differences_and_bound():
     fd = (f(delta_y + h) - f(delta_y - h)) / (2 * h)
     stiff = pair_forces(QUARTIC, rel_for(delta_y, 1.2 * R), PILLARS).stiffness
     np.testing.assert_allclose(np.abs(fd), stiff, rtol=1e-5)
-    # law_stiffness is the max of |dP/d delta| 1e3/alpha over [0, lobe end]; compare
-    # with a dense sampling (spacing 3e-5 mm -> relative error < 1e-6 of the max).
+    # stiffness_bound is the max of |dP/d delta| 1e3/alpha over [0, lobe end] (x 4 for
+    # "contact"); compare with a dense sampling (spacing 3e-5 mm -> relative error
+    # < 1e-6 of the max).
     grid = np.linspace(0, 3.0, 100001)
-    slope = np.polyval(np.polyder([*SYNTH_ROOTS, 0.0]), grid)
-    bound = law_stiffness(QUARTIC, PILLARS)
-    assert bound == pytest.approx(np.abs(slope).max() * 1e3 / ALPHA, rel=1e-6)
-    assert np.all(stiff <= bound * (1 + 1e-12))
+    slope = np.abs(np.polyval(np.polyder([*SYNTH_ROOTS, 0.0]), grid)).max() * 1e3 / ALPHA
+    assert law_stiffness(quartic(transverse="zero"), PILLARS) == pytest.approx(slope,
+                                                                               rel=1e-6)
+    assert law_stiffness(QUARTIC, PILLARS) == pytest.approx(4 * slope, rel=1e-6)
+    assert np.all(stiff <= slope * (1 + 1e-6))
 
 
 # =============================================================== normal force
-@pytest.mark.parametrize("law", [BEAM, QUARTIC, BeamLaw(h_c=8e-6, gap_length=30e-6)])
+@pytest.mark.parametrize("law", [BENDING, BEAM, QUARTIC,
+                                 BeamLaw(h_c=8e-6, gap_length=30e-6)],
+                         ids=["bending", "beam", "quartic", "beam-2L"])
 def test_normal_force_formula(law):
     rng = np.random.default_rng(8)
     rel = rng.uniform(-2 * R, 2 * R, (300, 2))
@@ -465,9 +792,9 @@ def test_normal_force_formula(law):
     want = F * (np.sin(a) - 0.4 * np.cos(a)) / (np.cos(a) + 0.4 * np.sin(a))
     np.testing.assert_allclose(pf.normal, want, rtol=1e-12, atol=1e-22)
     assert np.any(pf.normal < 0)
-    if isinstance(law, BeamLaw):
-        # The beam law reaches tan a > mu (delta_y up to 4R = 20 um vs 2L <= 30 um);
-        # the synthetic quartic's lobe ends at 10 um < mu 2L = 11.2 um.
+    if not isinstance(law, QuarticLaw):
+        # These reach tan a > mu (delta_y up to 4R = 20 um vs 2L <= 30 um); the
+        # synthetic quartic's lobe ends at 10 um < mu 2L = 9.6 um... 11.2 um.
         assert np.any(pf.normal > 0)
     np.testing.assert_array_equal(pf.normal[~pf.active], 0.0)
 
@@ -475,9 +802,109 @@ def test_normal_force_formula(law):
 def test_normal_force_vanishes_at_tan_alpha_equal_mu():
     # 2L = 2 h_p - h_c = 24 um; tan a = mu = 0.4 -> delta_y = 9.6 um (head-on, dx = 0).
     rel = rel_for(np.array([0.4 * 24e-6]), 0.0)
-    pf = pair_forces(BEAM, rel, PILLARS)
-    assert np.abs(pf.force).max() > 1e-7
-    assert abs(pf.normal[0]) <= 1e-12 * np.abs(pf.force).max()
+    for law in (BENDING, BEAM):
+        pf = pair_forces(law, rel, PILLARS)
+        assert np.abs(pf.force).max() > 1e-7
+        assert abs(pf.normal[0]) <= 1e-12 * np.abs(pf.force).max()
+
+
+# =========================================================== registry, summary
+@dataclasses.dataclass(frozen=True)
+class ToyLaw:
+    """A linear spring along -s e_s on delta_y, for registry tests (not a real law)."""
+
+    h_c: float
+    k: float = 0.3          # N/m
+    mu: float = 0.4
+    gap_length: float | None = None
+    gap_rule: str = "tilt"
+
+    def check(self, pillars):
+        if not 0 < self.h_c <= pillars.height:
+            raise ValueError(f"h_c: got {self.h_c!r}")
+
+    def engaged(self, geom):
+        return geom.active.copy()
+
+    def forces(self, geom):
+        p = np.where(geom.active, self.k * geom.delta_y, 0.0)
+        return (-geom.s * p)[:, None] * geom.e_s
+
+    def stiffness(self, geom):
+        return np.where(geom.active, self.k, 0.0)
+
+    def stiffness_bound(self, pillars):
+        return self.k
+
+    def summary(self):
+        return {"law": contact.law_name(self), "h_c": self.h_c, "k": self.k,
+                "mu": self.mu}
+
+
+def test_a_new_law_is_one_class_and_one_registry_line(monkeypatch, tmp_path):
+    law = ToyLaw(h_c=8e-6)
+    assert isinstance(law, PairLaw)
+    with pytest.raises(ValueError, match="ToyLaw"):
+        pair_forces(law, rel_for(1e-6, 0.0), PILLARS)
+    monkeypatch.setitem(LAWS, "toy", ToyLaw)
+    pf = pair_forces(law, rel_for(np.array([1e-6, 3e-6]), 0.0), PILLARS)
+    np.testing.assert_allclose(pf.force[:, 1], [-0.3e-6, -0.9e-6], rtol=1e-9)
+    assert law_stiffness(law, PILLARS) == 0.3
+    assert config.LAWS is LAWS  # one registry
+    # Through a Model and a slide (dense, 3 increments), with no other file touched.
+    iface = fp.Interface.open((2, 2), (4, 4), A, radius=R, height=H,
+                              theta=math.radians(5), lam=1.006, offset=(6e-6, 4e-6))
+    res = fp.slide(iface, law, fp.Material(), fp.Drive(travel=3e-6, step=1e-6))
+    assert np.all(res.converged) and np.any(res.shear_stress != 0)
+    # Through a run file; its summary is the law's own.
+    spec = config.loads(_RUN_FILE.replace("LAW", 'law = "toy"\nh_c = 8e-6\nk = 0.5'))
+    assert isinstance(spec.law, ToyLaw) and spec.law.k == 0.5
+    assert spec.law.summary() == {"law": "toy", "h_c": 8e-6, "k": 0.5, "mu": 0.4}
+    assert cli._law_summary(spec.law) == spec.law.summary()
+
+
+_RUN_FILE = """\
+[geometry]
+kind = "open"
+spacing = 20e-6
+radius = 5e-6
+height = 16e-6
+theta_deg = 5.0
+lam = 1.006
+top_shape = [2, 2]
+bottom_shape = [4, 4]
+[material]
+shear_modulus = 0.67e6
+poisson = 0.5
+[contact]
+LAW
+[drive]
+travel = 2e-6
+step = 1e-6
+"""
+
+
+@pytest.mark.parametrize("law", ALL_LAWS + [BendingLaw(h_c=9e-6, lever_arm=1e-5,
+                                                        gap_length=2e-5)],
+                         ids=lambda law: type(law).__name__)
+def test_summary_names_the_law_and_every_parameter(law):
+    out = law.summary()
+    assert out["law"] == {BendingLaw: "bending", BeamLaw: "beam",
+                          QuarticLaw: "quartic"}[type(law)]
+    names = [f.name for f in dataclasses.fields(law)]
+    assert sorted(out) == sorted(["law", *names])
+    back = json.loads(json.dumps(out))
+    for name in names:
+        value = getattr(law, name)
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(back[name], value)
+        else:
+            assert back[name] == value
+    # Rebuilding from the summary gives the same law (nothing is lost).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # the "ratio" option warns
+        again = LAWS[out["law"]](**{k: v for k, v in back.items() if k != "law"})
+    assert again.summary() == out
 
 
 # ============================================================= relative shear
@@ -505,15 +932,18 @@ def test_malformed_tables_raise(table):
         QuarticLaw(h_c=H_C_ROW0, table=table)
 
 
-def test_h_c_checks():
+@pytest.mark.parametrize("cls", [BendingLaw, BeamLaw])
+def test_h_c_checks(cls):
     with pytest.raises(ValueError, match="h_c"):
-        check_law(BeamLaw(h_c=20e-6), PILLARS)               # > h_p
+        check_law(cls(h_c=20e-6), PILLARS)               # > h_p
     with pytest.raises(ValueError, match="h_c"):
-        pair_forces(BeamLaw(h_c=20e-6), np.zeros((1, 2)), PILLARS)
+        pair_forces(cls(h_c=20e-6), np.zeros((1, 2)), PILLARS)
     for bad in (0.0, -1e-6, np.nan):
         with pytest.raises(ValueError, match="h_c"):
-            BeamLaw(h_c=bad)
-    check_law(BeamLaw(h_c=H), PILLARS)                       # h_c = h_p is allowed
+            cls(h_c=bad)
+    check_law(cls(h_c=H), PILLARS)                       # h_c = h_p is allowed
+    with pytest.raises(ValueError, match="lever_arm"):
+        check_law(cls(h_c=8e-6, lever_arm=2 * H), PILLARS)
     # Outside the table's range (1.2 ... 3.6 mm at the fit scale).
     for bad in (1.0e-3 / ALPHA, 4.0e-3 / ALPHA):
         with pytest.raises(ValueError, match="h_c"):
@@ -535,8 +965,17 @@ def test_pillars_and_option_validation():
         with pytest.raises(ValueError, match="poisson"):
             Pillars(radius=R, height=H, shear_modulus=0.67e6, poisson=nu)
     Pillars(radius=R, height=H, shear_modulus=0.67e6, poisson=-0.99)
-    with pytest.raises(ValueError, match="mu"):
-        BeamLaw(h_c=8e-6, mu=-0.1)
+    for kw, name in ((dict(mu=-0.1), "mu"), (dict(friction_mu=np.nan), "friction_mu"),
+                     (dict(eps=0.0), "eps"), (dict(friction=1), "friction"),
+                     (dict(gap_rule="x"), "gap_rule"), (dict(gap_length=-1.0),
+                                                        "gap_length")):
+        with pytest.raises(ValueError, match=name):
+            BeamLaw(h_c=8e-6, **kw)
+    for kw, name in ((dict(release="never"), "release"),
+                     (dict(transverse="ratio"), "transverse"),
+                     (dict(friction_mu=-1.0), "friction_mu"), (dict(mu=np.inf), "mu")):
+        with pytest.raises(ValueError, match=name):
+            BendingLaw(h_c=8e-6, **kw)
     with pytest.raises(ValueError, match="cutoff_rule"):
         QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, cutoff_rule="sometimes")
     with pytest.raises(ValueError, match="transverse"):
@@ -544,8 +983,11 @@ def test_pillars_and_option_validation():
     with pytest.raises(ValueError, match="alpha"):
         QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, alpha=0.0)
     with pytest.raises(ValueError, match="sense"):
-        pair_forces(BEAM, np.zeros((1, 2)), PILLARS, sense=0)
+        pair_forces(BENDING, np.zeros((1, 2)), PILLARS, sense=0)
     with pytest.raises(ValueError, match="direction"):
-        pair_forces(BEAM, np.zeros((1, 2)), PILLARS, direction=(0.0, 0.0))
+        pair_forces(BENDING, np.zeros((1, 2)), PILLARS, direction=(0.0, 0.0))
     with pytest.raises(ValueError, match="rel"):
-        pair_forces(BEAM, np.zeros((3, 3)), PILLARS)
+        pair_forces(BENDING, np.zeros((3, 3)), PILLARS)
+    with pytest.raises(ValueError, match="pillars"):
+        pair_geometry(np.zeros((1, 2)), "pillars")
+    assert isinstance(pair_geometry(np.zeros((1, 2)), PILLARS), PairGeometry)

@@ -1,0 +1,1071 @@
+"""Pillar-pair force laws: the :class:`PairLaw` protocol, its laws and its registry.
+
+Conventions
+-----------
+SI units throughout: lengths in m, forces in N, moduli in Pa, stiffnesses in N/m,
+angles in rad.  Per-pair arrays are float64 of shape (P,) or (P, 2), in-plane (x, y).
+
+For a pair (i top, j bottom) ``rel = x_i - x_j`` (minimum image), ``d = |rel|``; the
+sliding direction is the unit vector ``e_s`` and ``e_x`` is ``e_s`` rotated by -90
+degrees; the sliding sense is ``s = +1`` (top array moves along +e_s) or ``-1``;
+``dy = rel . e_s``, ``dx = rel . e_x``.  A pair is active when ``d <= 2R``.  Its shear
+displacement is
+
+    delta_y = s dy + sqrt(4 R^2 - dx^2)                          (m)
+
+0 at incipient contact and at most ``2 sqrt(4R^2 - dx^2)`` for an active pair.
+Every force is the force ON THE TOP pillar; the bottom pillar receives minus it.
+
+The normal force of a pair (the model document, section on the normal force) is
+
+    N = F (tan(alpha) - mu) / (1 + mu tan(alpha)),   tan(alpha) = delta_y / (2L),
+
+with F the in-plane pair-force magnitude and ``mu`` the law's normal-balance
+friction coefficient.  2L is ``gap_length`` when given, else by ``gap_rule``:
+``"tilt"`` ``2L = 2 h_p - h_c`` (two rigid pillars tilting about their bases) or
+``"cantilever"`` ``2L = (2 h_p - h_c) / 1.5`` (elastic cantilevers, whose tip slope
+is 1.5 times the chord slope).  N is not clipped (negative while tan(alpha) < mu).
+
+A pair law is one object implementing :class:`PairLaw`; :data:`LAWS` maps its TOML
+name to its class.  A new law is one class plus one registry line.
+
+Laws
+----
+:class:`BendingLaw` (``"bending"``, the default)
+    Ours, of the paper's class: a linear resistance with the Timoshenko pair
+    stiffness through the encounter, released at a mechanical limit (bending
+    shortening uses up h_c, or Coulomb stick fails).
+:class:`BeamLaw` (``"beam"``)
+    Ours, an option: central linear repulsion plus Coulomb friction.
+:class:`QuarticLaw` (``"quartic"``)
+    The paper's empirical quartic fits (user-supplied coefficient tables).
+
+References
+----------
+Kaur, Xiao, Karnal, Hui, Jagota, "A Layer-Based Model for Frictional Sliding of
+Pillar Arrays", Langmuir (2026), doi:10.1021/acs.langmuir.5c05261.
+S. P. Timoshenko, J. M. Gere, *Mechanics of Materials* (cantilever compliance);
+G. R. Cowper, J. Appl. Mech. 33 (1966) (shear coefficient of a circular section).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = [
+    "Pillars", "PairGeometry", "PairLaw", "PairForces", "BendingLaw", "BeamLaw",
+    "QuarticLaw", "LAWS", "law_name", "check_law", "pair_geometry", "pair_forces",
+    "law_stiffness", "beam_compliance", "timoshenko", "gap_length", "normal_force",
+]
+
+
+# --------------------------------------------------------------------- checks
+def _finite(name, value):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: got {value!r}; expected a finite number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name}: got {value!r}; expected a finite number")
+    return v
+
+
+def _positive(name, value):
+    v = _finite(name, value)
+    if not v > 0:
+        raise ValueError(f"{name}: got {value!r}; expected a positive finite number")
+    return v
+
+
+def _nonnegative(name, value):
+    v = _finite(name, value)
+    if not v >= 0:
+        raise ValueError(f"{name}: got {value!r}; expected a non-negative finite number")
+    return v
+
+
+def _optional_positive(name, value):
+    return None if value is None else _positive(name, value)
+
+
+def _bool(name, value):
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: got {value!r}; expected True or False")
+    return bool(value)
+
+
+def _choice(name, value, options):
+    if value not in options:
+        raise ValueError(f"{name}: got {value!r}; expected one of {sorted(options)}")
+    return value
+
+
+def _vectors(name, value, n=None):
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
+        want = f"({n}, 2)" if n is not None else "(P, 2)"
+        raise ValueError(f"{name}: got shape {arr.shape}; expected {want}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: got non-finite values; expected finite coordinates")
+    return arr
+
+
+def _direction(direction):
+    e = np.asarray(direction, dtype=float).reshape(-1)
+    norm = float(np.hypot(*e)) if e.shape == (2,) and np.all(np.isfinite(e)) else 0.0
+    if not norm > 0:
+        raise ValueError(f"direction: got {direction!r}; expected a finite non-zero "
+                         "in-plane vector (it is normalised)")
+    return e / norm
+
+
+def _sense(sense):
+    if sense not in (1, -1):
+        raise ValueError(f"sense: got {sense!r}; expected +1 or -1")
+    return int(sense)
+
+
+# ----------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class Pillars:
+    """Geometry and material of the pillars (both arrays are taken identical).
+
+    Parameters
+    ----------
+    radius : float
+        Pillar radius R, m (micro-scale default of the paper: 5e-6).
+    height : float
+        Pillar height h_p, m (paper: 16e-6).
+    shear_modulus : float
+        Shear modulus G of the pillar material (PDMS), Pa (paper: 0.67e6).
+    poisson : float
+        Poisson's ratio nu, in (-1, 0.5] (paper: 0.5).
+    """
+
+    radius: float          # R, m
+    height: float          # h_p, m
+    shear_modulus: float   # G, Pa
+    poisson: float         # nu, dimensionless, (-1, 0.5]
+
+    def __post_init__(self):
+        for name in ("radius", "height", "shear_modulus"):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+        nu = _finite("poisson", self.poisson)
+        if not -1.0 < nu <= 0.5:
+            raise ValueError(f"poisson: got {self.poisson!r}; expected a value in "
+                             "(-1, 0.5]")
+        object.__setattr__(self, "poisson", nu)
+
+
+# ------------------------------------------------------------ pair geometry
+@dataclass(frozen=True, eq=False)
+class PairGeometry:
+    """Per-pair geometry shared by every law (P pairs), built by :func:`pair_geometry`.
+
+    Attributes
+    ----------
+    rel : ndarray, shape (P, 2)
+        ``x_i - x_j`` (top minus bottom, minimum image), m.
+    dist : ndarray, shape (P,)
+        ``|rel|``, m.
+    dx, dy : ndarray, shape (P,)
+        ``rel . e_x`` and ``rel . e_s``, m.
+    delta_y : ndarray, shape (P,)
+        ``s dy + sqrt(4R^2 - dx^2)`` clipped at 0, m; 0 for inactive pairs.
+    active : ndarray of bool, shape (P,)
+        ``dist <= 2R``.
+    e_s, e_x : ndarray, shape (2,)
+        Unit sliding direction and its -90 degree rotation.
+    s : int
+        Sliding sense, +1 or -1.
+    pillars : Pillars
+        Pillar geometry and material (``pillars.radius`` is R).
+    """
+
+    rel: np.ndarray
+    dist: np.ndarray
+    dx: np.ndarray
+    dy: np.ndarray
+    delta_y: np.ndarray
+    active: np.ndarray
+    e_s: np.ndarray
+    e_x: np.ndarray
+    s: int
+    pillars: Pillars
+
+    @property
+    def radius(self) -> float:
+        """Pillar radius R, m."""
+        return self.pillars.radius
+
+    @property
+    def chord(self) -> np.ndarray:
+        """``sqrt(4R^2 - dx^2)`` (0 where |dx| >= 2R), m, shape (P,)."""
+        R = self.pillars.radius
+        return np.sqrt(np.maximum(4 * R * R - self.dx * self.dx, 0.0))
+
+
+def pair_geometry(rel, pillars: Pillars, direction=(0.0, 1.0), sense: int = 1
+                  ) -> PairGeometry:
+    """Build the :class:`PairGeometry` of P pairs (validates its input).
+
+    Parameters
+    ----------
+    rel : array_like, shape (P, 2)
+        ``x_i - x_j`` for each pair, m.
+    pillars : Pillars
+    direction : array_like, shape (2,)
+        Sliding direction e_s (normalised here).
+    sense : {1, -1}
+        Sliding sense s.
+    """
+    if not isinstance(pillars, Pillars):
+        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
+    rel = _vectors("rel", rel)
+    e_s = _direction(direction)
+    s = _sense(sense)
+    e_x = np.array([e_s[1], -e_s[0]])
+    R = pillars.radius
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    dx = rel @ e_x
+    dy = rel @ e_s
+    active = dist <= 2 * R
+    delta_y = np.where(active, s * dy + np.sqrt(np.maximum(4 * R * R - dx * dx, 0.0)),
+                       0.0)
+    delta_y = np.maximum(delta_y, 0.0)  # rounding at incipient contact
+    return PairGeometry(rel=rel, dist=dist, dx=dx, dy=dy, delta_y=delta_y,
+                        active=active, e_s=e_s, e_x=e_x, s=s, pillars=pillars)
+
+
+# ------------------------------------------------------------------ protocol
+@runtime_checkable
+class PairLaw(Protocol):
+    """What every pair force law provides (registered in :data:`LAWS`).
+
+    Attributes
+    ----------
+    h_c : float
+        Height of contact, m, in (0, h_p].
+    mu : float
+        Friction coefficient of the normal-force balance only (default 0.4).
+    gap_length : float or None
+        2L of the normal-force balance, m; None: by ``gap_rule``.
+    gap_rule : {"tilt", "cantilever"}
+        ``2L = 2 h_p - h_c`` or ``(2 h_p - h_c) / 1.5`` (see the module docstring).
+
+    Methods
+    -------
+    forces(geom) -> ndarray (P, 2)
+        Force on the top pillar, N.
+    stiffness(geom) -> ndarray (P,)
+        Pair stiffness estimate |dF/d delta|, N/m; 0 where no force acts.
+    engaged(geom) -> ndarray of bool (P,)
+        True where the pair is on its loaded branch (carries force).
+    stiffness_bound(pillars) -> float
+        Upper bound of the pair stiffness for stable explicit steps, N/m.
+    summary() -> dict
+        JSON-able record of the law: ``"law"`` (its registry name) and every
+        parameter.
+    check(pillars) -> None
+        Raise ValueError if the law does not fit the pillars (h_c in (0, h_p] ...).
+    """
+
+    h_c: float
+    mu: float
+    gap_length: float | None
+    gap_rule: str
+
+    def forces(self, geom: PairGeometry) -> np.ndarray: ...
+
+    def stiffness(self, geom: PairGeometry) -> np.ndarray: ...
+
+    def engaged(self, geom: PairGeometry) -> np.ndarray: ...
+
+    def stiffness_bound(self, pillars: Pillars) -> float: ...
+
+    def summary(self) -> dict: ...
+
+    def check(self, pillars: Pillars) -> None: ...
+
+
+_GAP_RULES = ("tilt", "cantilever")
+_CANTILEVER_GAP = 1.5  # tip slope / chord slope of a tip-loaded cantilever
+
+
+def _check_common(law):
+    """Validate and normalise h_c, mu, gap_length, gap_rule of a law dataclass."""
+    object.__setattr__(law, "h_c", _positive("h_c", law.h_c))
+    object.__setattr__(law, "mu", _nonnegative("mu", law.mu))
+    object.__setattr__(law, "gap_length", _optional_positive("gap_length",
+                                                             law.gap_length))
+    _choice("gap_rule", law.gap_rule, _GAP_RULES)
+
+
+def _check_h_c(law, pillars):
+    if not isinstance(pillars, Pillars):
+        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
+    if not 0 < law.h_c <= pillars.height:
+        raise ValueError(f"h_c: got {law.h_c!r} m; expected a value in (0, h_p] = "
+                         f"(0, {pillars.height!r}] m")
+
+
+def _jsonable(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
+
+
+def _summary(law) -> dict:
+    """``{"law": name, field: value, ...}`` over every dataclass field of ``law``."""
+    out = {"law": law_name(law)}
+    for f in dataclasses.fields(law):
+        out[f.name] = _jsonable(getattr(law, f.name))
+    return out
+
+
+# ------------------------------------------------------------ beam mechanics
+@functools.lru_cache(maxsize=256)
+def timoshenko(pillars: Pillars, h_c: float, lever_arm: float | None = None) -> tuple:
+    """Timoshenko cantilever of one pillar loaded at its lever arm.
+
+    Parameters
+    ----------
+    pillars : Pillars
+    h_c : float
+        Height of contact, m; the lever arm is ``l = h_p - h_c / 2`` (the middle of
+        the contact zone) unless ``lever_arm`` is given.
+    lever_arm : float or None
+        Lever arm l, m.
+
+    Returns
+    -------
+    c_p : float
+        Compliance ``l^3/(3 E I) + l/(kappa_s G A)``, m/N, with ``E = 2G(1+nu)``,
+        ``I = pi R^4/4``, ``A = pi R^2``, ``kappa_s = 6(1+nu)/(7+6nu)`` (Cowper).
+    f_b, f_s : float
+        Bending and shear fractions of c_p (``f_b + f_s = 1``).
+    ell : float
+        The lever arm l, m.
+    """
+    R, G, nu = pillars.radius, pillars.shear_modulus, pillars.poisson
+    ell = lever_arm if lever_arm is not None else pillars.height - h_c / 2
+    E = 2 * G * (1 + nu)
+    inertia = math.pi * R**4 / 4
+    area = math.pi * R**2
+    kappa_s = 6 * (1 + nu) / (7 + 6 * nu)
+    bending = ell**3 / (3 * E * inertia)
+    shear = ell / (kappa_s * G * area)
+    c_p = bending + shear
+    return c_p, bending / c_p, shear / c_p, ell
+
+
+def beam_compliance(law, pillars: Pillars) -> float:
+    """Timoshenko cantilever compliance c_p of one pillar, m/N (see :func:`timoshenko`).
+
+    Uses ``law.h_c`` and ``law.lever_arm`` (None: ``h_p - h_c/2``); the pair stiffness
+    of :class:`BendingLaw` and :class:`BeamLaw` is ``1 / (2 c_p)``.
+    """
+    check_law(law, pillars)
+    return timoshenko(pillars, law.h_c, getattr(law, "lever_arm", None))[0]
+
+
+def _check_lever(law, pillars):
+    _check_h_c(law, pillars)
+    if law.lever_arm is not None and law.lever_arm > pillars.height:
+        raise ValueError(f"lever_arm: got {law.lever_arm!r} m; expected a value in "
+                         f"(0, h_p] = (0, {pillars.height!r}] m")
+
+
+def _pair_stiffness(law, pillars):
+    return 1.0 / (2.0 * timoshenko(pillars, law.h_c, law.lever_arm)[0])
+
+
+def _contact_x(p, geom):
+    """F_x of a frictionless contact at the touching tips: ``P dx / sqrt(4R^2 - dx^2)``.
+
+    The tips touch at distance 2R with the top tip behind the bottom one, so the
+    contact normal is ``(dx, -s sqrt(4R^2 - dx^2)) / 2R``; a force with component
+    ``-s P`` along e_s has ``P dx / sqrt(4R^2 - dx^2)`` along e_x.  Where the chord
+    vanishes (|dx| = 2R) delta_y = 0, so P = 0 and F_x = 0.
+    """
+    chord = geom.chord
+    return np.divide(p * geom.dx, chord, out=np.zeros_like(p), where=chord > 0)
+
+
+_TRANSVERSE_BENDING = ("zero", "contact")
+_RELEASES = ("shortening", "stick", "both")
+
+
+# --------------------------------------------------------------- BendingLaw
+@dataclass(frozen=True)
+class BendingLaw:
+    """Two bending cantilevers resisting through an encounter, then released [ours].
+
+    The default pair law of fftpillar, a mechanistic law of the paper's class (the
+    pillars "start bending to accommodate the imposed sliding displacement ...
+    until reaching a mechanical limit"), not the paper's fitted law.
+
+    **Load.**  Each pillar is a Timoshenko cantilever of radius R loaded at the
+    lever arm ``l = h_p - h_c/2`` (the middle of the contact zone), with compliance
+    ``c_p = c_b + c_s``, ``c_b = l^3/(3EI)`` (bending), ``c_s = l/(kappa_s G A)``
+    (shear), ``E = 2G(1+nu)``, ``I = pi R^4/4``, ``A = pi R^2``,
+    ``kappa_s = 6(1+nu)/(7+6nu)``.  The pair is the two in series,
+    ``k = 1/(2 c_p)``, and the force on the top pillar is
+
+        F_y = -s P,   P = k delta_y >= 0                       (along e_s)
+
+    resisting the sliding through the whole encounter (delta_y grows from 0 at
+    incipient contact).  Across the sliding direction (along e_x):
+    ``transverse="zero"``: F_x = 0; ``"contact"``: the frictionless contact
+    normal at the touching tips, ``F_x = P dx / sqrt(4R^2 - dx^2)``, which
+    vanishes at incipient contact and is bounded by ``2k|dx|`` (as
+    ``delta_y <= 2 sqrt(4R^2 - dx^2)``); with it F = -grad(k delta_y^2 / 2).
+
+    **Release.**  The force drops abruptly to 0 at a mechanical limit:
+
+    - ``"shortening"`` (default): each cantilever deflects ``w = delta_y/2`` at
+      the load point, ``w = w_b + w_s`` with ``w_b = f_b w``, ``w_s = f_s w``,
+      ``f_b = c_b/c_p``, ``f_s = c_s/c_p``.  Its load point moves down (towards
+      its base) by half the integral over the length of the squared centre-line
+      slope ``theta + gamma`` (theta the bending slope
+      ``(3 w_b / l^3)(l x - x^2/2)``, gamma = w_s / l the shear strain):
+
+          s(w) = (0.6 f_b^2 + f_b f_s + 0.5 f_s^2) w^2 / l = c_sh w^2 / l,
+
+      which is ``0.6 w^2 / l`` for pure bending.  Contact is lost when the two
+      shortenings use up the height of contact, ``2 s(delta_y / 2) = h_c``:
+
+          delta_rel = 2 sqrt(h_c l / (2 c_sh)).
+
+      The pair is engaged while ``0 <= delta_y < delta_rel``.
+    - ``"stick"``: Coulomb sticking at the contact holds only while the in-plane
+      contact normal is within ``atan(friction_mu)`` of the sliding direction,
+      i.e. while ``|dx| <= 2R sin(atan(friction_mu))``; a pair with a larger
+      offset slips and carries no force.
+    - ``"both"``: engaged only while both conditions hold.
+
+    Every active pair (``d <= 2R``) is also released when it leaves contact, at
+    ``delta_y = 2 sqrt(4R^2 - dx^2)``.  The law is a function of the current
+    geometry (no history): a released pair re-engages if delta_y falls back.
+
+    Parameters
+    ----------
+    h_c : float
+        Height of contact (vertical overlap of the two arrays), m, in (0, h_p].
+    mu : float, optional
+        Friction coefficient of the normal-force balance only (0.4, the paper's FE
+        value).
+    release : {"shortening", "stick", "both"}, optional
+        The mechanical limit (default ``"shortening"``).
+    transverse : {"zero", "contact"}, optional
+        The F_x rule (default ``"zero"``).
+    friction_mu : float, optional
+        Coulomb coefficient of the pillar contact for the ``"stick"`` release
+        (0.4).
+    lever_arm : float or None, optional
+        Lever arm l, m; None for ``h_p - h_c/2``.
+    gap_length : float or None, optional
+        2L of the normal-force balance, m; None: by ``gap_rule``.
+    gap_rule : {"tilt", "cantilever"}, optional
+        ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
+
+    Notes
+    -----
+    At the paper's micro scale (R = 5 um, h_p = 16 um, PDMS, nu = 0.5), h_c = 8 um
+    gives l = 12 um, f_b = 0.697, c_sh = 0.549 and delta_rel = 18.7 um, below the
+    head-on maximum 4R = 20 um.  See the model document, section on pair laws.
+    """
+
+    h_c: float                          # height of contact, m, in (0, h_p]
+    mu: float = 0.4                     # normal-balance friction coefficient
+    release: str = "shortening"         # shortening | stick | both
+    transverse: str = "zero"            # zero | contact
+    friction_mu: float = 0.4            # Coulomb coefficient of the stick release
+    lever_arm: float | None = None      # l, m; None -> h_p - h_c/2
+    gap_length: float | None = None     # 2L, m; None -> gap_rule
+    gap_rule: str = "tilt"              # tilt | cantilever
+
+    def __post_init__(self):
+        _check_common(self)
+        _choice("release", self.release, _RELEASES)
+        _choice("transverse", self.transverse, _TRANSVERSE_BENDING)
+        object.__setattr__(self, "friction_mu",
+                           _nonnegative("friction_mu", self.friction_mu))
+        object.__setattr__(self, "lever_arm",
+                           _optional_positive("lever_arm", self.lever_arm))
+
+    def check(self, pillars: Pillars) -> None:
+        """Raise ValueError unless h_c and the lever arm lie in (0, h_p]."""
+        _check_lever(self, pillars)
+
+    def pair_stiffness(self, pillars: Pillars) -> float:
+        """k = 1 / (2 c_p), N/m."""
+        return _pair_stiffness(self, pillars)
+
+    def shortening_coefficient(self, pillars: Pillars) -> float:
+        """c_sh = 0.6 f_b^2 + f_b f_s + 0.5 f_s^2 (dimensionless)."""
+        _, f_b, f_s, _ = timoshenko(pillars, self.h_c, self.lever_arm)
+        return 0.6 * f_b * f_b + f_b * f_s + 0.5 * f_s * f_s
+
+    def release_displacement(self, pillars: Pillars) -> float:
+        """delta_rel = 2 sqrt(h_c l / (2 c_sh)), m (inf for ``release="stick"``)."""
+        if self.release == "stick":
+            return math.inf
+        ell = timoshenko(pillars, self.h_c, self.lever_arm)[3]
+        return 2.0 * math.sqrt(self.h_c * ell / (2.0 * self.shortening_coefficient(pillars)))
+
+    def stick_offset(self, pillars: Pillars) -> float:
+        """Largest |dx| of a sticking contact, ``2R sin(atan(friction_mu))``, m
+        (inf for ``release="shortening"``)."""
+        if self.release == "shortening":
+            return math.inf
+        return 2 * pillars.radius * math.sin(math.atan(self.friction_mu))
+
+    def engaged(self, geom: PairGeometry) -> np.ndarray:
+        """True where the pair carries force (see the class docstring), shape (P,)."""
+        on = geom.active & (geom.delta_y < self.release_displacement(geom.pillars))
+        return on & (np.abs(geom.dx) <= self.stick_offset(geom.pillars))
+
+    def forces(self, geom: PairGeometry) -> np.ndarray:
+        """Force on the top pillar, N, shape (P, 2)."""
+        k = self.pair_stiffness(geom.pillars)
+        p = np.where(self.engaged(geom), k * geom.delta_y, 0.0)
+        f_x = _contact_x(p, geom) if self.transverse == "contact" else np.zeros_like(p)
+        return (-geom.s * p)[:, None] * geom.e_s + f_x[:, None] * geom.e_x
+
+    def stiffness(self, geom: PairGeometry) -> np.ndarray:
+        """|dF_y / d delta_y| = k where engaged, else 0, N/m, shape (P,)."""
+        return np.where(self.engaged(geom), self.pair_stiffness(geom.pillars), 0.0)
+
+    def stiffness_bound(self, pillars: Pillars) -> float:
+        """k for ``transverse="zero"``, 4k for ``"contact"``, N/m.
+
+        "zero": the Jacobian of F with respect to (dx, dy) is triangular with
+        eigenvalues 0 and -k.  "contact": F = -grad(k delta_y^2/2) has the symmetric
+        Jacobian ``-k (1 + t^2) v v^T / |v|^2 + (positive geometric term)``,
+        ``t = dx / sqrt(4R^2 - dx^2)``; its negative eigenvalue ``-k 4R^2/(4R^2 - dx^2)``
+        is at most 4k in magnitude for ``|dx| <= sqrt(3) R`` (contact normals within
+        60 degrees of e_s) and grows without bound towards grazing contacts.
+        """
+        self.check(pillars)
+        k = self.pair_stiffness(pillars)
+        return 4.0 * k if self.transverse == "contact" else k
+
+    def summary(self) -> dict:
+        """``{"law": "bending", <every parameter>}`` (JSON-able)."""
+        return _summary(self)
+
+
+# ------------------------------------------------------------------ BeamLaw
+@dataclass(frozen=True)
+class BeamLaw:
+    """Linear repulsion of two Timoshenko cantilevers, plus Coulomb friction [ours].
+
+    Each pillar is the Timoshenko cantilever of :class:`BendingLaw` (same ``k =
+    1/(2 c_p)``, :func:`timoshenko`).  For an overlap ``g = 2R - d > 0`` the force on
+    the top pillar is
+
+        F = P n - friction_mu P t_hat,   P = k g,
+        t_hat = t_s / sqrt(|t_s|^2 + eps^2),   t_s = s (e_s - (e_s . n) n),
+
+    i.e. a central repulsion along ``n = rel/d`` plus Coulomb friction
+    ``friction_mu P`` along the unit tangent ``t_s/|t_s|`` (the tangential part of
+    the sliding direction), regularised near head-on contacts (|t_s| = |sin phi|
+    -> 0, phi the angle of n to e_s) so that the force stays continuous:
+    ``|t_hat| = |t_s| / sqrt(|t_s|^2 + eps^2)`` is within 1 % of 1 once
+    ``|t_s| > 7 eps``.  At ``d = 0`` exactly, ``n`` is taken as ``-s e_s``.  The
+    repulsion alone is conservative: it returns on the second half of a passage
+    the work taken on the first; all its friction comes from the Coulomb term.
+    An option of fftpillar, not the paper's law.
+
+    Parameters
+    ----------
+    h_c : float
+        Height of contact, m, in (0, h_p].
+    mu : float, optional
+        Friction coefficient of the normal-force balance only (0.4).
+    friction : bool, optional
+        Include the in-plane Coulomb friction (default True).
+    friction_mu : float, optional
+        Coulomb coefficient of the in-plane friction (0.4, the paper's FE value).
+    eps : float, optional
+        Regularisation of the unit tangent (dimensionless, > 0; default 0.05).
+    lever_arm : float or None, optional
+        Lever arm l, m; None for ``h_p - h_c/2``.
+    gap_length : float or None, optional
+        2L of the normal-force balance, m; None: by ``gap_rule``.
+    gap_rule : {"tilt", "cantilever"}, optional
+        ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
+    """
+
+    h_c: float                        # height of contact, m, in (0, h_p]
+    mu: float = 0.4                   # normal-balance friction coefficient
+    friction: bool = True             # in-plane friction force on/off
+    friction_mu: float = 0.4          # Coulomb coefficient of the in-plane friction
+    eps: float = 0.05                 # unit-tangent regularisation, dimensionless
+    lever_arm: float | None = None    # l, m; None -> h_p - h_c/2
+    gap_length: float | None = None   # 2L, m; None -> gap_rule
+    gap_rule: str = "tilt"            # tilt | cantilever
+
+    def __post_init__(self):
+        _check_common(self)
+        object.__setattr__(self, "friction", _bool("friction", self.friction))
+        object.__setattr__(self, "friction_mu",
+                           _nonnegative("friction_mu", self.friction_mu))
+        object.__setattr__(self, "eps", _positive("eps", self.eps))
+        object.__setattr__(self, "lever_arm",
+                           _optional_positive("lever_arm", self.lever_arm))
+
+    def check(self, pillars: Pillars) -> None:
+        """Raise ValueError unless h_c and the lever arm lie in (0, h_p]."""
+        _check_lever(self, pillars)
+
+    def pair_stiffness(self, pillars: Pillars) -> float:
+        """k = 1 / (2 c_p), N/m."""
+        return _pair_stiffness(self, pillars)
+
+    def engaged(self, geom: PairGeometry) -> np.ndarray:
+        """True where the pillars overlap (``d < 2R``), shape (P,)."""
+        return geom.active & (geom.dist < 2 * geom.radius)
+
+    def forces(self, geom: PairGeometry) -> np.ndarray:
+        """Force on the top pillar, N, shape (P, 2)."""
+        k = self.pair_stiffness(geom.pillars)
+        dist, s, e_s = geom.dist, geom.s, geom.e_s
+        safe = np.where(dist > 0, dist, 1.0)
+        n = np.where((dist > 0)[:, None], geom.rel / safe[:, None], -s * e_s)
+        push = np.where(geom.active, k * (2 * geom.radius - dist), 0.0)
+        force = push[:, None] * n
+        if self.friction and self.friction_mu > 0:
+            t_s = s * (e_s - (n @ e_s)[:, None] * n)
+            norm = np.sqrt(np.einsum("pk,pk->p", t_s, t_s) + self.eps**2)
+            force = force - (self.friction_mu * push / norm)[:, None] * t_s
+        return force
+
+    def stiffness(self, geom: PairGeometry) -> np.ndarray:
+        """|dP/dg| = k for active pairs, else 0, N/m, shape (P,)."""
+        return np.where(geom.active, self.pair_stiffness(geom.pillars), 0.0)
+
+    def stiffness_bound(self, pillars: Pillars) -> float:
+        """``k (1 + friction_mu (1 + 1/eps))`` with friction, ``k`` without, N/m.
+
+        The Jacobian of F with respect to rel, in the basis (n, perpendicular):
+        radial repulsion -k; geometric (rotation) stiffness P/d; friction
+        ``friction_mu P |t_hat|`` whose radial derivative is at most
+        ``friction_mu k`` and whose rotational derivative is at most
+        ``friction_mu (P/d)(1 + 1/eps)`` (the unit tangent turns with n, and
+        ``d|t_hat|/dphi <= 1/eps``).  For overlaps ``g <= R`` (``P/d <= k``) the
+        restoring eigenvalues are bounded by ``k + friction_mu k (1 + 1/eps)``; the
+        positive geometric eigenvalue is the physical softening of a central
+        repulsion, not a step limit.  Deeper overlaps can exceed the bound.
+        """
+        self.check(pillars)
+        k = self.pair_stiffness(pillars)
+        if not (self.friction and self.friction_mu > 0):
+            return k
+        return k * (1.0 + self.friction_mu * (1.0 + 1.0 / self.eps))
+
+    def summary(self) -> dict:
+        """``{"law": "beam", <every parameter>}`` (JSON-able)."""
+        return _summary(self)
+
+
+# --------------------------------------------------------------- QuarticLaw
+_CUTOFF_RULES = ("never", "offset_gt_radius", "overlap_gt_radius")
+_TRANSVERSE_QUARTIC = ("zero", "contact", "ratio")
+
+
+@dataclass(frozen=True, eq=False)
+class QuarticLaw:
+    """The paper's empirical quartic pair law, with user-supplied coefficients.
+
+    At the fit (mm) scale the shear force of a pillar pair is
+
+        P(delta) = p1 delta^4 + p2 delta^3 + p3 delta^2 + p4 delta    (N, delta in mm)
+
+    with coefficients tabulated per height of contact and interpolated linearly
+    in h_c.  On the micro scale, lengths are divided by alpha and forces by
+    alpha^2 (stress invariance).  With ``delta_mm = 1e3 alpha delta_y``
+    (delta_y in m), the force on the top pillar along e_s is
+
+        F_y = -s P(delta_mm) / alpha^2.
+
+    P is used only on its first positive lobe: clipped to 0 where the fit is
+    negative and set to 0 past the end of the first interval of delta > 0 on which
+    P > 0 (its first root after the hump).
+
+    Across the sliding direction (``transverse``):
+
+    - ``"zero"``: F_x = 0;
+    - ``"contact"``: the frictionless contact normal at the touching tips,
+      ``F_x = (P/alpha^2) dx / sqrt(4R^2 - dx^2)`` (as in :class:`BendingLaw`);
+      continuous, 0 at incipient contact;
+    - ``"ratio"`` (the old rule, kept as an option that warns):
+      ``F_x = sign(dx) (P/delta_mm)(1e3 alpha delta_x)/alpha^2`` with
+      ``delta_x = 2R - |dx|``.  It tends to ``sign(dx) p4 delta_x 1e3/alpha`` as
+      delta_y -> 0+, so it switches on with a jump, and no equilibrium exists just
+      past incipient contact (measured: every increment unconverged on the paper's
+      patch).  P/delta is evaluated as a cubic, nothing is divided by delta_y.
+
+    The cut-off (``cutoff_rule``) switches P off:
+
+    - ``"never"``;
+    - ``"offset_gt_radius"`` (the slip reading of the paper's "delta_x > R"):
+      off when ``|dx| > R`` (the contact normal is more than 30 degrees off e_s,
+      so Coulomb sticking with mu ~ 0.4-0.6 fails);
+    - ``"overlap_gt_radius"`` (the literal reading): off when
+      ``delta_x = 2R - |dx| > R``; it removes every head-on contact (zero force in
+      the paper's own FE validation geometry) and is never the default.
+
+    With ``"ratio"`` the cut-off acts on F_y only (the old behaviour); otherwise
+    on both components.
+
+    The coefficient table is **user input**: the paper's fits are not public and
+    no built-in table is provided.
+
+    Parameters
+    ----------
+    h_c : float
+        Height of contact at the simulation scale, m, in (0, h_p]; its
+        ``h_c_mm = 1e3 alpha h_c`` must lie within the table's range.
+    table : array_like, shape (K, 5)
+        Rows ``[h_c_mm, p1, p2, p3, p4]``: h_c at the fit scale in mm (strictly
+        increasing), coefficients in N/mm^4, N/mm^3, N/mm^2, N/mm.
+    alpha : float, optional
+        Scale factor fit scale / simulation scale (paper: 300).
+    mu : float, optional
+        Friction coefficient of the normal-force balance only (0.4).
+    cutoff_rule : {"never", "offset_gt_radius", "overlap_gt_radius"}, optional
+        When P is switched off (default ``"never"``).
+    transverse : {"contact", "zero", "ratio"}, optional
+        The F_x rule (default ``"contact"``).
+    gap_length : float or None, optional
+        2L of the normal-force balance, m; None: by ``gap_rule``.
+    gap_rule : {"tilt", "cantilever"}, optional
+        ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
+
+    Attributes
+    ----------
+    coefficients : ndarray, shape (4,)
+        (p1, p2, p3, p4) interpolated at this h_c (mm-scale units).
+    lobe : tuple of float
+        (start, end) of the first positive lobe of P, mm (end may be inf).
+    """
+
+    h_c: float                           # height of contact, m (simulation scale)
+    table: np.ndarray                    # (K, 5): h_c_mm, p1..p4 (N, mm)
+    alpha: float = 300.0                 # fit scale / simulation scale
+    mu: float = 0.4                      # normal-balance friction coefficient
+    cutoff_rule: str = "never"           # never | offset_gt_radius | overlap_gt_radius
+    transverse: str = "contact"          # contact | zero | ratio
+    gap_length: float | None = None      # 2L, m; None -> gap_rule
+    gap_rule: str = "tilt"               # tilt | cantilever
+
+    def __post_init__(self):
+        _check_common(self)
+        object.__setattr__(self, "alpha", _positive("alpha", self.alpha))
+        _choice("cutoff_rule", self.cutoff_rule, _CUTOFF_RULES)
+        _choice("transverse", self.transverse, _TRANSVERSE_QUARTIC)
+        table = _check_table(self.table)
+        object.__setattr__(self, "table", table)
+        coef = _interpolate_coefficients(table, self.h_c, self.alpha)
+        coef.setflags(write=False)
+        object.__setattr__(self, "_coef", coef)
+        object.__setattr__(self, "_lobe", _first_lobe(coef))
+        if self.transverse == "ratio":
+            warnings.warn(
+                "QuarticLaw(transverse='ratio'): F_x = sign(dx) (P/delta) delta_x "
+                "jumps to p4 delta_x as delta_y -> 0+, so no equilibrium exists just "
+                "past incipient contact (relaxations are expected not to converge); "
+                "use transverse='contact' or 'zero'", UserWarning, stacklevel=3)
+
+    @property
+    def coefficients(self) -> np.ndarray:
+        """(p1, p2, p3, p4) at this h_c, shape (4,), N/mm^4 ... N/mm."""
+        return self._coef.copy()
+
+    @property
+    def lobe(self) -> tuple:
+        """(start, end) of the first positive lobe of P(delta), mm."""
+        return self._lobe
+
+    def check(self, pillars: Pillars) -> None:
+        """Raise ValueError unless h_c lies in (0, h_p]."""
+        _check_h_c(self, pillars)
+
+    def _load(self, geom):
+        """(P / delta in N/mm, delta in mm, lobe mask, cut mask)."""
+        lo, hi = self._lobe
+        d_mm = 1e3 * self.alpha * geom.delta_y
+        ratio = _cubic(self._coef, d_mm)
+        on = geom.active & (d_mm > lo) & (d_mm < hi) & (ratio > 0)
+        R = geom.radius
+        if self.cutoff_rule == "overlap_gt_radius":
+            cut = 2 * R - np.abs(geom.dx) > R
+        elif self.cutoff_rule == "offset_gt_radius":
+            cut = np.abs(geom.dx) > R
+        else:
+            cut = np.zeros_like(on)
+        return np.where(on, ratio, 0.0), d_mm, on, cut
+
+    def engaged(self, geom: PairGeometry) -> np.ndarray:
+        """True where P > 0 on the first lobe and not cut off (with "ratio", whose
+        cut-off leaves F_x on: where P > 0 on the first lobe), shape (P,)."""
+        _, _, on, cut = self._load(geom)
+        return on if self.transverse == "ratio" else on & ~cut
+
+    def forces(self, geom: PairGeometry) -> np.ndarray:
+        """Force on the top pillar, N, shape (P, 2)."""
+        ratio, d_mm, _, cut = self._load(geom)
+        alpha = self.alpha
+        p = ratio * d_mm / alpha**2                    # P / alpha^2 >= 0, N
+        if self.transverse == "ratio":
+            delta_x = 2 * geom.radius - np.abs(geom.dx)
+            f_x = np.sign(geom.dx) * ratio * (1e3 * alpha * delta_x) / alpha**2
+            f_y = np.where(cut, 0.0, -geom.s * p)
+        else:
+            p = np.where(cut, 0.0, p)
+            f_y = -geom.s * p
+            f_x = _contact_x(p, geom) if self.transverse == "contact" else 0.0 * p
+        return f_y[:, None] * geom.e_s + f_x[:, None] * geom.e_x
+
+    def stiffness(self, geom: PairGeometry) -> np.ndarray:
+        """``|dP/d delta| 1e3 / alpha`` where engaged, else 0, N/m, shape (P,)."""
+        _, d_mm, on, cut = self._load(geom)
+        keep = on if self.transverse == "ratio" else on & ~cut
+        slope = np.abs(_quartic_slope(self._coef, d_mm)) * 1e3 / self.alpha
+        return np.where(keep, slope, 0.0)
+
+    def stiffness_bound(self, pillars: Pillars) -> float:
+        """``max |dP/d delta| 1e3 / alpha`` (times 4 for ``"contact"``), N/m.
+
+        The maximum is over ``[0, min(lobe end, 1e3 alpha 4R)]`` (the geometric
+        maximum of delta_y is 4R).  By the mean-value theorem it also bounds
+        ``P / delta``, the slope of the "ratio" F_x in delta_x.  The factor 4 of
+        "contact" is that of :meth:`BendingLaw.stiffness_bound` (contact normals
+        within 60 degrees of e_s).
+        """
+        self.check(pillars)
+        coef = self._coef
+        lo, hi = self._lobe
+        if hi <= lo:
+            return 0.0
+        top = min(hi, 1e3 * self.alpha * 4 * pillars.radius)
+        p1, p2, p3, _ = coef
+        candidates = [0.0, top]
+        candidates += [r for r in _positive_real_roots([12 * p1, 6 * p2, 2 * p3])
+                       if r < top]
+        slope = max(abs(_quartic_slope(coef, x)) for x in candidates)
+        factor = 4.0 if self.transverse == "contact" else 1.0
+        return float(factor * slope * 1e3 / self.alpha)
+
+    def summary(self) -> dict:
+        """``{"law": "quartic", <every parameter>}`` (JSON-able; table as rows)."""
+        return _summary(self)
+
+
+def _check_table(table):
+    try:
+        arr = np.array(table, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"table: got {table!r}; expected a numeric array of shape "
+                         "(K, 5)") from None
+    if arr.ndim != 2 or arr.shape[1] != 5 or arr.shape[0] < 1:
+        raise ValueError(f"table: got shape {arr.shape}; expected (K, 5) with K >= 1 "
+                         "rows [h_c_mm, p1, p2, p3, p4]")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("table: got non-finite entries; expected finite values")
+    if np.any(np.diff(arr[:, 0]) <= 0):
+        raise ValueError(f"table: got h_c column {arr[:, 0].tolist()}; expected "
+                         "strictly increasing h_c (no duplicates)")
+    if arr[0, 0] <= 0:
+        raise ValueError(f"table: got h_c = {arr[0, 0]!r} mm; expected positive h_c")
+    arr.setflags(write=False)
+    return arr
+
+
+def _interpolate_coefficients(table, h_c, alpha):
+    h_mm = 1e3 * alpha * h_c
+    lo, hi = float(table[0, 0]), float(table[-1, 0])
+    rtol = 1e-9  # absorbs the rounding of the m -> mm conversion
+    if not (lo * (1 - rtol) <= h_mm <= hi * (1 + rtol)):
+        raise ValueError(
+            f"h_c: got {h_c!r} m, i.e. {h_mm!r} mm at the fit scale (alpha = {alpha}); "
+            f"expected a value within the table's range [{lo}, {hi}] mm, i.e. "
+            f"[{lo * 1e-3 / alpha!r}, {hi * 1e-3 / alpha!r}] m")
+    h_mm = min(max(h_mm, lo), hi)
+    return np.array([np.interp(h_mm, table[:, 0], table[:, k]) for k in range(1, 5)])
+
+
+def _cubic(coef, x):
+    """P(delta) / delta = p1 x^3 + p2 x^2 + p3 x + p4."""
+    p1, p2, p3, p4 = coef
+    return ((p1 * x + p2) * x + p3) * x + p4
+
+
+def _quartic_slope(coef, x):
+    """dP/d delta = 4 p1 x^3 + 3 p2 x^2 + 2 p3 x + p4."""
+    p1, p2, p3, p4 = coef
+    return ((4 * p1 * x + 3 * p2) * x + 2 * p3) * x + p4
+
+
+def _positive_real_roots(poly):
+    """Sorted distinct positive real roots of a polynomial (highest power first)."""
+    poly = np.asarray(poly, dtype=float)
+    if not np.any(poly):
+        return np.empty(0)
+    r = np.roots(poly)
+    scale = np.maximum(1.0, np.abs(r))
+    real = r.real[(np.abs(r.imag) <= 1e-7 * scale) & (r.real > 0)]
+    return np.unique(real)
+
+
+def _first_lobe(coef):
+    """(start, end) in mm of the first interval of delta > 0 with P(delta) > 0."""
+    edges = np.concatenate([[0.0], _positive_real_roots(coef), [np.inf]])
+    for a, b in zip(edges[:-1], edges[1:]):
+        mid = 2 * a + 1 if np.isinf(b) else 0.5 * (a + b)
+        if _cubic(coef, mid) > 0:
+            return (float(a), float(b))
+    return (0.0, 0.0)
+
+
+# ------------------------------------------------------------------ registry
+#: TOML name -> law class.  A new law: one class implementing PairLaw + one line here.
+LAWS = {"bending": BendingLaw, "beam": BeamLaw, "quartic": QuarticLaw}
+
+
+def law_name(law) -> str:
+    """Registry name of a law (or of a law class); the class name if unregistered."""
+    cls = law if isinstance(law, type) else type(law)
+    for name, c in LAWS.items():
+        if c is cls:
+            return name
+    return cls.__name__
+
+
+def check_law(law, pillars: Pillars) -> None:
+    """Check that ``law`` is a registered pair law fitting the pillar geometry.
+
+    Raises
+    ------
+    ValueError
+        If ``type(law)`` is not in :data:`LAWS`, ``pillars`` is not Pillars, or
+        the law's own :meth:`PairLaw.check` fails (h_c not in (0, h_p], ...).
+    """
+    if type(law) not in LAWS.values():
+        raise ValueError(f"law: got {type(law).__name__}; expected one of "
+                         f"{[t.__name__ for t in LAWS.values()]} (registered in "
+                         "fftpillar.contact.LAWS)")
+    if not isinstance(pillars, Pillars):
+        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
+    law.check(pillars)
+
+
+def gap_length(law, pillars: Pillars) -> float:
+    """2L of the normal-force balance, m: ``law.gap_length``, else by ``law.gap_rule``
+    (``"tilt"``: ``2h_p - h_c``; ``"cantilever"``: ``(2h_p - h_c)/1.5``)."""
+    check_law(law, pillars)
+    if law.gap_length is not None:
+        return law.gap_length
+    tilt = 2 * pillars.height - law.h_c
+    return tilt / _CANTILEVER_GAP if law.gap_rule == "cantilever" else tilt
+
+
+def normal_force(force, delta_y, gap, mu) -> np.ndarray:
+    """Normal force of each pair, N, shape (P,): ``|F| (t - mu)/(1 + mu t)``,
+    ``t = delta_y / gap`` (positive pushes the arrays apart).
+
+    Parameters
+    ----------
+    force : ndarray, shape (P, 2)
+        In-plane pair force, N.
+    delta_y : ndarray, shape (P,)
+        Shear displacement, m.
+    gap : float
+        2L, m.
+    mu : float
+        Normal-balance friction coefficient.
+    """
+    magnitude = np.hypot(force[:, 0], force[:, 1])
+    tan_a = delta_y / gap
+    return magnitude * (tan_a - mu) / (1 + mu * tan_a)
+
+
+# --------------------------------------------------------------- pair forces
+@dataclass(frozen=True, eq=False)
+class PairForces:
+    """Per-pair results of :func:`pair_forces` (P pairs).
+
+    Attributes
+    ----------
+    force : ndarray, shape (P, 2)
+        In-plane force on the top pillar, N (the bottom pillar gets minus it).
+    normal : ndarray, shape (P,)
+        Normal force of the pair from the bending-angle balance, N; positive
+        pushes the arrays apart; 0 where no force acts.
+    delta_y : ndarray, shape (P,)
+        Shear displacement ``s dy + sqrt(4R^2 - dx^2)``, m; 0 for inactive pairs.
+    stiffness : ndarray, shape (P,)
+        Pair stiffness estimate |dF/d delta|, N/m (:meth:`PairLaw.stiffness`).
+    active : ndarray of bool, shape (P,)
+        True where ``d <= 2R``.
+    engaged : ndarray of bool, shape (P,)
+        True where the pair is on its loaded branch (:meth:`PairLaw.engaged`).
+    """
+
+    force: np.ndarray
+    normal: np.ndarray
+    delta_y: np.ndarray
+    stiffness: np.ndarray
+    active: np.ndarray
+    engaged: np.ndarray
+
+
+def pair_forces(law, rel, pillars: Pillars, *, direction=(0.0, 1.0),
+                sense: int = 1) -> PairForces:
+    """Pair forces on the top pillars, normal forces and pair stiffnesses.
+
+    Parameters
+    ----------
+    law : PairLaw
+        A registered pair force law (:data:`LAWS`).
+    rel : array_like, shape (P, 2)
+        ``x_i - x_j`` for each pair (top minus bottom, minimum image), m.
+    pillars : Pillars
+        Pillar geometry and material.
+    direction : array_like, shape (2,), keyword-only
+        Sliding direction e_s (normalised here); default +y.
+    sense : {1, -1}, keyword-only
+        Sliding sense s: +1 when the top array moves along +e_s.
+
+    Returns
+    -------
+    PairForces
+        ``force`` (P, 2) N on the top pillar, ``normal`` (P,) N, ``delta_y`` (P,) m,
+        ``stiffness`` (P,) N/m, ``active`` and ``engaged`` (P,) bool.
+    """
+    check_law(law, pillars)
+    geom = pair_geometry(rel, pillars, direction, sense)
+    force = np.asarray(law.forces(geom), dtype=float)
+    normal = normal_force(force, geom.delta_y, gap_length(law, pillars), law.mu)
+    return PairForces(force=force, normal=normal, delta_y=geom.delta_y,
+                      stiffness=np.asarray(law.stiffness(geom), dtype=float),
+                      active=geom.active,
+                      engaged=np.asarray(law.engaged(geom), dtype=bool))
+
+
+def law_stiffness(law, pillars: Pillars) -> float:
+    """Upper bound of the pair stiffness, N/m, for stable explicit time steps
+    (:meth:`PairLaw.stiffness_bound` of ``law``)."""
+    check_law(law, pillars)
+    return float(law.stiffness_bound(pillars))
