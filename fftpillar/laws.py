@@ -401,6 +401,39 @@ def _contact_x(p, geom):
     return np.divide(p * geom.dx, chord, out=np.zeros_like(p), where=chord > 0)
 
 
+#: Why each transverse rule other than "zero" has no equilibrium on compliant
+#: substrates (the model document, section on pair laws, has the measurements).
+_NO_EQUILIBRIUM = {
+    "contact": "the tip-contact F_x = P dx / sqrt(4R^2 - dx^2) pushes a pair across "
+               "the abrupt release (outward through d = 2R where |dx| > sqrt(2) R, and "
+               "through any |dx| cut-off), where the force drops to 0, so no "
+               "equilibrium exists for pairs near it (measured on the paper's 41x41 "
+               "over 57x57 patch: no increment converged)",
+    "ratio": "F_x = sign(dx) (P/delta) delta_x jumps to p4 delta_x as delta_y -> 0+, "
+             "so no equilibrium exists just past incipient contact (measured on the "
+             "paper's 41x41 over 57x57 patch: no increment converged)",
+}
+
+
+def _check_transverse(law, options):
+    """Refuse (ValueError) or, with allow_no_equilibrium, warn of a rule without
+    equilibria."""
+    _choice("transverse", law.transverse, options)
+    object.__setattr__(law, "allow_no_equilibrium",
+                       _bool("allow_no_equilibrium", law.allow_no_equilibrium))
+    why = _NO_EQUILIBRIUM.get(law.transverse)
+    if why is None:
+        return
+    name = type(law).__name__
+    if not law.allow_no_equilibrium:
+        raise ValueError(f"transverse: got {law.transverse!r}; {why}; expected 'zero', "
+                         f"or {name}(..., allow_no_equilibrium=True) to accept it (e.g. "
+                         "on rigid substrates)")
+    warnings.warn(f"{name}(transverse={law.transverse!r}): {why}; relaxations on "
+                  "compliant substrates are expected not to converge", UserWarning,
+                  stacklevel=4)
+
+
 _TRANSVERSE_BENDING = ("zero", "contact")
 _RELEASES = ("shortening", "stick", "both")
 
@@ -425,10 +458,17 @@ class BendingLaw:
 
     resisting the sliding through the whole encounter (delta_y grows from 0 at
     incipient contact).  Across the sliding direction (along e_x):
-    ``transverse="zero"``: F_x = 0; ``"contact"``: the frictionless contact
-    normal at the touching tips, ``F_x = P dx / sqrt(4R^2 - dx^2)``, which
+    ``transverse="zero"`` (default): F_x = 0; ``"contact"``: the frictionless
+    contact normal at the touching tips, ``F_x = P dx / sqrt(4R^2 - dx^2)``, which
     vanishes at incipient contact and is bounded by ``2k|dx|`` (as
     ``delta_y <= 2 sqrt(4R^2 - dx^2)``); with it F = -grad(k delta_y^2 / 2).
+    "contact" has no equilibrium near the release on compliant substrates: its
+    F_x pushes a pair outward through ``d = 2R`` (where |dx| > sqrt(2) R) or
+    through the stick limit, where the force drops to 0, and the substrate pushes
+    it back (measured on the paper's 41x41 over 57x57 patch, theta = 5 deg: no
+    increment converged with any release).  It is therefore refused unless
+    ``allow_no_equilibrium=True`` (then it warns); "zero" pushes only along e_s,
+    i.e. back into the engaged region at every release, and converges.
 
     **Release.**  The force drops abruptly to 0 at a mechanical limit:
 
@@ -467,7 +507,8 @@ class BendingLaw:
     release : {"shortening", "stick", "both"}, optional
         The mechanical limit (default ``"shortening"``).
     transverse : {"zero", "contact"}, optional
-        The F_x rule (default ``"zero"``).
+        The F_x rule (default ``"zero"``; ``"contact"`` needs
+        ``allow_no_equilibrium=True``).
     friction_mu : float, optional
         Coulomb coefficient of the pillar contact for the ``"stick"`` release
         (0.4).
@@ -477,6 +518,10 @@ class BendingLaw:
         2L of the normal-force balance, m; None: by ``gap_rule``.
     gap_rule : {"tilt", "cantilever"}, optional
         ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
+    allow_no_equilibrium : bool, optional
+        Accept ``transverse="contact"`` (with a UserWarning) instead of raising
+        ValueError (default False); meant for rigid substrates, where the bases
+        do not move and every state is an equilibrium.
 
     Notes
     -----
@@ -493,11 +538,12 @@ class BendingLaw:
     lever_arm: float | None = None      # l, m; None -> h_p - h_c/2
     gap_length: float | None = None     # 2L, m; None -> gap_rule
     gap_rule: str = "tilt"              # tilt | cantilever
+    allow_no_equilibrium: bool = False  # accept transverse="contact" (it warns)
 
     def __post_init__(self):
         _check_common(self)
         _choice("release", self.release, _RELEASES)
-        _choice("transverse", self.transverse, _TRANSVERSE_BENDING)
+        _check_transverse(self, _TRANSVERSE_BENDING)
         object.__setattr__(self, "friction_mu",
                            _nonnegative("friction_mu", self.friction_mu))
         object.__setattr__(self, "lever_arm",
@@ -521,7 +567,8 @@ class BendingLaw:
         if self.release == "stick":
             return math.inf
         ell = timoshenko(pillars, self.h_c, self.lever_arm)[3]
-        return 2.0 * math.sqrt(self.h_c * ell / (2.0 * self.shortening_coefficient(pillars)))
+        c_sh = self.shortening_coefficient(pillars)
+        return 2.0 * math.sqrt(self.h_c * ell / (2.0 * c_sh))
 
     def stick_offset(self, pillars: Pillars) -> float:
         """Largest |dx| of a sticking contact, ``2R sin(atan(friction_mu))``, m
@@ -705,16 +752,24 @@ class QuarticLaw:
 
     Across the sliding direction (``transverse``):
 
-    - ``"zero"``: F_x = 0;
+    - ``"zero"`` (default): F_x = 0;
     - ``"contact"``: the frictionless contact normal at the touching tips,
       ``F_x = (P/alpha^2) dx / sqrt(4R^2 - dx^2)`` (as in :class:`BendingLaw`);
-      continuous, 0 at incipient contact;
-    - ``"ratio"`` (the old rule, kept as an option that warns):
-      ``F_x = sign(dx) (P/delta_mm)(1e3 alpha delta_x)/alpha^2`` with
-      ``delta_x = 2R - |dx|``.  It tends to ``sign(dx) p4 delta_x 1e3/alpha`` as
-      delta_y -> 0+, so it switches on with a jump, and no equilibrium exists just
-      past incipient contact (measured: every increment unconverged on the paper's
-      patch).  P/delta is evaluated as a cubic, nothing is divided by delta_y.
+      continuous and 0 at incipient contact, but it pushes pairs across the
+      abrupt releases (the exit at d = 2R for |dx| > sqrt(2) R, any |dx|
+      cut-off), so compliant substrates have no equilibrium there;
+    - ``"ratio"`` (the old rule): ``F_x = sign(dx) (P/delta_mm)(1e3 alpha
+      delta_x)/alpha^2`` with ``delta_x = 2R - |dx|``.  It tends to
+      ``sign(dx) p4 delta_x 1e3/alpha`` as delta_y -> 0+, so it switches on with a
+      jump, and no equilibrium exists just past incipient contact.  P/delta is
+      evaluated as a cubic, nothing is divided by delta_y.
+
+    Measured on the paper's 41x41 over 57x57 patch (lambda = 1.006, theta = 5
+    deg, SYNTHETIC table, ``validation/study_9_quartic_options.py``): "zero"
+    converges with every cut-off, "contact" and "ratio" converge with none.  Both
+    are therefore refused at construction (ValueError) unless
+    ``allow_no_equilibrium=True``, which accepts them with a UserWarning (e.g. for
+    rigid substrates, or to reproduce the old rule).
 
     The cut-off (``cutoff_rule``) switches P off:
 
@@ -746,12 +801,15 @@ class QuarticLaw:
         Friction coefficient of the normal-force balance only (0.4).
     cutoff_rule : {"never", "offset_gt_radius", "overlap_gt_radius"}, optional
         When P is switched off (default ``"never"``).
-    transverse : {"contact", "zero", "ratio"}, optional
-        The F_x rule (default ``"contact"``).
+    transverse : {"zero", "contact", "ratio"}, optional
+        The F_x rule (default ``"zero"``).
     gap_length : float or None, optional
         2L of the normal-force balance, m; None: by ``gap_rule``.
     gap_rule : {"tilt", "cantilever"}, optional
         ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
+    allow_no_equilibrium : bool, optional
+        Accept ``transverse="contact"`` or ``"ratio"`` with a UserWarning instead
+        of raising ValueError (default False).
 
     Attributes
     ----------
@@ -766,27 +824,22 @@ class QuarticLaw:
     alpha: float = 300.0                 # fit scale / simulation scale
     mu: float = 0.4                      # normal-balance friction coefficient
     cutoff_rule: str = "never"           # never | offset_gt_radius | overlap_gt_radius
-    transverse: str = "contact"          # contact | zero | ratio
+    transverse: str = "zero"             # zero | contact | ratio
     gap_length: float | None = None      # 2L, m; None -> gap_rule
     gap_rule: str = "tilt"               # tilt | cantilever
+    allow_no_equilibrium: bool = False   # accept "contact" / "ratio" (they warn)
 
     def __post_init__(self):
         _check_common(self)
         object.__setattr__(self, "alpha", _positive("alpha", self.alpha))
         _choice("cutoff_rule", self.cutoff_rule, _CUTOFF_RULES)
-        _choice("transverse", self.transverse, _TRANSVERSE_QUARTIC)
+        _check_transverse(self, _TRANSVERSE_QUARTIC)
         table = _check_table(self.table)
         object.__setattr__(self, "table", table)
         coef = _interpolate_coefficients(table, self.h_c, self.alpha)
         coef.setflags(write=False)
         object.__setattr__(self, "_coef", coef)
         object.__setattr__(self, "_lobe", _first_lobe(coef))
-        if self.transverse == "ratio":
-            warnings.warn(
-                "QuarticLaw(transverse='ratio'): F_x = sign(dx) (P/delta) delta_x "
-                "jumps to p4 delta_x as delta_y -> 0+, so no equilibrium exists just "
-                "past incipient contact (relaxations are expected not to converge); "
-                "use transverse='contact' or 'zero'", UserWarning, stacklevel=3)
 
     @property
     def coefficients(self) -> np.ndarray:

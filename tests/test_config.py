@@ -230,12 +230,17 @@ def test_laws_is_the_one_registry():
 
 def test_bending_law_keys_map_onto_the_class(tmp_path):
     text = TINY.replace('law = "beam"', 'law = "bending"\nrelease = "both"\n'
-                        'transverse = "contact"\nfriction_mu = 0.6\nmu = 0.3\n'
+                        'friction_mu = 0.6\nmu = 0.3\n'
                         'gap_rule = "cantilever"\nlever_arm = 1.1e-5')
     spec = config.load(write(tmp_path, text))
-    assert spec.law == fp.BendingLaw(h_c=8e-6, release="both", transverse="contact",
+    assert spec.law == fp.BendingLaw(h_c=8e-6, release="both",
                                      friction_mu=0.6, mu=0.3, gap_rule="cantilever",
                                      lever_arm=1.1e-5)
+    # A rule without equilibria is refused in a run file too, in one line.
+    refused = TINY.replace('law = "beam"', 'law = "bending"\ntransverse = "contact"')
+    with pytest.raises(ValueError, match=r"\[contact\] transverse: got 'contact'") as info:
+        config.load(write(tmp_path, refused))
+    assert "\n" not in str(info.value)
     assert spec.law.summary()["release"] == "both"
     bad = TINY.replace('law = "beam"', 'law = "bending"\nrelease = "late"')
     with pytest.raises(ValueError, match=r"\[contact\] release: got 'late'") as info:

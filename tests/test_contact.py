@@ -259,6 +259,13 @@ def test_bending_release_pure_bending_limit_and_table():
 
 # ================================================================= bending law
 BENDING = BendingLaw(h_c=8e-6)
+
+
+def bending_contact(**kw):
+    """BendingLaw(transverse="contact") (accepted with its warning silenced)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return BendingLaw(h_c=8e-6, transverse="contact", allow_no_equilibrium=True, **kw)
 K = 1 / (2 * beam_compliance(BENDING, PILLARS))
 D_REL = BENDING.release_displacement(PILLARS)
 
@@ -339,7 +346,7 @@ def test_bending_stick_and_both_releases():
 
 
 def test_bending_contact_transverse_is_the_tip_contact_normal():
-    law = BendingLaw(h_c=8e-6, transverse="contact")
+    law = bending_contact()
     rng = np.random.default_rng(12)
     rel = rng.uniform(-2 * R, 2 * R, (500, 2))
     pf = pair_forces(law, rel, PILLARS)
@@ -376,7 +383,7 @@ def test_bending_forces_match_finite_differences():
     # against central differences of the potential (h = 1e-12 m: truncation ~h^2 F'''
     # ~1e-14 relative, rounding ~1e-16 F/h ~ 1e-4 of k h / (k h) -> rtol 1e-5).
     rng = np.random.default_rng(13)
-    law_c = BendingLaw(h_c=8e-6, transverse="contact")
+    law_c = bending_contact()
     for sense in (1, -1):
         for _ in range(40):
             dx = rng.uniform(-1.6, 1.6) * R
@@ -400,7 +407,7 @@ def test_bending_forces_match_finite_differences():
 
 def test_bending_stiffness_bound_against_finite_difference_jacobians():
     assert law_stiffness(BENDING, PILLARS) == pytest.approx(K, rel=1e-14)
-    law_c = BendingLaw(h_c=8e-6, transverse="contact")
+    law_c = bending_contact()
     assert law_stiffness(law_c, PILLARS) == pytest.approx(4 * K, rel=1e-14)
     rng = np.random.default_rng(14)
     worst = {BENDING: 0.0, law_c: 0.0}
@@ -416,7 +423,7 @@ def test_bending_stiffness_bound_against_finite_difference_jacobians():
     assert worst[law_c] <= 4 * K * (1 + 1e-4) and worst[law_c] >= 2 * K
 
 
-@pytest.mark.parametrize("law", [BENDING, BendingLaw(h_c=8e-6, transverse="contact"),
+@pytest.mark.parametrize("law", [BENDING, bending_contact(),
                                  BeamLaw(h_c=8e-6)])
 def test_newton_third_law_seen_from_the_bottom_pillar(law):
     # Swapping the roles (the bottom pillar as "top": rel -> -rel, and it slides the
@@ -588,16 +595,42 @@ QUARTIC = QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, alpha=ALPHA)
 
 
 def quartic(**kw):
-    """A QuarticLaw on the SYNTHETIC table (the "ratio" warning silenced)."""
+    """A QuarticLaw on the SYNTHETIC table ("contact" and "ratio" accepted, their
+    warning silenced)."""
+    kw.setdefault("allow_no_equilibrium", kw.get("transverse", "zero") != "zero")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        return QuarticLaw(h_c=kw.pop("h_c", H_C_ROW0), table=kw.pop("table", SYNTHETIC_TABLE),
-                          **kw)
+        return QuarticLaw(h_c=kw.pop("h_c", H_C_ROW0),
+                          table=kw.pop("table", SYNTHETIC_TABLE), **kw)
 
 
 def test_quartic_defaults():
-    assert (QUARTIC.cutoff_rule, QUARTIC.transverse, QUARTIC.mu, QUARTIC.gap_rule) == (
-        "never", "contact", 0.4, "tilt")
+    assert (QUARTIC.cutoff_rule, QUARTIC.transverse, QUARTIC.mu, QUARTIC.gap_rule,
+            QUARTIC.allow_no_equilibrium) == ("never", "zero", 0.4, "tilt", False)
+
+
+@pytest.mark.parametrize("transverse", ["contact", "ratio"])
+@pytest.mark.parametrize("cutoff", ["never", "offset_gt_radius", "overlap_gt_radius"])
+def test_quartic_rules_without_equilibrium_are_refused_or_warned(transverse, cutoff):
+    # Measured (study 9): no increment converges with "contact" or "ratio" on the
+    # paper's patch, with any cut-off.  Refused unless explicitly allowed; then warned.
+    with pytest.raises(ValueError, match=f"transverse: got '{transverse}'.*no "
+                                         "equilibrium.*allow_no_equilibrium=True"):
+        QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, transverse=transverse, cutoff_rule=cutoff)
+    what = "incipient contact" if transverse == "ratio" else "release"
+    with pytest.warns(UserWarning, match=f"no equilibrium.*{what}|{what}.*no equilibrium"):
+        QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, transverse=transverse, cutoff_rule=cutoff,
+                   allow_no_equilibrium=True)
+    QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, transverse="zero", cutoff_rule=cutoff)
+
+
+def test_bending_contact_is_refused_or_warned():
+    with pytest.raises(ValueError, match="transverse: got 'contact'.*no equilibrium"):
+        BendingLaw(h_c=8e-6, transverse="contact")
+    with pytest.warns(UserWarning, match="no equilibrium"):
+        BendingLaw(h_c=8e-6, transverse="contact", allow_no_equilibrium=True)
+    with pytest.raises(ValueError, match="allow_no_equilibrium"):
+        BendingLaw(h_c=8e-6, allow_no_equilibrium="yes")
 
 
 @pytest.mark.parametrize("transverse", ["zero", "contact", "ratio"])
@@ -617,11 +650,6 @@ def test_quartic_zero_at_incipient_contact(transverse):
         assert small.force[0, 0] == pytest.approx(p4 * 0.8 * R * 1e3 / ALPHA, rel=1e-6)
     else:
         assert abs(small.force[0, 0]) <= 2 * abs(small.force[0, 1])  # continuous
-
-
-def test_quartic_ratio_warns_of_the_missing_equilibrium():
-    with pytest.warns(UserWarning, match="no equilibrium"):
-        QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, transverse="ratio")
 
 
 @pytest.mark.parametrize("alpha", [300.0, 1.0])
@@ -717,7 +745,7 @@ def test_quartic_interpolation_midpoint_is_mean():
     QuarticLaw(h_c=3.0e-3 / ALPHA, table=[row0, row1])
 
 
-ALL_LAWS = [BENDING, BendingLaw(h_c=8e-6, transverse="contact", release="both"), BEAM,
+ALL_LAWS = [BENDING, bending_contact(release="both"), BEAM,
             QUARTIC, quartic(transverse="zero", cutoff_rule="offset_gt_radius"),
             quartic(transverse="ratio", cutoff_rule="overlap_gt_radius")]
 
@@ -769,9 +797,9 @@ def test_quartic_stiffness_finite_differences_and_bound():
     # < 1e-6 of the max).
     grid = np.linspace(0, 3.0, 100001)
     slope = np.abs(np.polyval(np.polyder([*SYNTH_ROOTS, 0.0]), grid)).max() * 1e3 / ALPHA
-    assert law_stiffness(quartic(transverse="zero"), PILLARS) == pytest.approx(slope,
-                                                                               rel=1e-6)
-    assert law_stiffness(QUARTIC, PILLARS) == pytest.approx(4 * slope, rel=1e-6)
+    assert law_stiffness(QUARTIC, PILLARS) == pytest.approx(slope, rel=1e-6)
+    assert law_stiffness(quartic(transverse="contact"), PILLARS) == pytest.approx(
+        4 * slope, rel=1e-6)
     assert np.all(stiff <= slope * (1 + 1e-6))
 
 
@@ -972,10 +1000,11 @@ def test_pillars_and_option_validation():
         with pytest.raises(ValueError, match=name):
             BeamLaw(h_c=8e-6, **kw)
     for kw, name in ((dict(release="never"), "release"),
-                     (dict(transverse="ratio"), "transverse"),
                      (dict(friction_mu=-1.0), "friction_mu"), (dict(mu=np.inf), "mu")):
         with pytest.raises(ValueError, match=name):
             BendingLaw(h_c=8e-6, **kw)
+    with pytest.raises(ValueError, match="transverse"):
+        BendingLaw(h_c=8e-6, transverse="ratio", allow_no_equilibrium=True)
     with pytest.raises(ValueError, match="cutoff_rule"):
         QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, cutoff_rule="sometimes")
     with pytest.raises(ValueError, match="transverse"):
@@ -991,3 +1020,42 @@ def test_pillars_and_option_validation():
     with pytest.raises(ValueError, match="pillars"):
         pair_geometry(np.zeros((1, 2)), "pillars")
     assert isinstance(pair_geometry(np.zeros((1, 2)), PILLARS), PairGeometry)
+
+
+# ============================================================ through a Model
+def test_bending_rigid_lattice_slide_is_the_sum_of_independent_pair_forces():
+    # Rigid substrates (G = 1e16 Pa; pillars PDMS): bases do not move, so tau(Y) is
+    # the sum over all pairs of an independent, brute-force bending law: F_y = -k delta_y
+    # while d <= 2R and delta_y < delta_rel (k and delta_rel by hand, as above).
+    iface = fp.Interface.open((7, 7), (13, 13), A, radius=R, height=H,
+                              theta=math.radians(5), lam=1.006)
+    rigid = fp.Material(shear_modulus=1e16, poisson=0.5)
+    mat = fp.Material(shear_modulus=0.67e6, poisson=0.5)
+    res = fp.slide(iface, BENDING, rigid, fp.Drive(travel=1.5 * A, step=A / 10),
+                   pillar_material=mat)
+    ell = 12e-6
+    c_p = 4 * ell**3 / (3 * math.pi * 2.01e6 * R**4) + ell / (0.9 * 0.67e6 * math.pi * R**2)
+    f_b = 1 / (1 + 2.5 * R**2 / ell**2)
+    c_sh = 0.6 * f_b**2 + f_b * (1 - f_b) + 0.5 * (1 - f_b)**2
+    k, d_rel = 1 / (2 * c_p), math.sqrt(2 * 8e-6 * ell / c_sh)
+    for y, tau in zip(res.drive, res.shear_stress):
+        rel = (iface.top.positions + [0.0, y])[:, None, :] - iface.bottom.positions[None]
+        dx, dy = rel[..., 0], rel[..., 1]
+        on = np.hypot(dx, dy) <= 2 * R
+        delta = dy + np.sqrt(np.maximum(4 * R**2 - dx**2, 0))
+        on &= delta < d_rel
+        expected = k * delta[on].sum() / iface.area
+        # substrate compliance ~1e-10 of the pillars': tau agrees to ~1e-9 relative
+        assert tau == pytest.approx(expected, rel=1e-7, abs=1e-9)
+    assert np.ptp(res.shear_stress) > 0
+
+
+@pytest.mark.parametrize("release", ["shortening", "stick", "both"])
+def test_bending_slide_on_compliant_substrates_converges(release):
+    # offset (2, 5) um: columns 2 um apart across e_s, so head-on contacts stick.
+    iface = fp.Interface.open((5, 5), (9, 9), A, radius=R, height=H,
+                              theta=math.radians(5), lam=1.006, offset=(2e-6, 5e-6))
+    law = BendingLaw(h_c=8e-6, release=release)
+    res = fp.slide(iface, law, fp.Material(), fp.Drive(travel=A, step=A / 10))
+    assert res.all_converged
+    assert np.any(res.shear_stress > 0)

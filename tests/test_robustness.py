@@ -725,11 +725,15 @@ def _random_case(rng, n_increments=3, slow=False):
                                                    material.poisson)
         slope = k_sii * float(np.exp(rng.uniform(math.log(1e-2), math.log(3)))) \
             * alpha / 1e3
-        law = contact.QuarticLaw(h_c=h_c, table=_synthetic_table(rng, 1e3 * alpha * h_c,
-                                                                 slope),
-                                 alpha=alpha, mu=float(rng.uniform(0, 1)),
-                                 cutoff_rule=str(rng.choice(["overlap_gt_radius", "never"])),
-                                 transverse=str(rng.choice(["ratio", "zero"])))
+        table = _synthetic_table(rng, 1e3 * alpha * h_c, slope)
+        mu = float(rng.uniform(0, 1))
+        cutoff = str(rng.choice(["overlap_gt_radius", "never"]))
+        transverse = str(rng.choice(["ratio", "zero"]))
+        with warnings.catch_warnings():  # "ratio" warns of its missing equilibrium
+            warnings.simplefilter("ignore", UserWarning)
+            law = contact.QuarticLaw(h_c=h_c, table=table, alpha=alpha, mu=mu,
+                                     cutoff_rule=cutoff, transverse=transverse,
+                                     allow_no_equilibrium=transverse == "ratio")
     if periodic or rng.random() < 0.5:
         material = Material(shear_modulus=material.shear_modulus, poisson=material.poisson,
                             thickness=float(a * np.exp(rng.uniform(0, math.log(100)))))
