@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import fftpillar as fp
-from fftpillar import cli, config, contact
+from fftpillar import config, contact, runner
 from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, PairGeometry, PairLaw,
                                Pillars, QuarticLaw, assemble, beam_compliance,
                                check_law, find_pairs, gap_length, law_stiffness,
@@ -888,7 +888,7 @@ def test_a_new_law_is_one_class_and_one_registry_line(monkeypatch, tmp_path):
     spec = config.loads(_RUN_FILE.replace("LAW", 'law = "toy"\nh_c = 8e-6\nk = 0.5'))
     assert isinstance(spec.law, ToyLaw) and spec.law.k == 0.5
     assert spec.law.summary() == {"law": "toy", "h_c": 8e-6, "k": 0.5, "mu": 0.4}
-    assert cli._law_summary(spec.law) == spec.law.summary()
+    assert runner._law_summary(spec.law) == spec.law.summary()
 
 
 _RUN_FILE = """\
