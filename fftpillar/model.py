@@ -308,7 +308,10 @@ class Model:
         -------
         callable
             ``force_fn(x)``, x and F of shape (N+M, 2).  ``force_fn.stats`` counts
-            ``evaluations`` and ``builds``.
+            ``evaluations`` and ``builds``; ``force_fn.engaged_keys()`` gives the
+            sorted int64 keys ``i * M + j`` of the pairs engaged (carrying force) at
+            the state of the last call, the ``branch`` of the release guard of
+            :func:`fftpillar.relax.fire`.
         """
         if form not in FORMS:
             raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
@@ -332,9 +335,11 @@ class Model:
         law, pillars = self.law, self.pillars
         cache = {}
         stats = {"evaluations": 0, "builds": 0}
+        last = {"engaged": np.empty(0, np.int64)}
 
         def force_fn(x):
             stats["evaluations"] += 1
+            last["engaged"] = None
             if form == "compliance":
                 uv = self.compliance(x)
                 restoring = x
@@ -359,10 +364,29 @@ class Model:
             i, j = cache["i"], cache["j"]
             rel = wrap(x_top[i] - x_bot[j])
             pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
+            last["engaged"] = (i, j, pairs)
             f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
             return np.concatenate([f_top, f_bot], axis=0) - restoring
 
+        def engaged_keys():
+            """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
+
+            Engaged: ``pairs.engaged`` where the law reports it, otherwise a pair
+            force that is not exactly zero.  Empty before the first call and after
+            a non-finite state.
+            """
+            if last["engaged"] is None:
+                return np.empty(0, np.int64)
+            if isinstance(last["engaged"], np.ndarray):
+                return last["engaged"]
+            i, j, pairs = last["engaged"]
+            on = _engaged(pairs)
+            keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
+            last["engaged"] = keys
+            return keys
+
         force_fn.stats = stats
+        force_fn.engaged_keys = engaged_keys
         return force_fn
 
     def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
@@ -513,6 +537,14 @@ def _minimum_image_function(layer):
         return out
 
     return wrap
+
+
+def _engaged(pairs) -> np.ndarray:
+    """Bool (P,): the pairs that carry force (``pairs.engaged`` if the law says)."""
+    engaged = getattr(pairs, "engaged", None)
+    if engaged is not None:
+        return np.asarray(engaged, dtype=bool)
+    return (pairs.force != 0).any(axis=1)
 
 
 def _max_norm(d) -> float:

@@ -41,6 +41,7 @@ only (deterministic, bit-identical on repetition).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -72,6 +73,13 @@ class RelaxResult:
         True when the force function refused a state (``OverflowError``, e.g. the
         pair search beyond its range): ``x`` is then the last state it accepted,
         or the start state with ``residual = inf`` if it refused that one.
+    releases : int
+        Accepted steps that lost an engaged constraint (FIRE with ``branch``; 0
+        otherwise).
+    rejected : int
+        Steps rejected because they lost an engaged constraint before the flow
+        itself did (FIRE with ``branch``; 0 otherwise).  They are counted in
+        ``iterations`` (each cost a force evaluation).
     """
 
     x: np.ndarray
@@ -81,6 +89,8 @@ class RelaxResult:
     converged: bool
     message: str
     out_of_range: bool = False
+    releases: int = 0
+    rejected: int = 0
 
 
 def node_norms(F) -> np.ndarray:
@@ -227,7 +237,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
          precondition=None, dt0_factor: float = 0.3, dt_max_factor: float = 10.0,
          dt_min_factor: float = 0.02, n_delay: int = 20, f_inc: float = 1.1,
          f_dec: float = 0.5, alpha0: float = 0.25, f_alpha: float = 0.99,
-         max_move: float | None = None) -> RelaxResult:
+         max_move: float | None = None, branch=None) -> RelaxResult:
     """FIRE 2.0 (fast inertial relaxation engine) with optional mass weighting.
 
     Damped dynamics ``x'' = P F(x)`` with unit (or mass-weighted, inverse mass P)
@@ -249,6 +259,20 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     ``[K(q) + k I]^-1`` in Fourier space); any symmetric positive P leaves the
     equilibrium unchanged.  The solver is deterministic: the same ``x0`` and
     ``force_fn`` give bit-identical iterates.
+
+    Release guard (``branch``).  A force that drops abruptly to zero when a
+    constraint disengages (a pillar pair that releases) makes the problem
+    multistable, and an inertial step can carry the state across the release to
+    another equilibrium than the overdamped flow ``x' = P F`` reaches.  With
+    ``branch``, a step that loses a constraint engaged in the accepted state is
+    rejected: the state stays, ``v <- 0``, ``alpha <- alpha0`` and
+    ``dt <- max(f_dec dt, dt_min)``.  A step that loses one although it was taken
+    from rest (``v = 0``) at ``dt = dt_min`` is accepted: it is a forward-Euler
+    step ``dt_min^2 P F`` (``dt_min^2 = (dt_min_factor dt0_factor)^2 step``, a
+    small fraction of the overdamped step scale), i.e. the overdamped flow itself
+    crosses.  Gaining a constraint needs nothing (forces are continuous there).
+    Without ``branch``, or when no step loses a constraint, the iterates are
+    bit-identical to the unguarded solver.
 
     Parameters
     ----------
@@ -279,12 +303,21 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     max_move : float, optional
         Largest move of one node in one step, units of x (None: unlimited).
         Clipping is per node: one fast node never freezes the others.
+    branch : callable, optional
+        ``branch() -> ndarray of int``: the sorted, distinct labels of the
+        constraints engaged at the state of the most recent ``force_fn`` call
+        (e.g. the pillar pairs that carry force); it is called once after each
+        force evaluation.  Turns the release guard on (None: off).
 
     Returns
     -------
     RelaxResult
+        With the guard, ``releases`` counts the accepted steps that lost a
+        constraint and ``rejected`` the rejected steps.
     """
     _check_common(step, ftol, max_iter, max_move)
+    if branch is not None and not callable(branch):
+        raise ValueError(f"branch: got {branch!r}; expected a callable or None")
     if not (np.isfinite(dt0_factor) and dt0_factor > 0):
         raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
     if not 0 < dt_min_factor <= 1 <= dt_max_factor:
@@ -296,13 +329,22 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, alpha0, 0
     it = 0
+    releases = rejected = 0
+    retry = False              # the last step was rejected (dt already cut)
     F = _evaluate(force_fn, x, it)
     if isinstance(F, RelaxResult):
         return F
+    engaged = None if branch is None else np.asarray(branch())
+
+    def counted(result):
+        if branch is None:
+            return result
+        return dataclasses.replace(result, releases=releases, rejected=rejected)
+
     while True:
         done = _finished(x, F, it, ftol, max_iter)
         if done is not None:
-            return done
+            return counted(done)
         x_next = x
         power = _dot(F, v)
         if power > 0:
@@ -312,7 +354,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
                 alpha *= f_alpha
         else:
             n_pos = 0
-            if it >= n_delay:
+            if it >= n_delay and not retry:
                 dt = max(dt * f_dec, dt_min)
                 alpha = alpha0
             if it > 0:
@@ -342,7 +384,20 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         it += 1
         F_next = _evaluate(force_fn, x_next, it, x, F)
         if isinstance(F_next, RelaxResult):
-            return F_next
+            return counted(F_next)
+        if branch is not None and np.isfinite(_dot(F_next, F_next)):
+            engaged_next = np.asarray(branch())
+            lost = not np.isin(engaged, engaged_next, assume_unique=True).all()
+            from_rest = power <= 0        # v was zero when this step started
+            if lost and not (from_rest and dt <= dt_min):
+                rejected += 1             # back to the accepted state, from rest
+                v[:] = 0.0
+                dt = max(dt * f_dec, dt_min)
+                alpha, n_pos, retry = alpha0, 0, True
+                continue
+            releases += int(lost)
+            engaged = engaged_next
+        retry = False
         x, F = x_next, F_next
 
 

@@ -131,6 +131,16 @@ class Relaxation:
     options : dict, optional
         Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
         ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
+    release_guard : bool
+        FIRE only (default on): keep the overdamped branch at abrupt releases.  A
+        FIRE step that loses an engaged pillar pair (one carrying force) is
+        rejected and retried from rest with a shorter time step, and accepted
+        only when a step from rest at FIRE's smallest time step (a short
+        forward-Euler step) still loses it, i.e. when the overdamped flow itself
+        releases the pair (see the release guard of :func:`fftpillar.relax.fire`).
+        Without it an inertial step can overshoot a release to another equilibrium
+        than Euler's (the model document, section on relaxation).  Euler is the
+        overdamped flow itself and L-BFGS ignores the option.
     """
 
     solver: str = DEFAULT_SOLVER
@@ -143,6 +153,7 @@ class Relaxation:
     skin: float | None = None  # m
     max_move: float | None = None  # m
     options: dict = field(default_factory=dict)
+    release_guard: bool = True
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -172,9 +183,12 @@ class Relaxation:
                              "length")
         if not isinstance(self.options, dict):
             raise ValueError(f"options: got {self.options!r}; expected a dict")
+        if not isinstance(self.release_guard, (bool, np.bool_)):
+            raise ValueError(f"release_guard: got {self.release_guard!r}; expected "
+                             "True or False")
         params = inspect.signature(SOLVERS[self.solver]).parameters
         reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
-                    "max_move"}
+                    "max_move", "branch"}
         for name in self.options:
             if name not in params or name in reserved:
                 raise ValueError(f"options: got {name!r}; expected keyword parameters "
@@ -244,6 +258,11 @@ class Increment:
         The equilibrium (displacements and substrate forces).
     relative_shear : ndarray, shape (N,)
         Per top pillar, relative shear displacement to its partner, m (0 if none).
+    releases : int
+        Solver steps accepted across a pair release (FIRE with the release guard;
+        0 otherwise).
+    rejected : int
+        Solver steps the release guard rejected (included in ``iterations``).
     """
 
     index: int
@@ -259,10 +278,13 @@ class Increment:
     seconds: float
     state: State
     relative_shear: np.ndarray
+    releases: int = 0
+    rejected: int = 0
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
-           "n_contacts", "iterations", "residual", "converged", "seconds")
+           "n_contacts", "iterations", "residual", "converged", "seconds",
+           "releases", "rejected")
 
 
 @dataclass
@@ -272,7 +294,7 @@ class SlideResult:
     Attributes
     ----------
     drive, shear_stress, substrate_shear_stress, normal_stress, n_contacts,
-    iterations, residual, converged, seconds : ndarray, shape (n,)
+    iterations, residual, converged, seconds, releases, rejected : ndarray, shape (n,)
         The recorded curves, one entry per increment (see :class:`Increment`).
     messages : list of str
         Solver message per increment.
@@ -294,6 +316,8 @@ class SlideResult:
     residual: np.ndarray
     converged: np.ndarray
     seconds: np.ndarray
+    releases: np.ndarray
+    rejected: np.ndarray
     messages: list
     snapshots: dict = field(default_factory=dict)
     final: State | None = None
@@ -375,6 +399,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         if "max_move" in inspect.signature(solver).parameters:
             options["max_move"] = _max_move(model, relaxation, form)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+        if relaxation.release_guard and relaxation.solver == "fire":
+            options["branch"] = force_fn.engaged_keys
         res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                      precondition=precondition, **options)
         if form == "compliance":
@@ -402,7 +428,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel)
+                        state=state, relative_shear=rel, releases=res.releases,
+                        rejected=res.rejected)
         if not np.isfinite(res.residual) or res.out_of_range:
             return           # nothing sensible to continue from
         if not res.converged and relaxation.on_fail == "stop":
@@ -450,7 +477,8 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     stopped = None
     if last is not None and not last.converged:
         stopped = last.message
-    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool}
+    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
+              "releases": np.int64, "rejected": np.int64}
     arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,
                        final=None if last is None else last.state, stopped=stopped)
