@@ -73,12 +73,12 @@ class RelaxResult:
         True when the force function refused a state (``OverflowError``, e.g. the
         pair search beyond its range): ``x`` is then the last state it accepted,
         or the start state with ``residual = inf`` if it refused that one.
-    releases : int
-        Accepted steps that lost an engaged constraint (FIRE with ``branch``; 0
-        otherwise).
+    crossings : int
+        Accepted steps that changed the set of engaged constraints (FIRE with
+        ``branch``; 0 otherwise).
     rejected : int
-        Steps rejected because they lost an engaged constraint before the flow
-        itself did (FIRE with ``branch``; 0 otherwise).  They are counted in
+        Steps rejected because they changed that set before the overdamped flow
+        would (FIRE with ``branch``; 0 otherwise).  They are counted in
         ``iterations`` (each cost a force evaluation).
     """
 
@@ -89,7 +89,7 @@ class RelaxResult:
     converged: bool
     message: str
     out_of_range: bool = False
-    releases: int = 0
+    crossings: int = 0
     rejected: int = 0
 
 
@@ -260,19 +260,25 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     equilibrium unchanged.  The solver is deterministic: the same ``x0`` and
     ``force_fn`` give bit-identical iterates.
 
-    Release guard (``branch``).  A force that drops abruptly to zero when a
-    constraint disengages (a pillar pair that releases) makes the problem
-    multistable, and an inertial step can carry the state across the release to
-    another equilibrium than the overdamped flow ``x' = P F`` reaches.  With
-    ``branch``, a step that loses a constraint engaged in the accepted state is
-    rejected: the state stays, ``v <- 0``, ``alpha <- alpha0`` and
-    ``dt <- max(f_dec dt, dt_min)``.  A step that loses one although it was taken
-    from rest (``v = 0``) at ``dt = dt_min`` is accepted: it is a forward-Euler
-    step ``dt_min^2 P F`` (``dt_min^2 = (dt_min_factor dt0_factor)^2 step``, a
-    small fraction of the overdamped step scale), i.e. the overdamped flow itself
-    crosses.  Gaining a constraint needs nothing (forces are continuous there).
-    Without ``branch``, or when no step loses a constraint, the iterates are
-    bit-identical to the unguarded solver.
+    Release guard (``branch``).  A force that jumps when a constraint engages or
+    disengages (a pillar pair that releases abruptly, or re-engages on the
+    released side) makes the problem multistable, and an inertial step can carry
+    the state across the jump to another equilibrium than the one the overdamped
+    flow ``x' = P F`` reaches from ``x0``.  With ``branch``, a step that changes
+    the set of engaged constraints (loses or gains one) is rejected: the state
+    stays, ``v <- 0``, ``alpha <- alpha0`` and ``dt <- max(f_dec dt, dt_min)``.
+    A step that changes it although it was taken from rest (``v = 0``) with
+    ``dt <= dt_cross`` is accepted, ``dt_cross = max(dt_min, min(dt0,
+    sqrt(step)))``: from rest one step is the forward-Euler step ``dt^2 P F``
+    with ``dt^2 <= step``, within the overdamped step scale (every mode of the
+    linearised flow decays without overshoot), so the overdamped flow itself
+    crosses.  After such a crossing ``dt`` returns to its value before the first
+    rejection.  Guarding gains as well as losses matters: on a lattice slide with
+    an abrupt release, guarding losses alone left FIRE 5e-3 (of the largest
+    stress) off Euler where the drive step had carried pairs past their release
+    and FIRE's inertia re-engaged them (tests/test_sliding.py).  Without
+    ``branch``, or when no step changes the set, the iterates are bit-identical
+    to the unguarded solver.
 
     Parameters
     ----------
@@ -312,8 +318,8 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     Returns
     -------
     RelaxResult
-        With the guard, ``releases`` counts the accepted steps that lost a
-        constraint and ``rejected`` the rejected steps.
+        With the guard, ``crossings`` counts the accepted steps that changed the
+        engaged set and ``rejected`` the rejected steps.
     """
     _check_common(step, ftol, max_iter, max_move)
     if branch is not None and not callable(branch):
@@ -329,8 +335,10 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, alpha0, 0
     it = 0
-    releases = rejected = 0
+    crossings = rejected = 0
+    dt_cross = max(dt_min, min(dt0, math.sqrt(step)))
     retry = False              # the last step was rejected (dt already cut)
+    dt_before = None           # dt before the first rejection since a crossing
     F = _evaluate(force_fn, x, it)
     if isinstance(F, RelaxResult):
         return F
@@ -339,7 +347,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     def counted(result):
         if branch is None:
             return result
-        return dataclasses.replace(result, releases=releases, rejected=rejected)
+        return dataclasses.replace(result, crossings=crossings, rejected=rejected)
 
     while True:
         done = _finished(x, F, it, ftol, max_iter)
@@ -387,15 +395,21 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             return counted(F_next)
         if branch is not None and np.isfinite(_dot(F_next, F_next)):
             engaged_next = np.asarray(branch())
-            lost = not np.isin(engaged, engaged_next, assume_unique=True).all()
+            changed = not np.array_equal(engaged, engaged_next)
             from_rest = power <= 0        # v was zero when this step started
-            if lost and not (from_rest and dt <= dt_min):
+            if changed and not (from_rest and dt <= dt_cross):
                 rejected += 1             # back to the accepted state, from rest
                 v[:] = 0.0
+                if dt_before is None:
+                    dt_before = dt
                 dt = max(dt * f_dec, dt_min)
                 alpha, n_pos, retry = alpha0, 0, True
                 continue
-            releases += int(lost)
+            if changed:
+                crossings += 1
+                if dt_before is not None:
+                    dt = max(dt, dt_before)
+                    dt_before = None
             engaged = engaged_next
         retry = False
         x, F = x_next, F_next

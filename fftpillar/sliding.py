@@ -133,14 +133,14 @@ class Relaxation:
         ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
     release_guard : bool
         FIRE only (default on): keep the overdamped branch at abrupt releases.  A
-        FIRE step that loses an engaged pillar pair (one carrying force) is
-        rejected and retried from rest with a shorter time step, and accepted
-        only when a step from rest at FIRE's smallest time step (a short
-        forward-Euler step) still loses it, i.e. when the overdamped flow itself
-        releases the pair (see the release guard of :func:`fftpillar.relax.fire`).
-        Without it an inertial step can overshoot a release to another equilibrium
-        than Euler's (the model document, section on relaxation).  Euler is the
-        overdamped flow itself and L-BFGS ignores the option.
+        FIRE step that changes the set of engaged pillar pairs (those carrying
+        force) is rejected and retried from rest with a shorter time step, and
+        accepted once a step from rest no longer than the overdamped step scale
+        (a forward-Euler step) still changes it, i.e. when the overdamped flow
+        itself crosses (the release guard of :func:`fftpillar.relax.fire`).
+        Without it an inertial step can overshoot a release to another
+        equilibrium than Euler's (the model document, section on relaxation).
+        Euler is the overdamped flow itself; L-BFGS ignores the option.
     """
 
     solver: str = DEFAULT_SOLVER
@@ -258,9 +258,9 @@ class Increment:
         The equilibrium (displacements and substrate forces).
     relative_shear : ndarray, shape (N,)
         Per top pillar, relative shear displacement to its partner, m (0 if none).
-    releases : int
-        Solver steps accepted across a pair release (FIRE with the release guard;
-        0 otherwise).
+    crossings : int
+        Solver steps accepted although they changed the set of engaged pairs
+        (FIRE with the release guard; 0 otherwise).
     rejected : int
         Solver steps the release guard rejected (included in ``iterations``).
     """
@@ -278,13 +278,13 @@ class Increment:
     seconds: float
     state: State
     relative_shear: np.ndarray
-    releases: int = 0
+    crossings: int = 0
     rejected: int = 0
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
            "n_contacts", "iterations", "residual", "converged", "seconds",
-           "releases", "rejected")
+           "crossings", "rejected")
 
 
 @dataclass
@@ -294,7 +294,7 @@ class SlideResult:
     Attributes
     ----------
     drive, shear_stress, substrate_shear_stress, normal_stress, n_contacts,
-    iterations, residual, converged, seconds, releases, rejected : ndarray, shape (n,)
+    iterations, residual, converged, seconds, crossings, rejected : ndarray, shape (n,)
         The recorded curves, one entry per increment (see :class:`Increment`).
     messages : list of str
         Solver message per increment.
@@ -316,7 +316,7 @@ class SlideResult:
     residual: np.ndarray
     converged: np.ndarray
     seconds: np.ndarray
-    releases: np.ndarray
+    crossings: np.ndarray
     rejected: np.ndarray
     messages: list
     snapshots: dict = field(default_factory=dict)
@@ -428,7 +428,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel, releases=res.releases,
+                        state=state, relative_shear=rel, crossings=res.crossings,
                         rejected=res.rejected)
         if not np.isfinite(res.residual) or res.out_of_range:
             return           # nothing sensible to continue from
@@ -478,7 +478,7 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     if last is not None and not last.converged:
         stopped = last.message
     dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
-              "releases": np.int64, "rejected": np.int64}
+              "crossings": np.int64, "rejected": np.int64}
     arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,
                        final=None if last is None else last.state, stopped=stopped)
