@@ -371,16 +371,16 @@ class Model:
         def engaged_keys():
             """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
 
-            Engaged: ``pairs.engaged`` where the law reports it, otherwise a pair
-            force that is not exactly zero.  Empty before the first call and after
-            a non-finite state.
+            Engaged: ``PairForces.engaged``, the pairs on their loaded branch
+            (carrying force).  Empty before the first call and after a non-finite
+            state.
             """
             if last["engaged"] is None:
                 return np.empty(0, np.int64)
             if isinstance(last["engaged"], np.ndarray):
                 return last["engaged"]
             i, j, pairs = last["engaged"]
-            on = _engaged(pairs)
+            on = pairs.engaged
             keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
             last["engaged"] = keys
             return keys
@@ -537,14 +537,6 @@ def _minimum_image_function(layer):
         return out
 
     return wrap
-
-
-def _engaged(pairs) -> np.ndarray:
-    """Bool (P,): the pairs that carry force (``pairs.engaged`` if the law says)."""
-    engaged = getattr(pairs, "engaged", None)
-    if engaged is not None:
-        return np.asarray(engaged, dtype=bool)
-    return (pairs.force != 0).any(axis=1)
 
 
 def _max_norm(d) -> float:

@@ -201,6 +201,36 @@ def test_verlet_list_is_rebuilt_only_past_half_the_skin():
     assert every.stats["builds"] == 2
 
 
+@pytest.mark.parametrize("law", [fp.BendingLaw(h_c=2e-6), fp.BeamLaw(h_c=8e-6)])
+def test_engaged_keys_are_the_pairs_carrying_force_at_the_last_state(law):
+    # The release guard's branch: keys i * M + j of the engaged pairs of the state
+    # last evaluated, checked against an independent contact() at that state.  At
+    # Y = 12 um the bending law's small h_c (release at delta_y ~ 10 um) leaves
+    # touching pairs released (measured: 9 of 12 engaged at rest).
+    y = 12e-6
+    model = Model(_small_model().interface, law, MAT)
+    ff = model.force_function(y, form="stiffness")
+    assert ff.engaged_keys().size == 0                     # nothing evaluated yet
+    seen_released = False
+    for k in range(3):
+        x = _random_state(model, "stiffness", 1.0, seed=k)
+        ff(x)
+        u, v = model.split(x)
+        c = model.contact(u, v, y)
+        on = c.pairs.engaged
+        want = c.i[on] * model.n_bottom + c.j[on]
+        got = ff.engaged_keys()
+        assert got.dtype == np.int64 and np.all(np.diff(got) > 0)
+        np.testing.assert_array_equal(got, want)
+        assert want.size > 0
+        seen_released |= bool((c.pairs.active & ~on).any())
+    # released pairs touch but carry no force: not engaged
+    assert seen_released == isinstance(law, fp.BendingLaw)
+    x[2, 0] = np.nan                                       # a non-finite state
+    ff(x)
+    assert ff.engaged_keys().size == 0
+
+
 def test_force_function_non_finite_state_marks_the_node():
     model = _small_model()
     x = np.zeros((model.n_top + model.n_bottom, 2))

@@ -245,3 +245,106 @@ def test_lbfgs_restarts_on_a_non_conservative_force():
                            max_iter=20_000)
     assert res.converged
     np.testing.assert_allclose(res.x, xstar, atol=1e-9)
+
+
+# ----------------------------------------------------------- release guard
+class _Release:
+    """One node (x component) on a substrate spring K towards X, plus a pair spring
+    k that resists (F = -k x) while x < x_rel and releases abruptly (F = 0) beyond.
+
+    Equilibria: engaged x_e = K X / (K + k) if x_e < x_rel; released X if X >= x_rel.
+    ``branch()`` reports the pair (label 0) when the last state evaluated had it
+    engaged, as the model's ``force_fn.engaged_keys`` does.
+    """
+
+    def __init__(self, x_rel, K=1.0, k=1.0, X=1.0):
+        self.x_rel, self.K, self.k, self.X = x_rel, K, k, X
+        self.last = None
+
+    def __call__(self, x):
+        on = x[0, 0] < self.x_rel
+        self.last = np.array([0]) if on else np.empty(0, np.int64)
+        F = -self.K * x
+        F[0, 0] += self.K * self.X - (self.k * x[0, 0] if on else 0.0)
+        return F
+
+    def branch(self):
+        return self.last
+
+
+# The driver's FIRE parameters (sliding.FIRE_OPTIONS): large steps, little damping.
+DRIVER = dict(dt0_factor=1.5, n_delay=5, alpha0=0.4)
+STEP = 0.5  # 1 / lambda_max = 1 / (K + k)
+
+
+def test_guarded_fire_keeps_the_engaged_branch_where_plain_fire_jumps():
+    # Bistable: x_e = 0.5 < x_rel = 0.7 <= X = 1.  The overdamped flow from 0 rises
+    # monotonically to x_e; FIRE's first passage overshoots x_e by one step, past
+    # x_rel, and lands on the released equilibrium X (measured: 1.0).
+    f = _Release(0.7)
+    x0 = np.zeros((1, 2))
+    ref = euler(f, x0, step=STEP, ftol=1e-10)
+    plain = SOLVERS["fire"](f, x0, step=STEP, ftol=1e-10, **DRIVER)
+    guarded = SOLVERS["fire"](f, x0, step=STEP, ftol=1e-10, branch=f.branch, **DRIVER)
+    # |x - x_eq| <= ftol / (K + k) = 5e-11 on either branch
+    assert ref.converged and ref.x[0, 0] == pytest.approx(0.5, abs=1e-10)
+    assert plain.converged and plain.x[0, 0] == pytest.approx(1.0, abs=1e-10)
+    assert guarded.converged and guarded.x[0, 0] == pytest.approx(0.5, abs=1e-10)
+    assert guarded.rejected >= 1 and guarded.crossings == 0
+    assert plain.rejected == plain.crossings == 0          # no guard, no counts
+
+
+def test_guarded_fire_crosses_when_the_overdamped_flow_does():
+    # x_rel = 0.4 < x_e = 0.5: no engaged equilibrium, the flow itself releases.
+    # The guard must not hold the state at the release: it converges to X.
+    f = _Release(0.4)
+    res = SOLVERS["fire"](f, np.zeros((1, 2)), step=STEP, ftol=1e-10, branch=f.branch,
+                          **DRIVER)
+    assert res.converged and res.x[0, 0] == pytest.approx(1.0, abs=1e-10)
+    assert res.crossings == 1 and res.rejected >= 1
+    assert res.iterations < 300          # the rejections cost tens, not thousands
+
+
+def test_guarded_fire_does_not_re_engage_on_the_released_side():
+    # Start released at x = 2 (> X = 1 > x_rel = 0.9): the flow decreases
+    # monotonically to X.  Plain FIRE overshoots below x_rel, where the pair force
+    # jumps back on, and ends engaged at 0.5 (measured); gains are guarded too.
+    f = _Release(0.9)
+    x0 = np.array([[2.0, 0.0]])
+    ref = euler(f, x0, step=STEP, ftol=1e-10)
+    plain = SOLVERS["fire"](f, x0, step=STEP, ftol=1e-10, **DRIVER)
+    guarded = SOLVERS["fire"](f, x0, step=STEP, ftol=1e-10, branch=f.branch, **DRIVER)
+    assert ref.x[0, 0] == pytest.approx(1.0, abs=1e-10)
+    assert plain.x[0, 0] == pytest.approx(0.5, abs=1e-10)
+    assert guarded.converged and guarded.x[0, 0] == pytest.approx(1.0, abs=1e-10)
+    assert guarded.rejected >= 1 and guarded.crossings == 0
+
+
+def test_guarded_fire_is_bit_identical_when_the_branch_never_changes():
+    force, xstar, _ = _quadratic()
+    keys = np.array([3, 7, 11])
+    a = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10, **DRIVER)
+    b = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10,
+                        branch=lambda: keys, **DRIVER)
+    assert a.iterations == b.iterations and b.rejected == b.crossings == 0
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.force, b.force)
+
+
+def test_guarded_fire_counts_rejections_as_iterations():
+    # Every force evaluation is an iteration, rejected or not.
+    f = _Release(0.7)
+    calls = []
+
+    def force(x):
+        calls.append(1)
+        return f(x)
+    res = SOLVERS["fire"](force, np.zeros((1, 2)), step=STEP, ftol=1e-10,
+                          branch=f.branch, **DRIVER)
+    assert res.iterations == len(calls) - 1
+
+
+def test_fire_branch_must_be_callable():
+    with pytest.raises(ValueError, match="branch"):
+        SOLVERS["fire"](lambda x: -x, np.ones((2, 2)), step=0.1, ftol=1e-8,
+                        branch=[1, 2])

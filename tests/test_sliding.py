@@ -229,3 +229,90 @@ def test_quartic_fuzz_case_every_solver_reaches_the_euler_equilibrium(
     for inc, r in zip(incs, ref):
         np.testing.assert_allclose(inc.state.u, r.state.u, rtol=0, atol=1e-5 * a)
         np.testing.assert_allclose(inc.state.v, r.state.v, rtol=0, atol=1e-5 * a)
+
+
+# ------------------------------------------------ the quasi-static (overdamped) path
+EULER = fp.Relaxation(solver="euler", form="stiffness", precondition="none")
+
+
+def _bistable_pair_model():
+    # One top pillar over one bottom pillar, offset 1.3 R across the sliding
+    # direction, touching at Y = 0: the bending law's P = k delta_y resists until
+    # the pillars part (d > 2R, before its bending limit at this offset), then drops
+    # to 0.  Past Y ~ 3.04 R both the released state and the loaded one are
+    # equilibria.
+    dx = 1.3 * R
+    iface = fp.Interface.open((1, 1), (1, 1), A, radius=R, height=HP,
+                              offset=(dx, -math.sqrt(4 * R * R - dx * dx)))
+    return Model(iface, fp.BendingLaw(h_c=8e-6), fp.Material(), mode="dense")
+
+
+def test_bistable_single_pair_default_solver_stays_on_the_euler_branch():
+    model = _bistable_pair_model()
+    drive = fp.Drive(travel=3.4 * R, step=0.2 * R)
+    ftol = model.default_ftol()
+    ref = _run(model, EULER, drive)
+    default = _run(model, fp.Relaxation(), drive)
+    plain = _run(model, fp.Relaxation(release_guard=False), drive)
+    k = 16                                      # Y = 3.2 R
+    assert ref[k].drive == pytest.approx(3.2 * R)
+    # both branches are equilibria there: the released state (no displacement,
+    # d = 2.12 R > 2R) has zero residual, and Euler keeps the pair loaded
+    assert np.abs(model.residual(np.zeros((2, 2)), ref[k].drive)).max() == 0.0
+    assert ref[k].n_contacts == 1 and ref[k].shear_stress > 2e4
+    # without the guard FIRE overshoots the release and lands on the other branch
+    assert plain[k].converged and plain[k].shear_stress == 0.0
+    assert all(i.converged for i in ref + default)
+    assert any(i.rejected for i in default)
+    for a, b in zip(default, ref):
+        # Two states with |F| <= ftol: the pair force differs by at most ~2 ftol
+        # times k / (k + k_sii) < 1 (two springs in series with the pair)
+        assert a.shear_stress == pytest.approx(b.shear_stress, rel=0,
+                                               abs=2 * ftol / model.interface.area)
+        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=1e-6 * R)
+        assert a.n_contacts == b.n_contacts
+
+
+def _lattice_model(n_top, n_bottom, theta_deg):
+    iface = fp.Interface.open((n_top, n_top), (n_bottom, n_bottom), A, radius=R,
+                              height=HP, theta=math.radians(theta_deg), lam=1.006)
+    return Model(iface, fp.BendingLaw(h_c=8e-6), fp.Material(), mode="fft")
+
+
+def _tau_deviation(model, drive, relaxation, reference):
+    incs = _run(model, relaxation, drive)
+    assert all(i.converged for i in incs)
+    tau = np.array([i.shear_stress for i in incs])
+    tau_ref = np.array([i.shear_stress for i in reference])
+    return np.abs(tau - tau_ref).max() / np.abs(tau_ref).max(), incs
+
+
+def test_lattice_slide_default_solver_follows_the_euler_path():
+    # 14 x 14 over 26 x 26, theta = 5 deg, two bottom spacings in steps of a / 25:
+    # ~200 pairs, tens of releases per spacing.  Reference: overdamped Euler in the
+    # compliance form (the same flow preconditioned by C; it agreed with the
+    # stiffness form to 7e-6 on this patch at theta = 0, in 30x fewer iterations).
+    model = _lattice_model(14, 26, 5.0)
+    drive = fp.Drive(travel=2 * A, step=A / 25)
+    ref = _run(model, fp.Relaxation(solver="euler", precondition="none"), drive)
+    assert all(i.converged for i in ref)
+    dev, incs = _tau_deviation(model, drive, fp.Relaxation(), ref)
+    # measured 1.1e-6: the default ftol (1e-6 of the punch force at R) on each end
+    # point; 1e-3 is the bar
+    assert dev <= 1e-3
+    assert sum(i.crossings for i in incs) > 0 and sum(i.rejected for i in incs) > 0
+    # the guard is what keeps it there (measured: 2.6e-2 without it)
+    dev_plain, _ = _tau_deviation(model, drive, fp.Relaxation(release_guard=False),
+                                  ref)
+    assert dev_plain > 1e-2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("theta_deg", [0.0, 5.0, 15.0])
+def test_larger_lattice_slide_default_solver_follows_the_euler_path(theta_deg):
+    # 24 x 24 over 40 x 40, four spacings in steps of a / 25 (~1 min per angle).
+    model = _lattice_model(24, 40, theta_deg)
+    drive = fp.Drive(travel=4 * A, step=A / 25)
+    ref = _run(model, fp.Relaxation(solver="euler", precondition="none"), drive)
+    dev, _ = _tau_deviation(model, drive, fp.Relaxation(), ref)
+    assert dev <= 1e-3
