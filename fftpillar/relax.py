@@ -20,7 +20,11 @@ precondition=None, ...) -> RelaxResult``):
 ``"euler"``
     The paper's overdamped forward Euler, the reference.
 ``"fire"``
-    FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping.
+    FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping,
+    and an optional release guard (``branch``): for forces that jump when a
+    constraint engages or releases, steps that change the engaged set are
+    rejected until the overdamped flow itself crosses, so that FIRE ends where
+    Euler with the same mass weighting does, not on another branch.
     With the Fourier mass weighting of :meth:`fftpillar.model.Model.preconditioner`
     it is the default of :class:`fftpillar.sliding.Relaxation`: on the periodic
     theta = 5 deg cells of ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64

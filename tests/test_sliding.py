@@ -183,6 +183,11 @@ def test_relaxation_validation():
         fp.Relaxation(solver="euler", options={"dt0_factor": 1.0})
     with pytest.raises(ValueError, match="options"):
         fp.Relaxation(options={"ftol": 1.0})
+    with pytest.raises(ValueError, match="options"):
+        fp.Relaxation(options={"branch": None})
+    with pytest.raises(ValueError, match="release_guard"):
+        fp.Relaxation(release_guard="yes")
+    assert fp.Relaxation().release_guard
     fp.Relaxation(solver="fire", options={"dt0_factor": 1.0})
 
 
