@@ -7,15 +7,30 @@ size-independent), mode="fft", 1 mm bonded layers, beam law h_c = 8 um, dY = a/1
 default tolerance 1e-6 k_sii R.  Every solver starts from the same equilibrium at
 Y = 0 and relaxes the same increments; the table reports their mean.
 
+Cells: by default each size is asked for with ``Interface.periodic(...,
+min_sites=size, tol=1e-3)``, which returns the cell of at least that many sites whose
+Smith-normal-form grids transform fastest (issue 13); ``--cells legacy`` uses the
+hand-picked cells of :data:`CELLS` instead (the smallest-strain cells near each
+size, with grids such as (17, 3485) and (18, 3330) that transform 2 - 8x slower per
+point than smooth ones).
+
 Usage::
 
     python benchmarks/bench_relax.py            # full run (~15 min on 2 cores)
     python benchmarks/bench_relax.py --quick    # Euler and the default at ~1e4 (< 2 min)
+    python benchmarks/bench_relax.py --floor    # the default at >= 1e5 sites, both
+                                                # kinds of cell (~5 min)
 
-Prints a table and writes benchmarks/results/relax.json: one record per solver and
-size with ``solver``, ``sites`` (top + bottom pillars), ``iterations_per_increment``,
-``seconds_per_increment``, ``peak_bytes`` (tracemalloc peak of the relaxation,
-numpy and FFTW buffers included), plus the realised cell and the run settings.
+Prints a table and writes benchmarks/results/relax.json (``--out`` to change): one
+record per solver and size with ``solver``, ``sites`` (top + bottom pillars),
+``iterations_per_increment``, ``seconds_per_increment``, ``seconds_per_iteration``
+(wall time of the increments over their iterations), ``floor_seconds_per_iteration``
+(one bare batched rfft2 + irfft2 of both components on a smooth grid with as many
+points as each layer has sites, summed over the two layers, timed in the same run
+with the substrates' threads and planner effort), ``floor_ratio`` (their ratio),
+``grid_seconds`` (the same bare pair on the layers' own grids), ``peak_bytes``
+(tracemalloc peak of the relaxation, numpy and FFTW buffers included), plus the
+realised cell, its grids and the run settings.
 """
 
 from __future__ import annotations
@@ -30,6 +45,7 @@ import time
 import tracemalloc
 
 import numpy as np
+import pyfftw
 
 import fftpillar as fp
 from fftpillar import io as fio
@@ -71,13 +87,72 @@ BEST = "fire-compliance-pair"
 REFERENCE = "euler-stiffness"
 
 
-def build(sites):
-    wb, wt = CELLS[sites]
-    iface = fp.Interface.periodic(A, radius=R, height=HP, theta=THETA, lam=LAM,
-                                  supercell=(wb, wt), tol=1e-3)
+#: Strain tolerance of the min_sites cells [choice: that of the legacy cells' search;
+#: the benchmark measures speed, and every cell is a (5 deg, 1.006) approximant].
+MIN_SITES_TOL = 1e-3
+#: Sizes of the min_sites cells, one per legacy size.
+MIN_SITES = {10_665: 10_000, 29_469: 30_000, 119_185: 100_000, 253_266: 250_000,
+             1_088_725: 1_000_000}
+
+
+def build(sites, cells="min_sites"):
+    if cells == "legacy":
+        wb, wt = CELLS[sites]
+        iface = fp.Interface.periodic(A, radius=R, height=HP, theta=THETA, lam=LAM,
+                                      supercell=(wb, wt), tol=1e-3)
+    else:
+        iface = fp.Interface.periodic(A, radius=R, height=HP, theta=THETA, lam=LAM,
+                                      min_sites=MIN_SITES[sites], tol=MIN_SITES_TOL)
     model = Model(iface, fp.BeamLaw(h_c=H_C), fp.Material(thickness=THICKNESS),
                   mode="fft")
     return model
+
+
+def _smooth_length(n):
+    """Smallest 5-smooth integer >= n (factors 2, 3, 5 only)."""
+    m = n
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 1
+
+
+def _pair_timer(shape, threads, effort):
+    """A call running one planned batched rfft2 + irfft2 of a (2, d1, d2) array."""
+    m1, m2 = shape
+    real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+    spec = pyfftw.empty_aligned((2, m1, m2 // 2 + 1), dtype=np.complex128)
+    out = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
+    fwd = pyfftw.FFTW(real, spec, axes=(-2, -1), flags=(effort,), threads=threads)
+    bwd = pyfftw.FFTW(spec, out, axes=(-2, -1), direction="FFTW_BACKWARD",
+                      flags=(effort, "FFTW_DESTROY_INPUT"), threads=threads)
+    real[...] = np.random.default_rng(0).standard_normal(real.shape)
+    return lambda: (fwd.execute(), bwd.execute())
+
+
+def floor_times(model, budget_s=0.5):
+    """(floor, grid) seconds: the bare transform pair on smooth grids of the layers'
+    sizes and on the layers' own grids, each summed over both layers; best of
+    alternating repetitions (>= 5, about ``budget_s``), the substrates' threads and
+    planner effort."""
+    smooth, own = [], []
+    for sub in (model.top, model.bottom):
+        shape = (1, _smooth_length(sub.n_sites))
+        smooth.append(_pair_timer(shape, sub.threads, sub.planner_effort))
+        own.append(sub.bare_transforms)
+    best = [math.inf] * 4
+    start, reps = time.perf_counter(), 0
+    while reps < 5 or (time.perf_counter() - start < budget_s and reps < 1000):
+        for k, fn in enumerate(smooth + own):
+            t = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t)
+        reps += 1
+    return best[0] + best[1], best[2] + best[3]
 
 
 def equilibrate(model):
@@ -95,6 +170,9 @@ def run(model, start, label, n_inc, **extra):
     wall = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
+    floor, grid = floor_times(model)
+    per_it = wall / max(1, sum(int(i.iterations) for i in incs))
+    sc = model.interface.supercell
     return {
         **SOLVERS[label], **extra, "solver": label,
         "sites": model.n_top + model.n_bottom, "n_top": model.n_top,
@@ -104,6 +182,14 @@ def run(model, start, label, n_inc, **extra):
         "iterations": [int(i.iterations) for i in incs],
         "iterations_per_increment": float(np.mean([i.iterations for i in incs])),
         "seconds_per_increment": wall / len(incs),
+        "seconds_per_iteration": per_it,
+        "floor_seconds_per_iteration": floor,
+        "floor_ratio": per_it / floor,
+        "grid_seconds": grid,
+        "w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top), "strain": sc.strain,
+        "grid_bottom": list(sc.grid_bottom), "grid_top": list(sc.grid_top),
+        "fft_cost_model": sc.fft_cost,
+        "threads": model.top.threads, "planner": model.top.planner_effort,
         "all_converged": all(i.converged for i in incs),
         "shear_stress_last": incs[-1].shear_stress,
         "peak_bytes": int(peak),
@@ -118,18 +204,22 @@ def slide_record(model, start, n_inc):
 
 
 def table(records):
-    head = (f"{'solver':28s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} {'s/inc':>8s} "
+    head = (f"{'solver':28s} {'cells':>9s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} "
+            f"{'s/inc':>8s} {'ms/it':>7s} {'floor':>6s} {'grid':>6s} {'f.ratio':>7s} "
             f"{'peak MB':>8s} {'ratio':>6s}")
     lines = [head, "-" * len(head)]
-    ref = {r["sites"]: r["iterations_per_increment"] for r in records
+    ref = {(r["cells"], r["sites"]): r["iterations_per_increment"] for r in records
            if r["solver"] == REFERENCE}
     for r in records:
-        ratio = ref.get(r["sites"])
+        ratio = ref.get((r["cells"], r["sites"]))
         ratio = f"{ratio / r['iterations_per_increment']:6.1f}" if ratio else "     -"
-        lines.append(f"{r['solver']:28s} {r['sites']:9d} {r['increments']:4d} "
-                     f"{r['iterations_per_increment']:8.1f} "
-                     f"{r['seconds_per_increment']:8.2f} {r['peak_bytes'] / 2**20:8.0f} "
-                     f"{ratio}")
+        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['sites']:9d} "
+                     f"{r['increments']:4d} {r['iterations_per_increment']:8.1f} "
+                     f"{r['seconds_per_increment']:8.2f} "
+                     f"{r['seconds_per_iteration'] * 1e3:7.2f} "
+                     f"{r['floor_seconds_per_iteration'] * 1e3:6.2f} "
+                     f"{r['grid_seconds'] * 1e3:6.2f} {r['floor_ratio']:7.1f} "
+                     f"{r['peak_bytes'] / 2**20:8.0f} {ratio}")
     return "\n".join(lines)
 
 
@@ -137,12 +227,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
                     help="Euler and the default solver at ~1e4 pillars only")
+    ap.add_argument("--floor", action="store_true",
+                    help="the default solver at >= 1e5 pillars, min_sites and legacy cells")
+    ap.add_argument("--cells", choices=("min_sites", "legacy"), default="min_sites",
+                    help="cells asked for by size (default) or the hand-picked ones")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "relax.json"))
     args = ap.parse_args(argv)
+    kinds = [args.cells]
     if args.quick:
         plan = [(10_665, [REFERENCE, BEST], 3)]
         slide_sites, slide_inc, skins = None, 0, []
+    elif args.floor:
+        plan = [(119_185, [BEST], 3)]
+        slide_sites, slide_inc, skins = None, 0, []
+        kinds = ["min_sites", "legacy"]
     else:
         every = list(SOLVERS)
         fast = [s for s in SOLVERS if s.startswith(("fire", "lbfgs"))]
@@ -152,26 +251,29 @@ def main(argv=None):
         slide_sites, slide_inc, skins = 119_185, 100, [0.0, 0.1 * R, 0.2 * R, 0.5 * R]
     records = []
     t_start = time.perf_counter()
-    for sites, labels, n_inc in plan:
+    for (sites, labels, n_inc), cells in [(p, k) for p in plan for k in kinds]:
         t0 = time.perf_counter()
-        model = build(sites)
+        model = build(sites, cells)
         start = equilibrate(model)
-        print(f"# {sites} sites: cell built and equilibrated in "
-              f"{time.perf_counter() - t0:.1f} s ({start.iterations} iterations)",
-              file=sys.stderr, flush=True)
+        print(f"# {cells} {model.n_top + model.n_bottom} sites: cell built and "
+              f"equilibrated in {time.perf_counter() - t0:.1f} s ({start.iterations} "
+              "iterations)", file=sys.stderr, flush=True)
         for label in labels:
             rec = run(model, start, label, n_inc)
+            rec["cells"] = cells
             records.append(rec)
             print(f"# {label} {sites}: {rec['iterations']} "
                   f"{rec['seconds_per_increment']:.2f} s/inc", file=sys.stderr, flush=True)
         if sites == slide_sites:
             for skin in skins:
                 rec = run(model, start, BEST, 5, skin=skin)
+                rec["cells"] = cells
                 rec["solver"] = f"{BEST} skin={skin / R:.1f}R"
                 records.append(rec)
                 print(f"# skin {skin / R:.1f} R: {rec['seconds_per_increment']:.2f} s/inc",
                       file=sys.stderr, flush=True)
             rec = slide_record(model, start, slide_inc)
+            rec["cells"] = cells
             records.append(rec)
             print(f"# slide of {slide_inc} increments: {rec['slide_seconds']:.0f} s",
                   file=sys.stderr, flush=True)
@@ -179,8 +281,10 @@ def main(argv=None):
     text = table(records)
     print(text)
     result = {
-        "benchmark": "relax", "quick": args.quick,
-        "command": "python benchmarks/bench_relax.py" + (" --quick" if args.quick else ""),
+        "benchmark": "relax", "quick": args.quick, "floor": args.floor,
+        "command": " ".join(["python benchmarks/bench_relax.py"] + list(
+            argv if argv is not None else sys.argv[1:])),
+        "loadavg_end": list(os.getloadavg()),
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__, "platform": platform.platform()},
         "settings": {"spacing": A, "radius": R, "height": HP, "h_c": H_C,

@@ -29,8 +29,9 @@ carries the wavevector ``k`` with ``k a = 2 pi L^T D^-1 j``
 Two lattices share one square supercell when (complex notation, MODEL section 2)
 ``V = a_b w_b = a_t exp(i theta) w_t`` for Gaussian integers ``w_b``, ``w_t``;
 :func:`find_supercell` searches the smallest such cell for a requested
-``(theta, lam)`` within a strain tolerance, and :meth:`Interface.periodic` builds
-both layers on it.
+``(theta, lam)`` within a strain tolerance, or, given ``min_sites``, the cell of at
+least that many sites whose grids transform fastest (:func:`fft_cost`), and
+:meth:`Interface.periodic` builds both layers on it.
 
 Units: lengths in m, angles in rad, wavevectors in rad/m; the :class:`Supercell`
 record is dimensionless (lengths in units of the bottom spacing a_b).
@@ -47,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell",
-           "TravelWarning", "check_travel", "find_supercell", "rotation",
+           "TravelWarning", "check_travel", "fft_cost", "find_supercell", "rotation",
            "smith_normal_form", "travel_exit"]
 
 #: Default bound on n_bottom + n_top of a searched supercell [choice].
@@ -684,6 +685,24 @@ class Supercell:
         return self.n_bottom + self.n_top
 
     @property
+    def grid_bottom(self) -> tuple:
+        """Smith-normal-form FFT grid (d1, d2) of the bottom layer (``Layer.grid_shape``)."""
+        return _snf_square_grid(*self.w_bottom)
+
+    @property
+    def grid_top(self) -> tuple:
+        """Smith-normal-form FFT grid (d1, d2) of the top layer (``Layer.grid_shape``)."""
+        return _snf_square_grid(*self.w_top)
+
+    @property
+    def fft_cost(self) -> float:
+        """Modelled time, s, of one transform pair on both layers' grids (:func:`fft_cost`).
+
+        The quantity ``find_supercell(..., min_sites=N)`` minimises.
+        """
+        return fft_cost(self.grid_bottom) + fft_cost(self.grid_top)
+
+    @property
     def bottom_matrix(self) -> np.ndarray:
         """Bottom cell matrix ``[[p_b, -q_b], [q_b, p_b]]`` (int, lattice units)."""
         p, q = self.w_bottom
@@ -743,9 +762,118 @@ def _quarter_annulus(n_lo: int, n_hi: int):
     return pp, q
 
 
+# ------------------------------------------------------------ FFT cost model
+#: Modelled cost of one batched rfft2 + irfft2 of both components (the transform
+#: pair of one substrate application), per grid point: ``FFT_C0`` plus, for every
+#: prime factor p of the number of grid points (with multiplicity), ``w(p)``:
+#: ``FFT_PRIME_WEIGHTS[p]`` for the primes FFTW has fast codelets for, else
+#: ``min(FFT_LARGE_PRIME_SLOPE * p, FFT_LARGE_PRIME_CAP)`` (generic O(p) butterflies
+#: up to p ~ 53, a plateau of FFTW's other algorithms beyond) up to p = 127, and
+#: ``FFT_HUGE_PRIME_WEIGHT`` above (Rader-type transforms, measured between 37 and
+#: 660 ns per point for lengths with a prime factor 1009 .. 63713, the worst the odd
+#: prime lengths themselves: a deliberately heavy weight).  Seconds per point,
+#: one thread, ``FFTW_MEASURE`` [measured on the 2-core development machine by
+#: benchmarks/bench_fftcost.py (benchmarks/results/fftcost.json; 9 % rms error over
+#: 71 grids); the model only ranks cells, so a machine that differs by tens of per
+#: cent picks the same or an equally fast cell].
+FFT_C0 = 0.0
+FFT_PRIME_WEIGHTS = {2: 0.374e-9, 3: 1.026e-9, 5: 1.772e-9, 7: 1.960e-9, 11: 3.351e-9,
+                     13: 2.699e-9}
+FFT_LARGE_PRIME_SLOPE = 0.521e-9
+FFT_LARGE_PRIME_CAP = 32.1e-9
+FFT_HUGE_PRIME_WEIGHT = 150e-9
+
+
+def _prime_weight(p: int) -> float:
+    """``w(p)`` of the FFT cost model, s per grid point (see :data:`FFT_PRIME_WEIGHTS`)."""
+    if p in FFT_PRIME_WEIGHTS:
+        return FFT_PRIME_WEIGHTS[p]
+    if p > 127:
+        return FFT_HUGE_PRIME_WEIGHT
+    return min(FFT_LARGE_PRIME_SLOPE * p, FFT_LARGE_PRIME_CAP)
+
+
+def _prime_factors(n: int) -> list:
+    """Prime factors of a positive integer, with multiplicity, ascending."""
+    out, p = [], 2
+    while p * p <= n:
+        while n % p == 0:
+            out.append(p)
+            n //= p
+        p += 1 if p == 2 else 2
+    if n > 1:
+        out.append(n)
+    return out
+
+
+def fft_cost(grid_shape) -> float:
+    """Modelled time, s, of one batched rfft2 + irfft2 of both components of a grid.
+
+    ``d1 d2 (FFT_C0 + sum_p w(p))`` over the prime factors p of ``d1 d2`` (see
+    :data:`FFT_PRIME_WEIGHTS`): the transform pair of one substrate application on a
+    periodic layer's Smith-normal-form grid, one thread.  Smooth lengths (factors 2,
+    3, 5) cost 6 - 10 ns per point on the development machine; a factor 41 or 101
+    adds 20 - 30 ns.
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        ``(d1, d2)``, positive.
+
+    Returns
+    -------
+    float
+        s (a model, calibrated by benchmarks/bench_fftcost.py; use it to rank grids).
+    """
+    d1, d2 = _check_shape(grid_shape)
+    n = d1 * d2
+    return n * (FFT_C0 + sum(_prime_weight(p) for p in _prime_factors(n)))
+
+
+def _fft_cost_points(n: np.ndarray) -> np.ndarray:
+    """:func:`fft_cost` of grids of ``n`` points (int64 array, n >= 1), vectorised.
+
+    The model depends on the grid only through ``d1 d2``.  Trial division by the
+    primes up to ``sqrt(max n)``; the cofactor left (1 or a prime) is weighed by
+    :func:`_prime_weight` (memoised per distinct value).
+    """
+    n = np.asarray(n, dtype=np.int64)
+    rest = n.copy()
+    per_point = np.full(n.shape, FFT_C0)
+    limit = math.isqrt(int(n.max())) if n.size else 1
+    sieve = np.ones(limit + 1, dtype=bool)
+    sieve[:2] = False
+    for k in range(2, math.isqrt(limit) + 1):
+        if sieve[k]:
+            sieve[k * k::k] = False
+    for p in np.flatnonzero(sieve):
+        p = int(p)
+        w = _prime_weight(p)
+        hit = rest % p == 0
+        while np.any(hit):
+            per_point[hit] += w
+            rest[hit] //= p
+            hit = rest % p == 0
+    big = rest > 1
+    if np.any(big):
+        vals, inv = np.unique(rest[big], return_inverse=True)
+        per_point[big] += np.array([_prime_weight(int(v)) for v in vals])[inv]
+    return n * per_point
+
+
+def _snf_square_grid(p: int, q: int) -> tuple:
+    """Smith-normal-form grid (d1, d2) of the square cell ``[[p, -q], [q, p]]``.
+
+    ``d1 = gcd(p, q)`` and ``d2 = (p^2 + q^2) / d1`` (see :func:`smith_normal_form`).
+    """
+    g = math.gcd(p, q)
+    return (g, (p * p + q * q) // g)
+
+
 def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
-                   tol: float = DEFAULT_TOL, repeat: int = 1) -> Supercell:
-    """Smallest square supercell common to the bottom and the rotated top lattice.
+                   tol: float = DEFAULT_TOL, repeat: int = 1,
+                   min_sites: int | None = None) -> Supercell:
+    """Smallest (or fastest of a size) square supercell common to both lattices.
 
     Searches Gaussian integers ``w_t`` (one per orbit of the units, ``p > 0``,
     ``q >= 0``) by increasing ``|w_t|`` in vectorised shells, with
@@ -754,6 +882,17 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
     those with strain ``|w_b / w_t - lam exp(i theta)| / lam <= tol``; ties go to
     the smaller strain, then the smaller ``|w_t|``.  The shells stop once no larger
     ``w_t`` can give fewer sites.  Cost O(max_sites) at worst (~0.1 s for 4e6).
+
+    With ``min_sites`` the cell returned is instead, among those with strain
+    ``<= tol`` and ``min_sites <= n_bottom + n_top <= max_sites`` (after
+    ``repeat``), the one whose two Smith-normal-form grids transform fastest by the
+    model :func:`fft_cost` (``Supercell.fft_cost``, the sum over both layers); ties
+    go to fewer sites, then the smaller strain, then the smaller ``|w_t|``.  The
+    shells start at the size ``min_sites`` and stop once no larger cell can be
+    cheaper (the model's cost grows at least like ``n (FFT_C0 + kappa ln n)``, kappa
+    the smallest ``w(p) / ln p``).  A user asks for a size and gets a fast cell:
+    at theta = 5 deg, lam = 1.006, ``min_sites=100_000`` gives grids whose lengths
+    have only small prime factors instead of the smallest cell's 37 and 41.
 
     Parameters
     ----------
@@ -770,6 +909,9 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
         Multiply the cell found by this integer factor (``repeat**2`` times the
         sites; same theta, lam and strain), e.g. an n x n cell at theta = 0,
         lam = 1.  The search uses the budget ``max_sites // repeat**2``.
+    min_sites : int, optional
+        Lower bound on ``n_bottom + n_top`` (after ``repeat``; 2 <= min_sites <=
+        max_sites): switches the ranking to the modelled transform cost (above).
 
     Returns
     -------
@@ -779,14 +921,21 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
     ------
     ValueError
         On invalid input (naming the parameter), or when no cell fits: the message
-        names ``max_sites`` and ``tol`` and quotes the best (least-strained) cell
-        within ``max_sites``.
+        names ``max_sites`` and ``tol`` (and ``min_sites``) and, without
+        ``min_sites``, quotes the best (least-strained) cell within ``max_sites``.
     """
     theta = float(_check_finite("theta", theta))
     lam = _check_positive("lam", lam)
     tol = _check_positive("tol", tol)
     max_sites = _check_int("max_sites", max_sites, 2)
     repeat = _check_int("repeat", repeat, 1)
+    if min_sites is not None:
+        min_sites = _check_int("min_sites", min_sites, 2)
+        if min_sites > max_sites:
+            raise ValueError(f"min_sites: got {min_sites}; expected an integer <= "
+                             f"max_sites={max_sites}")
+        return _cheapest_supercell(theta, lam, min_sites=min_sites,
+                                   max_sites=max_sites, tol=tol, repeat=repeat)
     budget = max_sites // repeat**2
     z = lam * cmath.exp(1j * theta)
     c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
@@ -847,6 +996,68 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
     _, _, _, p, q, pb, qb = best_fit
     return Supercell.from_gaussian((pb, qb), (p, q), theta_requested=theta,
                                    lam_requested=lam, repeat=repeat)
+
+def _cheapest_supercell(theta, lam, *, min_sites, max_sites, tol, repeat):
+    """The ``min_sites`` branch of :func:`find_supercell` (arguments validated)."""
+    r2 = repeat * repeat
+    lo, hi = -(-min_sites // r2), max_sites // r2       # sites before the repeat
+    z = lam * cmath.exp(1j * theta)
+    c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
+
+    def radius(total):
+        # largest / smallest |w_t| = r with r^2 + (lam r -/+ c)^2 = total
+        disc = math.sqrt(max(lam**2 * c**2 - (1 + lam**2) * (c**2 - total), 0.0))
+        return (lam * c + disc) / (1 + lam**2), (-lam * c + disc) / (1 + lam**2)
+
+    n_max = int(math.floor(radius(hi)[0] ** 2)) + 1
+    n_lo = max(0, int(math.floor(max(radius(lo)[1], 0.0) ** 2)) - 1)
+    # lower bound of the modelled cost per point of any n-point grid: every prime
+    # factor p costs w(p) >= kappa ln p and the factors' logs sum to ln n
+    kappa = min(_prime_weight(p) / math.log(p) for p in _prime_factors_upto(1000))
+
+    def cost_floor(n):
+        return n * (FFT_C0 + kappa * math.log(max(n, 1)))
+
+    best = None                                  # (cost, total, strain, nt, p, q, pb, qb)
+    while n_lo < n_max:
+        n_hi = min(max(int(1.25 * n_lo), n_lo + 256), n_max)
+        p, q = _quarter_annulus(n_lo, n_hi)
+        zr = z.real * p - z.imag * q
+        zi = z.imag * p + z.real * q
+        pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
+        nt = p * p + q * q
+        nb = pb * pb + qb * qb
+        total = nt + nb
+        strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
+        idx = np.flatnonzero((total >= lo) & (total <= hi) & (nb > 0) & (strain <= tol))
+        if idx.size:
+            cost = _fft_cost_points(nb[idx] * r2) + _fft_cost_points(nt[idx] * r2)
+            k = np.lexsort((p[idx], nt[idx], strain[idx], total[idx], cost))[0]
+            i = idx[k]
+            cand = (float(cost[k]), int(total[i]), float(strain[i]), int(nt[i]),
+                    int(p[i]), int(q[i]), int(pb[i]), int(qb[i]))
+            if best is None or cand < best:
+                best = cand
+        if best is not None:
+            # every w_t beyond this shell has n_t > n_hi and |w_b| >= lam sqrt(n_hi) - c
+            nb_min = max(lam * math.sqrt(n_hi) - c, 0.0) ** 2
+            if best[0] <= cost_floor(n_hi * r2) + cost_floor(nb_min * r2):
+                break
+        n_lo = n_hi
+    if best is None:
+        raise ValueError(
+            f"min_sites, max_sites, tol: no commensurate cell with strain <= tol={tol:g} "
+            f"and min_sites={min_sites} <= n_bottom + n_top <= max_sites={max_sites} "
+            f"(repeat={repeat}) for theta={theta!r} rad, lam={lam!r}; increase "
+            "max_sites or tol, or lower min_sites")
+    _, _, _, _, p, q, pb, qb = best
+    return Supercell.from_gaussian((pb, qb), (p, q), theta_requested=theta,
+                                   lam_requested=lam, repeat=repeat)
+
+
+def _prime_factors_upto(n: int) -> list:
+    """The primes <= n, ascending."""
+    return [k for k in range(2, n + 1) if _prime_factors(k) == [k]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -982,7 +1193,7 @@ class Interface:
                  theta: float | None = None, lam: float | None = None,
                  max_sites: int = DEFAULT_MAX_SITES, tol: float = DEFAULT_TOL,
                  repeat: int = 1, offset=None, direction=(0.0, 1.0),
-                 supercell=None) -> "Interface":
+                 supercell=None, min_sites: int | None = None) -> "Interface":
         """Both lattices periodic in one common square supercell.
 
         The bottom lattice is axis-aligned with spacing a_b = ``spacing`` and index
@@ -1018,6 +1229,11 @@ class Interface:
         supercell : Supercell or pair of Gaussian integers, optional
             Skip the search: a :class:`Supercell`, or ``(w_bottom, w_top)`` as
             ``((p_b, q_b), (p_t, q_t))``.
+        min_sites : int, optional
+            Ask for a size: the cell with at least ``min_sites`` sites (and at most
+            ``max_sites``), strain within ``tol``, whose grids transform fastest
+            (:func:`find_supercell`; the choice is in ``supercell.grid_bottom``,
+            ``grid_top`` and ``fft_cost``).  Not with ``supercell``.
 
         Returns
         -------
@@ -1029,7 +1245,11 @@ class Interface:
         if supercell is None:
             sc = find_supercell(0.0 if theta is None else theta,
                                 1.0 if lam is None else lam,
-                                max_sites=max_sites, tol=tol, repeat=repeat)
+                                max_sites=max_sites, tol=tol, repeat=repeat,
+                                min_sites=min_sites)
+        elif min_sites is not None:
+            raise ValueError(f"min_sites: got {min_sites!r} with an explicit supercell; "
+                             "expected one of the two (min_sites selects a cell)")
         else:
             if isinstance(supercell, Supercell):
                 r0 = supercell.repeat

@@ -425,3 +425,112 @@ def test_periodic_interface_radius_and_mismatched_layers_raise():
     with pytest.raises(ValueError, match="top, bottom"):
         Interface(top=top, bottom=Layer.patch((2, 2), A), radius=R, height=H,
                   direction=np.array([0, 1.0]), theta=0.0, lam=1.0, offset=np.zeros(2))
+
+
+# --------------------------------------------- FFT-friendly cells (min_sites)
+def _largest_prime(n):
+    p, big = 2, 1
+    while p * p <= n:
+        while n % p == 0:
+            big, n = p, n // p
+        p += 1
+    return max(big, n)
+
+
+def test_fft_cost_vectorised_agrees_with_scalar_model():
+    # second implementation of the same model: per-value trial division (fft_cost)
+    # against the sieve-based vectorised one; the same sums of float weights in the
+    # same ascending order of factors, so 1e-12 relative is generous.
+    from fftpillar.lattice import _fft_cost_points, fft_cost
+    n = np.arange(1, 3001, dtype=np.int64)
+    got = _fft_cost_points(n)
+    want = [fft_cost((1, int(k))) for k in n]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    # the model depends on the grid only through d1 d2, and prefers smooth lengths
+    assert fft_cost((17, 3485)) == pytest.approx(fft_cost((1, 17 * 3485)), rel=1e-15)
+    assert fft_cost((1, 2**16)) < fft_cost((1, 41 * 1600))
+    assert fft_cost((1, 3 * 2**15)) < fft_cost((1, 101 * 1000))
+
+
+@pytest.mark.parametrize("theta_deg, lam, tol, lo, hi, largest", [
+    (5.0, 1.006, 1e-3, 20_000, 200_000, 13), (15.0, 1.006, 1e-3, 50_000, 400_000, 17),
+    (0.0, 1.006, 1e-4, 10_000, 2_000_000, 13), (45.0, 0.97, 1e-3, 100_000, 2_000_000, 13),
+    (5.0, 1.006, 1e-3, 100_000, 2_000_000, 13)])
+def test_min_sites_cell_is_valid_and_smooth(theta_deg, lam, tol, lo, hi, largest):
+    theta = math.radians(theta_deg)
+    iface = Interface.periodic(A, radius=R, height=H, theta=theta, lam=lam, tol=tol,
+                               min_sites=lo, max_sites=hi)
+    sc = iface.supercell
+    assert lo <= sc.n_sites <= hi and sc.strain <= tol
+    assert iface.top.n_sites + iface.bottom.n_sites == sc.n_sites
+    # the reported grids are the layers' own Smith-normal-form grids
+    assert iface.bottom.grid_shape == sc.grid_bottom
+    assert iface.top.grid_shape == sc.grid_top
+    # commensurate: both layers wrap with one physical cell (checked by Interface
+    # itself to 1e-12); realised angle and mismatch within the strain of the request
+    assert abs(sc.lam * np.exp(1j * sc.theta) - lam * np.exp(1j * theta)) <= tol * lam
+    # smooth lengths (the smallest cells have factors like 37, 41, 53, 101, 109): the
+    # bound is what these cases reach (a cell with both norms 13-smooth is rare at
+    # 15 deg); the modelled cost per point is within 2.5x of a power-of-two grid's
+    from fftpillar.lattice import fft_cost
+    for n in (sc.n_bottom, sc.n_top):
+        assert _largest_prime(n) <= largest, (sc.grid_bottom, sc.grid_top)
+    per_point = sc.fft_cost / sc.n_sites
+    assert 0 < per_point <= 2.5 * fft_cost((1, 2**17)) / 2**17
+
+
+def test_min_sites_matches_exhaustive_ranking():
+    # All cells (w_b, w_t) in a small window, every Gaussian integer w_t and every
+    # w_b near lam e^{i theta} w_t (all of them within tol), each costed with
+    # fft_cost on the grid of its actual Layer.cell (smith_normal_form), against the
+    # vectorised search.  tol * lam * |w_t| < 0.5 here, so only the nearest w_b can
+    # fit and both searches see the same cells.
+    from fftpillar.lattice import fft_cost
+    theta, lam, tol, lo, hi = math.radians(5.0), 1.006, 5e-3, 2_000, 6_000
+    z = lam * np.exp(1j * theta)
+    best = None
+    for p in range(-60, 61):
+        for q in range(-60, 61):
+            wt = complex(p, q)
+            nt = p * p + q * q
+            if nt == 0 or nt > hi:
+                continue
+            zw = z * wt
+            for pb in range(int(np.floor(zw.real)) - 1, int(np.floor(zw.real)) + 3):
+                for qb in range(int(np.floor(zw.imag)) - 1, int(np.floor(zw.imag)) + 3):
+                    nb = pb * pb + qb * qb
+                    strain = abs(complex(pb, qb) / wt - z) / lam
+                    if nb == 0 or strain > tol or not lo <= nb + nt <= hi:
+                        continue
+                    gb = smith_normal_form([[pb, -qb], [qb, pb]])[1].diagonal()
+                    gt = smith_normal_form([[p, -q], [q, p]])[1].diagonal()
+                    cost = fft_cost(tuple(gb)) + fft_cost(tuple(gt))
+                    key = (cost, nb + nt, strain)
+                    best = key if best is None or key < best else best
+    sc = find_supercell(theta, lam, tol=tol, min_sites=lo, max_sites=hi)
+    assert best is not None
+    assert sc.fft_cost == pytest.approx(best[0], rel=1e-12)
+    assert sc.n_sites == best[1] and sc.strain == pytest.approx(best[2], rel=1e-9)
+
+
+def test_min_sites_with_repeat_counts_the_repeated_cell():
+    sc = find_supercell(0.0, 1.0, tol=1e-9, min_sites=1000, max_sites=5000, repeat=2)
+    # identity lattices: w_t = w_b = n; with repeat 2 the cell has 2 (2n)^2 sites
+    assert sc.repeat == 2 and sc.w_bottom == sc.w_top and sc.n_sites >= 1000
+    assert _largest_prime(sc.n_bottom) <= 5
+    n0 = find_supercell(0.0, 1.0, tol=1e-9, min_sites=1000, max_sites=5000)
+    assert n0.n_sites >= 1000 and n0.fft_cost <= sc.fft_cost * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("min_sites", [0, 1, 2.5, "many", True, 3_000_000])
+def test_min_sites_validates(min_sites):
+    with pytest.raises(ValueError, match="min_sites"):
+        find_supercell(math.radians(5), 1.006, min_sites=min_sites)
+
+
+def test_min_sites_errors_name_the_parameters():
+    with pytest.raises(ValueError, match="min_sites, max_sites, tol"):
+        find_supercell(math.radians(5), 1.006, tol=1e-9, min_sites=100, max_sites=2000)
+    sc = find_supercell(math.radians(5), 1.006, tol=1e-3, max_sites=20_000)
+    with pytest.raises(ValueError, match="min_sites"):
+        Interface.periodic(A, radius=R, height=H, supercell=sc, min_sites=100)
