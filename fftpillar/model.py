@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import contact
+from . import _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
@@ -327,7 +327,7 @@ class Model:
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
         bottom = self.interface.bottom
-        wrap = _minimum_image_function(bottom)
+        separations = _separations_function(bottom)
         n_top, n_bot = self.n_top, self.n_bottom
         law, pillars = self.law, self.pillars
         cache = {}
@@ -349,18 +349,17 @@ class Model:
                 out[bad] = np.nan
                 return out
             if cache:
-                moved = max(_max_norm(x_top - cache["x_top"]),
-                            _max_norm(x_bot - cache["x_bot"]))
+                moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
             if not cache or moved > 0.5 * skin:
                 i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
                                              max_spread=max_spread)
                 cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
                 stats["builds"] += 1
             i, j = cache["i"], cache["j"]
-            rel = wrap(x_top[i] - x_bot[j])
+            rel = separations(x_top, x_bot, i, j)
             pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
-            f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
-            return np.concatenate([f_top, f_bot], axis=0) - restoring
+            return _pairloops.residual(i, j, pairs.force,
+                                       np.asarray(restoring, dtype=float), n_top)
 
         force_fn.stats = stats
         return force_fn
@@ -513,6 +512,28 @@ def _minimum_image_function(layer):
         return out
 
     return wrap
+
+
+def _separations_function(layer):
+    """``(x_top, x_bot, i, j) -> minimum image of x_top[i] - x_bot[j]``, (P, 2), m.
+
+    One compiled pass (:func:`fftpillar._pairloops.separations`) for open layers and
+    rectangular cells (the same arithmetic as :func:`_minimum_image_function`, bit
+    for bit); other cells gather with numpy and wrap with ``layer.minimum_image``.
+    """
+    if layer.periodic:
+        cell = np.asarray(layer.cell, dtype=np.int64)
+        if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
+            return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
+        V = np.asarray(layer.cell_vectors, dtype=float)
+        v = np.ascontiguousarray(V.ravel())
+        w = np.ascontiguousarray(np.linalg.inv(V).ravel())
+        wrap = True
+    else:
+        v = w = np.zeros(4)
+        wrap = False
+    return lambda x_top, x_bot, i, j: _pairloops.separations(x_top, x_bot, i, j, v, w,
+                                                             wrap)
 
 
 def _max_norm(d) -> float:
