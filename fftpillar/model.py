@@ -408,8 +408,11 @@ class Model:
             return apply_p
 
         def apply_kp(F):
-            out = apply_p(F)
-            out *= -k_bar
+            # F - k_bar P F, written layer by layer into one array: no stacked copy
+            # of P F (the same products and sums as stacking first, bit for bit)
+            out = np.empty((F.shape[0], 2))
+            np.multiply(ops[0](F[:n]), -k_bar, out=out[:n])
+            np.multiply(ops[1](F[n:]), -k_bar, out=out[n:])
             out += F
             return out
 

@@ -315,3 +315,17 @@ def test_absurd_displacements_end_the_increment_not_converged_quickly():
     assert "max_spread" in res.message
     with pytest.raises(ValueError, match="max_spread"):
         model.force_function(0.0, max_spread=0.0)
+
+
+@pytest.mark.parametrize("k_bar", [0.0, 3.7])
+def test_compliance_mass_weighting_is_f_minus_k_p_f_bit_for_bit(k_bar):
+    # (I + k C)^-1 F = F - k P F with P = [K + k]^-1: written layer by layer into one
+    # array, it must equal stacking P F first and scaling (the same float operations)
+    iface = fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
+                                  lam=1.006, tol=1e-3, max_sites=20_000)
+    model = Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(thickness=1e-3), mode="fft")
+    F = np.random.default_rng(2).standard_normal((model.n_top + model.n_bottom, 2))
+    P_u = model.preconditioner("stiffness", k_bar)(F)
+    want = P_u * -k_bar + F
+    got = model.preconditioner("compliance", k_bar)(F)
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
