@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_fftcost.py [--quick] [--output PATH]
+    python benchmarks/bench_fftcost.py --refit benchmarks/results/fftcost.json
 
 The periodic search of :func:`fftpillar.lattice.find_supercell` with ``min_sites``
 ranks commensurate cells by a modelled cost of the transforms on their
@@ -16,7 +17,10 @@ measures that pair with pyfftw (``FFTW_MEASURE``, one thread, the substrate's sp
 layout) on a set of grids whose lengths are products of one prime ``p`` with powers
 of 2 (and a few mixed ones), fits ``c0`` and ``w(p)`` by non-negative least squares,
 fits (relative errors) the large-prime law ``w(p) = min(slope * p, cap)`` (slope on
-the primes 17 .. 53, cap the median beyond), and prints the table.  The fitted
+the primes 17 .. 53, cap the median up to 127; the weights of the larger primes,
+Rader-type transforms, are printed for ``FFT_HUGE_PRIME_WEIGHT``, which is set
+above their median because odd prime lengths were measured up to 660 ns per
+point), and prints the table.  The fitted
 values are the constants ``FFT_C0``, ``FFT_PRIME_WEIGHTS``,
 ``FFT_LARGE_PRIME_SLOPE`` and ``FFT_LARGE_PRIME_CAP`` of ``fftpillar/lattice.py`` (copied by hand; the model only
 ranks cells, so a calibration that is off by tens of per cent changes little).
@@ -26,6 +30,7 @@ Writes ``benchmarks/results/fftcost.json``.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import sys
@@ -69,6 +74,9 @@ def grids(large):
             out.append((p, 2 ** k))
     out += [(1, 3 * 5 * 7 * 2 ** 8), (1, 3 ** 4 * 5 * 2 ** 6), (15, 2205), (17, 3485),
             (18, 3330), (1, 11 * 13 * 2 ** 8), (24, 1440), (35, 1000)]
+    # Rader-type lengths (prime factors far above 127), for FFT_HUGE_PRIME_WEIGHT
+    out += [(1, 1009 * 32), (1, 4099 * 8), (1, 10007 * 4), (1, 25169), (1, 2 * 25169),
+            (1, 2 * 63713)]
     return sorted(set(out))
 
 
@@ -98,20 +106,36 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer primes, shorter timing")
     ap.add_argument("--output", default=os.path.join(os.path.dirname(__file__), "results",
                                                      "fftcost.json"))
+    ap.add_argument("--refit", metavar="JSON",
+                    help="no timing: refit the measurements stored in an earlier "
+                         "run's JSON (its records' measured_s_per_point)")
     args = ap.parse_args(argv)
     large = QUICK_LARGE if args.quick else LARGE
     budget = 0.05 if args.quick else 0.2
-    shapes = grids(large)
+    if args.refit:
+        with open(args.refit) as fh:
+            old = json.load(fh)
+        measured = {tuple(r["grid"]): r["measured_s_per_point"] for r in old["records"]}
+        shapes = sorted(measured)
+        machine = old["machine"]
+    else:
+        shapes = grids(large)
+        machine = {"cpus": os.cpu_count(), "python": platform.python_version(),
+                   "numpy": np.__version__, "pyfftw": pyfftw.__version__,
+                   "platform": platform.platform(), "loadavg_start": list(os.getloadavg())}
     primes = sorted({p for s in shapes for n in s for p in _factor(n)})
     rows, times = [], []
     for shape in shapes:
-        t = time_pair(shape, budget)
         npts = shape[0] * shape[1]
-        fac = _factor(shape[0] * shape[1])
+        if args.refit:
+            t = measured[shape] * npts
+        else:
+            t = time_pair(shape, budget)
+            print(f"# {shape}: {t * 1e3:.3f} ms, {t / npts * 1e9:.2f} ns/point",
+                  file=sys.stderr, flush=True)
+        fac = _factor(npts)
         rows.append([1.0] + [float(fac.get(p, 0)) for p in primes])
         times.append(t / npts)
-        print(f"# {shape}: {t * 1e3:.3f} ms, {t / npts * 1e9:.2f} ns/point",
-              file=sys.stderr, flush=True)
     A, b = np.array(rows), np.array(times)
     # relative least squares: every grid counts alike, smooth (fast) ones included
     coef, _ = nnls(A / b[:, None], np.ones_like(b))
@@ -121,8 +145,9 @@ def main(argv=None):
     mid = np.array([p for p in primes if 13 < p <= MID_PRIME], dtype=float)
     wmid = np.array([w[int(p)] for p in mid])
     slope = float(mid @ wmid / (mid @ mid)) if mid.size else float("nan")
-    top = [w[p] for p in primes if p > MID_PRIME]
+    top = [w[p] for p in primes if MID_PRIME < p <= 127]
     cap = float(np.median(top)) if top else float("nan")
+    huge = [w[p] for p in primes if p > 127]
     fitted = A @ coef
     records = []
     for shape, t, f in zip(shapes, b, fitted):
@@ -137,20 +162,22 @@ def main(argv=None):
                      f"{r['fit_s_per_point'] * 1e9:9.2f} {r['model_s_per_point'] * 1e9:9.2f}")
     lines.append(f"c0 = {c0 * 1e9:.3f} ns; w(p) ns: " + ", ".join(
         f"{p}: {w[p] * 1e9:.3f}" for p in primes) + f"; slope(13 < p <= {MID_PRIME}) = "
-        f"{slope * 1e9:.4f} ns; cap(p > {MID_PRIME}) = {cap * 1e9:.2f} ns")
+        f"{slope * 1e9:.4f} ns; cap({MID_PRIME} < p <= 127) = {cap * 1e9:.2f} ns" + (
+        f"; p > 127: {min(huge) * 1e9:.0f} .. {max(huge) * 1e9:.0f} ns" if huge else ""))
     text = "\n".join(lines)
     print(text)
     fio.write_json(args.output, {
         "benchmark": "fftcost", "quick": args.quick,
-        "command": "python benchmarks/bench_fftcost.py" + (" --quick" if args.quick else ""),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "pyfftw": pyfftw.__version__,
-                    "platform": platform.platform()},
+        "command": " ".join(["python benchmarks/bench_fftcost.py"] + list(
+            argv if argv is not None else sys.argv[1:])),
+        "measured_by": old.get("command", "") if args.refit else "this run",
+        "machine": machine,
         "threads": 1, "planner": "FFTW_MEASURE",
         "c0_s_per_point": float(c0),
         "prime_weights_s_per_point": {str(p): float(w[p]) for p in primes},
         "large_prime_slope_s_per_point": slope,
         "large_prime_cap_s_per_point": cap,
+        "huge_prime_weights_s_per_point": [float(x) for x in huge],
         "records": records, "table": text,
     })
 
