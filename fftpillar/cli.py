@@ -70,7 +70,7 @@ import numpy as np
 
 from . import config
 from . import io as fio
-from . import sliding
+from . import loadcontrol, sliding
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
 
@@ -224,6 +224,8 @@ def cmd_run(args) -> int:
         outdir = Path(args.resume)
         if not outdir.is_dir():
             raise CLIError(f"{outdir}: no such output folder to resume")
+        if (outdir / loadcontrol.TRIALS_DIR / "control.json").is_file():
+            return _resume_window(args, outdir, case)
         try:
             ck = fio.read_checkpoint(outdir)
         except ValueError as exc:
@@ -279,12 +281,40 @@ def cmd_run(args) -> int:
         _prepare_outdir(outdir, args.force)
         fio.write_bytes(outdir / "run.toml", run_bytes)
         ck = None
+    return _run_and_report(args, spec, outdir, run_bytes, ck)
+
+
+def _resume_window(args, outdir: Path, case) -> int:
+    """``--resume`` of a window-mode load-controlled run (no checkpoint of its own)."""
+    import json
+    control = json.loads((outdir / loadcontrol.TRIALS_DIR / "control.json").read_text())
+    stored = outdir / "run.toml"
+    try:
+        stored_bytes = stored.read_bytes()
+    except OSError:
+        raise CLIError(f"{stored}: missing; cannot resume") from None
+    if case is None:
+        run_bytes, source, base = stored_bytes, str(stored), control.get("base_dir")
+    else:
+        run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    fp = config.fingerprint(run_bytes, spec.referenced_files())
+    if fp != control.get("fingerprint"):
+        raise CLIError(f"{source}: differs from the run file {outdir} was started with "
+                       f"(sha256 {fp[:12]} != {str(control.get('fingerprint'))[:12]}); "
+                       "refusing to resume -- start a new run with -o NEWDIR, or "
+                       "overwrite with --force")
+    return _run_and_report(args, spec, outdir, run_bytes, None)
+
+
+def _run_and_report(args, spec, outdir, run_bytes, ck) -> int:
     progress = Progress.auto(0, quiet=args.quiet)
     flag = _StopFlag()
+    run = execute if spec.drive.normal_stress is None else loadcontrol.execute
     with _signal_handlers(flag):
-        summary, code = execute(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
-                                progress=progress, max_increments=args.max_increments,
-                                flag=flag)
+        summary, code = run(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
+                            progress=progress, max_increments=args.max_increments,
+                            flag=flag)
     if not args.quiet:
         curve_file = outdir / "curve.csv"
         if curve_file.exists():
@@ -296,6 +326,14 @@ def cmd_run(args) -> int:
               f"{summary['n_not_converged']} not converged, friction stress {fs_text}, "
               f"{summary['timings']['wall_seconds']:.1f} s -> {outdir}"
               + (f" ({summary['message']})" if summary["message"] else ""))
+        lc = summary.get("load_control")
+        if lc and "achieved_mean_normal_stress" in lc:
+            print(f"load control ({lc['mode']}): h_c = {lc['h_c_final']:.6g} m"
+                  + (f" (mean {lc['h_c']:.6g} m)" if lc["mode"] == "increment" else "")
+                  + f", mean normal stress {lc['achieved_mean_normal_stress']:.6g} Pa for "
+                  f"target {lc['target_normal_stress']:.6g} Pa "
+                  f"({'held' if lc['held'] else 'NOT held'}, "
+                  f"{100 * lc['relative_error']:+.2f} %)")
         if summary["status"] == "incomplete":
             print(f"resume with: fftpillar run --resume {outdir}")
         elif summary["status"] == "stopped":

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
+__all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
            "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
@@ -59,6 +59,10 @@ __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_j
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
                  "normal_stress", "n_contacts", "iterations", "residual", "converged")
+#: Columns written after :data:`CURVE_COLUMNS` when a curve has them: ``h_c`` (m,
+#: the per-increment height of contact of a load-controlled run,
+#: :mod:`fftpillar.loadcontrol`).
+OPTIONAL_COLUMNS = ("h_c",)
 _INT_COLUMNS = ("index", "n_contacts", "iterations")
 _BOOL_COLUMNS = ("converged",)
 
@@ -197,10 +201,12 @@ def _fmt(name, x) -> str:
 def curve_text(curve: dict) -> str:
     """CSV text of a curve (dict of equal-length sequences keyed by :data:`CURVE_COLUMNS`)."""
     n = len(curve["index"])
-    cols = [curve[name] for name in CURVE_COLUMNS]
-    lines = [",".join(CURVE_COLUMNS)]
+    names = CURVE_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS
+                                  if c in curve and len(curve[c]) == n)
+    cols = [curve[name] for name in names]
+    lines = [",".join(names)]
     for k in range(n):
-        lines.append(",".join(_fmt(name, col[k]) for name, col in zip(CURVE_COLUMNS, cols)))
+        lines.append(",".join(_fmt(name, col[k]) for name, col in zip(names, cols)))
     return "\n".join(lines) + "\n"
 
 
@@ -293,6 +299,9 @@ def write_checkpoint(outdir, state, curve: dict, *, meta: dict) -> Path:
     }
     for name in CURVE_COLUMNS:
         arrays["curve_" + name] = np.asarray(curve[name])
+    for name in OPTIONAL_COLUMNS:
+        if name in curve and len(curve[name]) == len(curve["index"]):
+            arrays["curve_" + name] = np.asarray(curve[name], dtype=float)
     buf = _io.BytesIO()
     np.savez(buf, **arrays)
     target = outdir / CHECKPOINT
@@ -319,6 +328,9 @@ def _load_checkpoint(path: Path) -> Checkpoint:
     if int(data["format"]) != _CHECKPOINT_FORMAT:
         raise ValueError(f"unknown checkpoint format {int(data['format'])}")
     curve = {name: data["curve_" + name] for name in CURVE_COLUMNS}
+    for name in OPTIONAL_COLUMNS:
+        if "curve_" + name in data:
+            curve[name] = data["curve_" + name]
     curve["seconds"] = data["seconds"]
     curve["messages"] = [str(m) for m in data["messages"]]
     index = int(data["index"])

@@ -136,6 +136,9 @@ class _Recorder:
         c = self.curve
         for name in fio.CURVE_COLUMNS:
             c[name].append(getattr(inc, name))
+        for name in fio.OPTIONAL_COLUMNS:   # e.g. h_c of load-controlled increments
+            if getattr(inc, name, None) is not None:
+                c.setdefault(name, []).append(getattr(inc, name))
         c["seconds"].append(inc.seconds)
         c["messages"].append(inc.message)
         self.last = inc
@@ -297,7 +300,7 @@ def summarise(spec, iface, curve, *, status, message, planned, timings, extra=No
 
 
 def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None) -> tuple[dict, int]:
+            max_increments=None, flag=None, increments=None) -> tuple[dict, int]:
     """Run (or resume) one case into an output folder.
 
     Parameters
@@ -316,6 +319,10 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Stop (resumably) after this many new increments.
     flag : _StopFlag, optional
         Set by signal handlers.
+    increments : callable, optional
+        ``(model, state) -> iterator of Increment`` replacing
+        :func:`fftpillar.sliding.islide` (load control,
+        :mod:`fftpillar.loadcontrol`); ``state`` is None or the resumed one.
 
     Returns
     -------
@@ -374,8 +381,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     done_before = 0 if state is None else state.index + 1
     try:
         if done_before < planned:
-            sliding.collect(sliding.islide(model, spec.drive, spec.relaxation, state=state),
-                            snapshot_every=0, callback=rec)
+            gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state)
+                   if increments is None else increments(model, state))
+            sliding.collect(gen, snapshot_every=0, callback=rec)
         n = len(rec.curve["index"])
         if n < planned:
             status, code = "stopped", 3

@@ -26,6 +26,9 @@ from .substrate import Material
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
 
 
+#: Modes of load control (``Drive.load_control``; :mod:`fftpillar.loadcontrol`).
+LOAD_CONTROL_MODES = ("window", "increment")
+
 #: Most increments a Drive may ask for (travel / step): 10^7 increments of a
 #: 10^4-pillar cell would take weeks, and their drive values alone 80 MB; beyond
 #: it a step is almost surely in the wrong unit.
@@ -45,11 +48,24 @@ class Drive:
         Increment dY, m (> 0); default a_b / 100 of the bottom lattice.
     start : float
         Initial drive Y_0, m.
+    normal_stress : float, optional
+        Load control: the target mean normal stress, Pa (> 0), instead of a
+        fixed h_c (the law's h_c is then the starting value).  Honoured by
+        :func:`fftpillar.loadcontrol.slide_at_normal_stress` and ``fftpillar
+        run``; :func:`slide` refuses it.
+    load_control : {"window", "increment"}
+        How h_c is chosen for ``normal_stress``: ``"window"`` (the h_c whose mean
+        normal stress over the steady window is the target, by a bracketing root
+        finder over runs) or ``"increment"`` (h_c adjusted at every increment so
+        that the instantaneous normal stress is the target, the analogue of the
+        experiment's PID loop).  See :mod:`fftpillar.loadcontrol`.
     """
 
     travel: float  # m
     step: float | None = None  # m
     start: float = 0.0  # m
+    normal_stress: float | None = None  # Pa, target (load control)
+    load_control: str = "window"  # "window" | "increment"
 
     def __post_init__(self):
         for name in ("travel", "start"):
@@ -63,6 +79,14 @@ class Drive:
             raise ValueError(f"step: got {self.step!r} m; expected a positive increment")
         if self.step is not None:
             self._check_count(self.step)
+        ns = self.normal_stress
+        if ns is not None and not (isinstance(ns, (int, float)) and not isinstance(ns, bool)
+                                   and math.isfinite(ns) and ns > 0):
+            raise ValueError(f"normal_stress: got {ns!r} Pa; expected a positive target "
+                             "normal stress (or omit it for a fixed h_c)")
+        if self.load_control not in LOAD_CONTROL_MODES:
+            raise ValueError(f"load_control: got {self.load_control!r}; expected one of "
+                             f"{list(LOAD_CONTROL_MODES)}")
 
     def _check_count(self, step):
         n = self.travel / step
@@ -513,6 +537,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    if drive.normal_stress is not None:
+        raise ValueError(f"drive: normal_stress = {drive.normal_stress!r} Pa asks for load "
+                         "control; use fftpillar.slide_at_normal_stress (slide runs at "
+                         "the law's fixed h_c)")
     check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,

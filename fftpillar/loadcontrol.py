@@ -1,0 +1,687 @@
+"""Load control: slide at a prescribed normal stress instead of a fixed h_c.
+
+In the experiments the normal load is held by a PID loop and friction stress is
+plotted against normal stress; in the model the height of contact h_c is an input
+and the normal stress an output (the model document, section normal force).  With
+``Drive(normal_stress=...)`` (or ``[drive] normal_stress`` in a run file, Pa) h_c
+becomes the unknown, found in one of two ways (``Drive.load_control``):
+
+``"window"`` (default)
+    The h_c whose mean normal stress over the steady window equals the target.
+    Each evaluation is a whole slide of the same case at one h_c; the root is
+    bracketed between the ends of the law's h_c range (:func:`h_c_bounds`) and
+    found with Brent's method (:func:`scipy.optimize.brentq`), stopped as soon
+    as an evaluated slide is within :data:`WINDOW_RTOL` of the target.  A
+    target outside the values the two ends reach is refused with the reachable
+    range.  Every evaluated slide is kept (in memory; ``fftpillar run`` keeps
+    each in ``OUTDIR/load_control/hc_<h_c>/`` with its checkpoints), so the
+    chosen one is never recomputed and an interrupted search resumes with the
+    slides already done.
+``"increment"``
+    h_c is adjusted at every increment so that the instantaneous normal stress
+    holds the target, the analogue of the experiment's PID loop: from the
+    previous equilibrium and h_c, the increment is relaxed at trial values of
+    h_c (secant steps, then Brent once bracketed) until its normal stress is
+    within :data:`INCREMENT_RTOL` of the target.  Each increment depends only on
+    the previous equilibrium and h_c, so a resumed slide equals an
+    uninterrupted one.  Increments where no h_c in range reaches the target
+    (e.g. no pillar in contact) keep the nearest value and are flagged
+    (``held = False``).  The per-increment h_c is the ``h_c`` column of the
+    curve.
+
+Either way the achieved mean normal stress over the steady window is compared
+with the target; :attr:`LoadControlResult.held` says whether it is within
+:data:`ACCEPT_RTOL` (2 %), and the run's message says so when it is not (a mean
+normal stress that jumps with h_c, at a release, can make the target
+unreachable to that accuracy).
+
+h_c changes only the pair law (its stiffness through the lever arm, the bending
+angle through the gap 2L = 2 h_p - h_c, the quartic's interpolated row): the
+substrates are built once and shared by all values (:func:`model_with_law`).
+
+Units: SI (m, N, Pa).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import brentq
+
+from . import contact, sliding
+from .lattice import check_travel
+from .model import Model
+
+__all__ = ["H_C_MIN_FRACTION", "WINDOW_RTOL", "INCREMENT_RTOL", "ACCEPT_RTOL",
+           "ControlledIncrement", "LoadControlResult", "Trial", "h_c_bounds",
+           "model_with_law", "find_h_c", "islide_at_normal_stress",
+           "slide_at_normal_stress", "steady_window", "mean_over"]
+
+#: Smallest h_c tried for laws without a tabulated range, as a fraction of the
+#: pillar height h_p [choice: "small h_c"; below it the pair law barely depends
+#: on h_c any more].
+H_C_MIN_FRACTION = 0.05
+#: The window search stops at a slide whose mean normal stress is within this
+#: fraction of the target [choice: 4x inside ACCEPT_RTOL].
+WINDOW_RTOL = 0.005
+#: Per-increment tolerance of the "increment" mode (fraction of the target).
+INCREMENT_RTOL = 0.005
+#: The achieved mean normal stress is accepted within this fraction of the target.
+ACCEPT_RTOL = 0.02
+#: Most relaxations of one increment in the "increment" mode.
+MAX_INCREMENT_TRIALS = 16
+
+
+def h_c_bounds(law, pillars: contact.Pillars) -> tuple[float, float]:
+    """The range of h_c load control searches, m.
+
+    Quartic law: the table's h_c range at the simulation scale
+    (``h_c_mm * 1e-3 / alpha``), capped at h_p.  Other laws:
+    ``[H_C_MIN_FRACTION h_p, h_p]``.
+    """
+    hp = pillars.height
+    if isinstance(law, contact.QuarticLaw):
+        lo = float(law.table[0, 0]) * 1e-3 / law.alpha
+        hi = min(float(law.table[-1, 0]) * 1e-3 / law.alpha, hp)
+        if not lo < hi:
+            raise ValueError(f"h_c: the quartic table covers h_c in [{lo!r}, {hi!r}] m "
+                             f"(with h_p = {hp!r} m); load control needs a range of h_c "
+                             "(at least two table rows within h_p)")
+        return lo, hi
+    return H_C_MIN_FRACTION * hp, hp
+
+
+def model_with_law(model: Model, law) -> Model:
+    """A shallow copy of ``model`` with another pair law (substrates shared)."""
+    contact.check_law(law, model.pillars)
+    m = copy.copy(model)
+    m.law = law
+    return m
+
+
+def steady_window(drive: sliding.Drive) -> tuple[float, float]:
+    """The default steady window: the second half of the travel, m."""
+    return (drive.start + 0.5 * drive.travel, drive.start + drive.travel)
+
+
+def mean_over(drive_values, values, window) -> float:
+    """Mean of ``values`` over the increments whose drive lies in ``window`` (NaN if none).
+
+    The window edges are widened by 1e-12 relative, as in
+    :func:`fftpillar.runner.steady_means`.
+    """
+    y = np.asarray(drive_values, dtype=float)
+    sel = (y >= window[0] - 1e-12 * abs(window[0])) & (y <= window[1] + 1e-12 * abs(window[1]))
+    if not sel.any():
+        return math.nan
+    return float(np.mean(np.asarray(values, dtype=float)[sel]))
+
+
+# ------------------------------------------------------------- window mode
+@dataclass(frozen=True)
+class Trial:
+    """One slide of the window search: its h_c (m) and mean normal stress (Pa)."""
+
+    h_c: float
+    mean_normal_stress: float
+
+
+class _Found(Exception):
+    def __init__(self, h):
+        super().__init__(h)
+        self.h = h
+
+
+def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
+    """The h_c at which ``evaluate(h_c)`` (a mean normal stress, Pa) is ``target``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``h_c (m) -> mean normal stress (Pa)``; called at most once per value.
+    target : float
+        Pa (> 0).
+    bounds : pair of float
+        (h_lo, h_hi), m.
+    rtol : float, optional
+        Stop at the first evaluation within ``rtol * target`` of the target.
+
+    Returns
+    -------
+    h_c : float
+        The evaluated h_c nearest the target (m).
+    trials : list of Trial
+        Every evaluation, in order.
+
+    Raises
+    ------
+    ValueError
+        When the target is not between the values at the two ends (one line,
+        naming the reachable range).
+    """
+    lo, hi = (float(b) for b in bounds)
+    trials = []
+    cache = {}
+
+    def g(h):
+        h = float(h)
+        if h not in cache:
+            cache[h] = float(evaluate(h))
+            trials.append(Trial(h, cache[h]))
+        value = cache[h] - target
+        if math.isfinite(value) and abs(value) <= rtol * abs(target):
+            raise _Found(h)
+        return value
+
+    try:
+        g_lo, g_hi = g(lo), g(hi)
+        if not (math.isfinite(g_lo) and math.isfinite(g_hi)):
+            raise ValueError(f"normal_stress: the slide at an end of the h_c range gave "
+                             f"no mean normal stress (h_c = {lo!r} m: {cache[lo]!r} Pa, "
+                             f"h_c = {hi!r} m: {cache[hi]!r} Pa); check the steady window")
+        if g_lo * g_hi > 0:
+            s_lo, s_hi = cache[lo], cache[hi]
+            raise ValueError(
+                f"normal_stress: target {target!r} Pa is outside what the law reaches "
+                f"between h_c = {lo:.4g} m and {hi:.4g} m: mean normal stress "
+                f"{s_lo:.4g} Pa to {s_hi:.4g} Pa over the steady window; choose a target "
+                "in that range (or another law / geometry)")
+        xtol = 1e-6 * (hi - lo)
+        brentq(g, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=60)
+    except _Found as found:
+        return found.h, trials
+    best = min(trials, key=lambda t: abs(t.mean_normal_stress - target)
+               if math.isfinite(t.mean_normal_stress) else math.inf)
+    return best.h_c, trials
+
+
+# ---------------------------------------------------------- increment mode
+@dataclass(frozen=True)
+class ControlledIncrement(sliding.Increment):
+    """An :class:`~fftpillar.sliding.Increment` of a load-controlled slide.
+
+    Attributes (besides those of Increment)
+    ----------------------------------------
+    h_c : float
+        The h_c this increment was relaxed with, m.
+    held : bool
+        Whether its normal stress is within :data:`INCREMENT_RTOL` of the target.
+    trials : int
+        Relaxations spent on it (the seconds and iterations are their sums).
+    """
+
+    h_c: float = math.nan
+    held: bool = False
+    trials: int = 0
+
+
+def islide_at_normal_stress(model: Model, drive: sliding.Drive,
+                            relaxation: sliding.Relaxation = sliding.Relaxation(), *,
+                            state: sliding.State | None = None, h_c: float | None = None,
+                            bounds=None, rtol: float = INCREMENT_RTOL):
+    """Generate the increments of a slide whose h_c holds ``drive.normal_stress``.
+
+    Parameters
+    ----------
+    model : Model
+        The assembled model; its law gives the starting h_c.
+    drive : Drive
+        With ``normal_stress`` (Pa) set.
+    relaxation : Relaxation, optional
+    state : State, optional
+        Resume after this equilibrium.
+    h_c : float, optional
+        The h_c of ``state`` (resume), m; default the law's.
+    bounds : pair of float, optional
+        h_c range, m (default :func:`h_c_bounds`).
+    rtol : float, optional
+        Per-increment tolerance (fraction of the target).
+
+    Yields
+    ------
+    ControlledIncrement
+        One per drive value after ``state.index``, relaxed at its chosen h_c.
+        The generator returns after an increment with ``stop`` set.
+    """
+    target = drive.normal_stress
+    if target is None:
+        raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
+                         "load control")
+    lo, hi = h_c_bounds(model.law, model.pillars) if bounds is None else bounds
+    h = float(model.law.h_c if h_c is None else h_c)
+    h = min(max(h, lo), hi)
+    ys = drive.values(model.interface.bottom.spacing)
+    state = sliding._initial_state(model) if state is None else state
+    plain = dataclasses.replace(drive, normal_stress=None)
+    for k in range(state.index + 1, len(ys)):
+        inc, h_new, held, n = _hold_increment(model, plain, relaxation, state, h, lo, hi,
+                                              target, rtol)
+        values = {f.name: getattr(inc, f.name) for f in dataclasses.fields(inc)}
+        values["iterations"], values["seconds"] = n["iterations"], n["seconds"]
+        yield ControlledIncrement(**values, h_c=h_new, held=held, trials=n["trials"])
+        if inc.stop is not None:
+            return
+        state, h = inc.state, h_new
+
+
+def _hold_increment(model, drive, relaxation, state, h0, lo, hi, target, rtol):
+    """Relax the increment after ``state`` at the h_c that holds the target."""
+    done = {}
+    totals = {"iterations": 0, "seconds": 0.0, "trials": 0}
+    tol = rtol * abs(target)
+
+    def relax(h):
+        h = float(min(max(h, lo), hi))
+        if h not in done:
+            m = model_with_law(model, dataclasses.replace(model.law, h_c=h))
+            inc = next(sliding.islide(m, drive, relaxation, state=state))
+            done[h] = inc
+            totals["iterations"] += int(inc.iterations)
+            totals["seconds"] += float(inc.seconds)
+            totals["trials"] += 1
+            if inc.stop is not None:
+                raise _Found(h)
+            if abs(inc.normal_stress - target) <= tol:
+                raise _Found(h)
+        return done[h].normal_stress - target
+
+    def best():
+        h = min(done, key=lambda x: abs(done[x].normal_stress - target)
+                if math.isfinite(done[x].normal_stress) else math.inf)
+        inc = done[h]
+        held = inc.stop is None and abs(inc.normal_stress - target) <= tol
+        return inc, h, held, totals
+
+    try:
+        g0 = relax(h0)
+        if done[float(min(max(h0, lo), hi))].n_contacts == 0:
+            return best()              # no contact: h_c changes nothing
+        # secant steps from a small probe; stop once bracketed
+        span = hi - lo
+        h1 = h0 + 0.02 * span if h0 + 0.02 * span <= hi else h0 - 0.02 * span
+        pts = [(float(min(max(h0, lo), hi)), g0)]
+        a = b = None
+        for _ in range(MAX_INCREMENT_TRIALS - 4):
+            g1 = relax(h1)
+            h1 = float(min(max(h1, lo), hi))
+            pts.append((h1, g1))
+            pts.sort()
+            for (xa, ga), (xb, gb) in zip(pts[:-1], pts[1:]):
+                if ga * gb < 0:
+                    a, b = xa, xb
+                    break
+            if a is not None:
+                break
+            (xp, gp), (xq, gq) = sorted(_last_two(pts, h1))
+            slope = (gq - gp) / (xq - xp) if xq != xp else 0.0
+            if not math.isfinite(slope) or slope == 0:
+                break
+            step = -g1 / slope
+            step = max(-0.5 * span, min(0.5 * span, step))   # at most half the range
+            nxt = float(min(max(h1 + step, lo), hi))
+            if nxt in done:
+                # the secant points at a bound already tried: no root in range
+                break
+            h1 = nxt
+        if a is not None:
+            brentq(relax, a, b, xtol=1e-6 * span, rtol=4 * np.finfo(float).eps,
+                   maxiter=MAX_INCREMENT_TRIALS)
+    except _Found:
+        pass
+    except RuntimeError:   # brentq's maxiter: keep the best value found
+        pass
+    return best()
+
+
+def _last_two(pts, h1):
+    """The point just evaluated at ``h1`` and the nearest other evaluated point."""
+    this = next(p for p in pts if p[0] == h1)
+    others = [p for p in pts if p[0] != h1]
+    near = min(others, key=lambda p: abs(p[0] - h1))
+    return [near, this]
+
+
+# --------------------------------------------------------------- Python API
+@dataclass
+class LoadControlResult:
+    """A load-controlled slide.
+
+    Attributes
+    ----------
+    result : SlideResult
+        The slide at the chosen h_c ("window") or with h_c per increment
+        ("increment").
+    mode : {"window", "increment"}
+    target : float
+        Target normal stress, Pa.
+    achieved : float
+        Mean normal stress over the steady window, Pa.
+    held : bool
+        ``|achieved - target| <= ACCEPT_RTOL * target``.
+    h_c : float
+        The h_c used, m: the chosen one ("window"), the mean over the steady
+        window ("increment").
+    h_c_final : float
+        The h_c of the last increment, m.
+    h_c_curve : ndarray, shape (n,)
+        h_c per increment, m (constant in "window" mode).
+    window : pair of float
+        The steady window, m.
+    trials : list of Trial
+        "window": every slide evaluated by the search.
+    message : str
+        Empty when held; otherwise why not.
+    held_increments : ndarray of bool, shape (n,) or None
+        "increment": whether each increment held the target.
+    """
+
+    result: sliding.SlideResult
+    mode: str
+    target: float
+    achieved: float
+    held: bool
+    h_c: float
+    h_c_final: float
+    h_c_curve: np.ndarray
+    window: tuple
+    trials: list = field(default_factory=list)
+    message: str = ""
+    held_increments: np.ndarray | None = None
+
+    def summary(self) -> dict:
+        """The ``load_control`` block of ``summary.json`` (plain types)."""
+        n_not_held = (None if self.held_increments is None
+                      else int(np.count_nonzero(~self.held_increments)))
+        return load_control_summary(self.mode, self.target, self.achieved, self.h_c,
+                                    self.h_c_final, self.trials, n_not_held=n_not_held)
+
+
+def load_control_summary(mode, target, achieved, h_c, h_c_final, trials, *,
+                         n_not_held=None) -> dict:
+    """``summary.json`` ``load_control`` block (see :class:`LoadControlResult`)."""
+    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
+    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
+    out = {"mode": mode, "target_normal_stress": target,
+           "achieved_mean_normal_stress": achieved, "relative_error": err,
+           "held": held, "accept_rtol": ACCEPT_RTOL, "h_c": h_c, "h_c_final": h_c_final,
+           "trials": [{"h_c": t.h_c, "mean_normal_stress": t.mean_normal_stress}
+                      for t in trials]}
+    if n_not_held is not None:
+        out["n_increments_not_held"] = n_not_held
+    if not held:
+        out["message"] = not_held_message(target, achieved)
+    return out
+
+
+def not_held_message(target, achieved) -> str:
+    """One line: the achieved mean normal stress misses the target."""
+    return (f"load control: the mean normal stress over the steady window is "
+            f"{achieved:.6g} Pa, not within {100 * ACCEPT_RTOL:g} % of the target "
+            f"{target:.6g} Pa")
+
+
+def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
+                           relaxation: sliding.Relaxation = sliding.Relaxation(),
+                           mode: str = "dense", bottom_material=None,
+                           pillar_material=None, substrate_options=None,
+                           snapshot_every: int = 0, callback=None, window=None,
+                           bounds=None) -> LoadControlResult:
+    """Slide at the prescribed normal stress ``drive.normal_stress`` (load control).
+
+    Same parameters as :func:`fftpillar.slide`; ``drive.normal_stress`` (Pa) is
+    the target and ``drive.load_control`` the mode (see the module docstring).
+    The law's h_c is the starting value ("increment") and is otherwise replaced.
+
+    Parameters
+    ----------
+    window : pair of float, optional
+        Steady window (Y_min, Y_max), m; default the second half of the travel.
+    bounds : pair of float, optional
+        h_c range searched, m; default :func:`h_c_bounds`.
+    callback : callable, optional
+        Called with each increment of every slide run (window mode: of every
+        trial).
+
+    Returns
+    -------
+    LoadControlResult
+
+    Raises
+    ------
+    ValueError
+        ``drive.normal_stress`` not set, or ("window") a target outside what the
+        law reaches over the h_c range.
+    """
+    if drive.normal_stress is None:
+        raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
+                         "load control (or use fftpillar.slide)")
+    check_travel(interface, drive.values(interface.bottom.spacing))
+    model = Model(interface, law, material, bottom_material=bottom_material,
+                  pillar_material=pillar_material, mode=mode,
+                  substrate_options=substrate_options)
+    bounds = h_c_bounds(law, model.pillars) if bounds is None else tuple(bounds)
+    window = steady_window(drive) if window is None else tuple(window)
+    target = drive.normal_stress
+    if drive.load_control == "window":
+        plain = dataclasses.replace(drive, normal_stress=None)
+        runs = {}
+
+        def evaluate(h):
+            m = model_with_law(model, dataclasses.replace(law, h_c=h))
+            res = sliding.collect(sliding.islide(m, plain, relaxation),
+                                  snapshot_every=snapshot_every, callback=callback)
+            runs[h] = res
+            return mean_over(res.drive, res.normal_stress, window)
+
+        h, trials = find_h_c(evaluate, target, bounds)
+        res = runs[h]
+        h_curve = np.full(len(res.drive), h)
+        held_inc = None
+        h_mean = h
+    else:
+        h_list, held_list = [], []
+
+        def gen():
+            for inc in islide_at_normal_stress(model, drive, relaxation, bounds=bounds):
+                h_list.append(inc.h_c)
+                held_list.append(inc.held)
+                yield inc
+
+        res = sliding.collect(gen(), snapshot_every=snapshot_every, callback=callback)
+        trials = []
+        h_curve = np.array(h_list)
+        held_inc = np.array(held_list, dtype=bool)
+        h_mean = mean_over(res.drive, h_curve, window)
+    achieved = mean_over(res.drive, res.normal_stress, window)
+    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
+    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
+    out = LoadControlResult(result=res, mode=drive.load_control, target=target,
+                            achieved=achieved, held=held, h_c=float(h_mean),
+                            h_c_final=float(h_curve[-1]) if len(h_curve) else math.nan,
+                            h_c_curve=h_curve, window=window, trials=trials,
+                            message="" if held else not_held_message(target, achieved),
+                            held_increments=held_inc)
+    return out
+
+
+# ------------------------------------------------------------ output folders
+#: Sub-folder of a window-mode run's output folder holding one run folder per
+#: evaluated h_c (``hc_<h_c>``) and ``control.json``.
+TRIALS_DIR = "load_control"
+
+
+class TrialStopped(Exception):
+    """A window-mode trial run did not complete (interrupted or stopped)."""
+
+    def __init__(self, summary, code, h_c):
+        super().__init__(summary.get("message", ""))
+        self.summary, self.code, self.h_c = summary, code, h_c
+
+
+def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
+            max_increments=None, flag=None) -> tuple[dict, int]:
+    """Run (or resume) a load-controlled case into an output folder.
+
+    The counterpart of :func:`fftpillar.runner.execute` for a run file with
+    ``[drive] normal_stress``; same parameters and return values.  "increment":
+    one run whose ``curve.csv`` has an ``h_c`` column, checkpointed and resumed
+    like any run.  "window": one complete run folder per evaluated h_c under
+    ``OUTDIR/load_control/`` (resumed from their checkpoints, reused when
+    complete); the chosen one's ``curve.csv`` and ``fields.npz`` are copied into
+    OUTDIR.  Both write a ``load_control`` block into ``summary.json``
+    (:func:`load_control_summary`) and set ``contact.h_c`` to the h_c used (the
+    final one; ``contact.h_c_mean`` is the mean over the steady window).
+
+    Raises
+    ------
+    ValueError
+        A target outside what the law reaches ("window").
+    """
+    from pathlib import Path
+    outdir = Path(outdir)
+    if spec.drive.normal_stress is None:
+        raise ValueError("drive: normal_stress is not set; nothing to control")
+    if spec.drive.load_control == "increment":
+        return _execute_increment(spec, outdir, run_bytes=run_bytes,
+                                  checkpoint=checkpoint, progress=progress,
+                                  max_increments=max_increments, flag=flag)
+    return _execute_window(spec, outdir, run_bytes=run_bytes, progress=progress,
+                           max_increments=max_increments, flag=flag)
+
+
+def _pillars(spec) -> contact.Pillars:
+    return contact.Pillars(radius=spec.geometry.radius, height=spec.geometry.height,
+                           shear_modulus=spec.material.shear_modulus,
+                           poisson=spec.material.poisson)
+
+
+def _execute_increment(spec, outdir, *, run_bytes, checkpoint, progress, max_increments,
+                       flag):
+    from . import io as fio
+    from . import runner
+    h0 = None
+    if checkpoint is not None and len(checkpoint.curve.get("h_c", ())):
+        h0 = float(checkpoint.curve["h_c"][-1])
+    bounds = h_c_bounds(spec.law, _pillars(spec))
+
+    def increments(model, state):
+        return islide_at_normal_stress(model, spec.drive, spec.relaxation, state=state,
+                                       h_c=h0, bounds=bounds)
+
+    summary, code = runner.execute(spec, outdir, run_bytes=run_bytes,
+                                   checkpoint=checkpoint, progress=progress,
+                                   max_increments=max_increments, flag=flag,
+                                   increments=increments)
+    curve = fio.read_curve(outdir / "curve.csv")
+    target = spec.drive.normal_stress
+    window = spec.output.window(spec.drive)
+    h = curve.get("h_c", np.empty(0))
+    h_mean = mean_over(curve["drive"], h, window) if len(h) else math.nan
+    h_final = float(h[-1]) if len(h) else math.nan
+    miss = np.abs(curve["normal_stress"] - target) > INCREMENT_RTOL * target
+    _finish_summary(summary, "increment", target, h_mean, h_final, [],
+                    n_not_held=int(np.count_nonzero(miss)))
+    fio.write_json(outdir / "summary.json", summary)
+    return summary, code
+
+
+def _finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):
+    achieved = summary.get("mean_normal_stress")
+    achieved = math.nan if achieved is None else float(achieved)
+    block = load_control_summary(mode, target, achieved, h_c, h_final, trials,
+                                 n_not_held=n_not_held)
+    summary["load_control"] = block
+    summary.setdefault("contact", {})
+    summary["contact"]["h_c"] = h_final
+    summary["contact"]["h_c_mean"] = h_c
+    if not block["held"] and summary.get("status") == "complete":
+        msg = block["message"]
+        summary["message"] = f"{summary['message']}; {msg}" if summary.get("message") \
+            else msg
+    return summary
+
+
+def _trial_data(spec, h):
+    data = copy.deepcopy(spec.data)
+    data.setdefault("contact", {})["h_c"] = float(h)
+    data["drive"].pop("normal_stress", None)
+    data["drive"].pop("load_control", None)
+    return data
+
+
+def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
+    import shutil
+
+    from . import config
+    from . import io as fio
+    from . import runner
+    root = outdir / TRIALS_DIR
+    root.mkdir(parents=True, exist_ok=True)
+    fio.write_json(root / "control.json", {
+        "source": spec.source, "fingerprint": config.fingerprint(run_bytes,
+                                                                 spec.referenced_files()),
+        "base_dir": None if spec.base_dir is None else str(spec.base_dir)})
+    target = spec.drive.normal_stress
+    bounds = h_c_bounds(spec.law, _pillars(spec))
+    done = {}
+
+    def evaluate(h):
+        tdir = root / f"hc_{h:.9e}"
+        data = _trial_data(spec, h)
+        text = config.dumps(data).encode()
+        tspec = config.from_dict(data, source=f"{spec.source} [load control: h_c = "
+                                 f"{h:.6g} m]", base_dir=spec.base_dir)
+        fp = config.fingerprint(text, tspec.referenced_files())
+        ck = None
+        if (tdir / "summary.json").is_file():
+            s = fio.read_summary(tdir)
+            if s.get("fingerprint") == fp and s.get("status") == "complete":
+                done[h] = (tdir, s)
+                return math.nan if s["mean_normal_stress"] is None else \
+                    s["mean_normal_stress"]
+        if (tdir / fio.CHECKPOINT).is_file():
+            with contextlib.suppress(ValueError, OSError):   # unreadable: start over
+                c = fio.read_checkpoint(tdir)
+                if c.meta.get("fingerprint") == fp:
+                    ck = c
+        if ck is None:
+            if tdir.exists():
+                shutil.rmtree(tdir)
+            tdir.mkdir(parents=True)
+            fio.write_bytes(tdir / "run.toml", text)
+        if progress is not None:
+            progress.note(f"load control: slide at h_c = {h:.6g} m (evaluation "
+                          f"{len(done) + 1}; target {target:.6g} Pa)")
+        s, code = runner.execute(tspec, tdir, run_bytes=text, checkpoint=ck,
+                                 progress=progress, max_increments=max_increments,
+                                 flag=flag)
+        if s["status"] != "complete":
+            raise TrialStopped(s, code, h)
+        done[h] = (tdir, s)
+        return math.nan if s["mean_normal_stress"] is None else s["mean_normal_stress"]
+
+    try:
+        h, trials = find_h_c(evaluate, target, bounds)
+    except TrialStopped as stop:
+        s = dict(stop.summary)
+        s["message"] = (f"load control (window): the slide at h_c = {stop.h_c:.6g} m "
+                        f"stopped: {s.get('message', '')}")
+        s["load_control"] = {"mode": "window", "target_normal_stress": target,
+                             "trials_dir": TRIALS_DIR, "interrupted_h_c": stop.h_c}
+        fio.write_json(outdir / "summary.json", s)
+        return s, stop.code if stop.code else (3 if s["status"] == "stopped" else 0)
+    tdir, s = done[h]
+    for name in ("curve.csv", "fields.npz"):
+        fio.write_bytes(outdir / name, (tdir / name).read_bytes())
+    s = dict(s)
+    s["source"] = spec.source
+    s["fingerprint"] = config.fingerprint(run_bytes, spec.referenced_files())
+    s["load_control_trial_dir"] = str(tdir.relative_to(outdir))
+    _finish_summary(s, "window", target, h, h, trials)
+    fio.write_json(outdir / "summary.json", s)
+    return s, 0
