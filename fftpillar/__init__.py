@@ -22,11 +22,13 @@ Units are SI throughout (m, N, Pa, rad).  See ``MODEL.md`` for the equations.
 """
 
 from .contact import BeamLaw, Pillars, QuarticLaw
+from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model
 from .relax import RelaxResult
 from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
 from .substrate import DenseSubstrate, Material, make_substrate
+from .loadcontrol import LoadControlResult, slide_at_normal_stress
 
 __version__ = "0.1.0"
 
@@ -34,4 +36,5 @@ __all__ = [
     "BeamLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
     "collect", "islide", "make_substrate", "slide",
+    "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
 ]

@@ -394,6 +394,58 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_fit_law(args) -> int:
+    import warnings
+
+    from . import fit, plot
+    data_path = Path(args.data)
+    data = fit.read_pair_data(data_path)
+    if not (math.isfinite(args.alpha) and args.alpha > 0):
+        raise CLIError(f"--alpha: got {args.alpha!r}; expected a positive scale factor")
+    report, notes = {"source": str(data_path)}, []
+    fits = {}
+    for key, column in (("force", "force_N"), ("normal_force", "normal_force_N")):
+        if data.get(column) is None:
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", fit.FitWarning)
+            try:
+                fits[key] = fit.fit_quartic(data["h_c_mm"], data["delta_mm"], data[column])
+            except ValueError as exc:
+                raise CLIError(f"{data_path}: column {column}: {exc}") from None
+        notes += [f"{column}: {w.message}" for w in caught]
+        report[key] = fits[key].to_dict()
+        report[key]["column"] = column
+    report["points"] = {name: (None if v is None else v.tolist()) for name, v in data.items()}
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CLIError(f"{outdir}: exists and is not a folder")
+    outdir.mkdir(parents=True, exist_ok=True)
+    law = fits["force"]
+    fio.write_text(outdir / "law.toml", fit.law_toml(law, alpha=args.alpha,
+                                                     source=data_path.name))
+    fio.write_text(outdir / "law.csv",
+                   "# quartic table fitted by fftpillar fit-law from " + data_path.name
+                   + "\nh_c_mm,p1,p2,p3,p4\n"
+                   + "".join(",".join(repr(float(x)) for x in row) + "\n"
+                             for row in law.table))
+    fio.write_json(outdir / "fit.json", report)
+    png = plot.plot_fit(outdir)
+    if not args.quiet:
+        for note in notes:
+            print(f"fftpillar fit-law: warning: {note}", file=sys.stderr)
+        print(f"{'h_c_mm':>8} {'p1':>12} {'p2':>12} {'p3':>12} {'p4':>12} {'n':>4} "
+              f"{'rms_N':>10} {'R^2':>8} {'lobe_end_mm':>11}")
+        for k, row in enumerate(law.table):
+            print(f"{row[0]:8.4g} " + " ".join(f"{x:12.5g}" for x in row[1:])
+                  + f" {law.n_points[k]:4d} {law.rms[k]:10.3g} {law.r_squared[k]:8.5f} "
+                  f"{law.lobes[k][1]:11.4g}")
+        for name in ("law.toml", "law.csv", "fit.json"):
+            print(outdir / name)
+        print(png)
+    return 0
+
+
 def cmd_examples(args) -> int:
     if args.show:
         try:
@@ -825,6 +877,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true")
     s.add_argument("--quiet", "-q", action="store_true")
     s.set_defaults(func=cmd_sweep)
+
+    fl = sub.add_parser(
+        "fit-law", help="fit the quartic pair law to single-pair shear data",
+        description="Least-squares quartic through the origin, P = p1 d^4 + p2 d^3 + "
+                    "p3 d^2 + p4 d (N, d in mm), per height of contact, from a CSV with "
+                    "the header columns h_c_mm, delta_mm, force_N (extra columns ignored; "
+                    "normal_force_N is fitted the same way when present).  Writes "
+                    "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
+                    "table, for table = \"law.csv\"), fit.json and fit.png.")
+    fl.add_argument("data", metavar="DATA.csv")
+    fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
+                    help="output folder (created; existing law files are overwritten)")
+    fl.add_argument("--alpha", type=float, default=300.0,
+                    help="fit scale / simulation scale written into law.toml "
+                         "(default: %(default)s, the paper's)")
+    fl.add_argument("--quiet", "-q", action="store_true")
+    fl.set_defaults(func=cmd_fit_law)
 
     e = sub.add_parser("examples", help="list the built-in examples")
     e.add_argument("--show", metavar="NAME", help="print an example's run file")

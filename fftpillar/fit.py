@@ -357,8 +357,9 @@ def law_toml(fit: QuarticFit, *, alpha: float = 300.0, h_c: float | None = None,
              + (f" from {source}" if source else "") + ".",
              "# Rows [h_c_mm, p1, p2, p3, p4]: P(delta) = p1 d^4 + p2 d^3 + p3 d^2 + p4 d",
              "# (N, delta in mm), one least-squares fit through the origin per h_c.",
-             f"# h_c (m, simulation scale) must lie in [{table[0, 0] * 1e-3 / alpha!r}, "
-             f"{table[-1, 0] * 1e-3 / alpha!r}] with alpha = {alpha!r}.",
+             f"# h_c (m, simulation scale) must lie in "
+             f"[{float(table[0, 0]) * 1e-3 / alpha!r}, "
+             f"{float(table[-1, 0]) * 1e-3 / alpha!r}] with alpha = {float(alpha)!r}.",
              "[contact]", 'law = "quartic"', f"h_c = {h_c!r}", f"alpha = {float(alpha)!r}",
              "table = ["]
     for row in table:

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from . import io as fio
 
 __all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
-           "animate_moire", "plot_run", "plot_sweep"]
+           "animate_moire", "plot_run", "plot_sweep", "plot_fit"]
 
 #: Light red (small relative shear) -> red -> black (largest), as in the paper.
 MOIRE_CMAP = LinearSegmentedColormap.from_list(
@@ -327,5 +327,48 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
                  fontsize="medium")
     fig.tight_layout()
     path = outdir / "friction_vs_normal.png"
+    _save(fig, path, dpi)
+    return path
+
+
+def plot_fit(outdir, *, dpi: int = 150) -> Path:
+    """``fit.png`` from ``fit.json`` (``fftpillar fit-law``): data and fit per h_c.
+
+    One panel for the shear force, and one for the normal force when it was fitted;
+    measured points as markers, the fitted quartic as a line over the measured
+    range, its first lobe's end marked where it falls inside the data.
+    """
+    import json
+    outdir = Path(outdir)
+    report = json.loads((outdir / "fit.json").read_text())
+    pts = report["points"]
+    panels = [k for k in ("force", "normal_force") if k in report]
+    fig = _new_figure(6.4, 3.6 * len(panels))
+    h_all = np.asarray(pts["h_c_mm"], dtype=float)
+    d_all = np.asarray(pts["delta_mm"], dtype=float)
+    for p, key in enumerate(panels):
+        ax = fig.add_subplot(len(panels), 1, p + 1)
+        column = report[key]["column"]
+        y_all = np.asarray(pts[column], dtype=float)
+        for k, row in enumerate(report[key]["fits"]):
+            hc = row["h_c_mm"]
+            sel = h_all == hc
+            color = f"C{k % 10}"
+            ax.plot(d_all[sel], y_all[sel], "o", ms=3, color=color, alpha=0.6)
+            d = np.linspace(0.0, row["delta_max_mm"], 300)
+            p1, p2, p3, p4 = row["coefficients"]
+            ax.plot(d, (((p1 * d + p2) * d + p3) * d + p4) * d, "-", color=color,
+                    label=f"h_c = {hc:g} mm (R² = {row['r_squared']:.4f})")
+            end = row["lobe_mm"][1]
+            if end is not None and end < row["delta_max_mm"]:
+                ax.axvline(end, color=color, ls=":", lw=0.8)
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_xlabel("shear displacement δ (mm)")
+        ax.set_ylabel(("shear force P" if key == "force" else "normal force") + " (N)")
+        ax.legend(loc="best", fontsize="small")
+    fig.axes[0].set_title("quartic fits through the origin, per height of contact",
+                          fontsize="medium")
+    fig.tight_layout()
+    path = outdir / "fit.png"
     _save(fig, path, dpi)
     return path

@@ -81,6 +81,13 @@ def test_noisy_data_recovered_within_the_noise():
         se_true = sigma * np.sqrt(np.diag(np.linalg.inv(A.T @ A)))
         np.testing.assert_allclose(r.stderr[k], se_true, rtol=0.5)
         assert r.r_squared[k] > 0.98
+        # the fitted curve: its prediction error has sd <= ~sigma sqrt(4 / n) * 2
+        # (edges of the range) ~ 0.6 sigma, so its maximum over the range stays
+        # below 1.5 sigma (about 2.5 sd)
+        grid = np.linspace(0.0, 0.95 * L, 400)
+        err = r.evaluate(k, grid) - np.polyval([*true, 0.0], grid)
+        assert np.max(np.abs(err)) <= 1.5 * sigma
+        assert r.lobes[k][1] == pytest.approx(L, rel=0.02)
 
 
 def test_weights_reproduce_a_subset_fit():
@@ -124,9 +131,9 @@ def write_csv(path, h, d, f, normal=None, extra=True):
                                                   else []) + (["note"] if extra else [])
     lines = ["# SYNTHETIC single-pair data, for tests only", ",".join(cols)]
     for k in range(len(h)):
-        row = [repr(h[k]), repr(d[k]), repr(f[k])]
+        row = [repr(float(h[k])), repr(float(d[k])), repr(float(f[k]))]
         if normal is not None:
-            row.append(repr(normal[k]))
+            row.append(repr(float(normal[k])))
         if extra:
             row.append("x")
         lines.append(",".join(row))
