@@ -57,13 +57,11 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import itertools
 import math
 import os
 import shutil
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +69,7 @@ import numpy as np
 from . import config
 from . import io as fio
 from . import loadcontrol, sliding
+from . import sweep as sweep_mod
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
 
@@ -376,8 +375,12 @@ def curve_table(curve: dict, *, rows: int = 11) -> str:
 def cmd_plot(args) -> int:
     from . import plot
     outdir = Path(args.outdir)
+    if (outdir / "sweep.csv").exists() and not (outdir / "curve.csv").exists():
+        print(plot.plot_sweep(outdir, dpi=args.dpi))
+        return 0
     if not (outdir / "curve.csv").exists():
-        raise CLIError(f"{outdir}: no curve.csv (not a run output folder?)")
+        raise CLIError(f"{outdir}: no curve.csv or sweep.csv (not a run or sweep "
+                       "output folder?)")
     increments = None
     if args.increments:
         try:
@@ -629,89 +632,16 @@ def cmd_validate(args) -> int:
 
 
 # -------------------------------------------------------------------- sweep
-_SWEEP_KEYS = ("theta_deg", "lam", "h_c")
-
-
-def _parse_sweep(path: Path):
-    raw = path.read_bytes()
-    src = str(path)
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CLIError(f"{src}: invalid TOML: {' '.join(str(exc).split())}") from None
-    allowed = {"description", "base", "example", "workers", "sweep", *config.TABLES}
-    for k in data:
-        if k not in allowed:
-            raise CLIError(f"{src}: {k}: unknown key; expected one of {sorted(allowed)}")
-    if ("base" in data) == ("example" in data):
-        raise CLIError(f"{src}: base/example: give exactly one of base = \"CASE.toml\" "
-                       "or example = \"NAME\"")
-    if "example" in data:
-        try:
-            bpath = config.example_path(data["example"])
-        except ValueError as exc:
-            raise CLIError(f"{src}: {exc}") from None
-    else:
-        if not isinstance(data["base"], str):
-            raise CLIError(f"{src}: base: expected a path string")
-        bpath = Path(data["base"])
-        if not bpath.is_absolute():
-            bpath = path.resolve().parent / bpath
-    try:
-        base = tomllib.loads(bpath.read_text())
-    except OSError as exc:
-        raise CLIError(f"{src}: base: cannot read {bpath} ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CLIError(f"{bpath}: invalid TOML: {' '.join(str(exc).split())}") from None
-    for table in config.TABLES:
-        if table in data:
-            if not isinstance(data[table], dict):
-                raise CLIError(f"{src}: {table}: expected a table")
-            base.setdefault(table, {}).update(data[table])
-    sweep = data.get("sweep", {})
-    if not isinstance(sweep, dict):
-        raise CLIError(f"{src}: sweep: expected a table [sweep]")
-    grid = {}
-    for k, v in sweep.items():
-        if k not in _SWEEP_KEYS:
-            raise CLIError(f"{src}: [sweep] {k}: unknown key; expected one of "
-                           f"{list(_SWEEP_KEYS)}")
-        if not isinstance(v, list) or not v or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise CLIError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
-                           "of numbers")
-        grid[k] = [float(x) for x in v]
-    workers = data.get("workers", 2)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise CLIError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
-    return raw, base, bpath.resolve().parent, grid, workers, data.get("description", "")
-
-
-def _case_name(theta, lam, h_c) -> str:
-    return f"theta{theta:g}_lam{lam:g}_hc{h_c:g}"
+# The sweep itself lives in fftpillar.sweep (file format in its docstring); these
+# names stay here for callers of the command line's module.
+SWEEP_COLUMNS = sweep_mod.SWEEP_COLUMNS
+sweep_csv = sweep_mod.sweep_csv
+run_sweep_case = sweep_mod.run_case
+_map_dask = sweep_mod.map_dask
 
 
 def _map_local(texts, base_dir, workers):
-    import concurrent.futures as cf
-    import multiprocessing as mp
-    # spawn: no fork of a process that may hold FFTW/BLAS threads
-    with cf.ProcessPoolExecutor(max_workers=workers,
-                                mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_sweep_case, t, base_dir) for t in texts]
-        for fut in futures:
-            yield fut.result()
-
-
-def _map_dask(texts, base_dir, address):
-    try:
-        from distributed import Client
-    except ImportError:
-        raise CLIError("--scheduler needs dask distributed: pip install "
-                       "'fftpillar[cluster]' (or 'dask[distributed]')") from None
-    with Client(address, timeout="20s") as client:
-        futures = client.map(run_sweep_case, texts, [base_dir] * len(texts), pure=False)
-        for fut in futures:
-            yield fut.result()
+    return sweep_mod.map_local(texts, base_dir, workers)
 
 
 def _sweep_workers_that_fit(specs, workers, quiet) -> int:
@@ -742,86 +672,86 @@ def _sweep_workers_that_fit(specs, workers, quiet) -> int:
     return k
 
 
-SWEEP_COLUMNS = ("case", "theta_deg", "lam", "h_c", "friction_stress",
-                 "mean_normal_stress", "n_increments", "n_not_converged", "status")
+def _format_seconds(t: float) -> str:
+    if not math.isfinite(t):
+        return "?"
+    t = int(round(t))
+    return f"{t // 3600}h{t % 3600 // 60:02d}m" if t >= 3600 else (
+        f"{t // 60}m{t % 60:02d}s" if t >= 60 else f"{t}s")
 
 
 def cmd_sweep(args) -> int:
-    path = Path(args.sweep)
-    if not path.is_file():
-        raise CLIError(f"{path}: no such sweep file")
-    raw, base, base_dir, grid, workers, _ = _parse_sweep(path)
-    if args.workers is not None:
-        workers = args.workers
-    g, c = base.get("geometry", {}), base.get("contact", {})
-    axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
-            "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
-            "h_c": grid.get("h_c", [c.get("h_c", math.nan)])}
-    cases, specs = [], []
-    for theta, lam, h_c in itertools.product(axes["theta_deg"], axes["lam"], axes["h_c"]):
-        d = _deepcopy(base)
-        d.setdefault("geometry", {})["theta_deg"] = theta
-        d["geometry"]["lam"] = lam
-        d.setdefault("contact", {})["h_c"] = h_c
-        name = _case_name(theta, lam, h_c)
-        specs.append(config.from_dict(d, source=f"{path} (case {name})",
-                                      base_dir=base_dir))
-        cases.append((name, theta, lam, h_c, config.dumps(d)))
-    outdir = Path(args.output) if args.output else _default_outdir(path.stem)
-    _prepare_outdir(outdir, args.force)
-    fio.write_bytes(outdir / "sweep.toml", raw)
-    texts = [t for *_, t in cases]
+    if args.resume:
+        if args.sweep or args.output:
+            raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
+        outdir = Path(args.resume)
+        if not outdir.is_dir():
+            raise CLIError(f"{outdir}: no such sweep folder to resume")
+        state = sweep_mod.read_state(outdir)
+        try:
+            raw = (outdir / "sweep.toml").read_bytes()
+        except OSError:
+            raise CLIError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
+        plan = sweep_mod.parse_sweep(raw, source=str(outdir / "sweep.toml"),
+                                     folder=state.get("folder", outdir))
+    else:
+        if not args.sweep:
+            raise CLIError("give a sweep file, or --resume DIR")
+        path = Path(args.sweep)
+        if not path.is_file():
+            raise CLIError(f"{path}: no such sweep file")
+        plan = sweep_mod.load_sweep(path)
+        outdir = Path(args.output) if args.output else _default_outdir(path.stem)
+        _prepare_outdir(outdir, args.force)
+    workers = plan.workers if args.workers is None else args.workers
     if not args.scheduler:
-        workers = _sweep_workers_that_fit(specs, workers, args.quiet)
+        workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
+        mapper = lambda texts, base_dir: _map_local(texts, base_dir, workers)  # noqa: E731
+    else:
+        mapper = lambda texts, base_dir: _map_dask(texts, base_dir, args.scheduler)  # noqa
+    total = len(plan.cases)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
             f"{workers} local process(es)"
-        print(f"sweep: {len(cases)} case(s) on {where} -> {outdir}", file=sys.stderr)
-    results = (_map_dask(texts, str(base_dir), args.scheduler) if args.scheduler
-               else _map_local(texts, str(base_dir), workers))
-    rows = []
-    for (name, theta, lam, h_c, text), res in zip(cases, results):
-        cdir = outdir / "cases" / name
-        cdir.mkdir(parents=True, exist_ok=True)
-        fio.write_text(cdir / "run.toml", text)
-        fio.write_curve(cdir / "curve.csv", res["curve"])
-        fio.write_json(cdir / "summary.json", res["summary"])
-        s = res["summary"]
-        rows.append({"case": name, "theta_deg": theta, "lam": lam, "h_c": h_c,
-                     "friction_stress": s["friction_stress"],
-                     "mean_normal_stress": s["mean_normal_stress"],
-                     "n_increments": s["n_increments"],
-                     "n_not_converged": s["n_not_converged"], "status": s["status"]})
-        if not args.quiet:
-            fs = s["friction_stress"]
-            print(f"  {name}: friction stress "
-                  f"{'n/a' if fs is None else f'{fs:.6g} Pa'}, {s['status']}",
-                  file=sys.stderr)
-    fio.write_text(outdir / "sweep.csv", sweep_csv(rows))
+        print(f"sweep: {total} case(s) on {where} -> {outdir}", file=sys.stderr)
+
+    def on_case(ev):
+        if args.quiet:
+            return
+        s = ev["summary"]
+        fs = s.get("friction_stress")
+        extra = ""
+        lc = s.get("load_control")
+        if lc and lc.get("h_c") is not None:
+            extra = (f", h_c {lc['h_c']:.4g} m, normal stress "
+                     f"{lc['achieved_mean_normal_stress']:.4g} Pa"
+                     f"{'' if lc['held'] else ' (target NOT held)'}")
+        print(f"  [{ev['done']}/{ev['total']}] {ev['case'].name}: friction stress "
+              f"{'n/a' if fs is None else f'{fs:.6g} Pa'}{extra}, {s['status']}"
+              + (f" ({s['message']})" if s["status"] != "complete" and s.get("message")
+                 else "")
+              + f"; elapsed {_format_seconds(ev['elapsed'])}, "
+              f"eta {_format_seconds(ev['eta'])}", file=sys.stderr, flush=True)
+
+    try:
+        rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
+                                            resume=bool(args.resume), on_case=on_case)
+    except KeyboardInterrupt:
+        import csv
+        with open(outdir / "sweep.csv", newline="") as f:
+            n = len(list(csv.DictReader(f)))
+        print(f"fftpillar sweep: interrupted: {n}/{total} cases done (in "
+              f"{outdir / 'sweep.csv'}); resume with: fftpillar sweep --resume {outdir}",
+              file=sys.stderr)
+        return 130
+    if args.resume and not args.quiet and skipped:
+        print(f"sweep: {skipped} case(s) were already done", file=sys.stderr)
     from . import plot
     png = plot.plot_sweep(outdir)
     if not args.quiet:
         print(outdir / "sweep.csv")
         print(png)
     return 0 if all(r["status"] == "complete" for r in rows) else 3
-
-
-def _deepcopy(d):
-    import copy
-    return copy.deepcopy(d)
-
-
-def sweep_csv(rows) -> str:
-    """CSV text of sweep results (exact floats; empty field for n/a)."""
-    def fmt(v):
-        if v is None:
-            return ""
-        if isinstance(v, float):
-            return repr(v)
-        return str(v)
-    lines = [",".join(SWEEP_COLUMNS)]
-    lines += [",".join(fmt(r[k]) for k in SWEEP_COLUMNS) for r in rows]
-    return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------- parser
@@ -849,7 +779,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.set_defaults(func=cmd_run)
 
     pl = sub.add_parser("plot", help="PNG figures of a run's results",
-                        description="Shear stress vs displacement and moire maps.")
+                        description="Shear stress vs displacement and moire maps of a "
+                                    "run folder; friction vs normal stress of a sweep "
+                                    "folder.")
     pl.add_argument("outdir", metavar="OUTDIR")
     pl.add_argument("--increments", metavar="LIST",
                     help="comma-separated increments for moire maps (nearest stored "
@@ -867,8 +799,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exit status 4 when a relative difference exceeds this")
     v.set_defaults(func=cmd_validate)
 
-    s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c in parallel")
-    s.add_argument("sweep", metavar="SWEEP.toml")
+    s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c or normal stress",
+                       description="Run the cases of a sweep file (format: "
+                                   "fftpillar.sweep's docstring / the CLI reference) in "
+                                   "parallel; writes OUTDIR/sweep.csv after every case "
+                                   "and friction_vs_normal.png at the end.  Ctrl-C "
+                                   "keeps the finished cases; --resume DIR runs the "
+                                   "missing ones.")
+    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?")
+    s.add_argument("--resume", metavar="DIR",
+                   help="finish the sweep in DIR (only the cases not done yet)")
     s.add_argument("-o", "--output", metavar="OUTDIR")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local worker processes (default: the file's workers, or 2)")

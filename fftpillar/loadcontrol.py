@@ -685,3 +685,92 @@ def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
     _finish_summary(s, "window", target, h, h, trials)
     fio.write_json(outdir / "summary.json", s)
     return s, 0
+
+
+def run_case_in_memory(spec, base_dir=None) -> dict:
+    """A load-controlled case in memory (a sweep worker): ``{"curve", "summary"}``.
+
+    The counterpart of :func:`fftpillar.runner.run_sweep_case`.  A target the law
+    cannot reach gives ``status = "refused"`` with the message (a sweep goes on
+    with its other cases).
+    """
+    import time
+
+    from . import config
+    from . import runner
+    target = spec.drive.normal_stress
+    if spec.drive.load_control == "window":
+        runs = {}
+
+        def evaluate(h):
+            res = runner.run_sweep_case(config.dumps(_trial_data(spec, h)), base_dir)
+            runs[h] = res
+            if res["summary"]["status"] != "complete":
+                raise TrialStopped(res["summary"], 3, h)
+            m = res["summary"]["mean_normal_stress"]
+            return math.nan if m is None else m
+
+        t0 = time.perf_counter()
+        try:
+            h, trials = find_h_c(evaluate, target, h_c_bounds(spec.law, _pillars(spec)))
+        except ValueError as exc:
+            return _refused(spec, str(exc), time.perf_counter() - t0)
+        except TrialStopped as stop:
+            res = runs[stop.h_c]
+            res["summary"]["message"] = (f"load control (window): the slide at h_c = "
+                                         f"{stop.h_c:.6g} m stopped: "
+                                         f"{res['summary'].get('message', '')}")
+            return res
+        res = runs[h]
+        s = res["summary"]
+        s["timings"] = dict(s["timings"], wall_seconds=time.perf_counter() - t0,
+                            evaluations=len(trials))
+        _finish_summary(s, "window", target, h, h, trials)
+        return res
+    # increment mode: the sweep worker of runner with the controlled generator
+    t0 = time.perf_counter()
+    iface = spec.interface()
+    travel = runner._travel_warnings(iface, spec.drive.values(iface.bottom.spacing))
+    model = spec.model(iface)
+    t1 = time.perf_counter()
+    rec = runner._Recorder(spec, model)
+    gen = islide_at_normal_stress(model, spec.drive, spec.relaxation,
+                                  bounds=h_c_bounds(spec.law, model.pillars))
+    sliding.collect(gen, callback=rec)
+    t2 = time.perf_counter()
+    planned = len(spec.drive.values(iface.bottom.spacing))
+    curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
+             for k, v in rec.curve.items()}
+    n = len(curve["index"])
+    summary = runner.summarise(
+        spec, iface, curve, status="complete" if n == planned else "stopped",
+        message="" if n == planned else curve["messages"][-1], planned=planned,
+        timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
+                 "wall_seconds": t2 - t0, "sessions": 1},
+        extra={"warnings": travel, "failed_increment": None if rec.failed is None
+               else int(rec.failed.index)})
+    if rec.failed is not None:
+        summary["message"] = runner.failure_message(rec.failed, model.n_top)
+    h = np.asarray(curve.get("h_c", []), dtype=float)
+    window = spec.output.window(spec.drive)
+    miss = np.abs(np.asarray(curve["normal_stress"]) - target) > INCREMENT_RTOL * target
+    _finish_summary(summary, "increment", target,
+                    mean_over(curve["drive"], h, window) if len(h) else math.nan,
+                    float(h[-1]) if len(h) else math.nan, [],
+                    n_not_held=int(np.count_nonzero(miss)))
+    return {"curve": curve, "summary": summary}
+
+
+def _refused(spec, message, seconds) -> dict:
+    from . import io as fio
+    curve = {name: [] for name in fio.CURVE_COLUMNS}
+    curve["seconds"], curve["messages"] = [], []
+    summary = {"status": "refused", "message": message, "description": spec.description,
+               "friction_stress": None, "mean_normal_stress": None, "n_increments": 0,
+               "n_increments_planned": 0, "n_not_converged": 0,
+               "contact": {"h_c": None},
+               "load_control": {"mode": spec.drive.load_control,
+                                "target_normal_stress": spec.drive.normal_stress,
+                                "held": False, "message": message},
+               "timings": {"wall_seconds": seconds}}
+    return {"curve": curve, "summary": summary}

@@ -31,7 +31,7 @@ from matplotlib.figure import Figure
 from . import io as fio
 
 __all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
-           "animate_moire", "plot_run", "plot_sweep", "plot_fit"]
+           "animate_moire", "plot_run", "plot_sweep", "plot_fit", "EXPERIMENT_LOAD_RANGE"]
 
 #: Light red (small relative shear) -> red -> black (largest), as in the paper.
 MOIRE_CMAP = LinearSegmentedColormap.from_list(
@@ -296,35 +296,53 @@ def plot_run(outdir, *, increments=None, animate: bool = False, dpi: int = 150) 
     return {"written": written, "notes": notes}
 
 
+#: The experiments' normal-stress range (0.075-0.4 N on a 16 mm^2 sample), Pa.
+EXPERIMENT_LOAD_RANGE = (4.7e3, 25e3)
+
+
 def plot_sweep(outdir, *, dpi: int = 150) -> Path:
-    """``friction_vs_normal.png`` from ``sweep.csv``: one line per theta (and lambda)."""
+    """``friction_vs_normal.png`` from ``sweep.csv``: friction vs normal stress.
+
+    One line per theta (line style per lambda), points in order of normal stress,
+    each labelled with its h_c (µm); the experiments' load range
+    (:data:`EXPERIMENT_LOAD_RANGE`, 4.7-25 kPa) shaded.  Rows without a friction
+    or normal stress (not finished, refused) are left out.  Stresses in kPa.
+    """
     outdir = Path(outdir)
     with open(outdir / "sweep.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     groups = {}
     for r in rows:
-        if not r["friction_stress"] or not r["mean_normal_stress"]:
+        if not r.get("friction_stress") or not r.get("mean_normal_stress"):
             continue
         key = (float(r["theta_deg"]), float(r["lam"]))
+        h = r.get("h_c") or "nan"
         groups.setdefault(key, []).append((float(r["mean_normal_stress"]),
-                                           float(r["friction_stress"])))
+                                           float(r["friction_stress"]), float(h)))
     lams = sorted({k[1] for k in groups})
-    styles = ["-", "--", ":", "-."]
-    fig = _new_figure()
-    ax = fig.add_subplot(1, 1, 1)
     thetas = sorted({k[0] for k in groups})
+    styles = ["-", "--", ":", "-."]
+    fig = _new_figure(7.0, 5.0)
+    ax = fig.add_subplot(1, 1, 1)
+    lo, hi = EXPERIMENT_LOAD_RANGE
+    ax.axvspan(lo / 1e3, hi / 1e3, color="0.92", zorder=0,
+               label=f"experiments' loads ({lo / 1e3:g}-{hi / 1e3:g} kPa)")
     for (theta, lam), pts in sorted(groups.items()):
         pts.sort()
-        x, y = np.array(pts).T
+        x, y, h = np.array(pts).T
+        color = f"C{thetas.index(theta) % 10}"
         label = f"θ = {theta:g}°" + (f", λ = {lam:g}" if len(lams) > 1 else "")
         ax.plot(x / 1e3, y / 1e3, marker="o", ls=styles[lams.index(lam) % 4],
-                color=f"C{thetas.index(theta) % 10}", label=label)
+                color=color, label=label)
+        for xi, yi, hi_ in zip(x, y, h):
+            text = f"{hi_ * 1e6:.3g} µm" if math.isfinite(hi_) else "h_c ?"
+            ax.annotate(f"{text}, {theta:g}°", (xi / 1e3, yi / 1e3), fontsize=6,
+                        xytext=(3, 3), textcoords="offset points", color=color)
     ax.set_xlabel("normal stress (kPa)")
     ax.set_ylabel("friction stress (kPa)")
-    if groups:
-        ax.legend(loc="best", fontsize="small")
-    ax.set_title("friction stress vs normal stress (mean over the steady window)",
-                 fontsize="medium")
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title("friction stress vs normal stress (means over the steady window; "
+                 "points labelled h_c, θ)", fontsize="medium")
     fig.tight_layout()
     path = outdir / "friction_vs_normal.png"
     _save(fig, path, dpi)

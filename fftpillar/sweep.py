@@ -1,0 +1,407 @@
+"""Parameter sweeps: a grid of cases from one base run file, run in parallel.
+
+The sweep file
+--------------
+A TOML file (``fftpillar sweep SWEEP.toml``) with these top-level keys:
+
+``base = "CASE.toml"`` or ``example = "NAME"``
+    The run file every case starts from (exactly one of the two; a relative
+    ``base`` is resolved against the sweep file's folder).
+``description`` (string, optional), ``workers`` (integer >= 1, default 2)
+    ``workers`` local processes run cases at once (``--workers`` overrides it);
+    fewer when their memory estimates do not fit together.
+``[sweep]``
+    The axes, each a non-empty array of numbers; the cases are their Cartesian
+    product, in the order theta_deg, lam, h_c / normal_stress (the last varies
+    fastest).  Axes: ``theta_deg`` (degrees, sets ``[geometry] theta_deg``),
+    ``lam`` (``[geometry] lam``), ``h_c`` (m, ``[contact] h_c``) and
+    ``normal_stress`` (Pa, ``[drive] normal_stress``: each case finds its h_c by
+    load control, :mod:`fftpillar.loadcontrol`; not together with ``h_c``).  An
+    axis not given takes the base's value.
+any run-file table (``[drive]``, ``[relaxation]``, ...)
+    Keys merged into the base's table of the same name (e.g. a shorter travel
+    for every case).
+
+Example (the paper's figure of friction against normal stress)::
+
+    description = "friction vs normal stress at the experiments' loads"
+    example = "small"
+    workers = 2
+    [sweep]
+    theta_deg = [0.0, 5.0, 15.0]
+    normal_stress = [4.7e3, 8e3, 12.5e3, 18e3, 25e3]
+    [contact]
+    law = "bending"
+
+The output folder
+-----------------
+``sweep.toml`` (the sweep file's bytes), ``sweep.json`` (where it came from, the
+case names), ``cases/<name>/`` (``run.toml``, ``curve.csv``, ``summary.json`` of
+each case: ``<name>`` is ``theta<θ>_lam<λ>_hc<h_c>``, or ``..._sn<σ>`` with a
+normal-stress axis), ``sweep.csv`` (one row per finished case, columns
+:data:`SWEEP_COLUMNS`, rewritten after every case, so an interrupted sweep
+leaves the finished ones) and ``friction_vs_normal.png``.
+``fftpillar sweep --resume DIR`` runs only the cases without a finished
+``summary.json`` (those whose ``run.toml`` still matches).
+
+Columns of ``sweep.csv``: ``case``, ``theta_deg`` (degrees), ``lam``, ``h_c``
+(m; with load control the h_c used: the chosen one, or the steady-window mean in
+"increment" mode), ``friction_stress`` and ``mean_normal_stress`` (Pa, means
+over the steady window), ``n_increments``, ``n_not_converged``, ``status``
+(``complete``, ``stopped``, ``refused`` for an unreachable load target),
+``target_normal_stress`` (Pa, empty without load control) and
+``load_held`` (1 / 0: the achieved mean normal stress is within 2 % of the
+target; empty without load control).
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import math
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import config
+from . import io as fio
+
+__all__ = ["SWEEP_KEYS", "SWEEP_COLUMNS", "SweepCase", "SweepPlan", "parse_sweep",
+           "load_sweep", "run_case", "map_local", "map_dask", "run_sweep", "sweep_csv",
+           "case_name", "SweepError"]
+
+#: Axes a ``[sweep]`` table may have.
+SWEEP_KEYS = ("theta_deg", "lam", "h_c", "normal_stress")
+#: Columns of ``sweep.csv``.
+SWEEP_COLUMNS = ("case", "theta_deg", "lam", "h_c", "friction_stress",
+                 "mean_normal_stress", "n_increments", "n_not_converged", "status",
+                 "target_normal_stress", "load_held")
+#: File recording where a sweep folder's sweep file came from (for ``--resume``).
+STATE_FILE = "sweep.json"
+
+
+class SweepError(ValueError):
+    """A bad sweep file or folder (one line)."""
+
+
+@dataclass(frozen=True)
+class SweepCase:
+    """One case of a sweep: its name, axis values and run file (TOML text)."""
+
+    name: str
+    theta_deg: float
+    lam: float
+    h_c: float
+    normal_stress: float | None
+    text: str
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    """A parsed sweep file.
+
+    Attributes
+    ----------
+    raw : bytes
+        The sweep file's bytes.
+    source : str
+        Where it came from (messages).
+    folder : Path
+        Folder its relative ``base`` was resolved against.
+    base_dir : Path
+        Folder of the base run file (relative paths inside the cases).
+    workers : int
+    description : str
+    cases : tuple of SweepCase
+    specs : tuple of config.RunSpec
+        The validated cases (same order).
+    """
+
+    raw: bytes
+    source: str
+    folder: Path
+    base_dir: Path
+    workers: int
+    description: str
+    cases: tuple
+    specs: tuple
+
+
+def case_name(theta, lam, h_c, normal_stress=None) -> str:
+    """``theta<θ>_lam<λ>_hc<h_c>``, or ``theta<θ>_lam<λ>_sn<σ>`` under load control."""
+    if normal_stress is not None:
+        return f"theta{theta:g}_lam{lam:g}_sn{normal_stress:g}"
+    return f"theta{theta:g}_lam{lam:g}_hc{h_c:g}"
+
+
+def load_sweep(path) -> SweepPlan:
+    """Read and validate a sweep file (see the module docstring)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SweepError(f"{path}: cannot read sweep file ({exc.strerror})") from None
+    return parse_sweep(raw, source=str(path), folder=path.resolve().parent)
+
+
+def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
+    """Validate sweep-file bytes; a relative ``base`` is resolved against ``folder``."""
+    src, folder = source, Path(folder)
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SweepError(f"{src}: invalid TOML: {' '.join(str(exc).split())}") from None
+    allowed = {"description", "base", "example", "workers", "sweep", *config.TABLES}
+    for k in data:
+        if k not in allowed:
+            raise SweepError(f"{src}: {k}: unknown key; expected one of {sorted(allowed)}")
+    if ("base" in data) == ("example" in data):
+        raise SweepError(f"{src}: base/example: give exactly one of base = \"CASE.toml\" "
+                         "or example = \"NAME\"")
+    if "example" in data:
+        try:
+            bpath = config.example_path(data["example"])
+        except ValueError as exc:
+            raise SweepError(f"{src}: {exc}") from None
+    else:
+        if not isinstance(data["base"], str):
+            raise SweepError(f"{src}: base: expected a path string")
+        bpath = Path(data["base"])
+        if not bpath.is_absolute():
+            bpath = folder / bpath
+    try:
+        base = tomllib.loads(bpath.read_text())
+    except OSError as exc:
+        raise SweepError(f"{src}: base: cannot read {bpath} ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{bpath}: invalid TOML: {' '.join(str(exc).split())}") from None
+    for table in config.TABLES:
+        if table in data:
+            if not isinstance(data[table], dict):
+                raise SweepError(f"{src}: {table}: expected a table")
+            if table == "contact" and data[table].get("law", base.get(table, {}).get(
+                    "law")) != base.get(table, {}).get("law"):
+                # another law: its keys replace the base's (they need not fit it)
+                keep = {k: v for k, v in base[table].items() if k == "h_c"}
+                base[table] = keep
+            base.setdefault(table, {}).update(data[table])
+    sweep = data.get("sweep", {})
+    if not isinstance(sweep, dict):
+        raise SweepError(f"{src}: sweep: expected a table [sweep]")
+    grid = {}
+    for k, v in sweep.items():
+        if k not in SWEEP_KEYS:
+            raise SweepError(f"{src}: [sweep] {k}: unknown key; expected one of "
+                             f"{list(SWEEP_KEYS)}")
+        if not isinstance(v, list) or not v or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            raise SweepError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
+                             "of numbers")
+        grid[k] = [float(x) for x in v]
+    if "h_c" in grid and "normal_stress" in grid:
+        raise SweepError(f"{src}: [sweep] h_c, normal_stress: give one of them (with "
+                         "normal_stress, each case finds its h_c by load control)")
+    workers = data.get("workers", 2)
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise SweepError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
+    g, c, d = base.get("geometry", {}), base.get("contact", {}), base.get("drive", {})
+    axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
+            "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
+            "h_c": grid.get("h_c", [c.get("h_c", math.nan)]),
+            "normal_stress": grid.get("normal_stress", [d.get("normal_stress")])}
+    base_dir = bpath.resolve().parent
+    cases, specs = [], []
+    for theta, lam, h_c, sn in itertools.product(*axes.values()):
+        dd = copy.deepcopy(base)
+        dd.setdefault("geometry", {})["theta_deg"] = theta
+        dd["geometry"]["lam"] = lam
+        dd.setdefault("contact", {})["h_c"] = h_c
+        if sn is not None:
+            dd.setdefault("drive", {})["normal_stress"] = sn
+        name = case_name(theta, lam, h_c, sn)
+        try:
+            specs.append(config.from_dict(dd, source=f"{src} (case {name})",
+                                          base_dir=base_dir))
+        except ValueError as exc:
+            raise SweepError(str(exc)) from None
+        cases.append(SweepCase(name, theta, lam, h_c, sn, config.dumps(dd)))
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise SweepError(f"{src}: [sweep] axis values that print alike give the same case "
+                         "name twice; use distinct values")
+    return SweepPlan(raw=raw, source=src, folder=folder, base_dir=base_dir,
+                     workers=workers, description=data.get("description", ""),
+                     cases=tuple(cases), specs=tuple(specs))
+
+
+# ------------------------------------------------------------------ workers
+def run_case(text: str, base_dir: str | None) -> dict:
+    """Run one case in memory (a sweep worker; picklable arguments and result).
+
+    Cases with ``[drive] normal_stress`` go through load control
+    (:func:`fftpillar.loadcontrol.run_case_in_memory`), the others through
+    :func:`fftpillar.runner.run_sweep_case`.  Returns ``{"curve", "summary"}``.
+    """
+    from . import loadcontrol, runner
+    spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
+    if spec.drive.normal_stress is None:
+        return runner.run_sweep_case(text, base_dir)
+    return loadcontrol.run_case_in_memory(spec, base_dir)
+
+
+def map_local(texts, base_dir, workers):
+    """Results of :func:`run_case` in case order, from ``workers`` local processes.
+
+    When the consumer stops early (an exception such as KeyboardInterrupt), the
+    queued cases are cancelled and the worker processes are terminated.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    # spawn: no fork of a process that may hold FFTW/BLAS threads
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    finished = False
+    try:
+        futures = [pool.submit(run_case, t, base_dir) for t in texts]
+        for fut in futures:
+            yield fut.result()
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:
+            procs = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:          # the processes this pool started
+                p.terminate()
+            for p in procs:
+                p.join(timeout=5)
+
+
+def map_dask(texts, base_dir, address):
+    """Results of :func:`run_case` in case order, from a Dask distributed scheduler."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SweepError("--scheduler needs dask distributed: pip install "
+                         "'fftpillar[cluster]' (or 'dask[distributed]')") from None
+    with Client(address, timeout="20s") as client:
+        futures = client.map(run_case, texts, [base_dir] * len(texts), pure=False)
+        for fut in futures:
+            yield fut.result()
+
+
+# -------------------------------------------------------------------- running
+def _row(case: SweepCase, summary: dict) -> dict:
+    lc = summary.get("load_control")
+    h_c = case.h_c
+    if lc is not None:
+        h = summary.get("contact", {}).get("h_c_mean")
+        h_c = math.nan if h is None else h
+    return {"case": case.name, "theta_deg": case.theta_deg, "lam": case.lam, "h_c": h_c,
+            "friction_stress": summary.get("friction_stress"),
+            "mean_normal_stress": summary.get("mean_normal_stress"),
+            "n_increments": summary.get("n_increments", 0),
+            "n_not_converged": summary.get("n_not_converged", 0),
+            "status": summary.get("status", ""),
+            "target_normal_stress": case.normal_stress,
+            "load_held": None if lc is None else int(bool(lc.get("held")))}
+
+
+def sweep_csv(rows) -> str:
+    """CSV text of sweep results (exact floats; empty field for n/a or a missing key)."""
+    def fmt(v):
+        if v is None:
+            return ""
+        if isinstance(v, float):
+            return repr(v)
+        return str(v)
+    lines = [",".join(SWEEP_COLUMNS)]
+    lines += [",".join(fmt(r.get(k)) for k in SWEEP_COLUMNS) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _finished(cdir: Path, case: SweepCase):
+    """The summary of a case folder finished by an earlier session, or None."""
+    try:
+        if (cdir / "run.toml").read_text() != case.text:
+            return None
+        summary = fio.read_summary(cdir)
+    except (OSError, ValueError):
+        return None
+    return summary if summary.get("status") in ("complete", "stopped", "refused") else None
+
+
+def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=None):
+    """Run the cases of ``plan`` into ``outdir`` (sweep.csv rewritten after each case).
+
+    Parameters
+    ----------
+    plan : SweepPlan
+    outdir : Path
+        Existing output folder.
+    mapper : callable
+        ``mapper(texts, base_dir) -> iterator of results`` in the order of
+        ``texts`` (:func:`map_local` or :func:`map_dask` with their options bound).
+    resume : bool
+        Skip cases whose folder holds a finished summary for the same run file.
+    on_case : callable, optional
+        Called after every finished case with a dict ``done``, ``total``,
+        ``case`` (SweepCase), ``summary``, ``elapsed`` (s, this session) and
+        ``eta`` (s, NaN before the first case of this session).
+
+    Returns
+    -------
+    rows : list of dict
+        One per finished case, in case order (what ``sweep.csv`` holds).
+    skipped : int
+        Cases taken from an earlier session.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        Propagated after ``sweep.csv`` holds every case finished so far.
+    """
+    outdir = Path(outdir)
+    fio.write_bytes(outdir / "sweep.toml", plan.raw)
+    fio.write_json(outdir / STATE_FILE, {"source": plan.source, "folder": str(plan.folder),
+                                          "cases": [c.name for c in plan.cases]})
+    done = {}
+    if resume:
+        for case in plan.cases:
+            s = _finished(outdir / "cases" / case.name, case)
+            if s is not None:
+                done[case.name] = _row(case, s)
+    skipped = len(done)
+    todo = [c for c in plan.cases if c.name not in done]
+
+    def rows():
+        return [done[c.name] for c in plan.cases if c.name in done]
+    fio.write_text(outdir / "sweep.csv", sweep_csv(rows()))
+    t0 = time.perf_counter()
+    results = mapper([c.text for c in todo], str(plan.base_dir))
+    for k, (case, res) in enumerate(zip(todo, results), 1):
+        cdir = outdir / "cases" / case.name
+        cdir.mkdir(parents=True, exist_ok=True)
+        fio.write_curve(cdir / "curve.csv", res["curve"])
+        fio.write_json(cdir / "summary.json", res["summary"])
+        fio.write_text(cdir / "run.toml", case.text)  # last: marks the case finished
+        done[case.name] = _row(case, res["summary"])
+        fio.write_text(outdir / "sweep.csv", sweep_csv(rows()))
+        if on_case is not None:
+            elapsed = time.perf_counter() - t0
+            on_case({"done": len(done), "total": len(plan.cases), "case": case,
+                     "summary": res["summary"], "elapsed": elapsed,
+                     "eta": elapsed / k * (len(todo) - k)})
+    return rows(), skipped
+
+
+def read_state(outdir) -> dict:
+    """``sweep.json`` of a sweep folder (raises SweepError when it is not one)."""
+    import json
+    outdir = Path(outdir)
+    try:
+        return json.loads((outdir / STATE_FILE).read_text())
+    except (OSError, ValueError):
+        raise SweepError(f"{outdir}: no {STATE_FILE} (not a sweep folder, or made by an "
+                         "older fftpillar); nothing to resume") from None
