@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contact
+from . import laws
 
 __all__ = ["QuarticFit", "FitWarning", "fit_quartic", "read_pair_data", "law_toml",
            "REQUIRED_COLUMNS", "MIN_POINTS"]
@@ -74,7 +74,7 @@ class QuarticFit:
         Coefficient of determination per h_c (centred total sum of squares).
     lobes : ndarray, shape (K, 2)
         (start, end) of the first positive lobe of each fitted P, mm (end may be
-        inf), from :mod:`fftpillar.contact`'s lobe rule.
+        inf), from :mod:`fftpillar.laws`' lobe rule.
     delta_max : ndarray, shape (K,)
         Largest measured delta per h_c, mm.
     residuals : tuple of ndarray
@@ -199,7 +199,7 @@ def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None) -> QuarticFit:
         ws = w[sel]
         rms.append(float(np.sqrt(np.sum(ws * r * r) / np.sum(ws))))
         r2.append(rs)
-        lobe = contact._first_lobe(coef)
+        lobe = laws._first_lobe(coef)
         lobes.append(lobe)
         top = float(np.max(np.abs(d[sel])))
         dmax.append(top)

@@ -10,12 +10,17 @@ import fftpillar as fp
 from fftpillar import cli, config, loadcontrol, sliding
 from fftpillar import io as fio
 
-from cases import TINY, TINY_CORE
+from cases import TINY as TINY_BEAM
+from cases import TINY_CORE as TINY_CORE_BEAM
 
-# The tiny case (3x3 over 6x6, beam law): its mean normal stress over the steady
-# window rises monotonically with h_c, from ~34 Pa at h_c = 0.05 h_p to ~1.06 kPa
-# at h_p (measured below in test_reachable_range, not assumed).
-TARGET = 300.0  # Pa, inside that range
+# The tiny case (3x3 over 6x6) with the default bending law: its mean normal
+# stress over the steady window rises with h_c, from 0 at h_c = 0.05 h_p (every
+# pair released at once) to ~9.9 kPa at h_p; ~3.0 kPa at h_c = 9.5 um (measured
+# below in test_reachable_range..., not assumed).
+TINY_CORE = TINY_CORE_BEAM.replace('law = "beam"', 'law = "bending"')
+TINY = TINY_BEAM.replace('law = "beam"', 'law = "bending"')
+assert TINY_CORE != TINY_CORE_BEAM and TINY != TINY_BEAM
+TARGET = 3000.0  # Pa, inside that range
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +71,7 @@ def test_reachable_range_and_window_mode_reproduces_the_target(tiny):
 
 def test_unreachable_target_is_refused(tiny):
     spec, iface = tiny
+    assert spec.law.__class__.__name__ == "BendingLaw"
     drive = dataclasses.replace(spec.drive, normal_stress=1e6)
     with pytest.raises(ValueError, match=r"target 1000000.0 Pa is outside what the law "
                                          r"reaches between h_c = 8e-07 m and 1.6e-05 m"):
