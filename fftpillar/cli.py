@@ -193,13 +193,14 @@ def _default_outdir(name: str) -> Path:
 
 def _clear_outdir(outdir: Path) -> None:
     """Remove what fftpillar wrote into a folder (``--force``); other files stay."""
-    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "friction_vs_normal.png"):
+    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "sweep.json",
+                                    "friction_vs_normal.png"):
         with contextlib.suppress(FileNotFoundError):
             (outdir / name).unlink()
     for pattern in ("shear_stress.png", "moire_*.png", "moire.gif"):
         for p in outdir.glob(pattern):
             p.unlink()
-    for sub in (fio.SNAPSHOT_DIR, "cases"):
+    for sub in (fio.SNAPSHOT_DIR, "cases", "trials", loadcontrol.TRIALS_DIR):
         if (outdir / sub).is_dir():
             shutil.rmtree(outdir / sub)
 
@@ -640,8 +641,8 @@ run_sweep_case = sweep_mod.run_case
 _map_dask = sweep_mod.map_dask
 
 
-def _map_local(texts, base_dir, workers):
-    return sweep_mod.map_local(texts, base_dir, workers)
+def _map_local(texts, base_dir, workers, **options):
+    return sweep_mod.map_local(texts, base_dir, workers, **options)
 
 
 def _sweep_workers_that_fit(specs, workers, quiet) -> int:
@@ -704,11 +705,17 @@ def cmd_sweep(args) -> int:
         outdir = Path(args.output) if args.output else _default_outdir(path.stem)
         _prepare_outdir(outdir, args.force)
     workers = plan.workers if args.workers is None else args.workers
+    # load control: the slides of the h_c searches are shared by the cases
+    options = ({"trial_cache": str((outdir / "trials").resolve())}
+               if any(s.drive.normal_stress is not None for s in plan.specs) else {})
     if not args.scheduler:
         workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
-        mapper = lambda texts, base_dir: _map_local(texts, base_dir, workers)  # noqa: E731
+
+        def mapper(texts, base_dir):
+            return _map_local(texts, base_dir, workers, **options)
     else:
-        mapper = lambda texts, base_dir: _map_dask(texts, base_dir, args.scheduler)  # noqa
+        def mapper(texts, base_dir):
+            return _map_dask(texts, base_dir, args.scheduler, **options)
     total = len(plan.cases)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \

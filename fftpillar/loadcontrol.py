@@ -687,23 +687,54 @@ def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
     return s, 0
 
 
-def run_case_in_memory(spec, base_dir=None) -> dict:
+def run_case_in_memory(spec, base_dir=None, *, trial_cache=None) -> dict:
     """A load-controlled case in memory (a sweep worker): ``{"curve", "summary"}``.
 
     The counterpart of :func:`fftpillar.runner.run_sweep_case`.  A target the law
     cannot reach gives ``status = "refused"`` with the message (a sweep goes on
     with its other cases).
+
+    Parameters
+    ----------
+    spec : config.RunSpec
+        With ``[drive] normal_stress``.
+    base_dir : str, optional
+        Folder relative paths of the run file are resolved against.
+    trial_cache : str or Path, optional
+        "window" mode: a folder of finished trial slides (``<sha256>.json``, keyed
+        by the trial's run file and the files it refers to), shared by the cases
+        of a sweep: the cases of one geometry at several targets evaluate the same
+        slides at the ends of the h_c range.
     """
     import time
+    from pathlib import Path
 
     from . import config
+    from . import io as fio
     from . import runner
     target = spec.drive.normal_stress
     if spec.drive.load_control == "window":
         runs = {}
 
+        def trial(h):
+            data = _trial_data(spec, h)
+            text = config.dumps(data)
+            path = None
+            if trial_cache is not None:
+                refs = config.from_dict(data, base_dir=base_dir).referenced_files()
+                key = config.fingerprint(text.encode(), refs)
+                path = Path(trial_cache) / f"{key}.json"
+                with contextlib.suppress(OSError, ValueError):
+                    import json
+                    return json.loads(path.read_text())
+            res = runner.run_sweep_case(text, base_dir)
+            if path is not None and res["summary"]["status"] == "complete":
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fio.write_json(path, res)
+            return res
+
         def evaluate(h):
-            res = runner.run_sweep_case(config.dumps(_trial_data(spec, h)), base_dir)
+            res = trial(h)
             runs[h] = res
             if res["summary"]["status"] != "complete":
                 raise TrialStopped(res["summary"], 3, h)

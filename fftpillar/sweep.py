@@ -36,7 +36,8 @@ Example (the paper's figure of friction against normal stress)::
 The output folder
 -----------------
 ``sweep.toml`` (the sweep file's bytes), ``sweep.json`` (where it came from, the
-case names), ``cases/<name>/`` (``run.toml``, ``curve.csv``, ``summary.json`` of
+case names), ``trials/`` (load control: the slides evaluated by the h_c search,
+shared by the cases), ``cases/<name>/`` (``run.toml``, ``curve.csv``, ``summary.json`` of
 each case: ``<name>`` is ``theta<θ>_lam<λ>_hc<h_c>``, or ``..._sn<σ>`` with a
 normal-stress axis), ``sweep.csv`` (one row per finished case, columns
 :data:`SWEEP_COLUMNS`, rewritten after every case, so an interrupted sweep
@@ -236,21 +237,22 @@ def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
 
 
 # ------------------------------------------------------------------ workers
-def run_case(text: str, base_dir: str | None) -> dict:
+def run_case(text: str, base_dir: str | None, trial_cache: str | None = None) -> dict:
     """Run one case in memory (a sweep worker; picklable arguments and result).
 
     Cases with ``[drive] normal_stress`` go through load control
-    (:func:`fftpillar.loadcontrol.run_case_in_memory`), the others through
+    (:func:`fftpillar.loadcontrol.run_case_in_memory`, sharing the slides it
+    evaluates through ``trial_cache``), the others through
     :func:`fftpillar.runner.run_sweep_case`.  Returns ``{"curve", "summary"}``.
     """
     from . import loadcontrol, runner
     spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
     if spec.drive.normal_stress is None:
         return runner.run_sweep_case(text, base_dir)
-    return loadcontrol.run_case_in_memory(spec, base_dir)
+    return loadcontrol.run_case_in_memory(spec, base_dir, trial_cache=trial_cache)
 
 
-def map_local(texts, base_dir, workers):
+def map_local(texts, base_dir, workers, *, trial_cache=None):
     """Results of :func:`run_case` in case order, from ``workers`` local processes.
 
     When the consumer stops early (an exception such as KeyboardInterrupt), the
@@ -262,7 +264,7 @@ def map_local(texts, base_dir, workers):
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     finished = False
     try:
-        futures = [pool.submit(run_case, t, base_dir) for t in texts]
+        futures = [pool.submit(run_case, t, base_dir, trial_cache) for t in texts]
         for fut in futures:
             yield fut.result()
         finished = True
@@ -278,7 +280,7 @@ def map_local(texts, base_dir, workers):
                 p.join(timeout=5)
 
 
-def map_dask(texts, base_dir, address):
+def map_dask(texts, base_dir, address, *, trial_cache=None):
     """Results of :func:`run_case` in case order, from a Dask distributed scheduler."""
     try:
         from distributed import Client
@@ -286,7 +288,8 @@ def map_dask(texts, base_dir, address):
         raise SweepError("--scheduler needs dask distributed: pip install "
                          "'fftpillar[cluster]' (or 'dask[distributed]')") from None
     with Client(address, timeout="20s") as client:
-        futures = client.map(run_case, texts, [base_dir] * len(texts), pure=False)
+        futures = client.map(run_case, texts, [base_dir] * len(texts),
+                             [trial_cache] * len(texts), pure=False)
         for fut in futures:
             yield fut.result()
 

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from fftpillar import cli, config, sweep
+from fftpillar import io as fio
 
 from cases import TINY
 
@@ -42,9 +43,9 @@ def in_process(monkeypatch):
     """Run the cases in this process (no worker start-up); record what was asked."""
     asked = []
 
-    def fake(texts, base_dir, workers):
+    def fake(texts, base_dir, workers, trial_cache=None):
         asked.append(len(texts))
-        return (sweep.run_case(t, base_dir) for t in texts)
+        return (sweep.run_case(t, base_dir, trial_cache) for t in texts)
     monkeypatch.setattr(cli, "_map_local", fake)
     return asked
 
@@ -73,6 +74,13 @@ def test_normal_stress_axis_progress_and_plot(files, in_process, capsys):
         assert r["status"] == "complete" and r["load_held"] == "1"
         assert abs(float(r["mean_normal_stress"]) - target) <= 0.02 * target
         assert 0 < float(r["h_c"]) <= 16e-6
+    # the slides of the h_c searches are shared: each (theta, h_c) once in trials/
+    evals, total = set(), 0
+    for r in rows:
+        lc = fio.read_summary(out / "cases" / r["case"])["load_control"]
+        total += len(lc["trials"])
+        evals |= {(r["theta_deg"], t["h_c"]) for t in lc["trials"]}
+    assert len(list((out / "trials").iterdir())) == len(evals) <= total - 4
     # the h_c found rises with the target at fixed theta (sigma_n rises with h_c)
     assert float(rows[1]["h_c"]) > float(rows[0]["h_c"])
     spec = config.load(out / "cases" / "theta5_lam1.006_sn4000" / "run.toml")
