@@ -1,4 +1,4 @@
-"""The ``fftpillar`` command line: run, plot, validate, sweep, examples, info.
+"""The ``fftpillar`` command line: run, plot, validate, sweep, fit-law, examples, info.
 
 ::
 
@@ -7,6 +7,8 @@
     fftpillar run [CASE.toml] --resume OUTDIR
     fftpillar plot OUTDIR [--increments 0,20,-1] [--animate]
     fftpillar sweep SWEEP.toml [-o OUTDIR] [--workers 2] [--scheduler ADDRESS]
+    fftpillar sweep --resume OUTDIR
+    fftpillar fit-law DATA.csv -o OUTDIR [--alpha 300]
     fftpillar validate CASE.toml
     fftpillar examples [--show NAME]
     fftpillar info
@@ -44,6 +46,10 @@ Robustness of ``fftpillar run``
   file may differ from the original in its ``[relaxation]`` table only (e.g. a
   larger ``max_iter``), which is allowed only for a stopped run and recorded as
   ``relaxation_changed_at`` in ``summary.json``.
+
+A run file with ``[drive] normal_stress`` runs under load control
+(:func:`fftpillar.loadcontrol.execute`); sweeps are :mod:`fftpillar.sweep` (the
+sweep file's format is in its docstring); ``fit-law`` is :mod:`fftpillar.fit`.
 
 The run engine (recording, checkpoints, ``summary.json``) is
 :mod:`fftpillar.runner`; this module parses arguments and calls it.  It is the

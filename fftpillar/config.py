@@ -18,7 +18,9 @@ table                  maps onto
                        (``table``: inline array of rows ``[h_c_mm, p1, p2, p3, p4]``
                        or the path of a CSV file, relative to the run file)
 ``[relaxation]``       :class:`fftpillar.sliding.Relaxation` (optional)
-``[drive]``            :class:`fftpillar.sliding.Drive`
+``[drive]``            :class:`fftpillar.sliding.Drive` (``normal_stress``, Pa:
+                       load control instead of a fixed h_c, see
+                       :mod:`fftpillar.loadcontrol`)
 ``[substrate]``        :class:`Substrate`: ``mode`` and ``options`` (optional)
 ``[output]``           :class:`Output`: snapshots, checkpoints, steady window
                        (optional)

@@ -5,7 +5,6 @@ paper's fits are not public.
 """
 
 import json
-import math
 import warnings
 
 import numpy as np
