@@ -50,8 +50,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
-           "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
+__all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text",
+           "write_json", "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
