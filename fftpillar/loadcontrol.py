@@ -524,7 +524,7 @@ class TrialStopped(Exception):
 
 
 def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None) -> tuple[dict, int]:
+            max_increments=None, flag=None, plan=None, warnings=()) -> tuple[dict, int]:
     """Run (or resume) a load-controlled case into an output folder.
 
     The counterpart of :func:`fftpillar.runner.execute` for a run file with
@@ -537,10 +537,14 @@ def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
     (:func:`load_control_summary`) and set ``contact.h_c`` to the h_c used (the
     final one; ``contact.h_c_mean`` is the mean over the steady window).
 
+    ``plan`` (:func:`fftpillar.runner.prepare` of ``spec``) is used by the
+    "increment" mode; the slides of the "window" mode prepare their own.
+
     Raises
     ------
     ValueError
-        A target outside what the law reaches ("window").
+        A target outside what the law reaches ("window"); the slides evaluated
+        are removed again (the message names the reachable range).
     """
     from pathlib import Path
     outdir = Path(outdir)
@@ -549,9 +553,10 @@ def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
     if spec.drive.load_control == "increment":
         return _execute_increment(spec, outdir, run_bytes=run_bytes,
                                   checkpoint=checkpoint, progress=progress,
-                                  max_increments=max_increments, flag=flag)
+                                  max_increments=max_increments, flag=flag, plan=plan,
+                                  warnings=warnings)
     return _execute_window(spec, outdir, run_bytes=run_bytes, progress=progress,
-                           max_increments=max_increments, flag=flag)
+                           max_increments=max_increments, flag=flag, warnings=warnings)
 
 
 def _pillars(spec) -> contact.Pillars:
@@ -561,7 +566,7 @@ def _pillars(spec) -> contact.Pillars:
 
 
 def _execute_increment(spec, outdir, *, run_bytes, checkpoint, progress, max_increments,
-                       flag):
+                       flag, plan, warnings):
     from . import io as fio
     from . import runner
     h0 = None
@@ -576,7 +581,7 @@ def _execute_increment(spec, outdir, *, run_bytes, checkpoint, progress, max_inc
     summary, code = runner.execute(spec, outdir, run_bytes=run_bytes,
                                    checkpoint=checkpoint, progress=progress,
                                    max_increments=max_increments, flag=flag,
-                                   increments=increments)
+                                   plan=plan, warnings=warnings, increments=increments)
     curve = fio.read_curve(outdir / "curve.csv")
     target = spec.drive.normal_stress
     window = spec.output.window(spec.drive)
@@ -614,7 +619,8 @@ def _trial_data(spec, h):
     return data
 
 
-def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
+def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag,
+                    warnings=()):
     import shutil
 
     from . import config
@@ -667,6 +673,9 @@ def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
 
     try:
         h, trials = find_h_c(evaluate, target, bounds)
+    except ValueError:
+        shutil.rmtree(root, ignore_errors=True)    # refused: leave nothing behind
+        raise
     except TrialStopped as stop:
         s = dict(stop.summary)
         s["message"] = (f"load control (window): the slide at h_c = {stop.h_c:.6g} m "
@@ -682,6 +691,7 @@ def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag):
     s["source"] = spec.source
     s["fingerprint"] = config.fingerprint(run_bytes, spec.referenced_files())
     s["load_control_trial_dir"] = str(tdir.relative_to(outdir))
+    s["warnings"] = list(s.get("warnings", [])) + list(warnings)
     _finish_summary(s, "window", target, h, h, trials)
     fio.write_json(outdir / "summary.json", s)
     return s, 0
@@ -759,26 +769,25 @@ def run_case_in_memory(spec, base_dir=None, *, trial_cache=None) -> dict:
         _finish_summary(s, "window", target, h, h, trials)
         return res
     # increment mode: the sweep worker of runner with the controlled generator
-    t0 = time.perf_counter()
-    iface = spec.interface()
-    travel = runner._travel_warnings(iface, spec.drive.values(iface.bottom.spacing))
-    model = spec.model(iface)
+    plan = runner.prepare(spec)
+    t0 = plan.started
+    model = plan.build()
+    iface, planned = plan.interface, plan.planned
     t1 = time.perf_counter()
     rec = runner._Recorder(spec, model)
     gen = islide_at_normal_stress(model, spec.drive, spec.relaxation,
                                   bounds=h_c_bounds(spec.law, model.pillars))
     sliding.collect(gen, callback=rec)
     t2 = time.perf_counter()
-    planned = len(spec.drive.values(iface.bottom.spacing))
     curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
              for k, v in rec.curve.items()}
-    n = len(curve["index"])
+    ok = len(curve["index"]) == planned and rec.failed is None
     summary = runner.summarise(
-        spec, iface, curve, status="complete" if n == planned else "stopped",
-        message="" if n == planned else curve["messages"][-1], planned=planned,
+        spec, iface, curve, status="complete" if ok else "stopped",
+        message="" if ok else curve["messages"][-1], planned=planned,
         timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
                  "wall_seconds": t2 - t0, "sessions": 1},
-        extra={"warnings": travel, "failed_increment": None if rec.failed is None
+        extra={"warnings": plan.warnings, "failed_increment": None if rec.failed is None
                else int(rec.failed.index)})
     if rec.failed is not None:
         summary["message"] = runner.failure_message(rec.failed, model.n_top)
