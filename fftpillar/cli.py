@@ -395,8 +395,6 @@ def cmd_run(args) -> int:
         outdir = Path(args.resume)
         if not outdir.is_dir():
             raise CLIError(f"{outdir}: no such output folder to resume")
-        if (outdir / loadcontrol.TRIALS_DIR / "control.json").is_file():
-            return _resume_window(args, outdir, case)
         try:
             lock = fio.OutdirLock(outdir).acquire()
         except OSError as exc:
