@@ -138,6 +138,9 @@ class _Recorder:
         c = self.curve
         for name in fio.CURVE_COLUMNS:
             c[name].append(getattr(inc, name))
+        for name in fio.OPTIONAL_COLUMNS:   # e.g. h_c of load-controlled increments
+            if getattr(inc, name, None) is not None:
+                c.setdefault(name, []).append(getattr(inc, name))
         c["seconds"].append(inc.seconds)
         c["messages"].append(inc.message)
         self.last = inc
@@ -391,7 +394,7 @@ def completed(checkpoint, plan: Plan) -> bool:
 
 def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
             max_increments=None, flag=None, plan: Plan | None = None,
-            warnings=()) -> tuple[dict, int]:
+            warnings=(), increments=None) -> tuple[dict, int]:
     """Run (or resume) one case into an output folder.
 
     Parameters
@@ -416,6 +419,10 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         From :func:`prepare` (default: prepared here).
     warnings : sequence of str, optional
         More warnings for ``summary.json`` (e.g. a checkpoint fallback).
+    increments : callable, optional
+        ``(model, state) -> iterator of Increment`` replacing
+        :func:`fftpillar.sliding.islide` (load control,
+        :mod:`fftpillar.loadcontrol`); ``state`` is None or the resumed one.
 
     Returns
     -------
@@ -480,8 +487,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     done_before = 0 if state is None else state.index + 1
     try:
         if done_before < planned:
-            sliding.collect(sliding.islide(model, spec.drive, spec.relaxation, state=state),
-                            snapshot_every=0, callback=rec)
+            gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state)
+                   if increments is None else increments(model, state))
+            sliding.collect(gen, snapshot_every=0, callback=rec)
         n = len(rec.curve["index"])
         if rec.failed is not None:       # also when the last increment failed
             status, code = "stopped", 3
