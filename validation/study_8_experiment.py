@@ -5,16 +5,23 @@ The paper's experiment (Kaur et al., Langmuir 2026): a 4 x 4 mm bottom sample
 friction stress is the mean shear stress over 1-3 mm of sliding, forces divided by
 the 16 mm^2 sample area.  Here theta = 0, lambda = 1.006, beam law h_c = 8 um, 1 mm
 PDMS layers, FFT, FIRE: the built-in example ``experiment``
-(fftpillar/examples/experiment.toml), run by::
+(fftpillar/examples/experiment.toml).  Its inputs are three run folders under
+``validation/runs/`` (not tracked), made from the repository's root by::
 
-    nice -n 10 fftpillar run --example experiment -o /work/runs/experiment -q
+    fftpillar run --example experiment -o validation/runs/experiment -q
+    fftpillar run --example experiment-theta5 -o validation/runs/experiment-theta5 -q
+    fftpillar run validation/cases/experiment-dy10.toml -o validation/runs/experiment-dy10 -q
 
-This study does not run that slide (about an hour on 2 cores); it reads its output
-folder (``FFTPILLAR_EXPERIMENT_RUN``, default /work/runs/experiment), finished or not:
-``summary.json`` when the run has ended, otherwise ``curve.csv`` and the snapshots
-of the run in progress (it then says so).  Reported: friction stress and std of tau
-over the 1-3 mm window (or what exists of it), mean normal stress, wall time and
-seconds per increment, convergence counts, a tau(Y) figure and a moire map.
+(about 20, 40 and 5 minutes on 2 cores; ``FFTPILLAR_EXPERIMENT_RUN`` names another
+folder for the first, and ``<that folder>-theta5`` / ``-dy10`` are then used for the
+others).  This study does not run those slides; it reads the output folders,
+finished or not: ``summary.json`` when the run has ended, otherwise ``curve.csv``
+and the snapshots of the run in progress (it then says so).  Reported: friction
+stress and std of tau over the 1-3 mm window (or what exists of it), mean normal
+stress, wall time and seconds per increment, convergence counts, a tau(Y) figure
+and a moire map.  When the experiment's folder does not exist (a fresh clone), the
+rows of the experiment run are taken from the committed results
+(``validation/results/study_8.json``) and the report says so.
 
 It also runs (and caches in ``results/study_8_dy.json``) the step study that chose
 the experiment's dY = a/10: a scaled copy of the experiment (a 1 x 1 mm, 50 x 50
@@ -46,7 +53,8 @@ from fftpillar import io as fio
 import common
 from common import A, H_C, H_P, LAM, R, Study, Timer, log, material, plt
 
-RUN_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_RUN", "/work/runs/experiment"))
+RUN_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_RUN",
+                              str(common.HERE / "runs" / "experiment")))
 WINDOW = (1e-3, 3e-3)            # m, the experiments' averaging window [paper]
 H_LAYER = 1e-3                   # m, sample thickness [paper: ~1 mm]
 
@@ -230,6 +238,15 @@ def _window_mean(drive, tau, lo, hi):
 
 
 # ------------------------------------------------------------ the run folder
+def _committed_results():
+    """The study's results as last saved (``results/study_8.json``), or None."""
+    path = common.RESULTS / "study_8.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def read_run(outdir=RUN_DIR):
     """What exists of the experiment run: curve, summary (or None), snapshots."""
     outdir = Path(outdir)
@@ -379,8 +396,26 @@ def run(quick: bool = False) -> Study:
     # 3. the run folder
     run_ = read_run()
     if run_ is None:
-        st.row("experiment run", f"output folder {RUN_DIR}", "not found (not started)",
-               None)
+        prev = _committed_results()
+        if prev is not None and prev.get("data", {}).get("run"):
+            # a fresh clone: the experiment's rows as committed, said so
+            n_now = len(st.rows)
+            for r in prev["rows"][n_now:]:
+                st.rows.append(common.Row(**r))
+            for k in ("run", "run_theta5"):
+                if k in prev["data"]:
+                    st.data[k] = prev["data"][k]
+            st.figures += [tuple(f) for f in prev["figures"]
+                           if tuple(f) not in st.figures]
+            st.notes.append("experiment run folder not found: its rows are the "
+                            "committed results (validation/results/study_8.json); "
+                            "rerun them with `fftpillar run --example experiment -o "
+                            "validation/runs/experiment` (and the two other commands "
+                            "of the study's docstring)")
+            return st
+        st.row("experiment run", "output folder validation/runs/experiment (made by "
+               "`fftpillar run --example experiment -o validation/runs/experiment`)",
+               "not found (not started)", None)
         st.data["run"] = None
         return st
     c, sm = run_["curve"], run_["summary"]
@@ -667,7 +702,7 @@ def interpret(data) -> str:
             parts.append(f"The 3 mm slide had not finished when this study ran: "
                          f"{rd['increments_done']}/{rd['increments_planned']} increments "
                          f"(Y = {rd['drive_reached'] * 1e3:.2f} mm); resumable with "
-                         "`fftpillar run --resume /work/runs/experiment`.")
+                         "`fftpillar run --resume validation/runs/experiment`.")
     parts.append("At θ = 0 the top lattice is invariant under a shift by its own spacing "
                  "a_t = λa and the top patch covers the bottom sample throughout, so τ(Y) "
                  "repeats with period a_t (top pillars off the sample carry no force): the "
