@@ -1,0 +1,85 @@
+"""Units and allowed ranges of every run-file key, for the generated reference.
+
+The run-file reference (docs/runfile.md) is generated from the configuration
+dataclasses: the tables and their classes from :data:`fftpillar.config.TABLES` and
+:data:`fftpillar.config.LAWS`, each key's type and default from the dataclass
+field, its description from the class's numpydoc ``Parameters`` section.  What the
+code does not say in a machine-readable form -- the unit and the allowed range of
+each key -- is kept here, keyed by class name and field name.
+``tests/test_docs_reference.py`` fails when a key of any table has no entry here
+(or no description in its class's docstring), and when an entry names a key that
+no longer exists.
+
+Each value is ``(unit, allowed range)``; ``"-"`` for a dimensionless quantity.
+"""
+
+from __future__ import annotations
+
+KEY_META = {
+    "Geometry": {
+        "kind": ("-", '"open" or "periodic"'),
+        "spacing": ("m", "> 0"),
+        "radius": ("m", "> 0 and < spacing / 2"),
+        "height": ("m", "> 0"),
+        "theta_deg": ("degree", "any finite angle (the paper: 0, 5, 15, 30, 45)"),
+        "lam": ("-", "> 0 (the paper: 1, 1.006, 1.023)"),
+        "offset": ("m", "two finite numbers"),
+        "direction": ("-", "two finite numbers, not both zero (normalised)"),
+        "top_shape": ("sites", "two integers >= 1 (open only; required there)"),
+        "bottom_shape": ("sites", "two integers >= 1 (open only; required there)"),
+        "max_sites": ("sites", "integer >= 1 (periodic only)"),
+        "tol": ("-", "> 0, relative strain (periodic only)"),
+        "repeat": ("-", "integer >= 1 (periodic only)"),
+        "supercell": ("lattice units", "[[p_b, q_b], [p_t, q_t]], integers, not both "
+                      "zero in a pair (periodic only)"),
+    },
+    "Material": {
+        "shear_modulus": ("Pa", "> 0, finite"),
+        "poisson": ("-", "(-1, 0.5]"),
+        "thickness": ("m", "> 0, or inf for a half-space"),
+    },
+    "BeamLaw": {
+        "h_c": ("m", "(0, height]"),
+        "mu": ("-", ">= 0"),
+        "friction": ("-", "true or false"),
+        "lever_arm": ("m", "> 0"),
+        "gap_length": ("m", "> 0"),
+    },
+    "QuarticLaw": {
+        "h_c": ("m", "(0, height], and 1e3 alpha h_c within the table's h_c_mm range"),
+        "table": ("N, mm", "rows [h_c_mm, p1, p2, p3, p4], h_c_mm strictly increasing; "
+                  "inline array or path of a CSV file relative to the run file"),
+        "alpha": ("-", "> 0"),
+        "mu": ("-", ">= 0"),
+        "cutoff_rule": ("-", '"overlap_gt_radius" or "never"'),
+        "transverse": ("-", '"ratio" or "zero"'),
+        "gap_length": ("m", "> 0"),
+    },
+    "Relaxation": {
+        "solver": ("-", '"euler", "fire" or "lbfgs"'),
+        "form": ("-", '"compliance" or "stiffness"'),
+        "ftol": ("N", "> 0"),
+        "max_iter": ("iterations", "integer >= 0"),
+        "on_fail": ("-", '"continue" or "stop"'),
+        "step": ("solver units (see description)", "> 0"),
+        "precondition": ("-", '"pair" or "none"'),
+        "skin": ("m", ">= 0"),
+        "max_move": ("m", "> 0"),
+        "options": ("-", "keyword parameters of the chosen solver"),
+    },
+    "Drive": {
+        "travel": ("m", ">= 0; at most 10^7 increments"),
+        "step": ("m", "> 0"),
+        "start": ("m", "finite"),
+    },
+    "Substrate": {
+        "mode": ("-", '"dense" or "fft"'),
+        "options": ("-", "fft mode only: keyword options of the FFT substrate "
+                    "(e.g. threads, planner_effort, layout)"),
+    },
+    "Output": {
+        "snapshot_every": ("increments", "integer >= 0 (0: the last one only)"),
+        "checkpoint_every": ("increments", "integer >= 0 (0: only when the run stops)"),
+        "steady_window": ("m", "[Y_min, Y_max], finite, Y_min <= Y_max"),
+    },
+}
