@@ -4,10 +4,10 @@ A user who clones the repository (or installs the package) has none of the
 developers' folders and none of the files beside the repository, so every path a
 tracked file mentions must be relative to the repository.  Scanned: every file
 ``git ls-files`` lists that decodes as UTF-8 text (figures and archives are
-skipped).  Flagged: absolute paths of a developer machine (``/work/...``,
-``/root/...``, ``/home/<user>``) and pointers out of the repository (the spec
-folder beside it, ``../shared``, or its ``MODEL.md``; the project's model document
-is docs/model/, cited by its labels).
+skipped).  Flagged: absolute paths of a developer machine (the work, root and
+home folders at the file system's root) and pointers out of the repository (the
+spec folder beside it, or its spec file by name; the project's model document is
+docs/model/, cited by its labels).  The patterns are in FORBIDDEN below.
 """
 
 from __future__ import annotations
