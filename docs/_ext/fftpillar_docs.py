@@ -75,9 +75,26 @@ def _list_table(header, rows, widths=None, title=None) -> list[str]:
 
 
 def _parse(directive, lines: list[str]):
-    node = nodes.section() if False else nodes.container()
-    nested_parse_with_titles(directive.state, StringList(lines, "<fftpillar-docs>"), node)
-    return node.children
+    """Parse generated reStructuredText into nodes for the page at hand.
+
+    The pages are MyST, whose state machine would read the text as Markdown, so
+    the text is parsed by docutils' own RST parser into a scratch document (as
+    MyST's ``eval-rst`` does); its labels are carried over to the page, so that
+    ``:ref:`` finds them.
+    """
+    from docutils.frontend import get_default_settings  # noqa: F401 (docutils >= 0.19)
+    from docutils.parsers.rst import Parser
+    from docutils.utils import new_document
+    document = directive.state.document
+    scratch = new_document(document["source"], document.settings)
+    Parser().parse("\n".join(lines) + "\n", scratch)
+    for name, node_id in scratch.nameids.items():
+        if node_id is None:
+            continue
+        document.nameids[name] = node_id
+        document.nametypes[name] = scratch.nametypes.get(name, True)
+        document.ids[node_id] = scratch.ids[node_id]
+    return list(scratch.children)
 
 
 def _rst_escape(text: str) -> str:
@@ -199,8 +216,10 @@ def _key_rows(cls, table_label):
             logger.warning(f"fftpillar-runfile: {table_label} {f.name}: undocumented "
                            "(see docs/_ext/runfile_keys.py)", type="fftpillar",
                            subtype="runfile")
-        rows.append([_code(f.name), tname, unit, _default_text(f), rng,
-                     _rst_escape(desc)])
+        # the description is the docstring's own RST (roles link); only a bare
+        # |x| (an absolute value, not a substitution) is escaped
+        rows.append([_code(f.name), tname, unit, _default_text(f), _rst_escape(rng),
+                     _SUBST.sub(r"\\|\1\\|", desc)])
     return rows
 
 
@@ -227,6 +246,7 @@ class RunfileDirective(Directive):
                         " or ".join(f'``"{k}"``' for k in config.LAWS),
                         "The pair law (see :ref:`model-pair-laws`)."]], widths)
                 title = f'``law = "{law}"``: :class:`{cls.__module__}.{cls.__name__}`'
+                lines += [f".. currentmodule:: {cls.__module__}", ""]
                 lines += [f".. _runfile-contact-{law}:", "", title,
                           "^" * len(title), ""]
                 lines += _list_table(header, _key_rows(cls, f"[contact] {law}"), widths)
@@ -238,6 +258,7 @@ class RunfileDirective(Directive):
             if table == "material":
                 extra = ("  The top substrate and the pillars (and the bottom substrate "
                          "unless ``[bottom_material]`` is given).")
+            lines += [f".. currentmodule:: {cls.__module__}", ""]
             lines += [f".. _runfile-{table.replace('_', '-')}:", "", f"``[{table}]``",
                       "-" * (len(table) + 6), "",
                       f"{req}  Maps onto :class:`{cls.__module__}.{cls.__name__}`.{extra}",
