@@ -12,15 +12,16 @@ PDMS layers, FFT, FIRE: the built-in example ``experiment``
     fftpillar run --example experiment-theta5 -o validation/runs/experiment-theta5 -q
     fftpillar run validation/cases/experiment-dy10.toml -o validation/runs/experiment-dy10 -q
 
-(about 20, 40 and 5 minutes on 2 cores; ``FFTPILLAR_EXPERIMENT_RUN`` names another
-folder for the first, and ``<that folder>-theta5`` / ``-dy10`` are then used for the
-others).  This study does not run those slides; it reads the output folders,
-finished or not: ``summary.json`` when the run has ended, otherwise ``curve.csv``
-and the snapshots of the run in progress (it then says so).  Reported: friction
-stress and std of tau over the 1-3 mm window (or what exists of it), mean normal
-stress, wall time and seconds per increment, convergence counts, a tau(Y) figure
-and a moire map.  When the experiment's folder does not exist (a fresh clone), the
-rows of the experiment run are taken from the committed results
+(about 20, 40 and 5 minutes on 2 cores; the committed results were made with the
+beam law, before the examples moved to the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
+names another folder for the first, and ``<that folder>-theta5`` / ``-dy10`` are
+then used for the others). This study does not run those slides; it reads the output
+folders, finished or not: ``summary.json`` when the run has ended, otherwise
+``curve.csv`` and the snapshots of the run in progress (it then says so). Reported:
+friction stress and std of tau over the 1-3 mm window (or what exists of it), mean
+normal stress, wall time and seconds per increment, convergence counts, a tau(Y)
+figure and a moire map. When the experiment's folder does not exist (a fresh clone),
+the rows of the experiment run are taken from the committed results
 (``validation/results/study_8.json``) and the report says so.
 
 It also runs (and caches in ``results/study_8_dy.json``) the step study that chose

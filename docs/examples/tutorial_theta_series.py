@@ -10,8 +10,8 @@ executed while the documentation is built (about a minute on two cores).
 The set-up is the paper's micro scale (:ref:`model-units`): pillars of radius
 R = 5 µm and height h_p = 16 µm on a square lattice of spacing a = 20 µm, PDMS
 substrates (G = 0.67 MPa, ν = 0.5) treated as elastic half-spaces, a lattice
-mismatch λ = 1.006 and the beam pair law with a height of contact h_c = 8 µm
-(:ref:`model-pair-laws`).  A 40 × 40 top patch slides along +y over a 64 × 64
+mismatch λ = 1.006 and the bending pair law (the default) with a height of contact h_c = 8 µm
+(:ref:`model-pair-laws`).  A 32 × 32 top patch slides along +y over a 52 × 52
 bottom patch, so that it stays over the bottom patch for the whole travel.
 """
 
@@ -27,23 +27,23 @@ import math
 import time
 
 import numpy as np
-from matplotlib.figure import Figure
+import matplotlib.pyplot as plt
 
 import fftpillar as fp
 from fftpillar.plot import MOIRE_CMAP
 
 A = 20e-6            # lattice spacing a, m
 THETAS = (0, 5, 15, 30)  # misorientations, degrees
-law = fp.BeamLaw(h_c=8e-6)
+law = fp.BendingLaw(h_c=8e-6)
 material = fp.Material()                      # G = 0.67 MPa, nu = 0.5, half-space
-drive = fp.Drive(travel=3 * A, step=A / 50)   # 3 a of sliding in steps of a/50
+drive = fp.Drive(travel=3 * A, step=A / 25)   # 3 a of sliding in steps of a/25
 
 results, interfaces = {}, {}
 for theta in THETAS:
-    iface = fp.Interface.open((40, 40), (64, 64), A, radius=5e-6, height=16e-6,
+    iface = fp.Interface.open((32, 32), (52, 52), A, radius=5e-6, height=16e-6,
                               theta=math.radians(theta), lam=1.006)
     t0 = time.perf_counter()
-    res = fp.slide(iface, law, material, drive, mode="fft", snapshot_every=25)
+    res = fp.slide(iface, law, material, drive, mode="fft", snapshot_every=5)
     seconds = time.perf_counter() - t0
     results[theta], interfaces[theta] = res, iface
     print(f"theta = {theta:2d} deg: {len(res.drive) - 1} increments in {seconds:4.1f} s, "
@@ -57,14 +57,12 @@ for theta in THETAS:
 # τ(Y) oscillates with the period of the lattice.  Misorientation spreads the
 # encounters over the patch (the moiré pattern), and the oscillation fades.
 
-fig = Figure(figsize=(7, 3.6), layout="constrained")
-ax = fig.subplots()
+fig, ax = plt.subplots(figsize=(7, 3.6), layout="constrained")
 for theta, res in results.items():
     ax.plot(res.drive / A, res.shear_stress, lw=1.0, label=f"θ = {theta}°")
 ax.set_xlabel("drive Y / a")
 ax.set_ylabel("shear stress τ (Pa)")
 ax.legend(fontsize=8, ncols=2)
-fig  # noqa: B018 -- sphinx-gallery shows the figure
 
 # %%
 # The friction stress is the mean of τ over the steady part of the slide; here the
@@ -84,15 +82,17 @@ for theta, res in results.items():
 # Each top pillar coloured by its relative shear displacement to the bottom pillar
 # it interacts with (0 when it has none): black is the largest displacement along
 # the sliding direction, lighter red less (:ref:`model-observables`).  The
-# snapshot shown is the one nearest Y = 2 a.  At θ = 0 the contacts form broad
-# bands; at 5° the moiré period, about 11.5 a, is visible as a lattice of patches;
-# at 15° and 30° the period falls to a few spacings.
+# snapshot shown is the one nearest Y = 1.8 a, near the top of a θ = 0 tooth.  At
+# θ = 0 the whole patch lies within one phase of the λ = 1.006 moiré period
+# (about 167 a), so nearly every pillar engages and releases together, the
+# sawtooth above (the light region has already released).  At 5° the moiré period, about 11.5 a, shows as a lattice of patches, each
+# in a different phase of its encounter, and τ is nearly flat; at 15° and 30° the
+# period falls to a few spacings.
 
-fig = Figure(figsize=(9, 2.9), layout="constrained")
-axes = fig.subplots(1, len(THETAS))
+fig, axes = plt.subplots(1, len(THETAS), figsize=(9, 2.9), layout="constrained")
 for ax, theta in zip(axes, THETAS):
     res, iface = results[theta], interfaces[theta]
-    k = min(res.snapshots, key=lambda i: abs(res.drive[i] - 2 * A))
+    k = min(res.snapshots, key=lambda i: abs(res.drive[i] - 1.8 * A))
     snap = res.snapshots[k]
     x_top = iface.top.positions + res.drive[k] * np.asarray(iface.direction) + snap["u"]
     x_bot = iface.bottom.positions + snap["v"]
@@ -105,7 +105,6 @@ for ax, theta in zip(axes, THETAS):
     ax.set_title(f"θ = {theta}°, Y = {res.drive[k] / A:.1f} a", fontsize=9)
     ax.set_xticks([])
     ax.set_yticks([])
-fig  # noqa: B018
 
 # %%
 # The same from the command line
