@@ -44,7 +44,8 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "examples/README.rst", "**/GALLERY_HEADER.rst"]
+exclude_patterns = ["_build", "examples/README.rst", "**/GALLERY_HEADER.rst",
+                    "cli/*"]  # docs/cli/*.md are parts included by cli.md
 templates_path = []
 
 # ----------------------------------------------------------------- MyST

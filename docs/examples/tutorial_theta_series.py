@@ -112,7 +112,7 @@ for ax, theta in zip(axes, THETAS):
 # ``fftpillar run`` takes a TOML run file (:doc:`../runfile`) and writes the curve,
 # the fields and a summary into an output folder (:doc:`../outputs`);
 # ``fftpillar plot`` draws τ(Y) and the moiré maps from it.  A θ series is a sweep
-# file (:ref:`cli-sweep-file`)::
+# file (:ref:`cli-sweep-format`)::
 #
 #     example = "small"
 #
