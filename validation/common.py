@@ -1,7 +1,8 @@
 """Shared pieces of the validation studies: paper parameters, rows, figures, timing.
 
 Every study module ``validation/study_*.py`` exposes ``run(quick=False) -> Study``.
-A :class:`Study` holds the table rows (what was checked, the expectation or
+A :class:`Study` states the pair law it used (``Study.law``, one line, written to
+its JSON and to the report), holds the table rows (what was checked, the expectation or
 tolerance, the measured value, pass/fail), the figures it wrote under
 ``validation/figures/``, a short interpretation and the numbers behind it (written
 as JSON under ``validation/results/``).  ``run_all.py`` only collects them.
@@ -42,6 +43,92 @@ LAM = 1.006        # lattice mismatch of the paper's main series
 G = 0.67e6         # shear modulus, Pa             [paper]
 NU = 0.5           # Poisson's ratio               [paper]
 SEED = 20260612    # every random draw in validation/ derives from this
+# Drive increment of the default law's slides (studies 3, 4, 7): the largest step
+# whose friction stress is within 2 % of the a/100 value at theta = 0, 5 and 15 deg
+# on the paper's 41^2/57^2 patch (study 10, results/study_10.json).
+STEP = A / 25
+TRAVEL = 4 * A             # the paper-patch slides: Y in [0, 4a] ...
+WINDOW = (A, 4 * A)        # ... averaged over Y in [a, 4a] (first spacing = run-in)
+
+
+# ----------------------------------------------------------------- pair laws
+def default_law(h_c=H_C, **options):
+    """The pair law of every study that does not state another one.
+
+    fftpillar's default law (:class:`fftpillar.BendingLaw`, its own defaults) at
+    height of contact ``h_c`` (m); ``options`` override its fields.  The one place
+    in validation/ that makes the default law.
+    """
+    return fp.BendingLaw(h_c=h_c, **options)
+
+
+def describe_law(law=None, *, vary=()) -> str:
+    """One line naming a law and every parameter it runs with (``vary``: fields a
+    study sweeps, printed as such instead of their value here)."""
+    import dataclasses
+    law = default_law() if law is None else law
+    parts = []
+    for f in dataclasses.fields(law):
+        if f.name in vary:
+            parts.append(f"{f.name} swept")
+            continue
+        v = getattr(law, f.name)
+        if isinstance(v, np.ndarray):
+            v = f"table {v.shape}"
+        elif isinstance(v, float) and f.name in ("h_c", "lever_arm", "gap_length",
+                                                 "delta_rel"):
+            v = f"{v * 1e6:.3g} µm"
+        elif isinstance(v, float):
+            v = f"{v:.3g}"
+        parts.append(f"{f.name}={v!r}" if isinstance(v, str) and " " not in v
+                     else f"{f.name}={v}")
+    return f"{type(law).__name__}({', '.join(parts)})"
+
+
+def _git(*args) -> str:
+    import subprocess
+    try:
+        return subprocess.run(["git", *args], cwd=HERE, capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+    except Exception:  # noqa: BLE001 - no git: say so
+        return ""
+
+
+def code_version() -> dict:
+    """The checkout a study ran with: HEAD, the last commit that touched the
+    library (fftpillar/), and whether the library had uncommitted edits."""
+    return {"commit": _git("rev-parse", "--short", "HEAD") or "unknown",
+            "library_commit": _git("log", "-1", "--format=%h", "--", "../fftpillar")
+            or "unknown",
+            "library_edited": bool(_git("status", "--porcelain", "--", "../fftpillar"))}
+
+
+class Cache:
+    """Per-slide numbers kept in ``results/<name>.json`` so that a study resumes.
+
+    Keys should name everything the slide depends on; :meth:`key` adds the last
+    library commit, so a change of the library invalidates old entries.
+    """
+
+    def __init__(self, name):
+        self.path = RESULTS / f"{name}.json"
+        self.data = json.loads(self.path.read_text()) if self.path.exists() else {}
+
+    @staticmethod
+    def key(*parts) -> str:
+        v = code_version()
+        lib = v["library_commit"] + ("+edits" if v["library_edited"] else "")
+        return "|".join(str(p) for p in parts) + f"|lib {lib}"
+
+    def get(self, key):
+        return self.data.get(key)
+
+    def put(self, key, value):
+        self.data[key] = _jsonable(value)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        tmp.write_text(json.dumps(self.data, indent=1))
+        os.replace(tmp, self.path)
 
 
 def material(thickness=math.inf, shear_modulus=G):
@@ -87,6 +174,15 @@ def fast_relaxation(*, dense=False, **kw) -> fp.Relaxation:
     return fp.Relaxation(**opts)
 
 
+def describe_relaxation(relax=None) -> str:
+    """One line naming the solver settings (default: :func:`fast_relaxation`)."""
+    r = fast_relaxation() if relax is None else relax
+    extra = ", ".join(f"{k}={v}" for k, v in sorted(r.options.items()))
+    return (f"{r.solver}, {r.form} form, precondition {r.precondition}, ftol "
+            + ("default" if r.ftol is None else f"{r.ftol:.2g} N")
+            + (f", {extra}" if extra else ""))
+
+
 def open_interface(n_top, n_bottom, *, theta=0.0, lam=LAM, travel=0.0, spacing=A,
                    radius=R, height=H_P, direction=(0.0, 1.0), shift=(0.0, 0.0)):
     """The paper's open set-up, top centre shifted back by half the travel.
@@ -102,6 +198,28 @@ def open_interface(n_top, n_bottom, *, theta=0.0, lam=LAM, travel=0.0, spacing=A
     return fp.Interface.open(shape(n_top), shape(n_bottom), spacing, radius=radius,
                              height=height, theta=theta, lam=lam, offset=off,
                              direction=direction)
+
+
+def slide_record(res, window, seconds=None, iface=None):
+    """What a study keeps of one slide: :func:`steady_stats` over ``window`` plus
+    convergence counts, cost and the curves (drive, tau, sigma_n; m, Pa)."""
+    s = steady_stats(res, window)
+    s.update(unconverged=int((~res.converged).sum()), increments=int(len(res.drive) - 1),
+             iterations=float(res.iterations.mean()),
+             iterations_max=int(res.iterations.max()),
+             residual=float(res.residual.max()), seconds=seconds,
+             drive=res.drive, tau=res.shear_stress, sigma_n_curve=res.normal_stress,
+             contacts=res.n_contacts)
+    if iface is not None:
+        s.update(n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites)
+    return s
+
+
+def largest_jump(tau) -> float:
+    """Largest change between successive samples over the range (max - min) of tau."""
+    t = np.asarray(tau, float)
+    rng_ = float(np.ptp(t))
+    return float(np.abs(np.diff(t)).max() / rng_) if rng_ > 0 else 0.0
 
 
 def steady_stats(res, window):
@@ -140,6 +258,8 @@ class Study:
     data: dict = field(default_factory=dict)
     seconds: float = 0.0
     notes: list = field(default_factory=list)
+    law: str = ""          # the pair law(s) the study ran with, one line
+    solver: str = ""       # the relaxation it ran with, one line
 
     def row(self, check, expectation, measured, passed):
         self.rows.append(Row(check, expectation, measured,
@@ -156,7 +276,9 @@ class Study:
         RESULTS.mkdir(parents=True, exist_ok=True)
         out = {"key": self.key, "title": self.title, "seconds": self.seconds,
                "rows": [r.__dict__ for r in self.rows], "figures": self.figures,
-               "notes": self.notes, "data": _jsonable(self.data)}
+               "notes": self.notes, "law": self.law,
+               "solver": self.solver or describe_relaxation(),
+               "code": code_version(), "data": _jsonable(self.data)}
         tmp = RESULTS / f".{self.key}.json.tmp"
         tmp.write_text(json.dumps(out, indent=1))
         os.replace(tmp, RESULTS / f"{self.key}.json")
@@ -229,7 +351,8 @@ _MEMO = {}
 
 
 def k_pair(h_c=H_C):
-    """Beam-law pair stiffness, N/m (library formula)."""
+    """Timoshenko pair stiffness 1/(2 c_p), N/m (library formula; the beam law's
+    stiffness and the default law's initial slope)."""
     from fftpillar import contact
     pil = contact.Pillars(radius=R, height=H_P, shear_modulus=G, poisson=NU)
     return 1.0 / (2.0 * contact.beam_compliance(fp.BeamLaw(h_c=h_c), pil))
@@ -243,18 +366,21 @@ def pair_ftol(h_c=H_C, factor=1e-6):
 def open_slide(n_top, n_bottom, *, theta, travel, step, h_c=H_C, lam=LAM, mat=None,
                pillar_material=None, snapshot_every=0, mode=None, ftol=None,
                direction=(0.0, 1.0), spacing=A, radius=R, height=H_P, shift=(0.0, 0.0),
-               label=""):
+               law=None, label=""):
     """A memoised open-patch slide with the validation defaults (FFT, FIRE).
 
+    ``law`` is the pair law; None for :func:`default_law` at ``h_c`` (a law
+    given explicitly carries its own h_c, and ``h_c`` is then ignored).
     Returns ``(SlideResult, Interface, seconds)``.  The same call twice in one
     process (e.g. study 3 and study 4 share the θ = 0 run) is computed once.
     """
+    law = default_law(h_c) if law is None else law
     mat = material() if mat is None else mat
     mode = ("fft" if have_fft() else "dense") if mode is None else mode
     key = (n_top if np.isscalar(n_top) else tuple(n_top),
            n_bottom if np.isscalar(n_bottom) else tuple(n_bottom), round(theta, 12),
-           travel, step, h_c, lam, mat, pillar_material, snapshot_every, mode, ftol,
-           tuple(direction), spacing, radius, height, tuple(shift))
+           travel, step, describe_law(law), lam, mat, pillar_material, snapshot_every,
+           mode, ftol, tuple(direction), spacing, radius, height, tuple(shift))
     if key in _MEMO:
         return _MEMO[key]
     iface = open_interface(n_top, n_bottom, theta=theta, lam=lam, travel=travel,
@@ -263,15 +389,29 @@ def open_slide(n_top, n_bottom, *, theta, travel, step, h_c=H_C, lam=LAM, mat=No
     relax = fast_relaxation(dense=(mode == "dense"),
                             ftol=ftol)  # None: the library default 1e-6 k_sii R
     with Timer() as t:
-        res = fp.slide(iface, fp.BeamLaw(h_c=h_c), mat,
+        res = fp.slide(iface, law, mat,
                        fp.Drive(travel=travel, step=step), relaxation=relax, mode=mode,
                        pillar_material=pillar_material, snapshot_every=snapshot_every)
     log(f"{label} slide {iface.top.n_sites}/{iface.bottom.n_sites} "
-        f"θ={math.degrees(theta):.1f}° h_c={h_c * 1e6:.2g}µm dY={step * 1e6:.3g}µm: "
+        f"θ={math.degrees(theta):.1f}° {type(law).__name__} h_c={law.h_c * 1e6:.2g}µm "
+        f"dY={step * 1e6:.3g}µm: "
         f"{t.seconds:.0f} s, {int(res.iterations.sum())} it, "
         f"unconverged {int((~res.converged).sum())}")
     _MEMO[key] = (res, iface, t.seconds)
     return _MEMO[key]
+
+
+def paper_slide(theta_deg, h_c=H_C, *, law=None, step=None, label="", **kw):
+    """The paper's 41²/57² patch slid over Y in [0, TRAVEL] at STEP with the default
+    law (memoised through :func:`open_slide`; studies 3 and 7 share these runs).
+
+    Snapshots every a/2 (study 3's moiré maps).  Returns what :func:`open_slide`
+    returns.
+    """
+    step = STEP if step is None else step
+    return open_slide(41, 57, theta=math.radians(theta_deg), travel=TRAVEL, step=step,
+                      h_c=h_c, law=law, snapshot_every=max(1, int(round(A / 2 / step))),
+                      label=label, **kw)
 
 
 def registry_map(iface):

@@ -26,16 +26,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-STUDIES = [
-    "study_1_dense_fft",
-    "study_2_analytic",
-    "study_3_theta_series",
-    "study_4_rigid_vs_compliant",
-    "study_5_size_convergence",
-    "study_6_single_pillar",
-    "study_7_friction_normal",
-    "study_8_experiment",
-]
+# every validation/study_<n>_*.py, in the order of n
+STUDIES = sorted((f.stem for f in HERE.glob("study_*_*.py")),
+                 key=lambda m: int(m.split("_")[1]))
+
+# Results written before studies recorded their law (Study.law) ran with the beam law.
+OLD_LAW = ("BeamLaw (result file written before studies recorded their law; the "
+           "beam law was then the default)")
 
 
 def _select(only):
@@ -45,8 +42,8 @@ def _select(only):
     for o in only:
         hit = [s for s in STUDIES if s == o or s.split("_")[1] == str(o)]
         if not hit:
-            raise SystemExit(f"--only: got {o!r}; expected a number 1-{len(STUDIES)} or "
-                             f"one of {STUDIES}")
+            raise SystemExit(f"--only: got {o!r}; expected a study number or one of "
+                             f"{STUDIES}")
         out += hit
     return out
 
@@ -55,12 +52,21 @@ def _md_escape(s):
     return str(s).replace("|", "\\|").replace("\n", " ")
 
 
+def _code(s):
+    c = s.get("code")
+    if not c:
+        return "not recorded"
+    return (f"{c.get('commit')} / {c.get('library_commit', '?')}"
+            + (" (library with local edits)" if c.get("library_edited") else ""))
+
+
 def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=None):
     import fftpillar
     from fftpillar import relax
     files = sorted(results_dir.glob("study_*.json"))
     studies = [json.loads(f.read_text()) for f in files]
     studies = [s for s in studies if "key" in s and "rows" in s]  # skip partial caches
+    studies.sort(key=lambda s: int(s["key"].split("_")[1]))
     for s in studies:  # interpretation from the saved numbers, where a study offers it
         mod = importlib.import_module(next(m for m in STUDIES
                                            if m.split("_")[1] == s["key"].split("_")[1]))
@@ -73,16 +79,25 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         f"{time.strftime('%Y-%m-%d %H:%M')} (fftpillar {fftpillar.__version__}, Python "
         f"{platform.python_version()}, solvers available: {sorted(relax.SOLVERS)}).",
         "",
-        "**Force law.** Every study uses fftpillar's *beam law* (two Timoshenko "
-        "cantilevers in series, lever arm h_p − h_c/2, linear repulsion k·(2R − d) plus "
-        "Coulomb friction μ = 0.4 along the tangential part of e_s; MODEL §5). The "
-        "paper's quartic fits are not public, so no quartic table is used anywhere; "
-        "absolute stresses are therefore ours, not the paper's, and only trends can be "
-        "compared. Substrates: PDMS, G = 0.67 MPa, ν = 0.5, half-spaces for open "
-        "patches unless stated, 1 mm layers for periodic cells. Solver: FIRE 2.0 in "
-        "compliance form (Fourier pair mass weighting with FFT operators), "
-        "ftol = 1e-6 k_sii R unless stated; substrate operators FFT unless stated. "
-        "All random inputs are seeded.",
+        "**Force law.** Each study states its pair law in the table below. The "
+        "default law is fftpillar's *bending law* (`BendingLaw`, a model of ours of the "
+        "paper's class: the pair resists through each encounter with the Timoshenko "
+        "pair stiffness and lets go abruptly at a mechanical limit; see the model "
+        "document, section on pair laws); the *beam law* (`BeamLaw`, a central "
+        "repulsion plus friction) is the former default, kept as an option and for "
+        "the numerical checks that have a closed form for it. The paper's quartic "
+        "fits are not public, so no quartic table is used; absolute stresses are "
+        "therefore ours, not the paper's. Substrates: PDMS, G = 0.67 MPa, ν = 0.5, "
+        "half-spaces for open patches unless stated, 1 mm layers for periodic cells; "
+        "substrate operators FFT unless stated. All random inputs are seeded.",
+        "",
+        "| study | pair law | solver | code (HEAD / last library commit) | "
+        "wall time |",
+        "|---|---|---|---|---|",
+        *[f"| {s['key'].split('_')[1]}. {_md_escape(s['title'])} | "
+          f"{_md_escape(s.get('law') or OLD_LAW)} | "
+          f"{_md_escape(s.get('solver') or 'FIRE 2.0, compliance form, pair mass weighting (before the release restarts)')} | "
+          f"{_code(s)} | {s['seconds'] / 60:.1f} min |" for s in studies],
         "",
         "Where the results disagree with the paper, the library issues found, the run "
         "time of the whole suite and how to run it: see the sections at the end.",
@@ -104,14 +119,12 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
             lines.append(f"| {s['key'].split('_')[1]} | {_md_escape(r['check'])} | "
                          f"{_md_escape(r['expectation'])} | {_md_escape(r['measured'])} | "
                          f"{v} |")
-    lines += ["", f"{n_pass} pass, {n_fail} fail, {n_info} informational.", "",
-              "| study | wall time |", "|---|---|"]
-    for s in studies:
-        lines.append(f"| {s['key'].split('_')[1]}. {s['title']} | {s['seconds'] / 60:.1f} min |")
-    lines.append("")
+    lines += ["", f"{n_pass} pass, {n_fail} fail, {n_info} informational.", ""]
     # per study
     for s in studies:
         lines += [f"## {s['key'].split('_')[1]}. {s['title']}", "",
+                  f"Pair law: {s.get('law') or OLD_LAW}. Solver: "
+                  f"{s.get('solver') or 'FIRE (before the release restarts)'}. "
                   f"Wall time {s['seconds']:.0f} s"
                   + (f" ({'; '.join(s['notes'])})" if s.get("notes") else "") + ".", "",
                   "| check | expectation | measured | result |", "|---|---|---|---|"]

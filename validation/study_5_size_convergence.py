@@ -1,7 +1,8 @@
 """Study 5: size convergence of friction stress and oscillation amplitude.
 
 The paper states that results converge at ~1700 top over ~3200 bottom pillars.
-Tested at lambda = 1.006 for theta = 0 and 5 deg (beam law, h_c = 8 um):
+Tested at lambda = 1.006 for theta = 0 and 5 deg (the default law, h_c = 8 um; the
+saved results may predate it: the report names the law of the saved run):
 
 * open patches on PDMS half-spaces (FFT mode), n x n top pillars over
   (ceil(1.1 n) + 6)^2 bottom pillars (the paper's 14/26 and 41/57 kept as they are),
@@ -26,8 +27,8 @@ import numpy as np
 import fftpillar as fp
 from fftpillar import lattice
 
-from common import (A, H_C, H_P, LAM, R, Study, Timer, fast_relaxation, log, material,
-                    open_slide, plt, steady_stats)
+from common import (A, H_C, H_P, LAM, R, Study, Timer, default_law, describe_law,
+                    fast_relaxation, log, material, open_slide, plt, steady_stats)
 
 H_PERIODIC = 1e-3  # m, substrate thickness of the periodic cells
 
@@ -50,7 +51,7 @@ def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
     sc = lattice.find_supercell(theta, LAM, max_sites=200_000, tol=tol)
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc, repeat=repeat)
     with Timer() as t:
-        res = fp.slide(iface, fp.BeamLaw(h_c=h_c), material(thickness=H_PERIODIC),
+        res = fp.slide(iface, default_law(h_c), material(thickness=H_PERIODIC),
                        fp.Drive(travel=travel, step=step),
                        relaxation=fast_relaxation(), mode="fft")
     log(f"study 5 periodic θ={math.degrees(theta):.1f} repeat={repeat} "
@@ -59,7 +60,7 @@ def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
 
 
 def run(quick: bool = False) -> Study:
-    st = Study("study_5", "Size convergence")
+    st = Study("study_5", "Size convergence", law=describe_law(default_law(H_C)))
     travel, step = 2 * A, A / 25
     window = (A, travel)
     if quick:
@@ -84,7 +85,7 @@ def run(quick: bool = False) -> Study:
     with Timer() as t_open:
         for th, ns in sizes.items():
             for n in ns:
-                key = f"open|{th}|{n}|{travel}|{step}"
+                key = f"open|{th}|{n}|{travel}|{step}|{st.law}"
                 if key in done:
                     rows.append(done[key])
                     continue
@@ -98,7 +99,7 @@ def run(quick: bool = False) -> Study:
     with Timer() as t_per:
         for th, rr in reps.items():
             for rep in rr:
-                key = f"periodic|{th}|{rep}|{travel}|{step}|{CELL_TOL.get(th)}"
+                key = f"periodic|{th}|{rep}|{travel}|{step}|{CELL_TOL.get(th)}|{st.law}"
                 if key in done:
                     rows.append(done[key])
                     continue
@@ -112,6 +113,7 @@ def run(quick: bool = False) -> Study:
                          unconverged=int((~res.converged).sum()))
                 keep(key, s)
     st.data["rows"] = rows
+    st.data["law"] = st.law
     st.notes.append(f"open patches {t_open.seconds:.0f} s, periodic cells "
                     f"{t_per.seconds:.0f} s")
 
@@ -202,7 +204,12 @@ def interpret(data) -> str:
             txt += (f"; periodic cells (no edges, 1 mm layers) give "
                     f"{per[-1]['mean'] / 1e3:.3f} ± {per[-1]['std'] / 1e3:.4f} kPa")
         parts.append(txt + ".")
-    return (" ".join(parts) + " At θ = 0 and λ = 1.006 the moiré period is 167 a, "
+    old = ("" if data.get("law") else
+           "**These numbers were computed with the beam law** (the former default, a "
+           "central repulsion plus friction), not with the default bending law: the "
+           "study (about 15 min) was not rerun. What carries over is geometric — the "
+           "moiré period against the patch size — not the magnitudes. ")
+    return (old + " ".join(parts) + " At θ = 0 and λ = 1.006 the moiré period is 167 a, "
             "four times the 41-pillar patch: the paper's patch holds a fraction of one "
             "moiré cell, its contacts are the few columns that the accumulated mismatch "
             "pushes into overlap, and its friction stress keeps rising with size until "

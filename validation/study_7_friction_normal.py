@@ -1,12 +1,23 @@
-"""Study 7: friction stress vs normal stress from an h_c sweep (theta = 0, 5, 15 deg).
+"""Study 7: the theta x h_c table, and friction stress against normal stress.
 
 The paper compares simulated friction stress against normal stress with its
 experiments (normal loads 0.075-0.4 N on 16 mm^2, i.e. 4.7-25 kPa; friction rises
 with normal stress).  In the model the normal load is an output of the height
-overlap h_c (MODEL 6: N = F (tan a - mu)/(1 + mu tan a), tan a = delta_y / 2L,
-2L = 2 h_p - h_c), so a sweep of h_c traces friction against normal stress.
-41 x 41 over 57 x 57, lambda = 1.006, beam law, PDMS half-spaces, Y in [a, 2a]
-(tau(Y) is periodic with period a after the first spacing, study 3).
+overlap h_c (the normal-force balance of the model document: N = F (tan a - mu) /
+(1 + mu tan a), tan a = delta_y / 2L), so a sweep of h_c traces friction against
+normal stress.
+
+* The paper's patch (41 x 41 over 57 x 57, lambda = 1.006), the default law,
+  theta = 0, 5, 15, 30, 45 deg x h_c = 4, 8, 12, 16 um, Y in [0, 4a] at the
+  converged step (study 10), friction stress, std and mean normal stress over
+  Y in [a, 4a] (the slides at h_c = 8 um are study 3's).
+* At 0 deg the paper's patch holds a fraction of one moire cell (167 a) and is not
+  size-converged (study 5), so the trend is also measured in the periodic
+  commensurate cell (167/168, 27889 + 28224 pillars, 1 mm PDMS layers: no edges),
+  Y in [0, 2a], averaged over [a, 2a].
+
+Per-slide numbers are kept in ``results/study_7_partial.json`` so that an
+interrupted run resumes.
 """
 
 from __future__ import annotations
@@ -15,58 +26,124 @@ import math
 
 import numpy as np
 
-from common import A, H_P, Study, Timer, open_slide, plt, steady_stats
+import fftpillar as fp
+from fftpillar import lattice
 
-HCS = (2e-6, 4e-6, 6e-6, 8e-6, 11e-6, 14e-6, 16e-6)
+from common import (A, H_P, LAM, R, STEP, TRAVEL, WINDOW, Cache, Study, Timer,
+                    default_law, describe_law, fast_relaxation, log, material,
+                    open_slide, paper_slide, plt, steady_stats)
+
+THETAS = (0, 5, 15, 30, 45)
+HCS = (4e-6, 8e-6, 12e-6, 16e-6)
+PERIODIC_HCS = (4e-6, 8e-6, 12e-6, 16e-6)
+H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 
 
+def _record(res, window, sec, **extra):
+    s = steady_stats(res, window)
+    eq = float(np.abs(res.shear_stress - res.substrate_shear_stress).max()
+               / max(np.abs(res.shear_stress).max(), 1e-30))
+    s.update(seconds=sec, equilibrium=eq, unconverged=int((~res.converged).sum()),
+             increments=int(len(res.drive) - 1), iterations=float(res.iterations.mean()),
+             **extra)
+    return s
+
+
+def periodic_slide(h_c, *, travel, step):
+    """theta = 0, the 167/168 commensurate cell on 1 mm layers (see study 5)."""
+    sc = lattice.find_supercell(0.0, LAM, max_sites=200_000, tol=2e-5)
+    iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc)
+    with Timer() as t:
+        res = fp.slide(iface, default_law(h_c), material(thickness=H_PERIODIC),
+                       fp.Drive(travel=travel, step=step), relaxation=fast_relaxation(),
+                       mode="fft")
+    log(f"study 7 periodic θ=0 h_c={h_c * 1e6:.0f}µm {iface.top.n_sites}/"
+        f"{iface.bottom.n_sites}: {t.seconds:.0f} s, unconverged "
+        f"{int((~res.converged).sum())}")
+    return res, iface, t.seconds
+
+
 def run(quick: bool = False) -> Study:
-    st = Study("study_7", "Friction stress vs normal stress (h_c sweep)")
+    st = Study("study_7", "θ × h_c table; friction stress vs normal stress",
+               law=describe_law(default_law(), vary=("h_c",)))
     if quick:
-        n_t, n_b, hcs, thetas = 14, 26, (4e-6, 8e-6, 14e-6), (0, 5)
+        thetas, hcs, per_hcs, step = (0, 5), (4e-6, 12e-6), (), A / 25
+        window = (A, 2 * A)
     else:
-        n_t, n_b, hcs, thetas = 41, 57, HCS, (0, 5, 15)
-    travel, step = 2 * A, A / 25
-    window = (A, travel)
+        thetas, hcs, per_hcs, step, window = THETAS, HCS, PERIODIC_HCS, STEP, WINDOW
+    cache = Cache("study_7_partial")
     pts = []
-    with Timer():
+    with Timer() as t_open:
         for th in thetas:
             for h_c in hcs:
-                res, iface, sec = open_slide(n_t, n_b, theta=math.radians(th),
-                                             travel=travel, step=step, h_c=h_c,
-                                             label="study 7")
-                s = steady_stats(res, window)
-                # positive-part normal stress: pairs pushing apart only
-                eq = float(np.abs(res.shear_stress - res.substrate_shear_stress).max()
-                           / max(np.abs(res.shear_stress).max(), 1e-30))
-                s.update(theta=th, h_c=h_c, seconds=sec, equilibrium=eq,
-                         unconverged=int((~res.converged).sum()))
+                key = cache.key("open", th, h_c, step, describe_law(default_law(h_c)),
+                                "quick" if quick else "paper")
+                s = cache.get(key)
+                if s is None:
+                    if quick:
+                        res, iface, sec = open_slide(14, 26, theta=math.radians(th),
+                                                     travel=2 * A, step=step, h_c=h_c,
+                                                     label="study 7")
+                    else:
+                        res, iface, sec = paper_slide(th, h_c, label="study 7")
+                    s = _record(res, window, sec, theta=th, h_c=h_c, kind="open")
+                    cache.put(key, s)
                 pts.append(s)
+    per = []
+    with Timer() as t_per:
+        for h_c in per_hcs:
+            key = cache.key("periodic", 0, h_c, step, describe_law(default_law(h_c)))
+            s = cache.get(key)
+            if s is None:
+                res, iface, sec = periodic_slide(h_c, travel=2 * A, step=step)
+                s = _record(res, (A, 2 * A), sec, theta=0, h_c=h_c, kind="periodic",
+                            n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
+                            lam_real=iface.supercell.lam)
+                cache.put(key, s)
+            per.append(s)
     st.data["points"] = pts
-    unconv = sum(p["unconverged"] for p in pts)
-    st.row(f"all increments converged ({len(pts)} slides)", "0 unconverged",
+    st.data["periodic"] = per
+    st.data["step"] = step
+    st.data["window"] = window
+    secs = sum(p["seconds"] for p in pts) + sum(p["seconds"] for p in per)
+    st.notes.append(f"slides {secs:.0f} s in all (per-slide times from the run that "
+                    "computed them)")
+
+    everything = pts + per
+    unconv = sum(p["unconverged"] for p in everything)
+    st.row(f"all increments converged ({len(everything)} slides)", "0 unconverged",
            f"{unconv}", unconv == 0)
-    eq = max(p["equilibrium"] for p in pts)
-    # residual force per node <= ftol = 9e-11 N over ~1e3 nodes vs total ~1e-4 N
+    eq = max(p["equilibrium"] for p in everything)
     st.row("τ from the pair forces equals the force carried by the upper substrate "
-           "(K u) at every increment (MODEL 8)", "max rel. diff ≤ 1e-3",
+           "(K u) at every increment", "max rel. diff ≤ 1e-3",
            f"{eq:.1e}", eq <= 1e-3)
     for th in thetas:
-        pp = [p for p in pts if p["theta"] == th]
+        pp = sorted((p for p in pts if p["theta"] == th), key=lambda p: p["h_c"])
+        st.row(f"θ = {th}°: τ̄ / std / σ̄_n against h_c (paper's patch)",
+               "informational (the note's table)",
+               "; ".join(f"{p['h_c'] * 1e6:.0f} µm: {p['mean'] / 1e3:.2f} / "
+                         f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f}" for p in pp)
+               + " kPa", None)
+    for label, pp in [(f"θ = {th}°, paper's patch",
+                       [p for p in pts if p["theta"] == th]) for th in thetas] + \
+            ([("θ = 0°, periodic cell (no edges)", per)] if per else []):
+        if len(pp) < 2:
+            continue
         sig = np.array([p["sigma_n"] for p in pp])
         tau = np.array([p["mean"] for p in pp])
-        inside = (sig >= EXP_RANGE[0]) & (sig <= EXP_RANGE[1])
-        st.row(f"θ = {th}°: σ̄_n over h_c = {hcs[0] * 1e6:.0f}…{hcs[-1] * 1e6:.0f} µm",
-               "paper/experiment: 4.7–25 kPa",
-               f"{sig.min() / 1e3:.3f} … {sig.max() / 1e3:.3f} kPa "
-               f"({int(inside.sum())}/{len(pp)} points inside)", bool(inside.any()))
         order = np.argsort(sig)
-        rho = float(np.corrcoef(sig[order], tau[order])[0, 1]) if len(pp) > 2 else float("nan")
-        st.row(f"θ = {th}°: friction stress τ̄ against σ̄_n",
-               "paper/experiment: friction rises with normal stress (positive slope)",
-               f"τ̄ = {tau.min() / 1e3:.3f} … {tau.max() / 1e3:.3f} kPa; "
-               f"corr(σ̄_n, τ̄) = {rho:.2f}", rho > 0)
+        rising = bool(np.all(np.diff(tau[order]) > 0))
+        inside = (sig >= EXP_RANGE[0]) & (sig <= EXP_RANGE[1])
+        st.row(f"{label}: friction stress against σ̄_n over the h_c sweep",
+               "paper/experiment: friction rises with normal stress (τ̄ increasing in "
+               "σ̄_n)", f"σ̄_n = {sig.min() / 1e3:.2f} … {sig.max() / 1e3:.2f} kPa, "
+               f"τ̄ = {tau[order][0] / 1e3:.2f} → {tau[order][-1] / 1e3:.2f} kPa, "
+               f"{'monotonic' if rising else 'not monotonic'}", rising)
+        st.row(f"{label}: σ̄_n against the experiments' range",
+               "paper/experiment: 4.7–25 kPa",
+               f"{sig.min() / 1e3:.2f} … {sig.max() / 1e3:.2f} kPa "
+               f"({int(inside.sum())}/{len(pp)} points inside)", bool(inside.any()))
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     ax = axes[0]
@@ -79,7 +156,10 @@ def run(quick: bool = False) -> Study:
         for p in pp:
             ax.annotate(f"{p['h_c'] * 1e6:.0f}", (p["sigma_n"] / 1e3, p["mean"] / 1e3),
                         fontsize=6, xytext=(2, 2), textcoords="offset points")
-    ax.set_xscale("symlog", linthresh=0.1)
+    if per:
+        pp = sorted(per, key=lambda p: p["h_c"])
+        ax.plot([p["sigma_n"] / 1e3 for p in pp], [p["mean"] / 1e3 for p in pp], "ks--",
+                mfc="none", label="θ = 0°, periodic cell")
     ax.set_xlabel("normal stress σ̄_n (kPa)  [labels: h_c in µm]")
     ax.set_ylabel("friction stress τ̄ (kPa)")
     ax.legend(fontsize=7)
@@ -95,40 +175,47 @@ def run(quick: bool = False) -> Study:
     ax.set_ylabel("stress (kPa)")
     ax.legend(fontsize=6, ncol=2)
     st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
-              "from an h_c sweep (left; grey band: the experiments' normal-stress range) "
+              "from the h_c sweep (left; grey band: the experiments' normal-stress range) "
               "and both stresses against h_c (right).")
     return st
 
 
+def table(data) -> str:
+    """The note's table: τ̄, std/τ̄ and σ̄_n for every θ and h_c, with wall times."""
+    pts = data["points"]
+    hcs = sorted({p["h_c"] for p in pts})
+    head = ("| θ | " + " | ".join(f"h_c = {h * 1e6:.0f} µm" for h in hcs) + " |\n|---|"
+            + "---|" * len(hcs))
+    rows = []
+    for th in sorted({p["theta"] for p in pts}):
+        cells = []
+        for h in hcs:
+            p = next((q for q in pts if q["theta"] == th and q["h_c"] == h), None)
+            cells.append("–" if p is None else
+                         f"{p['mean'] / 1e3:.2f} / {p['std'] / p['mean']:.2f} / "
+                         f"{p['sigma_n'] / 1e3:.2f} ({p['seconds']:.0f} s)")
+        rows.append(f"| {th}° | " + " | ".join(cells) + " |")
+    return head + "\n" + "\n".join(rows)
+
+
 def interpret(data) -> str:
     pts = data["points"]
+    per = data.get("periodic", [])
     sig = np.array([p["sigma_n"] for p in pts])
     tau = np.array([p["mean"] for p in pts])
-    from common import k_pair
-    hcs = sorted({p["h_c"] for p in pts})
-    k_lo, k_hi = k_pair(hcs[0]), k_pair(hcs[-1])
-    return (
-        f"The h_c sweep gives normal stresses between {sig.min() / 1e3:.2f} and "
-        f"{sig.max() / 1e3:.2f} kPa and friction stresses between {tau.min() / 1e3:.2f} "
-        f"and {tau.max() / 1e3:.2f} kPa, far below the experiments' 4.7–25 kPa normal "
-        "range (the paper reports model friction of the same order as its measured "
-        "friction there). Three causes, in our reading: (i) the beam law is a linear "
-        f"spring (k = {k_lo:.2f}–{k_hi:.2f} N/m over h_c = {hcs[0] * 1e6:.0f}–"
-        f"{hcs[-1] * 1e6:.0f} µm) and, as a central force, pushes the pillars apart "
-        "both before and after closest approach, returning most of the stored work "
-        "as they slide off, whereas the paper's quartic law always resists sliding "
-        "(F_y = −s P(δ_y) with P ≥ 0); so only Coulomb friction and "
-        "snap-through dissipate; (ii) the normal force of the bending-angle balance, "
-        "N = F (tan α − μ)/(1 + μ tan α) with tan α = δ_y/(2h_p − h_c), is negative "
-        "(pillars pulled together) whenever δ_y < μ (2h_p − h_c), i.e. for most of each "
-        "encounter at μ = 0.4, so the mean normal stress is small or negative; "
-        "(iii) in the experiments the normal load is imposed and may include pillar tips "
-        "pressing on the opposite substrate, which this one-way-coupled in-plane model "
-        "does not represent. At 5° and 15° friction and normal stress grow together "
-        "with h_c (a stiffer pair at a shorter lever arm carries more shear, and the "
-        "shorter gap 2L raises tan α, so N turns positive for h_c ≳ 11 µm): the "
-        "experimental trend, at normal stresses 6–30× below the experimental range. "
-        "At 0° the normal stress stays negative and becomes *more* negative as h_c "
-        "and the friction grow (only small-δ_y grazing contacts at this registry), so "
-        "friction falls with normal stress there, against the experiments. The "
-        "magnitudes are not comparable without the paper's quartic coefficients.")
+    txt = (f"Each cell: τ̄ (kPa) / std/τ̄ / σ̄_n (kPa) (wall time of the slide), "
+           f"Y ∈ [{data['window'][0] / A:.0f}a, {data['window'][1] / A:.0f}a], "
+           f"ΔY = a/{round(A / data['step'])}, paper's 41²/57² patch:\n\n"
+           + table(data) + "\n\n"
+           f"Over the table the normal stress spans {sig.min() / 1e3:.2f} … "
+           f"{sig.max() / 1e3:.2f} kPa and the friction stress {tau.min() / 1e3:.2f} … "
+           f"{tau.max() / 1e3:.2f} kPa, against the experiments' 4.7–25 kPa normal "
+           "stress.")
+    if per:
+        pp = sorted(per, key=lambda p: p["h_c"])
+        txt += (" θ = 0° periodic cell (" + f"{pp[0]['n_top']} + {pp[0]['n_bottom']}"
+                " pillars, 1 mm layers, Y ∈ [a, 2a]): "
+                + "; ".join(f"h_c = {p['h_c'] * 1e6:.0f} µm: τ̄ = {p['mean'] / 1e3:.2f} "
+                            f"kPa, σ̄_n = {p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
+                            for p in pp) + ".")
+    return txt
