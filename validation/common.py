@@ -80,7 +80,7 @@ def describe_law(law=None, *, vary=()) -> str:
             v = f"{v * 1e6:.3g} µm"
         elif isinstance(v, float):
             v = f"{v:.3g}"
-        parts.append(f"{f.name}={v!r}" if isinstance(v, str) and " " not in v
+        parts.append(f"{f.name}={v!r}" if isinstance(getattr(law, f.name), str)
                      else f"{f.name}={v}")
     return f"{type(law).__name__}({', '.join(parts)})"
 
@@ -178,8 +178,11 @@ def describe_relaxation(relax=None) -> str:
     """One line naming the solver settings (default: :func:`fast_relaxation`)."""
     r = fast_relaxation() if relax is None else relax
     extra = ", ".join(f"{k}={v}" for k, v in sorted(r.options.items()))
+    guard = getattr(r, "release_guard", None)
     return (f"{r.solver}, {r.form} form, precondition {r.precondition}, ftol "
             + ("default" if r.ftol is None else f"{r.ftol:.2g} N")
+            + ("" if guard is None or r.solver != "fire" else
+               f", release guard {'on' if guard else 'off'}")
             + (f", {extra}" if extra else ""))
 
 
