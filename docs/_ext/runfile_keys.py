@@ -82,11 +82,14 @@ KEY_META = {
         "skin": ("m", ">= 0"),
         "max_move": ("m", "> 0"),
         "options": ("-", "keyword parameters of the chosen solver"),
+        "release_guard": ("-", "true or false (FIRE only)"),
     },
     "Drive": {
         "travel": ("m", ">= 0; at most 10^7 increments"),
         "step": ("m", "> 0"),
         "start": ("m", "finite"),
+        "normal_stress": ("Pa", "> 0, or absent for a fixed h_c"),
+        "load_control": ("-", '"window" or "increment"'),
     },
     "Substrate": {
         "mode": ("-", '"dense" or "fft"'),
