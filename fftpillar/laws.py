@@ -249,6 +249,13 @@ def pair_geometry(rel, pillars: Pillars, direction=(0.0, 1.0), sense: int = 1
 class PairLaw(Protocol):
     """What every pair force law provides (registered in :data:`LAWS`).
 
+    A law is a frozen dataclass (run files map the keys of ``[contact]`` onto its
+    fields, type-checked by their annotations, so write them as text: ``from
+    __future__ import annotations``) registered with one line in :data:`LAWS`.
+    :func:`pair_forces` builds one :class:`PairGeometry` and calls ``forces``,
+    ``stiffness`` and ``engaged`` on it; the normal force follows from ``mu`` and
+    :func:`gap_length`.
+
     Attributes
     ----------
     h_c : float
