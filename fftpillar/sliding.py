@@ -131,6 +131,16 @@ class Relaxation:
     options : dict, optional
         Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
         ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
+    release_guard : bool
+        FIRE only (default on): keep the overdamped branch at abrupt releases.  A
+        FIRE step that changes the set of engaged pillar pairs (those carrying
+        force) is rejected and retried from rest with a shorter time step, and
+        accepted once a step from rest no longer than the overdamped step scale
+        (a forward-Euler step) still changes it, i.e. when the overdamped flow
+        itself crosses (the release guard of :func:`fftpillar.relax.fire`).
+        Without it an inertial step can overshoot a release to another
+        equilibrium than Euler's (the model document, section on relaxation).
+        Euler is the overdamped flow itself; L-BFGS ignores the option.
     """
 
     solver: str = DEFAULT_SOLVER
@@ -143,6 +153,7 @@ class Relaxation:
     skin: float | None = None  # m
     max_move: float | None = None  # m
     options: dict = field(default_factory=dict)
+    release_guard: bool = True
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -172,9 +183,12 @@ class Relaxation:
                              "length")
         if not isinstance(self.options, dict):
             raise ValueError(f"options: got {self.options!r}; expected a dict")
+        if not isinstance(self.release_guard, (bool, np.bool_)):
+            raise ValueError(f"release_guard: got {self.release_guard!r}; expected "
+                             "True or False")
         params = inspect.signature(SOLVERS[self.solver]).parameters
         reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
-                    "max_move"}
+                    "max_move", "branch"}
         for name in self.options:
             if name not in params or name in reserved:
                 raise ValueError(f"options: got {name!r}; expected keyword parameters "
@@ -244,6 +258,16 @@ class Increment:
         The equilibrium (displacements and substrate forces).
     relative_shear : ndarray, shape (N,)
         Per top pillar, relative shear displacement to its partner, m (0 if none).
+    stop : str or None
+        None, or why :func:`islide` ends the slide after this increment:
+        ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
+        left the pair search's range) or ``"on_fail"`` (not converged with
+        ``on_fail="stop"``).  Such a state is not an equilibrium.
+    crossings : int
+        Solver steps accepted although they changed the set of engaged pairs
+        (FIRE with the release guard; 0 otherwise).
+    rejected : int
+        Solver steps the release guard rejected (included in ``iterations``).
     """
 
     index: int
@@ -259,10 +283,14 @@ class Increment:
     seconds: float
     state: State
     relative_shear: np.ndarray
+    stop: str | None = None
+    crossings: int = 0
+    rejected: int = 0
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
-           "n_contacts", "iterations", "residual", "converged", "seconds")
+           "n_contacts", "iterations", "residual", "converged", "seconds",
+           "crossings", "rejected")
 
 
 @dataclass
@@ -272,7 +300,7 @@ class SlideResult:
     Attributes
     ----------
     drive, shear_stress, substrate_shear_stress, normal_stress, n_contacts,
-    iterations, residual, converged, seconds : ndarray, shape (n,)
+    iterations, residual, converged, seconds, crossings, rejected : ndarray, shape (n,)
         The recorded curves, one entry per increment (see :class:`Increment`).
     messages : list of str
         Solver message per increment.
@@ -294,6 +322,8 @@ class SlideResult:
     residual: np.ndarray
     converged: np.ndarray
     seconds: np.ndarray
+    crossings: np.ndarray
+    rejected: np.ndarray
     messages: list
     snapshots: dict = field(default_factory=dict)
     final: State | None = None
@@ -347,6 +377,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         state out of range, or a failed increment with ``on_fail="stop"``, the
         failed increment is yielded (flagged) and the generator returns.
     """
+    _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
     solver = SOLVERS[relaxation.solver]
@@ -375,6 +406,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         if "max_move" in inspect.signature(solver).parameters:
             options["max_move"] = _max_move(model, relaxation, form)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+        if relaxation.release_guard and relaxation.solver == "fire":
+            options["branch"] = force_fn.engaged_keys
         res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                      precondition=precondition, **options)
         if form == "compliance":
@@ -397,16 +430,29 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                                  "normal_stress"), math.nan)
             obs["n_contacts"] = 0
             rel = np.zeros(model.n_top)
+        stop = None
+        if not np.isfinite(res.residual):
+            stop = "non-finite"      # nothing sensible to continue from
+        elif res.out_of_range:
+            stop = "out-of-range"
+        elif not res.converged and relaxation.on_fail == "stop":
+            stop = "on_fail"
         yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
                         substrate_shear_stress=obs["substrate_shear_stress"],
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel)
-        if not np.isfinite(res.residual) or res.out_of_range:
-            return           # nothing sensible to continue from
-        if not res.converged and relaxation.on_fail == "stop":
+                        state=state, relative_shear=rel, stop=stop,
+                        crossings=res.crossings, rejected=res.rejected)
+        if stop is not None:
             return
+
+
+def _check_types(drive, relaxation) -> None:
+    for name, value, cls in (("drive", drive, Drive), ("relaxation", relaxation, Relaxation)):
+        if not isinstance(value, cls):
+            raise ValueError(f"{name}: got {type(value).__name__}; expected a "
+                             f"{cls.__name__} (e.g. {cls.__name__}(**{name}) for a dict)")
 
 
 def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
@@ -450,7 +496,8 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     stopped = None
     if last is not None and not last.converged:
         stopped = last.message
-    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool}
+    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
+              "crossings": np.int64, "rejected": np.int64}
     arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,
                        final=None if last is None else last.state, stopped=stopped)
@@ -502,6 +549,7 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    _check_types(drive, relaxation)
     check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,
