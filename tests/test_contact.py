@@ -805,13 +805,14 @@ def test_quartic_stiffness_finite_differences_and_bound():
 
 # =============================================================== normal force
 @pytest.mark.parametrize("law", [BENDING, BEAM, QUARTIC,
-                                 BeamLaw(h_c=8e-6, gap_length=30e-6)],
-                         ids=["bending", "beam", "quartic", "beam-2L"])
+                                 BeamLaw(h_c=8e-6, gap_length=30e-6),
+                                 QuarticLaw(H_C_ROW0, SYNTHETIC_TABLE, gap_length=20e-6)],
+                         ids=["bending", "beam", "quartic", "beam-2L", "quartic-2L"])
 def test_normal_force_formula(law):
     rng = np.random.default_rng(8)
     rel = rng.uniform(-2 * R, 2 * R, (300, 2))
     pf = pair_forces(law, rel, PILLARS)
-    two_l = 30e-6 if law.gap_length else 2 * H - law.h_c
+    two_l = law.gap_length if law.gap_length else 2 * H - law.h_c
     assert gap_length(law, PILLARS) == pytest.approx(two_l, rel=1e-15)
     tan_a = pf.delta_y / two_l
     F = np.hypot(pf.force[:, 0], pf.force[:, 1])
@@ -820,10 +821,11 @@ def test_normal_force_formula(law):
     want = F * (np.sin(a) - 0.4 * np.cos(a)) / (np.cos(a) + 0.4 * np.sin(a))
     np.testing.assert_allclose(pf.normal, want, rtol=1e-12, atol=1e-22)
     assert np.any(pf.normal < 0)
-    if not isinstance(law, QuarticLaw):
-        # These reach tan a > mu (delta_y up to 4R = 20 um vs 2L <= 30 um); the
-        # synthetic quartic's lobe ends at 10 um < mu 2L = 9.6 um... 11.2 um.
-        assert np.any(pf.normal > 0)
+    # N > 0 needs a loaded pair with delta_y > mu 2L: the bending and beam laws reach
+    # delta_y ~ 20 um > 0.4 * 24 or 0.4 * 30 um; the synthetic quartic's lobe ends at
+    # 10 um, below mu 2L = 11.2 um at h_c = 4 um (2L = 28 um) but above 8 um at 2L = 20 um.
+    reach = 10e-6 if isinstance(law, QuarticLaw) else 20e-6
+    assert np.any(pf.normal > 0) == (reach > 0.4 * two_l)
     np.testing.assert_array_equal(pf.normal[~pf.active], 0.0)
 
 
