@@ -270,11 +270,13 @@ def test_bistable_single_pair_default_solver_stays_on_the_euler_branch():
     assert all(i.converged for i in ref + default)
     assert any(i.rejected for i in default)
     for a, b in zip(default, ref):
-        # Two states with |F| <= ftol: the pair force differs by at most ~2 ftol
-        # times k / (k + k_sii) < 1 (two springs in series with the pair)
+        # Two states with |F| <= ftol on the same branch: the pair force differs by
+        # at most ~2 ftol times k / (k + k_sii) < 1 (the pair spring in series with
+        # two punch springs), the displacements by ~2 ftol / k_sii = 2e-6 R
+        # (ftol = 1e-6 k_sii R).  Measured: 0.03 and 0.15 of these bounds.
         assert a.shear_stress == pytest.approx(b.shear_stress, rel=0,
                                                abs=2 * ftol / model.interface.area)
-        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=1e-6 * R)
+        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=2e-6 * R)
         assert a.n_contacts == b.n_contacts
 
 
