@@ -140,7 +140,9 @@ class Relaxation:
         itself crosses (the release guard of :func:`fftpillar.relax.fire`).
         Without it an inertial step can overshoot a release to another
         equilibrium than Euler's (the model document, section on relaxation).
-        Euler is the overdamped flow itself; L-BFGS ignores the option.
+        Used only for laws that can release abruptly
+        (:attr:`fftpillar.model.Model.abrupt_release`: every law but the beam
+        law).  Euler is the overdamped flow itself; L-BFGS ignores the option.
     """
 
     solver: str = DEFAULT_SOLVER
@@ -399,7 +401,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         if "max_move" in inspect.signature(solver).parameters:
             options["max_move"] = _max_move(model, relaxation, form)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
-        if relaxation.release_guard and relaxation.solver == "fire":
+        if (relaxation.release_guard and relaxation.solver == "fire"
+                and model.abrupt_release):
             options["branch"] = force_fn.engaged_keys
         res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                      precondition=precondition, **options)

@@ -231,6 +231,22 @@ def test_engaged_keys_are_the_pairs_carrying_force_at_the_last_state(law):
     assert ff.engaged_keys().size == 0
 
 
+def test_only_the_beam_law_releases_continuously():
+    # The beam law's force k (2R - d) vanishes at d = 2R; the bending law's drops
+    # from k delta_y > 0 to 0 where the pillars part.
+    iface = _small_model().interface
+    assert not Model(iface, fp.BeamLaw(h_c=8e-6), MAT).abrupt_release
+    bending = Model(iface, fp.BendingLaw(h_c=8e-6), MAT)
+    assert bending.abrupt_release
+    pillars = bending.pillars
+    dx = 1.3 * R
+    just_in = [[dx, math.sqrt(4 * R * R - dx * dx) * (1 - 1e-9)]]
+    for law, jumps in ((fp.BeamLaw(h_c=8e-6), False), (fp.BendingLaw(h_c=8e-6), True)):
+        f = contact.pair_forces(law, np.array(just_in), pillars).force
+        scale = contact.law_stiffness(law, pillars) * R     # force at overlap R
+        assert (np.abs(f).max() > 1e-3 * scale) == jumps
+
+
 def test_force_function_non_finite_state_marks_the_node():
     model = _small_model()
     x = np.zeros((model.n_top + model.n_bottom, 2))
