@@ -332,3 +332,18 @@ def test_larger_lattice_slide_default_solver_follows_the_euler_path(theta_deg):
     ref = _run(model, REFERENCE, drive)
     dev, _ = _tau_deviation(model, drive, fp.Relaxation(), ref)
     assert dev <= 1e-3
+
+
+def test_resume_with_the_release_guard_is_bit_identical():
+    # The guard keeps no state between increments: a resumed slide repeats every
+    # rejection and crossing of the uninterrupted one.
+    model = _lattice_model(6, 12, 5.0)
+    drive = fp.Drive(travel=0.6 * A, step=A / 25)
+    full = _run(model, fp.Relaxation(), drive)
+    head = _run(model, fp.Relaxation(), fp.Drive(travel=0.32 * A, step=A / 25))
+    tail = list(fp.islide(model, drive, fp.Relaxation(), state=head[-1].state))
+    assert sum(i.rejected for i in full) > 0
+    for a, b in zip(full, head + tail):
+        assert (a.iterations, a.rejected, a.crossings) == (b.iterations, b.rejected,
+                                                           b.crossings)
+        np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
