@@ -12,10 +12,10 @@ per-node arrays, the pair search) for a check before anything is built.
 
 The memory available is, in this order: the ``FFTPILLAR_MEMORY`` environment
 variable (bytes, with an optional ``K``, ``M``, ``G``, ``T`` suffix, powers of
-1024; ``off`` disables the checks), else ``MemAvailable`` of ``/proc/meminfo``
-(Linux), else unknown (no check).  The estimates are upper bounds of the peak
-(they count the transient work arrays of the factorisations and kernel builds),
-in bytes:
+1024; ``off`` disables the checks), else the available memory psutil reports
+(``MemAvailable`` of ``/proc/meminfo`` on Linux; macOS and Windows too).  The
+estimates are upper bounds of the peak (they count the transient work arrays of
+the factorisations and kernel builds), in bytes:
 
 dense substrate, N sites, ``M = (2N)^2 * 8``
     ``2 M`` (matrix and its Cholesky factor) plus the build temporaries
@@ -24,9 +24,11 @@ dense substrate, N sites, ``M = (2N)^2 * 8``
     peak (eigenvectors ``M``, LAPACK's copy ``M`` and workspace ``2 M``) and is
     checked when it is made.
 FFT substrate, real grid of ``P = M1 * M2`` points
-    ``160 P`` persistent (four planned transform buffers 64 P, the kernel and its
-    inverse with their interleaved copies 72 P, one mass-weighting kernel 24 P)
-    plus ``48 P`` and 64 MiB of build temporaries.
+    ``150 P`` persistent (input, spectrum and output buffers 48 P; the kernel, its
+    inverse and their scaled lab-frame copies 48 P; one mass-weighting kernel
+    12 P; the force and displacement arrays the direct plans still reference 32 P;
+    a margin for FFTW's plans; measured 113 P open, 141 P periodic) plus ``48 P``
+    and 64 MiB of build temporaries.
 solver and pairs, ``n`` nodes of both layers
     ``320 n`` (some twenty (n, 2) float arrays of the solver and the residual)
     plus ``64 * 16 * n_top`` (the pair-search candidates, bounded by its chunks).
@@ -52,7 +54,7 @@ import re
 
 __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
            "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
-           "solver_bytes", "estimate_run", "concurrent_runs", "format_bytes",
+           "solver_bytes", "estimate_run", "estimate_shapes", "concurrent_runs", "format_bytes",
            "blas_threads"]
 
 #: Environment variable that sets the memory available to fftpillar (or "off").
@@ -98,14 +100,20 @@ def _parse_size(text: str) -> int | None:
                      text)
     if m is None:
         return None
-    return int(float(m.group(1)) * _UNITS[m.group(2).upper()])
+    size = float(m.group(1)) * _UNITS[m.group(2).upper()]
+    if not math.isfinite(size):          # e.g. 1e400: not a size
+        return None
+    return int(size)
 
 
-def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
+def available_memory(*, meminfo: str | None = None) -> int | None:
     """Memory available to a run, bytes; None when unknown or checks are disabled.
 
     ``$FFTPILLAR_MEMORY`` if set (``"off"``, ``"none"`` or ``""`` disable the
-    checks), else ``MemAvailable`` from ``meminfo``.
+    checks), else the memory the system can give without swapping,
+    ``psutil.virtual_memory().available`` (on Linux ``MemAvailable`` of
+    /proc/meminfo; also macOS and Windows); ``meminfo``: read ``MemAvailable`` from
+    that file instead (and from /proc/meminfo when psutil is not installed).
 
     Raises
     ------
@@ -118,9 +126,16 @@ def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
             return None
         size = _parse_size(env)
         if size is None:
-            raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a size in bytes with "
-                             "an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
+            raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a finite size in bytes "
+                             "with an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
         return size
+    if meminfo is None:
+        try:
+            import psutil
+        except ImportError:  # pragma: no cover - psutil is a dependency
+            meminfo = "/proc/meminfo"
+        else:
+            return int(psutil.virtual_memory().available)
     try:
         with open(meminfo) as f:
             for line in f:
@@ -235,21 +250,58 @@ def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
     dict
         ``{"top": ..., "bottom": ..., "solver": ..., "total": ...}`` in bytes.
     """
+    return estimate_shapes((interface.top.n_sites, interface.top.grid_shape),
+                           (interface.bottom.n_sites, interface.bottom.grid_shape),
+                           periodic=interface.periodic, mode=mode,
+                           precondition=precondition)
+
+
+def _padded_shape(grid_shape) -> tuple:
+    """The open FFT grid of a patch; 2 N per axis (a lower bound) beyond FFT sizes."""
+    from .lattice import open_padded_shape
+    try:
+        return open_padded_shape(grid_shape)
+    except ValueError:               # too large for any FFT: refused by the size alone
+        return tuple(2 * int(n) for n in grid_shape)
+
+
+def estimate_shapes(top, bottom, *, periodic: bool, mode: str,
+                    precondition: str = "pair") -> dict:
+    """Estimated peak memory of a whole run from its sizes alone, bytes, by part.
+
+    The same numbers as :func:`estimate_run`, from the site counts and grid
+    shapes only, so that a run can be refused before any lattice array is built
+    (:meth:`fftpillar.config.RunSpec.memory_estimate`).
+
+    Parameters
+    ----------
+    top, bottom : (int, (int, int))
+        ``(n_sites, grid_shape)`` of each layer (``grid_shape``: the patch's index
+        box, or the Smith-normal-form grid of a periodic cell).
+    periodic : bool
+    mode : {"dense", "fft"}
+    precondition : {"pair", "none"}
+
+    Returns
+    -------
+    dict
+        ``{"top": ..., "bottom": ..., "solver": ..., "total": ...}`` in bytes
+        (Python integers: exact however large).
+    """
     out = {}
-    for name, layer in (("top", interface.top), ("bottom", interface.bottom)):
+    for name, (n_sites, grid_shape) in (("top", top), ("bottom", bottom)):
         if mode == "dense":
-            need = dense_substrate_bytes(layer.n_sites)
+            need = dense_substrate_bytes(n_sites)
             if precondition == "pair":
-                need += dense_eigen_bytes(layer.n_sites)
+                need += dense_eigen_bytes(n_sites)
         else:
-            if layer.periodic:
-                shape = layer.grid_shape
+            if periodic:
+                shape = tuple(int(g) for g in grid_shape)
             else:
-                from .fftsubstrate import open_padded_shape
-                shape = open_padded_shape(layer.grid_shape)
+                shape = _padded_shape(grid_shape)
             need = fft_substrate_bytes(shape)
         out[name] = int(need)
-    out["solver"] = solver_bytes(interface.top.n_sites, interface.bottom.n_sites)
+    out["solver"] = solver_bytes(top[0], bottom[0])
     out["total"] = out["top"] + out["bottom"] + out["solver"]
     return out
 
