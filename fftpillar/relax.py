@@ -271,10 +271,11 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     flow ``x' = P F`` reaches from ``x0``.  With ``branch``, a step that changes
     the set of engaged constraints (loses or gains one) is rejected: the state
     stays, ``v <- 0``, ``alpha <- alpha0`` and ``dt <- max(f_dec dt, dt_min)``.
-    A step that changes it although it was taken from rest (``v = 0``) with
-    ``dt <= dt_cross`` is accepted, ``dt_cross = max(dt_min, min(dt0,
-    sqrt(step)))``: from rest one step is the forward-Euler step ``dt^2 P F``
-    with ``dt^2 <= step``, within the overdamped step scale (every mode of the
+    A step that changes it although it was taken from rest (the first step, or
+    the retry after a rejection) with ``dt <= dt_cross`` is accepted,
+    ``dt_cross = max(dt_min, min(dt0, sqrt(step)))``: from rest one step is the
+    forward-Euler step ``dt^2 P F`` from the accepted state with
+    ``dt^2 <= step``, within the overdamped step scale (every mode of the
     linearised flow decays without overshoot), so the overdamped flow itself
     crosses.  After such a crossing ``dt`` returns to its value before the first
     rejection.  Guarding gains as well as losses matters: on a lattice slide with
@@ -393,6 +394,9 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             x_next = x + dx
         else:
             x_next += dx
+        # a pure forward-Euler step dt^2 P F from the accepted state: from rest,
+        # without a half step back
+        euler_step = retry or it == 0
         it += 1
         F_next = _evaluate(force_fn, x_next, it, x, F)
         if isinstance(F_next, RelaxResult):
@@ -400,8 +404,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         if branch is not None and np.isfinite(_dot(F_next, F_next)):
             engaged_next = np.asarray(branch())
             changed = not np.array_equal(engaged, engaged_next)
-            from_rest = power <= 0        # v was zero when this step started
-            if changed and not (from_rest and dt <= dt_cross):
+            if changed and not (euler_step and dt <= dt_cross):
                 rejected += 1             # back to the accepted state, from rest
                 v[:] = 0.0
                 if dt_before is None:
