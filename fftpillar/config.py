@@ -124,6 +124,12 @@ def wisdom_path() -> Path | None:
     return None if base is None else base / "wisdom.json"
 
 
+#: Largest ``max_sites`` of a run file: its supercell search would take ~12 min
+#: and ~21 GB (:func:`fftpillar.lattice.find_supercell`), and a cell that large
+#: hundreds of GB.
+MAX_SITES_LIMIT = 1_000_000_000
+
+
 # ------------------------------------------------------------------ run tables
 @dataclass(frozen=True)
 class Geometry:
@@ -210,6 +216,10 @@ class Geometry:
             v = getattr(self, name)
             if v is not None and not (_is_int(v) and v >= 1):
                 raise ValueError(f"{name}: got {v!r}; expected a positive integer")
+        if self.max_sites is not None and self.max_sites > MAX_SITES_LIMIT:
+            raise ValueError(f"max_sites: got {self.max_sites!r}; expected at most "
+                             f"{MAX_SITES_LIMIT:.0e} (the cell search alone takes ~0.7 us "
+                             "and ~21 B per site)")
         if self.tol is not None:
             _positive("tol", self.tol, "")
         spacings = [("bottom", self.spacing)]

@@ -750,6 +750,12 @@ def _quarter_annulus(n_lo: int, n_hi: int):
     return pp, q
 
 
+#: Peak bytes of :func:`find_supercell` per site of its budget: 21 measured
+#: (tracemalloc, max_sites = 1e6 .. 1.6e7 with no cell found, ~0.7 us per site);
+#: the search is refused beyond the available memory.
+_SEARCH_BYTES_PER_SITE = 32
+
+
 def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
                    tol: float = DEFAULT_TOL, repeat: int = 1) -> Supercell:
     """Smallest square supercell common to the bottom and the rotated top lattice.
@@ -795,6 +801,11 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
     max_sites = _check_int("max_sites", max_sites, 2)
     repeat = _check_int("repeat", repeat, 1)
     budget = max_sites // repeat**2
+    from . import resources
+    resources.check_memory(
+        _SEARCH_BYTES_PER_SITE * budget,
+        what=f"the supercell search up to max_sites = {max_sites}",
+        suggestion="use a smaller max_sites or a larger tol")
     z = lam * cmath.exp(1j * theta)
     c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
     # |w_t| = r can fit only if r^2 + (lam r - c)^2 <= budget.
