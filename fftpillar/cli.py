@@ -17,16 +17,33 @@ signal number after writing a checkpoint.
 
 Robustness of ``fftpillar run``
 -------------------------------
-- Before any work: the run file is validated (one-line errors naming the key),
-  the whole run's memory is estimated and refused when the machine cannot hold
-  it (:mod:`fftpillar.resources`), and a top patch that would leave the bottom
-  patch during the slide gives a warning naming the increment
-  (:func:`fftpillar.lattice.check_travel`; also in ``summary.json`` ``warnings``).
+- Before anything is written: the whole run file is validated (one-line errors
+  naming the key), the run's memory is estimated from the sizes alone and
+  refused when the machine cannot hold it (before any lattice array is built;
+  :mod:`fftpillar.resources`), the geometry and the drive are built, and a top
+  patch that would leave the bottom patch during the slide gives a warning naming
+  the increment (:func:`fftpillar.lattice.check_travel`; also in ``summary.json``
+  ``warnings``).  Then OUTDIR is made and locked and the model is built; a run
+  refused up to there leaves nothing on disk (a folder made for it is removed).
+- One run at a time writes into OUTDIR: it holds an exclusive lock
+  (:class:`fftpillar.io.OutdirLock`) for its lifetime; a second run into the
+  same folder, or a resume of it, is refused with one line naming the pid.
+- Files: a run writes only into OUTDIR and the cache (``$FFTPILLAR_CACHE``); a
+  run file may only make fftpillar read files in its own folder
+  (:mod:`fftpillar.config`).
+- Errors are one line with exit status 1, also for an unusable OUTDIR, a
+  read-only or full disk (the data already written stays readable) and the
+  machine running out of memory.
+- ``--resume`` of a completed run writes nothing (its ``fields.npz`` and
+  ``summary.json`` stay as they are) and exits 0.
 - SIGINT / SIGTERM: the current increment is finished, recorded and
   checkpointed; the run exits with 128 + the signal number and resumes with
   ``--resume``.  A second SIGINT interrupts at once (the last completed increment
-  is still checkpointed).  A checkpoint truncated mid-write is detected (zip CRC)
-  and the previous one is used, with a warning.
+  is still checkpointed).  The resumed run's ``curve.csv`` and ``fields.npz``
+  snapshots equal an uninterrupted run's (the interrupted increment's fields are
+  in ``fields.npz`` meanwhile, not among the stored snapshots).  A checkpoint
+  truncated mid-write is detected (zip CRC) and the previous one is used, with a
+  warning (shown with ``--quiet`` too, and in ``summary.json`` ``warnings``).
 - A non-converged increment is marked in every output: ``converged = 0`` in
   ``curve.csv``, ``n_not_converged`` / ``not_converged_increments`` in
   ``summary.json``, a ``warning: increment K ... did not converge`` line on the
@@ -35,7 +52,11 @@ Robustness of ``fftpillar run``
   exit status 3.  A non-finite residual always stops; the message names the
   increment, the iteration and the node (as top or bottom pillar), in the
   terminal line, ``summary.json`` (``message``, ``failed_increment``) and the
-  CSV row (``residual = nan``, ``converged = 0``).
+  CSV row (``residual = nan``, ``converged = 0``).  So does a pillar pushed out
+  of the pair search's range.  Which increment ends a run is decided in one
+  place, :attr:`fftpillar.sliding.Increment.stop`; such a stop is reported as
+  "stopped" (exit 3) even when ``--max-increments`` or a signal would have
+  ended the session at the same increment.
 - Resume after such a stop: the failed increment's state is not an equilibrium
   and is never checkpointed; the checkpoint holds the last good equilibrium (or
   the rest state when increment 0 failed) and the curve up to it, with

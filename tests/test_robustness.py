@@ -182,6 +182,7 @@ def test_check_travel_at_the_start_and_periodic():
     assert travel_exit(per, np.linspace(0, 1e-3, 5)) is None
 
 
+@pytest.mark.filterwarnings("ignore::fftpillar.lattice.AngleWarning")  # angles drawn in radians
 def test_travel_exit_box_and_masked_paths_agree(monkeypatch):
     """The analytic interval path (rectangular bottom) equals the per-drive search."""
     rng = np.random.default_rng(7)
@@ -843,6 +844,7 @@ def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
     return counts
 
 
+@pytest.mark.filterwarnings("ignore::fftpillar.lattice.AngleWarning")  # angles drawn in radians
 def test_fuzz_valid_parameters_give_finite_outputs_and_invalid_ones_valueerror():
     """200 seeded random cases (2 increments, at most 50 iterations each, so that
     the test stays fast; the slow variant relaxes further) over geometry and law
@@ -854,6 +856,7 @@ def test_fuzz_valid_parameters_give_finite_outputs_and_invalid_ones_valueerror()
 
 
 @pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::fftpillar.lattice.AngleWarning")  # angles drawn in radians
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_fuzz_more_seeds(seed):
     """More cases, 3 increments of up to 100 iterations, dense mode on finite layers
