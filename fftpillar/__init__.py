@@ -25,6 +25,7 @@ from .contact import BeamLaw, Pillars, QuarticLaw
 from .lattice import Interface, Layer
 from .model import Model
 from .relax import RelaxResult
+from .runner import load_run
 from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
 from .substrate import DenseSubstrate, Material, make_substrate
 
@@ -33,5 +34,5 @@ __version__ = "0.1.0"
 __all__ = [
     "BeamLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
-    "collect", "islide", "make_substrate", "slide",
+    "collect", "islide", "load_run", "make_substrate", "slide",
 ]

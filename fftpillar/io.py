@@ -11,11 +11,13 @@ Files of an output folder (written by ``fftpillar run``)
 ``run.toml``
     The exact bytes of the run file used.
 ``curve.csv``
-    One row per increment, columns :data:`CURVE_COLUMNS`: ``index`` (0 is the
-    initial equilibrium at Y_0), ``drive`` (Y, m), ``shear_stress``,
-    ``substrate_shear_stress``, ``normal_stress`` (Pa), ``n_contacts``,
-    ``iterations``, ``residual`` (max nodal force imbalance, N) and ``converged``
-    (1/0).  Floats are written with ``repr`` (exact round trip), so two runs that
+    One row per increment; the header names each column with its unit
+    (:data:`CSV_HEADER`): ``index`` (0 is the initial equilibrium at Y_0),
+    ``drive_m`` (Y), ``shear_stress_Pa``, ``substrate_shear_stress_Pa``,
+    ``normal_stress_Pa``, ``n_contacts``, ``iterations``, ``residual_N`` (max
+    nodal force imbalance) and ``converged`` (1/0).  :func:`read_curve` returns
+    them under the names of :data:`CURVE_COLUMNS` (``drive``, ``shear_stress``,
+    ...), and also reads files with the unit-less header of fftpillar 0.1.  Floats are written with ``repr`` (exact round trip), so two runs that
     compute the same numbers give byte-identical files.  Wall times are not in
     the CSV (they would differ between identical runs); they are in
     ``fields.npz`` and ``summary.json``.
@@ -29,7 +31,9 @@ Files of an output folder (written by ``fftpillar run``)
     ``seconds`` and ``messages``; and ``metadata``, a JSON string.
 ``summary.json``
     Realised geometry, site counts, mode, versions, timings, friction stress,
-    status (:func:`write_json`).
+    status (:func:`write_json`), and a ``units`` block naming the unit of every
+    quantity in it (:data:`SUMMARY_UNITS`).  JSON has no infinity: a half-space's
+    ``thickness`` is written as the string ``"inf"``.
 ``checkpoint.npz``, ``checkpoint.prev.npz``
     The last two checkpoints (:func:`write_checkpoint`).
 ``snapshots/``
@@ -68,10 +72,33 @@ __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_j
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
-           "OUTPUT_FILES", "SNAPSHOT_DIR", "LOCK_FILE", "OutdirLock", "OutdirLocked"]
+           "OUTPUT_FILES", "SNAPSHOT_DIR", "LOCK_FILE", "OutdirLock", "OutdirLocked",
+           "CURVE_UNITS", "CSV_HEADER", "SUMMARY_UNITS"]
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
                  "normal_stress", "n_contacts", "iterations", "residual", "converged")
+#: Unit of each curve column ("" for counts and flags).
+CURVE_UNITS = {"index": "", "drive": "m", "shear_stress": "Pa",
+               "substrate_shear_stress": "Pa", "normal_stress": "Pa", "n_contacts": "",
+               "iterations": "", "residual": "N", "converged": ""}
+#: The header of ``curve.csv``: each column's name with its unit (``drive_m``).
+CSV_HEADER = tuple(f"{c}_{CURVE_UNITS[c]}" if CURVE_UNITS[c] else c for c in CURVE_COLUMNS)
+_FROM_HEADER = {**{c: c for c in CURVE_COLUMNS}, **dict(zip(CSV_HEADER, CURVE_COLUMNS))}
+#: The ``units`` block of ``summary.json``: unit of each (kind of) entry.
+SUMMARY_UNITS = {
+    "length": "m", "stress": "Pa", "force": "N", "time": "s", "angle": "deg",
+    "memory": "bytes",
+    "geometry": {"theta_deg": "deg", "lam": "1", "top_spacing": "m",
+                 "bottom_spacing": "m", "radius": "m", "height": "m", "area": "m^2",
+                 "direction": "1 (unit vector)",
+                 "supercell.moire_period": "m", "supercell.strain": "1"},
+    "material": {"shear_modulus": "Pa", "poisson": "1",
+                 "thickness": "m (\"inf\": a half-space)"},
+    "contact": {"h_c": "m", "mu": "1"},
+    "friction_stress": "Pa", "mean_normal_stress": "Pa", "last_drive": "m",
+    "steady_window": "m", "timings": "s", "memory_estimate_bytes": "bytes",
+    "curve.csv": {h: CURVE_UNITS[c] or "1" for h, c in zip(CSV_HEADER, CURVE_COLUMNS)},
+}
 _INT_COLUMNS = ("index", "n_contacts", "iterations")
 _BOOL_COLUMNS = ("converged",)
 
@@ -213,7 +240,7 @@ def curve_text(curve: dict) -> str:
     """CSV text of a curve (dict of equal-length sequences keyed by :data:`CURVE_COLUMNS`)."""
     n = len(curve["index"])
     cols = [curve[name] for name in CURVE_COLUMNS]
-    lines = [",".join(CURVE_COLUMNS)]
+    lines = [",".join(CSV_HEADER)]
     for k in range(n):
         lines.append(",".join(_fmt(name, col[k]) for name, col in zip(CURVE_COLUMNS, cols)))
     return "\n".join(lines) + "\n"
@@ -225,12 +252,17 @@ def write_curve(path, curve: dict) -> None:
 
 
 def read_curve(path) -> dict:
-    """Read a ``curve.csv`` into a dict of arrays (ints, floats, bools)."""
+    """Read a ``curve.csv`` into a dict of arrays (ints, floats, bools).
+
+    The keys are :data:`CURVE_COLUMNS` (``drive``, in m, ...), whether the file's
+    header carries the units (:data:`CSV_HEADER`, ``drive_m``) or not (files of
+    fftpillar 0.1); other columns keep their header name.
+    """
     path = Path(path)
     lines = path.read_text().splitlines()
     if not lines:
         raise ValueError(f"{path}: empty curve file")
-    header = lines[0].split(",")
+    header = [_FROM_HEADER.get(h, h) for h in lines[0].split(",")]
     rows = [line.split(",") for line in lines[1:] if line]
     out = {}
     for c, name in enumerate(header):

@@ -39,7 +39,8 @@ from . import io as fio
 from . import lattice
 from . import sliding
 
-__all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise", "failure_message", "versions",
+__all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise",
+           "load_run", "RunResult", "failure_message", "versions",
            "run_sweep_case", "steady_means", "STOP_REASONS"]
 
 
@@ -279,9 +280,9 @@ def summarise(spec, iface, curve, *, status, message, planned, timings, extra=No
         "geometry": _geometry_summary(iface),
         "mode": spec.substrate.mode,
         "substrate_options": dict(spec.substrate.options),
-        "material": {"shear_modulus": spec.material.shear_modulus,
-                     "poisson": spec.material.poisson,
-                     "thickness": spec.material.thickness},
+        "material": _material_summary(spec.material),
+        **({} if spec.bottom_material is None
+           else {"bottom_material": _material_summary(spec.bottom_material)}),
         "contact": _law_summary(spec.law),
         "n_increments": len(curve["index"]),
         "n_increments_planned": planned,
@@ -293,10 +294,19 @@ def summarise(spec, iface, curve, *, status, message, planned, timings, extra=No
         **steady_means(curve, window),
         "timings": timings,
         "versions": versions(),
+        "units": fio.SUMMARY_UNITS,
     }
     if extra:
         out.update(extra)
     return out
+
+
+def _material_summary(material) -> dict:
+    """Pa, 1, m; an infinite thickness (a half-space) as the string "inf" (JSON has
+    no infinity)."""
+    t = material.thickness
+    return {"shear_modulus": material.shear_modulus, "poisson": material.poisson,
+            "thickness": "inf" if math.isinf(t) else t}
 
 
 @dataclass
@@ -554,3 +564,105 @@ def run_sweep_case(text: str, base_dir: str | None) -> dict:
     return {"curve": curve, "summary": summary}
 
 
+
+
+# ------------------------------------------------------------ reading a run back
+@dataclass
+class RunResult(sliding.SlideResult):
+    """A :class:`fftpillar.sliding.SlideResult` read back from an output folder.
+
+    The curves (``drive`` in m, stresses in Pa, ``residual`` in N, ...) and
+    ``messages`` as recorded; ``snapshots`` ``{increment: {"u", "v",
+    "relative_shear"}}`` (m; arrays (N, 2), (M, 2), (N,)) as stored in
+    ``fields.npz``; ``final`` the last checkpointed equilibrium; ``stopped`` the
+    message of a run that did not complete.
+
+    Attributes
+    ----------
+    spec : config.RunSpec or None
+        The run specification (``run.toml``); None when it can no longer be read
+        (e.g. a quartic table that was moved), with the reason in ``notes``.
+    summary : dict
+        ``summary.json`` (empty while a run is in progress).
+    fields : dict
+        ``fields.npz`` as read by :func:`fftpillar.io.read_fields`: the reference
+        positions, spacings, cell, ... (empty when absent).
+    outdir : Path
+        The folder it was read from.
+    notes : list of str
+        What could not be read.
+    """
+
+    spec: object = None
+    summary: dict = None
+    fields: dict = None
+    outdir: Path = None
+    notes: list = None
+
+
+def load_run(outdir) -> RunResult:
+    """Read a run's results back from its output folder.
+
+    Parameters
+    ----------
+    outdir : str or Path
+        A folder written by ``fftpillar run`` (finished, stopped or in progress).
+
+    Returns
+    -------
+    RunResult
+        A :class:`fftpillar.sliding.SlideResult` (``shear_stress``,
+        ``friction_stress(window)``, ...) with the snapshots of ``fields.npz``,
+        plus ``spec`` (the :class:`fftpillar.config.RunSpec` of ``run.toml``),
+        ``summary`` and ``fields``.
+
+    Raises
+    ------
+    ValueError
+        When ``outdir`` holds no ``curve.csv``.
+    """
+    outdir = Path(outdir)
+    if not (outdir / "curve.csv").is_file():
+        raise ValueError(f"outdir: {str(outdir)!r} holds no curve.csv; expected a run's "
+                         "output folder")
+    curve = fio.read_curve(outdir / "curve.csv")
+    n = len(curve["index"])
+    notes = []
+    summary = fio.read_summary(outdir) if (outdir / "summary.json").is_file() else {}
+    fields, snapshots = {}, {}
+    if (outdir / "fields.npz").is_file():
+        fields = fio.read_fields(outdir / "fields.npz")
+        for k, index in enumerate(fields["snapshot_index"].tolist()):
+            snapshots[int(index)] = {key: fields[key][k]
+                                     for key in ("u", "v", "relative_shear")}
+    seconds = fields.get("seconds", np.full(n, np.nan))
+    messages = [str(m) for m in fields.get("messages", [])]
+    if len(seconds) != n or len(messages) != n:
+        seconds, messages = np.full(n, np.nan), [""] * n
+        notes.append("fields.npz is older than curve.csv: seconds and messages not read")
+    final = None
+    try:
+        ck = fio.read_checkpoint(outdir)
+        final = ck.state()
+        base = ck.meta.get("base_dir")
+    except ValueError as exc:
+        base = None
+        notes.append(f"no checkpoint: {' '.join(str(exc).split())}")
+    spec = None
+    try:
+        spec = config.loads((outdir / "run.toml").read_bytes(),
+                            source=str(outdir / "run.toml"),
+                            base_dir=base if base is not None else outdir)
+    except (OSError, ValueError) as exc:
+        notes.append(f"run.toml: {' '.join(str(exc).split())}")
+    status = summary.get("status")
+    stopped = None if status == "complete" else (summary.get("message") or status
+                                                 or "in progress")
+    arrays = {name: curve[name] for name in ("drive", "shear_stress",
+                                             "substrate_shear_stress", "normal_stress",
+                                             "n_contacts", "iterations", "residual",
+                                             "converged")}
+    return RunResult(**arrays, seconds=np.asarray(seconds, dtype=float),
+                     messages=messages, snapshots=snapshots, final=final, stopped=stopped,
+                     spec=spec, summary=summary, fields=fields, outdir=outdir,
+                     notes=notes)

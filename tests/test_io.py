@@ -120,3 +120,74 @@ def test_snapshots_and_fields(tmp_path):
     assert not bool(f["periodic"]) and np.isnan(f["cell"]).all()
     fio.remove_snapshots(tmp_path)
     assert not (tmp_path / fio.SNAPSHOT_DIR).exists()
+
+
+# ------------------------------------------------------- self-describing results
+def test_curve_header_carries_the_units_and_old_headers_read_back(tmp_path):
+    c = curve(4)
+    p = tmp_path / "curve.csv"
+    fio.write_curve(p, c)
+    header = p.read_text().splitlines()[0]
+    assert header == ("index,drive_m,shear_stress_Pa,substrate_shear_stress_Pa,"
+                      "normal_stress_Pa,n_contacts,iterations,residual_N,converged")
+    new = fio.read_curve(p)
+    old = tmp_path / "old.csv"                     # fftpillar 0.1: no units
+    old.write_text(",".join(fio.CURVE_COLUMNS) + "\n"
+                   + "\n".join(p.read_text().splitlines()[1:]) + "\n")
+    back = fio.read_curve(old)
+    assert list(back) == list(new) == list(fio.CURVE_COLUMNS)
+    for name in fio.CURVE_COLUMNS:
+        np.testing.assert_array_equal(back[name], new[name])
+    np.testing.assert_array_equal(new["drive"], np.asarray(c["drive"]))
+
+
+def test_summary_has_units_and_writes_infinity_explicitly(tmp_path):
+    from fftpillar import cli
+    from cases import TINY
+    case = tmp_path / "t.toml"
+    case.write_text(TINY + "[bottom_material]\nshear_modulus = 1e6\npoisson = 0.4\n"
+                    "thickness = 1e-3\n")
+    out = tmp_path / "out"
+    assert cli.main(["run", str(case), "-o", str(out), "-q"]) == 0
+    text = (out / "summary.json").read_text()
+    s = json.loads(text)
+    assert s["material"]["thickness"] == "inf"                # TINY: a half-space
+    assert s["bottom_material"] == {"shear_modulus": 1e6, "poisson": 0.4,
+                                    "thickness": 1e-3}
+    u = s["units"]
+    assert u["stress"] == "Pa" and u["friction_stress"] == "Pa" and u["length"] == "m"
+    assert u["material"]["thickness"].startswith("m") and u["geometry"]["theta_deg"] == "deg"
+    assert set(u["curve.csv"]) == set(fio.CSV_HEADER)
+    assert u["curve.csv"]["shear_stress_Pa"] == "Pa"
+
+
+def test_load_run_gives_back_the_slide_result_fields_and_spec(tmp_path):
+    from fftpillar import cli, config
+    from cases import TINY
+    case = tmp_path / "t.toml"
+    case.write_text(TINY)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(case), "-o", str(out), "-q"]) == 0
+    r = fp.load_run(out)
+    assert isinstance(r, fp.SlideResult) and r.stopped is None and not r.notes
+    # the same numbers as the library's own slide of the same case
+    spec = config.load(case)
+    ref = fp.slide(spec.interface(), spec.law, spec.material, spec.drive,
+                   relaxation=spec.relaxation, snapshot_every=2)
+    for name in ("drive", "shear_stress", "normal_stress", "residual", "n_contacts"):
+        np.testing.assert_array_equal(getattr(r, name), getattr(ref, name))
+    assert r.friction_stress() == ref.friction_stress()
+    assert sorted(r.snapshots) == sorted(ref.snapshots) == [0, 2, 4, 6, 8]
+    for k in r.snapshots:
+        np.testing.assert_array_equal(r.snapshots[k]["u"], ref.snapshots[k]["u"])
+    np.testing.assert_array_equal(r.final.v, ref.final.v)
+    assert r.spec.geometry == spec.geometry and r.summary["status"] == "complete"
+    assert r.fields["top_positions"].shape == (9, 2) and r.messages == ref.messages
+    # a run in progress: no summary yet, stopped says so
+    part = tmp_path / "part"
+    assert cli.main(["run", str(case), "-o", str(part), "-q", "--max-increments",
+                     "3"]) == 0
+    p = fp.load_run(part)
+    assert len(p.drive) == 3 and "max-increments" in p.stopped
+    with pytest.raises(ValueError, match="holds no curve.csv"):
+        fp.load_run(tmp_path)
