@@ -658,7 +658,7 @@ def cmd_validate(args) -> int:
         raise CLIError("give a run file or --example NAME")
     run_bytes, source, base = case
     spec = config.loads(run_bytes, source=source, base_dir=base)
-    spec.interface()  # the full case must build
+    runner.prepare(spec)  # the full case must pass the checks of a run (and build)
     ok, why = _fft_available()
     if not ok:
         raise CLIError(f"the FFT substrate is not available in this installation "
@@ -819,11 +819,14 @@ def cmd_sweep(args) -> int:
                                       base_dir=base_dir))
         cases.append((name, theta, lam, h_c, config.dumps(d)))
     outdir = Path(args.output) if args.output else _default_outdir(path.stem)
+    _check_outdir(outdir, args.force)
+    if not args.scheduler:
+        workers = _sweep_workers_that_fit(specs, workers, args.quiet)
+    for spec in specs:                   # every case is checked before anything is written
+        runner.prepare(spec)
     _prepare_outdir(outdir, args.force)
     fio.write_bytes(outdir / "sweep.toml", raw)
     texts = [t for *_, t in cases]
-    if not args.scheduler:
-        workers = _sweep_workers_that_fit(specs, workers, args.quiet)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
             f"{workers} local process(es)"

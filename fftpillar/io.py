@@ -561,7 +561,8 @@ class OutdirLock:
         for _ in range(100):
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             if not _try_lock(fd):
-                with contextlib.suppress(OSError):
+                holder = ""
+                with contextlib.suppress(OSError, AttributeError):  # no pread: Windows
                     holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
                 os.close(fd)
                 who = f" (pid {holder})" if holder else ""
@@ -576,7 +577,8 @@ class OutdirLock:
                 same = False
             if same:
                 os.ftruncate(fd, 0)
-                os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+                os.lseek(fd, 0, os.SEEK_SET)
+                os.write(fd, f"{os.getpid()}\n".encode())
                 self._fd = fd
                 return self
             os.close(fd)
