@@ -445,19 +445,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
             "n_top": model.n_top, "n_bottom": model.n_bottom,
             "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
-    state, curve, prior = None, None, {}
-    if checkpoint is not None:
-        if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (
-                model.n_top, model.n_bottom):
-            raise RunError(f"{outdir}: checkpoint has {checkpoint.meta.get('n_top')} + "
-                           f"{checkpoint.meta.get('n_bottom')} sites but the run file "
-                           f"builds {model.n_top} + {model.n_bottom}; cannot resume")
-        state = checkpoint.state()
-        curve = {k: list(v.tolist()) if isinstance(v, np.ndarray) else list(v)
-                 for k, v in checkpoint.curve.items()}
-        prior = checkpoint.meta.get("timings", {})
-        if checkpoint.meta.get("relaxation_changed_at"):
-            meta["relaxation_changed_at"] = list(checkpoint.meta["relaxation_changed_at"])
+    state, curve, prior = _from_checkpoint(checkpoint, model, outdir, meta)
     if progress is not None:
         progress.start(planned, 0 if state is None else state.index + 1)
     rec = _Recorder(spec, model, outdir=outdir, curve=curve, meta=meta, progress=progress,
@@ -503,15 +491,6 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     rec.last_checkpoint = None if rec.new else rec.last_checkpoint
     if rec.new:
         rec.checkpoint()
-    # fields: the snapshots of the stored increments, plus the last increment (kept
-    # in memory only: a file in snapshots/ would make a resumed run's fields.npz
-    # hold one snapshot more than an uninterrupted run's)
-    last_index = rec.curve["index"][-1] if rec.curve["index"] else None
-    snaps = fio.read_snapshots(outdir, upto=last_index)
-    if rec.last is not None:
-        inc = rec.last
-        snaps[inc.index] = {"drive": inc.drive, "u": inc.state.u, "v": inc.state.v,
-                            "relative_shear": inc.relative_shear}
     extra = {"source": spec.source, "fingerprint": fp,
              "resumed_from": None if checkpoint is None else checkpoint.index,
              "failed_increment": None if rec.failed is None else int(rec.failed.index),
@@ -521,6 +500,37 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
     summary = summarise(spec, iface, rec.curve, status=status, message=message,
                         planned=planned, timings=timings, extra=extra)
+    _write_results(outdir, iface, rec, summary)
+    return summary, code
+
+
+def _from_checkpoint(checkpoint, model, outdir, meta):
+    """``(state, curve, prior timings)`` to resume from (all None/empty without)."""
+    if checkpoint is None:
+        return None, None, {}
+    if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (
+            model.n_top, model.n_bottom):
+        raise RunError(f"{outdir}: checkpoint has {checkpoint.meta.get('n_top')} + "
+                       f"{checkpoint.meta.get('n_bottom')} sites but the run file "
+                       f"builds {model.n_top} + {model.n_bottom}; cannot resume")
+    curve = {k: list(v.tolist()) if isinstance(v, np.ndarray) else list(v)
+             for k, v in checkpoint.curve.items()}
+    if checkpoint.meta.get("relaxation_changed_at"):
+        meta["relaxation_changed_at"] = list(checkpoint.meta["relaxation_changed_at"])
+    return checkpoint.state(), curve, checkpoint.meta.get("timings", {})
+
+
+def _write_results(outdir, iface, rec, summary) -> None:
+    """``curve.csv``, ``fields.npz`` and ``summary.json`` at the end of a session."""
+    # fields: the snapshots of the stored increments, plus the last increment (kept
+    # in memory only: a file in snapshots/ would make a resumed run's fields.npz
+    # hold one snapshot more than an uninterrupted run's)
+    last_index = rec.curve["index"][-1] if rec.curve["index"] else None
+    snaps = fio.read_snapshots(outdir, upto=last_index)
+    if rec.last is not None:
+        inc = rec.last
+        snaps[inc.index] = {"drive": inc.drive, "u": inc.state.u, "v": inc.state.v,
+                            "relative_shear": inc.relative_shear}
     fio.write_curve(outdir / "curve.csv", rec.curve)
     fio.write_fields(outdir / "fields.npz", snaps, iface, seconds=rec.curve["seconds"],
                      messages=rec.curve["messages"],
@@ -528,9 +538,8 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
                                                         "geometry", "mode", "contact",
                                                         "material", "versions")})
     fio.write_json(outdir / "summary.json", summary)
-    if status == "complete":
+    if summary["status"] == "complete":
         fio.remove_snapshots(outdir)
-    return summary, code
 
 
 def run_sweep_case(text: str, base_dir: str | None) -> dict:

@@ -54,11 +54,12 @@ class Drive:
     def __post_init__(self):
         for name in ("travel", "start"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{name}: got {v!r}; expected a finite number (m)")
         if self.travel < 0:
             raise ValueError(f"travel: got {self.travel!r} m; expected >= 0")
         if self.step is not None and not (isinstance(self.step, (int, float))
+                                          and not isinstance(self.step, bool)
                                           and math.isfinite(self.step) and self.step > 0):
             raise ValueError(f"step: got {self.step!r} m; expected a positive increment")
         if self.step is not None:
