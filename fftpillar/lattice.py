@@ -950,8 +950,8 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
         return _cheapest_supercell(theta, lam, min_sites=min_sites,
                                    max_sites=max_sites, tol=tol, repeat=repeat)
     budget = max_sites // repeat**2
-    from . import resources
-    resources.check_memory(
+    from . import _memory
+    _memory.check_memory(
         _SEARCH_BYTES_PER_SITE * budget,
         what=f"the supercell search up to max_sites = {max_sites}",
         suggestion="use a smaller max_sites or a larger tol")

@@ -112,17 +112,20 @@ def test_no_import_cycle():
 
 
 def test_substrate_layer_leaves():
-    # the layering of the substrate layer: lattice, greens, _atomic and _loops import
-    # no fftpillar module; resources only the lattice rule (open_padded_shape);
-    # the two operators do not import each other's modules
+    # the layering of the substrate layer: greens, _atomic, _loops and _memory import
+    # no fftpillar module, lattice only the memory check (_memory); resources only
+    # the lattice rule (open_padded_shape) and _memory; the two operators do not
+    # import each other's modules
     graph = import_graph()
-    for leaf in ("lattice", "greens", "_atomic", "_loops"):
+    for leaf in ("greens", "_atomic", "_loops", "_memory"):
         assert graph[f"fftpillar.{leaf}"] == set(), (leaf, graph[f"fftpillar.{leaf}"])
-    assert graph["fftpillar.resources"] == {"fftpillar.lattice"}
+    assert graph["fftpillar.lattice"] == {"fftpillar._memory"}
+    assert graph["fftpillar.resources"] == {"fftpillar.lattice", "fftpillar._memory"}
     assert "fftpillar.substrate" not in graph["fftpillar.fftsubstrate"]
     for below in ("material", "_checks", "_atomic", "greens", "lattice", "resources"):
         assert graph[f"fftpillar.{below}"] <= {"fftpillar.greens", "fftpillar.lattice",
-                                                "fftpillar.material"}, below
+                                                "fftpillar.material",
+                                                "fftpillar._memory"}, below
 
 
 # ------------------------------------------------------------------ function size
