@@ -693,6 +693,9 @@ def load_run(outdir) -> RunResult:
                                              "substrate_shear_stress", "normal_stress",
                                              "n_contacts", "iterations", "residual",
                                              "converged")}
+    for name in ("crossings", "rejected"):        # absent from files of fftpillar 0.1
+        arrays[name] = np.asarray(curve.get(name, np.zeros(len(arrays["drive"]))),
+                                  dtype=np.int64)
     return RunResult(**arrays, seconds=np.asarray(seconds, dtype=float),
                      messages=messages, snapshots=snapshots, final=final, stopped=stopped,
                      spec=spec, summary=summary, fields=fields, outdir=outdir,
