@@ -78,6 +78,7 @@ from . import loadcontrol, runner, sliding
 from . import sweep as sweep_mod
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
+from .runner import _law_summary  # noqa: F401 (tests of the law registry use it here)
 
 __all__ = ["main", "build_parser", "execute", "Progress", "versions", "run_sweep_case"]
 

@@ -253,7 +253,8 @@ def run_case(text: str, base_dir: str | None, trial_cache: str | None = None) ->
 
 
 def map_local(texts, base_dir, workers, *, trial_cache=None):
-    """Results of :func:`run_case` in case order, from ``workers`` local processes.
+    """``(index, result)`` of :func:`run_case` for each text, as the cases finish,
+    from ``workers`` local processes.
 
     When the consumer stops early (an exception such as KeyboardInterrupt), the
     queued cases are cancelled and the worker processes are terminated.
@@ -264,9 +265,10 @@ def map_local(texts, base_dir, workers, *, trial_cache=None):
     pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
     finished = False
     try:
-        futures = [pool.submit(run_case, t, base_dir, trial_cache) for t in texts]
-        for fut in futures:
-            yield fut.result()
+        futures = {pool.submit(run_case, t, base_dir, trial_cache): k
+                   for k, t in enumerate(texts)}
+        for fut in cf.as_completed(futures):
+            yield futures[fut], fut.result()
         finished = True
     finally:
         if finished:
@@ -281,26 +283,27 @@ def map_local(texts, base_dir, workers, *, trial_cache=None):
 
 
 def map_dask(texts, base_dir, address, *, trial_cache=None):
-    """Results of :func:`run_case` in case order, from a Dask distributed scheduler."""
+    """``(index, result)`` of :func:`run_case` for each text, as the cases finish,
+    from a Dask distributed scheduler."""
     try:
-        from distributed import Client
+        from distributed import Client, as_completed
     except ImportError:
         raise SweepError("--scheduler needs dask distributed: pip install "
                          "'fftpillar[cluster]' (or 'dask[distributed]')") from None
     with Client(address, timeout="20s") as client:
         futures = client.map(run_case, texts, [base_dir] * len(texts),
                              [trial_cache] * len(texts), pure=False)
-        for fut in futures:
-            yield fut.result()
+        index = {f.key: k for k, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            yield index[fut.key], fut.result()
 
 
 # -------------------------------------------------------------------- running
 def _row(case: SweepCase, summary: dict) -> dict:
     lc = summary.get("load_control")
     h_c = case.h_c
-    if lc is not None:
-        h = summary.get("contact", {}).get("h_c_mean")
-        h_c = math.nan if h is None else h
+    if lc is not None:   # the h_c used (none for a refused target)
+        h_c = summary.get("contact", {}).get("h_c_mean")
     return {"case": case.name, "theta_deg": case.theta_deg, "lam": case.lam, "h_c": h_c,
             "friction_stress": summary.get("friction_stress"),
             "mean_normal_stress": summary.get("mean_normal_stress"),
@@ -344,8 +347,9 @@ def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=
     outdir : Path
         Existing output folder.
     mapper : callable
-        ``mapper(texts, base_dir) -> iterator of results`` in the order of
-        ``texts`` (:func:`map_local` or :func:`map_dask` with their options bound).
+        ``mapper(texts, base_dir) -> iterator`` of ``(index, result)`` pairs in any
+        order (:func:`map_local`, :func:`map_dask` with their options bound), or of
+        results in the order of ``texts``.
     resume : bool
         Skip cases whose folder holds a finished summary for the same run file.
     on_case : callable, optional
@@ -383,7 +387,11 @@ def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=
     fio.write_text(outdir / "sweep.csv", sweep_csv(rows()))
     t0 = time.perf_counter()
     results = mapper([c.text for c in todo], str(plan.base_dir))
-    for k, (case, res) in enumerate(zip(todo, results), 1):
+    for k, item in enumerate(results, 1):
+        if isinstance(item, tuple):
+            case, res = todo[item[0]], item[1]
+        else:
+            case, res = todo[k - 1], item
         cdir = outdir / "cases" / case.name
         cdir.mkdir(parents=True, exist_ok=True)
         fio.write_curve(cdir / "curve.csv", res["curve"])
