@@ -338,6 +338,17 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
             text = f"{hi_ * 1e6:.3g} µm" if math.isfinite(hi_) else "h_c ?"
             ax.annotate(f"{text}, {theta:g}°", (xi / 1e3, yi / 1e3), fontsize=6,
                         xytext=(3, 3), textcoords="offset points", color=color)
+    xs = [p[0] for pts in groups.values() for p in pts]
+    ys = [p[1] for pts in groups.values() for p in pts]
+    ax.set_xlim(min(0.0, min(xs, default=0.0) / 1e3 * 1.05),
+                max(hi, max(xs, default=0.0)) / 1e3 * 1.05)
+    if ys and min(ys) > 0:
+        ax.set_ylim(0.0, max(ys) / 1e3 * 1.1)
+    refused = [r["case"] for r in rows if r.get("status") == "refused"]
+    if refused:
+        ax.text(0.01, 0.01, f"{len(refused)} of {len(rows)} cases refused: load target "
+                "out of the law's reach", transform=ax.transAxes, fontsize=7,
+                color="0.3", va="bottom")
     ax.set_xlabel("normal stress (kPa)")
     ax.set_ylabel("friction stress (kPa)")
     ax.legend(loc="best", fontsize="small")
