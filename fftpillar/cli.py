@@ -19,16 +19,33 @@ signal number after writing a checkpoint.
 
 Robustness of ``fftpillar run``
 -------------------------------
-- Before any work: the run file is validated (one-line errors naming the key),
-  the whole run's memory is estimated and refused when the machine cannot hold
-  it (:mod:`fftpillar.resources`), and a top patch that would leave the bottom
-  patch during the slide gives a warning naming the increment
-  (:func:`fftpillar.lattice.check_travel`; also in ``summary.json`` ``warnings``).
+- Before anything is written: the whole run file is validated (one-line errors
+  naming the key), the run's memory is estimated from the sizes alone and
+  refused when the machine cannot hold it (before any lattice array is built;
+  :mod:`fftpillar.resources`), the geometry and the drive are built, and a top
+  patch that would leave the bottom patch during the slide gives a warning naming
+  the increment (:func:`fftpillar.lattice.check_travel`; also in ``summary.json``
+  ``warnings``).  Then OUTDIR is made and locked and the model is built; a run
+  refused up to there leaves nothing on disk (a folder made for it is removed).
+- One run at a time writes into OUTDIR: it holds an exclusive lock
+  (:class:`fftpillar.io.OutdirLock`) for its lifetime; a second run into the
+  same folder, or a resume of it, is refused with one line naming the pid.
+- Files: a run writes only into OUTDIR and the cache (``$FFTPILLAR_CACHE``); a
+  run file may only make fftpillar read files in its own folder
+  (:mod:`fftpillar.config`).
+- Errors are one line with exit status 1, also for an unusable OUTDIR, a
+  read-only or full disk (the data already written stays readable) and the
+  machine running out of memory.
+- ``--resume`` of a completed run writes nothing (its ``fields.npz`` and
+  ``summary.json`` stay as they are) and exits 0.
 - SIGINT / SIGTERM: the current increment is finished, recorded and
   checkpointed; the run exits with 128 + the signal number and resumes with
   ``--resume``.  A second SIGINT interrupts at once (the last completed increment
-  is still checkpointed).  A checkpoint truncated mid-write is detected (zip CRC)
-  and the previous one is used, with a warning.
+  is still checkpointed).  The resumed run's ``curve.csv`` and ``fields.npz``
+  snapshots equal an uninterrupted run's (the interrupted increment's fields are
+  in ``fields.npz`` meanwhile, not among the stored snapshots).  A checkpoint
+  truncated mid-write is detected (zip CRC) and the previous one is used, with a
+  warning (shown with ``--quiet`` too, and in ``summary.json`` ``warnings``).
 - A non-converged increment is marked in every output: ``converged = 0`` in
   ``curve.csv``, ``n_not_converged`` / ``not_converged_increments`` in
   ``summary.json``, a ``warning: increment K ... did not converge`` line on the
@@ -37,7 +54,11 @@ Robustness of ``fftpillar run``
   exit status 3.  A non-finite residual always stops; the message names the
   increment, the iteration and the node (as top or bottom pillar), in the
   terminal line, ``summary.json`` (``message``, ``failed_increment``) and the
-  CSV row (``residual = nan``, ``converged = 0``).
+  CSV row (``residual = nan``, ``converged = 0``).  So does a pillar pushed out
+  of the pair search's range.  Which increment ends a run is decided in one
+  place, :attr:`fftpillar.sliding.Increment.stop`; such a stop is reported as
+  "stopped" (exit 3) even when ``--max-increments`` or a signal would have
+  ended the session at the same increment.
 - Resume after such a stop: the failed increment's state is not an equilibrium
   and is never checkpointed; the checkpoint holds the last good equilibrium (or
   the rest state when increment 0 failed) and the curve up to it, with
@@ -746,7 +767,7 @@ def cmd_validate(args) -> int:
         raise CLIError("give a run file or --example NAME")
     run_bytes, source, base = case
     spec = config.loads(run_bytes, source=source, base_dir=base)
-    spec.interface()  # the full case must build
+    runner.prepare(spec)  # the full case must pass the checks of a run (and build)
     ok, why = _fft_available()
     if not ok:
         raise CLIError(f"the FFT substrate is not available in this installation "
@@ -838,14 +859,18 @@ def cmd_sweep(args) -> int:
             raise CLIError(f"{path}: no such sweep file")
         plan = sweep_mod.load_sweep(path)
         outdir = Path(args.output) if args.output else _default_outdir(path.stem)
-        _prepare_outdir(outdir, args.force)
+        _check_outdir(outdir, args.force)
     workers = plan.workers if args.workers is None else args.workers
     # load control: the slides of the h_c searches are shared by the cases
     options = ({"trial_cache": str((outdir / "trials").resolve())}
                if any(s.drive.normal_stress is not None for s in plan.specs) else {})
     if not args.scheduler:
         workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
-
+    for spec in plan.specs:              # every case is checked before anything is written
+        runner.prepare(spec)
+    if not args.resume:
+        _prepare_outdir(outdir, args.force)
+    if not args.scheduler:
         def mapper(texts, base_dir):
             return _map_local(texts, base_dir, workers, **options)
     else:
