@@ -59,7 +59,8 @@ lists suspicious but valid values (an angle that looks like radians).
 
 Also here: the built-in examples (:func:`example_names`, :func:`example_path`),
 a small TOML writer for the data this module reads (:func:`dumps`), and the cache
-location (:func:`cache_dir`: ``$FFTPILLAR_CACHE`` or ``~/.cache/fftpillar``).
+location (:func:`cache_dir`: ``$FFTPILLAR_CACHE``, else the platform's user cache
+folder).
 """
 
 from __future__ import annotations
@@ -71,6 +72,7 @@ import inspect
 import math
 import os
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -79,7 +81,7 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
-from .lattice import Interface, find_supercell
+from .lattice import AngleWarning, Interface, find_supercell
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
@@ -97,21 +99,41 @@ LAWS = contact.LAWS
 
 
 def cache_dir() -> Path | None:
-    """Cache folder: ``$FFTPILLAR_CACHE``, or ``~/.cache/fftpillar``; None when disabled.
+    """Cache folder: ``$FFTPILLAR_CACHE``, else the platform's user cache folder.
 
-    Setting ``FFTPILLAR_CACHE`` to ``off``, ``none`` or ``0`` disables caching.  The
-    folder is not created here.  Layout: ``kernels/`` holds the spectral kernels of
-    the FFT substrate (its ``cache_dir`` option, passed by :meth:`RunSpec.model`
-    unless the run file sets it); ``wisdom.json`` is the FFTW wisdom file (its
-    ``wisdom_file`` option, likewise): the plans ``FFTW_MEASURE`` chose, so that every
-    run on this machine uses the same plans and gives the same bits.
+    Setting ``FFTPILLAR_CACHE`` to ``off``, ``none`` or ``0`` disables caching.
+    Otherwise the folder follows the platform's conventions (the rule of
+    platformdirs' ``user_cache_dir``, without the dependency): Linux and other
+    POSIX systems ``$XDG_CACHE_HOME/fftpillar`` when ``XDG_CACHE_HOME`` is an
+    absolute path, else ``~/.cache/fftpillar``; macOS ``~/Library/Caches/fftpillar``;
+    Windows ``%LOCALAPPDATA%\\fftpillar\\Cache``.  The folder is not created here.
+    Layout: ``kernels/`` holds the spectral kernels of the FFT substrate (its
+    ``cache_dir`` option, passed by :meth:`RunSpec.model` unless the run file sets
+    it); ``wisdom.json`` is the FFTW wisdom file (its ``wisdom_file`` option,
+    likewise): the plans ``FFTW_MEASURE`` chose, so that every run on this machine
+    uses the same plans and gives the same bits.
     """
     env = os.environ.get(CACHE_ENV)
     if env is not None and env.strip().lower() in ("off", "none", "0", ""):
         return None
     if env:
         return Path(env).expanduser()
-    return Path.home() / ".cache" / "fftpillar"
+    return _platform_cache_dir()
+
+
+def _platform_cache_dir(platform: str | None = None) -> Path:
+    """fftpillar's folder in the platform's user cache (see :func:`cache_dir`)."""
+    import sys
+    platform = sys.platform if platform is None else platform
+    if platform == "win32":
+        local = os.environ.get("LOCALAPPDATA", "")
+        base = Path(local) if local else Path.home() / "AppData" / "Local"
+        return base / "fftpillar" / "Cache"
+    if platform == "darwin":
+        return Path.home() / "Library" / "Caches" / "fftpillar"
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
+    return base / "fftpillar"
 
 
 def kernel_cache_dir() -> Path | None:
@@ -265,7 +287,16 @@ class Geometry:
         return None if self.theta_deg is None else math.radians(self.theta_deg)
 
     def build(self) -> Interface:
-        """The :class:`~fftpillar.lattice.Interface` of this table."""
+        """The :class:`~fftpillar.lattice.Interface` of this table.
+
+        ``theta_deg`` is in degrees by its name, so the library's warning about a
+        large angle in radians is not issued here (see :meth:`RunSpec.warnings`).
+        """
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", AngleWarning)
+            return self._build()
+
+    def _build(self) -> Interface:
         common = dict(radius=self.radius, height=self.height, direction=self.direction,
                       offset=self.offset)
         if self.kind == "open":

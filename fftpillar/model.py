@@ -125,6 +125,14 @@ class Model:
                  bottom_material: Material | None = None,
                  pillar_material: Material | None = None, mode: str = "dense",
                  substrate_options: dict | None = None):
+        if not isinstance(interface, Interface):
+            raise ValueError(f"interface: got {type(interface).__name__}; expected an "
+                             "Interface (Interface.open or Interface.periodic)")
+        for name, m in (("material", material), ("bottom_material", bottom_material),
+                        ("pillar_material", pillar_material)):
+            if m is not None and not isinstance(m, Material):
+                raise ValueError(f"{name}: got {type(m).__name__} {str(m)[:40]!r}; "
+                                 "expected a Material")
         self.interface = interface
         self.law = law
         self.material = material
@@ -146,7 +154,6 @@ class Model:
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
         self._bounds = {}
-        self._eigen = {}
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -308,7 +315,10 @@ class Model:
         -------
         callable
             ``force_fn(x)``, x and F of shape (N+M, 2).  ``force_fn.stats`` counts
-            ``evaluations`` and ``builds``.
+            ``evaluations`` and ``builds``; ``force_fn.engaged_keys()`` gives the
+            sorted int64 keys ``i * M + j`` of the pairs engaged (carrying force) at
+            the state of the last call, the ``branch`` of the release guard of
+            :func:`fftpillar.relax.fire`.
         """
         if form not in FORMS:
             raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
@@ -332,9 +342,11 @@ class Model:
         law, pillars = self.law, self.pillars
         cache = {}
         stats = {"evaluations": 0, "builds": 0}
+        last = {"engaged": np.empty(0, np.int64)}
 
         def force_fn(x):
             stats["evaluations"] += 1
+            last["engaged"] = None
             if form == "compliance":
                 uv = self.compliance(x)
                 restoring = x
@@ -359,10 +371,29 @@ class Model:
             i, j = cache["i"], cache["j"]
             rel = wrap(x_top[i] - x_bot[j])
             pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
+            last["engaged"] = (i, j, pairs)
             f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
             return np.concatenate([f_top, f_bot], axis=0) - restoring
 
+        def engaged_keys():
+            """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
+
+            Engaged: ``PairForces.engaged``, the pairs on their loaded branch
+            (carrying force).  Empty before the first call and after a non-finite
+            state.
+            """
+            if last["engaged"] is None:
+                return np.empty(0, np.int64)
+            if isinstance(last["engaged"], np.ndarray):
+                return last["engaged"]
+            i, j, pairs = last["engaged"]
+            on = pairs.engaged
+            keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
+            last["engaged"] = keys
+            return keys
+
         force_fn.stats = stats
+        force_fn.engaged_keys = engaged_keys
         return force_fn
 
     def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
@@ -417,23 +448,11 @@ class Model:
         return apply_kp
 
     def _layer_preconditioner(self, sub, k_bar):
-        """``F -> [K + k_bar]^-1 F`` for one substrate."""
-        if hasattr(sub, "precondition"):
-            return lambda F: sub.precondition(F, k_bar)
-        key = id(sub)
-        if key not in self._eigen:
-            if not hasattr(sub, "matrix"):
-                raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
-                                 "precondition(force, k_bar); use precondition='none'")
-            c, Q = np.linalg.eigh(sub.matrix)
-            self._eigen[key] = (c, Q)
-        c, Q = self._eigen[key]
-        weight = c / (1.0 + k_bar * c)
-
-        def apply(F):
-            return (Q @ (weight * (Q.T @ F.reshape(-1)))).reshape(-1, 2)
-
-        return apply
+        """``F -> [K + k_bar]^-1 F`` for one substrate (its ``precondition``)."""
+        if not hasattr(sub, "precondition"):
+            raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
+                             "precondition(force, k_bar); use precondition='none'")
+        return lambda F: sub.precondition(F, k_bar)
 
     def default_ftol(self) -> float:
         """Default force tolerance, N: ``1e-6 R min(k_sii, 20 k_pair)``.

@@ -82,6 +82,7 @@ KEY_META = {
         "skin": ("m", ">= 0"),
         "max_move": ("m", "> 0"),
         "options": ("-", "keyword parameters of the chosen solver"),
+        "release_guard": ("-", "true or false (FIRE only)"),
     },
     "Drive": {
         "travel": ("m", ">= 0; at most 10^7 increments"),
