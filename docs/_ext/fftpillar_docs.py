@@ -320,7 +320,7 @@ class CLIDirective(Directive):
                                  [18, 14, 10, 50])
         for name, sp, short in _subparsers(parser):
             title = f"``fftpillar {name}``"
-            lines += [f".. _cli-{name}:", "", title, "-" * len(title), ""]
+            lines += [f".. _cli-cmd-{name}:", "", title, "-" * len(title), ""]
             if sp.description:
                 lines += [_rst_escape(sp.description), ""]
             elif short:

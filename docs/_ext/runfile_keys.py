@@ -88,6 +88,8 @@ KEY_META = {
         "travel": ("m", ">= 0; at most 10^7 increments"),
         "step": ("m", "> 0"),
         "start": ("m", "finite"),
+        "normal_stress": ("Pa", "> 0 (load control; fftpillar run only)"),
+        "load_control": ("-", '"window" or "increment"'),
     },
     "Substrate": {
         "mode": ("-", '"dense" or "fft"'),
