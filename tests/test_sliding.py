@@ -270,11 +270,13 @@ def test_bistable_single_pair_default_solver_stays_on_the_euler_branch():
     assert all(i.converged for i in ref + default)
     assert any(i.rejected for i in default)
     for a, b in zip(default, ref):
-        # Two states with |F| <= ftol: the pair force differs by at most ~2 ftol
-        # times k / (k + k_sii) < 1 (two springs in series with the pair)
+        # Two states with |F| <= ftol on the same branch: the pair force differs by
+        # at most ~2 ftol times k / (k + k_sii) < 1 (the pair spring in series with
+        # two punch springs), the displacements by ~2 ftol / k_sii = 2e-6 R
+        # (ftol = 1e-6 k_sii R).  Measured: 0.03 and 0.15 of these bounds.
         assert a.shear_stress == pytest.approx(b.shear_stress, rel=0,
                                                abs=2 * ftol / model.interface.area)
-        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=1e-6 * R)
+        np.testing.assert_allclose(a.state.u, b.state.u, rtol=0, atol=2e-6 * R)
         assert a.n_contacts == b.n_contacts
 
 
@@ -330,3 +332,18 @@ def test_larger_lattice_slide_default_solver_follows_the_euler_path(theta_deg):
     ref = _run(model, REFERENCE, drive)
     dev, _ = _tau_deviation(model, drive, fp.Relaxation(), ref)
     assert dev <= 1e-3
+
+
+def test_resume_with_the_release_guard_is_bit_identical():
+    # The guard keeps no state between increments: a resumed slide repeats every
+    # rejection and crossing of the uninterrupted one.
+    model = _lattice_model(6, 12, 5.0)
+    drive = fp.Drive(travel=0.6 * A, step=A / 25)
+    full = _run(model, fp.Relaxation(), drive)
+    head = _run(model, fp.Relaxation(), fp.Drive(travel=0.32 * A, step=A / 25))
+    tail = list(fp.islide(model, drive, fp.Relaxation(), state=head[-1].state))
+    assert sum(i.rejected for i in full) > 0
+    for a, b in zip(full, head + tail):
+        assert (a.iterations, a.rejected, a.crossings) == (b.iterations, b.rejected,
+                                                           b.crossings)
+        np.testing.assert_array_equal(a.state.f_top, b.state.f_top)

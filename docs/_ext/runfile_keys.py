@@ -88,7 +88,7 @@ KEY_META = {
         "travel": ("m", ">= 0; at most 10^7 increments"),
         "step": ("m", "> 0"),
         "start": ("m", "finite"),
-        "normal_stress": ("Pa", "> 0 (load control; fftpillar run only)"),
+        "normal_stress": ("Pa", "> 0, or absent for a fixed h_c"),
         "load_control": ("-", '"window" or "increment"'),
     },
     "Substrate": {
