@@ -26,6 +26,7 @@ from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model
 from .relax import RelaxResult
+from .runner import load_run
 from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
 from .substrate import DenseSubstrate, Material, make_substrate
 from .loadcontrol import LoadControlResult, slide_at_normal_stress
@@ -35,6 +36,6 @@ __version__ = "0.1.0"
 __all__ = [
     "BeamLaw", "BendingLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
-    "collect", "islide", "make_substrate", "slide",
+    "collect", "islide", "load_run", "make_substrate", "slide",
     "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
 ]
