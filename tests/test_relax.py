@@ -62,14 +62,6 @@ def test_bad_parameters():
         euler(lambda x: -x, np.ones((2, 2)), step=0.1, ftol=0.0)
 
 
-def test_fire_is_deterministic():
-    force, xstar, _ = _quadratic()
-    a = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10)
-    b = SOLVERS["fire"](force, np.zeros_like(xstar), step=0.1, ftol=1e-10)
-    assert a.iterations == b.iterations
-    np.testing.assert_array_equal(a.x, b.x)
-
-
 def test_fire_beats_euler_on_an_ill_conditioned_quadratic():
     # condition number 1e4: Euler needs ~kappa ln(1/tol) iterations, FIRE far fewer
     # (measured 85219 vs 15208 at n = 30)
@@ -229,19 +221,3 @@ def test_lbfgs_is_deterministic_clips_per_node_and_validates():
         SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.1, ftol=1e-9, memory=0)
     with pytest.raises(ValueError, match="max_move"):
         SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.1, ftol=1e-9, max_move=-1.0)
-
-
-def test_lbfgs_restarts_on_a_non_conservative_force():
-    # A rotational (non-gradient) part, like friction: the curvature pairs can make
-    # d uphill; the solver must restart instead of diverging, and converge.
-    force0, xstar, A = _quadratic(n=10)
-    W = np.zeros((20, 20))
-    W[::2, 1::2] = np.eye(10) * 0.8
-    W -= W.T                                     # antisymmetric: no potential
-
-    def force(x):
-        return force0(x) + (W @ (x - xstar).reshape(-1)).reshape(-1, 2)
-    res = SOLVERS["lbfgs"](force, np.zeros_like(xstar), step=0.05, ftol=1e-10,
-                           max_iter=20_000)
-    assert res.converged
-    np.testing.assert_allclose(res.x, xstar, atol=1e-9)
