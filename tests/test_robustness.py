@@ -843,16 +843,6 @@ def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
     return counts
 
 
-def test_fuzz_valid_parameters_give_finite_outputs_and_invalid_ones_valueerror():
-    """200 seeded random cases (2 increments, at most 50 iterations each, so that
-    the test stays fast; the slow variant relaxes further) over geometry and law
-    parameters: every valid one slides without an exception and without a
-    non-finite output; every corrupted one raises ValueError."""
-    counts = _fuzz(200, seed=2024, n_increments=2, max_iter=50, slow=False)
-    assert counts["periodic"] > 10 and counts["fft"] > 30 and counts["quartic"] > 40
-    assert counts["invalid"] > 20
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_fuzz_more_seeds(seed):
