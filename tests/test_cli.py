@@ -297,8 +297,6 @@ def test_sweep_on_dask_matches_local(case, tmp_path):
 
 
 def test_fft_mode_matches_dense_on_the_tiny_case(case, tmp_path):
-    if not _fft_works():
-        pytest.skip("FFT substrate not available")
     fft = tmp_path / "fft.toml"
     fft.write_text(TINY + '[substrate]\nmode = "fft"\noptions = {threads = 1}\n')
     assert run("run", case, "-o", tmp_path / "d", "-q") == 0
@@ -312,8 +310,6 @@ def test_fft_mode_matches_dense_on_the_tiny_case(case, tmp_path):
 
 
 def test_periodic_case_runs_and_plots(tmp_path):
-    if not _fft_works():
-        pytest.skip("FFT substrate not available")
     p = tmp_path / "per.toml"
     p.write_text('[geometry]\nkind = "periodic"\ntheta_deg = 5.0\nlam = 1.0\ntol = 1e-3\n'
                  '[material]\nthickness = 1e-3\n[contact]\nlaw = "beam"\nh_c = 8e-6\n'

@@ -184,8 +184,6 @@ def test_open_examples_keep_the_smaller_patch_covered():
 
 
 def test_periodic_example_builds_beyond_1e4_pillars():
-    if not callable(getattr(fp.Interface, "periodic", None)):
-        pytest.skip("Interface.periodic not available")
     spec = config.load(config.example_path("periodic"))
     iface = spec.interface()
     assert iface.periodic

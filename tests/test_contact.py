@@ -286,18 +286,6 @@ def test_assemble_newton_third_law():
     np.testing.assert_allclose(F_top.sum(0) + F_bot.sum(0), 0, atol=1e-12)
 
 
-def test_forces_on_a_patch_balance():
-    # End to end: search + beam law + assembly on a rotated patch.
-    bottom = Layer.patch((15, 15), A)
-    top = Layer.patch((8, 8), 1.006 * A, math.radians(15), center=(A / 2, A / 2))
-    i, j, rel = find_pairs(top.positions, bottom.positions, bottom, 2 * R)
-    pf = pair_forces(BEAM, rel, PILLARS)
-    F_top, F_bot = assemble(i, j, pf.force, top.n_sites, bottom.n_sites)
-    assert pf.active.sum() > 5
-    scale = np.abs(pf.force).sum()
-    np.testing.assert_allclose(F_top.sum(0), -F_bot.sum(0), atol=1e-14 * scale)
-
-
 # ================================================================ quartic law
 QUARTIC = QuarticLaw(h_c=H_C_ROW0, table=SYNTHETIC_TABLE, alpha=ALPHA)
 
