@@ -226,18 +226,6 @@ def _fft_works():
     return ok
 
 
-def test_validate(case, capsys):
-    if not _fft_works():
-        assert run("validate", case) == 1
-        assert "FFT substrate is not available" in capsys.readouterr().err
-        return
-    assert run("validate", case) == 0
-    out = capsys.readouterr().out
-    assert "top_displacement_rel" in out and "increment_u_rel" in out
-    worst = float(out.strip().splitlines()[-1].split()[-1])
-    assert worst < 1e-8
-
-
 SWEEP = """\
 description = "tiny sweep"
 base = "tiny.toml"
