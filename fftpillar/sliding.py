@@ -124,7 +124,8 @@ class Relaxation:
         ``model.DEFAULT_SKIN * R``; 0 searches pairs at every evaluation).
     max_move : float, optional
         The per-node cap on one step of FIRE and L-BFGS, m of base displacement
-        (converted to N in the compliance form by the punch stiffness); default
+        (converted to N in the compliance form by the punch stiffness of the
+        softer substrate, so that it holds on both layers); default
         R / 10 for FIRE and R / 20 for L-BFGS, whose steps are its trust region: at
         R / 10 it reached another of the equilibria of a multi-stable quartic case
         than the overdamped path does (tests/test_sliding.py), at R / 20 the same.
@@ -434,9 +435,12 @@ def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
     move = default * model.interface.radius if relaxation.max_move is None \
         else relaxation.max_move
     if form == "compliance":
+        # The state is the substrate force: a force move f moves a base by about
+        # c f (c the punch compliance of its substrate), so the cap is converted with
+        # the larger compliance of the two substrates (a softer bottom included).
         from .greens import punch_self_compliance
-        c = punch_self_compliance(model.interface.radius, model.material.shear_modulus,
-                                  model.material.poisson)
+        c = max(punch_self_compliance(model.interface.radius, m.shear_modulus, m.poisson)
+                for m in (model.material, model.bottom_material))
         move = move / c
     return move
 
