@@ -6,7 +6,6 @@ the corpus).  Almost all of them fail in validation, before any model is built, 
 the whole corpus runs in a few seconds.
 """
 
-import os
 import re
 import tomllib
 from pathlib import Path

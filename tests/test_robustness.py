@@ -1316,3 +1316,33 @@ def test_checkpoint_fallback_warning_shows_with_quiet_and_is_recorded(tiny, tmp_
     assert "resumed from checkpoint.prev.npz" in err and len(err.splitlines()) == 1
     w = fio.read_summary(out)["warnings"]
     assert any(x.startswith("checkpoint: checkpoint.npz:") for x in w)
+
+
+def test_two_real_runs_into_one_folder_one_is_refused_and_the_other_keeps_all(tmp_path):
+    # item 3 as found: two runs with different run files into one folder both
+    # reported success, and the survivor's fields.npz kept 9 of its 31 snapshots
+    long_case = tmp_path / "long.toml"
+    long_case.write_text(TINY.replace("travel = 4e-6", "travel = 60e-6").replace(
+        "snapshot_every = 2", "snapshot_every = 1"))
+    other = tmp_path / "other.toml"
+    other.write_text(TINY.replace("h_c = 8e-6", "h_c = 7e-6"))
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    a = subprocess.Popen([sys.executable, "-m", "fftpillar", "run", str(long_case), "-o",
+                          str(out), "-q"], env=env, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.monotonic()
+        while not (out / "run.toml").exists() and time.monotonic() - t0 < 60:
+            time.sleep(0.01)
+        a_running = a.poll() is None
+        b = subprocess.run([sys.executable, "-m", "fftpillar", "run", str(other), "-o",
+                            str(out), "--force", "-q"], env=env, capture_output=True,
+                           text=True, timeout=120)
+    finally:
+        assert a.wait(timeout=300) == 0, a.stderr.read()
+    assert a_running, "the first run ended before the second started"
+    assert b.returncode == 1, b.stderr
+    assert f"another fftpillar run (pid {a.pid}) is writing" in b.stderr
+    assert len(b.stderr.strip().splitlines()) == 1
+    assert (out / "run.toml").read_text() == long_case.read_text()
+    assert fio.read_fields(out)["snapshot_index"].tolist() == list(range(121))
