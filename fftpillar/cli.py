@@ -1,4 +1,4 @@
-"""The ``fftpillar`` command line: run, plot, validate, sweep, examples, info.
+"""The ``fftpillar`` command line: run, plot, validate, sweep, fit-law, examples, info.
 
 ::
 
@@ -7,6 +7,8 @@
     fftpillar run [CASE.toml] --resume OUTDIR
     fftpillar plot OUTDIR [--increments 0,20,-1] [--animate]
     fftpillar sweep SWEEP.toml [-o OUTDIR] [--workers 2] [--scheduler ADDRESS]
+    fftpillar sweep --resume OUTDIR
+    fftpillar fit-law DATA.csv -o OUTDIR [--alpha 300]
     fftpillar validate CASE.toml
     fftpillar examples [--show NAME]
     fftpillar info
@@ -66,6 +68,10 @@ Robustness of ``fftpillar run``
   larger ``max_iter``), which is allowed only for a stopped run and recorded as
   ``relaxation_changed_at`` in ``summary.json``.
 
+A run file with ``[drive] normal_stress`` runs under load control
+(:func:`fftpillar.loadcontrol.execute`); sweeps are :mod:`fftpillar.sweep` (the
+sweep file's format is in its docstring); ``fit-law`` is :mod:`fftpillar.fit`.
+
 The run engine (recording, checkpoints, ``summary.json``) is
 :mod:`fftpillar.runner`; this module parses arguments and calls it.  It is the
 only place (with :mod:`fftpillar.plot`) that talks to the user: library code reports progress through the ``callback`` of
@@ -78,21 +84,19 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
-import itertools
 import math
 import os
 import shutil
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from . import config
 from . import io as fio
-from . import sliding
-from . import runner
+from . import loadcontrol, runner, sliding
+from . import sweep as sweep_mod
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
 
@@ -216,13 +220,14 @@ def _default_outdir(name: str) -> Path:
 
 def _clear_outdir(outdir: Path) -> None:
     """Remove what fftpillar wrote into a folder (``--force``); other files stay."""
-    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "friction_vs_normal.png"):
+    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "sweep.json",
+                                    "friction_vs_normal.png"):
         with contextlib.suppress(FileNotFoundError):
             (outdir / name).unlink()
     for pattern in ("shear_stress.png", "moire_*.png", "moire.gif"):
         for p in outdir.glob(pattern):
             p.unlink()
-    for sub in (fio.SNAPSHOT_DIR, "cases"):
+    for sub in (fio.SNAPSHOT_DIR, "cases", "trials", loadcontrol.TRIALS_DIR):
         if (outdir / sub).is_dir():
             shutil.rmtree(outdir / sub)
 
@@ -367,10 +372,40 @@ def _resume_spec(args, case, outdir: Path):
 def _run_session(args, spec, outdir, run_bytes, ck, plan, warnings) -> dict:
     progress = Progress.auto(0, quiet=args.quiet)
     flag = _StopFlag()
+    # [drive] normal_stress: load control (fftpillar.loadcontrol)
+    run = execute if spec.drive.normal_stress is None else loadcontrol.execute
     with _signal_handlers(flag):
-        return execute(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
-                       progress=progress, max_increments=args.max_increments,
-                       flag=flag, plan=plan, warnings=warnings)
+        return run(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
+                   progress=progress, max_increments=args.max_increments,
+                   flag=flag, plan=plan, warnings=warnings)
+
+
+def _resume_window_spec(case, outdir: Path):
+    """(spec, run_bytes) of ``--resume`` of a window-mode load-controlled run.
+
+    Such a run has no checkpoint of its own (its slides, in
+    ``OUTDIR/load_control/``, have theirs); its ``control.json`` holds the run
+    file's fingerprint and folder.
+    """
+    import json
+    control = json.loads((outdir / loadcontrol.TRIALS_DIR / "control.json").read_text())
+    stored = outdir / "run.toml"
+    if case is None:
+        try:
+            run_bytes = stored.read_bytes()
+        except OSError:
+            raise CLIError(f"{stored}: missing; cannot resume") from None
+        source, base = str(stored), control.get("base_dir")
+    else:
+        run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    fp = config.fingerprint(run_bytes, spec.referenced_files())
+    if fp != control.get("fingerprint"):
+        raise CLIError(f"{source}: differs from the run file {outdir} was started with "
+                       f"(sha256 {fp[:12]} != {str(control.get('fingerprint'))[:12]}); "
+                       "refusing to resume -- start a new run with -o NEWDIR, or "
+                       "overwrite with --force")
+    return spec, run_bytes
 
 
 def cmd_run(args) -> int:
@@ -387,6 +422,10 @@ def cmd_run(args) -> int:
             raise CLIError(f"{outdir}: cannot write into the output folder "
                            f"({exc.strerror or exc})") from None
         try:
+            if (outdir / loadcontrol.TRIALS_DIR / "control.json").is_file():
+                spec, run_bytes = _resume_window_spec(case, outdir)
+                summary, code = _run_session(args, spec, outdir, run_bytes, None, None, [])
+                return _report(args, summary, outdir, code)
             spec, run_bytes, ck, warnings = _resume_spec(args, case, outdir)
             plan = runner.prepare(spec)
             if runner.completed(ck, plan):
@@ -426,6 +465,11 @@ def cmd_run(args) -> int:
         finally:
             lock.release()
             _remove_empty(created)
+    return _report(args, summary, outdir, code)
+
+
+def _report(args, summary, outdir, code) -> int:
+    """The terminal lines after a run; returns ``code``."""
     if not args.quiet:
         curve_file = outdir / "curve.csv"
         if curve_file.exists():
@@ -437,6 +481,14 @@ def cmd_run(args) -> int:
               f"{summary['n_not_converged']} not converged, friction stress {fs_text}, "
               f"{summary['timings']['wall_seconds']:.1f} s -> {outdir}"
               + (f" ({summary['message']})" if summary["message"] else ""))
+        lc = summary.get("load_control")
+        if lc and "achieved_mean_normal_stress" in lc:
+            print(f"load control ({lc['mode']}): h_c = {lc['h_c_final']:.6g} m"
+                  + (f" (mean {lc['h_c']:.6g} m)" if lc["mode"] == "increment" else "")
+                  + f", mean normal stress {lc['achieved_mean_normal_stress']:.6g} Pa for "
+                  f"target {lc['target_normal_stress']:.6g} Pa "
+                  f"({'held' if lc['held'] else 'NOT held'}, "
+                  f"{100 * lc['relative_error']:+.2f} %)")
         if summary["status"] == "incomplete":
             print(f"resume with: fftpillar run --resume {outdir}")
         elif summary["status"] == "stopped":
@@ -479,8 +531,12 @@ def curve_table(curve: dict, *, rows: int = 11) -> str:
 def cmd_plot(args) -> int:
     from . import plot
     outdir = Path(args.outdir)
+    if (outdir / "sweep.csv").exists() and not (outdir / "curve.csv").exists():
+        print(plot.plot_sweep(outdir, dpi=args.dpi))
+        return 0
     if not (outdir / "curve.csv").exists():
-        raise CLIError(f"{outdir}: no curve.csv (not a run output folder?)")
+        raise CLIError(f"{outdir}: no curve.csv or sweep.csv (not a run or sweep "
+                       "output folder?)")
     increments = None
     if args.increments:
         try:
@@ -494,6 +550,58 @@ def cmd_plot(args) -> int:
         print(f)
     for note in files["notes"]:
         print(f"fftpillar plot: note: {note}", file=sys.stderr)
+    return 0
+
+
+def cmd_fit_law(args) -> int:
+    import warnings
+
+    from . import fit, plot
+    data_path = Path(args.data)
+    data = fit.read_pair_data(data_path)
+    if not (math.isfinite(args.alpha) and args.alpha > 0):
+        raise CLIError(f"--alpha: got {args.alpha!r}; expected a positive scale factor")
+    report, notes = {"source": str(data_path)}, []
+    fits = {}
+    for key, column in (("force", "force_N"), ("normal_force", "normal_force_N")):
+        if data.get(column) is None:
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", fit.FitWarning)
+            try:
+                fits[key] = fit.fit_quartic(data["h_c_mm"], data["delta_mm"], data[column])
+            except ValueError as exc:
+                raise CLIError(f"{data_path}: column {column}: {exc}") from None
+        notes += [f"{column}: {w.message}" for w in caught]
+        report[key] = fits[key].to_dict()
+        report[key]["column"] = column
+    report["points"] = {name: (None if v is None else v.tolist()) for name, v in data.items()}
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CLIError(f"{outdir}: exists and is not a folder")
+    outdir.mkdir(parents=True, exist_ok=True)
+    law = fits["force"]
+    fio.write_text(outdir / "law.toml", fit.law_toml(law, alpha=args.alpha,
+                                                     source=data_path.name))
+    fio.write_text(outdir / "law.csv",
+                   "# quartic table fitted by fftpillar fit-law from " + data_path.name
+                   + "\nh_c_mm,p1,p2,p3,p4\n"
+                   + "".join(",".join(repr(float(x)) for x in row) + "\n"
+                             for row in law.table))
+    fio.write_json(outdir / "fit.json", report)
+    png = plot.plot_fit(outdir)
+    if not args.quiet:
+        for note in notes:
+            print(f"fftpillar fit-law: warning: {note}", file=sys.stderr)
+        print(f"{'h_c_mm':>8} {'p1':>12} {'p2':>12} {'p3':>12} {'p4':>12} {'n':>4} "
+              f"{'rms_N':>10} {'R^2':>8} {'lobe_end_mm':>11}")
+        for k, row in enumerate(law.table):
+            print(f"{row[0]:8.4g} " + " ".join(f"{x:12.5g}" for x in row[1:])
+                  + f" {law.n_points[k]:4d} {law.rms[k]:10.3g} {law.r_squared[k]:8.5f} "
+                  f"{law.lobes[k][1]:11.4g}")
+        for name in ("law.toml", "law.csv", "fit.json"):
+            print(outdir / name)
+        print(png)
     return 0
 
 
@@ -680,89 +788,16 @@ def cmd_validate(args) -> int:
 
 
 # -------------------------------------------------------------------- sweep
-_SWEEP_KEYS = ("theta_deg", "lam", "h_c")
+# The sweep itself lives in fftpillar.sweep (file format in its docstring); these
+# names stay here for callers of the command line's module.
+SWEEP_COLUMNS = sweep_mod.SWEEP_COLUMNS
+sweep_csv = sweep_mod.sweep_csv
+run_sweep_case = sweep_mod.run_case
+_map_dask = sweep_mod.map_dask
 
 
-def _parse_sweep(path: Path):
-    raw = path.read_bytes()
-    src = str(path)
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CLIError(f"{src}: invalid TOML: {' '.join(str(exc).split())}") from None
-    allowed = {"description", "base", "example", "workers", "sweep", *config.TABLES}
-    for k in data:
-        if k not in allowed:
-            raise CLIError(f"{src}: {k}: unknown key; expected one of {sorted(allowed)}")
-    if ("base" in data) == ("example" in data):
-        raise CLIError(f"{src}: base/example: give exactly one of base = \"CASE.toml\" "
-                       "or example = \"NAME\"")
-    if "example" in data:
-        try:
-            bpath = config.example_path(data["example"])
-        except ValueError as exc:
-            raise CLIError(f"{src}: {exc}") from None
-    else:
-        if not isinstance(data["base"], str):
-            raise CLIError(f"{src}: base: expected a path string")
-        bpath = Path(data["base"])
-        if not bpath.is_absolute():
-            bpath = path.resolve().parent / bpath
-    try:
-        base = tomllib.loads(bpath.read_text())
-    except OSError as exc:
-        raise CLIError(f"{src}: base: cannot read {bpath} ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CLIError(f"{bpath}: invalid TOML: {' '.join(str(exc).split())}") from None
-    for table in config.TABLES:
-        if table in data:
-            if not isinstance(data[table], dict):
-                raise CLIError(f"{src}: {table}: expected a table")
-            base.setdefault(table, {}).update(data[table])
-    sweep = data.get("sweep", {})
-    if not isinstance(sweep, dict):
-        raise CLIError(f"{src}: sweep: expected a table [sweep]")
-    grid = {}
-    for k, v in sweep.items():
-        if k not in _SWEEP_KEYS:
-            raise CLIError(f"{src}: [sweep] {k}: unknown key; expected one of "
-                           f"{list(_SWEEP_KEYS)}")
-        if not isinstance(v, list) or not v or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise CLIError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
-                           "of numbers")
-        grid[k] = [float(x) for x in v]
-    workers = data.get("workers", 2)
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise CLIError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
-    return raw, base, bpath.resolve().parent, grid, workers, data.get("description", "")
-
-
-def _case_name(theta, lam, h_c) -> str:
-    return f"theta{theta:g}_lam{lam:g}_hc{h_c:g}"
-
-
-def _map_local(texts, base_dir, workers):
-    import concurrent.futures as cf
-    import multiprocessing as mp
-    # spawn: no fork of a process that may hold FFTW/BLAS threads
-    with cf.ProcessPoolExecutor(max_workers=workers,
-                                mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(run_sweep_case, t, base_dir) for t in texts]
-        for fut in futures:
-            yield fut.result()
-
-
-def _map_dask(texts, base_dir, address):
-    try:
-        from distributed import Client
-    except ImportError:
-        raise CLIError("--scheduler needs dask distributed: pip install "
-                       "'fftpillar[cluster]' (or 'dask[distributed]')") from None
-    with Client(address, timeout="20s") as client:
-        futures = client.map(run_sweep_case, texts, [base_dir] * len(texts), pure=False)
-        for fut in futures:
-            yield fut.result()
+def _map_local(texts, base_dir, workers, **options):
+    return sweep_mod.map_local(texts, base_dir, workers, **options)
 
 
 def _sweep_workers_that_fit(specs, workers, quiet) -> int:
@@ -793,65 +828,90 @@ def _sweep_workers_that_fit(specs, workers, quiet) -> int:
     return k
 
 
-SWEEP_COLUMNS = ("case", "theta_deg", "lam", "h_c", "friction_stress",
-                 "mean_normal_stress", "n_increments", "n_not_converged", "status")
+def _format_seconds(t: float) -> str:
+    if not math.isfinite(t):
+        return "?"
+    t = int(round(t))
+    return f"{t // 3600}h{t % 3600 // 60:02d}m" if t >= 3600 else (
+        f"{t // 60}m{t % 60:02d}s" if t >= 60 else f"{t}s")
 
 
 def cmd_sweep(args) -> int:
-    path = Path(args.sweep)
-    if not path.is_file():
-        raise CLIError(f"{path}: no such sweep file")
-    raw, base, base_dir, grid, workers, _ = _parse_sweep(path)
-    if args.workers is not None:
-        workers = args.workers
-    g, c = base.get("geometry", {}), base.get("contact", {})
-    axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
-            "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
-            "h_c": grid.get("h_c", [c.get("h_c", math.nan)])}
-    cases, specs = [], []
-    for theta, lam, h_c in itertools.product(axes["theta_deg"], axes["lam"], axes["h_c"]):
-        d = _deepcopy(base)
-        d.setdefault("geometry", {})["theta_deg"] = theta
-        d["geometry"]["lam"] = lam
-        d.setdefault("contact", {})["h_c"] = h_c
-        name = _case_name(theta, lam, h_c)
-        specs.append(config.from_dict(d, source=f"{path} (case {name})",
-                                      base_dir=base_dir))
-        cases.append((name, theta, lam, h_c, config.dumps(d)))
-    outdir = Path(args.output) if args.output else _default_outdir(path.stem)
-    _check_outdir(outdir, args.force)
+    if args.resume:
+        if args.sweep or args.output:
+            raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
+        outdir = Path(args.resume)
+        if not outdir.is_dir():
+            raise CLIError(f"{outdir}: no such sweep folder to resume")
+        state = sweep_mod.read_state(outdir)
+        try:
+            raw = (outdir / "sweep.toml").read_bytes()
+        except OSError:
+            raise CLIError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
+        plan = sweep_mod.parse_sweep(raw, source=str(outdir / "sweep.toml"),
+                                     folder=state.get("folder", outdir))
+    else:
+        if not args.sweep:
+            raise CLIError("give a sweep file, or --resume DIR")
+        path = Path(args.sweep)
+        if not path.is_file():
+            raise CLIError(f"{path}: no such sweep file")
+        plan = sweep_mod.load_sweep(path)
+        outdir = Path(args.output) if args.output else _default_outdir(path.stem)
+        _check_outdir(outdir, args.force)
+    workers = plan.workers if args.workers is None else args.workers
+    # load control: the slides of the h_c searches are shared by the cases
+    options = ({"trial_cache": str((outdir / "trials").resolve())}
+               if any(s.drive.normal_stress is not None for s in plan.specs) else {})
     if not args.scheduler:
-        workers = _sweep_workers_that_fit(specs, workers, args.quiet)
-    for spec in specs:                   # every case is checked before anything is written
+        workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
+
+        def mapper(texts, base_dir):
+            return _map_local(texts, base_dir, workers, **options)
+    else:
+        def mapper(texts, base_dir):
+            return _map_dask(texts, base_dir, args.scheduler, **options)
+    for spec in plan.specs:              # every case is checked before anything is written
         runner.prepare(spec)
-    _prepare_outdir(outdir, args.force)
-    fio.write_bytes(outdir / "sweep.toml", raw)
-    texts = [t for *_, t in cases]
+    if not args.resume:
+        _prepare_outdir(outdir, args.force)
+    total = len(plan.cases)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
             f"{workers} local process(es)"
-        print(f"sweep: {len(cases)} case(s) on {where} -> {outdir}", file=sys.stderr)
-    results = (_map_dask(texts, str(base_dir), args.scheduler) if args.scheduler
-               else _map_local(texts, str(base_dir), workers))
-    rows = []
-    for (name, theta, lam, h_c, text), res in zip(cases, results):
-        cdir = outdir / "cases" / name
-        cdir.mkdir(parents=True, exist_ok=True)
-        fio.write_text(cdir / "run.toml", text)
-        fio.write_curve(cdir / "curve.csv", res["curve"])
-        fio.write_json(cdir / "summary.json", res["summary"])
-        s = res["summary"]
-        rows.append({"case": name, "theta_deg": theta, "lam": lam, "h_c": h_c,
-                     "friction_stress": s["friction_stress"],
-                     "mean_normal_stress": s["mean_normal_stress"],
-                     "n_increments": s["n_increments"],
-                     "n_not_converged": s["n_not_converged"], "status": s["status"]})
-        if not args.quiet:
-            fs = s["friction_stress"]
-            print(f"  {name}: friction stress "
-                  f"{'n/a' if fs is None else f'{fs:.6g} Pa'}, {s['status']}",
-                  file=sys.stderr)
-    fio.write_text(outdir / "sweep.csv", sweep_csv(rows))
+        print(f"sweep: {total} case(s) on {where} -> {outdir}", file=sys.stderr)
+
+    def on_case(ev):
+        if args.quiet:
+            return
+        s = ev["summary"]
+        fs = s.get("friction_stress")
+        extra = ""
+        lc = s.get("load_control")
+        if lc and lc.get("h_c") is not None:
+            extra = (f", h_c {lc['h_c']:.4g} m, normal stress "
+                     f"{lc['achieved_mean_normal_stress']:.4g} Pa"
+                     f"{'' if lc['held'] else ' (target NOT held)'}")
+        print(f"  [{ev['done']}/{ev['total']}] {ev['case'].name}: friction stress "
+              f"{'n/a' if fs is None else f'{fs:.6g} Pa'}{extra}, {s['status']}"
+              + (f" ({s['message']})" if s["status"] != "complete" and s.get("message")
+                 else "")
+              + f"; elapsed {_format_seconds(ev['elapsed'])}, "
+              f"eta {_format_seconds(ev['eta'])}", file=sys.stderr, flush=True)
+
+    try:
+        rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
+                                            resume=bool(args.resume), on_case=on_case)
+    except KeyboardInterrupt:
+        import csv
+        with open(outdir / "sweep.csv", newline="") as f:
+            n = len(list(csv.DictReader(f)))
+        print(f"fftpillar sweep: interrupted: {n}/{total} cases done (in "
+              f"{outdir / 'sweep.csv'}); resume with: fftpillar sweep --resume {outdir}",
+              file=sys.stderr)
+        return 130
+    if args.resume and not args.quiet and skipped:
+        print(f"sweep: {skipped} case(s) were already done", file=sys.stderr)
     from . import plot
     png = plot.plot_sweep(outdir)
     if not args.quiet:
@@ -860,32 +920,28 @@ def cmd_sweep(args) -> int:
     return 0 if all(r["status"] == "complete" for r in rows) else 3
 
 
-def _deepcopy(d):
-    import copy
-    return copy.deepcopy(d)
-
-
-def sweep_csv(rows) -> str:
-    """CSV text of sweep results (exact floats; empty field for n/a)."""
-    def fmt(v):
-        if v is None:
-            return ""
-        if isinstance(v, float):
-            return repr(v)
-        return str(v)
-    lines = [",".join(SWEEP_COLUMNS)]
-    lines += [",".join(fmt(r[k]) for k in SWEEP_COLUMNS) for r in rows]
-    return "\n".join(lines) + "\n"
-
-
 # ------------------------------------------------------------------- parser
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` after an option's help, except for flags and for
+    options whose default is computed (None); those say so in their help."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.nargs == 0 or not action.help:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     p = argparse.ArgumentParser(
-        prog="fftpillar",
+        prog="fftpillar", formatter_class=_HelpFormatter,
         description="Frictional sliding of interdigitated micropillar arrays "
                     "(layer-based model, dense or FFT substrates).",
-        epilog="Start with: fftpillar examples; fftpillar run --example small")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+        epilog="Start with: fftpillar examples; fftpillar run --example small. "
+               "'fftpillar COMMAND --help' shows the options of one command.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the version and exit")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a case from a TOML run file",
                        description="Run a case: writes curve.csv, fields.npz, "
@@ -899,45 +955,89 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     r.add_argument("--max-increments", type=_positive_int, metavar="N",
-                   help="stop (resumably) after N increments of this session")
+                   help="stop (resumably) after N increments of this session "
+                        "(default: no limit)")
     r.set_defaults(func=cmd_run)
 
     pl = sub.add_parser("plot", help="PNG figures of a run's results",
-                        description="Shear stress vs displacement and moire maps.")
-    pl.add_argument("outdir", metavar="OUTDIR")
+                        description="Shear stress vs displacement and moire maps of a "
+                                    "run folder; friction vs normal stress of a sweep "
+                                    "folder.")
+    pl.add_argument("outdir", metavar="OUTDIR", help="output folder of a run or a sweep")
     pl.add_argument("--increments", metavar="LIST",
                     help="comma-separated increments for moire maps (nearest stored "
                          "snapshot; negative counts from the end; default first, "
                          "middle, last)")
     pl.add_argument("--animate", action="store_true",
                     help="also write moire.gif over all snapshots (needs pillow)")
-    pl.add_argument("--dpi", type=_positive_int, default=150)
+    pl.add_argument("--dpi", type=_positive_int, default=150,
+                    help="resolution of the PNG figures, dots per inch")
     pl.set_defaults(func=cmd_plot)
 
-    v = sub.add_parser("validate", help="dense vs FFT on a small version of a case")
-    v.add_argument("case", nargs="?", metavar="CASE.toml")
-    v.add_argument("--example", metavar="NAME")
+    v = sub.add_parser("validate", help="dense vs FFT on a small version of a case",
+                       description="Check a case's FFT substrate operator against the "
+                                   "dense reference on a shrunken copy of the case, and "
+                                   "one relaxed increment with each; prints the largest "
+                                   "relative differences; exit status 4 when one exceeds "
+                                   "--tol.")
+    v.add_argument("case", nargs="?", metavar="CASE.toml", help="run file")
+    v.add_argument("--example", metavar="NAME", help="validate a built-in example instead")
     v.add_argument("--tol", type=float, default=1e-8,
                    help="exit status 4 when a relative difference exceeds this")
     v.set_defaults(func=cmd_validate)
 
-    s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c in parallel")
-    s.add_argument("sweep", metavar="SWEEP.toml")
-    s.add_argument("-o", "--output", metavar="OUTDIR")
+    s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c or normal stress",
+                       description="Run the cases of a sweep file (every combination of "
+                                   "its [sweep] axes on a base case; format: the "
+                                   "documentation's command-line reference, 'The sweep "
+                                   "file') in parallel; writes OUTDIR/sweep.csv after every "
+                                   "case, one folder per case under OUTDIR/cases and "
+                                   "friction_vs_normal.png at the end.  Ctrl-C keeps the "
+                                   "finished cases; --resume DIR runs the missing ones.")
+    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?", help="sweep file")
+    s.add_argument("--resume", metavar="DIR",
+                   help="finish the sweep in DIR (only the cases not done yet)")
+    s.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="output folder (default runs/<name of the sweep file>)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local worker processes (default: the file's workers, or 2)")
     s.add_argument("--scheduler", metavar="ADDRESS",
-                   help="send the cases to this Dask distributed scheduler")
-    s.add_argument("--force", action="store_true")
-    s.add_argument("--quiet", "-q", action="store_true")
+                   help="send the cases to this Dask distributed scheduler "
+                        "(default: local processes)")
+    s.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
+    s.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_sweep)
 
-    e = sub.add_parser("examples", help="list the built-in examples")
+    fl = sub.add_parser(
+        "fit-law", help="fit the quartic pair law to single-pair shear data",
+        description="Least-squares quartic through the origin, P = p1 d^4 + p2 d^3 + "
+                    "p3 d^2 + p4 d (N, d in mm), per height of contact, from a CSV with "
+                    "the header columns h_c_mm, delta_mm, force_N (extra columns ignored; "
+                    "normal_force_N is fitted the same way when present).  Writes "
+                    "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
+                    "table, for table = \"law.csv\"), fit.json and fit.png.")
+    fl.add_argument("data", metavar="DATA.csv", help="single-pair shear data (CSV)")
+    fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
+                    help="output folder (created; existing law files are overwritten)")
+    fl.add_argument("--alpha", type=float, default=300.0,
+                    help="fit scale / simulation scale written into law.toml "
+                         "(default: %(default)s, the paper's)")
+    fl.add_argument("--quiet", "-q", action="store_true", help="no summary output")
+    fl.set_defaults(func=cmd_fit_law)
+
+    e = sub.add_parser("examples", help="list the built-in examples",
+                       description="List the built-in example cases, or print one's "
+                                   "run file to copy it.")
     e.add_argument("--show", metavar="NAME", help="print an example's run file")
     e.set_defaults(func=cmd_examples)
 
-    i = sub.add_parser("info", help="versions, FFTW threads, cache locations")
+    i = sub.add_parser("info", help="versions, FFTW threads, cache locations",
+                       description="Print the versions of fftpillar and its libraries, "
+                                   "the FFTW threads, the memory limit and the cache "
+                                   "locations.")
     i.set_defaults(func=cmd_info)
+    for sp in sub.choices.values():
+        sp.formatter_class = _HelpFormatter
     return p
 
 
@@ -956,6 +1056,9 @@ def main(argv=None) -> int:
     """Entry point of ``fftpillar`` and ``python -m fftpillar``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command is None:  # a bare ``fftpillar``
+        parser.print_help()
+        return 0
     try:
         return args.func(args)
     except (RunError, ValueError) as exc:

@@ -61,14 +61,17 @@ import io as _io
 import json
 import math
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_json",
-           "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
+# The atomic writer lives in the leaf module fftpillar._atomic (the substrate
+# layer's caches use it too, below this module); re-exported here.
+from ._atomic import _fsync_dir, _mkstemp, atomic_open, write_bytes, write_text
+
+__all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text",
+           "write_json", "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
@@ -77,13 +80,19 @@ __all__ = ["CURVE_COLUMNS", "atomic_open", "write_bytes", "write_text", "write_j
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
                  "normal_stress", "n_contacts", "iterations", "residual", "converged")
+#: Columns written after :data:`CURVE_COLUMNS` when a curve has them: ``h_c`` (m,
+#: the per-increment height of contact of a load-controlled run,
+#: :mod:`fftpillar.loadcontrol`).
+OPTIONAL_COLUMNS = ("h_c",)
 #: Unit of each curve column ("" for counts and flags).
 CURVE_UNITS = {"index": "", "drive": "m", "shear_stress": "Pa",
                "substrate_shear_stress": "Pa", "normal_stress": "Pa", "n_contacts": "",
-               "iterations": "", "residual": "N", "converged": ""}
+               "iterations": "", "residual": "N", "converged": "", "h_c": "m"}
 #: The header of ``curve.csv``: each column's name with its unit (``drive_m``).
 CSV_HEADER = tuple(f"{c}_{CURVE_UNITS[c]}" if CURVE_UNITS[c] else c for c in CURVE_COLUMNS)
-_FROM_HEADER = {**{c: c for c in CURVE_COLUMNS}, **dict(zip(CSV_HEADER, CURVE_COLUMNS))}
+_ALL_COLUMNS = CURVE_COLUMNS + OPTIONAL_COLUMNS
+_FROM_HEADER = {**{c: c for c in _ALL_COLUMNS},
+                **{f"{c}_{CURVE_UNITS[c]}" if CURVE_UNITS[c] else c: c for c in _ALL_COLUMNS}}
 #: The ``units`` block of ``summary.json``: unit of each (kind of) entry.
 SUMMARY_UNITS = {
     "length": "m", "stress": "Pa", "force": "N", "time": "s", "angle": "deg",
@@ -111,87 +120,6 @@ OUTPUT_FILES = ("run.toml", "curve.csv", "fields.npz", "summary.json", CHECKPOIN
 _CHECKPOINT_FORMAT = 1
 #: Lock file of the run writing into an output folder (:class:`OutdirLock`).
 LOCK_FILE = ".fftpillar.lock"
-
-
-# ---------------------------------------------------------------- atomic writes
-def _umask() -> int:
-    old = os.umask(0o022)
-    os.umask(old)
-    return old
-
-
-_FILE_MODE = 0o666 & ~_umask()  # what open() would give; mkstemp makes 0600
-
-
-def _mkstemp(path: Path):
-    """A temporary file next to ``path`` with ordinary permissions: (fd, name)."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    with contextlib.suppress(OSError):
-        os.chmod(tmp, _FILE_MODE)
-    return fd, tmp
-
-
-def _fsync_dir(folder: Path) -> None:
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-@contextlib.contextmanager
-def atomic_open(path, mode: str = "wb"):
-    """Open a temporary file next to ``path``; on success it replaces ``path``.
-
-    The temporary file is flushed and fsync'ed before :func:`os.replace`; on an
-    exception it is removed and ``path`` is left untouched.
-
-    Parameters
-    ----------
-    path : str or Path
-        Target file.
-    mode : {"wb", "w"}
-        Binary or text (UTF-8, ``\\n`` line ends).
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = _mkstemp(path)
-    try:
-        if mode == "wb":
-            f = os.fdopen(fd, "wb")
-        elif mode == "w":
-            f = os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        else:
-            os.close(fd)
-            raise ValueError(f"mode: got {mode!r}; expected 'wb' or 'w'")
-        with f:
-            yield f
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(folder)
-
-
-def write_bytes(path, data: bytes) -> None:
-    """Write bytes atomically."""
-    with atomic_open(path, "wb") as f:
-        f.write(data)
-
-
-def write_text(path, text: str) -> None:
-    """Write UTF-8 text atomically."""
-    with atomic_open(path, "w") as f:
-        f.write(text)
 
 
 def _jsonable(obj):
@@ -239,10 +167,12 @@ def _fmt(name, x) -> str:
 def curve_text(curve: dict) -> str:
     """CSV text of a curve (dict of equal-length sequences keyed by :data:`CURVE_COLUMNS`)."""
     n = len(curve["index"])
-    cols = [curve[name] for name in CURVE_COLUMNS]
-    lines = [",".join(CSV_HEADER)]
+    names = CURVE_COLUMNS + tuple(c for c in OPTIONAL_COLUMNS
+                                  if c in curve and len(curve[c]) == n)
+    cols = [curve[name] for name in names]
+    lines = [",".join(f"{c}_{CURVE_UNITS[c]}" if CURVE_UNITS[c] else c for c in names)]
     for k in range(n):
-        lines.append(",".join(_fmt(name, col[k]) for name, col in zip(CURVE_COLUMNS, cols)))
+        lines.append(",".join(_fmt(name, col[k]) for name, col in zip(names, cols)))
     return "\n".join(lines) + "\n"
 
 
@@ -340,6 +270,9 @@ def write_checkpoint(outdir, state, curve: dict, *, meta: dict) -> Path:
     }
     for name in CURVE_COLUMNS:
         arrays["curve_" + name] = np.asarray(curve[name])
+    for name in OPTIONAL_COLUMNS:
+        if name in curve and len(curve[name]) == len(curve["index"]):
+            arrays["curve_" + name] = np.asarray(curve[name], dtype=float)
     buf = _io.BytesIO()
     np.savez(buf, **arrays)
     target = outdir / CHECKPOINT
@@ -366,6 +299,9 @@ def _load_checkpoint(path: Path) -> Checkpoint:
     if int(data["format"]) != _CHECKPOINT_FORMAT:
         raise ValueError(f"unknown checkpoint format {int(data['format'])}")
     curve = {name: data["curve_" + name] for name in CURVE_COLUMNS}
+    for name in OPTIONAL_COLUMNS:
+        if "curve_" + name in data:
+            curve[name] = data["curve_" + name]
     curve["seconds"] = data["seconds"]
     curve["messages"] = [str(m) for m in data["messages"]]
     index = int(data["index"])

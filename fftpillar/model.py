@@ -48,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import contact
+from . import _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
@@ -154,7 +154,6 @@ class Model:
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
         self._bounds = {}
-        self._eigen = {}
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -285,6 +284,20 @@ class Model:
             return 1.0 / (self._bound("k_max") + k_pair)
         return 1.0 / (1.0 + k_pair * self._bound("c_max"))
 
+    @property
+    def abrupt_release(self) -> bool:
+        """Whether a pair force can jump where a pair engages or disengages.
+
+        False for :class:`contact.BeamLaw`, whose force ``k (2R - d)`` (and its
+        friction term) vanishes continuously at ``d = 2R``; True for every other
+        law (the bending law drops ``k delta_y`` to 0 at its release, the quartic
+        law may carry ``P > 0`` at ``d = 2R`` and at its cut-offs).  The release
+        guard of the FIRE solver is used only where it is True: on a continuous
+        law it would cost iterations (measured 80 instead of 44 per increment on
+        a 14 x 14 beam-law slide) and change nothing.
+        """
+        return not isinstance(self.law, contact.BeamLaw)
+
     # ------------------------------------------------------------ fast residual
     def force_function(self, drive: float, *, form: str = "compliance",
                        sense: int = 1, skin: float | None = None,
@@ -316,7 +329,10 @@ class Model:
         -------
         callable
             ``force_fn(x)``, x and F of shape (N+M, 2).  ``force_fn.stats`` counts
-            ``evaluations`` and ``builds``.
+            ``evaluations`` and ``builds``; ``force_fn.engaged_keys()`` gives the
+            sorted int64 keys ``i * M + j`` of the pairs engaged (carrying force) at
+            the state of the last call, the ``branch`` of the release guard of
+            :func:`fftpillar.relax.fire`.
         """
         if form not in FORMS:
             raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
@@ -335,14 +351,16 @@ class Model:
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
         bottom = self.interface.bottom
-        wrap = _minimum_image_function(bottom)
+        separations = _separations_function(bottom)
         n_top, n_bot = self.n_top, self.n_bottom
         law, pillars = self.law, self.pillars
         cache = {}
         stats = {"evaluations": 0, "builds": 0}
+        last = {"engaged": np.empty(0, np.int64)}
 
         def force_fn(x):
             stats["evaluations"] += 1
+            last["engaged"] = None
             if form == "compliance":
                 uv = self.compliance(x)
                 restoring = x
@@ -357,20 +375,38 @@ class Model:
                 out[bad] = np.nan
                 return out
             if cache:
-                moved = max(_max_norm(x_top - cache["x_top"]),
-                            _max_norm(x_bot - cache["x_bot"]))
+                moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
             if not cache or moved > 0.5 * skin:
                 i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
                                              max_spread=max_spread)
                 cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
                 stats["builds"] += 1
             i, j = cache["i"], cache["j"]
-            rel = wrap(x_top[i] - x_bot[j])
+            rel = separations(x_top, x_bot, i, j)
             pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
-            f_top, f_bot = contact.assemble(i, j, pairs.force, n_top, n_bot)
-            return np.concatenate([f_top, f_bot], axis=0) - restoring
+            last["engaged"] = (i, j, pairs)
+            return _pairloops.residual(i, j, pairs.force,
+                                       np.asarray(restoring, dtype=float), n_top)
+
+        def engaged_keys():
+            """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
+
+            Engaged: ``PairForces.engaged``, the pairs on their loaded branch
+            (carrying force).  Empty before the first call and after a non-finite
+            state.
+            """
+            if last["engaged"] is None:
+                return np.empty(0, np.int64)
+            if isinstance(last["engaged"], np.ndarray):
+                return last["engaged"]
+            i, j, pairs = last["engaged"]
+            on = pairs.engaged
+            keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
+            last["engaged"] = keys
+            return keys
 
         force_fn.stats = stats
+        force_fn.engaged_keys = engaged_keys
         return force_fn
 
     def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
@@ -417,31 +453,22 @@ class Model:
             return apply_p
 
         def apply_kp(F):
-            out = apply_p(F)
-            out *= -k_bar
+            # F - k_bar P F, written layer by layer into one array: no stacked copy
+            # of P F (the same products and sums as stacking first, bit for bit)
+            out = np.empty((F.shape[0], 2))
+            np.multiply(ops[0](F[:n]), -k_bar, out=out[:n])
+            np.multiply(ops[1](F[n:]), -k_bar, out=out[n:])
             out += F
             return out
 
         return apply_kp
 
     def _layer_preconditioner(self, sub, k_bar):
-        """``F -> [K + k_bar]^-1 F`` for one substrate."""
-        if hasattr(sub, "precondition"):
-            return lambda F: sub.precondition(F, k_bar)
-        key = id(sub)
-        if key not in self._eigen:
-            if not hasattr(sub, "matrix"):
-                raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
-                                 "precondition(force, k_bar); use precondition='none'")
-            c, Q = np.linalg.eigh(sub.matrix)
-            self._eigen[key] = (c, Q)
-        c, Q = self._eigen[key]
-        weight = c / (1.0 + k_bar * c)
-
-        def apply(F):
-            return (Q @ (weight * (Q.T @ F.reshape(-1)))).reshape(-1, 2)
-
-        return apply
+        """``F -> [K + k_bar]^-1 F`` for one substrate (its ``precondition``)."""
+        if not hasattr(sub, "precondition"):
+            raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
+                             "precondition(force, k_bar); use precondition='none'")
+        return lambda F: sub.precondition(F, k_bar)
 
     def default_ftol(self) -> float:
         """Default force tolerance, N: ``1e-6 R min(k_sii, 20 k_pair)``.
@@ -521,6 +548,28 @@ def _minimum_image_function(layer):
         return out
 
     return wrap
+
+
+def _separations_function(layer):
+    """``(x_top, x_bot, i, j) -> minimum image of x_top[i] - x_bot[j]``, (P, 2), m.
+
+    One compiled pass (:func:`fftpillar._pairloops.separations`) for open layers and
+    rectangular cells (the same arithmetic as :func:`_minimum_image_function`, bit
+    for bit); other cells gather with numpy and wrap with ``layer.minimum_image``.
+    """
+    if layer.periodic:
+        cell = np.asarray(layer.cell, dtype=np.int64)
+        if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
+            return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
+        V = np.asarray(layer.cell_vectors, dtype=float)
+        v = np.ascontiguousarray(V.ravel())
+        w = np.ascontiguousarray(np.linalg.inv(V).ravel())
+        wrap = True
+    else:
+        v = w = np.zeros(4)
+        wrap = False
+    return lambda x_top, x_bot, i, j: _pairloops.separations(x_top, x_bot, i, j, v, w,
+                                                             wrap)
 
 
 def _max_norm(d) -> float:

@@ -20,7 +20,11 @@ precondition=None, ...) -> RelaxResult``):
 ``"euler"``
     The paper's overdamped forward Euler, the reference.
 ``"fire"``
-    FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping.
+    FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping,
+    and an optional release guard (``branch``): for forces that jump when a
+    constraint engages or releases, steps that change the engaged set are
+    rejected until the overdamped flow itself crosses, so that FIRE ends where
+    Euler with the same mass weighting does, not on another branch.
     With the Fourier mass weighting of :meth:`fftpillar.model.Model.preconditioner`
     it is the default of :class:`fftpillar.sliding.Relaxation`: on the periodic
     theta = 5 deg cells of ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64
@@ -41,6 +45,7 @@ only (deterministic, bit-identical on repetition).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -72,6 +77,13 @@ class RelaxResult:
         True when the force function refused a state (``OverflowError``, e.g. the
         pair search beyond its range): ``x`` is then the last state it accepted,
         or the start state with ``residual = inf`` if it refused that one.
+    crossings : int
+        Accepted steps that changed the set of engaged constraints (FIRE with
+        ``branch``; 0 otherwise).
+    rejected : int
+        Steps rejected because they changed that set before the overdamped flow
+        would (FIRE with ``branch``; 0 otherwise).  They are counted in
+        ``iterations`` (each cost a force evaluation).
     """
 
     x: np.ndarray
@@ -81,6 +93,8 @@ class RelaxResult:
     converged: bool
     message: str
     out_of_range: bool = False
+    crossings: int = 0
+    rejected: int = 0
 
 
 def node_norms(F) -> np.ndarray:
@@ -227,7 +241,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
          precondition=None, dt0_factor: float = 0.3, dt_max_factor: float = 10.0,
          dt_min_factor: float = 0.02, n_delay: int = 20, f_inc: float = 1.1,
          f_dec: float = 0.5, alpha0: float = 0.25, f_alpha: float = 0.99,
-         max_move: float | None = None) -> RelaxResult:
+         max_move: float | None = None, branch=None) -> RelaxResult:
     """FIRE 2.0 (fast inertial relaxation engine) with optional mass weighting.
 
     Damped dynamics ``x'' = P F(x)`` with unit (or mass-weighted, inverse mass P)
@@ -249,6 +263,27 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     ``[K(q) + k I]^-1`` in Fourier space); any symmetric positive P leaves the
     equilibrium unchanged.  The solver is deterministic: the same ``x0`` and
     ``force_fn`` give bit-identical iterates.
+
+    Release guard (``branch``).  A force that jumps when a constraint engages or
+    disengages (a pillar pair that releases abruptly, or re-engages on the
+    released side) makes the problem multistable, and an inertial step can carry
+    the state across the jump to another equilibrium than the one the overdamped
+    flow ``x' = P F`` reaches from ``x0``.  With ``branch``, a step that changes
+    the set of engaged constraints (loses or gains one) is rejected: the state
+    stays, ``v <- 0``, ``alpha <- alpha0`` and ``dt <- max(f_dec dt, dt_min)``.
+    A step that changes it although it was taken from rest (the first step, or
+    the retry after a rejection) with ``dt <= dt_cross`` is accepted,
+    ``dt_cross = max(dt_min, min(dt0, sqrt(step)))``: from rest one step is the
+    forward-Euler step ``dt^2 P F`` from the accepted state with
+    ``dt^2 <= step``, within the overdamped step scale (every mode of the
+    linearised flow decays without overshoot), so the overdamped flow itself
+    crosses.  After such a crossing ``dt`` returns to its value before the first
+    rejection.  Guarding gains as well as losses matters: on a lattice slide with
+    an abrupt release, guarding losses alone left FIRE 5e-3 (of the largest
+    stress) off Euler where the drive step had carried pairs past their release
+    and FIRE's inertia re-engaged them (tests/test_sliding.py).  Without
+    ``branch``, or when no step changes the set, the iterates are bit-identical
+    to the unguarded solver.
 
     Parameters
     ----------
@@ -279,12 +314,21 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     max_move : float, optional
         Largest move of one node in one step, units of x (None: unlimited).
         Clipping is per node: one fast node never freezes the others.
+    branch : callable, optional
+        ``branch() -> ndarray of int``: the sorted, distinct labels of the
+        constraints engaged at the state of the most recent ``force_fn`` call
+        (e.g. the pillar pairs that carry force); it is called once after each
+        force evaluation.  Turns the release guard on (None: off).
 
     Returns
     -------
     RelaxResult
+        With the guard, ``crossings`` counts the accepted steps that changed the
+        engaged set and ``rejected`` the rejected steps.
     """
     _check_common(step, ftol, max_iter, max_move)
+    if branch is not None and not callable(branch):
+        raise ValueError(f"branch: got {branch!r}; expected a callable or None")
     if not (np.isfinite(dt0_factor) and dt0_factor > 0):
         raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
     if not 0 < dt_min_factor <= 1 <= dt_max_factor:
@@ -296,13 +340,24 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, alpha0, 0
     it = 0
+    crossings = rejected = 0
+    dt_cross = max(dt_min, min(dt0, math.sqrt(step)))
+    retry = False              # the last step was rejected (dt already cut)
+    dt_before = None           # dt before the first rejection since a crossing
     F = _evaluate(force_fn, x, it)
     if isinstance(F, RelaxResult):
         return F
+    engaged = None if branch is None else np.asarray(branch())
+
+    def counted(result):
+        if branch is None:
+            return result
+        return dataclasses.replace(result, crossings=crossings, rejected=rejected)
+
     while True:
         done = _finished(x, F, it, ftol, max_iter)
         if done is not None:
-            return done
+            return counted(done)
         x_next = x
         power = _dot(F, v)
         if power > 0:
@@ -312,7 +367,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
                 alpha *= f_alpha
         else:
             n_pos = 0
-            if it >= n_delay:
+            if it >= n_delay and not retry:
                 dt = max(dt * f_dec, dt_min)
                 alpha = alpha0
             if it > 0:
@@ -339,10 +394,31 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             x_next = x + dx
         else:
             x_next += dx
+        # a pure forward-Euler step dt^2 P F from the accepted state: from rest,
+        # without a half step back
+        euler_step = retry or it == 0
         it += 1
         F_next = _evaluate(force_fn, x_next, it, x, F)
         if isinstance(F_next, RelaxResult):
-            return F_next
+            return counted(F_next)
+        if branch is not None and np.isfinite(_dot(F_next, F_next)):
+            engaged_next = np.asarray(branch())
+            changed = not np.array_equal(engaged, engaged_next)
+            if changed and not (euler_step and dt <= dt_cross):
+                rejected += 1             # back to the accepted state, from rest
+                v[:] = 0.0
+                if dt_before is None:
+                    dt_before = dt
+                dt = max(dt * f_dec, dt_min)
+                alpha, n_pos, retry = alpha0, 0, True
+                continue
+            if changed:
+                crossings += 1
+                if dt_before is not None:
+                    dt = max(dt, dt_before)
+                    dt_before = None
+            engaged = engaged_next
+        retry = False
         x, F = x_next, F_next
 
 

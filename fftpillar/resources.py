@@ -12,10 +12,10 @@ per-node arrays, the pair search) for a check before anything is built.
 
 The memory available is, in this order: the ``FFTPILLAR_MEMORY`` environment
 variable (bytes, with an optional ``K``, ``M``, ``G``, ``T`` suffix, powers of
-1024; ``off`` disables the checks), else ``MemAvailable`` of ``/proc/meminfo``
-(Linux), else unknown (no check).  The estimates are upper bounds of the peak
-(they count the transient work arrays of the factorisations and kernel builds),
-in bytes:
+1024; ``off`` disables the checks), else the available memory psutil reports
+(``MemAvailable`` of ``/proc/meminfo`` on Linux; macOS and Windows too).  The
+estimates are upper bounds of the peak (they count the transient work arrays of
+the factorisations and kernel builds), in bytes:
 
 dense substrate, N sites, ``M = (2N)^2 * 8``
     ``2 M`` (matrix and its Cholesky factor) plus the build temporaries
@@ -24,9 +24,11 @@ dense substrate, N sites, ``M = (2N)^2 * 8``
     peak (eigenvectors ``M``, LAPACK's copy ``M`` and workspace ``2 M``) and is
     checked when it is made.
 FFT substrate, real grid of ``P = M1 * M2`` points
-    ``160 P`` persistent (four planned transform buffers 64 P, the kernel and its
-    inverse with their interleaved copies 72 P, one mass-weighting kernel 24 P)
-    plus ``48 P`` and 64 MiB of build temporaries.
+    ``150 P`` persistent (input, spectrum and output buffers 48 P; the kernel, its
+    inverse and their scaled lab-frame copies 48 P; one mass-weighting kernel
+    12 P; the force and displacement arrays the direct plans still reference 32 P;
+    a margin for FFTW's plans; measured 113 P open, 141 P periodic) plus ``48 P``
+    and 64 MiB of build temporaries.
 solver and pairs, ``n`` nodes of both layers
     ``320 n`` (some twenty (n, 2) float arrays of the solver and the residual)
     plus ``64 * 16 * n_top`` (the pair-search candidates, bounded by its chunks).
@@ -104,11 +106,14 @@ def _parse_size(text: str) -> int | None:
     return int(size)
 
 
-def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
+def available_memory(*, meminfo: str | None = None) -> int | None:
     """Memory available to a run, bytes; None when unknown or checks are disabled.
 
     ``$FFTPILLAR_MEMORY`` if set (``"off"``, ``"none"`` or ``""`` disable the
-    checks), else ``MemAvailable`` from ``meminfo``.
+    checks), else the memory the system can give without swapping,
+    ``psutil.virtual_memory().available`` (on Linux ``MemAvailable`` of
+    /proc/meminfo; also macOS and Windows); ``meminfo``: read ``MemAvailable`` from
+    that file instead (and from /proc/meminfo when psutil is not installed).
 
     Raises
     ------
@@ -124,6 +129,13 @@ def available_memory(*, meminfo: str = "/proc/meminfo") -> int | None:
             raise ValueError(f"{MEMORY_ENV}: got {env!r}; expected a finite size in bytes "
                              "with an optional K, M, G or T suffix (e.g. '8G'), or 'off'")
         return size
+    if meminfo is None:
+        try:
+            import psutil
+        except ImportError:  # pragma: no cover - psutil is a dependency
+            meminfo = "/proc/meminfo"
+        else:
+            return int(psutil.virtual_memory().available)
     try:
         with open(meminfo) as f:
             for line in f:
@@ -246,7 +258,7 @@ def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
 
 def _padded_shape(grid_shape) -> tuple:
     """The open FFT grid of a patch; 2 N per axis (a lower bound) beyond FFT sizes."""
-    from .fftsubstrate import open_padded_shape
+    from .lattice import open_padded_shape
     try:
         return open_padded_shape(grid_shape)
     except ValueError:               # too large for any FFT: refused by the size alone

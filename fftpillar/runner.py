@@ -28,6 +28,7 @@ import sys
 import threading
 import time
 import warnings
+import dataclasses
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -138,6 +139,9 @@ class _Recorder:
         c = self.curve
         for name in fio.CURVE_COLUMNS:
             c[name].append(getattr(inc, name))
+        for name in fio.OPTIONAL_COLUMNS:   # e.g. h_c of load-controlled increments
+            if getattr(inc, name, None) is not None:
+                c.setdefault(name, []).append(getattr(inc, name))
         c["seconds"].append(inc.seconds)
         c["messages"].append(inc.message)
         self.last = inc
@@ -232,12 +236,8 @@ def _geometry_summary(iface) -> dict:
 
 
 def _law_summary(law) -> dict:
-    name = {v: k for k, v in config.LAWS.items()}.get(type(law), type(law).__name__)
-    out = {"law": name}
-    for key in ("h_c", "mu", "friction", "alpha", "cutoff_rule", "transverse"):
-        if hasattr(law, key):
-            out[key] = getattr(law, key)
-    return out
+    """Every parameter of the pair law, with its registry name (``law.summary()``)."""
+    return law.summary()
 
 
 def steady_means(curve, window) -> dict:
@@ -328,6 +328,11 @@ class Plan:
         ``time.perf_counter()`` when the preparation started (build timings).
     model : fftpillar.model.Model or None
         Set by :meth:`build`.
+    wisdom : dict or None
+        FFT mode: the FFTW wisdom a checkpoint stored
+        (:func:`fftpillar.fftsubstrate.export_wisdom`); :meth:`build` then plans
+        the transforms with it, so that a resume computes with the interrupted
+        run's plans whatever the wisdom cache holds.
     """
 
     spec: object
@@ -337,6 +342,7 @@ class Plan:
     memory: dict
     started: float
     model: object = None
+    wisdom: dict | None = None
 
     @property
     def planned(self) -> int:
@@ -346,7 +352,12 @@ class Plan:
     def build(self):
         """Build (once) and return the model; errors are one-line ``ValueError``."""
         if self.model is None:
-            self.model = self.spec.model(self.interface)
+            spec = self.spec
+            if self.wisdom is not None and spec.substrate.mode == "fft":
+                options = {**spec.substrate.options, "wisdom": self.wisdom}
+                spec = dataclasses.replace(
+                    spec, substrate=dataclasses.replace(spec.substrate, options=options))
+            self.model = spec.model(self.interface)
         return self.model
 
 
@@ -393,7 +404,7 @@ def completed(checkpoint, plan: Plan) -> bool:
 
 def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
             max_increments=None, flag=None, plan: Plan | None = None,
-            warnings=()) -> tuple[dict, int]:
+            warnings=(), increments=None) -> tuple[dict, int]:
     """Run (or resume) one case into an output folder.
 
     Parameters
@@ -418,6 +429,10 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         From :func:`prepare` (default: prepared here).
     warnings : sequence of str, optional
         More warnings for ``summary.json`` (e.g. a checkpoint fallback).
+    increments : callable, optional
+        ``(model, state) -> iterator of Increment`` replacing
+        :func:`fftpillar.sliding.islide` (load control,
+        :mod:`fftpillar.loadcontrol`); ``state`` is None or the resumed one.
 
     Returns
     -------
@@ -438,6 +453,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             progress.note(f"building the model ({spec.substrate.mode} mode)")
         for text in plan.warnings:
             progress.note(f"warning: {text}")
+    wisdom = None if checkpoint is None else checkpoint.meta.get("fftw_wisdom")
+    if wisdom is not None and plan.wisdom is None:
+        plan.wisdom, plan.model = wisdom, None     # (re)build with the stored plans
     model = plan.build()
     t_built = time.perf_counter()
     meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
@@ -445,6 +463,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
             "n_top": model.n_top, "n_bottom": model.n_bottom,
             "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
+    if spec.substrate.mode == "fft":
+        from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
+        meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume
     state, curve, prior = _from_checkpoint(checkpoint, model, outdir, meta)
     if progress is not None:
         progress.start(planned, 0 if state is None else state.index + 1)
@@ -464,8 +485,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     done_before = 0 if state is None else state.index + 1
     try:
         if done_before < planned:
-            sliding.collect(sliding.islide(model, spec.drive, spec.relaxation, state=state),
-                            snapshot_every=0, callback=rec)
+            gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state)
+                   if increments is None else increments(model, state))
+            sliding.collect(gen, snapshot_every=0, callback=rec)
         n = len(rec.curve["index"])
         if rec.failed is not None:       # also when the last increment failed
             status, code = "stopped", 3

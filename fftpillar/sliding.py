@@ -26,6 +26,9 @@ from .substrate import Material
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
 
 
+#: Modes of load control (``Drive.load_control``; :mod:`fftpillar.loadcontrol`).
+LOAD_CONTROL_MODES = ("window", "increment")
+
 #: Most increments a Drive may ask for (travel / step): 10^7 increments of a
 #: 10^4-pillar cell would take weeks, and their drive values alone 80 MB; beyond
 #: it a step is almost surely in the wrong unit.
@@ -45,11 +48,24 @@ class Drive:
         Increment dY, m (> 0); default a_b / 100 of the bottom lattice.
     start : float
         Initial drive Y_0, m.
+    normal_stress : float, optional
+        Load control: the target mean normal stress, Pa (> 0), instead of a
+        fixed h_c (the law's h_c is then the starting value).  Honoured by
+        :func:`fftpillar.loadcontrol.slide_at_normal_stress` and ``fftpillar
+        run``; :func:`slide` refuses it.
+    load_control : {"window", "increment"}
+        How h_c is chosen for ``normal_stress``: ``"window"`` (the h_c whose mean
+        normal stress over the steady window is the target, by a bracketing root
+        finder over runs) or ``"increment"`` (h_c adjusted at every increment so
+        that the instantaneous normal stress is the target, the analogue of the
+        experiment's PID loop).  See :mod:`fftpillar.loadcontrol`.
     """
 
     travel: float  # m
     step: float | None = None  # m
     start: float = 0.0  # m
+    normal_stress: float | None = None  # Pa, target (load control)
+    load_control: str = "window"  # "window" | "increment"
 
     def __post_init__(self):
         for name in ("travel", "start"):
@@ -64,6 +80,14 @@ class Drive:
             raise ValueError(f"step: got {self.step!r} m; expected a positive increment")
         if self.step is not None:
             self._check_count(self.step)
+        ns = self.normal_stress
+        if ns is not None and not (isinstance(ns, (int, float)) and not isinstance(ns, bool)
+                                   and math.isfinite(ns) and ns > 0):
+            raise ValueError(f"normal_stress: got {ns!r} Pa; expected a positive target "
+                             "normal stress (or omit it for a fixed h_c)")
+        if self.load_control not in LOAD_CONTROL_MODES:
+            raise ValueError(f"load_control: got {self.load_control!r}; expected one of "
+                             f"{list(LOAD_CONTROL_MODES)}")
 
     def _check_count(self, step):
         n = self.travel / step
@@ -132,6 +156,18 @@ class Relaxation:
     options : dict, optional
         Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
         ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
+    release_guard : bool
+        FIRE only (default on): keep the overdamped branch at abrupt releases.  A
+        FIRE step that changes the set of engaged pillar pairs (those carrying
+        force) is rejected and retried from rest with a shorter time step, and
+        accepted once a step from rest no longer than the overdamped step scale
+        (a forward-Euler step) still changes it, i.e. when the overdamped flow
+        itself crosses (the release guard of :func:`fftpillar.relax.fire`).
+        Without it an inertial step can overshoot a release to another
+        equilibrium than Euler's (the model document, section on relaxation).
+        Used only for laws that can release abruptly
+        (:attr:`fftpillar.model.Model.abrupt_release`: every law but the beam
+        law).  Euler is the overdamped flow itself; L-BFGS ignores the option.
     """
 
     solver: str = DEFAULT_SOLVER
@@ -144,6 +180,7 @@ class Relaxation:
     skin: float | None = None  # m
     max_move: float | None = None  # m
     options: dict = field(default_factory=dict)
+    release_guard: bool = True
 
     def __post_init__(self):
         if self.solver not in SOLVERS:
@@ -173,9 +210,12 @@ class Relaxation:
                              "length")
         if not isinstance(self.options, dict):
             raise ValueError(f"options: got {self.options!r}; expected a dict")
+        if not isinstance(self.release_guard, (bool, np.bool_)):
+            raise ValueError(f"release_guard: got {self.release_guard!r}; expected "
+                             "True or False")
         params = inspect.signature(SOLVERS[self.solver]).parameters
         reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
-                    "max_move"}
+                    "max_move", "branch"}
         for name in self.options:
             if name not in params or name in reserved:
                 raise ValueError(f"options: got {name!r}; expected keyword parameters "
@@ -250,6 +290,11 @@ class Increment:
         ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
         left the pair search's range) or ``"on_fail"`` (not converged with
         ``on_fail="stop"``).  Such a state is not an equilibrium.
+    crossings : int
+        Solver steps accepted although they changed the set of engaged pairs
+        (FIRE with the release guard; 0 otherwise).
+    rejected : int
+        Solver steps the release guard rejected (included in ``iterations``).
     """
 
     index: int
@@ -266,10 +311,13 @@ class Increment:
     state: State
     relative_shear: np.ndarray
     stop: str | None = None
+    crossings: int = 0
+    rejected: int = 0
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
-           "n_contacts", "iterations", "residual", "converged", "seconds")
+           "n_contacts", "iterations", "residual", "converged", "seconds",
+           "crossings", "rejected")
 
 
 @dataclass
@@ -279,7 +327,7 @@ class SlideResult:
     Attributes
     ----------
     drive, shear_stress, substrate_shear_stress, normal_stress, n_contacts,
-    iterations, residual, converged, seconds : ndarray, shape (n,)
+    iterations, residual, converged, seconds, crossings, rejected : ndarray, shape (n,)
         The recorded curves, one entry per increment (see :class:`Increment`).
     messages : list of str
         Solver message per increment.
@@ -301,6 +349,8 @@ class SlideResult:
     residual: np.ndarray
     converged: np.ndarray
     seconds: np.ndarray
+    crossings: np.ndarray
+    rejected: np.ndarray
     messages: list
     snapshots: dict = field(default_factory=dict)
     final: State | None = None
@@ -383,6 +433,9 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         if "max_move" in inspect.signature(solver).parameters:
             options["max_move"] = _max_move(model, relaxation, form)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+        if (relaxation.release_guard and relaxation.solver == "fire"
+                and model.abrupt_release):
+            options["branch"] = force_fn.engaged_keys
         res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                      precondition=precondition, **options)
         if form == "compliance":
@@ -417,7 +470,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel, stop=stop)
+                        state=state, relative_shear=rel, stop=stop,
+                        crossings=res.crossings, rejected=res.rejected)
         if stop is not None:
             return
 
@@ -470,7 +524,8 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     stopped = None
     if last is not None and not last.converged:
         stopped = last.message
-    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool}
+    dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
+              "crossings": np.int64, "rejected": np.int64}
     arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,
                        final=None if last is None else last.state, stopped=stopped)
@@ -523,6 +578,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         patch during the requested travel (naming the increment).
     """
     _check_types(drive, relaxation)
+    if drive.normal_stress is not None:
+        raise ValueError(f"drive: normal_stress = {drive.normal_stress!r} Pa asks for load "
+                         "control; use fftpillar.slide_at_normal_stress (slide runs at "
+                         "the law's fixed h_c)")
     check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,

@@ -201,6 +201,52 @@ def test_verlet_list_is_rebuilt_only_past_half_the_skin():
     assert every.stats["builds"] == 2
 
 
+@pytest.mark.parametrize("law", [fp.BendingLaw(h_c=2e-6), fp.BeamLaw(h_c=8e-6)])
+def test_engaged_keys_are_the_pairs_carrying_force_at_the_last_state(law):
+    # The release guard's branch: keys i * M + j of the engaged pairs of the state
+    # last evaluated, checked against an independent contact() at that state.  At
+    # Y = 12 um the bending law's small h_c (release at delta_y ~ 10 um) leaves
+    # touching pairs released (measured: 9 of 12 engaged at rest).
+    y = 12e-6
+    model = Model(_small_model().interface, law, MAT)
+    ff = model.force_function(y, form="stiffness")
+    assert ff.engaged_keys().size == 0                     # nothing evaluated yet
+    seen_released = False
+    for k in range(3):
+        x = _random_state(model, "stiffness", 1.0, seed=k)
+        ff(x)
+        u, v = model.split(x)
+        c = model.contact(u, v, y)
+        on = c.pairs.engaged
+        want = c.i[on] * model.n_bottom + c.j[on]
+        got = ff.engaged_keys()
+        assert got.dtype == np.int64 and np.all(np.diff(got) > 0)
+        np.testing.assert_array_equal(got, want)
+        assert want.size > 0
+        seen_released |= bool((c.pairs.active & ~on).any())
+    # released pairs touch but carry no force: not engaged
+    assert seen_released == isinstance(law, fp.BendingLaw)
+    x[2, 0] = np.nan                                       # a non-finite state
+    ff(x)
+    assert ff.engaged_keys().size == 0
+
+
+def test_only_the_beam_law_releases_continuously():
+    # The beam law's force k (2R - d) vanishes at d = 2R; the bending law's drops
+    # from k delta_y > 0 to 0 where the pillars part.
+    iface = _small_model().interface
+    assert not Model(iface, fp.BeamLaw(h_c=8e-6), MAT).abrupt_release
+    bending = Model(iface, fp.BendingLaw(h_c=8e-6), MAT)
+    assert bending.abrupt_release
+    pillars = bending.pillars
+    dx = 1.3 * R
+    just_in = [[dx, math.sqrt(4 * R * R - dx * dx) * (1 - 1e-9)]]
+    for law, jumps in ((fp.BeamLaw(h_c=8e-6), False), (fp.BendingLaw(h_c=8e-6), True)):
+        f = contact.pair_forces(law, np.array(just_in), pillars).force
+        scale = contact.law_stiffness(law, pillars) * R     # force at overlap R
+        assert (np.abs(f).max() > 1e-3 * scale) == jumps
+
+
 def test_force_function_non_finite_state_marks_the_node():
     model = _small_model()
     x = np.zeros((model.n_top + model.n_bottom, 2))
@@ -315,3 +361,17 @@ def test_absurd_displacements_end_the_increment_not_converged_quickly():
     assert "max_spread" in res.message
     with pytest.raises(ValueError, match="max_spread"):
         model.force_function(0.0, max_spread=0.0)
+
+
+@pytest.mark.parametrize("k_bar", [0.0, 3.7])
+def test_compliance_mass_weighting_is_f_minus_k_p_f_bit_for_bit(k_bar):
+    # (I + k C)^-1 F = F - k P F with P = [K + k]^-1: written layer by layer into one
+    # array, it must equal stacking P F first and scaling (the same float operations)
+    iface = fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
+                                  lam=1.006, tol=1e-3, max_sites=20_000)
+    model = Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(thickness=1e-3), mode="fft")
+    F = np.random.default_rng(2).standard_normal((model.n_top + model.n_bottom, 2))
+    P_u = model.preconditioner("stiffness", k_bar)(F)
+    want = P_u * -k_bar + F
+    got = model.preconditioner("compliance", k_bar)(F)
+    np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
