@@ -83,7 +83,8 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
-from .lattice import AngleWarning, Interface, find_supercell
+from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
+                      find_supercell)
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
@@ -275,6 +276,12 @@ class Geometry:
         if self.supercell is None:
             extra = {name: getattr(self, name) for name in ("max_sites", "tol", "repeat")
                      if getattr(self, name) is not None}
+            budget = extra.get("max_sites", DEFAULT_MAX_SITES) // extra.get("repeat", 1) ** 2
+            machine.check_memory(
+                SEARCH_BYTES_PER_SITE * budget,
+                what=f"the supercell search up to max_sites = "
+                     f"{extra.get('max_sites', DEFAULT_MAX_SITES)}",
+                suggestion="use a smaller max_sites or a larger tol")
             sc = find_supercell(0.0 if self.theta is None else self.theta,
                                 1.0 if self.lam is None else self.lam, **extra)
             cells = (sc.w_top, sc.w_bottom)

@@ -877,10 +877,10 @@ def _snf_square_grid(p: int, q: int) -> tuple:
     return (g, (p * p + q * q) // g)
 
 
-#: Peak bytes of :func:`find_supercell` per site of its budget: 21 measured
-#: (tracemalloc, max_sites = 1e6 .. 1.6e7 with no cell found, ~0.7 us per site);
-#: the search is refused beyond the available memory.
-_SEARCH_BYTES_PER_SITE = 32
+#: Peak bytes of :func:`find_supercell` per site of ``max_sites / repeat**2``: 21
+#: measured (tracemalloc, max_sites = 1e6 .. 1.6e7 with no cell found, ~0.7 us per
+#: site); :meth:`fftpillar.config.Geometry.sizes` checks it against the memory.
+SEARCH_BYTES_PER_SITE = 32
 
 
 def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
@@ -950,11 +950,6 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
         return _cheapest_supercell(theta, lam, min_sites=min_sites,
                                    max_sites=max_sites, tol=tol, repeat=repeat)
     budget = max_sites // repeat**2
-    from . import resources
-    resources.check_memory(
-        _SEARCH_BYTES_PER_SITE * budget,
-        what=f"the supercell search up to max_sites = {max_sites}",
-        suggestion="use a smaller max_sites or a larger tol")
     z = lam * cmath.exp(1j * theta)
     c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
     # |w_t| = r can fit only if r^2 + (lam r - c)^2 <= budget.

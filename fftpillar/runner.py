@@ -689,10 +689,17 @@ def load_run(outdir) -> RunResult:
     status = summary.get("status")
     stopped = None if status == "complete" else (summary.get("message") or status
                                                  or "in progress")
-    arrays = {name: curve[name] for name in ("drive", "shear_stress",
-                                             "substrate_shear_stress", "normal_stress",
-                                             "n_contacts", "iterations", "residual",
-                                             "converged")}
+    arrays, missing = {}, []
+    for name in sliding._CURVES:         # the SlideResult curves
+        if name == "seconds":
+            continue
+        if name in curve:
+            arrays[name] = curve[name]
+        else:                            # not stored in curve.csv (solver counters)
+            arrays[name] = np.zeros(n, dtype=np.int64)
+            missing.append(name)
+    if missing:
+        notes.append(f"{', '.join(missing)}: not stored in curve.csv (zeros here)")
     return RunResult(**arrays, seconds=np.asarray(seconds, dtype=float),
                      messages=messages, snapshots=snapshots, final=final, stopped=stopped,
                      spec=spec, summary=summary, fields=fields, outdir=outdir,

@@ -169,7 +169,8 @@ def test_load_run_gives_back_the_slide_result_fields_and_spec(tmp_path):
     out = tmp_path / "out"
     assert cli.main(["run", str(case), "-o", str(out), "-q"]) == 0
     r = fp.load_run(out)
-    assert isinstance(r, fp.SlideResult) and r.stopped is None and not r.notes
+    assert isinstance(r, fp.SlideResult) and r.stopped is None
+    assert all("not stored in curve.csv" in note for note in r.notes), r.notes
     # the same numbers as the library's own slide of the same case
     spec = config.load(case)
     ref = fp.slide(spec.interface(), spec.law, spec.material, spec.drive,
