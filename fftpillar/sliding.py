@@ -23,7 +23,8 @@ from .model import FORMS, Model
 from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
-__all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide"]
+__all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide",
+           "resolve_solver"]
 
 
 #: Modes of load control (``Drive.load_control``; :mod:`fftpillar.loadcontrol`).
@@ -117,10 +118,19 @@ class Relaxation:
     Parameters
     ----------
     solver : str
-        A key of :data:`fftpillar.relax.SOLVERS`: ``"euler"`` (the paper's
-        overdamped forward Euler), ``"fire"`` (FIRE 2.0, the default, chosen by
-        ``benchmarks/bench_relax.py``) or ``"lbfgs"`` (force-based L-BFGS, opt-in:
-        fewer iterations, not yet validated as the default).
+        ``"auto"`` (the default) or a key of :data:`fftpillar.relax.SOLVERS`:
+        ``"euler"`` (overdamped forward Euler, with the form and mass weighting
+        below; the paper's scheme in the stiffness form without it), ``"fire"``
+        (FIRE 2.0) or ``"lbfgs"`` (force-based L-BFGS, opt-in: fewer iterations,
+        not validated as a default).  ``"auto"`` takes Euler for laws that
+        release abruptly (:attr:`fftpillar.model.Model.abrupt_release`, e.g. the
+        default bending law), where the quasi-static path is the overdamped one
+        and Euler follows it by construction -- with the pair mass weighting it
+        was also the cheapest there, 2.2-3.8x faster than FIRE with its release
+        guard on the paper's 41 x 41 over 57 x 57 patch (same tau to 6e-4 of its
+        largest value) -- and FIRE for the beam law, which releases continuously
+        and on which mass-weighted Euler needed 5-50x more iterations than FIRE
+        (see :func:`resolve_solver`).
     form : {"compliance", "stiffness"}
         Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
         ``"euler"`` and ``precondition="none"`` is the paper's scheme;
@@ -171,7 +181,7 @@ class Relaxation:
         law).  Euler is the overdamped flow itself; L-BFGS ignores the option.
     """
 
-    solver: str = DEFAULT_SOLVER
+    solver: str = "auto"
     form: str = "compliance"
     ftol: float | None = None  # N
     max_iter: int = 100_000
@@ -184,8 +194,9 @@ class Relaxation:
     release_guard: bool = True
 
     def __post_init__(self):
-        if self.solver not in SOLVERS:
-            raise ValueError(f"solver: got {self.solver!r}; expected one of {sorted(SOLVERS)}")
+        if self.solver != "auto" and self.solver not in SOLVERS:
+            raise ValueError(f"solver: got {self.solver!r}; expected 'auto' or one of "
+                             f"{sorted(SOLVERS)}")
         if self.form not in FORMS:
             raise ValueError(f"form: got {self.form!r}; expected one of {FORMS}")
         if self.ftol is not None and not (isinstance(self.ftol, (int, float))
@@ -214,6 +225,12 @@ class Relaxation:
         if not isinstance(self.release_guard, (bool, np.bool_)):
             raise ValueError(f"release_guard: got {self.release_guard!r}; expected "
                              "True or False")
+        if self.solver == "auto":
+            if self.options:
+                raise ValueError(f"options: got {sorted(self.options)} with solver "
+                                 "'auto'; expected an explicit solver ('euler', 'fire' "
+                                 "or 'lbfgs') for solver options")
+            return
         params = inspect.signature(SOLVERS[self.solver]).parameters
         reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
                     "max_move", "branch"}
@@ -408,7 +425,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
-    solver = SOLVERS[relaxation.solver]
+    name = resolve_solver(relaxation, model)
+    solver = SOLVERS[name]
     form = relaxation.form
     ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
     for k in range(state.index + 1, len(ys)):
@@ -429,13 +447,12 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
             precondition = model.preconditioner(form, k_bar)
         step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
                 else relaxation.step)
-        options = dict(FIRE_OPTIONS) if relaxation.solver == "fire" else {}
+        options = dict(FIRE_OPTIONS) if name == "fire" else {}
         options.update(relaxation.options)
         if "max_move" in inspect.signature(solver).parameters:
-            options["max_move"] = _max_move(model, relaxation, form)
+            options["max_move"] = _max_move(model, relaxation, form, name)
         force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
-        if (relaxation.release_guard and relaxation.solver == "fire"
-                and model.abrupt_release):
+        if relaxation.release_guard and name == "fire" and model.abrupt_release:
             options["branch"] = force_fn.engaged_keys
         res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                      precondition=precondition, **options)
@@ -484,9 +501,20 @@ def _check_types(drive, relaxation) -> None:
                              f"{cls.__name__} (e.g. {cls.__name__}(**{name}) for a dict)")
 
 
-def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
+def resolve_solver(relaxation: Relaxation, model: Model) -> str:
+    """The solver an increment of ``model`` is relaxed with: a key of SOLVERS.
+
+    ``relaxation.solver`` itself unless it is ``"auto"``; then ``"euler"`` where the
+    pair law can release abruptly (``model.abrupt_release``), else ``"fire"``.
+    """
+    if relaxation.solver != "auto":
+        return relaxation.solver
+    return "euler" if model.abrupt_release else "fire"
+
+
+def _max_move(model: Model, relaxation: Relaxation, form: str, name: str) -> float:
     """The per-node step cap in the units of the state (m, or N in compliance form)."""
-    default = 0.05 if relaxation.solver == "lbfgs" else 0.1
+    default = 0.05 if name == "lbfgs" else 0.1
     move = default * model.interface.radius if relaxation.max_move is None \
         else relaxation.max_move
     if form == "compliance":

@@ -110,7 +110,7 @@ def test_max_move_caps_the_base_displacement_of_both_layers(soft):
     mats = (weak, stiff) if soft == "top" else (stiff, weak)
     model = Model(_tiny(), BeamLaw(h_c=H_C), mats[0], bottom_material=mats[1])
     relax = sliding.Relaxation(max_move=R / 10)
-    cap = sliding._max_move(model, relax, "compliance")         # N per node
+    cap = sliding._max_move(model, relax, "compliance", "fire")  # N per node
     c_top = punch_self_compliance(R, mats[0].shear_modulus, mats[0].poisson)
     c_bot = punch_self_compliance(R, mats[1].shear_modulus, mats[1].poisson)
     # a force move of `cap` on a pillar base moves it by about c_self * cap (the
@@ -220,7 +220,8 @@ def test_relaxation_options_reach_the_solver():
 
     def run(**options):
         return sliding.collect(sliding.islide(model, drive,
-                                              sliding.Relaxation(options=options)))
+                                              sliding.Relaxation(solver="fire",
+                                                                 options=options)))
     default = run()
     same = run(**sliding.FIRE_OPTIONS)                   # the driver's own values
     np.testing.assert_array_equal(same.shear_stress, default.shear_stress)

@@ -1249,12 +1249,12 @@ def test_solver_options_are_checked_before_the_run(tmp_path, capsys):
                           ("{dt0_factor = -1.0}", "dt0_factor: got -1.0"),
                           ("{alpha0 = true}", "alpha0: got True; expected a number")):
         p = tmp_path / "s.toml"
-        p.write_text(TINY + f"[relaxation]\noptions = {opts}\n")
+        p.write_text(TINY + f"[relaxation]\nsolver = \"fire\"\noptions = {opts}\n")
         assert run("run", p, "-o", tmp_path / "out") == 1
         err = capsys.readouterr().err
         assert "[relaxation] options: " in err and message in err, err
         assert not (tmp_path / "out").exists()
-    p.write_text(TINY + "[relaxation]\noptions = {n_delay = 0}\n")
+    p.write_text(TINY + "[relaxation]\nsolver = \"fire\"\noptions = {n_delay = 0}\n")
     assert config.load(p).relaxation.options == {"n_delay": 0}
 
 

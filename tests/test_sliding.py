@@ -124,7 +124,27 @@ def test_resume_is_bit_identical(solver):
 
 def test_default_relaxation_is_the_measured_one():
     rel = fp.Relaxation()
-    assert (rel.solver, rel.form, rel.precondition) == ("fire", "compliance", "pair")
+    assert (rel.solver, rel.form, rel.precondition) == ("auto", "compliance", "pair")
+    iface = fp.Interface.open((2, 2), (4, 4), A, radius=R, height=HP)
+    # auto: overdamped Euler for laws that release abruptly, FIRE for the beam law
+    bending = Model(iface, fp.BendingLaw(h_c=8e-6), fp.Material(), mode="dense")
+    beam = Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(), mode="dense")
+    assert fp.sliding.resolve_solver(rel, bending) == "euler"
+    assert fp.sliding.resolve_solver(rel, beam) == "fire"
+    assert fp.sliding.resolve_solver(fp.Relaxation(solver="fire"), bending) == "fire"
+    with pytest.raises(ValueError, match="explicit solver"):
+        fp.Relaxation(options={"n_delay": 3})
+
+
+def test_default_slide_with_a_releasing_law_is_the_overdamped_euler_path():
+    # "auto" resolves to Euler: the default slide is the Euler slide, bit for bit
+    model = _lattice_model(6, 12, 5.0)
+    drive = fp.Drive(travel=0.3 * A, step=A / 25)
+    default = _run(model, fp.Relaxation(), drive)
+    euler = _run(model, fp.Relaxation(solver="euler"), drive)
+    for a, b in zip(default, euler):
+        np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
+        assert a.iterations == b.iterations
 
 
 def test_iteration_cap_one_reports_every_solver_not_converged():
@@ -252,13 +272,15 @@ def _bistable_pair_model():
     return Model(iface, fp.BendingLaw(h_c=8e-6), fp.Material(), mode="dense")
 
 
-def test_bistable_single_pair_default_solver_stays_on_the_euler_branch():
+def test_bistable_single_pair_guarded_fire_stays_on_the_euler_branch():
     model = _bistable_pair_model()
     drive = fp.Drive(travel=3.4 * R, step=0.2 * R)
     ftol = model.default_ftol()
     ref = _run(model, EULER, drive)
-    default = _run(model, fp.Relaxation(), drive)
-    plain = _run(model, fp.Relaxation(release_guard=False), drive)
+    default = _run(model, fp.Relaxation(solver="fire"), drive)
+    plain = _run(model, fp.Relaxation(solver="fire", release_guard=False), drive)
+    auto = _run(model, fp.Relaxation(), drive)           # the default: Euler
+    assert all(a.n_contacts == b.n_contacts for a, b in zip(auto, ref))
     k = 16                                      # Y = 3.2 R
     assert ref[k].drive == pytest.approx(3.2 * R)
     # both branches are equilibria there: the released state (no displacement,
@@ -305,32 +327,32 @@ def _tau_deviation(model, drive, relaxation, reference):
 REFERENCE = fp.Relaxation(solver="euler")
 
 
-def test_lattice_slide_default_solver_follows_the_euler_path():
+def test_lattice_slide_guarded_fire_follows_the_euler_path():
     # 14 x 14 over 26 x 26, theta = 5 deg, two bottom spacings in steps of a / 25:
     # ~200 pairs, ~4 crossings of the engaged set per increment.
     model = _lattice_model(14, 26, 5.0)
     drive = fp.Drive(travel=2 * A, step=A / 25)
     ref = _run(model, REFERENCE, drive)
     assert all(i.converged for i in ref)
-    dev, incs = _tau_deviation(model, drive, fp.Relaxation(), ref)
+    dev, incs = _tau_deviation(model, drive, fp.Relaxation(solver="fire"), ref)
     # measured 1.4e-6, the default ftol (1e-6 of the punch force at R) on each end
     # point; 1e-3 is the bar
     assert dev <= 1e-3
     assert sum(i.crossings for i in incs) > 0 and sum(i.rejected for i in incs) > 0
     # the guard is what keeps it there (measured: 2.6e-2 without it)
-    dev_plain, _ = _tau_deviation(model, drive, fp.Relaxation(release_guard=False),
-                                  ref)
+    dev_plain, _ = _tau_deviation(model, drive,
+                                  fp.Relaxation(solver="fire", release_guard=False), ref)
     assert dev_plain > 1e-2
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("theta_deg", [0.0, 5.0, 15.0])
-def test_larger_lattice_slide_default_solver_follows_the_euler_path(theta_deg):
+def test_larger_lattice_slide_guarded_fire_follows_the_euler_path(theta_deg):
     # 24 x 24 over 40 x 40, four spacings in steps of a / 25 (~1 min per angle).
     model = _lattice_model(24, 40, theta_deg)
     drive = fp.Drive(travel=4 * A, step=A / 25)
     ref = _run(model, REFERENCE, drive)
-    dev, _ = _tau_deviation(model, drive, fp.Relaxation(), ref)
+    dev, _ = _tau_deviation(model, drive, fp.Relaxation(solver="fire"), ref)
     assert dev <= 1e-3
 
 
@@ -339,9 +361,10 @@ def test_resume_with_the_release_guard_is_bit_identical():
     # rejection and crossing of the uninterrupted one.
     model = _lattice_model(6, 12, 5.0)
     drive = fp.Drive(travel=0.6 * A, step=A / 25)
-    full = _run(model, fp.Relaxation(), drive)
-    head = _run(model, fp.Relaxation(), fp.Drive(travel=0.32 * A, step=A / 25))
-    tail = list(fp.islide(model, drive, fp.Relaxation(), state=head[-1].state))
+    fire = fp.Relaxation(solver="fire")
+    full = _run(model, fire, drive)
+    head = _run(model, fire, fp.Drive(travel=0.32 * A, step=A / 25))
+    tail = list(fp.islide(model, drive, fire, state=head[-1].state))
     assert sum(i.rejected for i in full) > 0
     for a, b in zip(full, head + tail):
         assert (a.iterations, a.rejected, a.crossings) == (b.iterations, b.rejected,

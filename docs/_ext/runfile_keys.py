@@ -72,7 +72,7 @@ KEY_META = {
         "allow_no_equilibrium": ("-", "true or false"),
     },
     "Relaxation": {
-        "solver": ("-", '"euler", "fire" or "lbfgs"'),
+        "solver": ("-", '"auto", "euler", "fire" or "lbfgs"'),
         "form": ("-", '"compliance" or "stiffness"'),
         "ftol": ("N", "> 0"),
         "max_iter": ("iterations", "integer >= 0"),
