@@ -25,8 +25,9 @@ becomes the unknown, found in one of two ways (``Drive.load_control``):
     within :data:`INCREMENT_RTOL` of the target.  Each increment depends only on
     the previous equilibrium and h_c, so a resumed slide equals an
     uninterrupted one.  Increments where no h_c in range reaches the target
-    (e.g. no pillar in contact) keep the nearest value and are flagged
-    (``held = False``).  The per-increment h_c is the ``h_c`` column of the
+    (e.g. no pillar in contact, or the normal stress jumps across the target
+    as h_c crosses a release threshold of the law) keep the h_c nearest it and
+    are flagged (``held = False``).  The per-increment h_c is the ``h_c`` column of the
     curve.
 
 Either way the achieved mean normal stress over the steady window is compared
@@ -73,7 +74,8 @@ WINDOW_RTOL = 0.005
 INCREMENT_RTOL = 0.005
 #: The achieved mean normal stress is accepted within this fraction of the target.
 ACCEPT_RTOL = 0.02
-#: Most relaxations of one increment in the "increment" mode.
+#: Most relaxations of one increment in the "increment" mode (about; the last
+#: Brent step may add a few).
 MAX_INCREMENT_TRIALS = 16
 
 
@@ -330,7 +332,7 @@ def _hold_increment(model, drive, relaxation, state, h0, lo, hi, target, rtol):
             h1 = nxt
         if a is not None:
             brentq(relax, a, b, xtol=1e-6 * span, rtol=4 * np.finfo(float).eps,
-                   maxiter=MAX_INCREMENT_TRIALS)
+                   maxiter=max(1, MAX_INCREMENT_TRIALS - totals["trials"]))
     except _Found:
         pass
     except RuntimeError:   # brentq's maxiter: keep the best value found

@@ -84,10 +84,29 @@ def test_increment_mode_holds_every_increment(tiny):
     drive = dataclasses.replace(spec.drive, normal_stress=TARGET, load_control="increment")
     res = fp.slide_at_normal_stress(iface, spec.law, spec.material, drive,
                                     relaxation=spec.relaxation)
-    assert res.held and res.held_increments.all()
+    assert res.held                                      # the mean, within 2 %
     sig = res.result.normal_stress
-    assert np.all(np.abs(sig - TARGET) <= loadcontrol.INCREMENT_RTOL * TARGET)
-    assert len(set(res.h_c_curve.tolist())) > 3          # h_c really moves
+    held = res.held_increments
+    assert held.sum() >= 6 and len(set(res.h_c_curve.tolist())) > 3  # h_c really moves
+    np.testing.assert_array_equal(held, np.abs(sig - TARGET)
+                                  <= loadcontrol.INCREMENT_RTOL * TARGET)
+    # An increment not held must sit on a jump of sigma_n(h_c) across the target
+    # (the bending law releases pairs at an h_c-dependent delta_y), found to the
+    # search's xtol (1e-6 of the h_c range = 1.5e-11 m): relaxed from the same
+    # state 1 nm either side, sigma_n lies on either side of the target, beyond
+    # the tolerance.
+    model = fp.Model(iface, spec.law, spec.material)
+    incs = list(loadcontrol.islide_at_normal_stress(model, drive, spec.relaxation))
+    plain = dataclasses.replace(drive, normal_stress=None)
+    for k in np.flatnonzero(~held):
+        assert k > 0
+        side = []
+        for h in (res.h_c_curve[k] - 1e-9, res.h_c_curve[k] + 1e-9):
+            m = loadcontrol.model_with_law(model, dataclasses.replace(spec.law, h_c=h))
+            inc = next(sliding.islide(m, plain, spec.relaxation, state=incs[k - 1].state))
+            side.append(inc.normal_stress - TARGET)
+        assert side[0] * side[1] < 0
+        assert min(abs(x) for x in side) > loadcontrol.INCREMENT_RTOL * TARGET
     # independent check of increment 0: a plain slide from rest at its h_c
     law0 = dataclasses.replace(spec.law, h_c=float(res.h_c_curve[0]))
     r0 = fp.slide(iface, law0, spec.material, sliding.Drive(travel=0.0),
