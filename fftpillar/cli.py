@@ -1046,16 +1046,20 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and friction_vs_normal.png at the end.  Ctrl-C "
                                    "keeps the finished cases; --resume DIR runs the "
                                    "missing ones.")
-    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?")
+    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?",
+                   help="sweep file (not with --resume)")
     s.add_argument("--resume", metavar="DIR",
                    help="finish the sweep in DIR (only the cases not done yet)")
-    s.add_argument("-o", "--output", metavar="OUTDIR")
+    s.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="output folder (default: runs/<name of the sweep file>)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local worker processes (default: the file's workers, or 2)")
     s.add_argument("--scheduler", metavar="ADDRESS",
                    help="send the cases to this Dask distributed scheduler")
-    s.add_argument("--force", action="store_true")
-    s.add_argument("--quiet", "-q", action="store_true")
+    s.add_argument("--force", action="store_true",
+                   help="overwrite an existing OUTDIR (default: refuse)")
+    s.add_argument("--quiet", "-q", action="store_true",
+                   help="no progress lines (default: one line per finished case)")
     s.set_defaults(func=cmd_sweep)
 
     fl = sub.add_parser(
@@ -1066,13 +1070,15 @@ def build_parser() -> argparse.ArgumentParser:
                     "normal_force_N is fitted the same way when present).  Writes "
                     "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
                     "table, for table = \"law.csv\"), fit.json and fit.png.")
-    fl.add_argument("data", metavar="DATA.csv")
+    fl.add_argument("data", metavar="DATA.csv",
+                    help="single-pair shear data (header h_c_mm, delta_mm, force_N)")
     fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="output folder (created; existing law files are overwritten)")
     fl.add_argument("--alpha", type=float, default=300.0,
                     help="fit scale / simulation scale written into law.toml "
                          "(default: %(default)s, the paper's)")
-    fl.add_argument("--quiet", "-q", action="store_true")
+    fl.add_argument("--quiet", "-q", action="store_true",
+                    help="print nothing (default: the fitted table and the files)")
     fl.set_defaults(func=cmd_fit_law)
 
     e = sub.add_parser("examples", help="list the built-in examples")
