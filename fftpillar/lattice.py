@@ -771,7 +771,12 @@ def _quarter_annulus(n_lo: int, n_hi: int):
 #: up to p ~ 53, a plateau of FFTW's other algorithms beyond) up to p = 127, and
 #: ``FFT_HUGE_PRIME_WEIGHT`` above (Rader-type transforms, measured between 37 and
 #: 660 ns per point for lengths with a prime factor 1009 .. 63713, the worst the odd
-#: prime lengths themselves: a deliberately heavy weight).  Seconds per point,
+#: prime lengths themselves: a deliberately heavy weight).  On a single-row grid
+#: (d1 = 1) of odd length the weights of the primes above 13 are multiplied by
+#: ``FFT_ODD_ROW_FACTOR`` (the odd real-to-complex transforms of such lengths were
+#: measured 1.9 - 3.7 times slower than the model without it, e.g. 57889 = 13 61 73,
+#: while even lengths and multi-row grids, e.g. (17, 3485), follow it to ~10 %).
+#: Seconds per point,
 #: one thread, ``FFTW_MEASURE`` [measured on the 2-core development machine by
 #: benchmarks/bench_fftcost.py (benchmarks/results/fftcost.json; 9 % rms error over
 #: 71 grids); the model only ranks cells, so a machine that differs by tens of per
@@ -782,6 +787,7 @@ FFT_PRIME_WEIGHTS = {2: 0.374e-9, 3: 1.026e-9, 5: 1.772e-9, 7: 1.960e-9, 11: 3.3
 FFT_LARGE_PRIME_SLOPE = 0.521e-9
 FFT_LARGE_PRIME_CAP = 32.1e-9
 FFT_HUGE_PRIME_WEIGHT = 150e-9
+FFT_ODD_ROW_FACTOR = 3.0
 
 
 def _prime_weight(p: int) -> float:
@@ -810,7 +816,8 @@ def fft_cost(grid_shape) -> float:
     """Modelled time, s, of one batched rfft2 + irfft2 of both components of a grid.
 
     ``d1 d2 (FFT_C0 + sum_p w(p))`` over the prime factors p of ``d1 d2`` (see
-    :data:`FFT_PRIME_WEIGHTS`): the transform pair of one substrate application on a
+    :data:`FFT_PRIME_WEIGHTS`; weights of primes above 13 times
+    ``FFT_ODD_ROW_FACTOR`` when ``d1 = 1`` and ``d2`` is odd): the transform pair of one substrate application on a
     periodic layer's Smith-normal-form grid, one thread.  Smooth lengths (factors 2,
     3, 5) cost 6 - 10 ns per point on the development machine; a factor 41 or 101
     adds 20 - 30 ns.
@@ -827,19 +834,23 @@ def fft_cost(grid_shape) -> float:
     """
     d1, d2 = _check_shape(grid_shape)
     n = d1 * d2
-    return n * (FFT_C0 + sum(_prime_weight(p) for p in _prime_factors(n)))
+    odd_row = FFT_ODD_ROW_FACTOR if d1 == 1 and d2 % 2 == 1 else 1.0
+    return n * (FFT_C0 + sum(_prime_weight(p) * (odd_row if p > 13 else 1.0)
+                             for p in _prime_factors(n)))
 
 
-def _fft_cost_points(n: np.ndarray) -> np.ndarray:
+def _fft_cost_points(n: np.ndarray, single_row) -> np.ndarray:
     """:func:`fft_cost` of grids of ``n`` points (int64 array, n >= 1), vectorised.
 
-    The model depends on the grid only through ``d1 d2``.  Trial division by the
-    primes up to ``sqrt(max n)``; the cofactor left (1 or a prime) is weighed by
-    :func:`_prime_weight` (memoised per distinct value).
+    ``single_row`` (bool array like ``n``) marks the grids with ``d1 = 1``; besides
+    that the model depends on the grid only through ``d1 d2``.  Trial division by
+    the primes up to ``sqrt(max n)``; the cofactor left (1 or a prime) is weighed
+    by :func:`_prime_weight` (memoised per distinct value).
     """
     n = np.asarray(n, dtype=np.int64)
     rest = n.copy()
     per_point = np.full(n.shape, FFT_C0)
+    large = np.zeros(n.shape)                    # weights of the primes above 13
     limit = math.isqrt(int(n.max())) if n.size else 1
     sieve = np.ones(limit + 1, dtype=bool)
     sieve[:2] = False
@@ -849,16 +860,21 @@ def _fft_cost_points(n: np.ndarray) -> np.ndarray:
     for p in np.flatnonzero(sieve):
         p = int(p)
         w = _prime_weight(p)
+        acc = large if p > 13 else per_point
         hit = rest % p == 0
         while np.any(hit):
-            per_point[hit] += w
+            acc[hit] += w
             rest[hit] //= p
             hit = rest % p == 0
     big = rest > 1
     if np.any(big):
         vals, inv = np.unique(rest[big], return_inverse=True)
-        per_point[big] += np.array([_prime_weight(int(v)) for v in vals])[inv]
-    return n * per_point
+        weights = np.array([_prime_weight(int(v)) for v in vals])[inv]
+        small = vals[inv] <= 13
+        per_point[big] += np.where(small, weights, 0.0)
+        large[big] += np.where(small, 0.0, weights)
+    odd_row = np.asarray(single_row, dtype=bool) & (n % 2 == 1)
+    return n * (per_point + np.where(odd_row, FFT_ODD_ROW_FACTOR, 1.0) * large)
 
 
 def _snf_square_grid(p: int, q: int) -> tuple:
@@ -1031,7 +1047,11 @@ def _cheapest_supercell(theta, lam, *, min_sites, max_sites, tol, repeat):
         strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
         idx = np.flatnonzero((total >= lo) & (total <= hi) & (nb > 0) & (strain <= tol))
         if idx.size:
-            cost = _fft_cost_points(nb[idx] * r2) + _fft_cost_points(nt[idx] * r2)
+            # d1 = repeat * gcd(p, q) (the Smith normal form of a square cell)
+            one_b = (repeat == 1) & (np.gcd(pb[idx], qb[idx]) == 1)
+            one_t = (repeat == 1) & (np.gcd(p[idx], q[idx]) == 1)
+            cost = (_fft_cost_points(nb[idx] * r2, one_b)
+                    + _fft_cost_points(nt[idx] * r2, one_t))
             k = np.lexsort((p[idx], nt[idx], strain[idx], total[idx], cost))[0]
             i = idx[k]
             cand = (float(cost[k]), int(total[i]), float(strain[i]), int(nt[i]),

@@ -443,11 +443,18 @@ def test_fft_cost_vectorised_agrees_with_scalar_model():
     # same ascending order of factors, so 1e-12 relative is generous.
     from fftpillar.lattice import _fft_cost_points, fft_cost
     n = np.arange(1, 3001, dtype=np.int64)
-    got = _fft_cost_points(n)
+    got = _fft_cost_points(n, np.ones(n.shape, bool))
     want = [fft_cost((1, int(k))) for k in n]
     np.testing.assert_allclose(got, want, rtol=1e-12)
-    # the model depends on the grid only through d1 d2, and prefers smooth lengths
-    assert fft_cost((17, 3485)) == pytest.approx(fft_cost((1, 17 * 3485)), rel=1e-15)
+    # several rows (n = 2 * k on a (2, k) grid): no odd-row factor
+    got = _fft_cost_points(2 * n, np.zeros(n.shape, bool))
+    want = [fft_cost((2, int(k))) for k in n]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    # an odd single row with a large factor costs more than the same points in rows
+    assert fft_cost((1, 13 * 61 * 73)) > 2 * fft_cost((13, 61 * 73))
+    # on several rows the model depends on the grid only through d1 d2; it prefers
+    # smooth lengths
+    assert fft_cost((17, 3485)) == pytest.approx(fft_cost((5, 11849)), rel=1e-15)
     assert fft_cost((1, 2**16)) < fft_cost((1, 41 * 1600))
     assert fft_cost((1, 3 * 2**15)) < fft_cost((1, 101 * 1000))
 
