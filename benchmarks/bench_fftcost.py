@@ -101,6 +101,16 @@ def time_pair(shape, budget_s, threads=1):
     return best
 
 
+def _command(script, argv):
+    """The command line, with the file arguments reduced to their names (the JSON
+    is committed: no paths of the machine that ran it)."""
+    args = list(argv if argv is not None else sys.argv[1:])
+    for k in range(1, len(args)):
+        if args[k - 1] in ('--output', '--refit'):
+            args[k] = os.path.basename(args[k])
+    return " ".join(["python benchmarks/" + script] + args)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer primes, shorter timing")
@@ -168,8 +178,7 @@ def main(argv=None):
     print(text)
     fio.write_json(args.output, {
         "benchmark": "fftcost", "quick": args.quick,
-        "command": " ".join(["python benchmarks/bench_fftcost.py"] + list(
-            argv if argv is not None else sys.argv[1:])),
+        "command": _command("bench_fftcost.py", argv),
         "measured_by": old.get("command", "") if args.refit else "this run",
         "machine": machine,
         "threads": 1, "planner": "FFTW_MEASURE",

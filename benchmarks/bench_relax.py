@@ -223,6 +223,16 @@ def table(records):
     return "\n".join(lines)
 
 
+def _command(script, argv):
+    """The command line, with the file arguments reduced to their names (the JSON
+    is committed: no paths of the machine that ran it)."""
+    args = list(argv if argv is not None else sys.argv[1:])
+    for k in range(1, len(args)):
+        if args[k - 1] in ('--out',):
+            args[k] = os.path.basename(args[k])
+    return " ".join(["python benchmarks/" + script] + args)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
@@ -282,8 +292,7 @@ def main(argv=None):
     print(text)
     result = {
         "benchmark": "relax", "quick": args.quick, "floor": args.floor,
-        "command": " ".join(["python benchmarks/bench_relax.py"] + list(
-            argv if argv is not None else sys.argv[1:])),
+        "command": _command("bench_relax.py", argv),
         "loadavg_end": list(os.getloadavg()),
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
                     "numpy": np.__version__, "platform": platform.platform()},
