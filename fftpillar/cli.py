@@ -99,6 +99,7 @@ from . import loadcontrol, runner, sliding
 from . import sweep as sweep_mod
 from .runner import (RunError, _signal_handlers, _StopFlag, execute, run_sweep_case,
                      versions)
+from .runner import _law_summary  # noqa: F401 (tests of the law registry use it here)
 
 __all__ = ["main", "build_parser", "execute", "Progress", "versions", "run_sweep_case"]
 
@@ -678,81 +679,143 @@ def cmd_info(args) -> int:
 
 # ------------------------------------------------------------------ validate
 _VALIDATE_MAX_SITES = 1000
+#: Periodic cases: most sites (n_top + n_bottom) of the cell the dense image sum is
+#: built for, and the thickest layer, in bottom spacings, whose image sum stays
+#: affordable (its cost grows like h^2: ~10 s at 5 a_b on one core, measured).
+_VALIDATE_PERIODIC_SITES = 400
+_VALIDATE_MAX_THICKNESS = 5.0
 
 
 def _shrink(data: dict) -> dict:
-    """A copy of a run file's data small enough for the dense mode."""
+    """A copy of an open case's data small enough for the dense mode (same layers)."""
     import copy
     d = copy.deepcopy(data)
     g = d["geometry"]
-    if g.get("kind", "open") == "periodic":
-        for k in ("max_sites", "tol", "repeat", "supercell"):
-            g.pop(k, None)
-        g["kind"] = "open"
-        g["top_shape"], g["bottom_shape"] = [17, 17], [25, 25]
-    else:
-        nb = int(np.prod(g["bottom_shape"]))
-        nt = int(np.prod(g["top_shape"]))
-        s = math.sqrt(_VALIDATE_MAX_SITES / max(nb, nt))
-        if s < 1:
-            g["bottom_shape"] = [max(1, int(n * s)) for n in g["bottom_shape"]]
-            g["top_shape"] = [max(1, int(n * s)) for n in g["top_shape"]]
-    for table in ("material", "bottom_material"):
-        if table in d:
-            d[table]["thickness"] = math.inf
+    nb = int(np.prod(g["bottom_shape"]))
+    nt = int(np.prod(g["top_shape"]))
+    s = math.sqrt(_VALIDATE_MAX_SITES / max(nb, nt))
+    if s < 1:
+        g["bottom_shape"] = [max(1, int(n * s)) for n in g["bottom_shape"]]
+        g["top_shape"] = [max(1, int(n * s)) for n in g["top_shape"]]
     return d
 
 
-def validate_case(spec, *, seed: int = 0) -> dict:
-    """Dense vs FFT on a shrunken open half-space version of a case.
+def _shrink_periodic(data: dict, iface) -> tuple[dict, list]:
+    """A periodic case's data with a cell and layers small enough for the image sum.
 
-    Returns the largest relative differences of the substrate operator on
-    random forces (per layer) and of one relaxed increment (u, v, shear stress).
+    The cell is kept when it has at most :data:`_VALIDATE_PERIODIC_SITES` sites;
+    otherwise the smallest commensurate cell of the case's realised theta and
+    lambda within that budget is used (any strain: the operator, not the
+    geometry, is checked).  Thicknesses above :data:`_VALIDATE_MAX_THICKNESS`
+    bottom spacings are reduced to it.  Returns the data and notes saying what
+    was changed.
+    """
+    import copy
+    from .lattice import find_supercell
+    d, notes = copy.deepcopy(data), []
+    g = d["geometry"]
+    n = iface.top.n_sites + iface.bottom.n_sites
+    if n > _VALIDATE_PERIODIC_SITES:
+        for k in ("max_sites", "tol", "repeat", "supercell"):
+            g.pop(k, None)
+        theta, lam = iface.theta, iface.lam
+        for tol in (1e-3, 1e-2, 0.05, 0.2, 1.0):
+            try:
+                sc = find_supercell(theta, lam, max_sites=_VALIDATE_PERIODIC_SITES,
+                                    tol=tol)
+                break
+            except ValueError:
+                continue
+        g["supercell"] = [list(sc.w_bottom), list(sc.w_top)]
+        g.pop("theta_deg", None)
+        g.pop("lam", None)
+        notes.append(f"cell shrunk from {n} to {sc.n_top + sc.n_bottom} sites "
+                     f"(w_bottom = {sc.w_bottom}, w_top = {sc.w_top})")
+    h_max = _VALIDATE_MAX_THICKNESS * iface.bottom.spacing
+    for table in ("material", "bottom_material"):
+        if table in d and d[table].get("thickness", math.inf) > h_max:
+            notes.append(f"[{table}] thickness {d[table]['thickness']:.3g} m reduced to "
+                         f"{h_max:.3g} m for the image sum")
+            d[table]["thickness"] = h_max
+    return d, notes
+
+
+def _rel(a, b) -> float:
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300))
+
+
+def validate_case(spec, *, seed: int = 0) -> dict:
+    """Check a case's own substrate operator against an independent dense one.
+
+    Open cases: the dense compliance matrix vs the FFT operator, and one relaxed
+    increment in both modes, on a copy of the case with patches shrunk to at most
+    :data:`_VALIDATE_MAX_SITES` sites per layer (same materials and thickness).
+    Periodic cases: the periodic FFT operator vs the periodic dense reference (a
+    brute-force real-space image sum, :mod:`fftpillar._reference`) on the case's
+    cell, or on a shrunken copy (see :func:`_shrink_periodic`; ``notes`` says
+    what was changed).
+
+    Returns
+    -------
+    dict
+        ``kind``, the sizes used, ``notes``, and the largest relative differences
+        (keys ending in ``_rel``) of ``C f`` and ``K u`` on random forces per layer
+        (and, for open cases, of the relaxed u, v and shear stress).
     """
     from .model import Model
     from .substrate import DenseSubstrate, make_substrate
-    small = config.from_dict(_shrink(spec.data), source=spec.source + " (shrunk)",
-                             base_dir=spec.base_dir)
+    periodic = spec.geometry.kind == "periodic"
+    notes = []
+    if periodic:
+        data, notes = _shrink_periodic(spec.data, spec.interface())
+    else:
+        data = _shrink(spec.data)
+    small = config.from_dict(data, source=spec.source + " (shrunk)", base_dir=spec.base_dir)
     iface = small.interface()
     opts = spec.substrate_options() if spec.substrate.mode == "fft" else {}
     if spec.substrate.mode != "fft":
         kc = config.kernel_cache_dir()
         opts = {} if kc is None else {"cache_dir": str(kc)}
     rng = np.random.default_rng(seed)
-    report = {"n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
-              "theta_deg": math.degrees(iface.theta), "lam": iface.lam}
     mats = {"top": small.material, "bottom": small.bottom_material or small.material}
+    report = {"kind": "periodic" if periodic else "open",
+              "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
+              "theta_deg": math.degrees(iface.theta), "lam": iface.lam,
+              "thickness": {k: m.thickness for k, m in mats.items()}, "notes": notes}
+    if periodic:
+        from ._reference import PeriodicDenseSubstrate as reference
+    else:
+        reference = DenseSubstrate
     for name, layer in (("top", iface.top), ("bottom", iface.bottom)):
-        dense = DenseSubstrate(layer, mats[name], radius=iface.radius)
+        dense = reference(layer, mats[name], radius=iface.radius)
         fft = make_substrate(layer, mats[name], radius=iface.radius, mode="fft", **opts)
         f = rng.standard_normal((layer.n_sites, 2)) * 1e-6
-        ud, uf = dense.displacement(f), fft.displacement(f)
-        report[f"{name}_displacement_rel"] = float(np.max(np.abs(ud - uf)) /
-                                                   np.max(np.abs(ud)))
+        ud = dense.displacement(f)
+        report[f"{name}_displacement_rel"] = _rel(fft.displacement(f), ud)
         try:
-            fd, ff = dense.force(ud), fft.force(ud)
-            report[f"{name}_force_rel"] = float(np.max(np.abs(fd - ff)) / np.max(np.abs(fd)))
+            report[f"{name}_force_rel"] = _rel(fft.force(ud), dense.force(ud))
         except (NotImplementedError, AttributeError):
             report[f"{name}_force_rel"] = None
+    if periodic:
+        return report
     # One relaxed increment (the equilibrium at Y_0, from rest) in both modes, to a
-    # tolerance 1e-4 of the default so that the solver tolerance does not hide the
-    # operator difference: both runs stop within ftol of the same equilibrium.
+    # tolerance 1e-6 of the default so that the solver tolerance does not hide the
+    # operator difference: both runs stop within ftol of the same equilibrium (at
+    # 1e-4 a 1e-4 m layer's increment differed by 3e-9 from the solver alone).
     drive = sliding.Drive(travel=0.0, start=small.drive.start)
     results = {}
     for mode, o in (("dense", {}), ("fft", opts)):
         model = Model(iface, small.law, small.material, bottom_material=small.bottom_material,
                       mode=mode, substrate_options=o or None)
-        ftol = (small.relaxation.ftol or model.default_ftol()) * 1e-4
+        ftol = (small.relaxation.ftol or model.default_ftol()) * 1e-6
         relax = dataclasses.replace(small.relaxation, ftol=ftol,
                                     max_iter=max(small.relaxation.max_iter, 1_000_000))
         results[mode] = sliding.collect(sliding.islide(model, drive, relax))
     report["increment_ftol"] = ftol
     d, f = results["dense"], results["fft"]
-    ud, uf = d.final.u, f.final.u
-    vd, vf = d.final.v, f.final.v
-    scale = max(np.max(np.abs(ud)), np.max(np.abs(vd)), 1e-300)
-    report["increment_u_rel"] = float(np.max(np.abs(ud - uf)) / scale)
-    report["increment_v_rel"] = float(np.max(np.abs(vd - vf)) / scale)
+    scale = max(np.max(np.abs(d.final.u)), np.max(np.abs(d.final.v)), 1e-300)
+    report["increment_u_rel"] = float(np.max(np.abs(d.final.u - f.final.u)) / scale)
+    report["increment_v_rel"] = float(np.max(np.abs(d.final.v - f.final.v)) / scale)
     tau = max(abs(d.shear_stress[-1]), 1e-300)
     report["increment_shear_stress_rel"] = float(abs(d.shear_stress[-1] - f.shear_stress[-1])
                                                  / tau)
@@ -775,16 +838,25 @@ def cmd_validate(args) -> int:
         report = validate_case(spec)
     except (ImportError, NotImplementedError) as exc:
         raise CLIError(f"the FFT substrate cannot be used: {exc}") from None
-    print(f"{source}: valid run file; dense vs FFT on an open half-space version with "
-          f"{report['n_top']} top + {report['n_bottom']} bottom sites")
+    h = report["thickness"]
+    what = ("periodic FFT operator vs the periodic dense image sum"
+            if report["kind"] == "periodic" else "dense vs FFT")
+    print(f"{source}: valid run file; {what} on {report['n_top']} top + "
+          f"{report['n_bottom']} bottom sites, thickness {h['top']:.3g} m (top), "
+          f"{h['bottom']:.3g} m (bottom)")
+    for note in report["notes"]:
+        print(f"  shrunken copy: {note}")
     for k, v in report.items():
         if k.endswith("_rel"):
             print(f"  {k:<30} {'n/a' if v is None else f'{v:.3e}'}")
-    print(f"  increment converged            {report['increment_converged']} "
-          f"(one increment relaxed to ftol = {report['increment_ftol']:.3g} N)")
+    if "increment_converged" in report:
+        print(f"  increment converged            {report['increment_converged']} "
+              f"(one increment relaxed to ftol = {report['increment_ftol']:.3g} N)")
     worst = max(v for k, v in report.items() if k.endswith("_rel") and v is not None)
-    print(f"largest relative difference: {worst:.3e}")
-    return 0 if worst < args.tol else 4
+    passed = worst <= args.tol and report.get("increment_converged", True)
+    print(f"{'PASS' if passed else 'FAIL'}: largest relative difference {worst:.3e} "
+          f"{'<=' if worst <= args.tol else '>'} tolerance {args.tol:.3g}")
+    return 0 if passed else 4
 
 
 # -------------------------------------------------------------------- sweep
@@ -865,16 +937,16 @@ def cmd_sweep(args) -> int:
                if any(s.drive.normal_stress is not None for s in plan.specs) else {})
     if not args.scheduler:
         workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
-
+    for spec in plan.specs:              # every case is checked before anything is written
+        runner.prepare(spec)
+    if not args.resume:
+        _prepare_outdir(outdir, args.force)
+    if not args.scheduler:
         def mapper(texts, base_dir):
             return _map_local(texts, base_dir, workers, **options)
     else:
         def mapper(texts, base_dir):
             return _map_dask(texts, base_dir, args.scheduler, **options)
-    for spec in plan.specs:              # every case is checked before anything is written
-        runner.prepare(spec)
-    if not args.resume:
-        _prepare_outdir(outdir, args.force)
     total = len(plan.cases)
     if not args.quiet:
         where = f"Dask cluster {args.scheduler}" if args.scheduler else \
@@ -921,27 +993,13 @@ def cmd_sweep(args) -> int:
 
 
 # ------------------------------------------------------------------- parser
-class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows ``(default: X)`` after an option's help, except for flags and for
-    options whose default is computed (None); those say so in their help."""
-
-    def _get_help_string(self, action):
-        if action.default is None or action.nargs == 0 or not action.help:
-            return action.help
-        return super()._get_help_string(action)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
     p = argparse.ArgumentParser(
-        prog="fftpillar", formatter_class=_HelpFormatter,
+        prog="fftpillar",
         description="Frictional sliding of interdigitated micropillar arrays "
                     "(layer-based model, dense or FFT substrates).",
-        epilog="Start with: fftpillar examples; fftpillar run --example small. "
-               "'fftpillar COMMAND --help' shows the options of one command.")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
-                   help="print the version and exit")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+        epilog="Start with: fftpillar examples; fftpillar run --example small")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     r = sub.add_parser("run", help="run a case from a TOML run file",
                        description="Run a case: writes curve.csv, fields.npz, "
@@ -955,57 +1013,49 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     r.add_argument("--max-increments", type=_positive_int, metavar="N",
-                   help="stop (resumably) after N increments of this session "
-                        "(default: no limit)")
+                   help="stop (resumably) after N increments of this session")
     r.set_defaults(func=cmd_run)
 
     pl = sub.add_parser("plot", help="PNG figures of a run's results",
                         description="Shear stress vs displacement and moire maps of a "
                                     "run folder; friction vs normal stress of a sweep "
                                     "folder.")
-    pl.add_argument("outdir", metavar="OUTDIR", help="output folder of a run or a sweep")
+    pl.add_argument("outdir", metavar="OUTDIR")
     pl.add_argument("--increments", metavar="LIST",
                     help="comma-separated increments for moire maps (nearest stored "
                          "snapshot; negative counts from the end; default first, "
                          "middle, last)")
     pl.add_argument("--animate", action="store_true",
                     help="also write moire.gif over all snapshots (needs pillow)")
-    pl.add_argument("--dpi", type=_positive_int, default=150,
-                    help="resolution of the PNG figures, dots per inch")
+    pl.add_argument("--dpi", type=_positive_int, default=150)
     pl.set_defaults(func=cmd_plot)
 
-    v = sub.add_parser("validate", help="dense vs FFT on a small version of a case",
-                       description="Check a case's FFT substrate operator against the "
-                                   "dense reference on a shrunken copy of the case, and "
-                                   "one relaxed increment with each; prints the largest "
-                                   "relative differences; exit status 4 when one exceeds "
-                                   "--tol.")
-    v.add_argument("case", nargs="?", metavar="CASE.toml", help="run file")
-    v.add_argument("--example", metavar="NAME", help="validate a built-in example instead")
+    v = sub.add_parser("validate", help="the case's substrate operator vs an independent "
+                                        "dense one, on a small copy of the case")
+    v.add_argument("case", nargs="?", metavar="CASE.toml")
+    v.add_argument("--example", metavar="NAME")
     v.add_argument("--tol", type=float, default=1e-8,
-                   help="exit status 4 when a relative difference exceeds this")
+                   help="relative difference above which validate prints FAIL and "
+                        "exits with status 4")
     v.set_defaults(func=cmd_validate)
 
     s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c or normal stress",
-                       description="Run the cases of a sweep file (every combination of "
-                                   "its [sweep] axes on a base case; format: the "
-                                   "documentation's command-line reference, 'The sweep "
-                                   "file') in parallel; writes OUTDIR/sweep.csv after every "
-                                   "case, one folder per case under OUTDIR/cases and "
-                                   "friction_vs_normal.png at the end.  Ctrl-C keeps the "
-                                   "finished cases; --resume DIR runs the missing ones.")
-    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?", help="sweep file")
+                       description="Run the cases of a sweep file (format: "
+                                   "fftpillar.sweep's docstring / the CLI reference) in "
+                                   "parallel; writes OUTDIR/sweep.csv after every case "
+                                   "and friction_vs_normal.png at the end.  Ctrl-C "
+                                   "keeps the finished cases; --resume DIR runs the "
+                                   "missing ones.")
+    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?")
     s.add_argument("--resume", metavar="DIR",
                    help="finish the sweep in DIR (only the cases not done yet)")
-    s.add_argument("-o", "--output", metavar="OUTDIR",
-                   help="output folder (default runs/<name of the sweep file>)")
+    s.add_argument("-o", "--output", metavar="OUTDIR")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local worker processes (default: the file's workers, or 2)")
     s.add_argument("--scheduler", metavar="ADDRESS",
-                   help="send the cases to this Dask distributed scheduler "
-                        "(default: local processes)")
-    s.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
-    s.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+                   help="send the cases to this Dask distributed scheduler")
+    s.add_argument("--force", action="store_true")
+    s.add_argument("--quiet", "-q", action="store_true")
     s.set_defaults(func=cmd_sweep)
 
     fl = sub.add_parser(
@@ -1016,28 +1066,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "normal_force_N is fitted the same way when present).  Writes "
                     "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
                     "table, for table = \"law.csv\"), fit.json and fit.png.")
-    fl.add_argument("data", metavar="DATA.csv", help="single-pair shear data (CSV)")
+    fl.add_argument("data", metavar="DATA.csv")
     fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="output folder (created; existing law files are overwritten)")
     fl.add_argument("--alpha", type=float, default=300.0,
                     help="fit scale / simulation scale written into law.toml "
                          "(default: %(default)s, the paper's)")
-    fl.add_argument("--quiet", "-q", action="store_true", help="no summary output")
+    fl.add_argument("--quiet", "-q", action="store_true")
     fl.set_defaults(func=cmd_fit_law)
 
-    e = sub.add_parser("examples", help="list the built-in examples",
-                       description="List the built-in example cases, or print one's "
-                                   "run file to copy it.")
+    e = sub.add_parser("examples", help="list the built-in examples")
     e.add_argument("--show", metavar="NAME", help="print an example's run file")
     e.set_defaults(func=cmd_examples)
 
-    i = sub.add_parser("info", help="versions, FFTW threads, cache locations",
-                       description="Print the versions of fftpillar and its libraries, "
-                                   "the FFTW threads, the memory limit and the cache "
-                                   "locations.")
+    i = sub.add_parser("info", help="versions, FFTW threads, cache locations")
     i.set_defaults(func=cmd_info)
-    for sp in sub.choices.values():
-        sp.formatter_class = _HelpFormatter
     return p
 
 
@@ -1056,9 +1099,6 @@ def main(argv=None) -> int:
     """Entry point of ``fftpillar`` and ``python -m fftpillar``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command is None:  # a bare ``fftpillar``
-        parser.print_help()
-        return 0
     try:
         return args.func(args)
     except (RunError, ValueError) as exc:

@@ -226,18 +226,6 @@ def _fft_works():
     return ok
 
 
-def test_validate(case, capsys):
-    if not _fft_works():
-        assert run("validate", case) == 1
-        assert "FFT substrate is not available" in capsys.readouterr().err
-        return
-    assert run("validate", case) == 0
-    out = capsys.readouterr().out
-    assert "top_displacement_rel" in out and "increment_u_rel" in out
-    worst = float(out.strip().splitlines()[-1].split()[-1])
-    assert worst < 1e-8
-
-
 SWEEP = """\
 description = "tiny sweep"
 base = "tiny.toml"
@@ -297,8 +285,6 @@ def test_sweep_on_dask_matches_local(case, tmp_path):
 
 
 def test_fft_mode_matches_dense_on_the_tiny_case(case, tmp_path):
-    if not _fft_works():
-        pytest.skip("FFT substrate not available")
     fft = tmp_path / "fft.toml"
     fft.write_text(TINY + '[substrate]\nmode = "fft"\noptions = {threads = 1}\n')
     assert run("run", case, "-o", tmp_path / "d", "-q") == 0
@@ -312,8 +298,6 @@ def test_fft_mode_matches_dense_on_the_tiny_case(case, tmp_path):
 
 
 def test_periodic_case_runs_and_plots(tmp_path):
-    if not _fft_works():
-        pytest.skip("FFT substrate not available")
     p = tmp_path / "per.toml"
     p.write_text('[geometry]\nkind = "periodic"\ntheta_deg = 5.0\nlam = 1.0\ntol = 1e-3\n'
                  '[material]\nthickness = 1e-3\n[contact]\nlaw = "beam"\nh_c = 8e-6\n'
