@@ -993,13 +993,27 @@ def cmd_sweep(args) -> int:
 
 
 # ------------------------------------------------------------------- parser
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` after an option's help, except for flags and for
+    options whose default is computed (None); those say so in their help."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.nargs == 0 or not action.help:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     p = argparse.ArgumentParser(
-        prog="fftpillar",
+        prog="fftpillar", formatter_class=_HelpFormatter,
         description="Frictional sliding of interdigitated micropillar arrays "
                     "(layer-based model, dense or FFT substrates).",
-        epilog="Start with: fftpillar examples; fftpillar run --example small")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+        epilog="Start with: fftpillar examples; fftpillar run --example small. "
+               "'fftpillar COMMAND --help' shows the options of one command.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the version and exit")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     r = sub.add_parser("run", help="run a case from a TOML run file",
                        description="Run a case: writes curve.csv, fields.npz, "
@@ -1013,27 +1027,36 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     r.add_argument("--max-increments", type=_positive_int, metavar="N",
-                   help="stop (resumably) after N increments of this session")
+                   help="stop (resumably) after N increments of this session "
+                        "(default: no limit)")
     r.set_defaults(func=cmd_run)
 
     pl = sub.add_parser("plot", help="PNG figures of a run's results",
                         description="Shear stress vs displacement and moire maps of a "
                                     "run folder; friction vs normal stress of a sweep "
-                                    "folder.")
-    pl.add_argument("outdir", metavar="OUTDIR")
+                                    "folder.  The figures are written into OUTDIR.")
+    pl.add_argument("outdir", metavar="OUTDIR", help="output folder of a run or a sweep")
     pl.add_argument("--increments", metavar="LIST",
                     help="comma-separated increments for moire maps (nearest stored "
                          "snapshot; negative counts from the end; default first, "
                          "middle, last)")
     pl.add_argument("--animate", action="store_true",
                     help="also write moire.gif over all snapshots (needs pillow)")
-    pl.add_argument("--dpi", type=_positive_int, default=150)
+    pl.add_argument("--dpi", type=_positive_int, default=150,
+                    help="resolution of the PNG figures, dots per inch")
     pl.set_defaults(func=cmd_plot)
 
     v = sub.add_parser("validate", help="the case's substrate operator vs an independent "
-                                        "dense one, on a small copy of the case")
-    v.add_argument("case", nargs="?", metavar="CASE.toml")
-    v.add_argument("--example", metavar="NAME")
+                                        "dense one, on a small copy of the case",
+                       description="Check the substrate operator a case uses against an "
+                                   "independent dense reference: periodic cases the "
+                                   "periodic FFT operator against the periodic dense "
+                                   "image sum, open cases dense vs FFT with the case's "
+                                   "own thickness, on the case or a shrunken copy of it; "
+                                   "prints PASS or FAIL with the tolerance and the "
+                                   "measured value (status 4 on FAIL).")
+    v.add_argument("case", nargs="?", metavar="CASE.toml", help="run file")
+    v.add_argument("--example", metavar="NAME", help="validate a built-in example instead")
     v.add_argument("--tol", type=float, default=1e-8,
                    help="relative difference above which validate prints FAIL and "
                         "exits with status 4")
@@ -1046,16 +1069,19 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and friction_vs_normal.png at the end.  Ctrl-C "
                                    "keeps the finished cases; --resume DIR runs the "
                                    "missing ones.")
-    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?")
+    s.add_argument("sweep", metavar="SWEEP.toml", nargs="?",
+                   help="sweep file (not with --resume)")
     s.add_argument("--resume", metavar="DIR",
                    help="finish the sweep in DIR (only the cases not done yet)")
-    s.add_argument("-o", "--output", metavar="OUTDIR")
+    s.add_argument("-o", "--output", metavar="OUTDIR",
+                   help="output folder (default runs/<name of the sweep file>)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="local worker processes (default: the file's workers, or 2)")
     s.add_argument("--scheduler", metavar="ADDRESS",
-                   help="send the cases to this Dask distributed scheduler")
-    s.add_argument("--force", action="store_true")
-    s.add_argument("--quiet", "-q", action="store_true")
+                   help="send the cases to this Dask distributed scheduler "
+                        "(default: local processes)")
+    s.add_argument("--force", action="store_true", help="overwrite an existing OUTDIR")
+    s.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     s.set_defaults(func=cmd_sweep)
 
     fl = sub.add_parser(
@@ -1066,21 +1092,28 @@ def build_parser() -> argparse.ArgumentParser:
                     "normal_force_N is fitted the same way when present).  Writes "
                     "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
                     "table, for table = \"law.csv\"), fit.json and fit.png.")
-    fl.add_argument("data", metavar="DATA.csv")
+    fl.add_argument("data", metavar="DATA.csv", help="single-pair shear data (CSV)")
     fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="output folder (created; existing law files are overwritten)")
     fl.add_argument("--alpha", type=float, default=300.0,
                     help="fit scale / simulation scale written into law.toml "
                          "(default: %(default)s, the paper's)")
-    fl.add_argument("--quiet", "-q", action="store_true")
+    fl.add_argument("--quiet", "-q", action="store_true", help="no progress output")
     fl.set_defaults(func=cmd_fit_law)
 
-    e = sub.add_parser("examples", help="list the built-in examples")
+    e = sub.add_parser("examples", help="list the built-in examples",
+                       description="List the built-in example cases, or print one's "
+                                   "run file to copy it.")
     e.add_argument("--show", metavar="NAME", help="print an example's run file")
     e.set_defaults(func=cmd_examples)
 
-    i = sub.add_parser("info", help="versions, FFTW threads, cache locations")
+    i = sub.add_parser("info", help="versions, FFTW threads, cache locations",
+                       description="Print the versions of fftpillar and its libraries, "
+                                   "the FFTW threads, the memory limit and the cache "
+                                   "locations.")
     i.set_defaults(func=cmd_info)
+    for sp in sub.choices.values():
+        sp.formatter_class = _HelpFormatter
     return p
 
 
@@ -1099,6 +1132,9 @@ def main(argv=None) -> int:
     """Entry point of ``fftpillar`` and ``python -m fftpillar``; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command is None:  # a bare ``fftpillar``
+        parser.print_help()
+        return 0
     try:
         return args.func(args)
     except (RunError, ValueError) as exc:
