@@ -356,6 +356,11 @@ CURVE_DOCS = {
     "residual": ("N", "final largest nodal force imbalance"),
     "converged": ("-", "1 when residual <= ftol, else 0"),
     "seconds": ("s", "wall time of the relaxation"),
+    "crossings": ("-", "releases the FIRE release guard let through in this increment "
+                  "(the overdamped flow itself crossed)"),
+    "rejected": ("-", "solver steps the release guard rejected (counted in "
+                 "iterations)"),
+    "h_c": ("m", "height of contact used at this increment (load control)"),
 }
 
 #: fields.npz keys: meaning (unit).  Shapes are read off the file itself.
