@@ -100,6 +100,29 @@ def test_moire_map_colours_each_top_pillar_by_its_relative_shear(run_dir, figure
     vmax = float(np.max(fields["relative_shear"]))
     want = plot.MOIRE_CMAP(np.clip(rel / vmax, 0, 1))
     np.testing.assert_allclose(rgba[iy, ix], want, atol=1e-12)
+    # every pixel whose centre lies well inside a disc (or well outside all) has the
+    # colour of that disc: top pillars over bottom ones (light grey), white between.
+    # "Well": 1.5 pixels from any rim, where the stamping convention decides.  (A
+    # misplaced disc shows from ~1.5 pixels on, e.g. the drive Y left out: 2.4 px;
+    # the base displacements u of this run are below a pixel and do not show.)
+    px = (x1 - x0) / nx
+    cx = x0 + (np.arange(nx) + 0.5) * px
+    cy = y0 + (np.arange(ny) + 0.5) * px
+    P = np.stack(np.meshgrid(cx, cy), -1).reshape(-1, 2)            # (ny nx, 2)
+    rad = float(fields["radius"]) / unit
+    bot = (fields["bottom_positions"] + fields["v"][k]) / unit
+    d_top = np.hypot(*(P[:, None, :] - pts[None]).transpose(2, 0, 1))  # (pix, N)
+    d_bot = np.hypot(*(P[:, None, :] - bot[None]).transpose(2, 0, 1))
+    flat = rgba.reshape(-1, 4)
+    margin = 1.5 * px
+    in_top = d_top.min(axis=1) < rad - margin
+    out_top = d_top.min(axis=1) > rad + margin
+    in_bot = out_top & (d_bot.min(axis=1) < rad - margin)
+    empty = out_top & (d_bot.min(axis=1) > rad + margin)
+    assert in_top.sum() > 100 and in_bot.sum() > 100 and empty.sum() > 100
+    np.testing.assert_allclose(flat[in_top], want[d_top[in_top].argmin(axis=1)], atol=1e-12)
+    assert np.abs(flat[in_bot] - (0.85, 0.85, 0.85, 1.0)).max() < 1e-12
+    assert np.abs(flat[empty] - 1.0).max() < 1e-12
     # the colour bar spans 0 .. the largest relative shear of the run
     cb_axes = [a for a in fig.axes if a is not ax][0]
     lo, hi = sorted(cb_axes.get_ylim())
