@@ -221,11 +221,6 @@ def test_info(capsys):
     assert "numpy" in out and "FFTW threads" in out and "cache" in out
 
 
-def _fft_works():
-    ok, _ = cli._fft_available()
-    return ok
-
-
 SWEEP = """\
 description = "tiny sweep"
 base = "tiny.toml"
@@ -269,7 +264,7 @@ def test_sweep_rejects_unknown_keys(case, tmp_path, capsys):
 
 
 def test_sweep_on_dask_matches_local(case, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed          # a declared test dependency (pyproject's test extra): no skip
     sw = tmp_path / "sweep.toml"
     sw.write_text(SWEEP.replace("h_c = [6e-6, 8e-6]", "h_c = [8e-6]"))
     assert run("sweep", sw, "-o", tmp_path / "local", "-q", "--workers", "1") == 0
