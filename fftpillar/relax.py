@@ -361,9 +361,12 @@ def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     default; ``gamma = s.y / y.H0 y`` of the newest pair).  The step ``x <- x + d`` is
     taken whole, clipped per node to ``max_move`` (the trust region that stands in
     for a line search, as in ASE's force-based LBFGS), and a pair is kept only if
-    ``s.y > 0``.  When ``d`` is not a descent direction (``F.d <= 0``; friction makes
-    the force non-conservative, contacts make it non-smooth) the memory is dropped
-    and the step restarts from ``step * P F``, the overdamped Euler step.  The solver
+    ``s.y > 0``.  When ``d`` is not a descent direction (``F.d <= 0``) the memory is
+    dropped and the step restarts from ``step * P F``, the overdamped Euler step.
+    With ``s.y > 0`` kept and a mass weighting whose symmetric part is positive,
+    ``F.d = (W F).H0 (W F) + sum rho (s.F)^2 >= 0`` whatever the force (friction and
+    contacts included), so the restart is a guard against rounding and against an
+    indefinite P (tests/test_solver_reference.py reaches it with one).  The solver
     is deterministic: the same ``x0`` and ``force_fn`` give bit-identical iterates.
 
     Parameters
