@@ -366,8 +366,8 @@ def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     With ``s.y > 0`` kept and a mass weighting whose symmetric part is positive,
     ``F.d = q.H0 q + sum_i rho_i (s_i.q_i)^2 >= 0`` (q, q_i the vectors of the first
     loop) whatever the force, friction and contacts included, so the restart is a
-    guard against rounding and against an
-    indefinite P (tests/test_solver_reference.py reaches it with one).  The solver
+    guard against rounding and against an indefinite P (tests/test_solver_reference.py
+    reaches it with one).  The solver
     is deterministic: the same ``x0`` and ``force_fn`` give bit-identical iterates.
 
     Parameters
