@@ -52,6 +52,15 @@ def _md_escape(s):
     return str(s).replace("|", "\\|").replace("\n", " ")
 
 
+def _wall(s):
+    """Wall time; for studies that keep per-slide caches, the time of the slides when
+    they were computed (a rerun from the cache takes seconds)."""
+    slides = s.get("data", {}).get("slide_seconds")
+    if slides:
+        return f"{slides / 60:.1f} min (slides, when computed)"
+    return f"{s['seconds'] / 60:.1f} min"
+
+
 def _code(s):
     c = s.get("code")
     if not c:
@@ -71,7 +80,11 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         mod = importlib.import_module(next(m for m in STUDIES
                                            if m.split("_")[1] == s["key"].split("_")[1]))
         if hasattr(mod, "interpret"):
-            s["text"] = mod.interpret(s["data"])
+            try:
+                s["text"] = mod.interpret(s["data"])
+            except (KeyError, TypeError, ValueError) as exc:  # results of an older study
+                s["text"] = (s.get("text", "") + f" (The study's interpretation could "
+                             f"not be rebuilt from these older results: {exc!r}.)")
     lines = [
         "# fftpillar validation report" + (" (quick sanity pass)" if quick else ""),
         "",
@@ -97,7 +110,7 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         *[f"| {s['key'].split('_')[1]}. {_md_escape(s['title'])} | "
           f"{_md_escape(s.get('law') or OLD_LAW)} | "
           f"{_md_escape(s.get('solver') or 'FIRE 2.0, compliance form, pair mass weighting (before the release restarts)')} | "
-          f"{_code(s)} | {s['seconds'] / 60:.1f} min |" for s in studies],
+          f"{_code(s)} | {_wall(s)} |" for s in studies],
         "",
         "Where the results disagree with the paper, the library issues found, the run "
         "time of the whole suite and how to run it: see the sections at the end.",

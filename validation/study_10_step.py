@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from common import (A, H_C, TRAVEL, WINDOW, Cache, Study, default_law, describe_law,
-                    open_slide, plt, slide_record)
+from common import (A, H_C, STEP, TRAVEL, WINDOW, Cache, Study, default_law,
+                    describe_law, open_slide, plt, slide_record)
 
 THETAS = (0, 5, 15)
 DIVS = (100, 50, 25, 10, 5)     # dY = a / div
@@ -61,6 +61,7 @@ def run(quick: bool = False) -> Study:
     st.data["window"] = window
     cmp_ = st.data["compare"]
     total = sum(r["seconds"] for r in runs.values())
+    st.data["slide_seconds"] = total
     st.notes.append(f"slides {total:.0f} s in all (per-slide times from the run that "
                     "computed them)")
 
@@ -75,17 +76,26 @@ def run(quick: bool = False) -> Study:
             if d["div"] == ref:
                 continue
             st.row(f"θ = {th}°: ΔY = a/{d['div']} vs a/{ref}",
-                   f"friction stress within {100 * TOL:.0f} % (std informational)",
+                   f"informational: converged if the friction stress is within "
+                   f"{100 * TOL:.0f} % (std informational)",
                    f"τ̄ {d['mean'] / 1e3:.3f} vs {c['ref_mean'] / 1e3:.3f} kPa "
                    f"({100 * d['dmean']:+.2f} %; sampling {100 * d['dmean_sampling']:+.2f}"
                    f" %, path {100 * d['dmean_path']:+.2f} %); std {100 * d['dstd']:+.1f} %"
                    f"; max |Δτ| at shared Y = {d['max_dtau'] / 1e3:.3f} kPa; "
-                   f"{d['seconds']:.0f} s",
-                   abs(d["dmean"]) <= TOL)
+                   f"{d['seconds']:.0f} s — "
+                   + ("converged" if abs(d["dmean"]) <= TOL else "NOT converged"),
+                   None)
         st.row(f"θ = {th}°: largest step converged to {100 * TOL:.0f} %",
                "informational", f"ΔY = a/{c['converged_div']}" if c["converged_div"]
                else "none of the tested steps", None)
 
+    used = round(A / STEP)
+    ok = all(c["converged_div"] is not None and c["converged_div"] <= used
+             for c in cmp_.values())
+    st.row(f"the step of the default-law studies (common.STEP = a/{used}) is converged "
+           f"to {100 * TOL:.0f} % at every θ tested", f"a/{used} no coarser than the "
+           "largest converged step at each θ",
+           ", ".join(f"{th}°: a/{c['converged_div']}" for th, c in cmp_.items()), ok)
     fig, axes = plt.subplots(1, len(thetas) + 1, figsize=(4.2 * (len(thetas) + 1), 3.6))
     for ax, th in zip(axes, thetas):
         for div in sorted(divs, reverse=True):

@@ -22,7 +22,8 @@ import fftpillar as fp
 from fftpillar import lattice
 from fftpillar.substrate import dense_compliance_matrix
 
-from common import (A, H_C, H_P, LAM, R, Study, Timer, fast_relaxation, fmt, log,
+from common import (A, H_C, H_P, LAM, R, Study, Timer, default_law, describe_law,
+                    fast_relaxation, fmt, log,
                     material, open_interface, plt, rng)
 
 # Both operators are sums of the same O(100..4096) terms in a different order:
@@ -55,7 +56,8 @@ def _slide_pair(iface, law, mat, drive, relax, *, modes=("dense", "fft"), swap=N
 
 
 def run(quick: bool = False) -> Study:
-    st = Study("study_1", "Dense vs FFT substrate operators")
+    st = Study("study_1", "Dense vs FFT substrate operators",
+               law=describe_law(default_law(H_C)) + " (the relaxed slides)")
     hs, layer1mm = material(), material(thickness=1e-3)
     # ---------------------------------------------------------- open operator
     cases = [((15, 15), 0.0), ((16, 16), 0.0), ((17, 24), math.radians(5)),
@@ -90,7 +92,7 @@ def run(quick: bool = False) -> Study:
     n_t, n_b = ((15, 27) if quick else (41, 57))
     ftol = 1e-9 * 8 * 0.67e6 * R / 1.5 * R  # 1e-9 k_sii R: far below the 1e-6 default
     relax = fast_relaxation(dense=True, ftol=ftol)
-    law = fp.BeamLaw(h_c=H_C)
+    law = default_law(H_C)
     slide_rows = []
     with Timer() as t_sl:
         for th in (0.0, math.radians(5)):

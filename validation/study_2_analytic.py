@@ -8,11 +8,13 @@
   independent brute-force image sum (thin layer), and against the continuum
   ``C_hat(k)/a^2`` for ``k a << 1`` (difference O(k a)).
 * Uniform force on a periodic layer: mean displacement ``F h/(G a^2) + O(1/(G a))``.
-* One top pillar over one bottom pillar: two punch springs in series with the beam
-  law, ``g = (2R - d0) / (1 + 2 c_self k)`` (head-on, and oblique without friction).
+* One top pillar over one bottom pillar: two punch springs in series with the pair
+  law.  Beam law: ``g = (2R - d0) / (1 + 2 c_self k)`` (head-on, and oblique without
+  friction).  Default (bending) law, head-on: ``delta_y = Y / (1 + 2 c_self k)``,
+  force ``k delta_y`` until delta_y reaches the release displacement, then 0.
 * Rigid substrates (G_sub -> inf, pillars kept): tau(Y) equals the sum of pair forces
-  of the undisplaced lattices, computed here by brute force over all pairs with an
-  independent implementation of the beam law.
+  of the undisplaced lattices, computed here by brute force over all pairs with
+  independent implementations of the default law and of the beam law.
 """
 
 from __future__ import annotations
@@ -25,8 +27,8 @@ import fftpillar as fp
 from fftpillar import greens, lattice
 from fftpillar.fftsubstrate import FFTSubstrate
 
-from common import (A, G, H_C, H_P, LAM, NU, R, Study, Timer, fast_relaxation, log,
-                    material, open_interface, plt)
+from common import (A, G, H_C, H_P, LAM, NU, R, Study, Timer, default_law, describe_law,
+                    fast_relaxation, log, material, open_interface, plt)
 
 
 # ------------------------------------------------------ independent beam law
@@ -39,17 +41,47 @@ def beam_k(h_c, *, h_p=H_P, radius=R, g=G, nu=NU):
     return 1.0 / (2 * c_p)
 
 
-def beam_force(rel, k, e_s, *, mu=0.4, s=1, radius=R):
-    """Force on the top pillar for separations rel (P, 2), beam law with friction."""
+def beam_force(rel, k, e_s, *, mu=0.4, eps=0.05, s=1, radius=R):
+    """Force on the top pillar for separations rel (P, 2), beam law with Coulomb
+    friction mu P along the regularised unit tangent t / sqrt(|t|^2 + eps^2)."""
     d = np.hypot(rel[:, 0], rel[:, 1])
     n = rel / d[:, None]
     push = np.where(d <= 2 * radius, k * (2 * radius - d), 0.0)
     t = s * (e_s[None, :] - (n @ e_s)[:, None] * n)
-    return push[:, None] * n - (mu * push)[:, None] * t
+    norm = np.sqrt((t * t).sum(axis=1) + eps**2)
+    return push[:, None] * n - (mu * push / norm)[:, None] * t
 
 
-def rigid_tau(iface, ys, k, mu=0.4):
-    """tau(Y) of independent pillars: all-pairs brute force, no relaxation."""
+def bending_release(h_c, *, h_p=H_P, radius=R, g=G, nu=NU):
+    """Release displacement of the default law, m: the two cantilevers' load points
+    drop by c_sh w^2 / l each (w = delta/2, c_sh = 0.6 f_b^2 + f_b f_s + 0.5 f_s^2,
+    f_b, f_s the bending and shear shares of the Timoshenko compliance) and the
+    contact is lost when the two drops use up h_c: delta_rel = 2 sqrt(h_c l / (2 c_sh))."""
+    ell = h_p - h_c / 2
+    E = 2 * g * (1 + nu)
+    c_b = ell**3 / (3 * E * math.pi * radius**4 / 4)
+    c_s = ell / (6 * (1 + nu) / (7 + 6 * nu) * g * math.pi * radius**2)
+    f_b, f_s = c_b / (c_b + c_s), c_s / (c_b + c_s)
+    c_sh = 0.6 * f_b**2 + f_b * f_s + 0.5 * f_s**2
+    return 2 * math.sqrt(h_c * ell / (2 * c_sh))
+
+
+def bending_force(rel, k, e_s, delta_rel, *, s=1, radius=R):
+    """Force on the top pillar, default law: -s k delta_y e_s while d <= 2R and
+    delta_y = s dy + sqrt(4R^2 - dx^2) < delta_rel, else 0 (transverse zero)."""
+    e_x = np.array([e_s[1], -e_s[0]])
+    dx, dy = rel @ e_x, rel @ e_s
+    d = np.hypot(rel[:, 0], rel[:, 1])
+    delta = s * dy + np.sqrt(np.maximum(4 * radius**2 - dx**2, 0.0))
+    on = (d <= 2 * radius) & (delta < delta_rel)
+    return -(s * np.where(on, k * delta, 0.0))[:, None] * e_s[None, :]
+
+
+def rigid_tau(iface, ys, k, force=None):
+    """tau(Y) of independent pillars: all-pairs brute force, no relaxation.
+
+    ``force(rel)`` gives the pair forces on the top pillars (default: beam law)."""
+    force = (lambda rel: beam_force(rel, k, iface.direction)) if force is None else force
     e = iface.direction
     xt, xb = iface.top.positions, iface.bottom.positions
     out = []
@@ -58,13 +90,15 @@ def rigid_tau(iface, ys, k, mu=0.4):
         rel = rel.reshape(-1, 2)
         d = np.hypot(rel[:, 0], rel[:, 1])
         rel = rel[d <= 2 * R]
-        f = beam_force(rel, k, e, mu=mu) if len(rel) else np.zeros((0, 2))
+        f = force(rel) if len(rel) else np.zeros((0, 2))
         out.append(-float(f.sum(axis=0) @ e) / iface.area)
     return np.array(out)
 
 
 def run(quick: bool = False) -> Study:
-    st = Study("study_2", "Analytic references")
+    st = Study("study_2", "Analytic references",
+               law=f"{describe_law(default_law(H_C))} and {describe_law(fp.BeamLaw(h_c=H_C))}"
+                   " (each row names its law)")
     c_self = greens.punch_self_compliance(R, G, NU)
     h = 1e-3
 
@@ -201,12 +235,34 @@ def run(quick: bool = False) -> Study:
         got = res.shear_stress * ifc1.area
         err = float(np.abs(got - expect).max() / np.abs(expect).max())
         pair_rows[name] = dict(drive=res.drive, got=got, expect=expect, err=err)
-    st.data["single_pair"] = pair_rows
     e_p = max(r["err"] for r in pair_rows.values())
-    st.row("one top over one bottom pillar: shear force vs series springs "
+    st.row("beam law, one top over one bottom pillar: shear force vs series springs "
            "P = k(2R − d₀)/(1 + 2 c_self k), head-on (friction on) and oblique "
            "(frictionless), 13 drive values", "rel. diff ≤ 1e-8 (ftol 1e-10 k R)",
            f"{e_p:.1e}", e_p <= 1e-8)
+    # default law, head-on: delta = Y / (1 + 2 c k), force k delta until delta_rel
+    d_rel = bending_release(H_C)
+    ifc1 = fp.Interface.open((1, 1), (1, 1), A, radius=R, height=H_P, offset=(0.0, -2 * R))
+    res = fp.slide(ifc1, default_law(H_C), material(),
+                   fp.Drive(travel=4.4 * R, step=R / 10), relaxation=relax)
+    delta = res.drive / (1 + 2 * c_self * k)
+    expect = np.where(delta < d_rel, k * delta, 0.0)
+    got = res.shear_stress * ifc1.area
+    e_b = float(np.abs(got - expect).max() / np.abs(expect).max())
+    off_ = (np.abs(got) <= 1e-6 * np.abs(expect).max()) & (res.drive > 0)
+    rel_at = float(res.drive[off_][0]) if off_.any() else float("nan")
+    pair_rows["default law, head-on"] = dict(drive=res.drive, got=got, expect=expect,
+                                             err=e_b)
+    st.data["single_pair"] = pair_rows
+    st.data["bending_release"] = dict(delta_rel=d_rel, k=k, c_self=c_self,
+                                      drive_release=rel_at)
+    st.row(f"default law, one top over one bottom pillar, head-on: shear force vs "
+           f"k Y/(1 + 2 c_self k) up to the release δ_rel = {d_rel * 1e6:.2f} µm "
+           f"(own formula), 0 after, {len(res.drive)} drive values to 4.4 R",
+           "rel. diff ≤ 1e-8 (ftol 1e-10 k R); release at the predicted drive",
+           f"{e_b:.1e}; force 0 from Y = {rel_at * 1e6:.1f} µm (predicted "
+           f"{d_rel * (1 + 2 * c_self * k) * 1e6:.2f} µm, next drive value on the grid)",
+           e_b <= 1e-8)
 
     # ------------------------------------------------------------- rigid limit
     n_t, n_b = (11, 19) if quick else (15, 27)
@@ -214,6 +270,11 @@ def run(quick: bool = False) -> Study:
     stiff = material(shear_modulus=G * 1e6)
     drive = fp.Drive(travel=A, step=A / 25)
     with Timer() as t_rig:
+        res_b = fp.slide(ifr, default_law(H_C), stiff, drive,
+                         relaxation=fast_relaxation(dense=True, ftol=1e-8 * k * R),
+                         pillar_material=material())
+        ref_b = rigid_tau(ifr, res_b.drive, k,
+                          lambda rel: bending_force(rel, k, ifr.direction, d_rel))
         res = fp.slide(ifr, fp.BeamLaw(h_c=H_C), stiff, drive,
                        relaxation=fast_relaxation(dense=True, ftol=1e-8 * k * R),
                        pillar_material=material())
@@ -222,11 +283,19 @@ def run(quick: bool = False) -> Study:
                            relaxation=fast_relaxation(dense=True),
                            pillar_material=material())
     e_r = float(np.abs(res.shear_stress - ref).max() / np.abs(ref).max())
+    e_rb = float(np.abs(res_b.shear_stress - ref_b).max() / np.abs(ref_b).max())
     st.data["rigid"] = dict(drive=res.drive, tau=res.shear_stress, ref=ref, err=e_r,
+                            tau_bending=res_b.shear_stress, ref_bending=ref_b,
+                            err_bending=e_rb,
                             iterations_default_ftol=res_def.iterations)
+    st.row(f"default law, rigid substrates (G_sub = 10⁶ G, pillars PDMS), {n_t}² over "
+           f"{n_b}², θ = 5°: τ(Y) vs brute-force sum of independent pair forces (own "
+           "bending-law code)", "rel. diff ≤ 1e-5 (residual substrate compliance ~1e-6)",
+           f"{e_rb:.1e}", e_rb <= 1e-5)
     # substrate compliance ~1e-6 of the PDMS one: tau differs by ~k c_sub ~ 1e-6
-    st.row(f"rigid substrates (G_sub = 10⁶ G, pillars PDMS), {n_t}² over {n_b}², θ = 5°: "
-           "τ(Y) vs brute-force sum of independent pair forces (own beam-law code)",
+    st.row(f"beam law, rigid substrates (G_sub = 10⁶ G, pillars PDMS), {n_t}² over "
+           f"{n_b}², θ = 5°: τ(Y) vs brute-force sum of independent pair forces (own "
+           "beam-law code, Coulomb friction along the regularised unit tangent)",
            "rel. diff ≤ 1e-5 (residual substrate compliance ~1e-6)", f"{e_r:.1e}",
            e_r <= 1e-5)
     it0 = int(res_def.iterations.max())
@@ -283,8 +352,13 @@ def run(quick: bool = False) -> Study:
     ax.legend(fontsize=7)
     ax.set_title("single pair", fontsize=9)
     ax = axes[1]
-    ax.plot(res.drive * 1e6, ref / 1e3, "-", label="independent pillars (brute force)")
-    ax.plot(res.drive * 1e6, res.shear_stress / 1e3, "x", label="fftpillar, G_sub = 10⁶ G")
+    ax.plot(res.drive * 1e6, ref / 1e3, "-", label="beam law: independent pillars "
+            "(brute force)")
+    ax.plot(res.drive * 1e6, res.shear_stress / 1e3, "x", label="beam law: fftpillar, "
+            "G_sub = 10⁶ G")
+    ax.plot(res_b.drive * 1e6, ref_b / 1e3, "-", label="default law: brute force")
+    ax.plot(res_b.drive * 1e6, res_b.shear_stress / 1e3, "+", label="default law: "
+            "fftpillar")
     ax.set_xlabel("Y (µm)")
     ax.set_ylabel("τ (kPa)")
     ax.legend(fontsize=7)
@@ -300,7 +374,9 @@ def run(quick: bool = False) -> Study:
         f"∝ k a (slope {slope:.2f}): the lattice of point forces plus punch self terms "
         "is a consistent discretisation of the layer. The uniform-shear compliance is "
         f"h/(G a²) + {corrs.mean():.4f}/(G a) with a constant correction, as stated in "
-        "MODEL 9. The single-pair and rigid-limit checks use independent "
-        "re-implementations of the beam law and agree to the solver tolerance.")
+        "the model specification states. The single-pair and rigid-limit checks use "
+        "independent re-implementations of the default (bending) law and of the beam "
+        "law and agree to the solver tolerance; for the default law the single pair "
+        "also lets go at the predicted drive.")
     st.notes.append(f"sinusoid {t_sin.seconds:.0f} s, rigid limit {t_rig.seconds:.0f} s")
     return st

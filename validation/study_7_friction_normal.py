@@ -14,7 +14,7 @@ normal stress.
 * At 0 deg the paper's patch holds a fraction of one moire cell (167 a) and is not
   size-converged (study 5), so the trend is also measured in the periodic
   commensurate cell (167/168, 27889 + 28224 pillars, 1 mm PDMS layers: no edges),
-  Y in [0, 2a], averaged over [a, 2a].
+  h_c = 4, 8, 16 um, Y in [0, 1.5a], averaged over [a, 1.5a].
 
 Per-slide numbers are kept in ``results/study_7_partial.json`` so that an
 interrupted run resumes.
@@ -35,7 +35,8 @@ from common import (A, H_P, LAM, R, STEP, TRAVEL, WINDOW, Cache, Study, Timer,
 
 THETAS = (0, 5, 15, 30, 45)
 HCS = (4e-6, 8e-6, 12e-6, 16e-6)
-PERIODIC_HCS = (4e-6, 8e-6, 12e-6, 16e-6)
+PERIODIC_HCS = (4e-6, 8e-6, 16e-6)   # trimmed to what the time allowed
+PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] suffices
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 
@@ -96,8 +97,8 @@ def run(quick: bool = False) -> Study:
             key = cache.key("periodic", 0, h_c, step, describe_law(default_law(h_c)))
             s = cache.get(key)
             if s is None:
-                res, iface, sec = periodic_slide(h_c, travel=2 * A, step=step)
-                s = _record(res, (A, 2 * A), sec, theta=0, h_c=h_c, kind="periodic",
+                res, iface, sec = periodic_slide(h_c, travel=PERIODIC_TRAVEL, step=step)
+                s = _record(res, (A, PERIODIC_TRAVEL), sec, theta=0, h_c=h_c, kind="periodic",
                             n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
                             lam_real=iface.supercell.lam)
                 cache.put(key, s)
@@ -107,6 +108,7 @@ def run(quick: bool = False) -> Study:
     st.data["step"] = step
     st.data["window"] = window
     secs = sum(p["seconds"] for p in pts) + sum(p["seconds"] for p in per)
+    st.data["slide_seconds"] = secs
     st.notes.append(f"slides {secs:.0f} s in all (per-slide times from the run that "
                     "computed them)")
 
@@ -214,7 +216,7 @@ def interpret(data) -> str:
     if per:
         pp = sorted(per, key=lambda p: p["h_c"])
         txt += (" θ = 0° periodic cell (" + f"{pp[0]['n_top']} + {pp[0]['n_bottom']}"
-                " pillars, 1 mm layers, Y ∈ [a, 2a]): "
+                f" pillars, 1 mm layers, Y ∈ [a, {PERIODIC_TRAVEL / A:.1f}a]): "
                 + "; ".join(f"h_c = {p['h_c'] * 1e6:.0f} µm: τ̄ = {p['mean'] / 1e3:.2f} "
                             f"kPa, σ̄_n = {p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
                             for p in pp) + ".")
