@@ -258,6 +258,11 @@ class Increment:
         The equilibrium (displacements and substrate forces).
     relative_shear : ndarray, shape (N,)
         Per top pillar, relative shear displacement to its partner, m (0 if none).
+    stop : str or None
+        None, or why :func:`islide` ends the slide after this increment:
+        ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
+        left the pair search's range) or ``"on_fail"`` (not converged with
+        ``on_fail="stop"``).  Such a state is not an equilibrium.
     crossings : int
         Solver steps accepted although they changed the set of engaged pairs
         (FIRE with the release guard; 0 otherwise).
@@ -278,6 +283,7 @@ class Increment:
     seconds: float
     state: State
     relative_shear: np.ndarray
+    stop: str | None = None
     crossings: int = 0
     rejected: int = 0
 
@@ -371,6 +377,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         state out of range, or a failed increment with ``on_fail="stop"``, the
         failed increment is yielded (flagged) and the generator returns.
     """
+    _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
     solver = SOLVERS[relaxation.solver]
@@ -423,17 +430,29 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
                                  "normal_stress"), math.nan)
             obs["n_contacts"] = 0
             rel = np.zeros(model.n_top)
+        stop = None
+        if not np.isfinite(res.residual):
+            stop = "non-finite"      # nothing sensible to continue from
+        elif res.out_of_range:
+            stop = "out-of-range"
+        elif not res.converged and relaxation.on_fail == "stop":
+            stop = "on_fail"
         yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
                         substrate_shear_stress=obs["substrate_shear_stress"],
                         normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
                         iterations=res.iterations, residual=res.residual,
                         converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel, crossings=res.crossings,
-                        rejected=res.rejected)
-        if not np.isfinite(res.residual) or res.out_of_range:
-            return           # nothing sensible to continue from
-        if not res.converged and relaxation.on_fail == "stop":
+                        state=state, relative_shear=rel, stop=stop,
+                        crossings=res.crossings, rejected=res.rejected)
+        if stop is not None:
             return
+
+
+def _check_types(drive, relaxation) -> None:
+    for name, value, cls in (("drive", drive, Drive), ("relaxation", relaxation, Relaxation)):
+        if not isinstance(value, cls):
+            raise ValueError(f"{name}: got {type(value).__name__}; expected a "
+                             f"{cls.__name__} (e.g. {cls.__name__}(**{name}) for a dict)")
 
 
 def _max_move(model: Model, relaxation: Relaxation, form: str) -> float:
@@ -530,6 +549,7 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    _check_types(drive, relaxation)
     check_travel(interface, drive.values(interface.bottom.spacing))
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,
