@@ -167,15 +167,15 @@ def interpret(data) -> str:
     reg = data["registry_shift"]
     rel = {t: st[t]["std"] / st[t]["mean"] for t in sorted(st)}
     big = ", ".join(f"{t}°: {st[t]['mean'] / 1e3:.2f} ± {st[t]['std'] / 1e3:.2f} "
-                    f"(std/τ̄ {rel[t]:.2f}, σ̄_n {st[t]['sigma_n'] / 1e3:.2f})"
+                    f"(std/τ̄ {rel[t]:.3f}, σ̄_n {st[t]['sigma_n'] / 1e3:.2f})"
                     for t in sorted(st))
     fade = rel[0] > rel[5] > rel[15]
     return (
-        f"Friction stress ± oscillation std over Y ∈ [{data['window'][0] / A:.0f}a, "
+        f"Friction stress ± oscillation std over Y ∈ [a, "
         f"{data['window'][1] / A:.0f}a] at ΔY = "
         f"a/{round(A / data['step'])} (kPa): {big}. "
         + ("The oscillation fades with misorientation, as the paper reports: std/τ̄ "
-           f"falls from {rel[0]:.2f} at 0° to {rel[5]:.2f} at 5° and {rel[15]:.2f} at "
+           f"falls from {rel[0]:.2f} at 0° to {rel[5]:.3f} at 5° and {rel[15]:.3f} at "
            "15°. " if fade else
            f"std/τ̄ is {rel[0]:.2f} at 0°, {rel[5]:.2f} at 5° and {rel[15]:.2f} at 15°, "
            "so the paper's progressive fading is NOT reproduced on this patch. ")
