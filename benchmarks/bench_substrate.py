@@ -44,7 +44,7 @@ and size, one record with:
 
 Timings are the minimum over repetitions, with the operator and the bare
 transforms interleaved in one loop so that both see the same machine load.  The
-targets checked at the end (MODEL / issue 3): FFT >= 100x faster than the dense
+targets checked at the end (the model document / issue 3): FFT >= 100x faster than the dense
 matvec at 4,096 sites; ``fft_s <= 1.5 bare_fft_s``; the 1024 x 1024 periodic kernel
 built in < 60 s.  Writes ``benchmarks/results/substrate.json``.
 """

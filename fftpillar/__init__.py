@@ -18,7 +18,7 @@ Quick start::
     result = fp.slide(iface, law, fp.Material(), fp.Drive(travel=40e-6))
     result.shear_stress  # Pa, one value per increment
 
-Units are SI throughout (m, N, Pa, rad).  See ``MODEL.md`` for the equations.
+Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/``) for the equations.
 """
 
 from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw

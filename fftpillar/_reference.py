@@ -42,7 +42,7 @@ def periodic_dense_matrix(layer: Layer, material: Material, radius: float, *,
                           cutoff: float | None = None) -> np.ndarray:
     """Dense 2N x 2N compliance of a small periodic cell by a real-space image sum.
 
-    An independent route to the periodic operator (MODEL 4.3, for cross-checks):
+    An independent route to the periodic operator (:ref:`model-substrate-periodic`, for cross-checks):
     ``C_ij = sum_t C(a (m_i - m_j + S t))`` over all images within ``cutoff``, with
     the layer kernel :func:`greens.layer_real_space` at non-zero separations and
     ``(c_self + Delta_C(0)) I`` at zero.  The cell is handled through its matrix S

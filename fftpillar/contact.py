@@ -21,7 +21,7 @@ it, along ``e_x = e_s`` rotated by -90 degrees (``e_s = (0, 1)`` gives
 
 Every force returned for a pair is the force ON THE TOP pillar; the bottom pillar
 receives minus it (:func:`assemble`), so Newton's third law holds by construction.
-A pair is active when ``d <= 2R`` (MODEL section 5).
+A pair is active when ``d <= 2R`` (:ref:`model-contact`).
 
 The pair force laws, their protocol :class:`~fftpillar.laws.PairLaw`, the per-pair
 geometry, the normal-force balance and the registry :data:`LAWS` live in
@@ -214,7 +214,7 @@ def relative_shear(i, delta_y, active, n_top: int) -> np.ndarray:
     """Relative shear displacement of each top pillar to its partner (moire maps).
 
     For each top pillar, the shear displacement delta_y of its active pair with
-    the largest delta_y; 0 for pillars without an active pair (MODEL section 8).
+    the largest delta_y; 0 for pillars without an active pair (:ref:`model-observables`).
 
     Parameters
     ----------

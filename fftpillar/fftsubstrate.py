@@ -2,9 +2,9 @@
 
 The same interface as :class:`~fftpillar.substrate.DenseSubstrate`
 (``displacement(force)``, ``force(displacement)``, ``energy(displacement)``,
-``max_compliance()``, ``max_stiffness()``), for the two domains of MODEL section 4.6:
+``max_compliance()``, ``max_stiffness()``), for the two domains of :ref:`model-substrate-modes`:
 
-Open patch (``layer.periodic`` is False), MODEL 4.4
+Open patch (``layer.periodic`` is False), :ref:`model-substrate-open`
     Zero-padded linear convolution on the patch's index box ``layer.grid_shape =
     (N1, N2)``, padded to even FFTW-friendly sizes ``M_i >= 2 N_i - 1``; masked sites
     are grid points that carry no site (always zero).  The padded kernel is::
@@ -16,7 +16,7 @@ Open patch (``layer.periodic`` is False), MODEL 4.4
     :func:`~fftpillar.greens.layer_real_space` (finite thickness), evaluated at the
     lattice vectors ``a n`` in the lattice's own frame.  The result equals the dense
     matrix-vector product to rounding (~1e-15 relative).
-Periodic supercell (``layer.periodic``), MODEL 4.3 and 4.5
+Periodic supercell (``layer.periodic``), :ref:`model-substrate-periodic` and :ref:`model-substrate-tilted`
     The lattice kernel ``K_hat(k)`` (:func:`~fftpillar.greens.lattice_kernel`, Ewald
     sums) on the supercell's Smith-normal-form grid, at the wavevectors
     ``layer.grid_wavevectors(half=True)``; ``u = irfft2(K_hat . rfft2(f))``.  Needs a
@@ -26,7 +26,7 @@ Periodic supercell (``layer.periodic``), MODEL 4.3 and 4.5
 DFT convention: ``F_hat[j] = sum_g f[g] exp(-2 pi i j.g / M)`` (``numpy.fft.rfft2``
 on the last two axes); the inverse carries ``1/(M1 M2)``, folded here into the
 stored kernel.  A lattice kernel is isotropic, ``C(Q r) = Q C(r) Q^T`` for a
-rotation Q (MODEL 4.5): the kernel is computed in the lattice's own frame
+rotation Q (:ref:`model-substrate-tilted`): the kernel is computed in the lattice's own frame
 (:attr:`FFTSubstrate.kernel`) and, for a rotated lattice (``layer.theta``), turned
 once into the lab frame per bin, ``R K_hat(k) R^T``, which equals rotating forces in
 (``R^T f``) and displacements out (``R u``) without doing so at every application;
@@ -261,7 +261,7 @@ def _empty_16(shape):
 
 # ------------------------------------------------------------------ kernels
 def open_kernel_grid(grid_shape, fft_shape, spacing, material, radius):
-    """The zero-padded real-space kernel ``Kpad`` of an open patch (MODEL 4.4).
+    """The zero-padded real-space kernel ``Kpad`` of an open patch (:ref:`model-substrate-open`).
 
     Parameters
     ----------
@@ -618,7 +618,7 @@ class _Convolution:
 
 # ------------------------------------------------------------------ the two domains
 class _Open:
-    """Open patches: zero-padded linear convolution, CG for the stiffness (MODEL 4.4)."""
+    """Open patches: zero-padded linear convolution, CG for the stiffness (:ref:`model-substrate-open`)."""
 
     name = "open"
 
@@ -658,7 +658,7 @@ class _Open:
 
 
 class _Periodic:
-    """Periodic cells: the Ewald lattice kernel on the SNF grid (MODEL 4.3, 4.5)."""
+    """Periodic cells: the Ewald lattice kernel on the SNF grid (:ref:`model-substrate-periodic` and :ref:`model-substrate-tilted`)."""
 
     name = "periodic"
 
@@ -756,7 +756,7 @@ class FFTSubstrate(_Convolution):
     solves ``C f = u`` by preconditioned conjugate gradients with the FFT matvec
     (preconditioner: the inverse of the padded circulant embedding, restricted to
     the sites), to ``cg_rtol``.  It serves the stiffness-form reference solver and
-    energies; the compliance form (MODEL 7) needs only :meth:`displacement`.
+    energies; the compliance form (:ref:`model-relaxation`) needs only :meth:`displacement`.
     On a periodic cell both directions are exact per-bin 2 x 2 products.
     """
 
@@ -858,7 +858,7 @@ class FFTSubstrate(_Convolution):
         self._eig_max = float(hi.max())
         inverse = self._domain.inverse(kernel, self._eig_min, self._eig_max)
         # The hot path works in the lab frame: the kernels are rotated once here,
-        # R K R^T per bin (MODEL 4.5), instead of rotating every force and
+        # R K R^T per bin (docs: model-substrate-tilted), instead of rotating every force and
         # displacement; the 1/(M1 M2) of the inverse transform is folded in.
         th = float(self.layer.theta)
         rot = None if th == 0.0 else (math.cos(th), math.sin(th))
@@ -943,7 +943,7 @@ class FFTSubstrate(_Convolution):
         return largest_eigenvalue(self.force, self.n_sites)
 
     def precondition(self, force, k_bar: float) -> np.ndarray:
-        """Apply the Fourier mass-weighting ``P = [K + k_bar I]^-1`` (MODEL 7).
+        """Apply the Fourier mass-weighting ``P = [K + k_bar I]^-1`` (:ref:`model-relaxation`).
 
         Per bin ``P(k) = [K_hat(k)^-1 + k_bar I]^-1`` (2 x 2), which at ``k_bar = 0``
         is the compliance itself.  Periodic cells: exact.  Open patches: an

@@ -21,8 +21,8 @@ integrals ``int exp(i x cos phi) dphi = 2 pi J0(x)``,
     C_ab(r) = (1/2pi) int_0^inf q dq [ (C_L + C_T)/2 J0(qr) delta_ab
                                        - (C_L - C_T)/2 J2(qr) (2 rh_a rh_b - delta_ab) ].
 
-Contents (MODEL.md section 4)
------------------------------
+Contents (:ref:`model-substrate`)
+---------------------------------
 - :func:`cerruti`, :func:`punch_self_compliance`: half-space point kernel and the
   rigid-punch self term (section 4.1).
 - :func:`layer_compliance`, :func:`layer_compliance_difference`,
@@ -33,7 +33,7 @@ Contents (MODEL.md section 4)
   by a direct real-space image sum, an independent reference for thin layers.
 
 Self term on a layer.  The diagonal (self) compliance of a pillar on a layer of
-finite thickness is ``c_self + Delta_C(0)`` (MODEL 4.2 [choice]), the punch value
+finite thickness is ``c_self + Delta_C(0)`` (:ref:`model-substrate-layer` [choice]), the punch value
 plus the smooth layer correction at the origin.  Both lattice-kernel routes use it,
 so ``K_hat(k) = (c_self + Delta_C(0)) I + sum_{m != 0} C(a m) exp(-i k.a m)``; for
 the half-space ``Delta_C(0) = 0``.
@@ -295,7 +295,7 @@ def layer_compliance(q, thickness: float, shear_modulus: float, poisson: float):
     """Fourier-space surface compliance of an elastic layer bonded to a rigid base.
 
     Longitudinal and transverse parts of ``C_hat_ab(q) = C_L qh_a qh_b +
-    C_T (delta_ab - qh_a qh_b)`` (MODEL 4.2), in the overflow-free forms with
+    C_T (delta_ab - qh_a qh_b)`` (:ref:`model-substrate-layer`), in the overflow-free forms with
     ``s = q h``, ``E = exp(-2 s)``, ``kappa = 3 - 4 nu``::
 
         C_T = (1 - E) / ((1 + E) G q)                                   (= tanh(s)/(G q))
@@ -346,7 +346,7 @@ def layer_compliance_difference(q, thickness: float, shear_modulus: float,
                                 poisson: float):
     """Layer compliance minus the half-space one, cancellation-free.
 
-    With ``s = q h``, ``E = exp(-2 s)``, ``kappa = 3 - 4 nu`` (MODEL 4.2)::
+    With ``s = q h``, ``E = exp(-2 s)``, ``kappa = 3 - 4 nu`` (:ref:`model-substrate-layer`)::
 
         q dC_L = -(1 - nu)/G * E (2 kappa E + kappa^2 + (2 s - 1)^2)
                  / [kappa (1 + E^2) + (1 + kappa^2 + 4 s^2) E]
@@ -393,14 +393,14 @@ def _origin_difference(h, g, nu):
 
 def layer_origin_difference(thickness: float, shear_modulus: float,
                             poisson: float) -> float:
-    """Real-space layer correction at the origin, ``Delta_C(0)`` (MODEL 4.2).
+    """Real-space layer correction at the origin, ``Delta_C(0)`` (:ref:`model-substrate-layer`).
 
     ``Delta_C_ab(0) = Delta_C(0) delta_ab`` with
     ``Delta_C(0) = -[(1 - nu) ln((1 + kappa)/sqrt(kappa)) + ln 2] / (4 pi G h)``,
     ``kappa = 3 - 4 nu`` (``-3 ln 2 / (8 pi G h)`` at nu = 1/2).  It is the r = 0 value
     of the Hankel transform of :func:`layer_compliance_difference`,
     ``(1/4 pi) int_0^inf (q dC_L + q dC_T) dq``.  The self compliance of a pillar on
-    the layer is ``punch_self_compliance(...) + Delta_C(0)`` (MODEL 4.2 [choice]).
+    the layer is ``punch_self_compliance(...) + Delta_C(0)`` (:ref:`model-substrate-layer` [choice]).
 
     Parameters
     ----------
@@ -603,7 +603,7 @@ def _erf_over_x(x):
 def _ewald_reciprocal(qx, qy, h, g, nu, eta, zero_tol, *, screened=True):
     """Sum over the last axis of M(Q) for Q = (qx, qy), as (sum alpha, sum beta QQ).
 
-    ``M(Q) = alpha(Q) I + beta(Q) Qh Qh`` (MODEL 4.3).  Where ``Q h >= 1`` the
+    ``M(Q) = alpha(Q) I + beta(Q) Qh Qh`` (:ref:`model-substrate-periodic`).  Where ``Q h >= 1`` the
     difference form is used::
 
         alpha = dC_T + erfc(x)/(G Q),   beta = (dC_L - dC_T) - nu erfc(x)/(G Q)
@@ -673,7 +673,7 @@ def lattice_kernel(k, spacing: float, thickness: float, shear_modulus: float,
     ``K_hat(k) = c_layer I + sum_{m != 0} C(a m) exp(-i k.a m)``, the lattice Fourier
     transform of the layer kernel sampled at the sites ``a m`` of a square lattice,
     with the self term ``c_layer = c_self + Delta_C(0)`` (punch value plus the layer
-    correction at the origin, MODEL 4.2 [choice]).  Evaluated as in MODEL 4.3::
+    correction at the origin, :ref:`model-substrate-layer` [choice]).  Evaluated as in :ref:`model-substrate-periodic`::
 
         K_hat(k) = c_layer I + sum_{0 < |m| <= m_max} C_sr(a m) cos(k.a m)
                    + a^-2 sum_{|n| <= n_g} M(k_red + 2 pi n / a)

@@ -11,7 +11,7 @@ coordinates ``indices[n] = (m1, m2)`` and reference position
 Each site also has a place on a rectangular FFT grid, ``grid_index[n]`` (two
 integers, ``0 <= grid_index[:, k] < grid_shape[k]``).  For an open patch the grid
 is the patch's index box; for a periodic supercell it is the Smith-normal-form grid
-of the cell (MODEL section 4.5), so that lattice translations become cyclic shifts.
+of the cell (:ref:`model-substrate-tilted`), so that lattice translations become cyclic shifts.
 The substrate operators see only this grid; they never see rotations.
 
 Open patches are built by :meth:`Layer.patch`; periodic cells by :meth:`Layer.cell`.
@@ -26,7 +26,7 @@ a lattice translation is then a cyclic shift of the d1 x d2 grid, and FFT bin ``
 carries the wavevector ``k`` with ``k a = 2 pi L^T D^-1 j``
 (:meth:`Layer.grid_wavevectors`).
 
-Two lattices share one square supercell when (complex notation, MODEL section 2)
+Two lattices share one square supercell when (complex notation, :ref:`model-geometry`)
 ``V = a_b w_b = a_t exp(i theta) w_t`` for Gaussian integers ``w_b``, ``w_t``;
 :func:`find_supercell` searches the smallest such cell for a requested
 ``(theta, lam)`` within a strain tolerance, or, given ``min_sites``, the cell of at
@@ -147,7 +147,7 @@ def smith_normal_form(S):
     -----
     For a supercell ``S`` (columns = cell vectors in lattice units), lattice point
     ``m`` maps to the grid point ``(L @ m) mod (d1, d2)`` of a d1 x d2 FFT grid
-    (MODEL section 4.5).  For ``S = [[p, -q], [q, p]]``: ``d1 = gcd(p, q)``,
+    (:ref:`model-substrate-tilted`).  For ``S = [[p, -q], [q, p]]``: ``d1 = gcd(p, q)``,
     ``d2 = (p**2 + q**2) / d1``.
     """
     A = _int_matrix("S", S)
@@ -598,7 +598,7 @@ class Supercell:
 
     In complex notation the cell vector is ``V = a_b w_b = a_t exp(i theta) w_t``
     with Gaussian integers ``w_b = p_b + i q_b``, ``w_t = p_t + i q_t``; the cell is
-    spanned by ``V`` and ``i V`` (MODEL section 2).  Build with
+    spanned by ``V`` and ``i V`` (:ref:`model-geometry`).  Build with
     :func:`find_supercell` or :meth:`from_gaussian`.
 
     Attributes
@@ -1512,7 +1512,7 @@ def open_padded_shape(grid_shape) -> tuple:
     zero-padded linear convolution (the FFT substrate, and the memory estimate that
     precedes it): ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth),
     raised to the next such even number if odd (odd sizes ran ~3x slower per point,
-    MODEL 7).
+    :ref:`model-relaxation`).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 Conventions
 -----------
-SI units.  Unknowns (MODEL section 3): ``u`` (N, 2), displacement of the top pillar
+SI units.  Unknowns (:ref:`model-equilibrium`): ``u`` (N, 2), displacement of the top pillar
 bases (layer II) relative to the rigid top surface (layer I); ``v`` (M, 2),
 displacement of the bottom bases (layer III) relative to the fixed bottom surface
 (layer IV).  Current base positions are ``X_top + Y e_s + u`` and ``X_bot + v``.
@@ -116,7 +116,7 @@ class Model:
         Material of the pillars for the beam law (default: ``material``); set it
         apart from the substrate to study limits such as rigid substrates.
     mode : {"dense", "fft"}
-        Substrate operator (MODEL section 4.6).
+        Substrate operator (:ref:`model-substrate-modes`).
     substrate_options : dict, optional
         Passed to :func:`~fftpillar.substrate.make_substrate` for the FFT mode.
     """
@@ -412,7 +412,7 @@ class Model:
     def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
         """Mean stiffness of the active pairs at (u, v; Y), N/m; 0 without contact.
 
-        The ``k_bar`` of the Fourier mass weighting (MODEL section 7), refreshed per
+        The ``k_bar`` of the Fourier mass weighting (:ref:`model-relaxation`), refreshed per
         increment from the state the increment starts from.
         """
         pairs = self.contact(u, v, drive, sense=sense).pairs
@@ -473,7 +473,7 @@ class Model:
     def default_ftol(self) -> float:
         """Default force tolerance, N: ``1e-6 R min(k_sii, 20 k_pair)``.
 
-        ``1e-6 k_sii R`` is MODEL section 7's default (k_sii = 1/c_self, the
+        ``1e-6 k_sii R`` is :ref:`model-relaxation`'s default (k_sii = 1/c_self, the
         punch stiffness of the softer substrate).  It is capped at ``2e-5`` of the
         pair force at an overlap of R (``k_pair R``, k_pair the law's stiffness
         bound) so that stiff substrates (the rigid limit) cannot loosen it past the
@@ -488,7 +488,7 @@ class Model:
         return 1e-6 * R * min(1.0 / c, 20.0 * k_pair)
 
     def observables(self, state: ContactState, substrate_force_top) -> dict:
-        """Recorded quantities of one equilibrium (MODEL section 8).
+        """Recorded quantities of one equilibrium (:ref:`model-observables`).
 
         Parameters
         ----------

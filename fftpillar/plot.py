@@ -6,7 +6,7 @@ output folder (``curve.csv``, ``fields.npz``, ``summary.json``; see
 :class:`matplotlib.figure.Figure` objects with the Agg canvas, so no pyplot
 state and no global backend switch are involved.
 
-Moire maps (MODEL section 8): the top pillars at their current positions
+Moire maps (:ref:`model-observables`): the top pillars at their current positions
 ``X + Y e_s + u``, coloured by the relative shear displacement to their
 interacting partner (``relative_shear``, 0 when there is none): black is the
 largest displacement along e_s, lighter red less.  Bottom pillars are drawn in

@@ -302,7 +302,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     precondition : callable, optional
         Inverse mass ``P(F)``, symmetric positive (default identity).
     dt0_factor : float, optional
-        dt0 * sqrt(lambda_max) (0.3, MODEL section 7).
+        dt0 * sqrt(lambda_max) (0.3, :ref:`model-relaxation`).
     dt_max_factor, dt_min_factor : float, optional
         dt_max = 10 dt0, dt_min = 0.02 dt0 (Guenole et al.).
     n_delay : int, optional

@@ -2,7 +2,7 @@
 
 From an equilibrium, layer I is moved by ``dY`` along e_s, the bases are relaxed to
 the new equilibrium (warm-started from the last one), the observables are recorded,
-and the step repeats (MODEL section 3).  :func:`islide` is the generator over
+and the step repeats (:ref:`model-equilibrium`).  :func:`islide` is the generator over
 increments; :func:`slide` drains it into a :class:`SlideResult`.
 
 Units: SI (m, N, Pa).

@@ -10,7 +10,7 @@ the far side of the substrate (m, shape (N, 2)), both in the site order of
 of the substrate on the base is ``-K u`` with ``K = C^-1``; the stored elastic
 energy is ``E = u.K.u / 2 = f.C.f / 2`` (J).
 
-Modes (MODEL section 4.6), selected by :func:`make_substrate`:
+Modes (:ref:`model-substrate-modes`), selected by :func:`make_substrate`:
 
 ``"dense"``
     The paper's reference: the 2N x 2N compliance matrix built from the reference

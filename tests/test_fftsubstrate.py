@@ -65,7 +65,7 @@ def _open(case):
 
 @pytest.mark.parametrize("case", sorted(OPEN_CASES))
 def test_open_patch_equals_dense(case):
-    # MODEL 4.4: the zero-padded convolution is the dense matvec exactly; only
+    # docs: model-substrate-open: the zero-padded convolution is the dense matvec exactly; only
     # rounding differs (measured ~5e-16), the contract is 1e-12 relative.
     layer, mat = _open(case)
     dense = DenseSubstrate(layer, mat, radius=R)
@@ -221,7 +221,7 @@ def test_periodic_kernel_real_symmetric_positive_definite():
 @pytest.mark.parametrize("nu", [0.5, 0.25])
 @pytest.mark.parametrize("h_over_a", [5, 20, 80])
 def test_uniform_force_gives_layer_shear(h_over_a, nu):
-    # MODEL 9: mean displacement per site -> F h / (G a^2) + c1/(G a), with the
+    # docs: model-known-answers: mean displacement per site -> F h / (G a^2) + c1/(G a), with the
     # closed form c1 = a (2 - nu)/(8 R) + (2 - nu)/(4 pi) 4 zeta(1/2) beta(1/2)
     # (tests/lattice_sums.py: 0.284440169 at nu = 1/2), independent of h (the layer
     # terms beyond the simple shear decay like exp(-4 pi h / a), < 1e-27 here).

@@ -61,7 +61,7 @@ def test_punch_self_value():
 # ------------------------------------------------------------------ layer, Fourier
 
 def _decimal_layer(s, nu, digits=60):
-    """C_L G q and C_T G q at s = q h from the cosh/sinh form of MODEL 4.2, in Decimal."""
+    """C_L G q and C_T G q at s = q h from the cosh/sinh form of docs: model-substrate-layer, in Decimal."""
     with localcontext() as ctx:
         ctx.prec = digits
         ctx.Emax = 10**8
@@ -366,7 +366,7 @@ def test_lattice_sum_constants_are_the_known_values():
 
 @pytest.mark.parametrize("nu", [0.5, 0.25])
 def test_lattice_kernel_uniform_shear_limit(nu):
-    """K_hat(0) = h/(G a^2) + c1/(G a) + O(exp(-4 pi h/a)) (MODEL 9): the G = 0 term
+    """K_hat(0) = h/(G a^2) + c1/(G a) + O(exp(-4 pi h/a)) (docs: model-known-answers): the G = 0 term
     of the Ewald sum is exactly h/G and the layer enters the G != 0 terms only
     through exp(-2 |G| h) = exp(-4 pi h / a).  c1 is the closed form of
     tests/lattice_sums.py (punch self term plus 4 zeta(1/2) beta(1/2) times the

@@ -196,7 +196,7 @@ def test_cell_bad_matrix_raises():
 
 @pytest.mark.parametrize("p, q", [(3, 1), (5, 2), (12, 5), (7, 0), (6, 4), (9, 6)])
 def test_tilted_cell_grid_shape(p, q):
-    """MODEL 4.5: S = [[p, -q], [q, p]] has d1 = gcd(p, q), d2 = (p^2 + q^2) / d1."""
+    """docs: model-substrate-tilted: S = [[p, -q], [q, p]] has d1 = gcd(p, q), d2 = (p^2 + q^2) / d1."""
     layer = Layer.cell([[p, -q], [q, p]], A)
     g = math.gcd(p, q)
     assert layer.grid_shape == (g, (p * p + q * q) // g)

@@ -1,4 +1,4 @@
-"""End-to-end checks of the model against known answers (MODEL section 9)."""
+"""End-to-end checks of the model against known answers (docs: model-known-answers)."""
 
 import math
 
@@ -315,7 +315,7 @@ def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
 
 
 def test_default_ftol_resolves_pair_forces_on_stiff_substrates():
-    # MODEL's 1e-6 k_sii R grows with the substrate modulus; with rigid substrates
+    # the model document's 1e-6 k_sii R grows with the substrate modulus; with rigid substrates
     # it would exceed the pair forces and every increment would "converge" unrelaxed.
     iface = fp.Interface.open((3, 3), (5, 5), A, radius=R, height=HP, theta=0.2)
     law = fp.BeamLaw(h_c=8e-6)
@@ -325,7 +325,7 @@ def test_default_ftol_resolves_pair_forces_on_stiff_substrates():
     k_pair = contact.law_stiffness(law, soft.pillars)
     k_sii = 1 / punch_self_compliance(R, MAT.shear_modulus, MAT.poisson)
     assert soft.default_ftol() == pytest.approx(1e-6 * R * min(k_sii, 20 * k_pair))
-    assert soft.default_ftol() > 0.9 * 1e-6 * R * k_sii  # MODEL's value for PDMS
+    assert soft.default_ftol() > 0.9 * 1e-6 * R * k_sii  # the model document's value for PDMS
     assert stiff.default_ftol() == pytest.approx(2e-5 * k_pair * R)
 
 

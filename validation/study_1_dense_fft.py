@@ -33,7 +33,7 @@ from common import (A, H_C, H_P, LAM, R, Study, Timer, default_law, describe_law
                     material, open_interface, plt, rng)
 
 # Both operators are sums of the same O(100..4096) terms in a different order:
-# rounding alone gives ~1e-15..1e-14 relative; 1e-12 (MODEL 9) leaves headroom.
+# rounding alone gives ~1e-15..1e-14 relative; 1e-12 (docs: model-known-answers) leaves headroom.
 OP_TOL = 1e-12
 
 

@@ -1,7 +1,7 @@
 """Study 2: analytic references.
 
 * Layer kernel limits: h -> inf gives Cerruti ``(delta - nu qq)/(G q)``; q -> 0 gives
-  simple shear ``h/G`` (MODEL 4.2).
+  simple shear ``h/G`` (docs: model-substrate-layer).
 * A sinusoidal tangential force ``f_n = F0 cos(k.x_n) e`` on a periodic cell (1 mm
   layer): the FFT operator's response amplitude against the lattice kernel
   ``K_hat(k)`` (exact, any k; also on a rotated, tilted supercell), against an
@@ -33,7 +33,7 @@ from common import (A, G, H_C, H_P, LAM, NU, R, Study, Timer, default_law, descr
 
 # ------------------------------------------------------ independent beam law
 def beam_k(h_c, *, h_p=H_P, radius=R, g=G, nu=NU):
-    """Pair stiffness of two Timoshenko cantilevers in series (MODEL 5)."""
+    """Pair stiffness of two Timoshenko cantilevers in series (docs: model-pair-laws)."""
     ell = h_p - h_c / 2
     E = 2 * g * (1 + nu)
     c_p = ell**3 / (3 * E * math.pi * radius**4 / 4) + ell / (
