@@ -1315,7 +1315,9 @@ def test_two_real_runs_into_one_folder_one_is_refused_and_the_other_keeps_all(tm
     # item 3 as found: two runs with different run files into one folder both
     # reported success, and the survivor's fields.npz kept 9 of its 31 snapshots
     long_case = tmp_path / "long.toml"
-    long_case.write_text(TINY.replace("travel = 4e-6", "travel = 60e-6").replace(
+    # long enough that the first run is still writing when the second starts (the
+    # default solver relaxes this case in a few ms per increment)
+    long_case.write_text(TINY.replace("travel = 4e-6", "travel = 240e-6").replace(
         "snapshot_every = 2", "snapshot_every = 1"))
     other = tmp_path / "other.toml"
     other.write_text(TINY.replace("h_c = 8e-6", "h_c = 7e-6"))
@@ -1338,4 +1340,4 @@ def test_two_real_runs_into_one_folder_one_is_refused_and_the_other_keeps_all(tm
     assert f"another fftpillar run (pid {a.pid}) is writing" in b.stderr
     assert len(b.stderr.strip().splitlines()) == 1
     assert (out / "run.toml").read_text() == long_case.read_text()
-    assert fio.read_fields(out)["snapshot_index"].tolist() == list(range(121))
+    assert fio.read_fields(out)["snapshot_index"].tolist() == list(range(481))
