@@ -207,8 +207,10 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
 class ControlledIncrement(sliding.Increment):
     """An :class:`~fftpillar.sliding.Increment` of a load-controlled slide.
 
-    Attributes (besides those of Increment)
-    ----------------------------------------
+    It has every attribute of an Increment, and these.
+
+    Attributes
+    ----------
     h_c : float
         The h_c this increment was relaxed with, m.
     held : bool
