@@ -899,6 +899,26 @@ def _snf_square_grid(p: int, q: int) -> tuple:
 SEARCH_BYTES_PER_SITE = 32
 
 
+def _candidate_cells(z: complex, lam: float, n_lo: int, n_hi: int) -> tuple:
+    """Candidate cells with top norms |w_t|^2 in [n_lo, n_hi), arrays of int64/float.
+
+    For each top Gaussian integer ``w_t = p + i q`` of the quarter annulus, the
+    bottom one ``w_b = pb + i qb`` is the nearest Gaussian integer to ``z w_t``
+    (``z = lam e^{i theta}``).  Returns ``(p, q, pb, qb, nt, nb, total, strain)``:
+    the norms ``nt = |w_t|^2``, ``nb = |w_b|^2`` (the site counts of the two
+    layers' cells), ``total = nt + nb`` and the relative strain
+    ``|w_b - z w_t| / (lam |w_t|)``.
+    """
+    p, q = _quarter_annulus(n_lo, n_hi)
+    zr = z.real * p - z.imag * q
+    zi = z.imag * p + z.real * q
+    pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
+    nt = p * p + q * q
+    nb = pb * pb + qb * qb
+    strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
+    return p, q, pb, qb, nt, nb, nt + nb, strain
+
+
 def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
                    tol: float = DEFAULT_TOL, repeat: int = 1,
                    min_sites: int | None = None) -> Supercell:
@@ -977,14 +997,7 @@ def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SIT
     n_lo, n_hi = 0, 64
     while n_lo < n_max:
         n_hi = min(n_hi, n_max)
-        p, q = _quarter_annulus(n_lo, n_hi)
-        zr = z.real * p - z.imag * q
-        zi = z.imag * p + z.real * q
-        pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
-        nt = p * p + q * q
-        nb = pb * pb + qb * qb
-        total = nt + nb
-        strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
+        p, q, pb, qb, nt, nb, total, strain = _candidate_cells(z, lam, n_lo, n_hi)
         ok = (total <= budget) & (nb > 0)
         if np.any(ok):
             idx = np.flatnonzero(ok)
@@ -1050,14 +1063,7 @@ def _cheapest_supercell(theta, lam, *, min_sites, max_sites, tol, repeat):
     best = None                                  # (cost, total, strain, nt, p, q, pb, qb)
     while n_lo < n_max:
         n_hi = min(max(int(1.25 * n_lo), n_lo + 256), n_max)
-        p, q = _quarter_annulus(n_lo, n_hi)
-        zr = z.real * p - z.imag * q
-        zi = z.imag * p + z.real * q
-        pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
-        nt = p * p + q * q
-        nb = pb * pb + qb * qb
-        total = nt + nb
-        strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
+        p, q, pb, qb, nt, nb, total, strain = _candidate_cells(z, lam, n_lo, n_hi)
         idx = np.flatnonzero((total >= lo) & (total <= hi) & (nb > 0) & (strain <= tol))
         if idx.size:
             # d1 = repeat * gcd(p, q) (the Smith normal form of a square cell)
