@@ -1003,18 +1003,8 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
-    p = argparse.ArgumentParser(
-        prog="fftpillar", formatter_class=_HelpFormatter,
-        description="Frictional sliding of interdigitated micropillar arrays "
-                    "(layer-based model, dense or FFT substrates).",
-        epilog="Start with: fftpillar examples; fftpillar run --example small. "
-               "'fftpillar COMMAND --help' shows the options of one command.")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
-                   help="print the version and exit")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
-
+def _add_run(sub) -> None:
+    """The ``run`` subcommand."""
     r = sub.add_parser("run", help="run a case from a TOML run file",
                        description="Run a case: writes curve.csv, fields.npz, "
                                    "summary.json, run.toml and checkpoints into OUTDIR.")
@@ -1031,6 +1021,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: no limit)")
     r.set_defaults(func=cmd_run)
 
+
+def _add_plot(sub) -> None:
+    """The ``plot`` subcommand."""
     pl = sub.add_parser("plot", help="PNG figures of a run's results",
                         description="Shear stress vs displacement and moire maps of a "
                                     "run folder; friction vs normal stress of a sweep "
@@ -1046,6 +1039,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="resolution of the PNG figures, dots per inch")
     pl.set_defaults(func=cmd_plot)
 
+
+def _add_validate(sub) -> None:
+    """The ``validate`` subcommand."""
     v = sub.add_parser("validate", help="the case's substrate operator vs an independent "
                                         "dense one, on a small copy of the case",
                        description="Check the substrate operator a case uses against an "
@@ -1062,6 +1058,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "exits with status 4")
     v.set_defaults(func=cmd_validate)
 
+
+def _add_sweep(sub) -> None:
+    """The ``sweep`` subcommand."""
     s = sub.add_parser("sweep", help="run a grid over theta, lambda, h_c or normal stress",
                        description="Run the cases of a sweep file (format: "
                                    "fftpillar.sweep's docstring / the CLI reference) in "
@@ -1084,6 +1083,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", "-q", action="store_true",
                    help="no progress lines (default: one line per finished case)")
     s.set_defaults(func=cmd_sweep)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+    p = argparse.ArgumentParser(
+        prog="fftpillar", formatter_class=_HelpFormatter,
+        description="Frictional sliding of interdigitated micropillar arrays "
+                    "(layer-based model, dense or FFT substrates).",
+        epilog="Start with: fftpillar examples; fftpillar run --example small. "
+               "'fftpillar COMMAND --help' shows the options of one command.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}",
+                   help="print the version and exit")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    for add in (_add_run, _add_plot, _add_validate, _add_sweep):
+        add(sub)
 
     fl = sub.add_parser(
         "fit-law", help="fit the quartic pair law to single-pair shear data",
