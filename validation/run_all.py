@@ -30,9 +30,18 @@ sys.path.insert(0, str(HERE))
 STUDIES = sorted((f.stem for f in HERE.glob("study_*_*.py")),
                  key=lambda m: int(m.split("_")[1]))
 
-# Results written before studies recorded their law (Study.law) ran with the beam law.
-OLD_LAW = ("BeamLaw (result file written before studies recorded their law; the "
-           "beam law was then the default)")
+# What to print for a results file that does not record its law (Study.law): files
+# written before studies recorded it were beam-law runs (then the default), except
+# study 9, which sweeps QuarticLaw options.
+OLD_LAW = ("not recorded in the results file (written before studies recorded their "
+           "law: a beam-law run, the former default)")
+FALLBACK_LAW = {9: "QuarticLaw with a SYNTHETIC table, options swept (not recorded in "
+                   "the results file; see the study)"}
+OLD_SOLVER = "not recorded in the results file"
+
+
+def _law(s):
+    return s.get("law") or FALLBACK_LAW.get(int(s["key"].split("_")[1]), OLD_LAW)
 
 
 def _select(only):
@@ -108,8 +117,7 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         "wall time |",
         "|---|---|---|---|---|",
         *[f"| {s['key'].split('_')[1]}. {_md_escape(s['title'])} | "
-          f"{_md_escape(s.get('law') or OLD_LAW)} | "
-          f"{_md_escape(s.get('solver') or 'FIRE 2.0, compliance form, pair mass weighting (before the release restarts)')} | "
+          f"{_md_escape(_law(s))} | {_md_escape(s.get('solver') or OLD_SOLVER)} | "
           f"{_code(s)} | {_wall(s)} |" for s in studies],
         "",
         "Where the results disagree with the paper, the library issues found, the run "
@@ -136,8 +144,7 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
     # per study
     for s in studies:
         lines += [f"## {s['key'].split('_')[1]}. {s['title']}", "",
-                  f"Pair law: {s.get('law') or OLD_LAW}. Solver: "
-                  f"{s.get('solver') or 'FIRE (before the release restarts)'}. "
+                  f"Pair law: {_law(s)}. Solver: {s.get('solver') or OLD_SOLVER}. "
                   f"Wall time {s['seconds']:.0f} s"
                   + (f" ({'; '.join(s['notes'])})" if s.get("notes") else "") + ".", "",
                   "| check | expectation | measured | result |", "|---|---|---|---|"]

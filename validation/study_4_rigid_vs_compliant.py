@@ -71,7 +71,7 @@ def run(quick: bool = False) -> Study:
     for reg, d in out.items():
         st.row(f"{reg}: rigid substrates (G_sub = 10⁶ G): sawtooth — largest jump of τ "
                "between successive increments / range of τ, Y ∈ "
-               f"[{window[0] / A:.0f}a, {window[1] / A:.0f}a]",
+               f"[a, {window[1] / A:.0f}a]",
                f"≥ {SAWTOOTH} (paper's earlier model: a sawtooth)",
                f"{d['jump_r']:.2f} (compliant: {d['jump_c']:.2f})",
                d["jump_r"] >= SAWTOOTH)
@@ -103,19 +103,27 @@ def interpret(data) -> str:
     out = data["cases"]
     d0, d1 = out["default registry"], out["registry shifted R/2"]
     saw = min(d0["jump_r"], d1["jump_r"]) >= SAWTOOTH
+    jumps_up = min(d0["jump_c"], d1["jump_c"]) > max(d0["jump_r"], d1["jump_r"])
     return (
         "On rigid substrates (independent pillars) the θ = 0° curve has its largest "
-        f"jump between increments equal to {d0['jump_r']:.2f} (default registry) and "
-        f"{d1['jump_r']:.2f} (shifted registry) of its range"
-        + (": a sawtooth, as in the paper's earlier model — the pairs load with the "
-           "pair stiffness and let go abruptly at the release limit, nearly in phase "
-           "across the patch at θ = 0. " if saw else
-           ", below the 0.5 asked of a sawtooth. ")
-        + "Coupling the pillars through compliant substrates smooths it: the std of τ "
-        f"drops to {d0['ratio_std']:.2f} and {d1['ratio_std']:.2f} of the rigid value, "
-        f"the total variation to {d0['ratio_tv']:.2f} and {d1['ratio_tv']:.2f}, the "
-        f"largest jump to {d0['jump_c']:.2f} and {d1['jump_c']:.2f} of the range, and "
-        f"the friction stress changes by the factors {d0['ratio_mean']:.2f} and "
-        f"{d1['ratio_mean']:.2f} (substrate compliance in series with the pillars "
-        "lowers the force at a given drive and spreads the releases over the drive). "
-        "This is the direction of the paper's central claim.")
+        f"jump between increments (ΔY = a/{round(A / data['step'])}) equal to "
+        f"{d0['jump_r']:.2f} (default registry) and {d1['jump_r']:.2f} (shifted "
+        "registry) of its range"
+        + (": a sawtooth, as in the paper's earlier model. " if saw else
+           ", below the 0.5 of a sawtooth: every pair is a sawtooth of its own (linear "
+           "load, abrupt release), but at λ = 1.006 the pairs of the 41 rows are "
+           "shifted in phase by 0.006 a per row and have different lateral offsets "
+           "across the columns, so their releases are spread over about a third of a "
+           "spacing and add up to a smooth curve (study 11: with every pair in phase, "
+           "λ = 1, the rigid curve is a sawtooth). ")
+        + "On compliant substrates the std of τ is "
+        f"{d0['ratio_std']:.2f} and {d1['ratio_std']:.2f} of the rigid value and the "
+        f"total variation {d0['ratio_tv']:.2f} and {d1['ratio_tv']:.2f} (smaller, the "
+        "direction of the paper's claim), but the largest jump is "
+        f"{d0['jump_c']:.2f} and {d1['jump_c']:.2f} of the range"
+        + (": the substrate synchronises the releases (a release loads the "
+           "neighbouring pairs through the substrate, which then let go in the same "
+           "increment), so here it is the compliant curve that has the abrupt drops, "
+           "the reverse of the paper's 'sawtooth → smoother'. " if jumps_up else ". ")
+        + f"Friction stress compliant / rigid: {d0['ratio_mean']:.2f} and "
+        f"{d1['ratio_mean']:.2f}.")

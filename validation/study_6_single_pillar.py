@@ -180,7 +180,8 @@ def interpret(data) -> str:
         "tilt of the contact; the model's normal balance uses tan α = δ/(2h_p − h_c) "
         "= w/l, the tilt of two rigid pillars turning about their bases, which is "
         "smaller, so the model's normal force lies below the beam estimate; with "
-        "μ = 0.4 both are negative (pillars pulled together) until tan > μ late in "
-        "the encounter. The paper's FE curves are public only as figures, so the "
+        "μ = 0.4 both are negative (pillars pulled together) early in each encounter, "
+        "while the tilt is below μ, and positive near the release. The paper's FE "
+        "curves are public only as figures, so the "
         "claim of 'strong agreement in normal force' cannot be checked in numbers "
         "here.")

@@ -14,7 +14,8 @@ normal stress.
 * At 0 deg the paper's patch holds a fraction of one moire cell (167 a) and is not
   size-converged (study 5), so the trend is also measured in the periodic
   commensurate cell (167/168, 27889 + 28224 pillars, 1 mm PDMS layers: no edges),
-  h_c = 4, 8, 16 um, Y in [0, 1.5a], averaged over [a, 1.5a].
+  h_c = 4, 8, 12, 16 um, Y in [0, 1.5a],
+  averaged over [a, 1.5a].
 
 Per-slide numbers are kept in ``results/study_7_partial.json`` so that an
 interrupted run resumes.
@@ -35,7 +36,7 @@ from common import (A, H_P, LAM, R, STEP, TRAVEL, WINDOW, Cache, Study, Timer,
 
 THETAS = (0, 5, 15, 30, 45)
 HCS = (4e-6, 8e-6, 12e-6, 16e-6)
-PERIODIC_HCS = (4e-6, 8e-6, 16e-6)   # trimmed to what the time allowed
+PERIODIC_HCS = (4e-6, 8e-6, 12e-6, 16e-6)
 PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] suffices
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
