@@ -126,11 +126,12 @@ class Relaxation:
         release abruptly (:attr:`fftpillar.model.Model.abrupt_release`, e.g. the
         default bending law), where the quasi-static path is the overdamped one
         and Euler follows it by construction -- with the pair mass weighting it
-        was also the cheapest there, 2.2-3.8x faster than FIRE with its release
-        guard on the paper's 41 x 41 over 57 x 57 patch (same tau to 6e-4 of its
-        largest value) -- and FIRE for the beam law, which releases continuously
-        and on which mass-weighted Euler needed 5-50x more iterations than FIRE
-        (see :func:`resolve_solver`).
+        was also the cheapest there, 2.3-4.2x less time per increment than FIRE
+        with its release guard from 872 to 29,469 sites
+        (``benchmarks/bench_guard.py``) -- and FIRE for the beam law, which
+        releases continuously and on which mass-weighted Euler needed 5-50x more
+        iterations than FIRE on the paper's 41 x 41 over 57 x 57 patch (see
+        :func:`resolve_solver`).
     form : {"compliance", "stiffness"}
         Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
         ``"euler"`` and ``precondition="none"`` is the paper's scheme;
