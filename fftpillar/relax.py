@@ -422,7 +422,10 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         x, F = x_next, F_next
 
 
-#: Solver used when none is named (chosen by benchmarks/bench_relax.py).
+#: The solver of laws that release continuously (the beam law), chosen by
+#: benchmarks/bench_relax.py; :class:`fftpillar.sliding.Relaxation`'s default
+#: ``"auto"`` takes Euler for laws that release abruptly
+#: (:func:`fftpillar.sliding.resolve_solver`).
 DEFAULT_SOLVER = "fire"
 
 def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,

@@ -510,7 +510,7 @@ def resolve_solver(relaxation: Relaxation, model: Model) -> str:
     """
     if relaxation.solver != "auto":
         return relaxation.solver
-    return "euler" if model.abrupt_release else "fire"
+    return "euler" if model.abrupt_release else DEFAULT_SOLVER
 
 
 def _max_move(model: Model, relaxation: Relaxation, form: str, name: str) -> float:
