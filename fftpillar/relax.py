@@ -18,7 +18,10 @@ Solvers (:data:`SOLVERS`, all ``solver(force_fn, x0, *, step, ftol, max_iter,
 precondition=None, ...) -> RelaxResult``):
 
 ``"euler"``
-    The paper's overdamped forward Euler, the reference.
+    The paper's overdamped forward Euler, the reference; with the Fourier mass
+    weighting, the solver :class:`fftpillar.sliding.Relaxation` picks by default
+    (``"auto"``) for laws that release abruptly, whose quasi-static path is the
+    overdamped one.
 ``"fire"``
     FIRE 2.0 with optional mass weighting ``precondition``, per-node step clipping,
     and an optional release guard (``branch``): for forces that jump when a
@@ -26,10 +29,11 @@ precondition=None, ...) -> RelaxResult``):
     rejected until the overdamped flow itself crosses, so that FIRE ends where
     Euler with the same mass weighting does, not on another branch.
     With the Fourier mass weighting of :meth:`fftpillar.model.Model.preconditioner`
-    it is the default of :class:`fftpillar.sliding.Relaxation`: on the periodic
-    theta = 5 deg cells of ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64
-    iterations per increment from 1e4 to 1.2e5 pillars against 570-740 for the
-    paper's Euler in the stiffness form (11-12x fewer, 6x less time).
+    it is the default of :class:`fftpillar.sliding.Relaxation` for the beam law
+    (which releases continuously): on the periodic theta = 5 deg cells of
+    ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64 iterations per
+    increment from 1e4 to 1.2e5 pillars against 570-740 for the paper's Euler in
+    the stiffness form (11-12x fewer, 6x less time).
 
 ``"lbfgs"``
     Limited-memory BFGS on the force alone, with the same mass weighting as H0 and
