@@ -458,14 +458,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         plan.wisdom, plan.model = wisdom, None     # (re)build with the stored plans
     model = plan.build()
     t_built = time.perf_counter()
-    meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
-            "source": spec.source,
-            "base_dir": None if spec.base_dir is None else str(spec.base_dir),
-            "n_top": model.n_top, "n_bottom": model.n_bottom,
-            "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
-    if spec.substrate.mode == "fft":
-        from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
-        meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume
+    meta = _checkpoint_meta(spec, model, fp, planned)
     state, curve, prior = _from_checkpoint(checkpoint, model, outdir, meta)
     if progress is not None:
         progress.start(planned, 0 if state is None else state.index + 1)
@@ -524,6 +517,19 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
                         planned=planned, timings=timings, extra=extra)
     _write_results(outdir, iface, rec, summary)
     return summary, code
+
+
+def _checkpoint_meta(spec, model, fp: str, planned: int) -> dict:
+    """What every checkpoint of this run stores besides the state and the curve."""
+    meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
+            "source": spec.source,
+            "base_dir": None if spec.base_dir is None else str(spec.base_dir),
+            "n_top": model.n_top, "n_bottom": model.n_bottom,
+            "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
+    if spec.substrate.mode == "fft":
+        from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
+        meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume
+    return meta
 
 
 def _from_checkpoint(checkpoint, model, outdir, meta):
