@@ -146,6 +146,26 @@ def load_sweep(path) -> SweepPlan:
     return parse_sweep(raw, source=str(path), folder=path.resolve().parent)
 
 
+def _parse_grid(sweep, src: str) -> dict:
+    """The ``[sweep]`` table as ``{axis: [float, ...]}`` (validated)."""
+    if not isinstance(sweep, dict):
+        raise SweepError(f"{src}: sweep: expected a table [sweep]")
+    grid = {}
+    for k, v in sweep.items():
+        if k not in SWEEP_KEYS:
+            raise SweepError(f"{src}: [sweep] {k}: unknown key; expected one of "
+                             f"{list(SWEEP_KEYS)}")
+        if not isinstance(v, list) or not v or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            raise SweepError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
+                             "of numbers")
+        grid[k] = [float(x) for x in v]
+    if "h_c" in grid and "normal_stress" in grid:
+        raise SweepError(f"{src}: [sweep] h_c, normal_stress: give one of them (with "
+                         "normal_stress, each case finds its h_c by load control)")
+    return grid
+
+
 def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
     """Validate sweep-file bytes; a relative ``base`` is resolved against ``folder``."""
     src, folder = source, Path(folder)
@@ -187,22 +207,7 @@ def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
                 keep = {k: v for k, v in base[table].items() if k == "h_c"}
                 base[table] = keep
             base.setdefault(table, {}).update(data[table])
-    sweep = data.get("sweep", {})
-    if not isinstance(sweep, dict):
-        raise SweepError(f"{src}: sweep: expected a table [sweep]")
-    grid = {}
-    for k, v in sweep.items():
-        if k not in SWEEP_KEYS:
-            raise SweepError(f"{src}: [sweep] {k}: unknown key; expected one of "
-                             f"{list(SWEEP_KEYS)}")
-        if not isinstance(v, list) or not v or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise SweepError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
-                             "of numbers")
-        grid[k] = [float(x) for x in v]
-    if "h_c" in grid and "normal_stress" in grid:
-        raise SweepError(f"{src}: [sweep] h_c, normal_stress: give one of them (with "
-                         "normal_stress, each case finds its h_c by load control)")
+    grid = _parse_grid(data.get("sweep", {}), src)
     workers = data.get("workers", 2)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
