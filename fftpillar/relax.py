@@ -380,20 +380,7 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
                     _clip_per_node(back, max_move)
                 x_next = x + back
                 v[:] = 0.0
-        g = F if precondition is None else precondition(F)
-        v += dt * g
-        g_norm = math.sqrt(_dot(g, g))
-        if g_norm > 0:
-            v_norm = math.sqrt(_dot(v, v))
-            v *= 1.0 - alpha
-            v += (alpha * v_norm / g_norm) * g
-        dx = dt * v
-        if max_move is not None:
-            over = _clip_per_node(dx, max_move)
-            if over is not None:
-                # The velocity is the move actually made: an unclipped v would keep
-                # growing and the next half step back (-dt v / 2) would be unbounded.
-                v[over] = dx[over] / dt
+        dx = _fire_move(F, v, dt, alpha, precondition, max_move)
         if x_next is x:
             x_next = x + dx
         else:
@@ -424,6 +411,30 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             engaged = engaged_next
         retry = False
         x, F = x_next, F_next
+
+
+def _fire_move(F, v, dt, alpha, precondition, max_move):
+    """One FIRE velocity update and move: ``v`` (updated in place) and ``dx = dt v``.
+
+    ``v <- v + dt g`` with ``g = P F``, mixed towards ``g``:
+    ``v <- (1 - alpha) v + alpha |v| g / |g|``; the move is clipped per node to
+    ``max_move`` and the clipped nodes' velocity is the move actually made.
+    """
+    g = F if precondition is None else precondition(F)
+    v += dt * g
+    g_norm = math.sqrt(_dot(g, g))
+    if g_norm > 0:
+        v_norm = math.sqrt(_dot(v, v))
+        v *= 1.0 - alpha
+        v += (alpha * v_norm / g_norm) * g
+    dx = dt * v
+    if max_move is not None:
+        over = _clip_per_node(dx, max_move)
+        if over is not None:
+            # The velocity is the move actually made: an unclipped v would keep
+            # growing and the next half step back (-dt v / 2) would be unbounded.
+            v[over] = dx[over] / dt
+    return dx
 
 
 #: The solver of laws that release continuously (the beam law), chosen by
