@@ -333,13 +333,8 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
     _check_common(step, ftol, max_iter, max_move)
     if branch is not None and not callable(branch):
         raise ValueError(f"branch: got {branch!r}; expected a callable or None")
-    if not (np.isfinite(dt0_factor) and dt0_factor > 0):
-        raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
-    if not 0 < dt_min_factor <= 1 <= dt_max_factor:
-        raise ValueError(f"dt_min_factor, dt_max_factor: got {dt_min_factor!r}, "
-                         f"{dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
-    dt0 = dt0_factor * float(np.sqrt(step))
-    dt_max, dt_min = dt_max_factor * dt0, dt_min_factor * dt0
+    dt0, dt_max, dt_min = _fire_time_steps(step, dt0_factor, dt_max_factor,
+                                           dt_min_factor)
     x = np.array(x0, dtype=float, copy=True)
     v = np.zeros_like(x)
     dt, alpha, n_pos = dt0, alpha0, 0
@@ -411,6 +406,17 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
             engaged = engaged_next
         retry = False
         x, F = x_next, F_next
+
+
+def _fire_time_steps(step, dt0_factor, dt_max_factor, dt_min_factor) -> tuple:
+    """FIRE's ``(dt0, dt_max, dt_min)`` from the overdamped step scale (validated)."""
+    if not (np.isfinite(dt0_factor) and dt0_factor > 0):
+        raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
+    if not 0 < dt_min_factor <= 1 <= dt_max_factor:
+        raise ValueError(f"dt_min_factor, dt_max_factor: got {dt_min_factor!r}, "
+                         f"{dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
+    dt0 = dt0_factor * float(np.sqrt(step))
+    return dt0, dt_max_factor * dt0, dt_min_factor * dt0
 
 
 def _fire_move(F, v, dt, alpha, precondition, max_move):

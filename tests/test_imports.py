@@ -147,9 +147,10 @@ def _code_lines(src_lines, node) -> int:
     return count
 
 
-def test_substrate_layer_functions_are_short():
+def test_no_function_in_the_package_is_longer_than_80_code_lines():
+    # the house rule of issue 16 (it began with the substrate layer, SUBSTRATE_LAYER)
     long = []
-    for name in SUBSTRATE_LAYER:
+    for name in sorted(p.name for p in PACKAGE.glob("*.py")):
         src = (PACKAGE / name).read_text(encoding="utf-8")
         lines = src.splitlines()
         for node in ast.walk(ast.parse(src)):
