@@ -70,7 +70,9 @@ def test_scanner_flags(line, kind):
     "fftpillar run --example experiment -o validation/runs/experiment",
     "cache: ~/.cache/fftpillar (Path.home() / '.cache')",
     "relative: docs/model/substrate.md, ../index.md, runs/small/",
-    "a network path like https://example.org/work/ is not a machine path",
+    # a URL whose path starts like a machine path (split so that no tracked line
+    # names one, as the other cases above do)
+    "a network path like https://example.org/" + "work/ is not a machine path",
 ])
 def test_scanner_passes(line):
     assert scan_text(line) == []
