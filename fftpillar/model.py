@@ -383,24 +383,28 @@ class Model:
                 stats["builds"] += 1
             i, j = cache["i"], cache["j"]
             rel = separations(x_top, x_bot, i, j)
-            pairs = contact.pair_forces(law, rel, pillars, direction=e_s, sense=sense)
-            last["engaged"] = (i, j, pairs)
-            return _pairloops.residual(i, j, pairs.force,
+            # forces only: the normal forces, stiffnesses and engaged flags of
+            # contact.pair_forces are observables the solver does not read (the
+            # law was checked against the pillars when the model was built)
+            geom = contact.pair_geometry(rel, pillars, e_s, sense)
+            force = np.asarray(law.forces(geom), dtype=float)
+            last["engaged"] = (i, j, geom)
+            return _pairloops.residual(i, j, force,
                                        np.asarray(restoring, dtype=float), n_top)
 
         def engaged_keys():
             """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
 
-            Engaged: ``PairForces.engaged``, the pairs on their loaded branch
-            (carrying force).  Empty before the first call and after a non-finite
-            state.
+            Engaged: ``law.engaged`` (as ``PairForces.engaged``), the pairs on their
+            loaded branch (carrying force), evaluated only when asked for.  Empty
+            before the first call and after a non-finite state.
             """
             if last["engaged"] is None:
                 return np.empty(0, np.int64)
             if isinstance(last["engaged"], np.ndarray):
                 return last["engaged"]
-            i, j, pairs = last["engaged"]
-            on = pairs.engaged
+            i, j, geom = last["engaged"]
+            on = np.asarray(law.engaged(geom), dtype=bool)
             keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
             last["engaged"] = keys
             return keys
