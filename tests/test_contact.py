@@ -23,6 +23,8 @@ from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, PairGeometry, PairLaw,
                                pair_forces, pair_geometry, relative_shear)
 from fftpillar.lattice import Layer
 
+from cases import TINY_CORE
+
 # Micro-scale pillars of the paper: R = 5 um, h_p = 16 um, PDMS G = 0.67 MPa, nu = 0.5.
 R = 5e-6
 H = 16e-6
@@ -875,31 +877,13 @@ def test_a_new_law_is_one_class_and_one_registry_line(monkeypatch, tmp_path):
     res = fp.slide(iface, law, fp.Material(), fp.Drive(travel=3e-6, step=1e-6))
     assert np.all(res.converged) and np.any(res.shear_stress != 0)
     # Through a run file; its summary is the law's own.
-    spec = config.loads(_RUN_FILE.replace("LAW", 'law = "toy"\nh_c = 8e-6\nk = 0.5'))
+    spec = config.loads(TINY_CORE.replace('law = "beam"\nh_c = 8e-6',
+                                          'law = "toy"\nh_c = 8e-6\nk = 0.5'))
     assert isinstance(spec.law, ToyLaw) and spec.law.k == 0.5
     assert spec.law.summary() == {"law": "toy", "h_c": 8e-6, "k": 0.5, "mu": 0.4}
     assert runner._law_summary(spec.law) == spec.law.summary()
 
 
-_RUN_FILE = """\
-[geometry]
-kind = "open"
-spacing = 20e-6
-radius = 5e-6
-height = 16e-6
-theta_deg = 5.0
-lam = 1.006
-top_shape = [2, 2]
-bottom_shape = [4, 4]
-[material]
-shear_modulus = 0.67e6
-poisson = 0.5
-[contact]
-LAW
-[drive]
-travel = 2e-6
-step = 1e-6
-"""
 
 
 @pytest.mark.parametrize("law", ALL_LAWS + [BendingLaw(h_c=9e-6, lever_arm=1e-5,
