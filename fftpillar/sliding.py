@@ -24,6 +24,7 @@ from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide",
+           "relax_increment",
            "resolve_solver"]
 
 
@@ -426,73 +427,103 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
     state = _initial_state(model) if state is None else state
+    for k in range(state.index + 1, len(ys)):
+        sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
+        inc = relax_increment(model, relaxation, state, k, float(ys[k]), sense)
+        state = inc.state
+        yield inc
+        if inc.stop is not None:
+            return
+
+
+def relax_increment(model: Model, relaxation: Relaxation, state: State, index: int,
+                    drive: float, sense: int) -> Increment:
+    """Relax one increment: from the equilibrium ``state`` to the one at ``drive``.
+
+    Parameters
+    ----------
+    model : Model
+        The assembled model.
+    relaxation : Relaxation
+        Solver settings.
+    state : State
+        The equilibrium this increment starts from (warm start).
+    index : int
+        Number given to the new increment.
+    drive : float
+        Drive value Y of the new equilibrium, m.
+    sense : {1, -1}
+        Sliding sense of the step from ``state`` to ``drive``.
+
+    Returns
+    -------
+    Increment
+        The new equilibrium with its observables; ``stop`` says whether a slide
+        must end after it.  The result is a function of the arguments only.
+    """
     name = resolve_solver(relaxation, model)
     solver = SOLVERS[name]
     form = relaxation.form
     ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
-    for k in range(state.index + 1, len(ys)):
-        y = float(ys[k])
-        sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
-        if form == "compliance":
-            x0 = model.stack(state.f_top, state.f_bottom)
-        else:
-            x0 = model.stack(state.u, state.v)
-        t0 = time.perf_counter()
-        # Everything adaptive is a function of the state this increment starts
-        # from (resumed slides are bit-identical to uninterrupted ones).
-        precondition, k_bar = None, None
-        if relaxation.precondition == "pair":
-            k_bar = 0.0
-            if np.isfinite(state.u).all() and np.isfinite(state.v).all():
-                k_bar = model.mean_pair_stiffness(state.u, state.v, y, sense=sense)
-            precondition = model.preconditioner(form, k_bar)
-        step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
-                else relaxation.step)
-        options = dict(FIRE_OPTIONS) if name == "fire" else {}
-        options.update(relaxation.options)
-        if "max_move" in inspect.signature(solver).parameters:
-            options["max_move"] = _max_move(model, relaxation, form, name)
-        force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
-        if relaxation.release_guard and name == "fire" and model.abrupt_release:
-            options["branch"] = force_fn.engaged_keys
-        res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
-                     precondition=precondition, **options)
-        if form == "compliance":
-            f = res.x
-            uv = model.compliance(f)
-        else:
-            uv = res.x
-            f = model.stiffness(uv)
-        seconds = time.perf_counter() - t0
-        u, v = model.split(uv)
-        f_t, f_b = model.split(f)
-        state = State(k, u, v, f_t, f_b)
-        if np.isfinite(uv).all() and np.isfinite(f).all():
-            c = model.contact(u, v, y, sense=sense)
-            obs = model.observables(c, f_t)
-            rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active,
-                                         model.n_top)
-        else:  # a non-finite state has no observables; the message names the node
-            obs = dict.fromkeys(("shear_stress", "substrate_shear_stress",
-                                 "normal_stress"), math.nan)
-            obs["n_contacts"] = 0
-            rel = np.zeros(model.n_top)
-        stop = None
-        if not np.isfinite(res.residual):
-            stop = "non-finite"      # nothing sensible to continue from
-        elif res.out_of_range:
-            stop = "out-of-range"
-        elif not res.converged and relaxation.on_fail == "stop":
-            stop = "on_fail"
-        yield Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
-                        substrate_shear_stress=obs["substrate_shear_stress"],
-                        normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
-                        iterations=res.iterations, residual=res.residual,
-                        converged=res.converged, message=res.message, seconds=seconds,
-                        state=state, relative_shear=rel, stop=stop,
-                        crossings=res.crossings, rejected=res.rejected)
-        if stop is not None:
-            return
+    k, y = index, drive
+    if form == "compliance":
+        x0 = model.stack(state.f_top, state.f_bottom)
+    else:
+        x0 = model.stack(state.u, state.v)
+    t0 = time.perf_counter()
+    # Everything adaptive is a function of the state this increment starts
+    # from (resumed slides are bit-identical to uninterrupted ones).
+    precondition, k_bar = None, None
+    if relaxation.precondition == "pair":
+        k_bar = 0.0
+        if np.isfinite(state.u).all() and np.isfinite(state.v).all():
+            k_bar = model.mean_pair_stiffness(state.u, state.v, y, sense=sense)
+        precondition = model.preconditioner(form, k_bar)
+    step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
+            else relaxation.step)
+    options = dict(FIRE_OPTIONS) if name == "fire" else {}
+    options.update(relaxation.options)
+    if "max_move" in inspect.signature(solver).parameters:
+        options["max_move"] = _max_move(model, relaxation, form, name)
+    force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+    if relaxation.release_guard and name == "fire" and model.abrupt_release:
+        options["branch"] = force_fn.engaged_keys
+    res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
+                 precondition=precondition, **options)
+    if form == "compliance":
+        f = res.x
+        uv = model.compliance(f)
+    else:
+        uv = res.x
+        f = model.stiffness(uv)
+    seconds = time.perf_counter() - t0
+    u, v = model.split(uv)
+    f_t, f_b = model.split(f)
+    new = State(k, u, v, f_t, f_b)
+    if np.isfinite(uv).all() and np.isfinite(f).all():
+        c = model.contact(u, v, y, sense=sense)
+        obs = model.observables(c, f_t)
+        rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active,
+                                     model.n_top)
+    else:  # a non-finite state has no observables; the message names the node
+        obs = dict.fromkeys(("shear_stress", "substrate_shear_stress",
+                             "normal_stress"), math.nan)
+        obs["n_contacts"] = 0
+        rel = np.zeros(model.n_top)
+    stop = None
+    if not np.isfinite(res.residual):
+        stop = "non-finite"      # nothing sensible to continue from
+    elif res.out_of_range:
+        stop = "out-of-range"
+    elif not res.converged and relaxation.on_fail == "stop":
+        stop = "on_fail"
+    return Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
+                     substrate_shear_stress=obs["substrate_shear_stress"],
+                     normal_stress=obs["normal_stress"], n_contacts=obs["n_contacts"],
+                     iterations=res.iterations, residual=res.residual,
+                     converged=res.converged, message=res.message, seconds=seconds,
+                     state=new, relative_shear=rel, stop=stop,
+                     crossings=res.crossings, rejected=res.rejected)
 
 
 def _check_types(drive, relaxation) -> None:
