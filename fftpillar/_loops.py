@@ -1,7 +1,8 @@
 """Compiled inner loops of the FFT substrate's hot path (numba).
 
-Three memory-bound passes of :class:`~fftpillar.fftsubstrate.FFTSubstrate` that numpy
-can only write as several ufunc passes over the same data:
+Memory-bound passes of :class:`~fftpillar.fftsubstrate.FFTSubstrate` (and of the
+fused compliance update of :mod:`fftpillar.model`) that numpy can only write as
+several ufunc passes over the same data:
 
 ``multiply_rows``
     The 2 x 2 product per spectral bin, ``p = K s`` (one pass instead of six ufunc
@@ -9,6 +10,10 @@ can only write as several ufunc passes over the same data:
 ``scatter_box`` / ``gather_box``
     Forces (N, 2) in row-major site order into the component-major FFT input
     buffer (2, M1, M2), and displacements back; one pass each.
+``pair_direction`` / ``linear_update``
+    The compliance-form mass weighting ``F - k_bar P F``, and the update
+    ``C x = C x_prev + s C g`` of a move ``x = x_prev + s g`` with its rounding
+    test (:meth:`fftpillar.model.Model.force_function`).
 
 Arithmetic: each output is ``a * x + b * y`` evaluated as two products and one sum in
 that order, in float64 without fused multiply-add (numba does not contract without
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["multiply_rows", "scatter_box", "gather_box"]
+__all__ = ["multiply_rows", "scatter_box", "gather_box", "pair_direction", "linear_update"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
@@ -97,3 +102,99 @@ def gather_box(out, u, n2, r0, r1):  # pragma: no cover - compiled
         for j in range(n2):
             u[i * n2 + j, 0] = out[0, i, j]
             u[i * n2 + j, 1] = out[1, i, j]
+
+
+@numba.njit(**_JIT)
+def pair_direction(F, pf_top, pf_bot, k_bar, out, keep):  # pragma: no cover - compiled
+    """``out = keep = F - k_bar [pf_top; pf_bot]``; the index of its largest |entry|.
+
+    The compliance-form mass weighting of :meth:`fftpillar.model.Model.preconditioner`
+    (``(I + k_bar C)^-1 F = F - k_bar P F``) in one pass, each entry evaluated as
+    ``F + pf * (-k_bar)`` (the numpy reference ``np.multiply(pf, -k_bar); out += F``,
+    bit for bit), written twice: to the caller's array and to a private copy.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n, 2)
+    pf_top, pf_bot : ndarray, shapes (N, 2) and (n - N, 2)
+        ``P F`` of the two layers.
+    k_bar : float
+    out, keep : ndarray, shape (n, 2)
+        Outputs (distinct arrays).
+
+    Returns
+    -------
+    (int, int)
+        Row and column of the first entry of largest magnitude (0, 0 if all zero).
+    """
+    n_top = pf_top.shape[0]
+    nk = -k_bar
+    best, m0, m1 = -1.0, 0, 0
+    for r in range(F.shape[0]):
+        for c in range(2):
+            if r < n_top:
+                v = F[r, c] + pf_top[r, c] * nk
+            else:
+                v = F[r, c] + pf_bot[r - n_top, c] * nk
+            out[r, c] = v
+            keep[r, c] = v
+            a = abs(v)
+            if a > best:
+                best, m0, m1 = a, r, c
+    return m0, m1
+
+
+@numba.njit(**_JIT)
+def linear_update(x, x_prev, g, m0, m1, cg_top, cg_bot, uv_prev,
+                  uv_new):  # pragma: no cover - compiled
+    """``uv_new = uv_prev + s [cg_top; cg_bot]`` if ``x - x_prev = s g`` to rounding.
+
+    The step length is read at the largest entry of g, ``s = (x - x_prev)[m] / g[m]``,
+    and the move is accepted when every entry satisfies
+    ``|x - x_prev - s g| <= 8 u (max|x| + |s| max|g|)`` (u = 2^-53): the rounding
+    of ``x = x_prev + s g`` evaluated in float64 is at most ``u (|x| + 2 |s g|)``
+    per entry, and the error of ``s`` read at the largest entry adds at most
+    ``u (|x_m| + 3 |s g_m|)``, so a move made as ``x_prev + s g`` always passes, and
+    one that passes differs from it by rounding only.  Then, with ``cg = C g``,
+    ``uv_new`` is ``C x`` to rounding.  A non-finite entry fails.  ``x_prev`` is
+    overwritten with ``x`` (entry by entry, after reading it).
+
+    Parameters
+    ----------
+    x, x_prev, g : ndarray, shape (n, 2), C-contiguous
+    m0, m1 : int
+        Row and column of the largest |entry| of g.
+    cg_top, cg_bot : ndarray, shapes (N, 2) and (n - N, 2), C-contiguous
+        ``C g`` of the two layers.
+    uv_prev : ndarray, shape (n, 2), C-contiguous
+        ``C x_prev``.
+    uv_new : ndarray, shape (n, 2), C-contiguous
+        Output.
+
+    Returns
+    -------
+    bool
+        Whether the move was accepted (``uv_new`` valid).
+    """
+    gm = g[m0, m1]
+    if not gm != 0.0:
+        return False
+    s = (x[m0, m1] - x_prev[m0, m1]) / gm
+    xf, pf, gf = x.reshape(-1), x_prev.reshape(-1), g.reshape(-1)
+    uf, nf = uv_prev.reshape(-1), uv_new.reshape(-1)
+    ct, cb = cg_top.reshape(-1), cg_bot.reshape(-1)
+    n_top = ct.shape[0]
+    rmax, xmax, total = 0.0, 0.0, 0.0
+    for k in range(xf.shape[0]):
+        xv = xf[k]
+        res = abs((xv - pf[k]) - s * gf[k])
+        total += res                     # NaN-sticky: a non-finite entry fails
+        rmax = max(rmax, res)
+        xmax = max(xmax, abs(xv))
+        pf[k] = xv
+    for k in range(n_top):
+        nf[k] = uf[k] + s * ct[k]
+    for k in range(n_top, xf.shape[0]):
+        nf[k] = uf[k] + s * cb[k - n_top]
+    tol = 8.0 * 2.0 ** -53 * (xmax + abs(s) * abs(gm))
+    return total == total and rmax <= tol

@@ -942,6 +942,17 @@ class FFTSubstrate(_Convolution):
             return 1.0 / self._eig_min
         return largest_eigenvalue(self.force, self.n_sites)
 
+    @property
+    def precondition_inverts(self) -> bool:
+        """Whether :meth:`precondition` is exactly ``[C^-1 + k_bar I]^-1`` (periodic cells).
+
+        Then ``C (I - k_bar P) = P`` per bin, so the displacement of a
+        compliance-form Euler move is the ``P F`` the mass weighting has already
+        computed (:meth:`fftpillar.model.Model.force_function`).  False on open
+        patches, whose mass weighting is an approximation.
+        """
+        return self.periodic
+
     def precondition(self, force, k_bar: float) -> np.ndarray:
         """Apply the Fourier mass-weighting ``P = [K + k_bar I]^-1`` (:ref:`model-relaxation`).
 

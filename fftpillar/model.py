@@ -39,6 +39,20 @@ solvers, ``P = [K + k I]^-1`` (stiffness form) or ``(I + k C)^-1 = K P``
 (:meth:`Model.mean_pair_stiffness`).  It uses the substrate's own
 ``precondition`` where offered (FFT: a Fourier multiplier) and otherwise, for
 the dense reference, the eigen-decomposition of C.
+
+Fused compliance updates
+------------------------
+On periodic FFT cells the mass weighting is exact, ``P = [C^-1 + k I]^-1``, so the
+compliance-form direction ``g = F - k P F`` has the displacement ``C g = P F``,
+which the mass weighting has just computed.  The compliance-form preconditioner
+then keeps its last ``g`` and ``P F`` on the model, and the force function, when
+its new state is ``x = x_prev + s g`` to rounding (every Euler step: test in
+:func:`fftpillar._loops.linear_update`), updates ``C x = C x_prev + s P F``
+instead of transforming x: one transform pair per layer and iteration instead of
+two.  Any other state (FIRE's inertial steps, a first call) is transformed as
+before.  The updated displacements differ from ``C x`` by rounding (they are
+re-transformed every :data:`REFRESH_EVERY` updates, so the drift stays at the
+transforms' own rounding); open patches and dense substrates are unchanged.
 """
 
 from __future__ import annotations
@@ -48,11 +62,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _pairloops, contact
+from . import _loops, _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
-__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD"]
+__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD",
+           "REFRESH_EVERY"]
 
 FORMS = ("compliance", "stiffness")
 
@@ -66,6 +81,12 @@ DEFAULT_SKIN = 0.2
 #: stencil grows like the square of the spread, so a solver that wanders further
 #: is stopped (increment not converged, with a message) instead of slowing down.
 MAX_SPREAD = 8.0
+
+#: Fused compliance updates (see the module docstring) between two full
+#: transforms of the state [choice]: each update adds a rounding of about
+#: u |C x| (u = 2^-53), so 64 of them stay within the transforms' own rounding
+#: (a few u log2(N) |C x|), at 1/64 of a transform pair per iteration.
+REFRESH_EVERY = 64
 
 
 @dataclass(frozen=True)
@@ -154,6 +175,9 @@ class Model:
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
         self._bounds = {}
+        # the last compliance-form direction g and its displacement C g (fused
+        # compliance updates, module docstring): (g, C g top, C g bottom, m0, m1)
+        self._direction = None
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -329,7 +353,8 @@ class Model:
         -------
         callable
             ``force_fn(x)``, x and F of shape (N+M, 2).  ``force_fn.stats`` counts
-            ``evaluations`` and ``builds``; ``force_fn.engaged_keys()`` gives the
+            ``evaluations``, ``builds`` and ``linear`` (the fused compliance updates
+            of the module docstring); ``force_fn.engaged_keys()`` gives the
             sorted int64 keys ``i * M + j`` of the pairs engaged (carrying force) at
             the state of the last call, the ``branch`` of the release guard of
             :func:`fftpillar.relax.fire`.
@@ -355,14 +380,15 @@ class Model:
         n_top, n_bot = self.n_top, self.n_bottom
         law, pillars = self.law, self.pillars
         cache = {}
-        stats = {"evaluations": 0, "builds": 0}
+        stats = {"evaluations": 0, "builds": 0, "linear": 0}
         last = {"engaged": np.empty(0, np.int64)}
+        compliance = self._compliance_tracker(stats)
 
         def force_fn(x):
             stats["evaluations"] += 1
             last["engaged"] = None
             if form == "compliance":
-                uv = self.compliance(x)
+                uv = compliance(x)
                 restoring = x
             else:
                 uv = x
@@ -455,6 +481,9 @@ class Model:
 
         if form == "stiffness":
             return apply_p
+        if all(getattr(sub, "precondition_inverts", False)
+               for sub in (self.top, self.bottom)):
+            return self._fused_preconditioner(ops, k_bar)
 
         def apply_kp(F):
             # F - k_bar P F, written layer by layer into one array: no stacked copy
@@ -466,6 +495,56 @@ class Model:
             return out
 
         return apply_kp
+
+    def _fused_preconditioner(self, ops, k_bar):
+        """``F -> F - k_bar P F`` (as ``apply_kp``, bit for bit) that also keeps
+        ``g`` and ``C g = P F`` on the model for the force function's fused update."""
+        n = self.n_top
+
+        def apply_kp(F):
+            F = np.ascontiguousarray(F, dtype=np.float64)
+            pf_top, pf_bot = ops[0](F[:n]), ops[1](F[n:])
+            out, keep = np.empty((F.shape[0], 2)), np.empty((F.shape[0], 2))
+            m0, m1 = _loops.pair_direction(F, pf_top, pf_bot, float(k_bar), out, keep)
+            self._direction = (keep, pf_top, pf_bot, m0, m1)
+            return out
+
+        return apply_kp
+
+    def _compliance_tracker(self, stats):
+        """``x -> C x`` for one force function, by the fused update where it applies.
+
+        Keeps the last state and its displacements; a state that is the last one
+        moved along the model's last direction (:func:`fftpillar._loops.
+        linear_update`) is updated, any other transformed (also after
+        :data:`REFRESH_EVERY` updates).  Counts the updates in ``stats["linear"]``.
+        Without an exact mass weighting on both layers it is :meth:`compliance`.
+        """
+        if not all(getattr(sub, "precondition_inverts", False)
+                   for sub in (self.top, self.bottom)):
+            return self.compliance
+        keep = {"x": None, "uv": None, "since": 0}
+
+        def displacement(x):
+            prev, memo = keep["x"], self._direction
+            if (prev is not None and memo is not None
+                    and keep["since"] < REFRESH_EVERY and isinstance(x, np.ndarray)
+                    and x.dtype == np.float64 and x.shape == prev.shape
+                    and memo[0].shape == x.shape):
+                g, cg_top, cg_bot, m0, m1 = memo
+                uv = np.empty_like(prev)
+                if _loops.linear_update(x, prev, g, m0, m1, cg_top, cg_bot,
+                                        keep["uv"], uv):
+                    keep["uv"] = uv
+                    keep["since"] += 1
+                    stats["linear"] += 1
+                    return uv
+            uv = self.compliance(x)
+            keep["x"] = np.array(x, dtype=np.float64, copy=True)
+            keep["uv"], keep["since"] = uv, 0
+            return uv
+
+        return displacement
 
     def _layer_preconditioner(self, sub, k_bar):
         """``F -> [K + k_bar]^-1 F`` for one substrate (its ``precondition``)."""

@@ -75,3 +75,46 @@ def test_scatter_and_gather_equal_numpy_transposes(n1, n2, m1, m2):
     assert not u[half * n2:].any() or half == n1
     _loops.gather_box(buf, u, n2, half, n1)
     assert np.array_equal(u, f)
+
+
+def test_pair_direction_equals_numpy_to_the_bit():
+    rng = np.random.default_rng(11)
+    F = rng.standard_normal((37, 2))
+    pt, pb = rng.standard_normal((15, 2)), rng.standard_normal((22, 2))
+    out, keep = np.empty((37, 2)), np.empty((37, 2))
+    m0, m1 = _loops.pair_direction(F, pt, pb, 3.7, out, keep)
+    want = np.concatenate([pt, pb]) * -3.7 + F
+    np.testing.assert_array_equal(out.view(np.int64), want.view(np.int64))
+    np.testing.assert_array_equal(keep, out)
+    assert abs(out[m0, m1]) == np.abs(out).max()
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1.0, 1e9])
+def test_linear_update_accepts_exactly_the_moves_along_g(scale):
+    rng = np.random.default_rng(12)
+    n, n_top = 41, 19
+    x_prev = rng.standard_normal((n, 2)) * scale
+    g = rng.standard_normal((n, 2)) * scale
+    cg = rng.standard_normal((n, 2))
+    uv_prev = rng.standard_normal((n, 2))
+    m0, m1 = np.unravel_index(np.abs(g).argmax(), g.shape)
+
+    def update(x):
+        keep, uv = x_prev.copy(), np.empty((n, 2))
+        ok = _loops.linear_update(x, keep, g, m0, m1, cg[:n_top], cg[n_top:], uv_prev,
+                                  uv)
+        np.testing.assert_array_equal(keep, x)        # x_prev becomes x
+        return ok, uv
+
+    for s in (1e-9, 0.37, 5e3):                       # tiny to large moves
+        ok, uv = update(x_prev + s * g)
+        assert ok
+        np.testing.assert_allclose(uv, uv_prev + s * cg, rtol=1e-12, atol=0)
+    # off the line by 1e-10 of the state (far above rounding): refused
+    x = x_prev + 0.37 * g
+    x[3, 1] += 1e-10 * np.abs(x).max()
+    assert not update(x)[0]
+    x = x_prev + 0.37 * g
+    x[8, 0] = np.nan
+    assert not update(x)[0]
+    assert not update(x_prev + 0.37 * (g + 1e-6 * np.abs(g).max()))[0]

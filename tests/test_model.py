@@ -375,3 +375,93 @@ def test_compliance_mass_weighting_is_f_minus_k_p_f_bit_for_bit(k_bar):
     want = P_u * -k_bar + F
     got = model.preconditioner("compliance", k_bar)(F)
     np.testing.assert_array_equal(got.view(np.int64), want.view(np.int64))
+
+
+# ------------------------------------------------------- fused compliance updates
+def _fused_cases():
+    """(label, model): a periodic cell (fused) and an open FFT patch (not fused)."""
+    law = fp.BendingLaw(h_c=8e-6)
+    per = fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5), lam=1.006,
+                                tol=1e-3, min_sites=800, max_sites=4000)
+    opn = fp.Interface.open((9, 9), (13, 13), A, radius=R, height=HP,
+                            theta=math.radians(5), lam=1.006)
+    return [("periodic", Model(per, law, fp.Material(thickness=1e-3), mode="fft")),
+            ("open", Model(opn, law, MAT, mode="fft"))]
+
+
+def _euler_increment(model, drive, x0):
+    """Euler, compliance form, pair mass weighting: (result, force-function stats)."""
+    from fftpillar import relax
+    k_bar = model.mean_pair_stiffness(*model.split(model.compliance(x0)), drive)
+    precondition = model.preconditioner("compliance", k_bar)
+    ff = model.force_function(drive, form="compliance")
+    res = relax.euler(ff, x0, step=model.stable_step("compliance", k_bar=k_bar),
+                      ftol=model.default_ftol(), max_iter=20_000,
+                      precondition=precondition)
+    return res, ff.stats
+
+
+@pytest.mark.parametrize("case", [0, 1], ids=["periodic", "open"])
+def test_fused_compliance_update_matches_the_transformed_one(case, monkeypatch):
+    import fftpillar.model as model_module
+    label, model = _fused_cases()[case]
+    # the start of a slide: the equilibrium at Y = 0, then the increment to a/25
+    x0 = np.zeros((model.n_top + model.n_bottom, 2))
+    start, _ = _euler_increment(model, 0.0, x0)
+    fused, stats = _euler_increment(model, A / 25, start.x)
+    monkeypatch.setattr(model_module, "REFRESH_EVERY", 4)     # refreshed often
+    often, often_stats = _euler_increment(model, A / 25, start.x)
+    monkeypatch.setattr(model_module, "REFRESH_EVERY", 0)     # every state transformed
+    plain, plain_stats = _euler_increment(model, A / 25, start.x)
+    assert fused.converged and plain.converged and often.converged
+    assert plain_stats["linear"] == 0
+    if label == "open":
+        # open patches: the mass weighting is approximate, nothing is fused, and the
+        # iterates are the transformed ones to the bit
+        assert stats["linear"] == 0
+        np.testing.assert_array_equal(fused.x, plain.x)
+        return
+    # every Euler step is an update but the first state and the refreshes, one
+    # after every REFRESH_EVERY updates
+    for st, every in ((stats, 64), (often_stats, 4)):
+        n = st["evaluations"] - 1
+        assert st["linear"] == n - n // (every + 1) > 0
+    # the updates change C x by rounding only, so the iterates agree to rounding
+    # amplified by the increment's iterations (~1e-13 of the state), far inside the
+    # solver tolerance: the same equilibrium, reached in the same iterations
+    scale = np.abs(plain.x).max()
+    for res in (fused, often):
+        assert res.iterations == plain.iterations
+        np.testing.assert_allclose(res.x, plain.x, rtol=0, atol=1e-11 * scale)
+    ref = model.residual(fused.x, A / 25, form="compliance")
+    assert np.sqrt((ref ** 2).sum(axis=1)).max() <= model.default_ftol()
+
+
+def test_fused_update_falls_back_for_other_states():
+    _, model = _fused_cases()[0]
+    rng = np.random.default_rng(4)
+    n = model.n_top + model.n_bottom
+    x = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
+    ff = model.force_function(3e-6, form="compliance")
+    precondition = model.preconditioner("compliance", 2.0)
+    F = ff(x)
+    g = precondition(F)
+    x1 = x + 0.3 * g                    # a move along g: updated
+    got = ff(x1)
+    assert ff.stats["linear"] == 1
+    ref = model.residual(x1, 3e-6, form="compliance")
+    # the contacts see C x to rounding (1e-15 of the displacements): the pair forces
+    # agree to that over the pair stiffness, far below any tolerance
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    # a move off g by 1e-9 of the state is not a move along g: transformed
+    x2 = x1 + 0.3 * g
+    x2[5, 0] += 1e-9 * np.abs(x2).max()
+    F2 = ff(x2)
+    np.testing.assert_allclose(F2, model.residual(x2, 3e-6, form="compliance"),
+                               rtol=0, atol=1e-12 * np.abs(ref).max())
+    assert ff.stats["linear"] == 1
+    # a non-finite state is transformed, so the residual marks the node
+    x3 = x2 + 0.3 * precondition(F2)
+    x3[7, 1] = np.nan
+    out = ff(x3)
+    assert np.isnan(out[7]).all() and ff.stats["linear"] == 1
