@@ -20,6 +20,12 @@ Usage::
     python benchmarks/bench_relax.py --quick    # Euler and the default at ~1e4 (< 2 min)
     python benchmarks/bench_relax.py --floor    # the default at >= 1e5 sites, both
                                                 # kinds of cell (~5 min)
+    python benchmarks/bench_relax.py --floor --law bending --increments 5
+                                                # the same with the default law
+
+``--floor`` measures the default solver of the law (``"auto"``) and the same with
+the fused compliance updates of :mod:`fftpillar.model` turned off
+(``"auto-unfused"``), alternating, twice each.
 
 Prints a table and writes benchmarks/results/relax.json (``--out`` to change): one
 record per solver and size with ``solver``, ``sites`` (top + bottom pillars),
@@ -28,7 +34,9 @@ record per solver and size with ``solver``, ``sites`` (top + bottom pillars),
 (one bare batched rfft2 + irfft2 of both components on a smooth grid with as many
 points as each layer has sites, summed over the two layers, timed in the same run
 with the substrates' threads and planner effort), ``floor_ratio`` (their ratio),
-``grid_seconds`` (the same bare pair on the layers' own grids), ``peak_bytes``
+``grid_seconds`` (the same bare pair on the layers' own grids),
+``applications_per_iteration`` (substrate operator applications, both layers: C,
+its inverse and the mass weighting, per iteration), ``peak_bytes``
 (tracemalloc peak of the relaxation, numpy and FFTW buffers included), plus the
 realised cell, its grids and the run settings.
 """
@@ -50,7 +58,7 @@ import pyfftw
 import fftpillar as fp
 from fftpillar import io as fio
 from fftpillar.model import Model
-from fftpillar.sliding import Drive, Relaxation, islide
+from fftpillar.sliding import Drive, Relaxation, islide, resolve_solver
 
 A = 20e-6  # m, bottom spacing
 R = 5e-6  # m
@@ -85,6 +93,15 @@ SOLVERS = {
 }
 BEST = "fire-compliance-pair"
 REFERENCE = "euler-stiffness"
+#: The default Relaxation ("auto": Euler with the pair mass weighting for the bending
+#: law, FIRE for the beam law), and the same with the fused compliance updates of
+#: fftpillar.model turned off (every state transformed: two transform pairs per layer
+#: and iteration instead of one), measured side by side in one run.
+AUTO, UNFUSED = "auto", "auto-unfused"
+SOLVERS[AUTO] = {}
+SOLVERS[UNFUSED] = {}
+#: Pair laws of ``--law``: the beam law of the committed records, and the default law.
+LAWS = {"beam": lambda: fp.BeamLaw(h_c=H_C), "bending": lambda: fp.BendingLaw(h_c=H_C)}
 
 
 #: Strain tolerance of the min_sites cells [choice: that of the legacy cells' search;
@@ -95,7 +112,7 @@ MIN_SITES = {10_665: 10_000, 29_469: 30_000, 119_185: 100_000, 253_266: 250_000,
              1_088_725: 1_000_000}
 
 
-def build(sites, cells="min_sites"):
+def build(sites, cells="min_sites", law="beam"):
     if cells == "legacy":
         wb, wt = CELLS[sites]
         iface = fp.Interface.periodic(A, radius=R, height=HP, theta=THETA, lam=LAM,
@@ -103,8 +120,7 @@ def build(sites, cells="min_sites"):
     else:
         iface = fp.Interface.periodic(A, radius=R, height=HP, theta=THETA, lam=LAM,
                                       min_sites=MIN_SITES[sites], tol=MIN_SITES_TOL)
-    model = Model(iface, fp.BeamLaw(h_c=H_C), fp.Material(thickness=THICKNESS),
-                  mode="fft")
+    model = Model(iface, LAWS[law](), fp.Material(thickness=THICKNESS), mode="fft")
     return model
 
 
@@ -161,12 +177,36 @@ def equilibrate(model):
     return list(islide(model, Drive(travel=0.0, step=A / 100), rel))[-1]
 
 
+def _slide(model, start, rel, n_inc, label):
+    """The increments of one record, with the fused compliance updates off for
+    :data:`UNFUSED` (an older library without them is left as it is)."""
+    import fftpillar.model as model_module
+    refresh = getattr(model_module, "REFRESH_EVERY", None)
+    if label == UNFUSED and refresh is not None:
+        model_module.REFRESH_EVERY = 0
+    try:
+        return list(islide(model, Drive(travel=n_inc * A / 100, step=A / 100), rel,
+                           state=start.state))
+    finally:
+        if refresh is not None:
+            model_module.REFRESH_EVERY = refresh
+
+
 def run(model, start, label, n_inc, **extra):
     rel = Relaxation(**SOLVERS[label], **extra)
+    applications = [0]
+    for sub in (model.top, model.bottom):      # count the operator applications
+        def counted(k, f, _apply=sub._apply):
+            applications[0] += 1
+            return _apply(k, f)
+        sub._apply = counted
     tracemalloc.start()
     t0 = time.perf_counter()
-    incs = list(islide(model, Drive(travel=n_inc * A / 100, step=A / 100), rel,
-                       state=start.state))
+    try:
+        incs = _slide(model, start, rel, n_inc, label)
+    finally:
+        for sub in (model.top, model.bottom):
+            del sub._apply                      # the class's method again
     wall = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
@@ -174,7 +214,8 @@ def run(model, start, label, n_inc, **extra):
     per_it = wall / max(1, sum(int(i.iterations) for i in incs))
     sc = model.interface.supercell
     return {
-        **SOLVERS[label], **extra, "solver": label,
+        **SOLVERS[label], **extra, "solver": label, "law": type(model.law).__name__,
+        "resolved_solver": resolve_solver(rel, model),
         "sites": model.n_top + model.n_bottom, "n_top": model.n_top,
         "n_bottom": model.n_bottom,
         "theta_deg": math.degrees(model.interface.theta), "lam": model.interface.lam,
@@ -185,6 +226,8 @@ def run(model, start, label, n_inc, **extra):
         "seconds_per_iteration": per_it,
         "floor_seconds_per_iteration": floor,
         "floor_ratio": per_it / floor,
+        "applications_per_iteration": applications[0] / max(
+            1, sum(int(i.iterations) for i in incs)),
         "grid_seconds": grid,
         "w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top), "strain": sc.strain,
         "grid_bottom": list(sc.grid_bottom), "grid_top": list(sc.grid_top),
@@ -206,6 +249,7 @@ def slide_record(model, start, n_inc):
 def table(records):
     head = (f"{'solver':28s} {'cells':>9s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} "
             f"{'s/inc':>8s} {'ms/it':>7s} {'floor':>6s} {'grid':>6s} {'f.ratio':>7s} "
+            f"{'ops/it':>6s} "
             f"{'peak MB':>8s} {'ratio':>6s}")
     lines = [head, "-" * len(head)]
     ref = {(r["cells"], r["sites"]): r["iterations_per_increment"] for r in records
@@ -219,6 +263,7 @@ def table(records):
                      f"{r['seconds_per_iteration'] * 1e3:7.2f} "
                      f"{r['floor_seconds_per_iteration'] * 1e3:6.2f} "
                      f"{r['grid_seconds'] * 1e3:6.2f} {r['floor_ratio']:7.1f} "
+                     f"{r['applications_per_iteration']:6.2f} "
                      f"{r['peak_bytes'] / 2**20:8.0f} {ratio}")
     return "\n".join(lines)
 
@@ -241,6 +286,11 @@ def main(argv=None):
                     help="the default solver at >= 1e5 pillars, min_sites and legacy cells")
     ap.add_argument("--cells", choices=("min_sites", "legacy"), default="min_sites",
                     help="cells asked for by size (default) or the hand-picked ones")
+    ap.add_argument("--law", choices=sorted(LAWS), default="beam",
+                    help="pair law (default beam, that of the committed records; "
+                         "bending is the library's default law)")
+    ap.add_argument("--increments", type=int, default=None,
+                    help="increments per record of --floor (default 3)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "relax.json"))
     args = ap.parse_args(argv)
@@ -249,7 +299,9 @@ def main(argv=None):
         plan = [(10_665, [REFERENCE, BEST], 3)]
         slide_sites, slide_inc, skins = None, 0, []
     elif args.floor:
-        plan = [(119_185, [BEST], 3)]
+        # the default solver of the law, with and without the fused updates,
+        # alternating (twice each) so that both see the same machine load
+        plan = [(119_185, [UNFUSED, AUTO, UNFUSED, AUTO], args.increments or 3)]
         slide_sites, slide_inc, skins = None, 0, []
         kinds = ["min_sites", "legacy"]
     else:
@@ -263,7 +315,7 @@ def main(argv=None):
     t_start = time.perf_counter()
     for (sites, labels, n_inc), cells in [(p, k) for p in plan for k in kinds]:
         t0 = time.perf_counter()
-        model = build(sites, cells)
+        model = build(sites, cells, args.law)
         start = equilibrate(model)
         print(f"# {cells} {model.n_top + model.n_bottom} sites: cell built and "
               f"equilibrated in {time.perf_counter() - t0:.1f} s ({start.iterations} "
@@ -298,7 +350,7 @@ def main(argv=None):
                     "numpy": np.__version__, "platform": platform.platform()},
         "settings": {"spacing": A, "radius": R, "height": HP, "h_c": H_C,
                      "thickness": THICKNESS, "theta_deg": 5.0, "lam": LAM,
-                     "step": A / 100, "mode": "fft", "law": "beam"},
+                     "step": A / 100, "mode": "fft", "law": args.law},
         "max_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
         "total_seconds": time.perf_counter() - t_start,
         "records": records,

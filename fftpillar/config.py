@@ -187,6 +187,12 @@ class Geometry:
     max_sites, tol, repeat : optional
         Periodic only: bound on the sites of the searched cell, strain tolerance,
         integer repetition of the cell (see :func:`fftpillar.lattice.find_supercell`).
+    min_sites : int, optional
+        Periodic only: ask for a size.  The cell with at least ``min_sites`` sites
+        (top + bottom, after ``repeat``; at most ``max_sites``) within ``tol`` whose
+        FFT grids transform fastest by the library's cost model, instead of the
+        smallest cell (``Interface.periodic(..., min_sites=N)``); not with
+        ``supercell``.
     supercell : pair of pairs of int, optional
         Periodic only: explicit Gaussian integers ``[[p_b, q_b], [p_t, q_t]]``.
     """
@@ -202,12 +208,14 @@ class Geometry:
     top_shape: tuple[int, int] | None = None  # open only
     bottom_shape: tuple[int, int] | None = None  # open only
     max_sites: int | None = None  # periodic only
+    min_sites: int | None = None  # periodic only
     tol: float | None = None  # periodic only
     repeat: int | None = None  # periodic only
     supercell: tuple[tuple[int, int], tuple[int, int]] | None = None  # periodic only
 
     _OPEN_ONLY = ("top_shape", "bottom_shape")
-    _PERIODIC_ONLY = ("max_sites", "tol", "repeat", "supercell")
+    _PERIODIC_ONLY = ("max_sites", "min_sites", "tol", "repeat", "supercell")
+    _SEARCH = ("max_sites", "min_sites", "tol", "repeat")
 
     def __post_init__(self):
         if self.kind not in ("open", "periodic"):
@@ -247,6 +255,7 @@ class Geometry:
             raise ValueError(f"max_sites: got {self.max_sites!r}; expected at most "
                              f"{MAX_SITES_LIMIT:.0e} (the cell search alone takes ~0.7 us "
                              "and ~21 B per site)")
+        self._check_min_sites()
         if self.tol is not None:
             _positive("tol", self.tol, "")
         spacings = [("bottom", self.spacing)]
@@ -257,6 +266,18 @@ class Geometry:
                 raise ValueError(f"radius: got {self.radius!r} m with a {which} spacing "
                                  f"of {a!r} m; expected R < a/2 (pillars of one lattice "
                                  "must not overlap)")
+
+    def _check_min_sites(self):
+        v = self.min_sites
+        if v is None:
+            return
+        top = DEFAULT_MAX_SITES if self.max_sites is None else self.max_sites
+        if not (_is_int(v) and 2 <= v <= top):
+            raise ValueError(f"min_sites: got {v!r}; expected an integer in [2, "
+                             f"max_sites = {top}] (sites of the cell, top + bottom)")
+        if self.supercell is not None:
+            raise ValueError(f"min_sites: got {v!r} with an explicit supercell; expected "
+                             "one of the two (min_sites selects a cell)")
 
     def sizes(self) -> tuple:
         """Site counts and FFT grids of both layers, without building them.
@@ -274,7 +295,7 @@ class Geometry:
             t, b = (tuple(int(n) for n in s) for s in (self.top_shape, self.bottom_shape))
             return (t[0] * t[1], t), (b[0] * b[1], b)
         if self.supercell is None:
-            extra = {name: getattr(self, name) for name in ("max_sites", "tol", "repeat")
+            extra = {name: getattr(self, name) for name in self._SEARCH
                      if getattr(self, name) is not None}
             budget = extra.get("max_sites", DEFAULT_MAX_SITES) // extra.get("repeat", 1) ** 2
             machine.check_memory(
@@ -325,7 +346,7 @@ class Geometry:
         if not hasattr(Interface, "periodic") or not callable(Interface.periodic):
             raise ValueError("kind: 'periodic' needs Interface.periodic, which this "
                              "version of fftpillar.lattice does not provide")
-        extra = {name: getattr(self, name) for name in ("max_sites", "tol", "repeat")
+        extra = {name: getattr(self, name) for name in self._SEARCH
                  if getattr(self, name) is not None}
         if self.supercell is not None:
             extra["supercell"] = tuple(tuple(w) for w in self.supercell)
@@ -532,6 +553,18 @@ class RunSpec:
             raise ValueError(f"{self.source}: [geometry] memory: the lattices of {nt} + "
                              f"{nb} sites do not fit in memory; use smaller patches or "
                              "a smaller cell") from None
+
+    def _check_min_sites(self):
+        v = self.min_sites
+        if v is None:
+            return
+        top = DEFAULT_MAX_SITES if self.max_sites is None else self.max_sites
+        if not (_is_int(v) and 2 <= v <= top):
+            raise ValueError(f"min_sites: got {v!r}; expected an integer in [2, "
+                             f"max_sites = {top}] (sites of the cell, top + bottom)")
+        if self.supercell is not None:
+            raise ValueError(f"min_sites: got {v!r} with an explicit supercell; expected "
+                             "one of the two (min_sites selects a cell)")
 
     def sizes(self) -> tuple:
         """``((n_top, grid_top), (n_bottom, grid_bottom))`` from the geometry table

@@ -231,7 +231,10 @@ def _geometry_summary(iface) -> dict:
                             "strain": sc.strain,
                             "moire_period": sc.period * iface.bottom.spacing,
                             "theta_deg_requested": math.degrees(sc.theta_requested),
-                            "lam_requested": sc.lam_requested}
+                            "lam_requested": sc.lam_requested,
+                            "grid_top": list(sc.grid_top),
+                            "grid_bottom": list(sc.grid_bottom),
+                            "fft_cost": sc.fft_cost}
     return out
 
 

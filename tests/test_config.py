@@ -192,6 +192,68 @@ def test_periodic_example_builds_beyond_1e4_pillars():
     assert spec.material.thickness == 1e-3
 
 
+PERIODIC_SIZED = """
+[geometry]
+kind = "periodic"
+theta_deg = 5.0
+lam = 1.006
+tol = 1e-3
+{keys}
+
+[material]
+thickness = 1e-3
+
+[contact]
+law = "bending"
+h_c = 8e-6
+
+[drive]
+travel = 1e-6
+"""
+
+
+def test_min_sites_asks_the_periodic_search_for_a_fast_cell_of_that_size(tmp_path):
+    path = write(tmp_path, PERIODIC_SIZED.format(keys="min_sites = 20000\n"
+                                                      "max_sites = 60000"))
+    spec = config.load(path)
+    assert spec.geometry.min_sites == 20_000
+    iface = spec.interface()
+    # the same cell as the library's own search (an independent call), within bounds
+    want = fp.Interface.periodic(20e-6, theta=math.radians(5.0), lam=1.006, tol=1e-3,
+                                 min_sites=20_000, max_sites=60_000,
+                                 radius=5e-6, height=16e-6)
+    assert iface.supercell.w_bottom == want.supercell.w_bottom
+    assert iface.supercell.w_top == want.supercell.w_top
+    assert 20_000 <= iface.top.n_sites + iface.bottom.n_sites <= 60_000
+    # sizes() (the memory estimate's view) sees the same grids without building
+    (n_top, g_top), (n_bot, g_bot) = spec.geometry.sizes()
+    assert (n_top, n_bot) == (iface.top.n_sites, iface.bottom.n_sites)
+    assert (g_top, g_bot) == (tuple(iface.supercell.grid_top),
+                              tuple(iface.supercell.grid_bottom))
+    # the smallest cell within tol is another (smaller) one: the key is not ignored
+    smallest = config.load(write(tmp_path, PERIODIC_SIZED.format(keys=""), "s.toml"))
+    assert smallest.interface().top.n_sites < 20_000 / 2
+
+
+@pytest.mark.parametrize("keys, match", [
+    ("min_sites = 1", "min_sites"),
+    ("min_sites = 2.5", "min_sites"),
+    ("min_sites = 5000\nmax_sites = 4000", "min_sites"),
+    ("min_sites = 5000\nsupercell = [[39, 62], [44, 58]]", "min_sites"),
+])
+def test_min_sites_is_validated(tmp_path, keys, match):
+    path = write(tmp_path, PERIODIC_SIZED.format(keys=keys))
+    with pytest.raises(ValueError, match=match) as info:
+        config.load(path)
+    assert str(path) in str(info.value)
+
+
+def test_min_sites_is_periodic_only(tmp_path):
+    path = write(tmp_path, TINY.replace("[material]", "min_sites = 100\n[material]", 1))
+    with pytest.raises(ValueError, match="min_sites"):
+        config.load(path)
+
+
 def test_cache_dir_env(monkeypatch, tmp_path):
     monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "c"))
     assert config.cache_dir() == tmp_path / "c"

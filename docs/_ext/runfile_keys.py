@@ -28,6 +28,8 @@ KEY_META = {
         "top_shape": ("sites", "two integers >= 1 (open only; required there)"),
         "bottom_shape": ("sites", "two integers >= 1 (open only; required there)"),
         "max_sites": ("sites", "integer >= 1 (periodic only)"),
+        "min_sites": ("sites", "integer in [2, max_sites] (periodic only; not with "
+                      "supercell)"),
         "tol": ("-", "> 0, relative strain (periodic only)"),
         "repeat": ("-", "integer >= 1 (periodic only)"),
         "supercell": ("lattice units", "[[p_b, q_b], [p_t, q_t]], integers, not both "
