@@ -36,7 +36,9 @@ points as each layer has sites, summed over the two layers, timed in the same ru
 with the substrates' threads and planner effort), ``floor_ratio`` (their ratio),
 ``grid_seconds`` (the same bare pair on the layers' own grids),
 ``applications_per_iteration`` (substrate operator applications, both layers: C,
-its inverse and the mass weighting, per iteration), ``peak_bytes``
+its inverse and the mass weighting, per iteration), with ``--repeats``
+``best_seconds_per_iteration`` and ``best_floor_ratio`` (the least time of one
+increment over repetitions, the solvers alternating; column "best"), ``peak_bytes``
 (tracemalloc peak of the relaxation, numpy and FFTW buffers included), plus the
 realised cell, its grids and the run settings.
 """
@@ -239,6 +241,25 @@ def run(model, start, label, n_inc, **extra):
     }
 
 
+def best_of_repeats(model, start, labels, n_inc, repeats):
+    """Per label, the least wall time of the same ``n_inc`` increments relaxed
+    ``repeats`` times, the labels alternating (so that every label sees the same
+    machine load; the minimum discards the repetitions a busy machine slowed):
+    ``{label: (seconds, iterations)}``.  The relaxation is deterministic, so every
+    repetition does the same work."""
+    best = {label: (math.inf, 0) for label in labels}
+    for _ in range(repeats):
+        for label in labels:
+            rel = Relaxation(**SOLVERS[label])
+            t0 = time.perf_counter()
+            incs = _slide(model, start, rel, n_inc, label)
+            wall = time.perf_counter() - t0
+            its = sum(int(i.iterations) for i in incs)
+            if wall < best[label][0]:
+                best[label] = (wall, its)
+    return best
+
+
 def slide_record(model, start, n_inc):
     rec = run(model, start, BEST, n_inc)
     rec["solver"] = BEST + " (slide)"
@@ -249,7 +270,7 @@ def slide_record(model, start, n_inc):
 def table(records):
     head = (f"{'solver':28s} {'cells':>9s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} "
             f"{'s/inc':>8s} {'ms/it':>7s} {'floor':>6s} {'grid':>6s} {'f.ratio':>7s} "
-            f"{'ops/it':>6s} "
+            f"{'ops/it':>6s} {'best':>6s} "
             f"{'peak MB':>8s} {'ratio':>6s}")
     lines = [head, "-" * len(head)]
     ref = {(r["cells"], r["sites"]): r["iterations_per_increment"] for r in records
@@ -264,6 +285,7 @@ def table(records):
                      f"{r['floor_seconds_per_iteration'] * 1e3:6.2f} "
                      f"{r['grid_seconds'] * 1e3:6.2f} {r['floor_ratio']:7.1f} "
                      f"{r['applications_per_iteration']:6.2f} "
+                     f"{r.get('best_floor_ratio', math.nan):6.1f} "
                      f"{r['peak_bytes'] / 2**20:8.0f} {ratio}")
     return "\n".join(lines)
 
@@ -291,6 +313,10 @@ def main(argv=None):
                          "bending is the library's default law)")
     ap.add_argument("--increments", type=int, default=None,
                     help="increments per record of --floor (default 3)")
+    ap.add_argument("--repeats", type=int, default=0,
+                    help="--floor: also relax the first increment this many times per "
+                         "solver, alternating, and report the least time per iteration "
+                         "(best_seconds_per_iteration, best_floor_ratio)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "relax.json"))
     args = ap.parse_args(argv)
@@ -326,6 +352,15 @@ def main(argv=None):
             records.append(rec)
             print(f"# {label} {sites}: {rec['iterations']} "
                   f"{rec['seconds_per_increment']:.2f} s/inc", file=sys.stderr, flush=True)
+        if args.floor and args.repeats:
+            best = best_of_repeats(model, start, sorted(set(labels)), 1, args.repeats)
+            for rec in records:
+                if rec["cells"] == cells and rec["solver"] in best:
+                    wall, its = best[rec["solver"]]
+                    rec["best_seconds_per_iteration"] = wall / max(1, its)
+                    rec["best_floor_ratio"] = wall / max(1, its) / \
+                        rec["floor_seconds_per_iteration"]
+                    rec["repeats"] = args.repeats
         if sites == slide_sites:
             for skin in skins:
                 rec = run(model, start, BEST, 5, skin=skin)

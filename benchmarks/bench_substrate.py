@@ -3,6 +3,7 @@
 Usage::
 
     python benchmarks/bench_substrate.py [--quick] [--output PATH] [--threads N]
+    python benchmarks/bench_substrate.py --slides   # the grids slides run on (~2 min)
 
 For each domain (open patch on a half-space; periodic L x L cell on a 1 mm layer)
 and size, one record with:
@@ -78,6 +79,8 @@ THIN_MAT = Material(shear_modulus=0.67e6, poisson=0.5, thickness=A)       # dens
 FULL_SIDES = (32, 45, 64, 128, 256, 512, 1024)
 QUICK_SIDES = (32, 64, 256)
 DENSE_MAX_SITES = 4096
+DEFAULT_OUTPUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results",
+                              "substrate.json")
 
 
 def _min_time(fn, reps):
@@ -188,6 +191,114 @@ def bench_one(domain, side, *, threads, budget_s, wisdom):
     return rec
 
 
+#: ``--slides``: the grids the slides run on.  Built-in examples (their own layers and
+#: materials), and the periodic cells that ``Interface.periodic(..., min_sites=N)``
+#: gives near (5 deg, 1.006) at tol 1e-3 (bench_relax.py's cells).
+SLIDE_EXAMPLES = ("small", "paper-theta5", "periodic", "experiment")
+SLIDE_MIN_SITES = (10_000, 100_000, 1_000_000)
+
+
+def _slide_cases():
+    """(case, layer name, Layer, Material) of every layer the slides run on."""
+    import math
+
+    import fftpillar as fp
+    from fftpillar import config
+    for name in SLIDE_EXAMPLES:
+        spec = config.load(config.example_path(name))
+        iface = spec.interface()
+        bottom_mat = spec.bottom_material or spec.material
+        yield name, "top", iface.top, spec.material
+        yield name, "bottom", iface.bottom, bottom_mat
+    for n in SLIDE_MIN_SITES:
+        iface = fp.Interface.periodic(A, radius=R, height=16e-6, theta=math.radians(5),
+                                      lam=1.006, tol=1e-3, min_sites=n)
+        for which in ("top", "bottom"):
+            yield f"min_sites={n}", which, getattr(iface, which), PERIODIC_MAT
+
+
+def _smooth_length(n):
+    """Smallest 5-smooth integer >= n (factors 2, 3, 5 only; as bench_relax.py)."""
+    m = n
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 1
+
+
+def _smooth_pair(n, threads, effort):
+    """One batched rfft2 + irfft2 of both components on the smooth (1, n') grid,
+    n' >= n (bench_relax.py's floor of one layer)."""
+    import pyfftw
+    m = _smooth_length(n)
+    real = pyfftw.empty_aligned((2, 1, m), dtype=np.float64)
+    spec = pyfftw.empty_aligned((2, 1, m // 2 + 1), dtype=np.complex128)
+    out = pyfftw.empty_aligned((2, 1, m), dtype=np.float64)
+    fwd = pyfftw.FFTW(real, spec, axes=(-2, -1), flags=(effort,), threads=threads)
+    bwd = pyfftw.FFTW(spec, out, axes=(-2, -1), direction="FFTW_BACKWARD",
+                      flags=(effort, "FFTW_DESTROY_INPUT"), threads=threads)
+    real[...] = np.random.default_rng(1).standard_normal(real.shape)
+    return lambda: (fwd.execute(), bwd.execute())
+
+
+def bench_slides(*, threads, budget_s):
+    """One record per layer of :func:`_slide_cases`: its grid, operator and
+    transform times (as :func:`bench_one`, without the dense matvec)."""
+    records = []
+    for case, which, layer, mat in _slide_cases():
+        op = FFTSubstrate(layer, mat, radius=R, threads=threads)
+        f = np.random.default_rng(0).standard_normal((layer.n_sites, 2))
+        op.displacement(f)
+        (fft_s, bare_s, own_s, smooth_s), reps = _interleaved(
+            [lambda: op.displacement(f), _plain_transforms(op, batched=True),
+             op.bare_transforms, _smooth_pair(layer.n_sites, op.threads,
+                                              op.planner_effort)], budget_s)
+        rec = {"case": case, "layer": which,
+               "domain": "periodic" if layer.periodic else "open",
+               "sites": layer.n_sites, "grid": list(op.fft_shape),
+               "threads": op.threads, "planner": op.planner_effort, "layout": op.layout,
+               "fft_s": fft_s, "bare_fft_s": bare_s, "own_plans_s": own_s,
+               "smooth_fft_s": smooth_s, "bare_over_smooth": bare_s / smooth_s,
+               "fft_over_bare": fft_s / bare_s, "ns_per_point": 1e9 * bare_s / (
+                   op.fft_shape[0] * op.fft_shape[1]), "reps": reps}
+        records.append(rec)
+        print(f"{case:17s} {which:6s} {rec['domain']:8s} {rec['sites']:8d} "
+              f"{'x'.join(map(str, rec['grid'])):>11s} {fft_s * 1e3:8.3f} "
+              f"{bare_s * 1e3:8.3f} {fft_s / bare_s:6.2f} {smooth_s * 1e3:8.3f} "
+              f"{bare_s / smooth_s:6.2f} {rec['ns_per_point']:6.1f} "
+              f"{op.layout:>7s}", flush=True)
+        del op
+    return records
+
+
+def _slides_main(args):
+    t_start = time.perf_counter()
+    print(f"{'case':17s} {'layer':6s} {'domain':8s} {'sites':>8s} {'grid':>11s} "
+          f"{'fft_ms':>8s} {'bare_ms':>8s} {'ratio':>6s} {'smooth':>8s} {'b/smth':>6s} "
+          f"{'ns/pt':>6s} {'layout':>7s}")
+    records = bench_slides(threads=args.threads, budget_s=0.5 if args.quick else 1.0)
+    out = {"command": "python benchmarks/bench_substrate.py --slides",
+           "total_s": time.perf_counter() - t_start,
+           "machine": {"platform": platform.platform(), "python": sys.version.split()[0],
+                       "cpus": os.cpu_count(), "load_average_at_end": os.getloadavg()},
+           "note": "the layers the built-in examples and the min_sites cells of "
+                   "bench_relax.py slide on: one operator application (fft_s) and "
+                   "one batched rfft2 + irfft2 of both components on the same grid "
+                   "(bare_fft_s) and on a smooth (1, n') grid with n' >= the sites "
+                   "(smooth_fft_s, bench_relax.py's floor of one layer), minimum over "
+                   "interleaved repetitions",
+           "records": records}
+    path = args.output
+    if path == DEFAULT_OUTPUT:
+        path = os.path.join(os.path.dirname(path), "substrate-slides.json")
+    fio.write_json(path, out)
+    print(f"wrote {path}")
+
+
 def _fmt(x, unit="s"):
     if x is None:
         return "-"
@@ -199,11 +310,17 @@ def _fmt(x, unit="s"):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small subset (< 1 min)")
-    parser.add_argument("--output", default=os.path.join(os.path.dirname(__file__),
-                                                         "results", "substrate.json"))
+    parser.add_argument("--output", default=DEFAULT_OUTPUT,
+                        help="JSON file (default results/substrate.json, or "
+                             "results/substrate-slides.json with --slides)")
     parser.add_argument("--threads", type=int, default=None,
                         help="FFTW threads (default: the operator's default)")
+    parser.add_argument("--slides", action="store_true",
+                        help="the grids the slides run on: the built-in examples' "
+                             "layers and the min_sites cells of bench_relax.py")
     args = parser.parse_args(argv)
+    if args.slides:
+        return _slides_main(args)
     sides = QUICK_SIDES if args.quick else FULL_SIDES
     budget = 0.5 if args.quick else 2.0
     wisdom = None

@@ -145,9 +145,23 @@ def pair_direction(F, pf_top, pf_bot, k_bar, out, keep):  # pragma: no cover - c
 
 
 @numba.njit(**_JIT)
-def linear_update(x, x_prev, g, m0, m1, cg_top, cg_bot, uv_prev,
-                  uv_new):  # pragma: no cover - compiled
-    """``uv_new = uv_prev + s [cg_top; cg_bot]`` if ``x - x_prev = s g`` to rounding.
+def _update_range(xf, pf, gf, cf, uf, s, k0, k1, off, acc):  # pragma: no cover
+    """Entries ``k0 <= k < k1`` of :func:`linear_update` (``cf[k - off]`` is C g)."""
+    rmax, xmax, total = acc
+    for k in range(k0, k1):
+        xv = xf[k]
+        res = abs((xv - pf[k]) - s * gf[k])
+        total += res                     # NaN-sticky: a non-finite entry fails
+        rmax = max(rmax, res)
+        xmax = max(xmax, abs(xv))
+        pf[k] = xv
+        uf[k] = uf[k] + s * cf[k - off]
+    return rmax, xmax, total
+
+
+@numba.njit(**_JIT)
+def linear_update(x, x_prev, g, m0, m1, cg_top, cg_bot, uv):  # pragma: no cover
+    """``uv += s [cg_top; cg_bot]`` (in place) where ``x - x_prev = s g`` to rounding.
 
     The step length is read at the largest entry of g, ``s = (x - x_prev)[m] / g[m]``,
     and the move is accepted when every entry satisfies
@@ -155,9 +169,10 @@ def linear_update(x, x_prev, g, m0, m1, cg_top, cg_bot, uv_prev,
     of ``x = x_prev + s g`` evaluated in float64 is at most ``u (|x| + 2 |s g|)``
     per entry, and the error of ``s`` read at the largest entry adds at most
     ``u (|x_m| + 3 |s g_m|)``, so a move made as ``x_prev + s g`` always passes, and
-    one that passes differs from it by rounding only.  Then, with ``cg = C g``,
-    ``uv_new`` is ``C x`` to rounding.  A non-finite entry fails.  ``x_prev`` is
-    overwritten with ``x`` (entry by entry, after reading it).
+    one that passes differs from it by rounding only.  Then, with ``cg = C g`` and
+    ``uv = C x_prev`` on entry, ``uv`` is ``C x`` to rounding on return.  A
+    non-finite entry fails.  One pass; ``x_prev`` is overwritten with ``x`` and
+    ``uv`` updated whatever the outcome (a caller that is refused recomputes both).
 
     Parameters
     ----------
@@ -166,35 +181,22 @@ def linear_update(x, x_prev, g, m0, m1, cg_top, cg_bot, uv_prev,
         Row and column of the largest |entry| of g.
     cg_top, cg_bot : ndarray, shapes (N, 2) and (n - N, 2), C-contiguous
         ``C g`` of the two layers.
-    uv_prev : ndarray, shape (n, 2), C-contiguous
-        ``C x_prev``.
-    uv_new : ndarray, shape (n, 2), C-contiguous
-        Output.
+    uv : ndarray, shape (n, 2), C-contiguous
+        ``C x_prev`` on entry, ``C x`` on return if accepted.
 
     Returns
     -------
     bool
-        Whether the move was accepted (``uv_new`` valid).
+        Whether the move was accepted.
     """
     gm = g[m0, m1]
     if not gm != 0.0:
         return False
     s = (x[m0, m1] - x_prev[m0, m1]) / gm
-    xf, pf, gf = x.reshape(-1), x_prev.reshape(-1), g.reshape(-1)
-    uf, nf = uv_prev.reshape(-1), uv_new.reshape(-1)
+    xf, pf, gf, uf = x.reshape(-1), x_prev.reshape(-1), g.reshape(-1), uv.reshape(-1)
     ct, cb = cg_top.reshape(-1), cg_bot.reshape(-1)
-    n_top = ct.shape[0]
-    rmax, xmax, total = 0.0, 0.0, 0.0
-    for k in range(xf.shape[0]):
-        xv = xf[k]
-        res = abs((xv - pf[k]) - s * gf[k])
-        total += res                     # NaN-sticky: a non-finite entry fails
-        rmax = max(rmax, res)
-        xmax = max(xmax, abs(xv))
-        pf[k] = xv
-    for k in range(n_top):
-        nf[k] = uf[k] + s * ct[k]
-    for k in range(n_top, xf.shape[0]):
-        nf[k] = uf[k] + s * cb[k - n_top]
+    nt = ct.shape[0]
+    acc = _update_range(xf, pf, gf, ct, uf, s, 0, nt, 0, (0.0, 0.0, 0.0))
+    rmax, xmax, total = _update_range(xf, pf, gf, cb, uf, s, nt, xf.shape[0], nt, acc)
     tol = 8.0 * 2.0 ** -53 * (xmax + abs(s) * abs(gm))
     return total == total and rmax <= tol

@@ -501,10 +501,15 @@ class Model:
         ``g`` and ``C g = P F`` on the model for the force function's fused update."""
         n = self.n_top
 
+        buffers = {}                             # the private copy of g, reused
+
         def apply_kp(F):
             F = np.ascontiguousarray(F, dtype=np.float64)
             pf_top, pf_bot = ops[0](F[:n]), ops[1](F[n:])
-            out, keep = np.empty((F.shape[0], 2)), np.empty((F.shape[0], 2))
+            out = np.empty((F.shape[0], 2))
+            keep = buffers.get(F.shape)
+            if keep is None:
+                keep = buffers[F.shape] = np.empty((F.shape[0], 2))
             m0, m1 = _loops.pair_direction(F, pf_top, pf_bot, float(k_bar), out, keep)
             self._direction = (keep, pf_top, pf_bot, m0, m1)
             return out
@@ -532,17 +537,17 @@ class Model:
                     and x.dtype == np.float64 and x.shape == prev.shape
                     and memo[0].shape == x.shape):
                 g, cg_top, cg_bot, m0, m1 = memo
-                uv = np.empty_like(prev)
-                if _loops.linear_update(x, prev, g, m0, m1, cg_top, cg_bot,
-                                        keep["uv"], uv):
-                    keep["uv"] = uv
+                # in place: the displacements are read by this call only
+                if _loops.linear_update(x, prev, g, m0, m1, cg_top, cg_bot, keep["uv"]):
                     keep["since"] += 1
                     stats["linear"] += 1
-                    return uv
+                    return keep["uv"]
+            elif prev is None or prev.shape != np.shape(x):
+                keep["x"] = prev = np.empty(np.shape(x))
             uv = self.compliance(x)
-            keep["x"] = np.array(x, dtype=np.float64, copy=True)
-            keep["uv"], keep["since"] = uv, 0
-            return uv
+            np.copyto(prev, x)
+            keep["uv"], keep["since"] = np.ascontiguousarray(uv), 0
+            return keep["uv"]
 
         return displacement
 

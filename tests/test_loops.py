@@ -100,9 +100,8 @@ def test_linear_update_accepts_exactly_the_moves_along_g(scale):
     m0, m1 = np.unravel_index(np.abs(g).argmax(), g.shape)
 
     def update(x):
-        keep, uv = x_prev.copy(), np.empty((n, 2))
-        ok = _loops.linear_update(x, keep, g, m0, m1, cg[:n_top], cg[n_top:], uv_prev,
-                                  uv)
+        keep, uv = x_prev.copy(), uv_prev.copy()
+        ok = _loops.linear_update(x, keep, g, m0, m1, cg[:n_top], cg[n_top:], uv)
         np.testing.assert_array_equal(keep, x)        # x_prev becomes x
         return ok, uv
 
