@@ -5,7 +5,8 @@ model, drains :func:`fftpillar.sliding.islide` through a :class:`_Recorder` (the
 curve, the snapshots, the checkpoints, the progress) and writes ``curve.csv``,
 ``fields.npz`` and ``summary.json`` (:func:`summarise`).  :func:`run_sweep_case`
 runs one case in memory (a sweep worker).  The command line
-(:mod:`fftpillar.cli`) parses arguments and calls these; nothing here prints.
+(:mod:`fftpillar.cli`, :mod:`fftpillar.commands`) parses arguments and calls
+these; nothing here prints.
 
 When a run stops is decided in one place: :func:`fftpillar.sliding.islide`
 sets :attr:`fftpillar.sliding.Increment.stop` (``"non-finite"``,
@@ -419,7 +420,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Resume from it.  A resume of a completed run (:func:`completed`) writes
         nothing and returns the stored summary.
     progress : object, optional
-        Progress reporter (:class:`fftpillar.cli.Progress`): ``note(text)``,
+        Progress reporter (:class:`fftpillar.commands.Progress`): ``note(text)``,
         ``start(total, initial)``, called with each increment, ``close()``.
     max_increments : int, optional
         Stop (resumably) after this many new increments.

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from fftpillar import cli, config
+from fftpillar import cli, commands, config
 from fftpillar import io as fio
 
 # A tiny open case with contacts at every increment: 9 increments, checkpoints every 3.
@@ -37,13 +37,13 @@ class _Killed(BaseException):
 
 
 def kill_at(monkeypatch, index):
-    original = cli.Progress.__call__
+    original = commands.Progress.__call__
 
     def call(self, inc):
         original(self, inc)
         if inc.index == index:
             raise _Killed
-    monkeypatch.setattr(cli.Progress, "__call__", call)
+    monkeypatch.setattr(commands.Progress, "__call__", call)
 
 
 def test_python_m_help():
@@ -139,14 +139,14 @@ def test_max_increments_stops_resumably(case, tmp_path, capsys):
 def test_sigterm_checkpoints_the_current_increment(case, tmp_path, monkeypatch):
     full, part = tmp_path / "full", tmp_path / "part"
     assert run("run", case, "-o", full, "-q") == 0
-    original = cli.Progress.__call__
+    original = commands.Progress.__call__
 
     def call(self, inc):
         original(self, inc)
         if inc.index == 4:
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.05)  # let the handler run
-    monkeypatch.setattr(cli.Progress, "__call__", call)
+    monkeypatch.setattr(commands.Progress, "__call__", call)
     assert run("run", case, "-o", part, "-q") == 128 + signal.SIGTERM
     monkeypatch.undo()
     assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # handlers restored
@@ -313,7 +313,7 @@ def test_progress_bar_mode_writes_a_tqdm_bar():
     class Inc:
         index, drive, shear_stress, iterations, residual, converged = 0, 0.0, 1.0, 5, 0., True
     buf = _io.StringIO()
-    p = cli.Progress(3, mode="bar", stream=buf)
+    p = commands.Progress(3, mode="bar", stream=buf)
     for k in range(3):
         Inc.index = k
         p(Inc)
@@ -321,14 +321,14 @@ def test_progress_bar_mode_writes_a_tqdm_bar():
     text = buf.getvalue()
     assert "3/3" in text and "it=5" in text and "tau=" in text
     quiet = _io.StringIO()
-    q = cli.Progress.auto(3, quiet=True, stream=quiet)
+    q = commands.Progress.auto(3, quiet=True, stream=quiet)
     q(Inc)
     q.note("x")
     assert quiet.getvalue() == ""
 
 
 def test_curve_table_samples_first_and_last_increments():
-    from fftpillar.cli import curve_table
+    from fftpillar.commands import curve_table
     n = 21
     curve = {"drive": np.linspace(0, 10e-6, n), "shear_stress": np.arange(n) * 1.5,
              "normal_stress": -np.arange(n) * 0.5, "n_contacts": np.full(n, 3),
@@ -339,3 +339,21 @@ def test_curve_table_samples_first_and_last_increments():
     assert len(lines) == 6
     assert lines[1].split()[:2] == ["0.000", "0"] and lines[-1].split()[:2] == ["10.000", "30"]
     assert curve_table({k: v[:0] for k, v in curve.items()}) == "(no increments recorded)"
+
+
+def test_cli_module_only_parses_and_dispatches():
+    # issue 16: cli.py builds the parser and dispatches; every subcommand's
+    # implementation is a cmd_* function of fftpillar.commands
+    import ast
+    parser = cli.build_parser()
+    sub = parser._subparsers._group_actions[0].choices
+    assert set(sub) == {"run", "plot", "validate", "sweep", "fit-law", "examples", "info"}
+    for name, sp in sub.items():
+        func = sp.get_default("func")
+        assert func.__module__ == "fftpillar.commands", name
+        assert func is getattr(commands, "cmd_" + name.replace("-", "_")), name
+    tree = ast.parse(open(cli.__file__, encoding="utf-8").read())
+    defined = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert defined == {"_HelpFormatter", "_add_run", "_add_plot", "_add_validate",
+                       "_add_sweep", "build_parser", "_positive_int", "main", "_error",
+                       "resources_env"}

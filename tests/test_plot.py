@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from fftpillar import cli, plot
+from fftpillar import cli, plot, sweep
 from fftpillar import io as fio
 
 from cases import TINY_CORE
@@ -85,7 +85,7 @@ def test_plot_sweep(tmp_path):
              "n_increments": 3, "n_not_converged": 0, "status": "complete"}
             for k, (th, hc) in enumerate([(0.0, 6e-6), (0.0, 8e-6), (5.0, 6e-6), (5.0, 8e-6)])]
     rows.append(dict(rows[0], case="x", friction_stress=None))  # n/a rows are skipped
-    fio.write_text(tmp_path / "sweep.csv", cli.sweep_csv(rows))
+    fio.write_text(tmp_path / "sweep.csv", sweep.sweep_csv(rows))
     path = plot.plot_sweep(tmp_path, dpi=50)
     assert path.read_bytes()[:8] == PNG
 

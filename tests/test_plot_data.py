@@ -12,7 +12,7 @@ import re
 import numpy as np
 import pytest
 
-from fftpillar import cli, plot
+from fftpillar import cli, plot, sweep
 from fftpillar import io as fio
 
 from cases import TINY_CORE
@@ -136,7 +136,7 @@ def test_sweep_figure_draws_one_line_per_angle(tmp_path, figures):
             for k, (th, hc) in enumerate([(0.0, 8e-6), (0.0, 6e-6), (5.0, 6e-6),
                                           (5.0, 8e-6), (5.0, 7e-6)])]
     rows.append(dict(rows[0], case="x", friction_stress=None))  # n/a: not drawn
-    fio.write_text(tmp_path / "sweep.csv", cli.sweep_csv(rows))
+    fio.write_text(tmp_path / "sweep.csv", sweep.sweep_csv(rows))
     plot.plot_sweep(tmp_path)
     ax = figures["friction_vs_normal.png"].axes[0]
     xu, yu = _unit(ax.get_xlabel()), _unit(ax.get_ylabel())

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 import fftpillar as fp
-from fftpillar import cli, config, contact, greens, lattice, resources, sliding
+from fftpillar import (cli, commands, config, contact, greens, lattice, resources,
+                       sliding, sweep)
 from fftpillar import io as fio
 from fftpillar.fftsubstrate import FFTSubstrate
 from fftpillar.lattice import Interface, Layer, TravelWarning, check_travel, travel_exit
@@ -346,8 +347,8 @@ def test_local_sweep_runs_no_more_cases_at_once_than_fit(tmp_path, capsys, monke
 
     def fake_map(texts, base_dir, workers):
         seen["workers"] = workers
-        return (cli.run_sweep_case(t, base_dir) for t in texts)
-    monkeypatch.setattr(cli, "_map_local", fake_map)
+        return (sweep.run_case(t, base_dir) for t in texts)
+    monkeypatch.setattr(commands, "_map_local", fake_map)
     monkeypatch.setenv(resources.MEMORY_ENV, str(int(1.5 * one)))
     assert run("sweep", sw, "-o", tmp_path / "a") == 0
     assert seen["workers"] == 1
@@ -1005,14 +1006,14 @@ def test_a_second_run_into_a_locked_outdir_is_refused(tiny, tmp_path, capsys):
 def test_the_lock_is_held_for_the_runs_lifetime(tiny, tmp_path, monkeypatch):
     out = tmp_path / "out"
     seen = []
-    original = cli.Progress.__call__
+    original = commands.Progress.__call__
 
     def call(self, inc):
         original(self, inc)
         with pytest.raises(fio.OutdirLocked, match=f"pid {os.getpid()}"):
             fio.OutdirLock(out).acquire()
         seen.append(inc.index)
-    monkeypatch.setattr(cli.Progress, "__call__", call)
+    monkeypatch.setattr(commands.Progress, "__call__", call)
     assert run("run", tiny, "-o", out, "-q") == 0
     assert seen == list(range(9))
     with fio.OutdirLock(out):                         # released at the end

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from fftpillar import cli, config, sweep
+from fftpillar import cli, commands, config, sweep
 from fftpillar import io as fio
 
 from cases import TINY
@@ -46,7 +46,7 @@ def in_process(monkeypatch):
     def fake(texts, base_dir, workers, trial_cache=None):
         asked.append(len(texts))
         return (sweep.run_case(t, base_dir, trial_cache) for t in texts)
-    monkeypatch.setattr(cli, "_map_local", fake)
+    monkeypatch.setattr(commands, "_map_local", fake)
     return asked
 
 
@@ -102,7 +102,7 @@ def test_ctrl_c_leaves_partial_csv_and_resume_runs_only_the_missing(files, in_pr
         asked.append(len(texts))
         yield sweep.run_case(texts[0], base_dir)
         raise KeyboardInterrupt
-    monkeypatch.setattr(cli, "_map_local", interrupted)
+    monkeypatch.setattr(commands, "_map_local", interrupted)
     part = tmp / "part"
     assert run("sweep", sw, "-o", part, "-q") == 130
     err = capsys.readouterr().err
@@ -114,7 +114,7 @@ def test_ctrl_c_leaves_partial_csv_and_resume_runs_only_the_missing(files, in_pr
     def recorded(texts, base_dir, workers):
         asked.append(len(texts))
         return (sweep.run_case(t, base_dir) for t in texts)
-    monkeypatch.setattr(cli, "_map_local", recorded)
+    monkeypatch.setattr(commands, "_map_local", recorded)
     assert run("sweep", "--resume", part, "-q") == 0
     assert asked == [4, 3]                 # only the three missing cases ran
     assert (part / "sweep.csv").read_bytes() == (tmp / "full" / "sweep.csv").read_bytes()

@@ -13,7 +13,7 @@ import re
 import numpy as np
 import pytest
 
-from fftpillar import cli, config, substrate
+from fftpillar import cli, config, substrate, validate
 
 from cases import TINY
 
@@ -105,7 +105,7 @@ def test_large_periodic_case_is_checked_on_a_shrunken_copy():
     # sum of the full case would need a 38178^2 matrix and ~10^3 s of kernel sums.
     spec = config.load(config.example_path("periodic"))
     full = spec.interface()
-    data, notes = cli._shrink_periodic(spec.data, full)
+    data, notes = validate._shrink_periodic(spec.data, full)
     small = config.from_dict(data, source="shrunk").interface()
     assert small.periodic and small.top.n_sites + small.bottom.n_sites <= 400
     assert small.top.n_sites + small.bottom.n_sites == 243          # (11,1) over (11,0)

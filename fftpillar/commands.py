@@ -1,0 +1,828 @@
+"""The commands of the ``fftpillar`` command line: what each subcommand does.
+
+:mod:`fftpillar.cli` builds the argument parser and calls one ``cmd_*`` function
+of this module with the parsed arguments; each returns the exit status.  This
+module and :mod:`fftpillar.plot` are the only places that talk to the user:
+library code reports progress through the ``callback`` of
+:func:`fftpillar.sliding.collect`, which :class:`Progress` turns into a tqdm bar
+on a terminal, plain lines otherwise, or nothing with ``--quiet``.  A
+:class:`CLIError` (or any :class:`fftpillar.runner.RunError`, ``ValueError`` or
+``OSError``) becomes one line on stderr with exit status 1 in
+:func:`fftpillar.cli.main`.
+
+The run engine (recording, checkpoints, ``summary.json``) is
+:mod:`fftpillar.runner`; the operator check of ``validate`` is
+:func:`fftpillar.validate.validate_case`.
+
+Robustness of ``fftpillar run``
+-------------------------------
+- Before anything is written: the whole run file is validated (one-line errors
+  naming the key), the run's memory is estimated from the sizes alone and
+  refused when the machine cannot hold it (before any lattice array is built;
+  :mod:`fftpillar.resources`), the geometry and the drive are built, and a top
+  patch that would leave the bottom patch during the slide gives a warning naming
+  the increment (:func:`fftpillar.lattice.check_travel`; also in ``summary.json``
+  ``warnings``).  Then OUTDIR is made and locked and the model is built; a run
+  refused up to there leaves nothing on disk (a folder made for it is removed).
+- One run at a time writes into OUTDIR: it holds an exclusive lock
+  (:class:`fftpillar.io.OutdirLock`) for its lifetime; a second run into the
+  same folder, or a resume of it, is refused with one line naming the pid.
+- Files: a run writes only into OUTDIR and the cache (``$FFTPILLAR_CACHE``); a
+  run file may only make fftpillar read files in its own folder
+  (:mod:`fftpillar.config`).
+- Errors are one line with exit status 1, also for an unusable OUTDIR, a
+  read-only or full disk (the data already written stays readable) and the
+  machine running out of memory.
+- ``--resume`` of a completed run writes nothing (its ``fields.npz`` and
+  ``summary.json`` stay as they are) and exits 0.
+- SIGINT / SIGTERM: the current increment is finished, recorded and
+  checkpointed; the run exits with 128 + the signal number and resumes with
+  ``--resume``.  A second SIGINT interrupts at once (the last completed increment
+  is still checkpointed).  The resumed run's ``curve.csv`` and ``fields.npz``
+  snapshots equal an uninterrupted run's (the interrupted increment's fields are
+  in ``fields.npz`` meanwhile, not among the stored snapshots).  A checkpoint
+  truncated mid-write is detected (zip CRC) and the previous one is used, with a
+  warning (shown with ``--quiet`` too, and in ``summary.json`` ``warnings``).
+- A non-converged increment is marked in every output: ``converged = 0`` in
+  ``curve.csv``, ``n_not_converged`` / ``not_converged_increments`` in
+  ``summary.json``, a ``warning: increment K ... did not converge`` line on the
+  terminal.  ``relaxation.on_fail = "continue"`` goes on from it (a warm start,
+  checkpointed like any other increment); ``"stop"`` records it and stops with
+  exit status 3.  A non-finite residual always stops; the message names the
+  increment, the iteration and the node (as top or bottom pillar), in the
+  terminal line, ``summary.json`` (``message``, ``failed_increment``) and the
+  CSV row (``residual = nan``, ``converged = 0``).  So does a pillar pushed out
+  of the pair search's range.  Which increment ends a run is decided in one
+  place, :attr:`fftpillar.sliding.Increment.stop`; such a stop is reported as
+  "stopped" (exit 3) even when ``--max-increments`` or a signal would have
+  ended the session at the same increment.
+- Resume after such a stop: the failed increment's state is not an equilibrium
+  and is never checkpointed; the checkpoint holds the last good equilibrium (or
+  the rest state when increment 0 failed) and the curve up to it, with
+  ``stopped_at``.  ``--resume`` restarts at the failed increment.  Unchanged, it
+  repeats the same computation (deterministically, so the same failure); the run
+  file may differ from the original in its ``[relaxation]`` table only (e.g. a
+  larger ``max_iter``), which is allowed only for a stopped run and recorded as
+  ``relaxation_changed_at`` in ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import config
+from . import io as fio
+from . import loadcontrol, runner
+from . import sweep as sweep_mod
+from .runner import RunError, _signal_handlers, _StopFlag, execute, versions
+from .validate import validate_case
+
+__all__ = ["CLIError", "Progress", "curve_table", "cmd_run", "cmd_plot", "cmd_validate",
+           "cmd_sweep", "cmd_fit_law", "cmd_examples", "cmd_info"]
+
+
+class CLIError(RunError):
+    """A user-facing error: printed as one line, exit status 1."""
+
+
+# ------------------------------------------------------------------- progress
+class Progress:
+    """Progress of a run: a tqdm bar, plain lines, or nothing.
+
+    Parameters
+    ----------
+    total : int
+        Number of increments of the whole run.
+    initial : int
+        Increments already done (resumed runs).
+    mode : {"bar", "lines", "none"}
+    stream : file, optional
+        Where to write (default ``sys.stderr``).
+    """
+
+    def __init__(self, total: int, initial: int = 0, *, mode: str = "lines", stream=None):
+        self.mode = mode
+        self.stream = sys.stderr if stream is None else stream
+        self._bar = None
+        self.start(total, initial)
+
+    def start(self, total: int, initial: int = 0) -> None:
+        """(Re)start counting: ``total`` increments, ``initial`` of them done."""
+        self.total, self.done, self.start_done = int(total), int(initial), int(initial)
+        self.t0 = time.perf_counter()
+        self._last_print = -math.inf
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        if self.mode == "bar" and self.total > 0:
+            from tqdm import tqdm
+            self._bar = tqdm(total=self.total, initial=self.done, unit="inc",
+                             file=self.stream, dynamic_ncols=True, desc="sliding")
+
+    @staticmethod
+    def auto(total, initial=0, *, quiet=False, stream=None) -> "Progress":
+        """Bar on a terminal, lines otherwise, nothing when ``quiet``."""
+        stream = sys.stderr if stream is None else stream
+        if quiet:
+            mode = "none"
+        elif hasattr(stream, "isatty") and stream.isatty():
+            mode = "bar"
+        else:
+            mode = "lines"
+        return Progress(total, initial, mode=mode, stream=stream)
+
+    def note(self, text: str) -> None:
+        """A one-line message (phases such as building the model)."""
+        if self.mode == "none":
+            return
+        if self._bar is not None:
+            self._bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def __call__(self, inc) -> None:
+        self.done = inc.index + 1
+        if self.mode == "none":
+            return
+        flag = "" if inc.converged else " NOT CONVERGED"
+        if not inc.converged:
+            self.note(f"warning: increment {inc.index} (Y={inc.drive:.6g} m) did not "
+                      f"converge: {inc.message}")
+        if self._bar is not None:
+            self._bar.set_postfix_str(f"it={inc.iterations} tau={inc.shear_stress:.4g} Pa"
+                                      f"{flag}", refresh=False)
+            self._bar.update(self.done - self._bar.n)
+            return
+        now = time.perf_counter()
+        step = max(1, self.total // 20)
+        if (now - self._last_print >= 10.0 or self.done == self.total
+                or inc.index % step == 0 or not inc.converged):
+            self._last_print = now
+            elapsed = now - self.t0
+            rate = (self.done - self.start_done) / elapsed if elapsed > 0 else 0.0
+            eta = (self.total - self.done) / rate if rate > 0 else math.nan
+            print(f"increment {inc.index}/{self.total - 1}  Y={inc.drive:.6g} m  "
+                  f"tau={inc.shear_stress:.6g} Pa  iterations={inc.iterations}  "
+                  f"residual={inc.residual:.3g} N  elapsed {elapsed:.1f} s  "
+                  f"eta {eta:.1f} s{flag}", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+# ---------------------------------------------------------------- subcommands
+def _read_case(args):
+    """(bytes, source, base_dir) of the run file named by CASE or --example."""
+    if getattr(args, "example", None):
+        if args.case:
+            raise CLIError("give either a run file or --example, not both")
+        try:
+            path = config.example_path(args.example)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+        return path.read_bytes(), f"example {args.example!r} ({path})", path.parent
+    if not args.case:
+        return None
+    path = Path(args.case)
+    try:
+        return path.read_bytes(), str(path), path.resolve().parent
+    except OSError as exc:
+        raise CLIError(f"{path}: cannot read run file ({exc.strerror})") from None
+
+
+def _default_outdir(name: str) -> Path:
+    return Path("runs") / name
+
+
+def _clear_outdir(outdir: Path) -> None:
+    """Remove what fftpillar wrote into a folder (``--force``); other files stay."""
+    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "sweep.json",
+                                    "friction_vs_normal.png"):
+        with contextlib.suppress(FileNotFoundError):
+            (outdir / name).unlink()
+    for pattern in ("shear_stress.png", "moire_*.png", "moire.gif"):
+        for p in outdir.glob(pattern):
+            p.unlink()
+    for sub in (fio.SNAPSHOT_DIR, "cases", "trials", loadcontrol.TRIALS_DIR):
+        if (outdir / sub).is_dir():
+            shutil.rmtree(outdir / sub)
+
+
+def _entries(outdir: Path) -> list:
+    """What a folder holds besides a run's lock file."""
+    return [p for p in outdir.iterdir() if p.name != fio.LOCK_FILE]
+
+
+def _check_outdir(outdir: Path, force: bool) -> None:
+    """Refuse an output folder that cannot be used, before anything is written."""
+    if outdir.exists() and not outdir.is_dir():
+        raise CLIError(f"{outdir}: exists and is not a folder")
+    for parent in outdir.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise CLIError(f"{outdir}: cannot create the output folder ({parent} is "
+                               "not a folder)")
+            break
+    try:
+        busy = outdir.is_dir() and _entries(outdir)
+    except OSError as exc:
+        raise CLIError(f"{outdir}: cannot read the output folder ({exc.strerror})") from None
+    if busy and not force:
+        raise CLIError(f"{outdir}: output folder exists and is not empty; use "
+                       "--force to overwrite it or --resume to continue its run")
+
+
+def _open_outdir(outdir: Path, force: bool):
+    """Create (or clear, with ``force``) and lock an output folder.
+
+    Returns ``(lock, created)``: the held :class:`fftpillar.io.OutdirLock` and
+    the folders made here (the output folder and missing parents, innermost
+    first).  The emptiness check is repeated under the lock (another run may have
+    written into it meanwhile).
+    """
+    _check_outdir(outdir, force)
+    created = [d for d in (outdir, *outdir.parents) if not d.exists()]
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CLIError(f"{outdir}: cannot create the output folder "
+                       f"({exc.strerror or exc})") from None
+    try:
+        lock = fio.OutdirLock(outdir).acquire()
+    except OSError as exc:
+        _remove_empty(created)
+        raise CLIError(f"{outdir}: cannot write into the output folder "
+                       f"({exc.strerror or exc})") from None
+    try:
+        if _entries(outdir):
+            if not force:
+                raise CLIError(f"{outdir}: output folder exists and is not empty; use "
+                               "--force to overwrite it or --resume to continue its run")
+            _clear_outdir(outdir)
+    except BaseException:
+        lock.release()
+        raise
+    return lock, created
+
+
+def _prepare_outdir(outdir: Path, force: bool) -> None:
+    """Create (or clear) an output folder without holding a lock (sweeps)."""
+    lock, _ = _open_outdir(outdir, force)
+    lock.release()
+
+
+def _remove_empty(folders) -> None:
+    """Remove the folders made for a run that left nothing in them."""
+    for d in folders:
+        try:
+            d.rmdir()
+        except OSError:
+            return
+
+
+def _undo_outdir(outdir: Path) -> None:
+    """After a run that failed before recording anything: remove what it wrote."""
+    if any((outdir / name).exists() for name in ("curve.csv", fio.CHECKPOINT)):
+        return
+    with contextlib.suppress(OSError):
+        (outdir / "run.toml").unlink()
+    with contextlib.suppress(OSError):
+        shutil.rmtree(outdir / fio.SNAPSHOT_DIR)
+
+
+def _note(args, text: str) -> None:
+    if not args.quiet:
+        print(f"fftpillar run: note: {text}", file=sys.stderr)
+
+
+def _resume_spec(args, case, outdir: Path):
+    """(spec, run_bytes, checkpoint, warnings) of ``--resume OUTDIR`` (lock held)."""
+    try:
+        ck = fio.read_checkpoint(outdir)
+    except ValueError as exc:
+        raise CLIError(f"{exc}; nothing to resume (start the run again with "
+                       "--force)") from None
+    if case is None:
+        stored = outdir / "run.toml"
+        try:
+            run_bytes = stored.read_bytes()
+        except OSError:
+            raise CLIError(f"{stored}: missing; give the run file: fftpillar run "
+                           f"CASE.toml --resume {outdir}") from None
+        base = ck.meta.get("base_dir")
+        source = str(stored)
+    else:
+        run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    fp = config.fingerprint(run_bytes, spec.referenced_files())
+    stopped_at = ck.meta.get("stopped_at")
+    if fp != ck.meta.get("fingerprint"):
+        same_physics = (ck.meta.get("physics_fingerprint") is not None and
+                        config.physics_fingerprint(spec)
+                        == ck.meta.get("physics_fingerprint"))
+        if not (stopped_at is not None and same_physics):
+            only = (" (only [relaxation] may change, and only when resuming a run "
+                    "that stopped on a failed increment)" if same_physics else "")
+            raise CLIError(
+                f"{source}: differs from the run file {outdir} was started with "
+                f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run "
+                f"file or its quartic table changed){only}; refusing to resume -- "
+                "start a new run with -o NEWDIR, or overwrite with --force")
+        ck.meta["relaxation_changed_at"] = (
+            list(ck.meta.get("relaxation_changed_at", [])) + [int(stopped_at)])
+        _note(args, f"[relaxation] changed; the run stopped at increment {stopped_at} "
+                    f"resumes there with the new settings (increments up to {ck.index} "
+                    "keep the old ones)")
+    elif stopped_at is not None:
+        _note(args, f"the run stopped at increment {stopped_at}; retrying it unchanged "
+                    f"from the equilibrium of increment {ck.index} (change [relaxation], "
+                    "e.g. max_iter, to get past it)")
+    warnings = []
+    if ck.warning:
+        # shown even with --quiet: the run goes on from an older checkpoint
+        print(f"fftpillar run: warning: {ck.warning}", file=sys.stderr)
+        warnings.append(f"checkpoint: {ck.warning}")
+    return spec, run_bytes, ck, warnings
+
+
+def _run_session(args, spec, outdir, run_bytes, ck, plan, warnings) -> dict:
+    progress = Progress.auto(0, quiet=args.quiet)
+    flag = _StopFlag()
+    # [drive] normal_stress: load control (fftpillar.loadcontrol)
+    run = execute if spec.drive.normal_stress is None else loadcontrol.execute
+    with _signal_handlers(flag):
+        return run(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
+                   progress=progress, max_increments=args.max_increments,
+                   flag=flag, plan=plan, warnings=warnings)
+
+
+def _resume_window_spec(case, outdir: Path):
+    """(spec, run_bytes) of ``--resume`` of a window-mode load-controlled run.
+
+    Such a run has no checkpoint of its own (its slides, in
+    ``OUTDIR/load_control/``, have theirs); its ``control.json`` holds the run
+    file's fingerprint and folder.
+    """
+    import json
+    control = json.loads((outdir / loadcontrol.TRIALS_DIR / "control.json").read_text())
+    stored = outdir / "run.toml"
+    if case is None:
+        try:
+            run_bytes = stored.read_bytes()
+        except OSError:
+            raise CLIError(f"{stored}: missing; cannot resume") from None
+        source, base = str(stored), control.get("base_dir")
+    else:
+        run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    fp = config.fingerprint(run_bytes, spec.referenced_files())
+    if fp != control.get("fingerprint"):
+        raise CLIError(f"{source}: differs from the run file {outdir} was started with "
+                       f"(sha256 {fp[:12]} != {str(control.get('fingerprint'))[:12]}); "
+                       "refusing to resume -- start a new run with -o NEWDIR, or "
+                       "overwrite with --force")
+    return spec, run_bytes
+
+
+def cmd_run(args) -> int:
+    case = _read_case(args)
+    if args.resume:
+        if args.output:
+            raise CLIError("--resume OUTDIR names the output folder; drop -o")
+        outdir = Path(args.resume)
+        if not outdir.is_dir():
+            raise CLIError(f"{outdir}: no such output folder to resume")
+        try:
+            lock = fio.OutdirLock(outdir).acquire()
+        except OSError as exc:
+            raise CLIError(f"{outdir}: cannot write into the output folder "
+                           f"({exc.strerror or exc})") from None
+        try:
+            if (outdir / loadcontrol.TRIALS_DIR / "control.json").is_file():
+                spec, run_bytes = _resume_window_spec(case, outdir)
+                summary, code = _run_session(args, spec, outdir, run_bytes, None, None, [])
+                return _report(args, summary, outdir, code)
+            spec, run_bytes, ck, warnings = _resume_spec(args, case, outdir)
+            plan = runner.prepare(spec)
+            if runner.completed(ck, plan):
+                _note(args, f"the run in {outdir} is complete ({plan.planned} "
+                            "increments); nothing to resume, nothing written")
+                return 0
+            plan.build()
+            if case is not None:
+                fio.write_bytes(outdir / "run.toml", run_bytes)
+            summary, code = _run_session(args, spec, outdir, run_bytes, ck, plan,
+                                         warnings)
+        finally:
+            lock.release()
+    else:
+        if case is None:
+            raise CLIError("give a run file, --example NAME, or --resume OUTDIR")
+        run_bytes, source, base = case
+        spec = config.loads(run_bytes, source=source, base_dir=base)
+        name = args.example if args.example else Path(args.case).stem
+        outdir = Path(args.output) if args.output else _default_outdir(name)
+        # the whole run is checked before anything is written, and its model is
+        # built before run.toml is; a failure before the first increment is
+        # recorded leaves nothing behind (a folder made here is removed)
+        _check_outdir(outdir, args.force)
+        plan = runner.prepare(spec)
+        lock, created = _open_outdir(outdir, args.force)
+        try:
+            if not args.quiet:
+                print(f"building the model ({spec.substrate.mode} mode)",
+                      file=sys.stderr, flush=True)
+            plan.build()
+            fio.write_bytes(outdir / "run.toml", run_bytes)
+            summary, code = _run_session(args, spec, outdir, run_bytes, None, plan, [])
+        except BaseException:
+            _undo_outdir(outdir)
+            raise
+        finally:
+            lock.release()
+            _remove_empty(created)
+    return _report(args, summary, outdir, code)
+
+
+def _report(args, summary, outdir, code) -> int:
+    """The terminal lines after a run; returns ``code``."""
+    if not args.quiet:
+        curve_file = outdir / "curve.csv"
+        if curve_file.exists():
+            print(curve_table(fio.read_curve(curve_file)))
+        fs = summary["friction_stress"]
+        fs_text = "n/a" if fs is None else f"{fs:.6g} Pa"
+        print(f"{summary['status']}: {summary['n_increments']}/"
+              f"{summary['n_increments_planned']} increments, "
+              f"{summary['n_not_converged']} not converged, friction stress {fs_text}, "
+              f"{summary['timings']['wall_seconds']:.1f} s -> {outdir}"
+              + (f" ({summary['message']})" if summary["message"] else ""))
+        lc = summary.get("load_control")
+        if lc and "achieved_mean_normal_stress" in lc:
+            print(f"load control ({lc['mode']}): h_c = {lc['h_c_final']:.6g} m"
+                  + (f" (mean {lc['h_c']:.6g} m)" if lc["mode"] == "increment" else "")
+                  + f", mean normal stress {lc['achieved_mean_normal_stress']:.6g} Pa for "
+                  f"target {lc['target_normal_stress']:.6g} Pa "
+                  f"({'held' if lc['held'] else 'NOT held'}, "
+                  f"{100 * lc['relative_error']:+.2f} %)")
+        if summary["status"] == "incomplete":
+            print(f"resume with: fftpillar run --resume {outdir}")
+        elif summary["status"] == "stopped":
+            print(f"to continue, change [relaxation] (e.g. max_iter) in {outdir}/run.toml"
+                  f" or a copy, then: fftpillar run [CASE.toml] --resume {outdir} "
+                  f"(restarts at increment {summary['failed_increment']})")
+    return code
+
+
+def curve_table(curve: dict, *, rows: int = 11) -> str:
+    """A short text table of a recorded curve: drive vs shear and normal stress.
+
+    Parameters
+    ----------
+    curve : dict
+        As read by :func:`fftpillar.io.read_curve` (``drive`` in m, stresses in Pa).
+    rows : int, optional
+        Largest number of increments shown, evenly spaced, first and last included.
+
+    Returns
+    -------
+    str
+        Lines ``drive_um  shear_stress_Pa  normal_stress_Pa  contacts  iterations
+        converged``.
+    """
+    n = len(curve["drive"])
+    if n == 0:
+        return "(no increments recorded)"
+    picks = sorted(set(np.linspace(0, n - 1, min(rows, n)).round().astype(int).tolist()))
+    lines = [f"{'drive_um':>10} {'shear_stress_Pa':>16} {'normal_stress_Pa':>17} "
+             f"{'contacts':>9} {'iterations':>10} {'converged':>9}"]
+    for k in picks:
+        lines.append(f"{1e6 * curve['drive'][k]:10.3f} {curve['shear_stress'][k]:16.6g} "
+                     f"{curve['normal_stress'][k]:17.6g} {int(curve['n_contacts'][k]):9d} "
+                     f"{int(curve['iterations'][k]):10d} "
+                     f"{'yes' if curve['converged'][k] else 'NO':>9}")
+    return "\n".join(lines)
+
+
+def cmd_plot(args) -> int:
+    from . import plot
+    outdir = Path(args.outdir)
+    if (outdir / "sweep.csv").exists() and not (outdir / "curve.csv").exists():
+        print(plot.plot_sweep(outdir, dpi=args.dpi))
+        return 0
+    if not (outdir / "curve.csv").exists():
+        raise CLIError(f"{outdir}: no curve.csv or sweep.csv (not a run or sweep "
+                       "output folder?)")
+    increments = None
+    if args.increments:
+        try:
+            increments = [int(x) for x in args.increments.split(",") if x.strip()]
+        except ValueError:
+            raise CLIError(f"--increments: got {args.increments!r}; expected "
+                           "comma-separated integers (negative counts from the end)") from None
+    files = plot.plot_run(outdir, increments=increments, animate=args.animate,
+                          dpi=args.dpi)
+    for f in files["written"]:
+        print(f)
+    for note in files["notes"]:
+        print(f"fftpillar plot: note: {note}", file=sys.stderr)
+    return 0
+
+
+def cmd_fit_law(args) -> int:
+    import warnings
+
+    from . import fit, plot
+    data_path = Path(args.data)
+    data = fit.read_pair_data(data_path)
+    if not (math.isfinite(args.alpha) and args.alpha > 0):
+        raise CLIError(f"--alpha: got {args.alpha!r}; expected a positive scale factor")
+    report, notes = {"source": str(data_path)}, []
+    fits = {}
+    for key, column in (("force", "force_N"), ("normal_force", "normal_force_N")):
+        if data.get(column) is None:
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", fit.FitWarning)
+            try:
+                fits[key] = fit.fit_quartic(data["h_c_mm"], data["delta_mm"], data[column])
+            except ValueError as exc:
+                raise CLIError(f"{data_path}: column {column}: {exc}") from None
+        notes += [f"{column}: {w.message}" for w in caught]
+        report[key] = fits[key].to_dict()
+        report[key]["column"] = column
+    report["points"] = {name: (None if v is None else v.tolist()) for name, v in data.items()}
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CLIError(f"{outdir}: exists and is not a folder")
+    outdir.mkdir(parents=True, exist_ok=True)
+    law = fits["force"]
+    fio.write_text(outdir / "law.toml", fit.law_toml(law, alpha=args.alpha,
+                                                     source=data_path.name))
+    fio.write_text(outdir / "law.csv",
+                   "# quartic table fitted by fftpillar fit-law from " + data_path.name
+                   + "\nh_c_mm,p1,p2,p3,p4\n"
+                   + "".join(",".join(repr(float(x)) for x in row) + "\n"
+                             for row in law.table))
+    fio.write_json(outdir / "fit.json", report)
+    png = plot.plot_fit(outdir)
+    if not args.quiet:
+        for note in notes:
+            print(f"fftpillar fit-law: warning: {note}", file=sys.stderr)
+        print(f"{'h_c_mm':>8} {'p1':>12} {'p2':>12} {'p3':>12} {'p4':>12} {'n':>4} "
+              f"{'rms_N':>10} {'R^2':>8} {'lobe_end_mm':>11}")
+        for k, row in enumerate(law.table):
+            print(f"{row[0]:8.4g} " + " ".join(f"{x:12.5g}" for x in row[1:])
+                  + f" {law.n_points[k]:4d} {law.rms[k]:10.3g} {law.r_squared[k]:8.5f} "
+                  f"{law.lobes[k][1]:11.4g}")
+        for name in ("law.toml", "law.csv", "fit.json"):
+            print(outdir / name)
+        print(png)
+    return 0
+
+
+def cmd_examples(args) -> int:
+    if args.show:
+        try:
+            sys.stdout.write(config.example_path(args.show).read_text())
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+        return 0
+    names = config.example_names()
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:<{width}}  {config.example_description(name)}")
+    print(f"\nrun one with: fftpillar run --example NAME [-o OUTDIR]; "
+          f"copy one with: fftpillar examples --show NAME > case.toml")
+    return 0
+
+
+def _fft_available() -> tuple[bool, str]:
+    try:
+        import fftpillar.fftsubstrate  # noqa: F401
+    except Exception as exc:  # ImportError, or a half-written module
+        return False, f"{type(exc).__name__}: {exc}"
+    return True, ""
+
+
+def cmd_info(args) -> int:
+    v = versions()
+    print("versions:")
+    for k, val in v.items():
+        print(f"  {k:<12} {val if val is not None else '(not installed)'}")
+    ok, why = _fft_available()
+    from .substrate import SUBSTRATE_MODES
+    print(f"substrate modes: {', '.join(sorted(SUBSTRATE_MODES))}"
+          + ("" if ok else f"  (fft not importable: {why})"))
+    threads = None
+    try:
+        import pyfftw
+        threads = getattr(pyfftw.config, "NUM_THREADS", None)
+        effort = getattr(pyfftw.config, "PLANNER_EFFORT", None)
+    except Exception:  # pragma: no cover - pyfftw is a dependency
+        effort = None
+    print(f"FFTW threads: fftpillar substrates use 1 below 2**19 grid points and all "
+          f"cores above (set [substrate] options = {{threads = N}}); pyfftw.config "
+          f"default {threads}")
+    print(f"FFTW planner effort: FFTW_MEASURE for fftpillar substrates (plans kept in the "
+          f"wisdom file below; set [substrate] options = {{planner_effort = ...}} to "
+          f"change, FFTW_ESTIMATE is bit-reproducible without wisdom; pyfftw.config "
+          f"default {effort})")
+    from . import resources
+    avail = resources.available_memory()
+    avail_text = "unknown, not checked" if avail is None else resources.format_bytes(avail)
+    print(f"memory available: {avail_text} (${resources.MEMORY_ENV} or MemAvailable; runs "
+          "that need more are refused)")
+    cache = config.cache_dir()
+    env = os.environ.get(config.CACHE_ENV)
+    if cache is None:
+        print(f"cache: disabled (${config.CACHE_ENV}={env!r})")
+    else:
+        how = f"${config.CACHE_ENV}" if env else \
+            f"default; set ${config.CACHE_ENV} to move it, 'off' to disable"
+        print(f"cache folder: {cache} ({how})"
+              f"{'' if cache.exists() else ' [does not exist yet]'}")
+        kc, wp = config.kernel_cache_dir(), config.wisdom_path()
+        n_k = len(list(kc.glob("kernel-*.npy"))) if kc.is_dir() else 0
+        print(f"  FFT kernel cache: {kc} ({n_k} kernel(s); used by fft runs unless "
+              "[substrate] options sets cache_dir)")
+        print(f"  FFTW wisdom file: {wp} ({'exists' if wp.exists() else 'none yet'}; "
+              "used by fft runs unless [substrate] options sets wisdom_file)")
+    print(f"cpu count: {os.cpu_count()}")
+    return 0
+
+
+def cmd_validate(args) -> int:
+    case = _read_case(args)
+    if case is None:
+        raise CLIError("give a run file or --example NAME")
+    run_bytes, source, base = case
+    spec = config.loads(run_bytes, source=source, base_dir=base)
+    runner.prepare(spec)  # the full case must pass the checks of a run (and build)
+    ok, why = _fft_available()
+    if not ok:
+        raise CLIError(f"the FFT substrate is not available in this installation "
+                       f"(fftpillar.fftsubstrate: {why}); the run file itself is valid")
+    try:
+        report = validate_case(spec)
+    except (ImportError, NotImplementedError) as exc:
+        raise CLIError(f"the FFT substrate cannot be used: {exc}") from None
+    h = report["thickness"]
+    what = ("periodic FFT operator vs the periodic dense image sum"
+            if report["kind"] == "periodic" else "dense vs FFT")
+    print(f"{source}: valid run file; {what} on {report['n_top']} top + "
+          f"{report['n_bottom']} bottom sites, thickness {h['top']:.3g} m (top), "
+          f"{h['bottom']:.3g} m (bottom)")
+    for note in report["notes"]:
+        print(f"  shrunken copy: {note}")
+    for k, v in report.items():
+        if k.endswith("_rel"):
+            print(f"  {k:<30} {'n/a' if v is None else f'{v:.3e}'}")
+    if "increment_converged" in report:
+        print(f"  increment converged            {report['increment_converged']} "
+              f"(one increment relaxed to ftol = {report['increment_ftol']:.3g} N)")
+    worst = max(v for k, v in report.items() if k.endswith("_rel") and v is not None)
+    passed = worst <= args.tol and report.get("increment_converged", True)
+    print(f"{'PASS' if passed else 'FAIL'}: largest relative difference {worst:.3e} "
+          f"{'<=' if worst <= args.tol else '>'} tolerance {args.tol:.3g}")
+    return 0 if passed else 4
+
+
+# -------------------------------------------------------------------- sweep
+# The sweep itself lives in fftpillar.sweep (file format in its docstring).  The two
+# mappers are module attributes so that tests can replace the local one.
+_map_dask = sweep_mod.map_dask
+
+
+def _map_local(texts, base_dir, workers, **options):
+    return sweep_mod.map_local(texts, base_dir, workers, **options)
+
+
+def _sweep_workers_that_fit(specs, workers, quiet) -> int:
+    """Local sweeps: no more simultaneous cases than fit in memory together.
+
+    Each worker checks its own case against the memory available when it starts,
+    which does not see the cases starting beside it; here the ``workers`` largest
+    estimates (of the parsed cases ``specs``) must fit together
+    (:func:`fftpillar.resources.concurrent_runs`).
+    """
+    from . import resources
+    wanted = min(workers, len(specs))
+    avail = resources.available_memory()
+    if avail is None:                        # checks disabled: nothing to estimate
+        return wanted
+    estimates = [spec.memory_estimate()["total"] for spec in specs]
+    k = resources.concurrent_runs(estimates, wanted, avail)
+    if k == 0:
+        raise CLIError(
+            f"memory: the largest sweep case needs about "
+            f"{resources.format_bytes(max(estimates))} but only "
+            f"{resources.format_bytes(avail)} is available; use smaller cases "
+            f"(set {resources.MEMORY_ENV}=off to skip this check)")
+    if k < wanted and not quiet:
+        print(f"sweep: memory: {wanted} cases at once would need more than the "
+              f"{resources.format_bytes(avail)} available; running {k} at a time",
+              file=sys.stderr)
+    return k
+
+
+def _format_seconds(t: float) -> str:
+    if not math.isfinite(t):
+        return "?"
+    t = int(round(t))
+    return f"{t // 3600}h{t % 3600 // 60:02d}m" if t >= 3600 else (
+        f"{t // 60}m{t % 60:02d}s" if t >= 60 else f"{t}s")
+
+
+def cmd_sweep(args) -> int:
+    if args.resume:
+        if args.sweep or args.output:
+            raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
+        outdir = Path(args.resume)
+        if not outdir.is_dir():
+            raise CLIError(f"{outdir}: no such sweep folder to resume")
+        state = sweep_mod.read_state(outdir)
+        try:
+            raw = (outdir / "sweep.toml").read_bytes()
+        except OSError:
+            raise CLIError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
+        plan = sweep_mod.parse_sweep(raw, source=str(outdir / "sweep.toml"),
+                                     folder=state.get("folder", outdir))
+    else:
+        if not args.sweep:
+            raise CLIError("give a sweep file, or --resume DIR")
+        path = Path(args.sweep)
+        if not path.is_file():
+            raise CLIError(f"{path}: no such sweep file")
+        plan = sweep_mod.load_sweep(path)
+        outdir = Path(args.output) if args.output else _default_outdir(path.stem)
+        _check_outdir(outdir, args.force)
+    workers = plan.workers if args.workers is None else args.workers
+    # load control: the slides of the h_c searches are shared by the cases
+    options = ({"trial_cache": str((outdir / "trials").resolve())}
+               if any(s.drive.normal_stress is not None for s in plan.specs) else {})
+    if not args.scheduler:
+        workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
+    for spec in plan.specs:              # every case is checked before anything is written
+        runner.prepare(spec)
+    if not args.resume:
+        _prepare_outdir(outdir, args.force)
+    if not args.scheduler:
+        def mapper(texts, base_dir):
+            return _map_local(texts, base_dir, workers, **options)
+    else:
+        def mapper(texts, base_dir):
+            return _map_dask(texts, base_dir, args.scheduler, **options)
+    total = len(plan.cases)
+    if not args.quiet:
+        where = f"Dask cluster {args.scheduler}" if args.scheduler else \
+            f"{workers} local process(es)"
+        print(f"sweep: {total} case(s) on {where} -> {outdir}", file=sys.stderr)
+
+    def on_case(ev):
+        if args.quiet:
+            return
+        s = ev["summary"]
+        fs = s.get("friction_stress")
+        extra = ""
+        lc = s.get("load_control")
+        if lc and lc.get("h_c") is not None:
+            extra = (f", h_c {lc['h_c']:.4g} m, normal stress "
+                     f"{lc['achieved_mean_normal_stress']:.4g} Pa"
+                     f"{'' if lc['held'] else ' (target NOT held)'}")
+        print(f"  [{ev['done']}/{ev['total']}] {ev['case'].name}: friction stress "
+              f"{'n/a' if fs is None else f'{fs:.6g} Pa'}{extra}, {s['status']}"
+              + (f" ({s['message']})" if s["status"] != "complete" and s.get("message")
+                 else "")
+              + f"; elapsed {_format_seconds(ev['elapsed'])}, "
+              f"eta {_format_seconds(ev['eta'])}", file=sys.stderr, flush=True)
+
+    try:
+        rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
+                                            resume=bool(args.resume), on_case=on_case)
+    except KeyboardInterrupt:
+        import csv
+        with open(outdir / "sweep.csv", newline="") as f:
+            n = len(list(csv.DictReader(f)))
+        print(f"fftpillar sweep: interrupted: {n}/{total} cases done (in "
+              f"{outdir / 'sweep.csv'}); resume with: fftpillar sweep --resume {outdir}",
+              file=sys.stderr)
+        return 130
+    if args.resume and not args.quiet and skipped:
+        print(f"sweep: {skipped} case(s) were already done", file=sys.stderr)
+    from . import plot
+    png = plot.plot_sweep(outdir)
+    if not args.quiet:
+        print(outdir / "sweep.csv")
+        print(png)
+    return 0 if all(r["status"] == "complete" for r in rows) else 3
