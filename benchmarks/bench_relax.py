@@ -140,7 +140,7 @@ def floor_times(model, budget_s=0.5):
     alternating repetitions (>= 5, about ``budget_s``), the substrates' threads and
     planner effort."""
     smooth, own = [], []
-    for sub in (model.top, model.bottom):
+    for sub in (model.top_substrate, model.bottom_substrate):
         shape = (1, _smooth_length(sub.n_sites))
         smooth.append(_pair_timer(shape, sub.threads, sub.planner_effort))
         own.append(sub.bare_transforms)
@@ -189,7 +189,8 @@ def run(model, start, label, n_inc, **extra):
         "w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top), "strain": sc.strain,
         "grid_bottom": list(sc.grid_bottom), "grid_top": list(sc.grid_top),
         "fft_cost_model": sc.fft_cost,
-        "threads": model.top.threads, "planner": model.top.planner_effort,
+        "threads": model.top_substrate.threads,
+        "planner": model.top_substrate.planner_effort,
         "all_converged": all(i.converged for i in incs),
         "shear_stress_last": incs[-1].shear_stress,
         "peak_bytes": int(peak),

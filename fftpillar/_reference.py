@@ -71,7 +71,7 @@ def periodic_dense_matrix(layer: Layer, material: Material, radius: float, *,
     check_layer(layer)
     check_material(material)
     radius = check_radius(radius, layer)
-    if not layer.periodic:
+    if not layer.is_periodic:
         raise ValueError("layer: got an open patch; expected a periodic cell (Layer.cell)")
     if material.half_space:
         raise ValueError("material: got thickness = inf; expected a finite thickness (the "
@@ -80,7 +80,7 @@ def periodic_dense_matrix(layer: Layer, material: Material, radius: float, *,
         layer.spacing
     rc = (40.0 * h / greens.LAYER_DECAY_RATE if cutoff is None
           else check_positive("cutoff", cutoff, " m"))
-    S = np.asarray(layer.cell, dtype=np.int64)
+    S = np.asarray(layer.cell_matrix, dtype=np.int64)
     n = layer.n_sites
     # classes of lattice points mod S, keyed by their reduced representative
     reps = _reduce_into_cell(np.asarray(layer.indices, dtype=np.int64), S)

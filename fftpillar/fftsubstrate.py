@@ -4,7 +4,7 @@ The same interface as :class:`~fftpillar.substrate.DenseSubstrate`
 (``displacement(force)``, ``force(displacement)``, ``energy(displacement)``,
 ``max_compliance()``, ``max_stiffness()``), for the two domains of :ref:`model-substrate-modes`:
 
-Open patch (``layer.periodic`` is False), :ref:`model-substrate-open`
+Open patch (``layer.is_periodic`` is False), :ref:`model-substrate-open`
     Zero-padded linear convolution on the patch's index box ``layer.grid_shape =
     (N1, N2)``, padded to even FFTW-friendly sizes ``M_i >= 2 N_i - 1``; masked sites
     are grid points that carry no site (always zero).  The padded kernel is::
@@ -16,7 +16,7 @@ Open patch (``layer.periodic`` is False), :ref:`model-substrate-open`
     :func:`~fftpillar.greens.layer_real_space` (finite thickness), evaluated at the
     lattice vectors ``a n`` in the lattice's own frame.  The result equals the dense
     matrix-vector product to rounding (~1e-15 relative).
-Periodic supercell (``layer.periodic``), :ref:`model-substrate-periodic` and :ref:`model-substrate-tilted`
+Periodic supercell (``layer.is_periodic``), :ref:`model-substrate-periodic` and :ref:`model-substrate-tilted`
     The lattice kernel ``K_hat(k)`` (:func:`~fftpillar.greens.lattice_kernel`, Ewald
     sums) on the supercell's Smith-normal-form grid, at the wavevectors
     ``layer.grid_wavevectors(half=True)``; ``u = irfft2(K_hat . rfft2(f))``.  Needs a
@@ -726,7 +726,7 @@ class FFTSubstrate(_Convolution):
     options : FFTOptions
         The options.
     periodic : bool
-        ``layer.periodic``.
+        ``layer.is_periodic``.
     threads, planner_effort, k0_compliance, eta, cg_rtol, cg_maxiter
         The options in effect (``threads`` and ``cg_maxiter`` resolved).
     fft_shape : tuple of int
@@ -779,7 +779,7 @@ class FFTSubstrate(_Convolution):
             threads=threads, planner_effort=planner_effort, wisdom_file=wisdom_file,
             wisdom=wisdom, cache_dir=cache_dir, k0_compliance=k0_compliance, eta=eta,
             cg_rtol=cg_rtol, cg_maxiter=cg_maxiter, layout=layout)
-        self.periodic = bool(layer.periodic)
+        self.periodic = bool(layer.is_periodic)
         self._domain = domain = _Periodic if self.periodic else _Open
         domain.check(opts, layer, material)
         self.k0_compliance, self.eta, self.cg_rtol = opts.k0_compliance, opts.eta, \

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import cmath
 import math
-import types
 import warnings
 from dataclasses import dataclass, field
 
@@ -234,9 +233,10 @@ class Layer:
         Shape (n1, n2) of the FFT grid that carries the sites.
     grid_index : ndarray of int, shape (N, 2)
         Place of each site on the grid.
-    cell : ndarray of int, shape (2, 2), or None
+    cell_matrix : ndarray of int, shape (2, 2), or None
         Periodic supercell matrix (columns are the cell vectors in lattice units);
-        None for an open patch.
+        None for an open patch.  (:meth:`cell` is the builder; :attr:`is_periodic`
+        the flag.)
     grid_matrix : ndarray of int, shape (2, 2)
         Integer matrix mapping lattice coordinates to grid coordinates: for any
         lattice vector ``m`` of the layer, ``grid = grid_matrix @ (m - m0)`` (mod
@@ -251,7 +251,7 @@ class Layer:
     indices: np.ndarray
     grid_shape: tuple
     grid_index: np.ndarray
-    cell: np.ndarray | None = None
+    cell_matrix: np.ndarray | None = None
     grid_matrix: np.ndarray = field(default_factory=lambda: np.eye(2, dtype=np.int64))
     grid_origin: np.ndarray = field(default_factory=lambda: np.zeros(2, dtype=np.int64))
     _lookup: np.ndarray = field(default=None, repr=False)
@@ -312,6 +312,71 @@ class Layer:
         return cls(spacing=spacing, theta=theta, origin=center, indices=indices,
                    grid_shape=(n1, n2), grid_index=grid_index, grid_origin=-m0)
 
+    @classmethod
+    def cell(cls, matrix, spacing: float, theta: float = 0.0, *,
+             origin=(0.0, 0.0)) -> "Layer":
+        """A periodic supercell of a square lattice.
+
+        Parameters
+        ----------
+        matrix : array_like of int, shape (2, 2), or pair (L1, L2)
+            Supercell matrix ``S`` whose columns are the cell vectors in lattice units;
+            a pair means ``diag(L1, L2)`` (an L1 x L2 rectangular cell).  Must be
+            non-singular; either orientation is accepted.
+        spacing : float
+            Lattice spacing a, m.
+        theta : float, optional
+            Rotation of the lattice axes, rad (about ``origin``).
+        origin : array_like, shape (2,), optional
+            Position of lattice index (0, 0), m.
+
+        Returns
+        -------
+        Layer
+            ``n_sites = |det S|`` sites: the lattice points of one cell, reduced into the
+            cell parallelogram (fractional cell coordinates ``S^-1 m`` in [0, 1)),
+            numbered in row-major order of their grid points.  The grid is the
+            Smith-normal-form grid ``grid_shape = (d1, d2)`` of :func:`smith_normal_form`
+            with ``grid_index = (L m) mod (d1, d2)``, ``grid_matrix = L``,
+            ``grid_origin = 0`` and ``cell = S``; every grid point carries one site.
+            Translating by a lattice vector ``t`` shifts the grid cyclically by
+            ``L t``; ``site_index`` maps every integer lattice point to its site.
+        """
+        arr = np.asarray(matrix)
+        if arr.shape == (2,):
+            if not (arr.dtype.kind in "iu" or (arr.dtype.kind == "f"
+                                                and np.all(arr == np.rint(arr)))):
+                raise ValueError(f"matrix: got {matrix!r}; expected two integers (L1, L2)")
+            arr = np.diag(arr)
+        try:
+            S = _int_matrix("matrix", arr)
+        except ValueError:
+            raise ValueError(f"matrix: got {matrix!r}; expected a 2 x 2 integer matrix "
+                             "or a pair (L1, L2)") from None
+        det = _det(S)
+        if det == 0:
+            raise ValueError(f"matrix: got {matrix!r} with det = 0; expected a "
+                             "non-singular cell")
+        spacing = _check_positive("spacing", spacing)
+        theta = float(_check_finite("theta", theta))
+        origin = _check_finite("origin", origin).reshape(2)
+        L, D, _ = smith_normal_form(S)
+        d1, d2 = int(D[0, 0]), int(D[1, 1])
+        g1, g2 = np.meshgrid(np.arange(d1, dtype=np.int64), np.arange(d2, dtype=np.int64),
+                             indexing="ij")
+        grid_index = np.stack([g1.ravel(), g2.ravel()], axis=1)
+        Linv = int(round(np.linalg.det(L))) * np.array([[L[1, 1], -L[0, 1]],
+                                                         [-L[1, 0], L[0, 0]]], dtype=np.int64)
+        m = grid_index @ Linv.T                      # L m = g exactly
+        adj = np.array([[S[1][1], -S[0][1]], [-S[1][0], S[0][0]]], dtype=np.int64)
+        sign = 1 if det > 0 else -1
+        shift = ((m @ adj.T) * sign) // abs(det)      # floor(S^-1 m), exact
+        Sm = np.array(S, dtype=np.int64)
+        indices = m - shift @ Sm.T
+        return cls(spacing=spacing, theta=theta, origin=origin, indices=indices,
+                   grid_shape=(d1, d2), grid_index=grid_index, cell_matrix=Sm,
+                   grid_matrix=L, grid_origin=np.zeros(2, dtype=np.int64))
+
     # ---------------------------------------------------------------- properties
     @property
     def n_sites(self) -> int:
@@ -319,9 +384,9 @@ class Layer:
         return int(self.indices.shape[0])
 
     @property
-    def periodic(self) -> bool:
+    def is_periodic(self) -> bool:
         """True for a periodic supercell."""
-        return self.cell is not None
+        return self.cell_matrix is not None
 
     @property
     def rotation(self) -> np.ndarray:
@@ -336,9 +401,9 @@ class Layer:
     @property
     def cell_vectors(self) -> np.ndarray | None:
         """Physical supercell vectors as columns, shape (2, 2), m (None if open)."""
-        if self.cell is None:
+        if self.cell_matrix is None:
             return None
-        return self.spacing * self.rotation @ self.cell
+        return self.spacing * self.rotation @ self.cell_matrix
 
     @property
     def area(self) -> float:
@@ -360,7 +425,7 @@ class Layer:
         m = np.asarray(m, dtype=np.int64)
         g = (m - self.grid_origin) @ self.grid_matrix.T
         n1, n2 = self.grid_shape
-        if self.periodic:
+        if self.is_periodic:
             return self._lookup[g[..., 0] % n1, g[..., 1] % n2]
         inside = (g[..., 0] >= 0) & (g[..., 0] < n1) & (g[..., 1] >= 0) & (g[..., 1] < n2)
         out = np.full(m.shape[:-1], -1, dtype=np.int64)
@@ -378,7 +443,7 @@ class Layer:
         neighbouring images are compared.  Ties are broken arbitrarily.
         """
         d = np.asarray(d, dtype=float)
-        if self.cell is None:
+        if self.cell_matrix is None:
             return d
         if d.ndim == 1:
             return self.minimum_image(d[None])[0]
@@ -416,7 +481,7 @@ class Layer:
         """
         cached = self.__dict__.get("_image_cache")
         if cached is None:
-            b1, b2 = _gauss_reduce(self.cell.tolist())
+            b1, b2 = _gauss_reduce(self.cell_matrix.tolist())
             B = np.array([b1, b2], dtype=float).T                 # reduced basis
             V = self.spacing * self.rotation @ B                   # physical, m
             W = np.linalg.inv(V)
@@ -459,7 +524,7 @@ class Layer:
         ValueError
             For an open patch (its zero-padded convolution needs no wavevectors).
         """
-        if not self.periodic:
+        if not self.is_periodic:
             raise ValueError("grid_wavevectors: the layer is an open patch; "
                              "expected a periodic layer (Layer.cell)")
         d1, d2 = self.grid_shape
@@ -489,95 +554,6 @@ def _signed_bins(n: int) -> np.ndarray:
     j = np.arange(n)
     j[j >= (n + 1) // 2] -= n
     return j
-
-
-def _layer_cell(cls, matrix, spacing: float, theta: float = 0.0, *,
-                origin=(0.0, 0.0)) -> "Layer":
-    """A periodic supercell of a square lattice.
-
-    Parameters
-    ----------
-    matrix : array_like of int, shape (2, 2), or pair (L1, L2)
-        Supercell matrix ``S`` whose columns are the cell vectors in lattice units;
-        a pair means ``diag(L1, L2)`` (an L1 x L2 rectangular cell).  Must be
-        non-singular; either orientation is accepted.
-    spacing : float
-        Lattice spacing a, m.
-    theta : float, optional
-        Rotation of the lattice axes, rad (about ``origin``).
-    origin : array_like, shape (2,), optional
-        Position of lattice index (0, 0), m.
-
-    Returns
-    -------
-    Layer
-        ``n_sites = |det S|`` sites: the lattice points of one cell, reduced into the
-        cell parallelogram (fractional cell coordinates ``S^-1 m`` in [0, 1)),
-        numbered in row-major order of their grid points.  The grid is the
-        Smith-normal-form grid ``grid_shape = (d1, d2)`` of :func:`smith_normal_form`
-        with ``grid_index = (L m) mod (d1, d2)``, ``grid_matrix = L``,
-        ``grid_origin = 0`` and ``cell = S``; every grid point carries one site.
-        Translating by a lattice vector ``t`` shifts the grid cyclically by
-        ``L t``; ``site_index`` maps every integer lattice point to its site.
-    """
-    arr = np.asarray(matrix)
-    if arr.shape == (2,):
-        if not (arr.dtype.kind in "iu" or (arr.dtype.kind == "f"
-                                            and np.all(arr == np.rint(arr)))):
-            raise ValueError(f"matrix: got {matrix!r}; expected two integers (L1, L2)")
-        arr = np.diag(arr)
-    try:
-        S = _int_matrix("matrix", arr)
-    except ValueError:
-        raise ValueError(f"matrix: got {matrix!r}; expected a 2 x 2 integer matrix "
-                         "or a pair (L1, L2)") from None
-    det = _det(S)
-    if det == 0:
-        raise ValueError(f"matrix: got {matrix!r} with det = 0; expected a "
-                         "non-singular cell")
-    spacing = _check_positive("spacing", spacing)
-    theta = float(_check_finite("theta", theta))
-    origin = _check_finite("origin", origin).reshape(2)
-    L, D, _ = smith_normal_form(S)
-    d1, d2 = int(D[0, 0]), int(D[1, 1])
-    g1, g2 = np.meshgrid(np.arange(d1, dtype=np.int64), np.arange(d2, dtype=np.int64),
-                         indexing="ij")
-    grid_index = np.stack([g1.ravel(), g2.ravel()], axis=1)
-    Linv = int(round(np.linalg.det(L))) * np.array([[L[1, 1], -L[0, 1]],
-                                                     [-L[1, 0], L[0, 0]]], dtype=np.int64)
-    m = grid_index @ Linv.T                      # L m = g exactly
-    adj = np.array([[S[1][1], -S[0][1]], [-S[1][0], S[0][0]]], dtype=np.int64)
-    sign = 1 if det > 0 else -1
-    shift = ((m @ adj.T) * sign) // abs(det)      # floor(S^-1 m), exact
-    Sm = np.array(S, dtype=np.int64)
-    indices = m - shift @ Sm.T
-    return cls(spacing=spacing, theta=theta, origin=origin, indices=indices,
-               grid_shape=(d1, d2), grid_index=grid_index, cell=Sm,
-               grid_matrix=L, grid_origin=np.zeros(2, dtype=np.int64))
-
-
-class _ClassBuilder:
-    """A constructor on the class, an attribute of the same name on instances.
-
-    ``Layer.cell`` is both a dataclass field (an instance's cell matrix, stored in
-    the instance ``__dict__``; this non-data descriptor yields to it) and, looked up
-    on the class, the periodic-supercell constructor.  ``Interface.periodic`` is
-    likewise the builder on the class and the read-only flag (``instance_getter``)
-    on instances.
-    """
-
-    def __init__(self, func, instance_getter=None):
-        self.__func__ = func
-        self.__doc__ = func.__doc__
-        self.__name__ = func.__name__
-        self._getter = instance_getter
-
-    def __get__(self, obj, objtype=None):
-        if obj is None:
-            return types.MethodType(self.__func__, objtype)
-        if self._getter is None:
-            raise AttributeError(self.__name__)  # unreachable: the field shadows it
-        return self._getter(obj)
 
 
 def _check_shape(shape):
@@ -1154,9 +1130,9 @@ class Interface:
                     f"radius: got {self.radius!r} m with a {name} spacing of "
                     f"{layer.spacing!r} m; expected R < a/2 (pillars of one lattice "
                     "must not overlap)")
-        if self.top.periodic != self.bottom.periodic:
+        if self.top.is_periodic != self.bottom.is_periodic:
             raise ValueError("top, bottom: expected both layers open or both periodic")
-        if self.periodic:
+        if self.is_periodic:
             vt, vb = self.top.cell_vectors, self.bottom.cell_vectors
             # both are a few float products of O(1) numbers: agreement to ~1e-15
             # relative is expected; 1e-12 leaves room without hiding a wrong cell.
@@ -1166,9 +1142,10 @@ class Interface:
                     f"{vt.tolist()} m, bottom {vb.tolist()} m); expected one common "
                     "supercell to ~1e-12 relative")
 
-    def _is_periodic(self) -> bool:
+    @property
+    def is_periodic(self) -> bool:
         """True when both lattices are periodic in one common supercell."""
-        return self.top.periodic
+        return self.top.is_periodic
 
     @property
     def area(self) -> float:
@@ -1180,7 +1157,7 @@ class Interface:
         a larger top sample slides over it (the experiment's set-up, where forces are
         divided by the 16 mm^2 of the smaller sample).
         """
-        if self.periodic:
+        if self.is_periodic:
             return self.top.area
         return min(self.top.area, self.bottom.area)
 
@@ -1230,7 +1207,8 @@ class Interface:
                    height=_check_positive("height", height),
                    direction=direction, theta=float(theta), lam=lam, offset=offset)
 
-    def _periodic(cls, spacing: float, *, radius: float, height: float,
+    @classmethod
+    def periodic(cls, spacing: float, *, radius: float, height: float,
                  theta: float | None = None, lam: float | None = None,
                  max_sites: int = DEFAULT_MAX_SITES, tol: float = DEFAULT_TOL,
                  repeat: int = 1, offset=None, direction=(0.0, 1.0),
@@ -1327,17 +1305,6 @@ class Interface:
                    height=_check_positive("height", height), direction=direction,
                    theta=sc.theta, lam=sc.lam, offset=offset, supercell=sc)
 
-    # ``Interface.periodic(...)`` builds; ``interface.periodic`` is the flag.
-    periodic = _ClassBuilder(_periodic, _is_periodic)
-    _periodic.__name__ = "periodic"
-    _periodic.__qualname__ = "Interface.periodic"
-    del _periodic
-
-
-_layer_cell.__name__ = "cell"
-_layer_cell.__qualname__ = "Layer.cell"
-# After the dataclass has been built (its __init__ keeps the default None).
-Layer.cell = _ClassBuilder(_layer_cell)
 
 
 def _check_pair(name, value):
@@ -1379,7 +1346,7 @@ class TravelWarning(UserWarning):
 def _footprint_box(bottom):
     """(lo, hi) lattice-coordinate box of an unmasked rectangular bottom patch, or None."""
     n1, n2 = bottom.grid_shape
-    if bottom.periodic or bottom.n_sites != n1 * n2:
+    if bottom.is_periodic or bottom.n_sites != n1 * n2:
         return None
     lo = bottom.indices.min(axis=0) - 0.5
     hi = bottom.indices.max(axis=0) + 0.5
@@ -1387,8 +1354,12 @@ def _footprint_box(bottom):
 
 
 def _smaller_first(interface):
-    """(smaller, larger, sign): the patch that must stay covered, the one covering it,
-    and the sign of its motion relative to the other along e_s (+1: the top moves)."""
+    """(name, smaller, larger, sign) of an open interface's two patches.
+
+    ``name`` is ``"top"`` or ``"bottom"``: which layer ``smaller`` is; ``smaller``
+    is the patch that must stay covered, ``larger`` the one covering it, and
+    ``sign`` the sign of the smaller patch's motion relative to the larger one
+    along e_s (+1: the top, being the smaller, moves forward)."""
     if interface.top.area <= interface.bottom.area:
         return "top", interface.top, interface.bottom, 1.0
     return "bottom", interface.bottom, interface.top, -1.0
@@ -1431,7 +1402,7 @@ def travel_exit(interface, drive_values):
     the first exit, in chunks.
     """
     ys = _check_finite("drive_values", drive_values).reshape(-1)
-    if interface.periodic or ys.size == 0:
+    if interface.is_periodic or ys.size == 0:
         return None
     _, moving, bottom, sign = _smaller_first(interface)
     # "bottom" is the covering patch, "moving" the one that must stay over it

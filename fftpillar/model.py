@@ -119,6 +119,13 @@ class Model:
         Substrate operator (:ref:`model-substrate-modes`).
     substrate_options : dict, optional
         Passed to :func:`~fftpillar.substrate.make_substrate` for the FFT mode.
+
+    Attributes
+    ----------
+    top_substrate, bottom_substrate : Substrate
+        The compliance operators of the top and bottom layers (dense or FFT,
+        :class:`~fftpillar.substrate.Substrate`); the layers themselves are
+        ``interface.top`` and ``interface.bottom``.
     """
 
     def __init__(self, interface: Interface, law, material: Material, *,
@@ -144,10 +151,10 @@ class Model:
                                        poisson=self.pillar_material.poisson)
         contact.check_law(law, self.pillars)
         opts = dict(substrate_options or {})
-        self.top = make_substrate(interface.top, material, radius=interface.radius,
-                                  mode=mode, **opts)
-        self.bottom = make_substrate(interface.bottom, self.bottom_material,
-                                     radius=interface.radius, mode=mode, **opts)
+        self.top_substrate = make_substrate(interface.top, material,
+                                            radius=interface.radius, mode=mode, **opts)
+        self.bottom_substrate = make_substrate(interface.bottom, self.bottom_material,
+                                               radius=interface.radius, mode=mode, **opts)
         self.n_top = interface.top.n_sites
         self.n_bottom = interface.bottom.n_sites
         self._x_top = interface.top.positions
@@ -167,12 +174,13 @@ class Model:
     def compliance(self, f) -> np.ndarray:
         """Displacements ``C f`` of both layers, (N+M, 2), m, for stacked forces, N."""
         ft, fb = self.split(f)
-        return self.stack(self.top.displacement(ft), self.bottom.displacement(fb))
+        return self.stack(self.top_substrate.displacement(ft),
+                          self.bottom_substrate.displacement(fb))
 
     def stiffness(self, u) -> np.ndarray:
         """Forces ``K u`` of both layers, (N+M, 2), N, for stacked displacements, m."""
         ut, ub = self.split(u)
-        return self.stack(self.top.force(ut), self.bottom.force(ub))
+        return self.stack(self.top_substrate.force(ut), self.bottom_substrate.force(ub))
 
     # ------------------------------------------------------------------ physics
     def contact(self, u, v, drive: float, *, sense: int = 1) -> ContactState:
@@ -236,9 +244,11 @@ class Model:
         """Cached spectral bounds of the substrates (eigen-solves are not free)."""
         if name not in self._bounds:
             if name == "c_max":
-                value = max(self.top.max_compliance(), self.bottom.max_compliance())
+                value = max(self.top_substrate.max_compliance(),
+                            self.bottom_substrate.max_compliance())
             else:
-                value = max(self.top.max_stiffness(), self.bottom.max_stiffness())
+                value = max(self.top_substrate.max_stiffness(),
+                            self.bottom_substrate.max_stiffness())
             self._bounds[name] = value
         return self._bounds[name]
 
@@ -447,7 +457,8 @@ class Model:
             raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
         if not (math.isfinite(k_bar) and k_bar >= 0):
             raise ValueError(f"k_bar: got {k_bar!r} N/m; expected >= 0")
-        ops = [self._layer_preconditioner(sub, k_bar) for sub in (self.top, self.bottom)]
+        ops = [self._layer_preconditioner(sub, k_bar)
+               for sub in (self.top_substrate, self.bottom_substrate)]
         n = self.n_top
 
         def apply_p(F):
@@ -532,9 +543,9 @@ def _minimum_image_function(layer):
     minimum image, done here component-wise (no per-call setup, no BLAS).  Other
     cells fall back to ``layer.minimum_image``; open layers need no wrapping.
     """
-    if not layer.periodic:
+    if not layer.is_periodic:
         return lambda d: d
-    cell = np.asarray(layer.cell, dtype=np.int64)
+    cell = np.asarray(layer.cell_matrix, dtype=np.int64)
     if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
         return layer.minimum_image
     V = np.asarray(layer.cell_vectors, dtype=float)      # columns, m
@@ -561,8 +572,8 @@ def _separations_function(layer):
     rectangular cells (the same arithmetic as :func:`_minimum_image_function`, bit
     for bit); other cells gather with numpy and wrap with ``layer.minimum_image``.
     """
-    if layer.periodic:
-        cell = np.asarray(layer.cell, dtype=np.int64)
+    if layer.is_periodic:
+        cell = np.asarray(layer.cell_matrix, dtype=np.int64)
         if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
             return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
         V = np.asarray(layer.cell_vectors, dtype=float)

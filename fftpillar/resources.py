@@ -150,7 +150,7 @@ def estimate_run(interface, *, mode: str, precondition: str = "pair") -> dict:
     """
     return estimate_shapes((interface.top.n_sites, interface.top.grid_shape),
                            (interface.bottom.n_sites, interface.bottom.grid_shape),
-                           periodic=interface.periodic, mode=mode,
+                           periodic=interface.is_periodic, mode=mode,
                            precondition=precondition)
 
 

@@ -220,7 +220,7 @@ def _travel_warnings(iface, drive_values) -> list:
 
 
 def _geometry_summary(iface) -> dict:
-    out = {"kind": "periodic" if iface.periodic else "open",
+    out = {"kind": "periodic" if iface.is_periodic else "open",
            "theta_deg": math.degrees(iface.theta), "lam": float(iface.lam),
            "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
            "top_spacing": iface.top.spacing, "bottom_spacing": iface.bottom.spacing,

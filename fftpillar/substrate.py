@@ -44,10 +44,9 @@ from .lattice import Layer
 from .material import Material, pair_compliance, self_compliance
 
 # Material, largest_eigenvalue and the k_bar check are re-exported here (their home
-# before the substrate layer was split), under their old names too.
+# before the substrate layer was split); the compliances under their old names too.
 _self_compliance = self_compliance
 _pair_compliance = pair_compliance
-check_kbar = check_k_bar
 
 __all__ = ["Material", "Substrate", "MatrixSubstrate", "DenseSubstrate",
            "dense_compliance_matrix", "make_substrate", "largest_eigenvalue",
@@ -262,7 +261,7 @@ class DenseSubstrate(MatrixSubstrate):
     def __init__(self, layer: Layer, material: Material, *, radius: float):
         check_layer(layer)
         check_material(material)
-        if layer.periodic:
+        if layer.is_periodic:
             raise ValueError("layer: the dense substrate takes open patches; "
                              "use mode='fft' (or the periodic dense reference) "
                              "for periodic cells")

@@ -186,7 +186,7 @@ def test_open_examples_keep_the_smaller_patch_covered():
 def test_periodic_example_builds_beyond_1e4_pillars():
     spec = config.load(config.example_path("periodic"))
     iface = spec.interface()
-    assert iface.periodic
+    assert iface.is_periodic
     assert iface.top.n_sites + iface.bottom.n_sites > 10_000
     assert abs(math.degrees(iface.theta) - 5.0) < 0.01
     assert spec.material.thickness == 1e-3

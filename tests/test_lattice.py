@@ -7,6 +7,7 @@ hiding any real error (a misplaced site is off by a whole spacing).  Integer res
 (SNF, site maps, Gaussian integers) are compared exactly.
 """
 
+import inspect
 import math
 import time
 
@@ -40,7 +41,7 @@ def _random_matrices(rng, n, lo=-40, hi=41):
 def test_patch_positions_spacing_and_rotation_about_centre():
     theta, center = 0.3, np.array([1e-4, -2e-4])
     layer = Layer.patch((5, 4), A, theta, center=center)
-    assert layer.n_sites == 20 and not layer.periodic and layer.cell is None
+    assert layer.n_sites == 20 and not layer.is_periodic and layer.cell_matrix is None
     m0 = np.array([2, 1])                       # floor((n - 1) / 2)
     c, s = math.cos(theta), math.sin(theta)
     for n, (i, j) in enumerate(layer.indices + m0):
@@ -95,7 +96,7 @@ def test_patch_bad_or_empty_mask_raises():
 def test_open_interface_registry_at_zero_twist():
     """theta = 0, lam = 1, default offset: every top pillar at a bottom cell centre."""
     iface = Interface.open((7, 6), (11, 10), A, radius=R, height=H)
-    assert not iface.periodic and iface.supercell is None
+    assert not iface.is_periodic and iface.supercell is None
     assert iface.theta == 0.0 and iface.lam == 1.0
     frac = iface.bottom.to_lattice(iface.top.positions)
     np.testing.assert_allclose(frac - np.floor(frac), 0.5, rtol=0, atol=1e-12)
@@ -158,7 +159,7 @@ def test_cell_sites_and_periodic_site_index_random():
     for S in _random_matrices(rng, 40, -30, 31):
         layer = Layer.cell(S, A, 0.2)
         det = abs(_det(S))
-        assert layer.periodic and layer.n_sites == det
+        assert layer.is_periodic and layer.n_sites == det
         assert layer.area == pytest.approx(det * A**2, rel=1e-14)
         num, n = _frac_numerators(S, layer.indices)
         assert np.all((num >= 0) & (num < n))                    # inside the cell
@@ -180,7 +181,7 @@ def test_cell_sites_and_periodic_site_index_random():
 
 def test_cell_pair_is_rectangular_cell():
     layer = Layer.cell((4, 3), A, origin=(1e-5, 2e-5))
-    np.testing.assert_array_equal(layer.cell, [[4, 0], [0, 3]])
+    np.testing.assert_array_equal(layer.cell_matrix, [[4, 0], [0, 3]])
     assert layer.grid_shape == (1, 12)          # gcd(4, 3) = 1: SNF diag(1, 12)
     assert sorted(map(tuple, layer.indices.tolist())) == [(i, j) for i in range(4)
                                                           for j in range(3)]
@@ -257,10 +258,20 @@ def test_minimum_image_is_shortest(S, theta):
     np.testing.assert_allclose(layer.minimum_image(d[7]), out[7], rtol=0, atol=1e-18)
 
 
-def test_layer_cell_is_builder_on_class_and_matrix_on_instance():
+def test_builders_and_instance_attributes_have_distinct_names():
+    # issue 16: Layer.cell and Interface.periodic are plain class-method builders;
+    # an instance's cell matrix and periodic flag have names of their own
     layer = Layer.cell([[2, 1], [0, 3]], A)
-    assert isinstance(layer.cell, np.ndarray)
-    assert callable(Layer.cell) and "supercell" in Layer.cell.__doc__
+    assert isinstance(layer.cell_matrix, np.ndarray) and layer.is_periodic
+    np.testing.assert_array_equal(layer.cell_matrix, [[2, 1], [0, 3]])
+    assert isinstance(inspect.getattr_static(Layer, "cell"), classmethod)
+    assert "supercell" in Layer.cell.__doc__
+    assert layer.cell.__self__ is Layer           # the builder, also via an instance
+    iface = Interface.periodic(A, radius=R, height=H, theta=0.0, lam=1.0, max_sites=20)
+    assert iface.is_periodic is True
+    assert isinstance(inspect.getattr_static(Interface, "periodic"), classmethod)
+    assert Interface.open((2, 2), (3, 3), A, radius=R, height=H).is_periodic is False
+    assert not Layer.patch((2, 2), A).is_periodic
 
 
 # ------------------------------------------------------------- commensurate search
@@ -370,7 +381,7 @@ def test_find_supercell_is_fast_at_four_million_sites():
 # -------------------------------------------------------------- periodic interface
 def test_periodic_interface_zero_twist_registry():
     iface = Interface.periodic(A, radius=R, height=H, repeat=3)
-    assert iface.periodic and iface.top.n_sites == iface.bottom.n_sites == 9
+    assert iface.is_periodic and iface.top.n_sites == iface.bottom.n_sites == 9
     assert iface.theta == 0.0 and iface.lam == 1.0 and iface.supercell.repeat == 3
     frac = iface.bottom.to_lattice(iface.top.positions)
     np.testing.assert_allclose(frac - np.floor(frac), 0.5, rtol=0, atol=1e-12)
@@ -468,7 +479,7 @@ def test_periodic_pair_search_on_a_tilted_cell_matches_brute_force(seed):
     # pillars displaced at random by up to 0.3 a
     bottom = Layer.cell([[4, -2], [2, 4]], A)
     top = Layer.cell([[4, -2], [2, 4]], A)
-    assert np.all(bottom.cell != 0) and bottom.n_sites == 20
+    assert np.all(bottom.cell_matrix != 0) and bottom.n_sites == 20
     _check_pairs_against_brute_force(top, bottom, seed)
 
 
@@ -476,7 +487,7 @@ def test_periodic_pair_search_on_a_tilted_cell_matches_brute_force(seed):
 def test_periodic_pair_search_on_a_moire_supercell_matches_brute_force(seed):
     iface = Interface.periodic(A, radius=R, height=16e-6, theta=math.radians(5),
                                lam=1.0, max_sites=400, tol=1e-2)
-    assert iface.top.periodic and abs(iface.theta - math.radians(5)) < 0.02
+    assert iface.top.is_periodic and abs(iface.theta - math.radians(5)) < 0.02
     _check_pairs_against_brute_force(iface.top, iface.bottom, seed)
 
 

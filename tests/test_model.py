@@ -262,7 +262,7 @@ def test_force_function_non_finite_state_marks_the_node():
 def test_dense_preconditioner_is_the_shifted_inverse(k_bar):
     model = _small_model()
     n = model.n_top
-    C = model.top.matrix
+    C = model.top_substrate.matrix
     K = np.linalg.inv(C)
     rng = np.random.default_rng(3)
     F = rng.standard_normal((n + model.n_bottom, 2))
@@ -301,7 +301,7 @@ def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
     assert model.contact(z[:4], z[4:], y).n_contacts >= 2
     fn = model.force_function(y, form=form)
     x = z if form == "stiffness" else z
-    h = 1e-9 * R if form == "stiffness" else 1e-9 * R / model.top.matrix[0, 0]
+    h = 1e-9 * R if form == "stiffness" else 1e-9 * R / model.top_substrate.matrix[0, 0]
     J = -_jacobian(fn, x, h)
     k_bar = contact.law_stiffness(model.law, model.pillars) / 1.4 if weighted else None
     if weighted:

@@ -844,7 +844,7 @@ def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
             assert all(np.isfinite(x).all() for x in arrays), (case, inc.index)
             counts["not_converged"] += not inc.converged
         counts[mode] += 1
-        counts["periodic"] += iface.periodic
+        counts["periodic"] += iface.is_periodic
         counts["quartic"] += isinstance(law, contact.QuarticLaw)
     return counts
 
@@ -1096,7 +1096,7 @@ def test_sizes_from_the_geometry_table_match_the_built_lattices(name):
     assert spec.sizes() == tuple((layer.n_sites, tuple(layer.grid_shape))
                                  for layer in (iface.top, iface.bottom))
     for mode in ("dense", "fft"):
-        est = resources.estimate_shapes(*spec.sizes(), periodic=iface.periodic, mode=mode)
+        est = resources.estimate_shapes(*spec.sizes(), periodic=iface.is_periodic, mode=mode)
         assert est == resources.estimate_run(iface, mode=mode)
 
 

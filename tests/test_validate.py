@@ -107,7 +107,7 @@ def test_large_periodic_case_is_checked_on_a_shrunken_copy():
     full = spec.interface()
     data, notes = validate._shrink_periodic(spec.data, full)
     small = config.from_dict(data, source="shrunk").interface()
-    assert small.periodic and small.top.n_sites + small.bottom.n_sites <= 400
+    assert small.is_periodic and small.top.n_sites + small.bottom.n_sites <= 400
     assert small.top.n_sites + small.bottom.n_sites == 243          # (11,1) over (11,0)
     assert abs(small.theta - full.theta) < 0.02 and abs(small.lam - full.lam) < 0.01
     assert data["material"]["thickness"] == pytest.approx(5 * 20e-6)

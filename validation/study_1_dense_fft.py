@@ -161,8 +161,8 @@ def run(quick: bool = False) -> Study:
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc)
 
     def swap(model):
-        model.top = PeriodicDenseSubstrate(iface.top, pmat, radius=R)
-        model.bottom = PeriodicDenseSubstrate(iface.bottom, pmat, radius=R)
+        model.top_substrate = PeriodicDenseSubstrate(iface.top, pmat, radius=R)
+        model.bottom_substrate = PeriodicDenseSubstrate(iface.bottom, pmat, radius=R)
 
     with Timer() as t_ps:
         drive = fp.Drive(travel=10 * A / 20, step=A / 20)
