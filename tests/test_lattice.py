@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from fftpillar import lattice as lattice_mod
 from fftpillar.lattice import (
     Interface,
     Layer,
@@ -480,6 +481,19 @@ def test_periodic_pair_search_on_a_tilted_cell_matches_brute_force(seed):
     bottom = Layer.cell([[4, -2], [2, 4]], A)
     top = Layer.cell([[4, -2], [2, 4]], A)
     assert np.all(bottom.cell_matrix != 0) and bottom.n_sites == 20
+    _check_pairs_against_brute_force(top, bottom, seed)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_periodic_pair_search_on_an_oblique_cell_matches_brute_force(seed):
+    # the tilted square cell above is orthogonal, where rounding the fractional
+    # coordinates is already the minimum image; on the oblique cell (4, 1), (1, 3)
+    # (11 sites) the reduced basis (1, 3), (3, -2) is not orthogonal, so the
+    # neighbouring images must be compared as well
+    bottom = Layer.cell([[4, 1], [1, 3]], A)
+    top = Layer.cell([[4, 1], [1, 3]], A)
+    b1, b2 = lattice_mod._gauss_reduce([[4, 1], [1, 3]])
+    assert bottom.n_sites == 11 and b1[0] * b2[0] + b1[1] * b2[1] != 0
     _check_pairs_against_brute_force(top, bottom, seed)
 
 
