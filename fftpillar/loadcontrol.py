@@ -55,6 +55,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from . import contact, sliding
+from ._window import window_mean
 from .lattice import check_travel
 from .model import Model
 
@@ -115,13 +116,9 @@ def mean_over(drive_values, values, window) -> float:
     """Mean of ``values`` over the increments whose drive lies in ``window`` (NaN if none).
 
     The window edges are widened by 1e-12 relative, as in
-    :func:`fftpillar.runner.steady_means`.
+    :func:`fftpillar.runner.steady_means` (both use :func:`fftpillar._window.window_mean`).
     """
-    y = np.asarray(drive_values, dtype=float)
-    sel = (y >= window[0] - 1e-12 * abs(window[0])) & (y <= window[1] + 1e-12 * abs(window[1]))
-    if not sel.any():
-        return math.nan
-    return float(np.mean(np.asarray(values, dtype=float)[sel]))
+    return window_mean(drive_values, values, window)
 
 
 # ------------------------------------------------------------- window mode

@@ -40,6 +40,7 @@ from . import config
 from . import io as fio
 from . import lattice
 from . import sliding
+from ._window import in_window, window_mean
 
 __all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise",
            "load_run", "RunResult", "failure_message", "versions",
@@ -251,7 +252,8 @@ def steady_means(curve, window) -> dict:
         (Pa), one entry per increment.
     window : pair of float
         (Y_min, Y_max), m; the edges are widened by 1e-12 relative so that drive
-        values accumulated in floating point on an edge count.
+        values accumulated in floating point on an edge count
+        (:func:`fftpillar._window.in_window`, shared with load control).
 
     Returns
     -------
@@ -259,14 +261,13 @@ def steady_means(curve, window) -> dict:
         ``friction_stress`` and ``mean_normal_stress`` (Pa, None when no increment
         lies in the window) and ``n_steady``, the number of increments in it.
     """
-    drive = np.asarray(curve["drive"], dtype=float)
-    sel = (drive >= window[0] - 1e-12 * abs(window[0])) & (
-        drive <= window[1] + 1e-12 * abs(window[1]))
-    if not sel.any():
+    n = int(np.count_nonzero(in_window(curve["drive"], window)))
+    if n == 0:
         return {"friction_stress": None, "mean_normal_stress": None, "n_steady": 0}
-    return {"friction_stress": float(np.mean(np.asarray(curve["shear_stress"])[sel])),
-            "mean_normal_stress": float(np.mean(np.asarray(curve["normal_stress"])[sel])),
-            "n_steady": int(sel.sum())}
+    return {"friction_stress": window_mean(curve["drive"], curve["shear_stress"], window),
+            "mean_normal_stress": window_mean(curve["drive"], curve["normal_stress"],
+                                              window),
+            "n_steady": n}
 
 
 def summarise(spec, iface, curve, *, status, message, planned, timings, extra=None) -> dict:
