@@ -266,6 +266,12 @@ class PairLaw(Protocol):
         2L of the normal-force balance, m; None: by ``gap_rule``.
     gap_rule : {"tilt", "cantilever"}
         ``2L = 2 h_p - h_c`` or ``(2 h_p - h_c) / 1.5`` (see the module docstring).
+    abrupt_release : bool, optional
+        A class attribute (not a field): whether the pair force can jump where a
+        pair engages or releases (:attr:`fftpillar.model.Model.abrupt_release`
+        picks the solver and the release guard from it).  A law without it counts
+        as abrupt (True), the safe side; :class:`BeamLaw`, whose force vanishes
+        continuously at ``d = 2R``, sets False.
 
     Methods
     -------
@@ -660,6 +666,10 @@ class BeamLaw:
     gap_rule : {"tilt", "cantilever"}, optional
         ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
     """
+
+    #: Not a field: the force ``k (2R - d)`` (and its friction term) vanishes
+    #: continuously at ``d = 2R`` (see :class:`PairLaw`).
+    abrupt_release = False
 
     h_c: float                        # height of contact, m, in (0, h_p]
     mu: float = 0.4                   # normal-balance friction coefficient

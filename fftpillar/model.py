@@ -298,15 +298,16 @@ class Model:
     def abrupt_release(self) -> bool:
         """Whether a pair force can jump where a pair engages or disengages.
 
-        False for :class:`contact.BeamLaw`, whose force ``k (2R - d)`` (and its
-        friction term) vanishes continuously at ``d = 2R``; True for every other
-        law (the bending law drops ``k delta_y`` to 0 at its release, the quartic
-        law may carry ``P > 0`` at ``d = 2R`` and at its cut-offs).  The release
-        guard of the FIRE solver is used only where it is True: on a continuous
-        law it would cost iterations (measured 80 instead of 44 per increment on
-        a 14 x 14 beam-law slide) and change nothing.
+        The law's own ``abrupt_release`` (True when it has none; see
+        :class:`fftpillar.laws.PairLaw`): False for :class:`contact.BeamLaw`, whose
+        force ``k (2R - d)`` (and its friction term) vanishes continuously at
+        ``d = 2R``; True for the others (the bending law drops ``k delta_y`` to 0
+        at its release, the quartic law may carry ``P > 0`` at ``d = 2R`` and at
+        its cut-offs).  The release guard of the FIRE solver is used only where it
+        is True: on a continuous law it would cost iterations (measured 80 instead
+        of 44 per increment on a 14 x 14 beam-law slide) and change nothing.
         """
-        return not isinstance(self.law, contact.BeamLaw)
+        return bool(getattr(self.law, "abrupt_release", True))
 
     # ------------------------------------------------------------ fast residual
     def force_function(self, drive: float, *, form: str = "compliance",

@@ -1,5 +1,6 @@
 """End-to-end checks of the model against known answers (docs: model-known-answers)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -238,6 +239,14 @@ def test_only_the_beam_law_releases_continuously():
     assert not Model(iface, fp.BeamLaw(h_c=8e-6), MAT).abrupt_release
     bending = Model(iface, fp.BendingLaw(h_c=8e-6), MAT)
     assert bending.abrupt_release
+    # the flag is the law's own class attribute (a new law is one class plus one
+    # registry line: no isinstance branch in the model); a law without it is abrupt
+    assert fp.BeamLaw.abrupt_release is False and "abrupt_release" not in {
+        f.name for f in dataclasses.fields(fp.BeamLaw)}
+    import types
+    beam = Model(iface, fp.BeamLaw(h_c=8e-6), MAT)
+    beam.law = types.SimpleNamespace()
+    assert beam.abrupt_release is True
     pillars = bending.pillars
     dx = 1.3 * R
     just_in = [[dx, math.sqrt(4 * R * R - dx * dx) * (1 - 1e-9)]]
