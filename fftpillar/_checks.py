@@ -4,8 +4,8 @@ One copy each of what :mod:`fftpillar.substrate` (dense) and
 :mod:`fftpillar.fftsubstrate` (FFT) both need: the argument checks (layer,
 material, pillar radius, positive options, mean pair stiffness k_bar), the
 largest eigenvalue of an operator on (N, 2) site vectors, and the inner product
-of two such arrays.  Imports only the lattice and the material, so that neither
-operator imports the other.
+of two such arrays.  Imports only the lattice, the material and the validators
+(:mod:`fftpillar._validate`), so that neither operator imports the other.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import math
 import numpy as np
 import scipy.sparse.linalg
 
+from ._validate import count, is_real, nonnegative, positive
 from .lattice import Layer
 from .material import Material
 
@@ -37,14 +38,9 @@ def check_material(material) -> Material:
     return material
 
 
-def _is_real(value) -> bool:
-    return (isinstance(value, (int, float, np.integer, np.floating))
-            and not isinstance(value, (bool, np.bool_)))
-
-
 def check_radius(radius, layer: Layer) -> float:
     """The pillar radius R, m, as a float: finite, ``0 < R < a/2`` of ``layer``."""
-    if not (_is_real(radius) and math.isfinite(radius) and radius > 0):
+    if not (is_real(radius) and math.isfinite(radius) and radius > 0):
         raise ValueError(f"radius: got {radius!r} m; expected a positive finite radius")
     if not radius < layer.spacing / 2:
         raise ValueError(f"radius: got {radius!r} m with spacing {layer.spacing!r} m; "
@@ -52,26 +48,15 @@ def check_radius(radius, layer: Layer) -> float:
     return float(radius)
 
 
-def check_positive(name: str, value, unit: str = "") -> float:
-    """A positive finite number (not a bool) as a float; ``unit`` for the message."""
-    if not (_is_real(value) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name}: got {value!r}{unit}; expected a positive finite number")
-    return float(value)
-
-
-def check_count(name: str, value) -> int:
-    """A positive integer (not a bool) as an int."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
-            or value < 1:
-        raise ValueError(f"{name}: got {value!r}; expected a positive integer")
-    return int(value)
+# A positive finite number, a positive integer: the project's validators
+# (fftpillar._validate), under the names the substrate layer uses.
+check_positive = positive
+check_count = count
 
 
 def check_k_bar(k_bar) -> float:
     """The mean pair stiffness k_bar of a mass weighting, N/m: finite and >= 0."""
-    if not (_is_real(k_bar) and math.isfinite(k_bar) and k_bar >= 0):
-        raise ValueError(f"k_bar: got {k_bar!r} N/m; expected a finite stiffness >= 0")
-    return float(k_bar)
+    return nonnegative("k_bar", k_bar, " N/m")
 
 
 def dot(a, b) -> float:

@@ -83,6 +83,7 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
+from ._validate import is_int, is_real, positive
 from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
                       find_supercell)
 from .sliding import Drive, Relaxation
@@ -435,19 +436,12 @@ def _check_fft_options(options: dict) -> None:
 WRITTEN_FILE_OPTIONS = ("wisdom_file", "cache_dir")
 
 
-def _is_number(v) -> bool:
-    """A real number, not a bool (numpy scalars count)."""
-    return (isinstance(v, (int, float, np.integer, np.floating))
-            and not isinstance(v, (bool, np.bool_)))
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+# The project's validators (fftpillar._validate).
+_is_number, _is_int = is_real, is_int
 
 
 def _positive(name, v, unit) -> None:
-    if not (_is_number(v) and math.isfinite(v) and v > 0):
-        raise ValueError(f"{name}: got {v!r}{unit}; expected a positive finite number")
+    positive(name, v, unit)
 
 
 #: Range rules of solver options given in ``[relaxation] options`` (the solvers'

@@ -53,6 +53,8 @@ import math
 import numpy as np
 from scipy import special
 
+from ._validate import poisson, positive
+
 __all__ = [
     "cerruti",
     "cerruti_components",
@@ -94,32 +96,10 @@ _BLOCK = 1 << 21
 
 # --------------------------------------------------------------------------- checks
 
-def _check_positive(name, value, *, allow_inf=False):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: got {value!r}; expected a positive number") from None
-    if math.isnan(v) or (math.isinf(v) and not allow_inf) or not v > 0:
-        extra = " or math.inf" if allow_inf else ""
-        raise ValueError(f"{name}: got {value!r}; expected a positive finite number{extra}")
-    return v
-
-
-def check_poisson(value) -> float:
-    """Validate Poisson's ratio: a number in (-1, 0.5]; the project's one range check.
-
-    Returns the value as a float; raises ``ValueError`` naming ``poisson`` otherwise.
-    """
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"poisson: got {value!r}; expected a number in (-1, 0.5]") from None
-    if not (-1.0 < v <= 0.5):
-        raise ValueError(f"poisson: got {value!r}; expected a number in (-1, 0.5]")
-    return v
-
-
-_check_poisson = check_poisson
+# The project's validators (fftpillar._validate); check_poisson is the one range
+# check of Poisson's ratio, (-1, 0.5], re-exported here (Material uses it).
+_check_positive = positive
+check_poisson = _check_poisson = poisson
 
 
 def _check_vectors(name, value):

@@ -46,6 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._validate import finite_array, positive
+
 __all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell",
            "TravelWarning", "check_travel", "fft_cost", "find_supercell", "rotation",
            "smith_normal_form", "travel_exit"]
@@ -63,25 +65,9 @@ def rotation(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _check_finite(name, value):
-    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        raise ValueError(f"{name}: got {value!r}; expected finite numbers")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: got {value!r}; expected finite numbers") from None
-    if arr.dtype == bool:  # pragma: no cover - dtype=float above converts
-        raise ValueError(f"{name}: got {value!r}; expected finite numbers")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: got {value!r}; expected finite values")
-    return arr
-
-
-def _check_positive(name, value):
-    _check_finite(name, value)
-    if not value > 0:
-        raise ValueError(f"{name}: got {value!r}; expected a positive number")
-    return float(value)
+# The project's validators (fftpillar._validate).
+_check_finite = finite_array
+_check_positive = positive
 
 
 # --------------------------------------------------------------- integer algebra

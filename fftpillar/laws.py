@@ -59,6 +59,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ._validate import finite, nonnegative, positive
+from ._validate import poisson as _poisson
+
 __all__ = [
     "Pillars", "PairGeometry", "PairLaw", "PairForces", "BendingLaw", "BeamLaw",
     "QuarticLaw", "LAWS", "law_name", "check_law", "pair_geometry", "pair_forces",
@@ -67,28 +70,8 @@ __all__ = [
 
 
 # --------------------------------------------------------------------- checks
-def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: got {value!r}; expected a finite number") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: got {value!r}; expected a finite number")
-    return v
-
-
-def _positive(name, value):
-    v = _finite(name, value)
-    if not v > 0:
-        raise ValueError(f"{name}: got {value!r}; expected a positive finite number")
-    return v
-
-
-def _nonnegative(name, value):
-    v = _finite(name, value)
-    if not v >= 0:
-        raise ValueError(f"{name}: got {value!r}; expected a non-negative finite number")
-    return v
+# The project's validators (fftpillar._validate).
+_finite, _positive, _nonnegative = finite, positive, nonnegative
 
 
 def _optional_positive(name, value):
@@ -157,11 +140,7 @@ class Pillars:
     def __post_init__(self):
         for name in ("radius", "height", "shear_modulus"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        nu = _finite("poisson", self.poisson)
-        if not -1.0 < nu <= 0.5:
-            raise ValueError(f"poisson: got {self.poisson!r}; expected a value in "
-                             "(-1, 0.5]")
-        object.__setattr__(self, "poisson", nu)
+        object.__setattr__(self, "poisson", _poisson(self.poisson))
 
 
 # ------------------------------------------------------------ pair geometry
