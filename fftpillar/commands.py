@@ -395,6 +395,9 @@ def _resume_window_spec(case, outdir: Path):
 
 
 def cmd_run(args) -> int:
+    """``fftpillar run``: run, or resume, a case into OUTDIR; the exit status
+    (0 complete or stopped by --max-increments, 3 stopped on a failed increment,
+    128 + N on signal N)."""
     case = _read_case(args)
     if args.resume:
         if args.output:
@@ -515,6 +518,7 @@ def curve_table(curve: dict, *, rows: int = 11) -> str:
 
 
 def cmd_plot(args) -> int:
+    """``fftpillar plot``: the figures of a run or a sweep folder; 0."""
     from . import plot
     outdir = Path(args.outdir)
     if (outdir / "sweep.csv").exists() and not (outdir / "curve.csv").exists():
@@ -540,6 +544,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_fit_law(args) -> int:
+    """``fftpillar fit-law``: fit the quartic pair law to single-pair data; 0."""
     import warnings
 
     from . import fit, plot
@@ -592,6 +597,7 @@ def cmd_fit_law(args) -> int:
 
 
 def cmd_examples(args) -> int:
+    """``fftpillar examples``: list the built-in examples, or print one; 0."""
     if args.show:
         try:
             sys.stdout.write(config.example_path(args.show).read_text())
@@ -616,6 +622,7 @@ def _fft_available() -> tuple[bool, str]:
 
 
 def cmd_info(args) -> int:
+    """``fftpillar info``: versions, FFTW threads, memory and cache locations; 0."""
     v = versions()
     print("versions:")
     for k, val in v.items():
@@ -663,6 +670,8 @@ def cmd_info(args) -> int:
 
 
 def cmd_validate(args) -> int:
+    """``fftpillar validate``: the case's operator against a dense reference
+    (:func:`fftpillar.validate.validate_case`); 0 on PASS, 4 on FAIL."""
     case = _read_case(args)
     if case is None:
         raise CLIError("give a run file or --example NAME")
@@ -745,6 +754,8 @@ def _format_seconds(t: float) -> str:
 
 
 def cmd_sweep(args) -> int:
+    """``fftpillar sweep``: run, or resume, a sweep into OUTDIR; 0 when every
+    case completed, 3 otherwise, 130 on Ctrl-C (the finished cases are kept)."""
     if args.resume:
         if args.sweep or args.output:
             raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
