@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import greens
+from ._validate import is_real
 
 __all__ = ["Material", "self_compliance", "pair_compliance", "lattice_pair_components"]
 
@@ -49,8 +50,7 @@ class Material:
     def __post_init__(self):
         for name in ("shear_modulus", "poisson", "thickness"):
             value = getattr(self, name)
-            if (isinstance(value, (bool, np.bool_))
-                    or not isinstance(value, (int, float, np.integer, np.floating))):
+            if not is_real(value):
                 raise ValueError(f"{name}: got {value!r}; expected a number")
             object.__setattr__(self, name, float(value))  # numpy scalars: plain floats
         for name in ("shear_modulus", "poisson"):

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fftpillar import _checks, _validate, config, greens, lattice, laws
+from fftpillar import _checks, _validate, config, greens, lattice, laws, material
 
 
 @pytest.mark.parametrize("bad", [True, np.bool_(True), None, "1.0", b"1", [1.0, 2.0],
@@ -61,6 +61,7 @@ def test_the_modules_use_the_one_copy():
         _validate.finite, _validate.positive, _validate.nonnegative)
     assert laws._poisson is _validate.poisson
     assert config._is_number is _validate.is_real and config._is_int is _validate.is_int
+    assert material.is_real is _validate.is_real
     # and through the public entry points: a bool is not a length or a modulus
     with pytest.raises(ValueError, match="^spacing: got True"):
         lattice.Layer.patch((2, 2), True)
