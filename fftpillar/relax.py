@@ -15,7 +15,7 @@ pair search does so for absurd displacements): the solver stops, not converged,
 with the error in the message and the last state it has a force for.
 
 Solvers (:data:`SOLVERS`, all ``solver(force_fn, x0, *, step, ftol, max_iter,
-precondition=None, ...) -> RelaxResult``):
+precondition=None, observers=(), ...) -> RelaxResult``):
 
 ``"euler"``
     The paper's overdamped forward Euler, the reference; with the Fourier mass
@@ -45,19 +45,38 @@ precondition=None, ...) -> RelaxResult``):
 (mass-weighted) Jacobian of ``-F``, the stable overdamped step scale.  No solver
 keeps state between calls: the result is a function of ``force_fn`` and ``x0``
 only (deterministic, bit-identical on repetition).
+
+One loop, many solvers.  A private driver runs every solver: it evaluates the force
+function (an ``OverflowError`` ends the run out of range), checks that the residual
+is finite, tests convergence against ``ftol``, counts iterations against
+``max_iter``, calls the observers and builds the :class:`RelaxResult`.  A solver is
+a :class:`Solver`: a frozen dataclass of its parameters (the fields are its keyword
+parameters with their literature defaults, validated on construction), an
+``init(params, x, F) -> state`` and a ``step(state, x, F, evaluate) -> (x, F)`` that
+makes one iteration with one force evaluation; the state is the solver's own small
+dataclass.  :func:`euler`, :func:`fire` and :func:`lbfgs` are thin wrappers that
+call their :class:`Solver`.  A Solver also declares which of the caller's options
+it accepts (``max_move``, ``branch``) and the defaults the quasi-static driver
+(:func:`fftpillar.sliding.relax_increment`) uses for it.
+
+Observers.  ``observers`` is a sequence of callables ``observer(iteration, x, F,
+residual)``, called by the driver once per iteration, ``iteration = 0, 1, ...,
+result.iterations``, with the state the solver keeps after it (for a step the FIRE
+release guard rejected, the state it stays at) and its ``max_n |F_n|`` (NaN if
+non-finite), including the last one.  They must not modify ``x`` or ``F``; the
+result does not depend on them (ASE's ``attach``; progress reporting, traces).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-__all__ = ["RelaxResult", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
+__all__ = ["RelaxResult", "Solver", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
            "DEFAULT_SOLVER"]
-
 
 @dataclass(frozen=True)
 class RelaxResult:
@@ -129,34 +148,130 @@ def _check_finite_force(F, iteration):
     return None
 
 
-def _evaluate(force_fn, x, it, x_last=None, F_last=None):
-    """``force_fn(x)``, or a not-converged RelaxResult if it raised OverflowError.
-
-    A force function signals a state out of its range (e.g. displacements the pair
-    search refuses) by raising ``OverflowError``; the solver then stops and returns
-    the last state whose force it has (or ``x`` with a NaN force at the start).
-    """
-    try:
-        return force_fn(x)
-    except OverflowError as err:
-        message = f"state out of range at iteration {it}: {err}"
-        if F_last is None:
-            return RelaxResult(x, np.full_like(x, np.nan), float("inf"), it, False,
-                               message, out_of_range=True)
-        residual = float(node_norms(F_last).max(initial=0.0))
-        return RelaxResult(x_last, F_last, residual, it - 1, False, message,
-                           out_of_range=True)
-
-
-def _check_common(step, ftol, max_iter, max_move=None):
+def _check_common(step, ftol, max_iter):
     if not (np.isfinite(step) and step > 0):
         raise ValueError(f"step: got {step!r}; expected a positive finite step")
     if not (np.isfinite(ftol) and ftol > 0):
         raise ValueError(f"ftol: got {ftol!r}; expected a positive finite tolerance")
     if int(max_iter) != max_iter or max_iter < 0:
         raise ValueError(f"max_iter: got {max_iter!r}; expected a non-negative integer")
+
+
+def _check_max_move(max_move):
     if max_move is not None and not (np.isfinite(max_move) and max_move > 0):
         raise ValueError(f"max_move: got {max_move!r}; expected a positive move or None")
+
+
+def _check_observers(observers) -> tuple:
+    observers = tuple(observers)
+    for ob in observers:
+        if not callable(ob):
+            raise ValueError(f"observers: got {ob!r} among them; expected callables "
+                             "observer(iteration, x, F, residual)")
+    return observers
+
+
+#: Keyword parameters a caller of a solver sets for the problem at hand, not as
+#: tuning (``step`` and ``precondition`` every solver takes; ``max_move`` and
+#: ``branch`` those whose parameters have them).
+CALL_PARAMETERS = ("step", "precondition", "max_move", "branch")
+
+#: Fields of a solver's state that are reported in its RelaxResult when present.
+_COUNTERS = ("crossings", "rejected")
+
+
+@dataclass(frozen=True)
+class Solver:
+    """One relaxation method as the driver loop runs it.
+
+    Calling a Solver relaxes: ``solver(force_fn, x0, *, step, ftol, max_iter=100_000,
+    precondition=None, observers=(), **parameters) -> RelaxResult``, the same as its
+    function (:func:`euler`, :func:`fire`, :func:`lbfgs`), whose docstrings describe
+    the parameters.
+
+    Parameters
+    ----------
+    name : str
+        Key in :data:`SOLVERS`.
+    parameters : type
+        Frozen dataclass of the solver's keyword parameters: ``step``,
+        ``precondition`` and its own, with their literature defaults; it validates
+        them on construction (``ValueError`` naming the parameter).
+    init : callable
+        ``init(params, x, F) -> state``: the solver's state at the start state ``x``
+        after its first force evaluation ``F``.
+    step : callable
+        ``step(state, x, F, evaluate) -> (x, F)``: one iteration from the kept state
+        ``(x, F)``, with exactly one force evaluation ``evaluate(x_trial)``;
+        returns the state to keep (the trial, or ``(x, F)`` itself when the solver
+        rejects it) and updates ``state`` in place.  State fields named
+        ``crossings`` or ``rejected`` are reported in the :class:`RelaxResult`.
+    driver_defaults : mapping
+        Values of the solver's options that the quasi-static driver
+        (:func:`fftpillar.sliding.relax_increment`) uses instead of the literature
+        defaults; ``Relaxation.options`` override them.
+    driver_max_move : float or None
+        That driver's default ``max_move``, a fraction of its length scale (the
+        pillar radius R); None for a solver without ``max_move``.
+    """
+
+    name: str
+    parameters: type
+    init: Callable
+    step: Callable
+    driver_defaults: Mapping = field(default_factory=dict)
+    driver_max_move: float | None = None
+
+    def __post_init__(self):
+        assert set(self.driver_defaults) <= set(self.options), self.name
+        assert (self.driver_max_move is None) != self.accepts("max_move"), self.name
+
+    @property
+    def options(self) -> tuple:
+        """Names of the tuning parameters (all but :data:`CALL_PARAMETERS`)."""
+        return tuple(f.name for f in fields(self.parameters)
+                     if f.name not in CALL_PARAMETERS)
+
+    def accepts(self, name: str) -> bool:
+        """Whether ``name`` is a keyword parameter of this solver (e.g. ``"branch"``)."""
+        return name not in ("step", "precondition") and \
+            name in {f.name for f in fields(self.parameters)}
+
+    def check_options(self, options: Mapping) -> None:
+        """Validate tuning parameters as a call would, without relaxing anything.
+
+        Raises ``TypeError`` for a name the solver does not take and
+        ``ValueError`` (naming it) for a value out of its range.
+        """
+        self._params(1.0, None, options)
+
+    def _params(self, step, precondition, options):
+        for name in options:
+            if not self.accepts(name):
+                raise TypeError(f"{self.name}: got an unexpected keyword argument "
+                                f"{name!r}")
+        return self.parameters(step=step, precondition=precondition, **options)
+
+    def __call__(self, force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
+                 precondition=None, observers=(), **options) -> RelaxResult:
+        _check_common(step, ftol, max_iter)
+        params = self._params(step, precondition, options)
+        return _drive(self, params, force_fn, x0, ftol, max_iter,
+                      _check_observers(observers))
+
+
+class _Refused(Exception):
+    """The force function refused a state (it raised OverflowError, the cause)."""
+
+
+def _evaluator(force_fn):
+    """``force_fn`` with its ``OverflowError`` turned into :class:`_Refused`."""
+    def evaluate(x):
+        try:
+            return force_fn(x)
+        except OverflowError as err:
+            raise _Refused(str(err)) from err
+    return evaluate
 
 
 def _not_converged(it, residual, ftol):
@@ -164,25 +279,84 @@ def _not_converged(it, residual, ftol):
             f"(residual {residual:.3e} > ftol {ftol:.3e})")
 
 
-def _finished(x, F, it, ftol, max_iter):
-    """The RelaxResult to return at iteration ``it``, or None to go on.
+def _result(state, x, F, residual, it, converged, message, out_of_range=False):
+    counters = {k: getattr(state, k) for k in _COUNTERS if hasattr(state, k)}
+    return RelaxResult(x, F, residual, it, converged, message,
+                       out_of_range=out_of_range, **counters)
 
-    Stops on a non-finite residual (naming the node), on convergence
-    (``max|F| <= ftol``) and at the iteration cap.
+
+def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResult:
+    """The one solver loop: evaluation, stop tests, observers and the result.
+
+    Stops on a refused state (``OverflowError``: the last state with a force, or
+    the start with ``residual = inf``), on a non-finite residual (naming the
+    node), on convergence (``max|F| <= ftol``) and at the iteration cap.
     """
-    bad = _check_finite_force(F, it)
-    if bad:
-        return RelaxResult(x, F, float("nan"), it, False, bad)
-    residual = float(node_norms(F).max(initial=0.0))
-    if residual <= ftol:
-        return RelaxResult(x, F, residual, it, True, "converged")
-    if it >= max_iter:
-        return RelaxResult(x, F, residual, it, False, _not_converged(it, residual, ftol))
+    evaluate = _evaluator(force_fn)
+    x = np.array(x0, dtype=float, copy=True)
+    try:
+        F = evaluate(x)
+    except _Refused as err:
+        return RelaxResult(x, np.full_like(x, np.nan), float("inf"), 0, False,
+                           f"state out of range at iteration 0: {err}",
+                           out_of_range=True)
+    state = solver.init(params, x, F)
+    it = 0
+    while True:
+        bad = _check_finite_force(F, it)
+        residual = float("nan") if bad else float(node_norms(F).max(initial=0.0))
+        for observe in observers:
+            observe(it, x, F, residual)
+        if bad:
+            return _result(state, x, F, residual, it, False, bad)
+        if residual <= ftol:
+            return _result(state, x, F, residual, it, True, "converged")
+        if it >= max_iter:
+            return _result(state, x, F, residual, it, False,
+                           _not_converged(it, residual, ftol))
+        it += 1
+        try:
+            x, F = solver.step(state, x, F, evaluate)
+        except _Refused as err:
+            return _result(state, x, F, residual, it - 1, False,
+                           f"state out of range at iteration {it}: {err}",
+                           out_of_range=True)
+
+
+def _clip_per_node(dx, max_move):
+    """Scale each node's move down to at most ``max_move`` (in place); never globally.
+
+    Returns the boolean mask of the clipped nodes, or None when none was clipped.
+    """
+    norms = node_norms(dx)
+    over = norms > max_move
+    if over.any():
+        dx[over] *= (max_move / norms[over])[:, None]
+        return over
     return None
 
 
+# ------------------------------------------------------------------ Euler
+@dataclass(frozen=True)
+class _EulerParams:
+    """Parameters of :func:`euler` (its state too: Euler keeps nothing else)."""
+
+    step: float
+    precondition: Callable | None = None
+
+
+def _euler_init(p: _EulerParams, x, F) -> _EulerParams:
+    return p
+
+
+def _euler_step(p: _EulerParams, x, F, evaluate):
+    """``x <- x + step P(F)``."""
+    x_next = x + p.step * (F if p.precondition is None else p.precondition(F))
+    return x_next, evaluate(x_next)
+
+
 def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
-          precondition=None) -> RelaxResult:
+          precondition=None, observers=()) -> RelaxResult:
     """Overdamped forward Euler: ``x <- x + step * P(F(x))`` until ``max|F| <= ftol``.
 
     This is the paper's relaxation (eta dx/dt = F, integrated with a fixed time
@@ -205,47 +379,146 @@ def euler(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         the force ``max_iter + 1`` times.
     precondition : callable, optional
         ``P(F)``, a symmetric positive operator (default identity).
+    observers : sequence of callable, optional
+        ``observer(iteration, x, F, residual)`` once per iteration (see the module
+        docstring); they do not change the result.
 
     Returns
     -------
     RelaxResult
     """
-    _check_common(step, ftol, max_iter)
-    x = np.array(x0, dtype=float, copy=True)
-    it = 0
-    F = _evaluate(force_fn, x, it)
-    if isinstance(F, RelaxResult):
-        return F
-    while True:
-        done = _finished(x, F, it, ftol, max_iter)
-        if done is not None:
-            return done
-        x_next = x + step * (F if precondition is None else precondition(F))
-        it += 1
-        F_next = _evaluate(force_fn, x_next, it, x, F)
-        if isinstance(F_next, RelaxResult):
-            return F_next
-        x, F = x_next, F_next
+    return EULER(force_fn, x0, step=step, ftol=ftol, max_iter=max_iter,
+                 precondition=precondition, observers=observers)
 
 
-def _clip_per_node(dx, max_move):
-    """Scale each node's move down to at most ``max_move`` (in place); never globally.
+# ------------------------------------------------------------------- FIRE
+@dataclass(frozen=True)
+class _FireParams:
+    """Parameters of :func:`fire` (the paper's symbols there), validated."""
 
-    Returns the boolean mask of the clipped nodes, or None when none was clipped.
+    step: float
+    precondition: Callable | None = None
+    dt0_factor: float = 0.3
+    dt_max_factor: float = 10.0
+    dt_min_factor: float = 0.02
+    n_delay: int = 20
+    f_inc: float = 1.1
+    f_dec: float = 0.5
+    alpha0: float = 0.25
+    f_alpha: float = 0.99
+    max_move: float | None = None
+    branch: Callable | None = None
+
+    def __post_init__(self):
+        _check_max_move(self.max_move)
+        if self.branch is not None and not callable(self.branch):
+            raise ValueError(f"branch: got {self.branch!r}; expected a callable or None")
+        if not (np.isfinite(self.dt0_factor) and self.dt0_factor > 0):
+            raise ValueError(f"dt0_factor: got {self.dt0_factor!r}; expected a positive "
+                             "number")
+        if not 0 < self.dt_min_factor <= 1 <= self.dt_max_factor:
+            raise ValueError(f"dt_min_factor, dt_max_factor: got {self.dt_min_factor!r}, "
+                             f"{self.dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
+
+
+@dataclass
+class _FireState:
+    """FIRE's state between iterations (updated in place by :func:`_fire_step`)."""
+
+    p: _FireParams
+    dt_max: float
+    dt_min: float
+    dt_cross: float            # longest step from rest the guard lets cross
+    v: np.ndarray              # velocity, shape (n, 2)
+    dt: float
+    alpha: float
+    engaged: np.ndarray | None  # labels engaged at the kept state (guard only)
+    n_pos: int = 0             # steps with positive power since the last restart
+    it: int = 0                # iterations taken (rejected ones included)
+    retry: bool = False        # the last step was rejected (dt already cut)
+    dt_before: float | None = None  # dt before the first rejection since a crossing
+    crossings: int = 0
+    rejected: int = 0
+
+
+def _fire_init(p: _FireParams, x, F) -> _FireState:
+    dt0 = p.dt0_factor * float(np.sqrt(p.step))
+    dt_min = p.dt_min_factor * dt0
+    return _FireState(p, dt_max=p.dt_max_factor * dt0, dt_min=dt_min,
+                      dt_cross=max(dt_min, min(dt0, math.sqrt(p.step))),
+                      v=np.zeros_like(x), dt=dt0, alpha=p.alpha0,
+                      engaged=None if p.branch is None else np.asarray(p.branch()))
+
+
+def _fire_step(s: _FireState, x, F, evaluate):
+    """One FIRE 2.0 iteration (the scheme in :func:`fire`), guarded with ``branch``."""
+    p = s.p
+    x_next = x
+    power = _dot(F, s.v)
+    if power > 0:
+        s.n_pos += 1
+        if s.n_pos > p.n_delay:
+            s.dt = min(s.dt * p.f_inc, s.dt_max)
+            s.alpha *= p.f_alpha
+    else:
+        s.n_pos = 0
+        if s.it >= p.n_delay and not s.retry:
+            s.dt = max(s.dt * p.f_dec, s.dt_min)
+            s.alpha = p.alpha0
+        if s.it > 0:
+            back = (-0.5 * s.dt) * s.v
+            if p.max_move is not None:
+                _clip_per_node(back, p.max_move)
+            x_next = x + back
+            s.v[:] = 0.0
+    dx = _fire_move(F, s.v, s.dt, s.alpha, p.precondition, p.max_move)
+    if x_next is x:
+        x_next = x + dx
+    else:
+        x_next += dx
+    # a pure forward-Euler step dt^2 P F from the accepted state: from rest,
+    # without a half step back
+    euler_step = s.retry or s.it == 0
+    s.it += 1
+    F_next = evaluate(x_next)
+    if p.branch is not None and np.isfinite(_dot(F_next, F_next)) \
+            and _fire_rejects(s, euler_step):
+        return x, F
+    s.retry = False
+    return x_next, F_next
+
+
+def _fire_rejects(s: _FireState, euler_step: bool) -> bool:
+    """The release guard after a step: True (and FIRE restarted) to reject it.
+
+    A step that changed the engaged set is rejected unless it was a forward-Euler
+    step from rest no longer than ``dt_cross``; an accepted change is a crossing.
     """
-    norms = node_norms(dx)
-    over = norms > max_move
-    if over.any():
-        dx[over] *= (max_move / norms[over])[:, None]
-        return over
-    return None
+    p = s.p
+    engaged_next = np.asarray(p.branch())
+    changed = not np.array_equal(s.engaged, engaged_next)
+    if changed and not (euler_step and s.dt <= s.dt_cross):
+        s.rejected += 1                   # back to the accepted state, from rest
+        s.v[:] = 0.0
+        if s.dt_before is None:
+            s.dt_before = s.dt
+        s.dt = max(s.dt * p.f_dec, s.dt_min)
+        s.alpha, s.n_pos, s.retry = p.alpha0, 0, True
+        return True
+    if changed:
+        s.crossings += 1
+        if s.dt_before is not None:
+            s.dt = max(s.dt, s.dt_before)
+            s.dt_before = None
+    s.engaged = engaged_next
+    return False
 
 
 def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
          precondition=None, dt0_factor: float = 0.3, dt_max_factor: float = 10.0,
          dt_min_factor: float = 0.02, n_delay: int = 20, f_inc: float = 1.1,
          f_dec: float = 0.5, alpha0: float = 0.25, f_alpha: float = 0.99,
-         max_move: float | None = None, branch=None) -> RelaxResult:
+         max_move: float | None = None, branch=None, observers=()) -> RelaxResult:
     """FIRE 2.0 (fast inertial relaxation engine) with optional mass weighting.
 
     Damped dynamics ``x'' = P F(x)`` with unit (or mass-weighted, inverse mass P)
@@ -323,6 +596,9 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         constraints engaged at the state of the most recent ``force_fn`` call
         (e.g. the pillar pairs that carry force); it is called once after each
         force evaluation.  Turns the release guard on (None: off).
+    observers : sequence of callable, optional
+        ``observer(iteration, x, F, residual)`` once per iteration (see the module
+        docstring); they do not change the result.
 
     Returns
     -------
@@ -330,93 +606,12 @@ def fire(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         With the guard, ``crossings`` counts the accepted steps that changed the
         engaged set and ``rejected`` the rejected steps.
     """
-    _check_common(step, ftol, max_iter, max_move)
-    if branch is not None and not callable(branch):
-        raise ValueError(f"branch: got {branch!r}; expected a callable or None")
-    dt0, dt_max, dt_min = _fire_time_steps(step, dt0_factor, dt_max_factor,
-                                           dt_min_factor)
-    x = np.array(x0, dtype=float, copy=True)
-    v = np.zeros_like(x)
-    dt, alpha, n_pos = dt0, alpha0, 0
-    it = 0
-    crossings = rejected = 0
-    dt_cross = max(dt_min, min(dt0, math.sqrt(step)))
-    retry = False              # the last step was rejected (dt already cut)
-    dt_before = None           # dt before the first rejection since a crossing
-    F = _evaluate(force_fn, x, it)
-    if isinstance(F, RelaxResult):
-        return F
-    engaged = None if branch is None else np.asarray(branch())
-
-    def counted(result):
-        if branch is None:
-            return result
-        return dataclasses.replace(result, crossings=crossings, rejected=rejected)
-
-    while True:
-        done = _finished(x, F, it, ftol, max_iter)
-        if done is not None:
-            return counted(done)
-        x_next = x
-        power = _dot(F, v)
-        if power > 0:
-            n_pos += 1
-            if n_pos > n_delay:
-                dt = min(dt * f_inc, dt_max)
-                alpha *= f_alpha
-        else:
-            n_pos = 0
-            if it >= n_delay and not retry:
-                dt = max(dt * f_dec, dt_min)
-                alpha = alpha0
-            if it > 0:
-                back = (-0.5 * dt) * v
-                if max_move is not None:
-                    _clip_per_node(back, max_move)
-                x_next = x + back
-                v[:] = 0.0
-        dx = _fire_move(F, v, dt, alpha, precondition, max_move)
-        if x_next is x:
-            x_next = x + dx
-        else:
-            x_next += dx
-        # a pure forward-Euler step dt^2 P F from the accepted state: from rest,
-        # without a half step back
-        euler_step = retry or it == 0
-        it += 1
-        F_next = _evaluate(force_fn, x_next, it, x, F)
-        if isinstance(F_next, RelaxResult):
-            return counted(F_next)
-        if branch is not None and np.isfinite(_dot(F_next, F_next)):
-            engaged_next = np.asarray(branch())
-            changed = not np.array_equal(engaged, engaged_next)
-            if changed and not (euler_step and dt <= dt_cross):
-                rejected += 1             # back to the accepted state, from rest
-                v[:] = 0.0
-                if dt_before is None:
-                    dt_before = dt
-                dt = max(dt * f_dec, dt_min)
-                alpha, n_pos, retry = alpha0, 0, True
-                continue
-            if changed:
-                crossings += 1
-                if dt_before is not None:
-                    dt = max(dt, dt_before)
-                    dt_before = None
-            engaged = engaged_next
-        retry = False
-        x, F = x_next, F_next
-
-
-def _fire_time_steps(step, dt0_factor, dt_max_factor, dt_min_factor) -> tuple:
-    """FIRE's ``(dt0, dt_max, dt_min)`` from the overdamped step scale (validated)."""
-    if not (np.isfinite(dt0_factor) and dt0_factor > 0):
-        raise ValueError(f"dt0_factor: got {dt0_factor!r}; expected a positive number")
-    if not 0 < dt_min_factor <= 1 <= dt_max_factor:
-        raise ValueError(f"dt_min_factor, dt_max_factor: got {dt_min_factor!r}, "
-                         f"{dt_max_factor!r}; expected 0 < dt_min <= 1 <= dt_max")
-    dt0 = dt0_factor * float(np.sqrt(step))
-    return dt0, dt_max_factor * dt0, dt_min_factor * dt0
+    return FIRE(force_fn, x0, step=step, ftol=ftol, max_iter=max_iter,
+                precondition=precondition, dt0_factor=dt0_factor,
+                dt_max_factor=dt_max_factor, dt_min_factor=dt_min_factor,
+                n_delay=n_delay, f_inc=f_inc, f_dec=f_dec, alpha0=alpha0,
+                f_alpha=f_alpha, max_move=max_move, branch=branch,
+                observers=observers)
 
 
 def _fire_move(F, v, dt, alpha, precondition, max_move):
@@ -443,15 +638,73 @@ def _fire_move(F, v, dt, alpha, precondition, max_move):
     return dx
 
 
-#: The solver of laws that release continuously (the beam law), chosen by
-#: benchmarks/bench_relax.py; :class:`fftpillar.sliding.Relaxation`'s default
-#: ``"auto"`` takes Euler for laws that release abruptly
-#: (:func:`fftpillar.sliding.resolve_solver`).
-DEFAULT_SOLVER = "fire"
+# ----------------------------------------------------------------- L-BFGS
+@dataclass(frozen=True)
+class _LbfgsParams:
+    """Parameters of :func:`lbfgs`, validated."""
+
+    step: float
+    precondition: Callable | None = None
+    memory: int = 8
+    max_move: float | None = None
+
+    def __post_init__(self):
+        _check_max_move(self.max_move)
+        m = self.memory
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise ValueError(f"memory: got {m!r}; expected a positive integer")
+
+    def h0(self, g):
+        """The initial inverse Hessian without its scale: ``step * P(g)``."""
+        return self.step * (g if self.precondition is None else self.precondition(g))
+
+
+@dataclass
+class _LbfgsState:
+    """L-BFGS's memory between iterations (updated in place by :func:`_lbfgs_step`)."""
+
+    p: _LbfgsParams
+    pairs: list = field(default_factory=list)   # (s, y, 1 / s.y), oldest first
+    gamma: float = 1.0                          # scale of H0, s.y / y.H0 y
+
+
+def _lbfgs_init(p: _LbfgsParams, x, F) -> _LbfgsState:
+    return _LbfgsState(p)
+
+
+def _lbfgs_step(s: _LbfgsState, x, F, evaluate):
+    """One L-BFGS iteration: the two-loop direction, a restart if not descending."""
+    p = s.p
+    q = F.copy()
+    coef = []
+    for sk, y, rho in reversed(s.pairs):
+        a = rho * _dot(sk, q)
+        coef.append(a)
+        q -= a * y
+    d = p.h0(q)
+    d *= s.gamma
+    for (sk, y, rho), a in zip(s.pairs, reversed(coef)):
+        d += (a - rho * _dot(y, d)) * sk
+    if not _dot(F, d) > 0:                # not a descent direction: restart
+        s.pairs, s.gamma = [], 1.0
+        d = p.h0(F)
+    if p.max_move is not None:
+        _clip_per_node(d, p.max_move)
+    x_next = x + d
+    F_next = evaluate(x_next)
+    y = F - F_next
+    sy = _dot(d, y)
+    if sy > 1e-12 * math.sqrt(_dot(d, d) * _dot(y, y)):
+        s.pairs.append((d, y, 1.0 / sy))
+        if len(s.pairs) > p.memory:
+            s.pairs.pop(0)
+        s.gamma = sy / _dot(y, p.h0(y))
+    return x_next, F_next
+
 
 def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
           precondition=None, memory: int = 8,
-          max_move: float | None = None) -> RelaxResult:
+          max_move: float | None = None, observers=()) -> RelaxResult:
     """Limited-memory BFGS on the force alone (no energy, no line search).
 
     The quasi-Newton direction ``d = H F`` from the two-loop recursion over the last
@@ -489,57 +742,43 @@ def lbfgs(force_fn, x0, *, step, ftol: float, max_iter: int = 100_000,
         Correction pairs kept (8).
     max_move : float, optional
         Largest move of one node in one step, units of x (None: unlimited); per node.
+    observers : sequence of callable, optional
+        ``observer(iteration, x, F, residual)`` once per iteration (see the module
+        docstring); they do not change the result.
 
     Returns
     -------
     RelaxResult
     """
-    _check_common(step, ftol, max_iter, max_move)
-    if isinstance(memory, bool) or not isinstance(memory, int) or memory < 1:
-        raise ValueError(f"memory: got {memory!r}; expected a positive integer")
-
-    def h0(g):
-        return step * (g if precondition is None else precondition(g))
-
-    x = np.array(x0, dtype=float, copy=True)
-    it = 0
-    F = _evaluate(force_fn, x, it)
-    if isinstance(F, RelaxResult):
-        return F
-    pairs = []                                # (s, y, 1 / s.y), oldest first
-    gamma = 1.0
-    while True:
-        done = _finished(x, F, it, ftol, max_iter)
-        if done is not None:
-            return done
-        q = F.copy()
-        coef = []
-        for s, y, rho in reversed(pairs):
-            a = rho * _dot(s, q)
-            coef.append(a)
-            q -= a * y
-        d = h0(q)
-        d *= gamma
-        for (s, y, rho), a in zip(pairs, reversed(coef)):
-            d += (a - rho * _dot(y, d)) * s
-        if not _dot(F, d) > 0:                # not a descent direction: restart
-            pairs, gamma = [], 1.0
-            d = h0(F)
-        if max_move is not None:
-            _clip_per_node(d, max_move)
-        x_next = x + d
-        it += 1
-        F_next = _evaluate(force_fn, x_next, it, x, F)
-        if isinstance(F_next, RelaxResult):
-            return F_next
-        y = F - F_next
-        sy = _dot(d, y)
-        if sy > 1e-12 * math.sqrt(_dot(d, d) * _dot(y, y)):
-            pairs.append((d, y, 1.0 / sy))
-            if len(pairs) > memory:
-                pairs.pop(0)
-            gamma = sy / _dot(y, h0(y))
-        x, F = x_next, F_next
+    return LBFGS(force_fn, x0, step=step, ftol=ftol, max_iter=max_iter,
+                 precondition=precondition, memory=memory, max_move=max_move,
+                 observers=observers)
 
 
-SOLVERS = {"euler": euler, "fire": fire, "lbfgs": lbfgs}
+# --------------------------------------------------------------- registry
+#: Overdamped forward Euler (:func:`euler`).
+EULER = Solver("euler", _EulerParams, _euler_init, _euler_step)
+
+#: FIRE 2.0 (:func:`fire`).  Its driver defaults [choice, measured by
+#: benchmarks/bench_relax.py on the theta = 5 deg, lam ~ 1.006 periodic cells with the
+#: Fourier mass weighting, where they took ~45 instead of ~100 iterations per
+#: increment with the literature values dt0 = 0.3 sqrt(step), N_delay = 20,
+#: alpha0 = 0.25; the mass weighting makes the system well conditioned, so more
+#: damping pays] and a step cap of R / 10.
+FIRE = Solver("fire", _FireParams, _fire_init, _fire_step,
+              driver_defaults={"dt0_factor": 1.5, "n_delay": 5, "alpha0": 0.4},
+              driver_max_move=0.1)
+
+#: Force-based L-BFGS (:func:`lbfgs`); the driver's step cap R / 20 is its trust
+#: region (at R / 10 it left the overdamped branch of a multistable quartic case,
+#: tests/test_sliding.py).
+LBFGS = Solver("lbfgs", _LbfgsParams, _lbfgs_init, _lbfgs_step, driver_max_move=0.05)
+
+#: The solvers by name.
+SOLVERS = {"euler": EULER, "fire": FIRE, "lbfgs": LBFGS}
+
+#: The solver of laws that release continuously (the beam law), chosen by
+#: benchmarks/bench_relax.py; :class:`fftpillar.sliding.Relaxation`'s default
+#: ``"auto"`` takes Euler for laws that release abruptly
+#: (:func:`fftpillar.sliding.resolve_solver`).
+DEFAULT_SOLVER = "fire"

@@ -10,7 +10,6 @@ Units: SI (m, N, Pa).
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 from dataclasses import dataclass, field
@@ -233,25 +232,17 @@ class Relaxation:
                                  "'auto'; expected an explicit solver ('euler', 'fire' "
                                  "or 'lbfgs') for solver options")
             return
-        params = inspect.signature(SOLVERS[self.solver]).parameters
+        accepted = SOLVERS[self.solver].options
         reserved = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition",
                     "max_move", "branch"}
         for name in self.options:
-            if name not in params or name in reserved:
+            if name not in accepted:
                 raise ValueError(f"options: got {name!r}; expected keyword parameters "
                                  f"of the {self.solver!r} solver other than "
                                  f"{sorted(reserved)}")
 
 
 PRECONDITIONERS = ("pair", "none")
-
-#: FIRE parameters of the driver [choice, measured by benchmarks/bench_relax.py on
-#: the theta = 5 deg, lam ~ 1.006 periodic cells with the Fourier mass weighting,
-#: where they took ~45 instead of ~100 iterations per increment with the literature
-#: values dt0 = 0.3 sqrt(step), N_delay = 20, alpha0 = 0.25 of :func:`relax.fire`;
-#: the mass weighting makes the system well conditioned, so more damping pays].
-#: ``Relaxation.options`` overrides them.
-FIRE_OPTIONS = {"dt0_factor": 1.5, "n_delay": 5, "alpha0": 0.4}
 
 
 @dataclass(frozen=True)
@@ -403,7 +394,7 @@ def _initial_state(model: Model) -> State:
 
 
 def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
-           state: State | None = None):
+           state: State | None = None, observers=()):
     """Generate the increments of a quasi-static slide.
 
     Parameters
@@ -416,6 +407,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
         Solver settings.
     state : State, optional
         Resume after this equilibrium (its ``index``); default: start at rest.
+    observers : sequence of callable, optional
+        Solver observers, passed to :func:`relax_increment`.
 
     Yields
     ------
@@ -429,7 +422,8 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     state = _initial_state(model) if state is None else state
     for k in range(state.index + 1, len(ys)):
         sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
-        inc = relax_increment(model, relaxation, state, k, float(ys[k]), sense)
+        inc = relax_increment(model, relaxation, state, k, float(ys[k]), sense,
+                              observers=observers)
         state = inc.state
         yield inc
         if inc.stop is not None:
@@ -437,7 +431,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
 
 
 def relax_increment(model: Model, relaxation: Relaxation, state: State, index: int,
-                    drive: float, sense: int) -> Increment:
+                    drive: float, sense: int, *, observers=()) -> Increment:
     """Relax one increment: from the equilibrium ``state`` to the one at ``drive``.
 
     Parameters
@@ -454,6 +448,12 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         Drive value Y of the new equilibrium, m.
     sense : {1, -1}
         Sliding sense of the step from ``state`` to ``drive``.
+    observers : sequence of callable, optional
+        ``observer(iteration, x, F, residual)``, called at every iteration of the
+        solver (:mod:`fftpillar.relax`): ``x`` the stacked state of the form (the
+        substrate forces in N in the compliance form, the displacements in m in
+        the stiffness form), ``F`` the residual force and ``residual`` its
+        ``max_n |F_n|``, N.  They do not change the increment.
 
     Returns
     -------
@@ -461,8 +461,7 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         The new equilibrium with its observables; ``stop`` says whether a slide
         must end after it.  The result is a function of the arguments only.
     """
-    name = resolve_solver(relaxation, model)
-    solver = SOLVERS[name]
+    solver = SOLVERS[resolve_solver(relaxation, model)]
     form = relaxation.form
     ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
     k, y = index, drive
@@ -481,15 +480,14 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         precondition = model.preconditioner(form, k_bar)
     step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
             else relaxation.step)
-    options = dict(FIRE_OPTIONS) if name == "fire" else {}
-    options.update(relaxation.options)
-    if "max_move" in inspect.signature(solver).parameters:
-        options["max_move"] = _max_move(model, relaxation, form, name)
+    options = {**solver.driver_defaults, **relaxation.options}
+    if solver.accepts("max_move"):
+        options["max_move"] = _max_move(model, relaxation, form, solver)
     force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
-    if relaxation.release_guard and name == "fire" and model.abrupt_release:
+    if relaxation.release_guard and solver.accepts("branch") and model.abrupt_release:
         options["branch"] = force_fn.engaged_keys
     res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
-                 precondition=precondition, **options)
+                 precondition=precondition, observers=observers, **options)
     if form == "compliance":
         f = res.x
         uv = model.compliance(f)
@@ -544,11 +542,14 @@ def resolve_solver(relaxation: Relaxation, model: Model) -> str:
     return "euler" if model.abrupt_release else DEFAULT_SOLVER
 
 
-def _max_move(model: Model, relaxation: Relaxation, form: str, name: str) -> float:
-    """The per-node step cap in the units of the state (m, or N in compliance form)."""
-    default = 0.05 if name == "lbfgs" else 0.1
-    move = default * model.interface.radius if relaxation.max_move is None \
-        else relaxation.max_move
+def _max_move(model: Model, relaxation: Relaxation, form: str, solver) -> float:
+    """The per-node step cap in the units of the state (m, or N in compliance form).
+
+    ``relaxation.max_move``, or by default the solver's ``driver_max_move`` times
+    the pillar radius (:class:`fftpillar.relax.Solver`).
+    """
+    move = solver.driver_max_move * model.interface.radius \
+        if relaxation.max_move is None else relaxation.max_move
     if form == "compliance":
         # The state is the substrate force: a force move f moves a base by about
         # c f (c the punch compliance of its substrate), so the cap is converted with
