@@ -456,8 +456,8 @@ _SOLVER_INT_OPTIONS = {"n_delay": 0, "memory": 1}
 
 
 def _check_solver_options(relaxation) -> None:
-    """Validate ``Relaxation.options`` by their types and one call of the solver
-    on a trivial problem (its own checks run before any iteration)."""
+    """Validate ``Relaxation.options`` by their types and the solver's own checks
+    (:meth:`fftpillar.relax.Solver.check_options`)."""
     from .relax import SOLVERS
     for key, v in relaxation.options.items():
         if not _is_number(v):
@@ -470,8 +470,7 @@ def _check_solver_options(relaxation) -> None:
     if not relaxation.options:
         return
     try:
-        SOLVERS[relaxation.solver](lambda x: np.zeros_like(x), np.zeros((1, 2)), step=1.0,
-                                   ftol=1.0, max_iter=0, **relaxation.options)
+        SOLVERS[relaxation.solver].check_options(relaxation.options)
     except (ValueError, TypeError, ZeroDivisionError) as exc:
         raise ValueError(f"options: {_one_line(exc)}") from None
 

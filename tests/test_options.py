@@ -15,6 +15,7 @@ from fftpillar.contact import BeamLaw
 from fftpillar.greens import punch_self_compliance
 from fftpillar.lattice import Interface, Layer
 from fftpillar.model import Model
+from fftpillar.relax import SOLVERS
 from fftpillar.substrate import DenseSubstrate, Material
 
 A, R, H = 20e-6, 5e-6, 16e-6
@@ -223,7 +224,7 @@ def test_relaxation_options_reach_the_solver():
                                               sliding.Relaxation(solver="fire",
                                                                  options=options)))
     default = run()
-    same = run(**sliding.FIRE_OPTIONS)                   # the driver's own values
+    same = run(**SOLVERS["fire"].driver_defaults)        # the driver's own values
     np.testing.assert_array_equal(same.shear_stress, default.shear_stress)
     np.testing.assert_array_equal(same.iterations, default.iterations)
     lit = run(dt0_factor=0.3, n_delay=20, alpha0=0.25)   # the literature values

@@ -248,7 +248,8 @@ class _Release:
         return self.last
 
 
-# The driver's FIRE parameters (sliding.FIRE_OPTIONS): large steps, little damping.
+# The driver's FIRE parameters (SOLVERS["fire"].driver_defaults): large steps,
+# little damping.
 DRIVER = dict(dt0_factor=1.5, n_delay=5, alpha0=0.4)
 STEP = 0.5  # 1 / lambda_max = 1 / (K + k)
 

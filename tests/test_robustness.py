@@ -35,6 +35,7 @@ SYNTHETIC_TABLE = np.array([[1.0, 0.0, 0.02, -0.12, 0.15],
                             [4.0, 0.0, 0.03, -0.15, 0.20]])
 
 from cases import TINY
+from intercept import Intercepted
 
 
 @pytest.fixture(autouse=True)
@@ -372,11 +373,9 @@ def _inject(monkeypatch, at, *, kind):
     ``kind="range"``: the (finite) result is flagged out of the pair search's range,
     as :func:`fftpillar.relax` does when a pillar leaves it (tests/test_sliding.py).
     """
-    import functools
     real = sliding.SOLVERS["fire"]
     calls = {"n": 0}
 
-    @functools.wraps(real)
     def solver(force_fn, x0, **kw):
         calls["n"] += 1
         if calls["n"] - 1 != at:
@@ -399,7 +398,7 @@ def _inject(monkeypatch, at, *, kind):
                 F[9 + 3] = np.nan
             return F
         return real(bad, x0, **kw)
-    monkeypatch.setitem(sliding.SOLVERS, "fire", solver)
+    monkeypatch.setitem(sliding.SOLVERS, "fire", Intercepted(real, solver))
 
 
 @pytest.fixture

@@ -10,6 +10,7 @@ import fftpillar as fp
 from fftpillar.model import Model
 from fftpillar.relax import SOLVERS
 from fftpillar.sliding import PRECONDITIONERS
+from intercept import Intercepted
 
 A = 20e-6  # m
 R = 5e-6  # m
@@ -183,7 +184,7 @@ def test_state_out_of_range_stops_the_slide_even_with_on_fail_continue(monkeypat
                             "state out of range at iteration 7: pair search: ...",
                             out_of_range=True)
         return res
-    monkeypatch.setitem(fp.sliding.SOLVERS, "fire", solver)
+    monkeypatch.setitem(fp.sliding.SOLVERS, "fire", Intercepted(real, solver))
     result = fp.slide(model.interface, model.law, model.material,
                       fp.Drive(travel=0.5 * A, step=0.1 * A),
                       relaxation=fp.Relaxation(on_fail="continue"), mode=model.mode)

@@ -84,7 +84,7 @@ def _one_node_quadratic():
 
 @pytest.mark.parametrize("params", [
     {},                                                  # the literature defaults
-    {"dt0_factor": 1.5, "n_delay": 5, "alpha0": 0.4},    # sliding.FIRE_OPTIONS
+    {"dt0_factor": 1.5, "n_delay": 5, "alpha0": 0.4},    # FIRE's driver defaults
     {"n_delay": 3, "max_move": 0.02},                    # clipped moves and restarts
     {"n_delay": 2, "dt_min_factor": 0.6, "dt_max_factor": 1.2},  # dt at its bounds
 ])
