@@ -1,9 +1,14 @@
 """Tests of the relaxation solvers on problems with known answers."""
 
+import dataclasses
+import inspect
+import math
+
 import numpy as np
 import pytest
 
-from fftpillar.relax import SOLVERS, euler
+from fftpillar import relax
+from fftpillar.relax import SOLVERS, euler, node_norms
 
 
 def _quadratic(n=20, seed=0):
@@ -325,3 +330,206 @@ def test_fire_branch_must_be_callable():
     with pytest.raises(ValueError, match="branch"):
         SOLVERS["fire"](lambda x: -x, np.ones((2, 2)), step=0.1, ftol=1e-8,
                         branch=[1, 2])
+
+
+# ------------------------------------------------------- FIRE 2.0 by hand
+def test_two_fire_steps_by_hand_on_a_one_node_quadratic():
+    # F = -k (x - x*), k = (1, 40), from rest, step = 1 / 40.  Step 1 from rest:
+    # power 0, no dt change (iteration 0 < N_delay), no half step back; v = dt F0 and
+    # the mixing leaves it (|v| g/|g| = v), so x1 = x0 + dt^2 F0.  Step 2:
+    # F1 = (1 - k dt^2) F0 per component.
+    k, xstar, x0 = np.array([1.0, 40.0]), np.array([[0.3, -0.2]]), np.array([[1.0, 0.5]])
+    step = 1.0 / 40.0
+
+    def force(x):
+        return -k * (x - xstar)
+    F0 = force(x0)
+    # literature defaults: dt = 0.3 sqrt(step), alpha = 0.25; at step 2 the power
+    # dt F1.F0 > 0 (k dt^2 = 0.00225, 0.09 < 1), n_pos = 1 <= N_delay: dt, alpha
+    # stay, v = dt (F0 + F1) mixed towards F1.
+    dt, alpha = 0.3 * math.sqrt(step), 0.25
+    x1 = x0 + dt * dt * F0
+    F1 = force(x1)
+    v = dt * (F0 + F1)
+    v = (1 - alpha) * v + alpha * np.linalg.norm(v) * F1 / np.linalg.norm(F1)
+    x2 = x1 + dt * v
+    # the driver's defaults: dt = 1.5 sqrt(step): k dt^2 = 2.25 on the stiff axis, so
+    # F1 reverses there and the power is negative at step 2: a restart, with the half
+    # step back x1 - dt v / 2 (v = dt F0), then from rest v = dt F1.
+    dtd = 1.5 * math.sqrt(step)
+    x1d = x0 + dtd * dtd * F0
+    F1d = force(x1d)
+    assert float(np.sum(F1d * F0)) < 0
+    x2d = x1d - 0.5 * dtd * dtd * F0 + dtd * dtd * F1d
+    # The same operations up to their order: a few ulp on values of order 1.
+    tol = dict(rtol=1e-13, atol=1e-15)
+    for kw, (a, b) in (({}, (x1, x2)), (SOLVERS["fire"].driver_defaults, (x1d, x2d))):
+        one = SOLVERS["fire"](force, x0, step=step, ftol=1e-300, max_iter=1, **kw)
+        two = SOLVERS["fire"](force, x0, step=step, ftol=1e-300, max_iter=2, **kw)
+        np.testing.assert_allclose(one.x, a, **tol)
+        np.testing.assert_allclose(two.x, b, **tol)
+
+
+# -------------------------------------------------- the loop and its seam
+def _trace():
+    seen = []
+
+    def observer(it, x, F, residual):
+        seen.append((it, x.copy(), F.copy(), residual))
+    return seen, observer
+
+
+def _same(a, b):
+    assert (a.iterations, a.converged, a.message, a.out_of_range, a.crossings,
+            a.rejected) == (b.iterations, b.converged, b.message, b.out_of_range,
+                            b.crossings, b.rejected)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.force, b.force)
+    np.testing.assert_array_equal(a.residual, b.residual)
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_an_observer_sees_every_iteration_and_changes_nothing(name):
+    force, xstar, _ = _quadratic()
+    kw = dict(step=0.1, ftol=1e-10, max_iter=10_000)
+    plain = SOLVERS[name](force, np.zeros_like(xstar), **kw)
+    seen, observer = _trace()
+    other, count = _trace()
+    watched = SOLVERS[name](force, np.zeros_like(xstar), observers=[observer, count], **kw)
+    _same(plain, watched)
+    assert [s[0] for s in seen] == list(range(plain.iterations + 1))
+    assert len(other) == len(seen)
+    for _, x, F, residual in seen:                 # the pairs the solver kept
+        np.testing.assert_array_equal(F, force(x))
+        assert residual == node_norms(F).max()
+    np.testing.assert_array_equal(seen[-1][1], plain.x)
+    assert seen[-1][3] == plain.residual and seen[0][3] > 1.0   # |F(0)| ~ |A x*|
+
+
+def test_an_observer_sees_the_kept_state_on_a_rejected_fire_step():
+    # With the release guard, a rejected step is an iteration at the state FIRE
+    # stays at: exactly `rejected` observed iterations repeat the previous state.
+    f = _Release(0.7)
+    seen, observer = _trace()
+    res = SOLVERS["fire"](f, np.zeros((1, 2)), step=STEP, ftol=1e-10, branch=f.branch,
+                          observers=[observer], **DRIVER)
+    _same(res, SOLVERS["fire"](f, np.zeros((1, 2)), step=STEP, ftol=1e-10,
+                               branch=f.branch, **DRIVER))
+    assert [s[0] for s in seen] == list(range(res.iterations + 1))
+    stays = sum(np.array_equal(a[1], b[1]) for a, b in zip(seen, seen[1:]))
+    assert res.rejected >= 1 and stays == res.rejected
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_observers_on_runs_that_stop(name):
+    def refusing(x):
+        if np.abs(x).max() > 5.0:
+            raise OverflowError("out of range")
+        return np.ones_like(x)
+
+    def non_finite(x):
+        F = -x.copy()
+        if np.any(x != 1.0):
+            F[1, 0] = np.inf
+        return F
+    seen, observer = _trace()
+    res = SOLVERS[name](refusing, np.zeros((3, 2)), step=0.5, ftol=1e-8,
+                        observers=[observer])
+    assert res.out_of_range and [s[0] for s in seen] == list(range(res.iterations + 1))
+    seen, observer = _trace()
+    res = SOLVERS[name](non_finite, np.ones((3, 2)), step=0.1, ftol=1e-8,
+                        observers=[observer])
+    assert [s[0] for s in seen] == [0, 1] and math.isnan(seen[-1][3])
+    with pytest.raises(ValueError, match="observers"):
+        SOLVERS[name](non_finite, np.ones((3, 2)), step=0.1, ftol=1e-8, observers=[1])
+
+
+_CALLER = {"force_fn", "x0", "step", "ftol", "max_iter", "precondition", "observers"}
+
+
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_every_solver_declares_the_parameters_of_its_function(name):
+    # The Solver (what the driver and Relaxation read) and the public function
+    # (what users call) agree on the names and the literature defaults.
+    solver, function = SOLVERS[name], getattr(relax, name)
+    sig = inspect.signature(function).parameters
+    own = {n: p.default for n, p in sig.items() if n not in _CALLER}
+    declared = {f.name: f.default for f in dataclasses.fields(solver.parameters)
+                if f.name not in ("step", "precondition")}
+    assert own == declared
+    assert set(solver.options) == set(own) - {"max_move", "branch"}
+    assert solver.accepts("max_move") == ("max_move" in own) == \
+        (solver.driver_max_move is not None)
+    assert solver.accepts("branch") == (name == "fire")
+    assert set(solver.driver_defaults) <= set(solver.options)
+
+
+@pytest.mark.parametrize("name, options", [
+    ("fire", dict(dt0_factor=0.5, dt_max_factor=5.0, dt_min_factor=0.05, n_delay=3,
+                  f_inc=1.2, f_dec=0.4, alpha0=0.3, f_alpha=0.95, max_move=0.05)),
+    ("lbfgs", dict(memory=2, max_move=0.05)),
+])
+def test_the_functions_forward_every_parameter_to_their_solver(name, options):
+    force, xstar, A = _quadratic(seed=4)
+    Ainv = np.linalg.inv(A)
+
+    def P(F):
+        return (Ainv @ F.reshape(-1)).reshape(-1, 2)
+    kw = dict(step=0.5, ftol=1e-9, max_iter=2000, precondition=P)
+    by_function = getattr(relax, name)(force, np.zeros_like(xstar), **kw, **options)
+    by_solver = SOLVERS[name](force, np.zeros_like(xstar), **kw, **options)
+    _same(by_function, by_solver)
+    default = SOLVERS[name](force, np.zeros_like(xstar), **kw)
+    assert by_function.converged and by_function.iterations != default.iterations
+
+
+def test_solver_options_are_checked_without_a_relaxation():
+    fire = SOLVERS["fire"]
+    fire.check_options({"n_delay": 3, "alpha0": 0.3})
+    with pytest.raises(ValueError, match="dt0_factor: got -1"):
+        fire.check_options({"dt0_factor": -1.0})
+    with pytest.raises(TypeError, match="'bogus'"):
+        fire.check_options({"bogus": 1})
+    with pytest.raises(TypeError, match="'max_move'"):
+        SOLVERS["euler"].check_options({"max_move": 1.0})
+    with pytest.raises(TypeError, match="'step'"):
+        fire.check_options({"step": 1.0})
+    with pytest.raises(ValueError, match="memory"):
+        SOLVERS["lbfgs"].check_options({"memory": 0})
+
+
+@dataclasses.dataclass(frozen=True)
+class _HalfParams:
+    step: float
+    precondition: object = None
+
+
+def _half_step(p, x, F, evaluate):
+    x_next = x + 0.5 * p.step * F
+    return x_next, evaluate(x_next)
+
+
+def test_a_new_solver_is_an_init_step_pair_the_loop_runs():
+    # Euler at half the step, written as a Solver: the driver supplies convergence,
+    # the iteration count, the cap, observers and the out-of-range stop.
+    half = relax.Solver("half", _HalfParams, lambda p, x, F: p, _half_step)
+    k, step = 2.0, 0.1
+    res = half(lambda x: -k * x, np.ones((3, 2)), step=step, ftol=1e-8)
+    # |F_n| = k sqrt(2) (1 - step k / 2)^n, as in test_euler_rate_matches_theory
+    expected = int(np.ceil(np.log(1e-8 / (k * np.sqrt(2))) / np.log(1 - step * k / 2)))
+    assert res.converged and res.iterations == expected
+    capped = half(lambda x: -k * x, np.ones((3, 2)), step=step, ftol=1e-8, max_iter=3)
+    assert not capped.converged and capped.iterations == 3
+    assert "not converged after 3 iterations" in capped.message
+
+    def refusing(x):
+        if np.abs(x).max() > 1.2:
+            raise OverflowError("beyond 1.2")
+        return np.ones_like(x)
+    res = half(refusing, np.ones((3, 2)), step=1.0, ftol=1e-8)
+    # moves of 0.5 per iteration: 1.0 -> 1.5 is refused at iteration 1
+    assert res.out_of_range and res.iterations == 0 and "beyond 1.2" in res.message
+    np.testing.assert_array_equal(res.x, np.ones((3, 2)))
+    assert half.options == () and not half.accepts("max_move")
+    with pytest.raises(TypeError, match="memory"):
+        half(refusing, np.ones((3, 2)), step=1.0, ftol=1e-8, memory=3)

@@ -371,3 +371,48 @@ def test_resume_with_the_release_guard_is_bit_identical():
         assert (a.iterations, a.rejected, a.crossings) == (b.iterations, b.rejected,
                                                            b.crossings)
         np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
+
+
+def test_slide_observers_see_every_solver_iteration_and_change_nothing():
+    model = _model("open")
+    drive = fp.Drive(travel=0.2 * A, step=0.1 * A)
+    for rel in (fp.Relaxation(), fp.Relaxation(solver="lbfgs", form="stiffness")):
+        plain = _run(model, rel, drive)
+        seen = []
+        watched = list(fp.islide(model, drive, rel,
+                                 observers=[lambda it, x, F, r: seen.append((it, r))]))
+        for a, b in zip(plain, watched, strict=True):
+            assert (a.iterations, a.residual, a.shear_stress) == \
+                (b.iterations, b.residual, b.shear_stress)
+            np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
+        # each increment's relaxation counts from 0 and ends at its final residual
+        starts = [k for k, (it, _) in enumerate(seen) if it == 0]
+        assert np.diff(starts + [len(seen)]).tolist() == [i.iterations + 1 for i in plain]
+        assert [seen[k - 1][1] for k in starts[1:] + [len(seen)]] == \
+            [i.residual for i in plain]
+
+
+@pytest.mark.parametrize("change", ["driver_defaults", "driver_max_move"])
+def test_the_slide_takes_a_solvers_defaults_from_the_solver(monkeypatch, change):
+    # No solver name is special to the driver: a FIRE whose declared defaults are
+    # the literature values (or a tighter step cap) slides as Relaxation options
+    # with those values do.
+    import dataclasses
+    model = _model("open")
+    drive = fp.Drive(travel=0.2 * A, step=0.1 * A)
+    fire = SOLVERS["fire"]
+    if change == "driver_defaults":
+        literature = dict(dt0_factor=0.3, n_delay=20, alpha0=0.25)
+        declared = dataclasses.replace(fire, driver_defaults=literature)
+        explicit = fp.Relaxation(solver="fire", options=literature)
+    else:
+        declared = dataclasses.replace(fire, driver_max_move=0.002)
+        explicit = fp.Relaxation(solver="fire", max_move=0.002 * R)
+    default = _run(model, fp.Relaxation(solver="fire"), drive)
+    by_hand = _run(model, explicit, drive)
+    monkeypatch.setitem(fp.sliding.SOLVERS, "fire", declared)
+    by_solver = _run(model, fp.Relaxation(solver="fire"), drive)
+    assert [i.iterations for i in by_hand] != [i.iterations for i in default]
+    for a, b in zip(by_solver, by_hand, strict=True):
+        assert a.iterations == b.iterations
+        np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
