@@ -166,8 +166,11 @@ class Relaxation:
         R / 10 it reached another of the equilibria of a multi-stable quartic case
         than the overdamped path does (tests/test_sliding.py), at R / 20 the same.
     options : dict, optional
-        Further keyword parameters of the solver (e.g. FIRE's ``dt0_factor``,
-        ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.
+        Further keyword parameters of the solver (its
+        :attr:`fftpillar.relax.Solver.options`, e.g. FIRE's ``dt0_factor``,
+        ``n_delay``; see :func:`fftpillar.relax.fire`); unknown names raise.  They
+        override the solver's ``driver_defaults`` (FIRE: ``dt0_factor = 1.5``,
+        ``n_delay = 5``, ``alpha0 = 0.4``; the literature values otherwise).
     release_guard : bool
         FIRE only (default on): keep the overdamped branch at abrupt releases.  A
         FIRE step that changes the set of engaged pillar pairs (those carrying
