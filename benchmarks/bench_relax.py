@@ -158,7 +158,7 @@ def floor_times(model, budget_s=0.5):
     alternating repetitions (>= 5, about ``budget_s``), the substrates' threads and
     planner effort."""
     smooth, own = [], []
-    for sub in (model.top, model.bottom):
+    for sub in (model.top_substrate, model.bottom_substrate):
         shape = (1, _smooth_length(sub.n_sites))
         smooth.append(_pair_timer(shape, sub.threads, sub.planner_effort))
         own.append(sub.bare_transforms)
@@ -197,7 +197,7 @@ def _slide(model, start, rel, n_inc, label):
 def run(model, start, label, n_inc, **extra):
     rel = Relaxation(**SOLVERS[label], **extra)
     applications = [0]
-    for sub in (model.top, model.bottom):      # count the operator applications
+    for sub in (model.top_substrate, model.bottom_substrate):      # count the operator applications
         def counted(k, f, _apply=sub._apply):
             applications[0] += 1
             return _apply(k, f)
@@ -207,7 +207,7 @@ def run(model, start, label, n_inc, **extra):
     try:
         incs = _slide(model, start, rel, n_inc, label)
     finally:
-        for sub in (model.top, model.bottom):
+        for sub in (model.top_substrate, model.bottom_substrate):
             del sub._apply                      # the class's method again
     wall = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
@@ -234,7 +234,8 @@ def run(model, start, label, n_inc, **extra):
         "w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top), "strain": sc.strain,
         "grid_bottom": list(sc.grid_bottom), "grid_top": list(sc.grid_top),
         "fft_cost_model": sc.fft_cost,
-        "threads": model.top.threads, "planner": model.top.planner_effort,
+        "threads": model.top_substrate.threads,
+        "planner": model.top_substrate.planner_effort,
         "all_converged": all(i.converged for i in incs),
         "shear_stress_last": incs[-1].shear_stress,
         "peak_bytes": int(peak),

@@ -258,7 +258,7 @@ def bench_slides(*, threads, budget_s):
              op.bare_transforms, _smooth_pair(layer.n_sites, op.threads,
                                               op.planner_effort)], budget_s)
         rec = {"case": case, "layer": which,
-               "domain": "periodic" if layer.periodic else "open",
+               "domain": "periodic" if layer.is_periodic else "open",
                "sites": layer.n_sites, "grid": list(op.fft_shape),
                "threads": op.threads, "planner": op.planner_effort, "layout": op.layout,
                "fft_s": fft_s, "bare_fft_s": bare_s, "own_plans_s": own_s,

@@ -83,6 +83,7 @@ import numpy as np
 
 from . import contact
 from . import resources as machine
+from ._validate import is_int, is_real, positive
 from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
                       find_supercell)
 from .sliding import Drive, Relaxation
@@ -456,19 +457,12 @@ def _check_fft_options(options: dict) -> None:
 WRITTEN_FILE_OPTIONS = ("wisdom_file", "cache_dir")
 
 
-def _is_number(v) -> bool:
-    """A real number, not a bool (numpy scalars count)."""
-    return (isinstance(v, (int, float, np.integer, np.floating))
-            and not isinstance(v, (bool, np.bool_)))
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+# The project's validators (fftpillar._validate).
+_is_number, _is_int = is_real, is_int
 
 
 def _positive(name, v, unit) -> None:
-    if not (_is_number(v) and math.isfinite(v) and v > 0):
-        raise ValueError(f"{name}: got {v!r}{unit}; expected a positive finite number")
+    positive(name, v, unit)
 
 
 #: Range rules of solver options given in ``[relaxation] options`` (the solvers'
@@ -477,8 +471,8 @@ _SOLVER_INT_OPTIONS = {"n_delay": 0, "memory": 1}
 
 
 def _check_solver_options(relaxation) -> None:
-    """Validate ``Relaxation.options`` by their types and one call of the solver
-    on a trivial problem (its own checks run before any iteration)."""
+    """Validate ``Relaxation.options`` by their types and the solver's own checks
+    (:meth:`fftpillar.relax.Solver.check_options`)."""
     from .relax import SOLVERS
     for key, v in relaxation.options.items():
         if not _is_number(v):
@@ -491,8 +485,7 @@ def _check_solver_options(relaxation) -> None:
     if not relaxation.options:
         return
     try:
-        SOLVERS[relaxation.solver](lambda x: np.zeros_like(x), np.zeros((1, 2)), step=1.0,
-                                   ftol=1.0, max_iter=0, **relaxation.options)
+        SOLVERS[relaxation.solver].check_options(relaxation.options)
     except (ValueError, TypeError, ZeroDivisionError) as exc:
         raise ValueError(f"options: {_one_line(exc)}") from None
 

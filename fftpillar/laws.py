@@ -59,6 +59,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ._validate import finite, nonnegative, positive
+from ._validate import poisson as _poisson
+
 __all__ = [
     "Pillars", "PairGeometry", "PairLaw", "PairForces", "BendingLaw", "BeamLaw",
     "QuarticLaw", "LAWS", "law_name", "check_law", "pair_geometry", "pair_forces",
@@ -67,28 +70,8 @@ __all__ = [
 
 
 # --------------------------------------------------------------------- checks
-def _finite(name, value):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: got {value!r}; expected a finite number") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name}: got {value!r}; expected a finite number")
-    return v
-
-
-def _positive(name, value):
-    v = _finite(name, value)
-    if not v > 0:
-        raise ValueError(f"{name}: got {value!r}; expected a positive finite number")
-    return v
-
-
-def _nonnegative(name, value):
-    v = _finite(name, value)
-    if not v >= 0:
-        raise ValueError(f"{name}: got {value!r}; expected a non-negative finite number")
-    return v
+# The project's validators (fftpillar._validate).
+_finite, _positive, _nonnegative = finite, positive, nonnegative
 
 
 def _optional_positive(name, value):
@@ -157,11 +140,7 @@ class Pillars:
     def __post_init__(self):
         for name in ("radius", "height", "shear_modulus"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        nu = _finite("poisson", self.poisson)
-        if not -1.0 < nu <= 0.5:
-            raise ValueError(f"poisson: got {self.poisson!r}; expected a value in "
-                             "(-1, 0.5]")
-        object.__setattr__(self, "poisson", nu)
+        object.__setattr__(self, "poisson", _poisson(self.poisson))
 
 
 # ------------------------------------------------------------ pair geometry
@@ -266,6 +245,12 @@ class PairLaw(Protocol):
         2L of the normal-force balance, m; None: by ``gap_rule``.
     gap_rule : {"tilt", "cantilever"}
         ``2L = 2 h_p - h_c`` or ``(2 h_p - h_c) / 1.5`` (see the module docstring).
+    abrupt_release : bool, optional
+        A class attribute (not a field): whether the pair force can jump where a
+        pair engages or releases (:attr:`fftpillar.model.Model.abrupt_release`
+        picks the solver and the release guard from it).  A law without it counts
+        as abrupt (True), the safe side; :class:`BeamLaw`, whose force vanishes
+        continuously at ``d = 2R``, sets False.
 
     Methods
     -------
@@ -660,6 +645,10 @@ class BeamLaw:
     gap_rule : {"tilt", "cantilever"}, optional
         ``2L = 2h_p - h_c`` (default) or ``(2h_p - h_c)/1.5``.
     """
+
+    #: Not a field: the force ``k (2R - d)`` (and its friction term) vanishes
+    #: continuously at ``d = 2R`` (see :class:`PairLaw`).
+    abrupt_release = False
 
     h_c: float                        # height of contact, m, in (0, h_p]
     mu: float = 0.4                   # normal-balance friction coefficient

@@ -5,7 +5,8 @@ model, drains :func:`fftpillar.sliding.islide` through a :class:`_Recorder` (the
 curve, the snapshots, the checkpoints, the progress) and writes ``curve.csv``,
 ``fields.npz`` and ``summary.json`` (:func:`summarise`).  :func:`run_sweep_case`
 runs one case in memory (a sweep worker).  The command line
-(:mod:`fftpillar.cli`) parses arguments and calls these; nothing here prints.
+(:mod:`fftpillar.cli`, :mod:`fftpillar.commands`) parses arguments and calls
+these; nothing here prints.
 
 When a run stops is decided in one place: :func:`fftpillar.sliding.islide`
 sets :attr:`fftpillar.sliding.Increment.stop` (``"non-finite"``,
@@ -39,6 +40,7 @@ from . import config
 from . import io as fio
 from . import lattice
 from . import sliding
+from ._window import in_window, window_mean
 
 __all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise",
            "load_run", "RunResult", "failure_message", "versions",
@@ -219,7 +221,7 @@ def _travel_warnings(iface, drive_values) -> list:
 
 
 def _geometry_summary(iface) -> dict:
-    out = {"kind": "periodic" if iface.periodic else "open",
+    out = {"kind": "periodic" if iface.is_periodic else "open",
            "theta_deg": math.degrees(iface.theta), "lam": float(iface.lam),
            "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
            "top_spacing": iface.top.spacing, "bottom_spacing": iface.bottom.spacing,
@@ -253,7 +255,8 @@ def steady_means(curve, window) -> dict:
         (Pa), one entry per increment.
     window : pair of float
         (Y_min, Y_max), m; the edges are widened by 1e-12 relative so that drive
-        values accumulated in floating point on an edge count.
+        values accumulated in floating point on an edge count
+        (:func:`fftpillar._window.in_window`, shared with load control).
 
     Returns
     -------
@@ -261,14 +264,13 @@ def steady_means(curve, window) -> dict:
         ``friction_stress`` and ``mean_normal_stress`` (Pa, None when no increment
         lies in the window) and ``n_steady``, the number of increments in it.
     """
-    drive = np.asarray(curve["drive"], dtype=float)
-    sel = (drive >= window[0] - 1e-12 * abs(window[0])) & (
-        drive <= window[1] + 1e-12 * abs(window[1]))
-    if not sel.any():
+    n = int(np.count_nonzero(in_window(curve["drive"], window)))
+    if n == 0:
         return {"friction_stress": None, "mean_normal_stress": None, "n_steady": 0}
-    return {"friction_stress": float(np.mean(np.asarray(curve["shear_stress"])[sel])),
-            "mean_normal_stress": float(np.mean(np.asarray(curve["normal_stress"])[sel])),
-            "n_steady": int(sel.sum())}
+    return {"friction_stress": window_mean(curve["drive"], curve["shear_stress"], window),
+            "mean_normal_stress": window_mean(curve["drive"], curve["normal_stress"],
+                                              window),
+            "n_steady": n}
 
 
 def summarise(spec, iface, curve, *, status, message, planned, timings, extra=None) -> dict:
@@ -422,7 +424,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Resume from it.  A resume of a completed run (:func:`completed`) writes
         nothing and returns the stored summary.
     progress : object, optional
-        Progress reporter (:class:`fftpillar.cli.Progress`): ``note(text)``,
+        Progress reporter (:class:`fftpillar.commands.Progress`): ``note(text)``,
         ``start(total, initial)``, called with each increment, ``close()``.
     max_increments : int, optional
         Stop (resumably) after this many new increments.

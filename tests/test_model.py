@@ -1,5 +1,6 @@
 """End-to-end checks of the model against known answers (docs: model-known-answers)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -238,6 +239,14 @@ def test_only_the_beam_law_releases_continuously():
     assert not Model(iface, fp.BeamLaw(h_c=8e-6), MAT).abrupt_release
     bending = Model(iface, fp.BendingLaw(h_c=8e-6), MAT)
     assert bending.abrupt_release
+    # the flag is the law's own class attribute (a new law is one class plus one
+    # registry line: no isinstance branch in the model); a law without it is abrupt
+    assert fp.BeamLaw.abrupt_release is False and "abrupt_release" not in {
+        f.name for f in dataclasses.fields(fp.BeamLaw)}
+    import types
+    beam = Model(iface, fp.BeamLaw(h_c=8e-6), MAT)
+    beam.law = types.SimpleNamespace()
+    assert beam.abrupt_release is True
     pillars = bending.pillars
     dx = 1.3 * R
     just_in = [[dx, math.sqrt(4 * R * R - dx * dx) * (1 - 1e-9)]]
@@ -262,7 +271,7 @@ def test_force_function_non_finite_state_marks_the_node():
 def test_dense_preconditioner_is_the_shifted_inverse(k_bar):
     model = _small_model()
     n = model.n_top
-    C = model.top.matrix
+    C = model.top_substrate.matrix
     K = np.linalg.inv(C)
     rng = np.random.default_rng(3)
     F = rng.standard_normal((n + model.n_bottom, 2))
@@ -301,7 +310,7 @@ def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
     assert model.contact(z[:4], z[4:], y).n_contacts >= 2
     fn = model.force_function(y, form=form)
     x = z if form == "stiffness" else z
-    h = 1e-9 * R if form == "stiffness" else 1e-9 * R / model.top.matrix[0, 0]
+    h = 1e-9 * R if form == "stiffness" else 1e-9 * R / model.top_substrate.matrix[0, 0]
     J = -_jacobian(fn, x, h)
     k_bar = contact.law_stiffness(model.law, model.pillars) / 1.4 if weighted else None
     if weighted:

@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 import fftpillar as fp
-from fftpillar import cli, config, contact, greens, lattice, resources, sliding
+from fftpillar import (cli, commands, config, contact, greens, lattice, resources,
+                       sliding, sweep)
 from fftpillar import io as fio
 from fftpillar.fftsubstrate import FFTSubstrate
 from fftpillar.lattice import Interface, Layer, TravelWarning, check_travel, travel_exit
@@ -35,6 +36,7 @@ SYNTHETIC_TABLE = np.array([[1.0, 0.0, 0.02, -0.12, 0.15],
                             [4.0, 0.0, 0.03, -0.15, 0.20]])
 
 from cases import TINY
+from intercept import Intercepted
 
 
 @pytest.fixture(autouse=True)
@@ -346,8 +348,8 @@ def test_local_sweep_runs_no_more_cases_at_once_than_fit(tmp_path, capsys, monke
 
     def fake_map(texts, base_dir, workers):
         seen["workers"] = workers
-        return (cli.run_sweep_case(t, base_dir) for t in texts)
-    monkeypatch.setattr(cli, "_map_local", fake_map)
+        return (sweep.run_case(t, base_dir) for t in texts)
+    monkeypatch.setattr(commands, "_map_local", fake_map)
     monkeypatch.setenv(resources.MEMORY_ENV, str(int(1.5 * one)))
     assert run("sweep", sw, "-o", tmp_path / "a") == 0
     assert seen["workers"] == 1
@@ -372,11 +374,9 @@ def _inject(monkeypatch, at, *, kind):
     ``kind="range"``: the (finite) result is flagged out of the pair search's range,
     as :func:`fftpillar.relax` does when a pillar leaves it (tests/test_sliding.py).
     """
-    import functools
     real = sliding.SOLVERS["fire"]
     calls = {"n": 0}
 
-    @functools.wraps(real)
     def solver(force_fn, x0, **kw):
         calls["n"] += 1
         if calls["n"] - 1 != at:
@@ -399,7 +399,7 @@ def _inject(monkeypatch, at, *, kind):
                 F[9 + 3] = np.nan
             return F
         return real(bad, x0, **kw)
-    monkeypatch.setitem(sliding.SOLVERS, "fire", solver)
+    monkeypatch.setitem(sliding.SOLVERS, "fire", Intercepted(real, solver))
 
 
 @pytest.fixture
@@ -843,7 +843,7 @@ def _fuzz(n_cases, seed, *, n_increments=3, max_iter=300, slow=True):
             assert all(np.isfinite(x).all() for x in arrays), (case, inc.index)
             counts["not_converged"] += not inc.converged
         counts[mode] += 1
-        counts["periodic"] += iface.periodic
+        counts["periodic"] += iface.is_periodic
         counts["quartic"] += isinstance(law, contact.QuarticLaw)
     return counts
 
@@ -1005,14 +1005,14 @@ def test_a_second_run_into_a_locked_outdir_is_refused(tiny, tmp_path, capsys):
 def test_the_lock_is_held_for_the_runs_lifetime(tiny, tmp_path, monkeypatch):
     out = tmp_path / "out"
     seen = []
-    original = cli.Progress.__call__
+    original = commands.Progress.__call__
 
     def call(self, inc):
         original(self, inc)
         with pytest.raises(fio.OutdirLocked, match=f"pid {os.getpid()}"):
             fio.OutdirLock(out).acquire()
         seen.append(inc.index)
-    monkeypatch.setattr(cli.Progress, "__call__", call)
+    monkeypatch.setattr(commands.Progress, "__call__", call)
     assert run("run", tiny, "-o", out, "-q") == 0
     assert seen == list(range(9))
     with fio.OutdirLock(out):                         # released at the end
@@ -1095,7 +1095,7 @@ def test_sizes_from_the_geometry_table_match_the_built_lattices(name):
     assert spec.sizes() == tuple((layer.n_sites, tuple(layer.grid_shape))
                                  for layer in (iface.top, iface.bottom))
     for mode in ("dense", "fft"):
-        est = resources.estimate_shapes(*spec.sizes(), periodic=iface.periodic, mode=mode)
+        est = resources.estimate_shapes(*spec.sizes(), periodic=iface.is_periodic, mode=mode)
         assert est == resources.estimate_run(iface, mode=mode)
 
 
