@@ -474,3 +474,24 @@ def test_fused_update_falls_back_for_other_states():
     x3[7, 1] = np.nan
     out = ff(x3)
     assert np.isnan(out[7]).all() and ff.stats["linear"] == 1
+
+
+def test_fused_slide_resumes_bit_identically():
+    # the fused updates keep state on the model (the last direction) and in each
+    # force function; a slide resumed on a new model from a saved equilibrium must
+    # still give the uninterrupted curve to the bit
+    from fftpillar.sliding import Drive, Relaxation, islide
+
+    def model():
+        return _fused_cases()[0][1]
+
+    drive = Drive(travel=4 * A / 25, step=A / 25)
+    full = list(islide(model(), drive, Relaxation()))
+    resumed = list(islide(model(), drive, Relaxation(), state=full[1].state))
+    assert [i.index for i in resumed] == [2, 3, 4]
+    for a, b in zip(full[2:], resumed):
+        assert a.iterations == b.iterations
+        assert a.shear_stress == b.shear_stress and a.normal_stress == b.normal_stress
+        np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
+    # Euler steps on this model are fused (test_fused_compliance_update_matches_...)
+    assert all(i.iterations > 1 and i.converged for i in full)
