@@ -20,7 +20,7 @@ from .lattice import Layer
 from .material import Material
 
 __all__ = ["check_layer", "check_material", "check_radius", "check_positive",
-           "check_count", "check_k_bar", "largest_eigenvalue", "dot"]
+           "check_count", "check_k_bar", "largest_eigenvalue"]
 
 
 def check_layer(layer) -> Layer:
@@ -57,15 +57,6 @@ check_count = count
 def check_k_bar(k_bar) -> float:
     """The mean pair stiffness k_bar of a mass weighting, N/m: finite and >= 0."""
     return nonnegative("k_bar", k_bar, " N/m")
-
-
-def dot(a, b) -> float:
-    """Euclidean inner product of two (N, 2) arrays.
-
-    ``einsum`` rather than ``np.vdot``: the BLAS ``ddot`` behind ``vdot`` may start
-    threads, and on a busy 2-core machine one call then took milliseconds.
-    """
-    return float(np.einsum("na,na->", a, b))
 
 
 def largest_eigenvalue(apply, n_sites: int, *, rtol: float = 1e-6) -> float:

@@ -4,7 +4,8 @@ A leaf module (no fftpillar imports).  The window ``(Y_min, Y_max)``, m, is
 closed, and its edges are widened by 1e-12 relative so that drive values
 accumulated in floating point on an edge count.  Used by the run summary's
 friction stress and mean normal stress (:func:`fftpillar.runner.steady_means`)
-and by load control (:func:`fftpillar.loadcontrol.mean_over`).
+and by load control (:func:`fftpillar.loadcontrol.mean_over`), and by
+:meth:`fftpillar.sliding.SlideResult.friction_stress`.
 """
 
 from __future__ import annotations

@@ -103,7 +103,7 @@ from . import _cache, _loops, greens, resources
 from ._cache import LAYOUTS, export_wisdom, import_wisdom
 from ._checks import (check_count, check_k_bar, check_layer, check_material,
                       check_positive, check_radius, largest_eigenvalue)
-from ._checks import dot as _dot
+from ._vec import dot as _dot
 from .lattice import Layer, open_padded_shape
 from .material import Material, lattice_pair_components, self_compliance
 

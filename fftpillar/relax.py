@@ -31,9 +31,10 @@ precondition=None, observers=(), ...) -> RelaxResult``):
     With the Fourier mass weighting of :meth:`fftpillar.model.Model.preconditioner`
     it is the default of :class:`fftpillar.sliding.Relaxation` for the beam law
     (which releases continuously): on the periodic theta = 5 deg cells of
-    ``benchmarks/bench_relax.py`` (1 mm layers) it took 46-64 iterations per
-    increment from 1e4 to 1.2e5 pillars against 570-740 for the paper's Euler in
-    the stiffness form (11-12x fewer, 6x less time).
+    ``benchmarks/bench_relax.py`` (1 mm layers; committed results in
+    ``benchmarks/results/relax.json``) it took 46, 76 and 64 iterations per
+    increment at 10,665, 29,469 and 119,185 pillars against 594, 873 and 745 for
+    the paper's Euler in the stiffness form (6.5x less time at 119,185).
 
 ``"lbfgs"``
     Limited-memory BFGS on the force alone, with the same mass weighting as H0 and
@@ -74,6 +75,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+
+from ._vec import dot as _dot
 
 __all__ = ["RelaxResult", "Solver", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
            "DEFAULT_SOLVER"]
@@ -124,16 +127,6 @@ def node_norms(F) -> np.ndarray:
     """Euclidean norm of each node's vector, shape (n,), for F of shape (n, 2)."""
     F = np.asarray(F)
     return np.sqrt(np.einsum("na,na->n", F, F))
-
-
-def _dot(a, b) -> float:
-    """Euclidean inner product of two (n, 2) arrays.
-
-    ``einsum`` rather than ``np.vdot``: the BLAS ``ddot`` behind ``vdot`` may start
-    threads, and on a busy machine one call then took milliseconds instead of
-    microseconds (measured: 4 ms vs 15 us at n = 2e4).
-    """
-    return float(np.einsum("na,na->", a, b))
 
 
 def _check_finite_force(F, iteration):

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import contact
+from ._window import in_window
 from .lattice import Interface, check_travel
 from .model import FORMS, Model
 from .relax import DEFAULT_SOLVER, SOLVERS
@@ -381,10 +382,11 @@ class SlideResult:
         Parameters
         ----------
         window : tuple of float, optional
-            (Y_min, Y_max), m; default the whole slide.
+            (Y_min, Y_max), m, closed (edges widened by 1e-12 relative, as in the
+            run summary); default the whole slide.
         """
-        sel = np.ones(self.drive.shape, bool) if window is None else (
-            (self.drive >= window[0]) & (self.drive <= window[1]))
+        sel = np.ones(self.drive.shape, bool) if window is None else \
+            in_window(self.drive, window)
         if not sel.any():
             raise ValueError(f"window: got {window!r}; no increment lies in it")
         return float(self.shear_stress[sel].mean())
