@@ -547,18 +547,6 @@ class RunSpec:
                              f"{nb} sites do not fit in memory; use smaller patches or "
                              "a smaller cell") from None
 
-    def _check_min_sites(self):
-        v = self.min_sites
-        if v is None:
-            return
-        top = DEFAULT_MAX_SITES if self.max_sites is None else self.max_sites
-        if not (_is_int(v) and 2 <= v <= top):
-            raise ValueError(f"min_sites: got {v!r}; expected an integer in [2, "
-                             f"max_sites = {top}] (sites of the cell, top + bottom)")
-        if self.supercell is not None:
-            raise ValueError(f"min_sites: got {v!r} with an explicit supercell; expected "
-                             "one of the two (min_sites selects a cell)")
-
     def sizes(self) -> tuple:
         """``((n_top, grid_top), (n_bottom, grid_bottom))`` from the geometry table
         alone (:meth:`Geometry.sizes`; errors name the file and ``[geometry]``)."""
