@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 
@@ -42,6 +41,7 @@ from scipy.optimize import nnls
 
 from fftpillar import io as fio
 from fftpillar.lattice import fft_cost
+from _common import machine_info
 
 SMALL = (2, 3, 5, 7, 11, 13)
 LARGE = (17, 19, 23, 29, 31, 37, 41, 43, 47, 53, 61, 71, 83, 101, 109, 127)
@@ -130,9 +130,7 @@ def main(argv=None):
         machine = old["machine"]
     else:
         shapes = grids(large)
-        machine = {"cpus": os.cpu_count(), "python": platform.python_version(),
-                   "numpy": np.__version__, "pyfftw": pyfftw.__version__,
-                   "platform": platform.platform(), "loadavg_start": list(os.getloadavg())}
+        machine = machine_info()
     primes = sorted({p for s in shapes for n in s for p in _factor(n)})
     rows, times = [], []
     for shape in shapes:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import sys
 import time
 
@@ -39,6 +38,7 @@ import fftpillar as fp
 from fftpillar import io as fio
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide
+from _common import machine_info
 
 A = 20e-6  # m, bottom spacing
 R = 5e-6  # m
@@ -139,8 +139,7 @@ def main(argv=None):
     result = {
         "benchmark": "guard", "quick": args.quick,
         "command": "python benchmarks/bench_guard.py" + (" --quick" if args.quick else ""),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "platform": platform.platform()},
+        "machine": machine_info(),
         "settings": {"spacing": A, "radius": R, "height": HP, "h_c": H_C,
                      "theta_deg": THETA_DEG, "lam": LAM, "step": STEP, "mode": "fft",
                      "law": "bending", "reference": REFERENCE},

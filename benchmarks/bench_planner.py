@@ -21,14 +21,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
-import sys
 import time
 
 import numpy as np
 import pyfftw
 
 from fftpillar import io as fio
+from _common import machine_info
 
 FULL_GRIDS = ((64, 64), (45, 45), (89, 89), (127, 127), (256, 256), (338, 338),
               (512, 512), (1024, 1024), (1, 1609), (3, 219))
@@ -94,8 +93,7 @@ def main(argv=None):
     out = {"command": "python benchmarks/bench_planner.py" + (" --quick" if args.quick
                                                                 else ""),
            "quick": args.quick, "total_s": total,
-           "machine": {"platform": platform.platform(), "python": sys.version.split()[0],
-                       "cpus": os.cpu_count(), "pyfftw": pyfftw.__version__},
+           "machine": machine_info(),
            "records": records}
     os.makedirs(os.path.dirname(os.path.abspath(args.output)), exist_ok=True)
     fio.write_json(args.output, out)

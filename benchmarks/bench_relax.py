@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import resource
 import sys
 import time
@@ -61,6 +60,7 @@ import fftpillar as fp
 from fftpillar import io as fio
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide, resolve_solver
+from _common import machine_info, smooth_length
 
 A = 20e-6  # m, bottom spacing
 R = 5e-6  # m
@@ -126,19 +126,6 @@ def build(sites, cells="min_sites", law="beam"):
     return model
 
 
-def _smooth_length(n):
-    """Smallest 5-smooth integer >= n (factors 2, 3, 5 only)."""
-    m = n
-    while True:
-        k = m
-        for p in (2, 3, 5):
-            while k % p == 0:
-                k //= p
-        if k == 1:
-            return m
-        m += 1
-
-
 def _pair_timer(shape, threads, effort):
     """A call running one planned batched rfft2 + irfft2 of a (2, d1, d2) array."""
     m1, m2 = shape
@@ -159,7 +146,7 @@ def floor_times(model, budget_s=0.5):
     planner effort."""
     smooth, own = [], []
     for sub in (model.top_substrate, model.bottom_substrate):
-        shape = (1, _smooth_length(sub.n_sites))
+        shape = (1, smooth_length(sub.n_sites))
         smooth.append(_pair_timer(shape, sub.threads, sub.planner_effort))
         own.append(sub.bare_transforms)
     best = [math.inf] * 4
@@ -382,8 +369,7 @@ def main(argv=None):
         "benchmark": "relax", "quick": args.quick, "floor": args.floor,
         "command": _command("bench_relax.py", argv),
         "loadavg_end": list(os.getloadavg()),
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
-                    "numpy": np.__version__, "platform": platform.platform()},
+        "machine": machine_info(),
         "settings": {"spacing": A, "radius": R, "height": HP, "h_c": H_C,
                      "thickness": THICKNESS, "theta_deg": 5.0, "lam": LAM,
                      "step": A / 100, "mode": "fft", "law": args.law},

@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 import tracemalloc
@@ -69,6 +68,7 @@ from fftpillar.substrate import Material, dense_compliance_matrix
 # the periodic dense reference lives with the tests (it is not part of the package)
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
 from periodic_dense import periodic_dense_matrix  # noqa: E402
+from _common import machine_info, smooth_length  # noqa: E402
 
 A = 20e-6  # m
 R = 5e-6  # m
@@ -217,24 +217,11 @@ def _slide_cases():
             yield f"min_sites={n}", which, getattr(iface, which), PERIODIC_MAT
 
 
-def _smooth_length(n):
-    """Smallest 5-smooth integer >= n (factors 2, 3, 5 only; as bench_relax.py)."""
-    m = n
-    while True:
-        k = m
-        for p in (2, 3, 5):
-            while k % p == 0:
-                k //= p
-        if k == 1:
-            return m
-        m += 1
-
-
 def _smooth_pair(n, threads, effort):
     """One batched rfft2 + irfft2 of both components on the smooth (1, n') grid,
     n' >= n (bench_relax.py's floor of one layer)."""
     import pyfftw
-    m = _smooth_length(n)
+    m = smooth_length(n)
     real = pyfftw.empty_aligned((2, 1, m), dtype=np.float64)
     spec = pyfftw.empty_aligned((2, 1, m // 2 + 1), dtype=np.complex128)
     out = pyfftw.empty_aligned((2, 1, m), dtype=np.float64)
@@ -283,8 +270,7 @@ def _slides_main(args):
     records = bench_slides(threads=args.threads, budget_s=0.5 if args.quick else 1.0)
     out = {"command": "python benchmarks/bench_substrate.py --slides",
            "total_s": time.perf_counter() - t_start,
-           "machine": {"platform": platform.platform(), "python": sys.version.split()[0],
-                       "cpus": os.cpu_count(), "load_average_at_end": os.getloadavg()},
+           "machine": machine_info(),
            "note": "the layers the built-in examples and the min_sites cells of "
                    "bench_relax.py slide on: one operator application (fft_s) and "
                    "one batched rfft2 + irfft2 of both components on the same grid "
@@ -365,15 +351,10 @@ def main(argv=None):
         print(f"{'PASS' if ok else 'FAIL'}  {name}: {value}")
     total = time.perf_counter() - t_start
     print(f"\ntotal {total:.1f} s")
-    try:
-        load = os.getloadavg()
-    except OSError:  # pragma: no cover
-        load = None
     out = {"command": "python benchmarks/bench_substrate.py" + (" --quick" if args.quick
                                                                   else ""),
            "quick": args.quick, "total_s": total,
-           "machine": {"platform": platform.platform(), "python": sys.version.split()[0],
-                       "cpus": os.cpu_count(), "load_average_at_end": load},
+           "machine": machine_info(),
            "memory_note": "peak_bytes: tracemalloc peak of Python/numpy allocations while "
                           "building the operator; FFTW plan memory not traced",
            "dense_note": "open: dense_compliance_matrix (half-space); periodic: "
