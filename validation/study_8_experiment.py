@@ -3,20 +3,24 @@
 The paper's experiment (Kaur et al., Langmuir 2026): a 4 x 4 mm bottom sample
 (200 x 200 = 40,000 pillars at a = 20 um) slides under a larger top sample; the
 friction stress is the mean shear stress over 1-3 mm of sliding, forces divided by
-the 16 mm^2 sample area.  Here theta = 0, lambda = 1.006, beam law h_c = 8 um, 1 mm
-PDMS layers, FFT, FIRE: the built-in example ``experiment``
-(fftpillar/examples/experiment.toml).  Its inputs are three run folders under
-``validation/runs/`` (not tracked), made from the repository's root by::
+the 16 mm^2 sample area.  Here theta = 0, lambda = 1.006, h_c = 8 um, 1 mm PDMS
+layers, FFT, the run file's solver: the built-in example ``experiment``
+(fftpillar/examples/experiment.toml), with the default bending law.  Its inputs are
+run folders under ``validation/runs/`` (not tracked), made from the repository's
+root by::
 
     fftpillar run --example experiment -o validation/runs/experiment -q
     fftpillar run --example experiment-theta5 -o validation/runs/experiment-theta5 -q
-    fftpillar run validation/cases/experiment-dy10.toml -o validation/runs/experiment-dy10 -q
 
-(about 20, 40 and 5 minutes on 2 cores; the committed results were made with the
-beam law, before the examples moved to the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
-names another folder for the first, and ``<that folder>-theta5`` / ``-dy10`` are
-then used for the others). This study does not run those slides; it reads the output
-folders, finished or not: ``summary.json`` when the run has ended, otherwise
+(49 and 35 minutes on 2 cores with the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
+names another folder for the first, and ``<that folder>-theta5`` is then used for
+the second).  A third, optional folder, ``-dy10`` (made by ``fftpillar run
+validation/cases/experiment-dy10.toml``), is the former beam-law check of a/5
+against a/10 and a/100 on the experiment itself; its rows appear only when its law
+is the law of the experiment run (with the bending law that check is study 12).
+Every run read states its law (``contact.law`` of its ``summary.json``, or of its
+run file) in the study's data and rows.  This study does not run those slides; it
+reads the output folders, finished or not: ``summary.json`` when the run has ended, otherwise
 ``curve.csv`` and the snapshots of the run in progress (it then says so). Reported:
 friction stress and std of tau over the 1-3 mm window (or what exists of it), mean
 normal stress, wall time and seconds per increment, convergence counts, a tau(Y)
@@ -24,11 +28,12 @@ figure and a moire map. When the experiment's folder does not exist (a fresh clo
 the rows of the experiment run are taken from the committed results
 (``validation/results/study_8.json``) and the report says so.
 
-It also runs (and caches in ``results/study_8_dy.json``) the step study that chose
-the experiment's dY = a/10: a scaled copy of the experiment (a 1 x 1 mm, 50 x 50
-bottom sample under a top patch that covers it for the whole slide, same theta,
-lambda, law and 1 mm layers), slid 0.3 mm at dY = a/100, a/50, a/20, a/10, a/5,
-friction stress and std over 0.1-0.3 mm.  And it checks that the top patch of the
+It also runs (and caches in ``results/study_8_dy.json``, keyed by the law) a step
+study on a scaled copy of the experiment (a 1 x 1 mm, 50 x 50 bottom sample under a
+top patch that covers it for the whole slide, same theta, lambda and 1 mm layers,
+the default law), slid 0.3 mm at dY = a/100, a/50, a/20, a/10, a/5, a/4, a/2,
+friction stress and std over 0.1-0.3 mm.  (The experiment's own step is measured by
+study 12, restarted from the experiment's snapshots.)  And it checks that the top patch of the
 example covers the bottom sample for the whole 3 mm travel.
 
 Usage (besides ``run_all.py --only 8``)::
@@ -148,19 +153,22 @@ def dy_study(quick=False):
     done = json.loads(cache.read_text()) if cache.exists() else {}
     iface = scaled_interface()
     cov = coverage(iface, [0.0, travel])
+    law = common.default_law(H_C)
     out = []
     for d in divisors:
-        key = f"{DY_BOTTOM}|{travel}|{d}"
+        # entries without a law in the key are the former beam-law study
+        key = f"{DY_BOTTOM}|{travel}|{d}|{common.describe_law(law)}"
         if key in done:
             out.append(done[key])
             continue
         step = A / d
         with Timer() as t:
-            res = fp.slide(iface, fp.BeamLaw(h_c=H_C), material(thickness=H_LAYER),
+            res = fp.slide(iface, law, material(thickness=H_LAYER),
                            fp.Drive(travel=travel, step=step), mode="fft")
         sel = (res.drive >= window[0] - 1e-12) & (res.drive <= window[1] + 1e-12)
         tau = res.shear_stress[sel]
         rec = dict(divisor=d, step=step, travel=travel, window=list(window),
+                   law=common.describe_law(law),
                    n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
                    increments=int(len(res.drive) - 1), mean=float(tau.mean()),
                    std=float(tau.std()), sigma_n=float(res.normal_stress[sel].mean()),
@@ -211,7 +219,8 @@ def experiment_fine_check(outdir=DY10_DIR):
             rows.append((inc.drive, inc.shear_stress, inc.normal_stress, inc.iterations,
                          bool(inc.converged), inc.seconds))
     arr = np.array(rows, dtype=float)
-    out = dict(start=y0, step=step, travel=travel, a_t=a_t, seconds=t.seconds,
+    out = dict(law=run_law(None, spec), start=y0, step=step, travel=travel, a_t=a_t,
+               seconds=t.seconds,
                drive=arr[:, 0].tolist(), tau=arr[:, 1].tolist(),
                sigma_n=arr[:, 2].tolist(), iterations=arr[:, 3].tolist(),
                converged=arr[:, 4].astype(bool).tolist(),
@@ -262,7 +271,16 @@ def read_run(outdir=RUN_DIR):
             summary = None
     spec = config.load(outdir / "run.toml")
     return dict(outdir=outdir, curve=curve, summary=summary, spec=spec,
-                mtime=(outdir / "curve.csv").stat().st_mtime)
+                law=run_law(summary, spec), mtime=(outdir / "curve.csv").stat().st_mtime)
+
+
+def run_law(summary, spec) -> str:
+    """The law a run used: ``contact.law`` and ``h_c`` of its summary.json (of its run
+    file while it is in progress)."""
+    c = (summary or {}).get("contact") or {}
+    name = c.get("law") or spec.data.get("contact", {}).get("law", "beam")
+    h_c = c.get("h_c", spec.law.h_c)
+    return f"{name} (h_c = {h_c * 1e6:.3g} µm)"
 
 
 def _snapshot(run, target):
@@ -324,6 +342,7 @@ def _moire_figure(st, iface, snap, name):
 # -------------------------------------------------------------------- study
 def run(quick: bool = False) -> Study:
     st = Study("study_8", "The experiment: 4 × 4 mm sample, 3 mm slide")
+    laws = {}
 
     # 1. coverage of the example's geometry
     spec = config.load(config.example_path("experiment"))
@@ -349,8 +368,12 @@ def run(quick: bool = False) -> Study:
     st.notes.append(f"step study {t_dy.seconds:.0f} s (cached per step in "
                     "results/study_8_dy.json)")
     ref = min(recs, key=lambda r: r["step"])
+    dy_law = ref.get("law", "BeamLaw (not recorded: the former study)")
+    laws["scaled step study"] = dy_law
+    # with a law that releases abruptly the equilibrium at Y may depend on the path
+    continuous = dy_law.startswith("BeamLaw")
     st.data["dy_case"] = dict(top=sc_iface.top.n_sites, bottom=sc_iface.bottom.n_sites,
-                              coverage=sc_cov)
+                              coverage=sc_cov, law=dy_law)
     lut = _lookup(ref["drive"], ref["tau"])
     path_max = 0.0
     for r in recs:
@@ -378,19 +401,25 @@ def run(quick: bool = False) -> Study:
                "unconverged)", abs(dm) <= DY_TOL)
     st.data["dy"] = [{k: v for k, v in r.items() if k not in ("drive", "tau")}
                      for r in recs]
+    st.data["dy_path_max_abs"] = path_max
     st.row("scaled experiment: equilibrium independent of the path (every step vs "
-           "a/100 at the drive values they share)", "|Δτ| ≤ 0.1 Pa (solver tolerance "
-           "level; τ ~ 10² Pa)", f"max |Δτ| = {path_max:.3f} Pa", path_max <= 0.1)
+           "a/100 at the drive values they share)",
+           "|Δτ| ≤ 0.1 Pa (solver tolerance level)" if continuous else
+           "informational: the default law releases abruptly, so the equilibrium at Y "
+           "may depend on the step", f"max |Δτ| = {path_max:.3f} Pa",
+           path_max <= 0.1 if continuous else None)
     fig, ax = plt.subplots(figsize=(7, 3.8))
     for r in sorted(recs, key=lambda r: r["step"]):
         ax.plot(np.asarray(r["drive"]) * 1e3, np.asarray(r["tau"]) / 1e3, lw=0.8,
-                label=f"ΔY = a/{r['divisor']}: {r['mean']:.0f} ± {r['std']:.0f} Pa")
+                label=f"ΔY = a/{r['divisor']}: {r['mean'] / 1e3:.2f} ± "
+                      f"{r['std'] / 1e3:.2f} kPa")
     ax.axvspan(*(np.asarray(ref["window"]) * 1e3), color="0.9", zorder=-1)
     ax.set_xlabel("drive Y (mm)")
     ax.set_ylabel("shear stress τ (kPa)")
     ax.legend(fontsize=7)
     ax.set_title(f"scaled experiment: {ref['n_top']} top over {ref['n_bottom']} bottom "
-                 "pillars, θ = 0, λ = 1.006, 1 mm layers", fontsize=9)
+                 f"pillars, θ = 0, λ = 1.006, 1 mm layers, {dy_law.split('(')[0]}",
+                 fontsize=9)
     st.figure(fig, "study8_dy.png", "Step study: τ(Y) of the scaled experiment (1 × 1 mm "
               "sample) at several drive increments; grey: the averaging window.")
 
@@ -406,20 +435,25 @@ def run(quick: bool = False) -> Study:
             for k in ("run", "run_theta5"):
                 if k in prev["data"]:
                     st.data[k] = prev["data"][k]
+            laws = {**prev["data"].get("laws", {"experiment run": "not recorded "
+                                                "(the former beam-law run)"}), **laws}
+            _record_laws(st, laws)
             st.figures += [tuple(f) for f in prev["figures"]
                            if tuple(f) not in st.figures]
             st.notes.append("experiment run folder not found: its rows are the "
                             "committed results (validation/results/study_8.json); "
                             "rerun them with `fftpillar run --example experiment -o "
-                            "validation/runs/experiment` (and the two other commands "
+                            "validation/runs/experiment` (and the other command "
                             "of the study's docstring)")
             return st
         st.row("experiment run", "output folder validation/runs/experiment (made by "
                "`fftpillar run --example experiment -o validation/runs/experiment`)",
                "not found (not started)", None)
         st.data["run"] = None
+        _record_laws(st, laws)
         return st
     c, sm = run_["curve"], run_["summary"]
+    laws["experiment run"] = run_["law"]
     n_done = len(c["drive"]) - 1
     n_plan = len(run_["spec"].drive.values(A)) - 1
     finished = sm is not None and sm.get("status") == "complete"
@@ -429,7 +463,7 @@ def run(quick: bool = False) -> Study:
     if sm is not None and "timings" in sm:
         secs = sm["timings"].get("wall_seconds")
     sel = (c["drive"] >= WINDOW[0] - 1e-12) & (c["drive"] <= WINDOW[1] + 1e-12)
-    rd = dict(status=status, finished=finished, increments_done=n_done,
+    rd = dict(law=run_["law"], status=status, finished=finished, increments_done=n_done,
               increments_planned=n_plan, drive_reached=y_max,
               unconverged=int(np.sum(~np.asarray(c["converged"], bool))),
               iterations_per_increment=float(np.mean(c["iterations"][1:]))
@@ -463,6 +497,10 @@ def run(quick: bool = False) -> Study:
                                  float(np.std(c["shear_stress"][late]))]
     # step checks on the experiment itself
     dy10 = read_run(DY10_DIR)
+    if dy10 is not None and dy10["law"] != run_["law"]:
+        st.notes.append(f"{DY10_DIR.name}: its law ({dy10['law']}) is not the "
+                        f"experiment run's ({run_['law']}); not compared")
+        dy10 = None
     if dy10 is not None:
         c10 = dy10["curve"]
         lo, hi = 0.1e-3, min(0.3e-3, float(c10["drive"][-1]), y_max)
@@ -484,6 +522,13 @@ def run(quick: bool = False) -> Study:
                    abs(m5 / m10 - 1) <= DY_TOL)
     fine = experiment_fine_check() if (common.RESULTS / "study_8_dy_experiment.json"
                                        ).exists() or not quick else None
+    if fine is not None and fine.get("law", "beam (h_c = 8 µm)") != run_["law"]:
+        # the cached continuation was made from the former beam-law run
+        st.notes.append(f"the a/100 continuation in results/study_8_dy_experiment.json "
+                        f"was made with {fine.get('law', 'the beam law')}, not the "
+                        f"experiment run's {run_['law']}: not used (study 12 measures the "
+                        "step of the bending-law experiment)")
+        fine = None
     if fine is not None:
         a_t = fine["a_t"]
         lo, hi = fine["start"] + a_t, fine["start"] + 2 * a_t
@@ -544,7 +589,7 @@ def run(quick: bool = False) -> Study:
     st.data["run"]["summary_friction_stress"] = None if sm is None else sm.get(
         "friction_stress")
     what = ("finished" if finished else f"NOT finished ({status}): {n_done}/{n_plan} "
-            f"increments, Y = {y_max * 1e3:.3f} mm of 3 mm")
+            f"increments, Y = {y_max * 1e3:.3f} mm of 3 mm") + f"; law {run_['law']}"
     dy_text = f"a/{A / run_['spec'].drive.step:.0f}"
     st.row(f"experiment run ({run_['spec'].geometry.bottom_shape[0]} × "
            f"{run_['spec'].geometry.bottom_shape[1]} under "
@@ -617,7 +662,9 @@ def run(quick: bool = False) -> Study:
         w5 = (c5["drive"] >= WINDOW[0] - 1e-12) & (c5["drive"] <= WINDOW[1] + 1e-12)
         if not w5.any():
             w5 = c5["drive"] >= 0.1e-3
-        d5 = dict(finished=fin5, increments_done=n5, increments_planned=n5_plan,
+        laws["θ = 5° run"] = r5["law"]
+        d5 = dict(law=r5["law"], finished=fin5, increments_done=n5,
+                  increments_planned=n5_plan,
                   drive_reached=float(c5["drive"][-1]), wall_seconds=t5,
                   seconds_per_increment=t5 / n5 if n5 else None,
                   unconverged=int(np.sum(~np.asarray(c5["converged"], bool))),
@@ -632,7 +679,7 @@ def run(quick: bool = False) -> Study:
                f"{r5['spec'].geometry.top_shape[1]} top, ΔY = a/"
                f"{A / r5['spec'].drive.step:.0f})", "informational (if time allowed)",
                ("finished" if fin5 else f"NOT finished: {n5}/{n5_plan} increments, "
-                f"Y = {d5['drive_reached'] * 1e3:.2f} mm")
+                f"Y = {d5['drive_reached'] * 1e3:.2f} mm") + f"; law {r5['law']}"
                + (f"; {d5['seconds_per_increment']:.2f} s/increment, "
                   f"{d5['unconverged']} unconverged" if n5 else "")
                + (f"; τ = {d5['friction_stress']:.1f} ± {d5['tau_std']:.1f} Pa, σ_n = "
@@ -656,7 +703,14 @@ def run(quick: bool = False) -> Study:
     snap = _snapshot(run_, target)
     if snap is not None:
         _moire_figure(st, run_["spec"].interface(), snap, "study8_moire.png")
+    _record_laws(st, laws)
     return st
+
+
+def _record_laws(st, laws):
+    """The law of every run the study read, in its data and its one-line law."""
+    st.data["laws"] = laws
+    st.law = "; ".join(f"{k}: {v}" for k, v in laws.items())
 
 
 def interpret(data) -> str:
@@ -664,18 +718,28 @@ def interpret(data) -> str:
     dy = data.get("dy") or []
     if dy:
         ref = min(dy, key=lambda r: r["step"])
-        parts.append("Step study on the scaled experiment (friction stress over "
-                     "0.1–0.3 mm): " + "; ".join(
+        dy_law = ref.get("law", "BeamLaw (the former study)")
+        parts.append(f"Step study on the scaled experiment ({dy_law}; friction stress "
+                     "over 0.1–0.3 mm): " + "; ".join(
                          f"a/{r['divisor']}: {r['mean']:.1f} Pa "
-                         f"({100 * (r['mean'] / ref['mean'] - 1):+.1f} %)"
+                         f"({100 * (r['mean'] / ref['mean'] - 1):+.1f} %, sampling "
+                         f"{100 * r.get('sampling_error', float('nan')):+.1f} %)"
                          for r in sorted(dy, key=lambda r: r["step"])) + ".")
         pm = max((r.get("path_max_abs", 0.0) for r in dy), default=0.0)
-        parts.append(f"At every drive value two step sizes share, τ agrees to "
-                     f"{pm:.2f} Pa (solver tolerance): with the beam law at θ = 0 the "
-                     "equilibrium at Y does not depend on the path taken to it, so the "
-                     "step only decides how densely the periodic curve τ(Y) is sampled, "
-                     "and the differences above are quadrature errors of the window mean "
-                     "(a/2 samples the period a_t at two phases only, +27 %).")
+        if dy_law.startswith("BeamLaw"):
+            parts.append(f"At every drive value two step sizes share, τ agrees to "
+                         f"{pm:.2f} Pa (solver tolerance): with the beam law at θ = 0 "
+                         "the equilibrium at Y does not depend on the path taken to it, "
+                         "so the step only decides how densely the periodic curve τ(Y) "
+                         "is sampled, and the differences above are quadrature errors "
+                         "of the window mean.")
+        else:
+            parts.append(f"At the drive values two step sizes share, τ differs by up to "
+                         f"{pm:.1f} Pa: the law releases abruptly, so where a pair lets "
+                         "go can depend on the step (the 'sampling' part of each "
+                         "difference is the a/100 curve read at the coarse drive values "
+                         "only, the rest is the path). The experiment's own step is "
+                         "measured by study 12.")
     rd = data.get("run")
     if rd:
         if rd.get("experiment_a10_vs_a5"):

@@ -1,0 +1,390 @@
+"""Study 12: drive-step convergence of the experiment itself (restarts from its snapshots).
+
+The experiment example (fftpillar/examples/experiment.toml: a 4 x 4 mm bottom sample,
+200 x 200 pillars, under a 203 x 354 top patch, lambda = 1.006, h_c = 8 um, the
+default bending law, 1 mm PDMS layers, FFT) slides 3 mm at dY = a/5 and reports the
+mean tau over Y in [1, 3] mm.  On the paper's 41^2/57^2 patch (study 10) a/5 is
++5.7 % off at theta = 0 (mostly sampling of the sawtooth) but -0.26 % at 5 deg; this
+study measures the step on the experiment itself, where a full rerun at a/25 would
+take ~4 h.
+
+Method.  The finished a/5 runs (``validation/runs/experiment`` and
+``validation/runs/experiment-theta5``, not tracked; study 8 says how to make them)
+store u and v every 25 increments (0.1 mm).  In the compliance form the state of a
+relaxation is the substrate force; at an equilibrium it equals the pair force at
+(u, v), so a snapshot is restarted as ``State(u, v, f = F_pair(u, v; Y))``.  From
+each snapshot Y_s the full experiment is slid ``SPAN`` = 10 a (0.2 mm) at dY = a/5,
+a/10, a/25 (a/50 where time allowed) with the run file's own solver settings.
+Checks and numbers:
+
+- the restart: the a/5 window from the snapshot against the original curve.csv at the
+  same drive values (it must agree to the solver tolerance, bounded here by
+  n_top * ftol / area in stress);
+- per step, the mean and std of tau over [Y_s + 2 a, Y_s + 10 a] (the first 2 a a
+  transient after the change of step), and the difference of the mean against the
+  finest step, split like study 10 into a sampling part (the finest curve read at the
+  coarse drive values only) and a path part (tau at the shared drive values);
+- the largest step whose window mean is within 2 % of the finest at every snapshot.
+
+The windows are short (8 a), so they estimate the step error of the 1-3 mm mean, not
+the mean itself: the step error is systematic (where the sawtooth is sampled and
+where pairs release), the moire average over the window is the same for both steps.
+
+Per-window numbers are kept in ``results/study_12_partial.json`` keyed by angle,
+snapshot, step, span and the law of the run; each entry records the library commit
+that computed it (entries are not invalidated by later library commits: an a/25
+window costs 10-30 min; rerun with ``--force`` after a change of the physics).
+
+Usage (besides ``run_all.py --only 12``), one window per call::
+
+    python validation/study_12_experiment_step.py --theta 0 --snap 1.5 --div 25
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+import fftpillar as fp
+from fftpillar import config
+from fftpillar import io as fio
+
+import common
+from common import A, Study, Timer, code_version, log, plt
+
+RUN_DIR = Path(os.environ.get("FFTPILLAR_EXPERIMENT_RUN",
+                              str(common.HERE / "runs" / "experiment")))
+RUN_DIRS = {0: RUN_DIR,
+            5: Path(os.environ.get("FFTPILLAR_EXPERIMENT_THETA5",
+                                   str(RUN_DIR) + "-theta5"))}
+SPAN = 10 * A                    # m, length of each restarted window
+TRANSIENT = 2 * A                # m, left out of each window's mean
+DIVS = (5, 10, 25, 50)           # dY = a / div
+TOL = 0.02                       # window mean within 2 % of the finest step
+PARTIAL = "study_12_partial"
+
+
+# ----------------------------------------------------------------- restarts
+def _cache():
+    path = common.RESULTS / f"{PARTIAL}.json"
+    return path, (json.loads(path.read_text()) if path.exists() else {})
+
+
+def _put(key, rec):
+    """Store one window (re-reading the file first: windows run in parallel processes)."""
+    path, data = _cache()
+    data[key] = common._jsonable(rec)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=1))
+    os.replace(tmp, path)
+
+
+def law_of(outdir) -> str:
+    """The law of a finished run as its summary.json records it (name and h_c)."""
+    s = json.loads((Path(outdir) / "summary.json").read_text())
+    c = s["contact"]
+    return f"{c['law']} h_c={c['h_c'] * 1e6:.3g}um"
+
+
+def window_key(theta, y0, div, law) -> str:
+    return f"theta {theta}|Y0 {y0 * 1e3:.4f} mm|a/{div}|span {SPAN * 1e6:.4g} um|{law}"
+
+
+def restart_state(model, u, v, y0, index=0):
+    """The equilibrium of a snapshot (u, v at drive y0) as a State of the compliance
+    form: the substrate forces are the pair forces at (u, v)."""
+    c = model.contact(u, v, y0, sense=1)
+    state = fp.State(index, u, v, c.force_top, c.force_bottom)
+    return state, model.observables(c, c.force_top)
+
+
+def snapshot(outdir, y0):
+    """(index, drive, u, v) of the stored snapshot at drive y0 (within 1 nm)."""
+    f = fio.read_fields(Path(outdir) / "fields.npz")
+    drives = np.asarray(f["snapshot_drive"], float)
+    k = int(np.argmin(np.abs(drives - y0)))
+    if abs(drives[k] - y0) > 1e-9:
+        raise ValueError(f"y0: got {y0!r} m; the snapshots of {outdir} are at "
+                         f"{np.round(drives * 1e3, 4).tolist()} mm")
+    return int(f["snapshot_index"][k]), float(drives[k]), np.array(f["u"][k]), \
+        np.array(f["v"][k])
+
+
+def run_window(theta, y0, div):
+    """Slide the experiment of angle ``theta`` (deg) from its snapshot at ``y0`` (m)
+    over SPAN at dY = a/div; returns the record cached under :func:`window_key`."""
+    outdir = RUN_DIRS[theta]
+    spec = config.load(outdir / "run.toml")
+    model = spec.model()
+    idx, y, u, v = snapshot(outdir, y0)
+    state, obs0 = restart_state(model, u, v, y)
+    drive = fp.Drive(travel=SPAN, step=A / div, start=y)
+    rows = [(y, obs0["shear_stress"], obs0["normal_stress"], 0, 0.0, True, 0.0)]
+    with Timer() as t:
+        for inc in fp.islide(model, drive, spec.relaxation, state=state):
+            rows.append((inc.drive, inc.shear_stress, inc.normal_stress, inc.iterations,
+                         inc.residual, bool(inc.converged), inc.seconds))
+            if inc.index % 25 == 0:
+                log(f"study 12 θ={theta}° Y0={y * 1e3:.2f} mm a/{div}: increment "
+                    f"{inc.index}/{len(drive.values(A)) - 1}, τ = "
+                    f"{inc.shear_stress / 1e3:.3f} kPa, {inc.iterations} it")
+    arr = np.array(rows, dtype=float)
+    ftol = model.default_ftol() if spec.relaxation.ftol is None else spec.relaxation.ftol
+    rec = dict(theta=theta, start=y, snapshot_index=idx, div=div, step=A / div,
+               span=SPAN, seconds=t.seconds, increments=len(rows) - 1,
+               drive=arr[:, 0], tau=arr[:, 1], sigma_n=arr[:, 2],
+               iterations=arr[:, 3], residual_max=float(arr[1:, 4].max()),
+               unconverged=int((arr[1:, 5] == 0).sum()),
+               seconds_per_increment=float(arr[1:, 6].mean()), ftol=ftol,
+               n_top=model.n_top, area=model.interface.area,
+               law=law_of(outdir), solver=common.describe_relaxation(spec.relaxation),
+               code=code_version())
+    log(f"study 12 θ={theta}° Y0={y * 1e3:.2f} mm a/{div}: {rec['increments']} "
+        f"increments, {t.seconds:.0f} s, unconverged {rec['unconverged']}")
+    return rec
+
+
+# ----------------------------------------------------------------- analysis
+def _sel(drive, lo, hi):
+    d = np.asarray(drive)
+    return (d >= lo - 1e-12) & (d <= hi + 1e-12)
+
+
+def restart_check(rec, outdir):
+    """The a/5 window against the original run's curve at the same drive values."""
+    curve = fio.read_curve(Path(outdir) / "curve.csv")
+    ref = {int(round(y * 1e10)): t for y, t in zip(curve["drive"], curve["shear_stress"])}
+    d, t = np.asarray(rec["drive"]), np.asarray(rec["tau"])
+    keys = [int(round(y * 1e10)) for y in d]
+    ok = [k in ref for k in keys]
+    dt = np.array([t[i] - ref[k] for i, k in enumerate(keys) if ok[i]])
+    bound = rec["n_top"] * rec["ftol"] / rec["area"]
+    return dict(n=int(len(dt)), max_dtau=float(np.abs(dt).max()),
+                max_dtau_first=float(abs(dt[1])) if len(dt) > 1 else float("nan"),
+                bound=bound, tau_scale=float(np.abs(t).max()))
+
+
+def compare(windows):
+    """Per (angle, snapshot): every step against the finest one."""
+    out = {}
+    for th, y0 in sorted({(w["theta"], w["start"]) for w in windows.values()}):
+        recs = {w["div"]: w for w in windows.values()
+                if w["theta"] == th and abs(w["start"] - y0) < 1e-12}
+        ref_div = max(recs)
+        ref = recs[ref_div]
+        lo, hi = y0 + TRANSIENT, y0 + SPAN
+        dr, tr = np.asarray(ref["drive"]), np.asarray(ref["tau"])
+        sr = _sel(dr, lo, hi)
+        ref_mean, ref_std = float(tr[sr].mean()), float(tr[sr].std())
+        rows = []
+        for div in sorted(recs):
+            r = recs[div]
+            d, t = np.asarray(r["drive"]), np.asarray(r["tau"])
+            s = _sel(d, lo, hi)
+            mean, std = float(t[s].mean()), float(t[s].std())
+            shared = ref_div % div == 0
+            if shared:
+                idx = np.rint((d - y0) / (A / ref_div)).astype(int)
+                shared = bool(np.allclose(dr[idx], d, rtol=0, atol=1e-12))
+            samp = float(tr[idx][s].mean()) if shared else float("nan")
+            rows.append(dict(div=div, mean=mean, std=std,
+                             sigma_n=float(np.asarray(r["sigma_n"])[s].mean()),
+                             n=int(s.sum()), seconds=r["seconds"],
+                             iterations=float(np.asarray(r["iterations"])[1:].mean()),
+                             unconverged=r["unconverged"], dmean=mean / ref_mean - 1,
+                             dstd=std / ref_std - 1 if ref_std > 0 else float("nan"),
+                             dmean_sampling=samp / ref_mean - 1,
+                             dmean_path=(mean - samp) / ref_mean,
+                             max_dtau=float(np.abs(t - tr[idx]).max()) if shared
+                             else float("nan")))
+        conv = None
+        for row in sorted(rows, key=lambda x: -x["div"]):       # fine to coarse
+            if abs(row["dmean"]) > TOL:
+                break
+            conv = row["div"]
+        out[f"{th}|{y0 * 1e3:.4f}"] = dict(theta=th, start=y0, ref_div=ref_div,
+                                           ref_mean=ref_mean, ref_std=ref_std,
+                                           rows=rows, converged_div=conv)
+    return out
+
+
+def _windows(quick):
+    """Cached windows whose run law matches the runs present (all cached ones when the
+    run folders are absent: a fresh clone reads the committed numbers)."""
+    _, data = _cache()
+    have = {th: (d / "summary.json").exists() for th, d in RUN_DIRS.items()}
+    out = {}
+    for key, w in data.items():
+        if have.get(w["theta"]) and not key.endswith(law_of(RUN_DIRS[w["theta"]])):
+            continue
+        out[key] = w
+    return out, have
+
+
+# -------------------------------------------------------------------- study
+def run(quick: bool = False) -> Study:
+    windows, have = _windows(quick)
+    laws = sorted({w["law"] for w in windows.values()})
+    st = Study("study_12", "Drive-step convergence of the experiment (restarts from its "
+               "a/5 snapshots)",
+               law="; ".join(f"the run's law: {x}" for x in laws) or "none cached",
+               solver="; ".join(sorted({w["solver"] for w in windows.values()})))
+    if not windows:
+        st.row("restarted windows", "cached in results/study_12_partial.json",
+               "none: make the runs (study 8) and run this study's command line", None)
+        return st
+    if not all(have.values()):
+        st.notes.append("run folders absent: numbers read from the committed "
+                        "results/study_12_partial.json")
+    cmp_ = compare(windows)
+    st.data["compare"] = cmp_
+    st.data["windows"] = {k: {f: w[f] for f in ("theta", "start", "div", "seconds",
+                                                 "increments", "unconverged",
+                                                 "seconds_per_increment", "law", "code")}
+                          for k, w in windows.items()}
+    st.data["slide_seconds"] = sum(w["seconds"] for w in windows.values())
+    st.data["span"], st.data["transient"] = SPAN, TRANSIENT
+    checks = {}
+    for key, w in windows.items():
+        if w["div"] == 5 and have.get(w["theta"]):
+            checks[f"{w['theta']}|{w['start'] * 1e3:.4f}"] = restart_check(
+                w, RUN_DIRS[w["theta"]])
+    if not all(have.values()):   # keep the committed restart checks
+        old = common.RESULTS / "study_12.json"
+        if old.exists():
+            for k, v in json.loads(old.read_text())["data"].get("restart", {}).items():
+                checks.setdefault(k, v)
+    st.data["restart"] = checks
+    _rows(st, windows, cmp_, checks)
+    _figure(st, windows, cmp_)
+    return st
+
+
+def _rows(st, windows, cmp_, checks):
+    unconv = sum(w["unconverged"] for w in windows.values())
+    n_inc = sum(w["increments"] for w in windows.values())
+    st.row(f"every increment relaxed ({len(windows)} windows, {n_inc} increments)",
+           "0 unconverged", f"{unconv} unconverged", unconv == 0)
+    for k, c in sorted(checks.items()):
+        th, y0 = k.split("|")
+        st.row(f"θ = {th}°, Y_s = {float(y0):.2f} mm: the a/5 restart reproduces the "
+               f"original run ({c['n']} shared drive values)",
+               f"max |Δτ| <= n_top ftol / area = {c['bound']:.3g} Pa",
+               f"max |Δτ| = {c['max_dtau']:.3g} Pa (first increment "
+               f"{c['max_dtau_first']:.3g} Pa; τ up to {c['tau_scale'] / 1e3:.1f} kPa)",
+               c["max_dtau"] <= c["bound"])
+    for key, c in sorted(cmp_.items()):
+        th, y0 = c["theta"], c["start"]
+        for d in c["rows"]:
+            if d["div"] == c["ref_div"]:
+                continue
+            st.row(f"θ = {th}°, Y_s = {y0 * 1e3:.2f} mm: ΔY = a/{d['div']} vs "
+                   f"a/{c['ref_div']}",
+                   f"informational: converged if the window mean is within "
+                   f"{100 * TOL:.0f} %",
+                   f"τ̄ {d['mean'] / 1e3:.3f} vs {c['ref_mean'] / 1e3:.3f} kPa "
+                   f"({100 * d['dmean']:+.2f} %; sampling {100 * d['dmean_sampling']:+.2f}"
+                   f" %, path {100 * d['dmean_path']:+.2f} %); std "
+                   f"{100 * d['dstd']:+.1f} %; max |Δτ| at shared Y = "
+                   f"{d['max_dtau'] / 1e3:.3f} kPa; {d['seconds']:.0f} s — "
+                   + ("converged" if abs(d["dmean"]) <= TOL else "NOT converged"), None)
+    for th in sorted({c["theta"] for c in cmp_.values()}):
+        cs = [c for c in cmp_.values() if c["theta"] == th]
+        divs = [c["converged_div"] for c in cs]
+        ok = all(d is not None and d <= 5 for d in divs)
+        st.row(f"θ = {th}°: the experiment's step a/5 is converged to {100 * TOL:.0f} % "
+               f"({len(cs)} snapshot(s))",
+               f"a/5 window mean within {100 * TOL:.0f} % of the finest step "
+               "(a/25 or a/50) at every snapshot",
+               "largest converged step: " + ", ".join(
+                   f"Y_s = {c['start'] * 1e3:.2f} mm: "
+                   + (f"a/{c['converged_div']}" if c["converged_div"] else "none")
+                   for c in cs), ok)
+
+
+def _figure(st, windows, cmp_):
+    keys = sorted(cmp_)
+    fig, axes = plt.subplots(1, len(keys) + 1, figsize=(4.4 * (len(keys) + 1), 3.6),
+                             squeeze=False)
+    axes = axes[0]
+    for ax, key in zip(axes, keys):
+        c = cmp_[key]
+        for w in sorted((w for w in windows.values() if w["theta"] == c["theta"]
+                         and abs(w["start"] - c["start"]) < 1e-12),
+                        key=lambda w: -w["div"]):
+            ax.plot((np.asarray(w["drive"]) - c["start"]) * 1e6,
+                    np.asarray(w["tau"]) / 1e3, "-" if w["div"] >= 25 else ".-",
+                    lw=0.8, ms=3, label=f"a/{w['div']}")
+        ax.axvspan(TRANSIENT * 1e6, SPAN * 1e6, color="0.92", zorder=0)
+        ax.set_title(f"θ = {c['theta']}°, from Y_s = {c['start'] * 1e3:.2f} mm",
+                     fontsize=9)
+        ax.set_xlabel("Y − Y_s (µm)")
+        ax.set_ylabel("τ (kPa)")
+        ax.legend(fontsize=6)
+    ax = axes[-1]
+    for key in keys:
+        c = cmp_[key]
+        rows = [d for d in c["rows"] if d["div"] != c["ref_div"]]
+        ax.semilogy([A / d["div"] * 1e6 for d in rows],
+                    [max(abs(d["dmean"]), 1e-5) for d in rows], "o-",
+                    label=f"θ = {c['theta']}°, {c['start'] * 1e3:.2f} mm")
+    ax.axhline(TOL, color="k", ls="--", lw=0.8, label="2 %")
+    ax.set_xlabel("ΔY (µm)")
+    ax.set_ylabel("|τ̄(ΔY) / τ̄(finest) − 1|")
+    ax.legend(fontsize=7)
+    st.figure(fig, "study12_experiment_step.png",
+              "The experiment restarted from its a/5 snapshots: τ over each 10 a window "
+              "at every step (grey: the part averaged, after a 2 a transient), and the "
+              "relative change of the window mean against the finest step (right).")
+
+
+def interpret(data) -> str:
+    cmp_ = data["compare"]
+    lines = ["| θ | Y_s (mm) | ΔY | τ̄ (kPa) | vs finest | sampling | path | std (kPa) "
+             "| σ̄_n (kPa) | it/inc | time (s) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for key in sorted(cmp_):
+        c = cmp_[key]
+        for d in sorted(c["rows"], key=lambda x: -x["div"]):
+            lines.append(
+                f"| {c['theta']}° | {c['start'] * 1e3:.2f} | a/{d['div']} | "
+                f"{d['mean'] / 1e3:.3f} | {100 * d['dmean']:+.2f} % | "
+                f"{100 * d['dmean_sampling']:+.2f} % | {100 * d['dmean_path']:+.2f} % | "
+                f"{d['std'] / 1e3:.3f} | {d['sigma_n'] / 1e3:.3f} | "
+                f"{d['iterations']:.0f} | {d['seconds']:.0f} |")
+    conv = [f"θ = {c['theta']}°, Y_s = {c['start'] * 1e3:.2f} mm: "
+            + (f"a/{c['converged_div']}" if c["converged_div"] else "none")
+            for _, c in sorted(cmp_.items())]
+    return ("The full experiment restarted from snapshots of its a/5 run and slid "
+            f"{data['span'] * 1e6:.0f} µm at each step; window mean over the last "
+            f"{(data['span'] - data['transient']) * 1e6:.0f} µm against the finest "
+            "step ('sampling': the finest curve read at the coarse drive values; "
+            "'path': the rest, from tau at the shared drive values):\n\n"
+            + "\n".join(lines) + "\n\nLargest step within 2 % of the finest: "
+            + "; ".join(conv) + ".")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description="one restarted window of study 12")
+    ap.add_argument("--theta", type=int, choices=sorted(RUN_DIRS), required=True)
+    ap.add_argument("--snap", type=float, required=True, help="Y_s, mm")
+    ap.add_argument("--div", type=int, required=True, help="dY = a / DIV")
+    ap.add_argument("--force", action="store_true", help="recompute a cached window")
+    args = ap.parse_args(argv)
+    y0 = args.snap * 1e-3
+    key = window_key(args.theta, y0, args.div, law_of(RUN_DIRS[args.theta]))
+    if key in _cache()[1] and not args.force:
+        log(f"cached: {key}")
+        return 0
+    _put(key, run_window(args.theta, y0, args.div))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
