@@ -214,6 +214,69 @@ def compare(windows):
     return out
 
 
+def run_info(outdir):
+    """What the study needs of a finished run: its friction stress over its steady
+    window, the window, its step and the top spacing (the period of tau at theta = 0)."""
+    s = json.loads((Path(outdir) / "summary.json").read_text())
+    spec = config.load(Path(outdir) / "run.toml")
+    out = dict(friction_stress=s["friction_stress"], window=s["steady_window"],
+               step=spec.drive.step, a_t=s["geometry"]["top_spacing"],
+               theta_deg=s["geometry"]["theta_deg"], law=law_of(outdir),
+               wall_seconds=s["timings"]["wall_seconds"])
+    if out["theta_deg"] == 0:
+        # the run's own curve over its window, folded into one period a_t
+        curve = fio.read_curve(Path(outdir) / "curve.csv")
+        sel = _sel(curve["drive"], *out["window"])
+        d, t = np.asarray(curve["drive"])[sel], np.asarray(curve["shear_stress"])[sel]
+        out.update(folded_phase=np.mod(d, out["a_t"]), folded_tau=t,
+                   folded_mean=folded_mean(d, t, out["a_t"]))
+    return out
+
+
+def folded_mean(drive, tau, period, n=4000):
+    """Mean over one period of tau(Y) folded into [0, period): samples sorted by
+    phase, interpolated linearly (periodically) on a uniform grid of n phases."""
+    ph = np.mod(np.asarray(drive), period)
+    grid = (np.arange(n) + 0.5) * period / n
+    return float(np.interp(grid, ph, np.asarray(tau), period=period).mean())
+
+
+def _period_mean(drive, tau, lo, hi):
+    """Trapezoidal mean of tau over [lo, hi] (end values interpolated)."""
+    y, t = np.asarray(drive), np.asarray(tau)
+    m = (y > lo) & (y < hi)
+    yy = np.r_[lo, y[m], hi]
+    tt = np.r_[np.interp(lo, y, t), t[m], np.interp(hi, y, t)]
+    return float(np.trapezoid(tt, yy) / (hi - lo))
+
+
+def periodic_estimate(rec, info):
+    """At theta = 0 the top lattice maps onto itself under a shift by a_t, so tau(Y) is
+    periodic with period a_t once the start is forgotten.  From the finest window
+    (after TRANSIENT): the means of its whole periods, their mean (the converged
+    friction stress of any long window), and the a/5 run's sampling of that period
+    over its whole steady window (the fine curve, folded into one period, read at
+    the run's drive values)."""
+    d, t = np.asarray(rec["drive"]), np.asarray(rec["tau"])
+    a_t, lo = info["a_t"], rec["start"] + TRANSIENT
+    n_per = int((d[-1] - lo + 1e-12) // a_t)
+    means = [_period_mean(d, t, lo + k * a_t, lo + (k + 1) * a_t) for k in range(n_per)]
+    sel = d >= lo - 1e-12
+    ref = folded_mean(d[sel], t[sel], a_t)
+    w0, w1 = info["window"]
+    ys = w0 + info["step"] * np.arange(int(round((w1 - w0) / info["step"])) + 1)
+    sampled = float(np.interp(np.mod(ys, a_t), np.mod(d[sel], a_t), t[sel],
+                              period=a_t).mean())
+    run_f = info.get("folded_mean", float("nan"))
+    return dict(div=rec["div"], start=rec["start"], period_means=means, period_mean=ref,
+                period_spread=float(np.ptp(means) / np.mean(means)),
+                sampled_run_window=sampled, sampling=sampled / ref - 1,
+                run_mean=info["friction_stress"], run_folded_mean=run_f,
+                run_vs_period=info["friction_stress"] / ref - 1,
+                run_sampling=info["friction_stress"] / run_f - 1,
+                run_path=run_f / ref - 1)
+
+
 def _windows(quick):
     """Cached windows whose run law matches the runs present (all cached ones when the
     run folders are absent: a fresh clone reads the committed numbers)."""
@@ -234,7 +297,8 @@ def run(quick: bool = False) -> Study:
     st = Study("study_12", "Drive-step convergence of the experiment (restarts from its "
                "a/5 snapshots)",
                law="; ".join(f"the run's law: {x}" for x in laws) or "none cached",
-               solver="; ".join(sorted({w["solver"] for w in windows.values()})))
+               solver="; ".join(sorted({w["solver"] for w in windows.values()})).replace(
+                   "auto,", "auto (Euler for a law that releases abruptly),"))
     if not windows:
         st.row("restarted windows", "cached in results/study_12_partial.json",
                "none: make the runs (study 8) and run this study's command line", None)
@@ -261,8 +325,27 @@ def run(quick: bool = False) -> Study:
             for k, v in json.loads(old.read_text())["data"].get("restart", {}).items():
                 checks.setdefault(k, v)
     st.data["restart"] = checks
+    infos = {str(th): run_info(d) for th, d in RUN_DIRS.items() if have[th]}
+    if not all(have.values()):   # the committed numbers of the absent runs
+        old = common.RESULTS / "study_12.json"
+        if old.exists():
+            for k, v in json.loads(old.read_text())["data"].get("runs", {}).items():
+                infos.setdefault(k, v)
+    st.data["runs"] = infos
+    periodic = {}
+    for key, c in cmp_.items():
+        info = infos.get(str(c["theta"]))
+        if c["theta"] == 0 and info is not None:
+            fine = next(w for w in windows.values() if w["theta"] == 0
+                        and abs(w["start"] - c["start"]) < 1e-12
+                        and w["div"] == c["ref_div"])
+            periodic[key] = periodic_estimate(fine, info)
+    st.data["periodic"] = periodic
     _rows(st, windows, cmp_, checks)
+    _verdict_rows(st, cmp_, infos, periodic)
     _figure(st, windows, cmp_)
+    if periodic:
+        _folded_figure(st, windows, infos["0"], periodic)
     return st
 
 
@@ -294,18 +377,53 @@ def _rows(st, windows, cmp_, checks):
                    f"{100 * d['dstd']:+.1f} %; max |Δτ| at shared Y = "
                    f"{d['max_dtau'] / 1e3:.3f} kPa; {d['seconds']:.0f} s — "
                    + ("converged" if abs(d["dmean"]) <= TOL else "NOT converged"), None)
-    for th in sorted({c["theta"] for c in cmp_.values()}):
+
+
+def _verdict_rows(st, cmp_, infos, periodic):
+    """Is the run's a/5 friction stress over 1-3 mm within TOL of the converged one?
+
+    theta = 0: tau is periodic with period a_t, so the converged 1-3 mm mean is the
+    mean over whole periods of the finest window, compared with the run's own 1-3 mm
+    mean (all of the step error: path and sampling).  The window means of a/5 and
+    the finest step are not used there: over 8 a the a/5 samples stay at nearly the
+    same phases of the period (they drift by 0.006 a per period), unlike the 1-3 mm
+    window's.  Other angles: the a/5 window mean against the finest step's.
+    """
+    for key, p in sorted(periodic.items()):
+        st.row(f"θ = 0°, Y_s = {p['start'] * 1e3:.2f} mm: τ(Y) periodic with period a_t "
+               f"(the {len(p['period_means'])} whole periods of the a/{p['div']} window "
+               "after the transient)", "period means within 1 % of each other (the "
+               "estimates below assume it)",
+               f"spread {100 * p['period_spread']:.2f} % (means "
+               f"{min(p['period_means']) / 1e3:.3f}–{max(p['period_means']) / 1e3:.3f} kPa)",
+               p["period_spread"] <= 0.01)
+        st.row(f"θ = 0°: the run's a/5 friction stress over 1–3 mm against the converged "
+               f"one (the a/{p['div']} period mean from Y_s = {p['start'] * 1e3:.2f} mm)",
+               f"within {100 * TOL:.0f} %",
+               f"{p['run_mean'] / 1e3:.3f} vs {p['period_mean'] / 1e3:.3f} kPa "
+               f"({100 * p['run_vs_period']:+.2f} %: the run's samples against its own "
+               f"folded period mean {100 * p['run_sampling']:+.2f} %, that period mean "
+               f"against the a/{p['div']} one {100 * p['run_path']:+.2f} %; the "
+               f"a/{p['div']} period read at the run's 1–3 mm drive values: "
+               f"{100 * p['sampling']:+.2f} %)",
+               abs(p["run_vs_period"]) <= TOL)
+    for th in sorted({c["theta"] for c in cmp_.values()} - {0}):
         cs = [c for c in cmp_.values() if c["theta"] == th]
-        divs = [c["converged_div"] for c in cs]
-        ok = all(d is not None and d <= 5 for d in divs)
-        st.row(f"θ = {th}°: the experiment's step a/5 is converged to {100 * TOL:.0f} % "
+        info = infos.get(str(th))
+        ok = all(abs(next(d for d in c["rows"] if d["div"] == 5)["dmean"]) <= TOL
+                 for c in cs if any(d["div"] == 5 for d in c["rows"]))
+        extra = "" if info is None else (
+            f"; the run's 1–3 mm mean {info['friction_stress'] / 1e3:.3f} kPa is "
+            + ", ".join(f"{100 * (info['friction_stress'] / c['ref_mean'] - 1):+.2f} %"
+                        for c in cs) + " off the finest window mean")
+        st.row(f"θ = {th}°: the experiment's step a/5 converged to {100 * TOL:.0f} % "
                f"({len(cs)} snapshot(s))",
-               f"a/5 window mean within {100 * TOL:.0f} % of the finest step "
-               "(a/25 or a/50) at every snapshot",
-               "largest converged step: " + ", ".join(
-                   f"Y_s = {c['start'] * 1e3:.2f} mm: "
-                   + (f"a/{c['converged_div']}" if c["converged_div"] else "none")
-                   for c in cs), ok)
+               f"a/5 window mean within {100 * TOL:.0f} % of the finest step's at every "
+               "snapshot",
+               "; ".join(f"Y_s = {c['start'] * 1e3:.2f} mm: a/5 "
+                         f"{100 * next(d for d in c['rows'] if d['div'] == 5)['dmean']:+.2f}"
+                         f" % vs a/{c['ref_div']}" for c in cs
+                         if any(d["div"] == 5 for d in c["rows"])) + extra, ok)
 
 
 def _figure(st, windows, cmp_):
@@ -344,6 +462,34 @@ def _figure(st, windows, cmp_):
               "relative change of the window mean against the finest step (right).")
 
 
+def _folded_figure(st, windows, info, periodic):
+    a_t = info["a_t"]
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    ph, t = np.asarray(info["folded_phase"]), np.asarray(info["folded_tau"])
+    ax.plot(ph * 1e6, t / 1e3, ".", ms=2, color="0.5",
+            label=f"the run (a/5), {info['window'][0] * 1e3:.0f}–"
+                  f"{info['window'][1] * 1e3:.0f} mm")
+    for key, p in sorted(periodic.items()):
+        for w in windows.values():
+            if w["theta"] == 0 and abs(w["start"] - p["start"]) < 1e-12 and \
+                    w["div"] in (5, p["div"]):
+                d, tw = np.asarray(w["drive"]), np.asarray(w["tau"])
+                sel = d >= w["start"] + TRANSIENT - 1e-12
+                o = np.argsort(np.mod(d[sel], a_t))
+                ax.plot(np.mod(d[sel], a_t)[o] * 1e6, tw[sel][o] / 1e3,
+                        "-" if w["div"] != 5 else "x", lw=0.8, ms=4,
+                        label=f"restart a/{w['div']} from {w['start'] * 1e3:.2f} mm")
+    ax.set_xlabel(f"Y mod a_t (µm), a_t = {a_t * 1e6:.2f} µm")
+    ax.set_ylabel("τ (kPa)")
+    ax.legend(fontsize=7)
+    ax.set_title("θ = 0: τ folded into one period of the top lattice", fontsize=9)
+    st.figure(fig, "study12_folded.png",
+              "θ = 0: the a/5 run's τ over 1–3 mm (grey) and the restarted windows "
+              "after their transient, folded into one period a_t = λa (τ is periodic "
+              "with it); the run's 500 drive values cover the period at drifting "
+              "phases, the 8 a windows do not.")
+
+
 def interpret(data) -> str:
     cmp_ = data["compare"]
     lines = ["| θ | Y_s (mm) | ΔY | τ̄ (kPa) | vs finest | sampling | path | std (kPa) "
@@ -367,7 +513,40 @@ def interpret(data) -> str:
             "step ('sampling': the finest curve read at the coarse drive values; "
             "'path': the rest, from tau at the shared drive values):\n\n"
             + "\n".join(lines) + "\n\nLargest step within 2 % of the finest: "
-            + "; ".join(conv) + ".")
+            + "; ".join(conv) + "." + _interpret_runs(data))
+
+
+def _interpret_runs(data) -> str:
+    out = []
+    for key, p in sorted(data.get("periodic", {}).items()):
+        out.append(f" At θ = 0 τ(Y) repeats with the top spacing a_t = λa (the "
+                   f"{len(p['period_means'])} whole periods of the a/{p['div']} window "
+                   f"agree to {100 * p['period_spread']:.2f} %), so the 8 a windows "
+                   "sample the period at nearly fixed phases and their a/5 means are "
+                   "not the 1–3 mm window's; the converged friction stress is the period "
+                   f"mean, {p['period_mean'] / 1e3:.3f} kPa, against the run's a/5 "
+                   f"value over 1–3 mm of {p['run_mean'] / 1e3:.3f} kPa "
+                   f"({100 * p['run_vs_period']:+.2f} %). Of that, "
+                   f"{100 * p['run_sampling']:+.2f} % is the run's sampling of its own "
+                   f"period (its samples against its folded period mean, "
+                   f"{p['run_folded_mean'] / 1e3:.3f} kPa) and "
+                   f"{100 * p['run_path']:+.2f} % the path (its folded period against "
+                   f"the a/{p['div']} one); the a/{p['div']} period read at the run's "
+                   f"1–3 mm drive values alone gives {100 * p['sampling']:+.2f} %: over "
+                   "1–3 mm the a/5 drive values drift through every phase of the period "
+                   "(a_t − 5 ΔY = 0.12 µm per period), so the sampling error that a "
+                   "short window shows averages out there.")
+    for th, info in sorted(data.get("runs", {}).items()):
+        if th == "0":
+            continue
+        cs = [c for c in data["compare"].values() if str(c["theta"]) == th]
+        if cs:
+            out.append(f" At θ = {th}° the run's a/5 friction stress over 1–3 mm, "
+                       f"{info['friction_stress'] / 1e3:.3f} kPa, is "
+                       + ", ".join(f"{100 * (info['friction_stress'] / c['ref_mean'] - 1):+.2f}"
+                                   f" % off the a/{c['ref_div']} window mean from "
+                                   f"{c['start'] * 1e3:.2f} mm" for c in cs) + ".")
+    return "".join(out)
 
 
 def main(argv=None):

@@ -375,6 +375,7 @@ def run(quick: bool = False) -> Study:
     st.data["dy_case"] = dict(top=sc_iface.top.n_sites, bottom=sc_iface.bottom.n_sites,
                               coverage=sc_cov, law=dy_law)
     lut = _lookup(ref["drive"], ref["tau"])
+    ex_div = round(A / spec.drive.step)          # the example's step, a / ex_div
     path_max = 0.0
     for r in recs:
         if r is ref:
@@ -393,12 +394,14 @@ def run(quick: bool = False) -> Study:
         st.row(f"scaled experiment ({r['n_top']} over {r['n_bottom']}, 1 mm sample, "
                f"Y ∈ {r['window'][0] * 1e3:.1f}–{r['window'][1] * 1e3:.1f} mm): "
                f"dY = a/{r['divisor']} vs a/{ref['divisor']}",
-               f"friction stress within {100 * DY_TOL:.0f} % (std informational)",
+               f"friction stress within {100 * DY_TOL:.0f} % (std informational)"
+               + ("" if r["divisor"] >= ex_div else
+                  f"; informational: coarser than the example's a/{ex_div}"),
                f"mean {100 * dm:+.2f} % (of which sampling {100 * samp:+.2f} %; τ at the "
                f"same Y differs by ≤ {path:.3f} Pa), std {100 * ds:+.1f} % "
                f"({r['mean']:.1f} vs {ref['mean']:.1f} Pa; "
                f"{r['iterations_per_increment']:.0f} it/inc, {r['unconverged']} "
-               "unconverged)", abs(dm) <= DY_TOL)
+               "unconverged)", abs(dm) <= DY_TOL if r["divisor"] >= ex_div else None)
     st.data["dy"] = [{k: v for k, v in r.items() if k not in ("drive", "tau")}
                      for r in recs]
     st.data["dy_path_max_abs"] = path_max
