@@ -349,6 +349,11 @@ def run(quick: bool = False) -> Study:
     return st
 
 
+def _pct(x, digits=2) -> str:
+    """A relative difference in %, or 'n/a' (no shared drive values)."""
+    return "n/a" if not math.isfinite(x) else f"{100 * x:+.{digits}f} %"
+
+
 def _rows(st, windows, cmp_, checks):
     unconv = sum(w["unconverged"] for w in windows.values())
     n_inc = sum(w["increments"] for w in windows.values())
@@ -372,10 +377,11 @@ def _rows(st, windows, cmp_, checks):
                    f"informational: converged if the window mean is within "
                    f"{100 * TOL:.0f} %",
                    f"τ̄ {d['mean'] / 1e3:.3f} vs {c['ref_mean'] / 1e3:.3f} kPa "
-                   f"({100 * d['dmean']:+.2f} %; sampling {100 * d['dmean_sampling']:+.2f}"
-                   f" %, path {100 * d['dmean_path']:+.2f} %); std "
-                   f"{100 * d['dstd']:+.1f} %; max |Δτ| at shared Y = "
-                   f"{d['max_dtau'] / 1e3:.3f} kPa; {d['seconds']:.0f} s — "
+                   f"({_pct(d['dmean'])}; sampling {_pct(d['dmean_sampling'])}, path "
+                   f"{_pct(d['dmean_path'])}); std {_pct(d['dstd'], 1)}; max |Δτ| at "
+                   "shared Y = " + ("n/a" if not math.isfinite(d["max_dtau"]) else
+                                    f"{d['max_dtau'] / 1e3:.3f} kPa")
+                   + f"; {d['seconds']:.0f} s — "
                    + ("converged" if abs(d["dmean"]) <= TOL else "NOT converged"), None)
 
 
@@ -456,6 +462,7 @@ def _figure(st, windows, cmp_):
     ax.set_xlabel("ΔY (µm)")
     ax.set_ylabel("|τ̄(ΔY) / τ̄(finest) − 1|")
     ax.legend(fontsize=7)
+    fig.tight_layout()
     st.figure(fig, "study12_experiment_step.png",
               "The experiment restarted from its a/5 snapshots: τ over each 10 a window "
               "at every step (grey: the part averaged, after a 2 a transient), and the "
@@ -500,8 +507,8 @@ def interpret(data) -> str:
         for d in sorted(c["rows"], key=lambda x: -x["div"]):
             lines.append(
                 f"| {c['theta']}° | {c['start'] * 1e3:.2f} | a/{d['div']} | "
-                f"{d['mean'] / 1e3:.3f} | {100 * d['dmean']:+.2f} % | "
-                f"{100 * d['dmean_sampling']:+.2f} % | {100 * d['dmean_path']:+.2f} % | "
+                f"{d['mean'] / 1e3:.3f} | {_pct(d['dmean'])} | "
+                f"{_pct(d['dmean_sampling'])} | {_pct(d['dmean_path'])} | "
                 f"{d['std'] / 1e3:.3f} | {d['sigma_n'] / 1e3:.3f} | "
                 f"{d['iterations']:.0f} | {d['seconds']:.0f} |")
     conv = [f"θ = {c['theta']}°, Y_s = {c['start'] * 1e3:.2f} mm: "
