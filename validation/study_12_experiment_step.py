@@ -35,7 +35,8 @@ snapshot, step, span and the law of the run; each entry records the library comm
 that computed it (entries are not invalidated by later library commits: an a/25
 window costs 10-30 min; rerun with ``--force`` after a change of the physics).
 
-Usage (besides ``run_all.py --only 12``), one window per call::
+``run_all.py --only 12`` computes the windows of ``PLAN`` that are not cached (hours
+with nothing cached); one window per call::
 
     python validation/study_12_experiment_step.py --theta 0 --snap 1.5 --div 25
 """
@@ -67,6 +68,10 @@ TRANSIENT = 2 * A                # m, left out of each window's mean
 DIVS = (5, 10, 25, 50)           # dY = a / div
 TOL = 0.02                       # window mean within 2 % of the finest step
 PARTIAL = "study_12_partial"
+# The windows of the study: (theta in deg, Y_s in m, divisor), in the order they are
+# computed when missing (the theta = 0 case first: the sawtooth is the critical one).
+PLAN = ((0, 1.5e-3, 5), (0, 1.5e-3, 10), (0, 1.5e-3, 25), (5, 1.5e-3, 5),
+        (5, 1.5e-3, 25), (5, 1.5e-3, 10), (0, 2.5e-3, 25), (0, 2.5e-3, 5))
 
 
 # ----------------------------------------------------------------- restarts
@@ -291,7 +296,21 @@ def _windows(quick):
 
 
 # -------------------------------------------------------------------- study
+def compute_missing(plan=PLAN):
+    """Run the windows of ``plan`` that are not cached (where their run folder exists)."""
+    _, data = _cache()
+    for th, y0, div in plan:
+        outdir = RUN_DIRS[th]
+        if not (outdir / "summary.json").exists():
+            continue
+        key = window_key(th, y0, div, law_of(outdir))
+        if key not in data:
+            _put(key, run_window(th, y0, div))
+
+
 def run(quick: bool = False) -> Study:
+    if not quick:                # quick: only what is cached (a window is 5-40 min)
+        compute_missing()
     windows, have = _windows(quick)
     laws = sorted({w["law"] for w in windows.values()})
     st = Study("study_12", "Drive-step convergence of the experiment (restarts from its "
