@@ -68,10 +68,12 @@ TRANSIENT = 2 * A                # m, left out of each window's mean
 DIVS = (5, 10, 25, 50)           # dY = a / div
 TOL = 0.02                       # window mean within 2 % of the finest step
 PARTIAL = "study_12_partial"
-# The windows of the study: (theta in deg, Y_s in m, divisor), in the order they are
-# computed when missing (the theta = 0 case first: the sawtooth is the critical one).
-PLAN = ((0, 1.5e-3, 5), (0, 1.5e-3, 10), (0, 1.5e-3, 25), (5, 1.5e-3, 5),
-        (5, 1.5e-3, 25), (5, 1.5e-3, 10), (0, 2.5e-3, 25), (0, 2.5e-3, 5))
+# The windows of the study: (theta in deg, Y_s in m, divisor, span in m), in the
+# order they are computed when missing (theta = 0 first: the sawtooth is the
+# critical case).  The last one, a/50 over 4 a only, checks the a/25 reference.
+PLAN = ((0, 1.5e-3, 5, SPAN), (0, 1.5e-3, 10, SPAN), (0, 1.5e-3, 25, SPAN),
+        (5, 1.5e-3, 5, SPAN), (5, 1.5e-3, 25, SPAN), (5, 1.5e-3, 10, SPAN),
+        (0, 2.5e-3, 25, SPAN), (0, 2.5e-3, 5, SPAN), (0, 1.5e-3, 50, 4 * A))
 
 
 # ----------------------------------------------------------------- restarts
@@ -97,8 +99,8 @@ def law_of(outdir) -> str:
     return f"{c['law']} h_c={c['h_c'] * 1e6:.3g}um"
 
 
-def window_key(theta, y0, div, law) -> str:
-    return f"theta {theta}|Y0 {y0 * 1e3:.4f} mm|a/{div}|span {SPAN * 1e6:.4g} um|{law}"
+def window_key(theta, y0, div, law, span=SPAN) -> str:
+    return f"theta {theta}|Y0 {y0 * 1e3:.4f} mm|a/{div}|span {span * 1e6:.4g} um|{law}"
 
 
 def restart_state(model, u, v, y0, index=0):
@@ -121,15 +123,15 @@ def snapshot(outdir, y0):
         np.array(f["v"][k])
 
 
-def run_window(theta, y0, div):
+def run_window(theta, y0, div, span=SPAN):
     """Slide the experiment of angle ``theta`` (deg) from its snapshot at ``y0`` (m)
-    over SPAN at dY = a/div; returns the record cached under :func:`window_key`."""
+    over ``span`` at dY = a/div; returns the record cached under :func:`window_key`."""
     outdir = RUN_DIRS[theta]
     spec = config.load(outdir / "run.toml")
     model = spec.model()
     idx, y, u, v = snapshot(outdir, y0)
     state, obs0 = restart_state(model, u, v, y)
-    drive = fp.Drive(travel=SPAN, step=A / div, start=y)
+    drive = fp.Drive(travel=span, step=A / div, start=y)
     rows = [(y, obs0["shear_stress"], obs0["normal_stress"], 0, 0.0, True, 0.0)]
     with Timer() as t:
         for inc in fp.islide(model, drive, spec.relaxation, state=state):
@@ -142,7 +144,7 @@ def run_window(theta, y0, div):
     arr = np.array(rows, dtype=float)
     ftol = model.default_ftol() if spec.relaxation.ftol is None else spec.relaxation.ftol
     rec = dict(theta=theta, start=y, snapshot_index=idx, div=div, step=A / div,
-               span=SPAN, seconds=t.seconds, increments=len(rows) - 1,
+               span=span, seconds=t.seconds, increments=len(rows) - 1,
                drive=arr[:, 0], tau=arr[:, 1], sigma_n=arr[:, 2],
                iterations=arr[:, 3], residual_max=float(arr[1:, 4].max()),
                unconverged=int((arr[1:, 5] == 0).sum()),
@@ -175,8 +177,42 @@ def restart_check(rec, outdir):
                 bound=bound, tau_scale=float(np.abs(t).max()))
 
 
+def _full(windows):
+    """The windows of the full span (the shorter ones check the finest step only)."""
+    return {k: w for k, w in windows.items() if w["span"] >= SPAN - 1e-12}
+
+
+def fine_checks(windows):
+    """Each short window (a finer step over less than SPAN) against the finest
+    full-span window of its angle and snapshot, over the drive both cover after the
+    transient: sample means, trapezoidal means and tau at the shared drive values."""
+    out = {}
+    full = _full(windows)
+    for w in windows.values():
+        base = [b for b in full.values() if b["theta"] == w["theta"]
+                and abs(b["start"] - w["start"]) < 1e-12 and b["div"] < w["div"]
+                and w["div"] % b["div"] == 0]
+        if w["span"] >= SPAN - 1e-12 or not base:
+            continue
+        b = max(base, key=lambda r: r["div"])
+        lo, hi = w["start"] + TRANSIENT, w["start"] + w["span"]
+        dw, tw = np.asarray(w["drive"]), np.asarray(w["tau"])
+        db, tb = np.asarray(b["drive"]), np.asarray(b["tau"])
+        mw, mb = float(tw[_sel(dw, lo, hi)].mean()), float(tb[_sel(db, lo, hi)].mean())
+        pw, pb = _period_mean(dw, tw, lo, hi), _period_mean(db, tb, lo, hi)
+        sb = db <= w["start"] + w["span"] + 1e-12
+        idx = np.rint((db[sb] - w["start"]) / (A / w["div"])).astype(int)
+        out[f"{w['theta']}|{w['start'] * 1e3:.4f}|a/{w['div']}"] = dict(
+            theta=w["theta"], start=w["start"], div=w["div"], ref_div=b["div"],
+            window=[lo, hi], mean=mb, fine_mean=mw, dmean=mb / mw - 1, trap=pb,
+            fine_trap=pw, dtrap=pb / pw - 1, seconds=w["seconds"],
+            max_dtau=float(np.abs(tb[sb] - tw[idx]).max()))
+    return out
+
+
 def compare(windows):
-    """Per (angle, snapshot): every step against the finest one."""
+    """Per (angle, snapshot): every step against the finest one (full-span windows)."""
+    windows = _full(windows)
     out = {}
     for th, y0 in sorted({(w["theta"], w["start"]) for w in windows.values()}):
         recs = {w["div"]: w for w in windows.values()
@@ -299,13 +335,13 @@ def _windows(quick):
 def compute_missing(plan=PLAN):
     """Run the windows of ``plan`` that are not cached (where their run folder exists)."""
     _, data = _cache()
-    for th, y0, div in plan:
+    for th, y0, div, span in plan:
         outdir = RUN_DIRS[th]
         if not (outdir / "summary.json").exists():
             continue
-        key = window_key(th, y0, div, law_of(outdir))
+        key = window_key(th, y0, div, law_of(outdir), span)
         if key not in data:
-            _put(key, run_window(th, y0, div))
+            _put(key, run_window(th, y0, div, span))
 
 
 def run(quick: bool = False) -> Study:
@@ -327,7 +363,7 @@ def run(quick: bool = False) -> Study:
                         "results/study_12_partial.json")
     cmp_ = compare(windows)
     st.data["compare"] = cmp_
-    st.data["windows"] = {k: {f: w[f] for f in ("theta", "start", "div", "seconds",
+    st.data["windows"] = {k: {f: w[f] for f in ("theta", "start", "div", "span", "seconds",
                                                  "increments", "unconverged",
                                                  "seconds_per_increment", "law", "code")}
                           for k, w in windows.items()}
@@ -360,7 +396,9 @@ def run(quick: bool = False) -> Study:
                         and w["div"] == c["ref_div"])
             periodic[key] = periodic_estimate(fine, info)
     st.data["periodic"] = periodic
+    st.data["fine"] = fine_checks(windows)
     _rows(st, windows, cmp_, checks)
+    _fine_rows(st, st.data["fine"])
     _verdict_rows(st, cmp_, infos, periodic)
     _figure(st, windows, cmp_)
     if periodic:
@@ -402,6 +440,19 @@ def _rows(st, windows, cmp_, checks):
                                     f"{d['max_dtau'] / 1e3:.3f} kPa")
                    + f"; {d['seconds']:.0f} s — "
                    + ("converged" if abs(d["dmean"]) <= TOL else "NOT converged"), None)
+
+
+def _fine_rows(st, fine):
+    for key, f in sorted(fine.items()):
+        lo, hi = (np.asarray(f["window"]) - f["start"]) / A
+        st.row(f"θ = {f['theta']}°, Y_s = {f['start'] * 1e3:.2f} mm: the reference step "
+               f"a/{f['ref_div']} against a/{f['div']} over Y_s + {lo:.0f} a … Y_s + "
+               f"{hi:.0f} a", f"mean within {100 * TOL:.0f} % (a/{f['ref_div']} the "
+               "reference of this study)",
+               f"{f['mean'] / 1e3:.3f} vs {f['fine_mean'] / 1e3:.3f} kPa "
+               f"({_pct(f['dmean'])}; trapezoidal means {_pct(f['dtrap'])}); max |Δτ| "
+               f"at shared Y = {f['max_dtau']:.3g} Pa; a/{f['div']}: {f['seconds']:.0f} s",
+               abs(f["dmean"]) <= TOL)
 
 
 def _verdict_rows(st, cmp_, infos, periodic):
@@ -544,6 +595,13 @@ def interpret(data) -> str:
 
 def _interpret_runs(data) -> str:
     out = []
+    for key, f in sorted(data.get("fine", {}).items()):
+        out.append(f" The reference step a/{f['ref_div']} against a/{f['div']} (θ = "
+                   f"{f['theta']}°, from {f['start'] * 1e3:.2f} mm, over the "
+                   f"{(f['window'][1] - f['window'][0]) * 1e6:.0f} µm after the "
+                   f"transient): {_pct(f['dmean'])} (trapezoidal means "
+                   f"{_pct(f['dtrap'])}; τ at the shared drive values within "
+                   f"{f['max_dtau']:.3g} Pa).")
     for key, p in sorted(data.get("periodic", {}).items()):
         out.append(f" At θ = 0 τ(Y) repeats with the top spacing a_t = λa (the "
                    f"{len(p['period_means'])} whole periods of the a/{p['div']} window "
@@ -580,14 +638,15 @@ def main(argv=None):
     ap.add_argument("--theta", type=int, choices=sorted(RUN_DIRS), required=True)
     ap.add_argument("--snap", type=float, required=True, help="Y_s, mm")
     ap.add_argument("--div", type=int, required=True, help="dY = a / DIV")
+    ap.add_argument("--span", type=float, default=SPAN / A, help="window length, a")
     ap.add_argument("--force", action="store_true", help="recompute a cached window")
     args = ap.parse_args(argv)
-    y0 = args.snap * 1e-3
-    key = window_key(args.theta, y0, args.div, law_of(RUN_DIRS[args.theta]))
+    y0, span = args.snap * 1e-3, args.span * A
+    key = window_key(args.theta, y0, args.div, law_of(RUN_DIRS[args.theta]), span)
     if key in _cache()[1] and not args.force:
         log(f"cached: {key}")
         return 0
-    _put(key, run_window(args.theta, y0, args.div))
+    _put(key, run_window(args.theta, y0, args.div, span))
     return 0
 
 
