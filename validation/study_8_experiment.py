@@ -396,7 +396,9 @@ def run(quick: bool = False) -> Study:
                f"dY = a/{r['divisor']} vs a/{ref['divisor']}",
                f"friction stress within {100 * DY_TOL:.0f} % (std informational)"
                + ("" if r["divisor"] >= ex_div else
-                  f"; informational: coarser than the example's a/{ex_div}"),
+                  f"; informational: coarser than the example's a/{ex_div}")
+               + ("; the experiment's own step: study 12" if r["divisor"] == ex_div
+                  else ""),
                f"mean {100 * dm:+.2f} % (of which sampling {100 * samp:+.2f} %; τ at the "
                f"same Y differs by ≤ {path:.3f} Pa), std {100 * ds:+.1f} % "
                f"({r['mean']:.1f} vs {ref['mean']:.1f} Pa; "
