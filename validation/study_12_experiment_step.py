@@ -602,24 +602,23 @@ def _interpret_runs(data) -> str:
                    f"transient): {_pct(f['dmean'])} (trapezoidal means "
                    f"{_pct(f['dtrap'])}; τ at the shared drive values within "
                    f"{f['max_dtau']:.3g} Pa).")
-    for key, p in sorted(data.get("periodic", {}).items()):
-        out.append(f" At θ = 0 τ(Y) repeats with the top spacing a_t = λa (the "
-                   f"{len(p['period_means'])} whole periods of the a/{p['div']} window "
-                   f"agree to {100 * p['period_spread']:.2f} %), so the 8 a windows "
-                   "sample the period at nearly fixed phases and their a/5 means are "
-                   "not the 1–3 mm window's; the converged friction stress is the period "
-                   f"mean, {p['period_mean'] / 1e3:.3f} kPa, against the run's a/5 "
-                   f"value over 1–3 mm of {p['run_mean'] / 1e3:.3f} kPa "
-                   f"({100 * p['run_vs_period']:+.2f} %). Of that, "
-                   f"{100 * p['run_sampling']:+.2f} % is the run's sampling of its own "
-                   f"period (its samples against its folded period mean, "
-                   f"{p['run_folded_mean'] / 1e3:.3f} kPa) and "
-                   f"{100 * p['run_path']:+.2f} % the path (its folded period against "
-                   f"the a/{p['div']} one); the a/{p['div']} period read at the run's "
-                   f"1–3 mm drive values alone gives {100 * p['sampling']:+.2f} %: over "
-                   "1–3 mm the a/5 drive values drift through every phase of the period "
-                   "(a_t − 5 ΔY = 0.12 µm per period), so the sampling error that a "
-                   "short window shows averages out there.")
+    periodic = sorted(data.get("periodic", {}).values(), key=lambda p: p["start"])
+    if periodic:
+        out.append(" At θ = 0 τ(Y) repeats with the top spacing a_t = λa (whole periods "
+                   "of the finest windows agree to " + ", ".join(
+                       f"{100 * p['period_spread']:.2f} %" for p in periodic)
+                   + "), so an 8 a window samples the period at nearly fixed phases and "
+                   "its a/5 mean is not the 1–3 mm window's, whose a/5 drive values drift "
+                   "through every phase (a_t − 5 ΔY = 0.12 µm per period). The converged "
+                   "friction stress is the period mean of the finest window.")
+    for p in periodic:
+        out.append(f" From {p['start'] * 1e3:.2f} mm: a/{p['div']} period mean "
+                   f"{p['period_mean'] / 1e3:.3f} kPa against the run's a/5 value over "
+                   f"1–3 mm, {p['run_mean'] / 1e3:.3f} kPa ({_pct(p['run_vs_period'])}: "
+                   f"{_pct(p['run_sampling'])} the run's sampling of its own period, "
+                   f"folded mean {p['run_folded_mean'] / 1e3:.3f} kPa; "
+                   f"{_pct(p['run_path'])} the path; the a/{p['div']} period read at "
+                   f"the run's drive values alone: {_pct(p['sampling'])}).")
     for th, info in sorted(data.get("runs", {}).items()):
         if th == "0":
             continue
