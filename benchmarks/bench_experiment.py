@@ -17,11 +17,29 @@ Usage::
     python benchmarks/bench_experiment.py --steps 100,20,10,5 --n 12
 
 Prints a table and writes benchmarks/results/experiment.json (``--out`` to change).
+
+Fixed against adaptive stepping (``--travel``): for each example of ``--examples``
+(default the experiment at theta = 0 and 5 deg), slide from rest over a *partial
+window* of ``--travel`` m (a full 3 mm slide takes 35-50 min per case), recorded at
+the example's step (a/5), with the fixed step, with adaptive stepping
+(``--adaptive`` settings, :mod:`fftpillar.stepping`) and with the fixed fine
+reference step a/``--ref``.  The three slides of a case advance side by side (one
+recorded value of each in turn, the fine one by its ``ref / 5`` increments), so a
+change in the machine's load affects them alike.  Reported per slide:
+relaxations, iterations, seconds, and against the reference read at the recorded
+values the largest |tau - tau_ref| over max |tau_ref| and the error of the mean tau
+over the window::
+
+    python benchmarks/bench_experiment.py --travel 2e-4
+    python benchmarks/bench_experiment.py --travel 2e-4 --examples experiment-theta5
+
+writes benchmarks/results/experiment-adaptive.json (``--out`` to change).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import resource
@@ -46,15 +64,113 @@ def _loadavg():
         return None
 
 
+def _adaptive_settings(text: str) -> dict:
+    """``criterion=events,event_fraction=0.05,max_substeps=8`` -> Drive keywords."""
+    out = {}
+    for item in filter(None, (x.strip() for x in text.split(","))):
+        key, _, value = item.partition("=")
+        out[key] = value if key == "criterion" else (
+            int(value) if key == "max_substeps" else float(value))
+    return out
+
+
+def compare(args) -> int:
+    """Fixed against adaptive stepping over a partial window (``--travel``)."""
+    t_all = time.perf_counter()
+    load0 = _loadavg()
+    adaptive = _adaptive_settings(args.adaptive)
+    records, lines = [], [
+        "| case | stepping | records | relaxations | iterations | seconds | dev | dmean |",
+        "|" + "---|" * 8]
+    for name in [x.strip() for x in args.examples.split(",") if x.strip()]:
+        spec = config.load(config.example_path(name))
+        iface = spec.interface()
+        a, step = iface.bottom.spacing, spec.drive.step
+        per = int(round(step / (a / args.ref)))
+        if per < 1 or not math.isclose(per * a / args.ref, step, rel_tol=1e-9):
+            raise SystemExit(f"--ref {args.ref}: a/{args.ref} does not divide the "
+                             f"step {step!r} m of {name}")
+        runs = {"fixed": dict(step=step), "adaptive": dict(step=step, adaptive=True,
+                                                           **adaptive),
+                f"fixed a/{args.ref} (ref)": dict(step=a / args.ref)}
+        gens, logs = {}, {}
+        for label, kw in runs.items():
+            gens[label] = islide(spec.model(iface), Drive(travel=args.travel, **kw),
+                                 spec.relaxation)
+            logs[label] = dict(drive=[], tau=[], iters=0, relax=0, secs=0.0, conv=True)
+        n_rec = int(round(args.travel / step)) + 1
+        for k in range(n_rec):       # side by side: one recorded value of each
+            for label in runs:
+                for _ in range(per if label.endswith("(ref)") and k else 1):
+                    inc = next(gens[label])
+                    lg = logs[label]
+                    lg["drive"].append(inc.drive)
+                    lg["tau"].append(inc.shear_stress)
+                    lg["iters"] += int(inc.iterations)
+                    lg["relax"] += int(inc.relaxations or 1)
+                    lg["secs"] += inc.seconds
+                    lg["conv"] &= bool(inc.converged)
+        ref = logs[f"fixed a/{args.ref} (ref)"]
+        tau_ref = np.asarray(ref["tau"])
+        scale = float(np.abs(tau_ref).max())
+        for label, lg in logs.items():
+            d, tau = np.asarray(lg["drive"]), np.asarray(lg["tau"])
+            j = np.rint((d - d[0]) / (a / args.ref)).astype(int)
+            dev = float(np.abs(tau - tau_ref[j]).max() / scale)
+            dmean = float(tau.mean() / tau_ref[j].mean() - 1)
+            rec = dict(case=name, stepping=label, records=len(d), relaxations=lg["relax"],
+                       iterations=lg["iters"], seconds=lg["secs"], dev=dev,
+                       dmean=dmean, mean_tau=float(tau.mean()),
+                       all_converged=lg["conv"], travel=args.travel, step=step,
+                       adaptive=adaptive if label == "adaptive" else None)
+            records.append(rec)
+            lines.append(f"| {name} | {label} | {len(d)} | {lg['relax']} | {lg['iters']} "
+                         f"| {lg['secs']:.0f} | {dev:.2e} | {100 * dmean:+.2f} % |")
+            print(lines[-1], flush=True)
+    table = "\n".join(lines)
+    print(table)
+    out = dict(benchmark="experiment-adaptive", command=" ".join(sys.argv),
+               machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
+                            python=sys.version.split()[0]),
+               settings=dict(travel=args.travel, reference_divisor=args.ref,
+                             adaptive=adaptive,
+                             note="a partial window from rest (the first "
+                                  f"{args.travel * 1e3:g} mm), not the 1-3 mm steady "
+                                  "window; dev = max |tau - tau_ref| / max |tau_ref| "
+                                  "at the recorded values, dmean = mean tau over "
+                                  "them against the reference read at the same "
+                                  "values"),
+               loadavg_start=load0, loadavg_end=_loadavg(),
+               total_seconds=time.perf_counter() - t_all, records=records, table=table)
+    target = args.out or str(HERE / "results" / "experiment-adaptive.json")
+    Path(target).parent.mkdir(parents=True, exist_ok=True)
+    fio.write_json(target, out)
+    print(f"wrote {target}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--travel", type=float, default=None,
+                   help="compare fixed and adaptive stepping over this partial window, m")
+    p.add_argument("--examples", default="experiment,experiment-theta5",
+                   help="with --travel: comma-separated example names")
+    p.add_argument("--ref", type=int, default=25,
+                   help="with --travel: the reference step is a/REF")
+    p.add_argument("--adaptive", default="criterion=events,event_fraction=0.1,"
+                   "max_substeps=8", help="with --travel: the adaptive Drive settings")
     p.add_argument("--steps", default="100,20,10,5",
                    help="comma-separated divisors d of the spacing: dY = a/d")
     p.add_argument("--n", type=int, default=12, help="increments per step")
     p.add_argument("--quick", action="store_true", help="a/10 and a/5, 3 increments")
     p.add_argument("--example", default="experiment")
-    p.add_argument("--out", default=str(HERE / "results" / "experiment.json"))
+    p.add_argument("--out", default=None,
+                   help="JSON file (default results/experiment.json, or "
+                        "results/experiment-adaptive.json with --travel)")
     args = p.parse_args(argv)
+    if args.travel is not None:
+        return compare(args)
+    args.out = args.out or str(HERE / "results" / "experiment.json")
     if args.quick:
         args.steps, args.n = "10,5", 3
     divisors = [int(x) for x in args.steps.split(",") if x.strip()]

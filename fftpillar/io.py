@@ -84,13 +84,15 @@ CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
 #: the per-increment height of contact of a load-controlled run,
 #: :mod:`fftpillar.loadcontrol`); ``crossings`` and ``rejected`` (counts: the steps
 #: of FIRE's release guard that crossed a change of the engaged pairs, and those it
-#: rejected; :class:`fftpillar.sliding.Increment`).
-OPTIONAL_COLUMNS = ("h_c", "crossings", "rejected")
+#: rejected; :class:`fftpillar.sliding.Increment`); ``substeps`` and
+#: ``relaxations`` (counts: the accepted sub-steps and all relaxations of an
+#: increment of adaptive stepping, :mod:`fftpillar.stepping`).
+OPTIONAL_COLUMNS = ("h_c", "crossings", "rejected", "substeps", "relaxations")
 #: Unit of each curve column ("" for counts and flags).
 CURVE_UNITS = {"index": "", "drive": "m", "shear_stress": "Pa",
                "substrate_shear_stress": "Pa", "normal_stress": "Pa", "n_contacts": "",
                "iterations": "", "residual": "N", "converged": "", "h_c": "m",
-               "crossings": "", "rejected": ""}
+               "crossings": "", "rejected": "", "substeps": "", "relaxations": ""}
 #: The header of ``curve.csv``: each column's name with its unit (``drive_m``).
 CSV_HEADER = tuple(f"{c}_{CURVE_UNITS[c]}" if CURVE_UNITS[c] else c for c in CURVE_COLUMNS)
 _ALL_COLUMNS = CURVE_COLUMNS + OPTIONAL_COLUMNS
@@ -111,7 +113,8 @@ SUMMARY_UNITS = {
     "steady_window": "m", "timings": "s", "memory_estimate_bytes": "bytes",
     "curve.csv": {h: CURVE_UNITS[c] or "1" for h, c in zip(CSV_HEADER, CURVE_COLUMNS)},
 }
-_INT_COLUMNS = ("index", "n_contacts", "iterations", "crossings", "rejected")
+_INT_COLUMNS = ("index", "n_contacts", "iterations", "crossings", "rejected", "substeps",
+                "relaxations")
 _BOOL_COLUMNS = ("converged",)
 
 CHECKPOINT = "checkpoint.npz"

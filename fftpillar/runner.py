@@ -478,7 +478,8 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     done_before = 0 if state is None else state.index + 1
     try:
         if done_before < planned:
-            gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state)
+            gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state,
+                                  substeps=_last_substeps(rec.curve))
                    if increments is None else increments(model, state))
             sliding.collect(gen, snapshot_every=0, callback=rec)
         n = len(rec.curve["index"])
@@ -517,6 +518,16 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
                         planned=planned, timings=timings, extra=extra)
     _write_results(outdir, iface, rec, summary)
     return summary, code
+
+
+def _last_substeps(curve):
+    """The ``substeps`` of the last recorded increment (adaptive stepping), or None.
+
+    A resumed adaptive slide sizes its next interval from it
+    (:func:`fftpillar.stepping.start_level`), as the uninterrupted slide did.
+    """
+    col = curve.get("substeps") or []
+    return int(col[-1]) if col and len(col) == len(curve["index"]) else None
 
 
 def _checkpoint_meta(spec, model, fp: str, planned: int) -> dict:
@@ -706,6 +717,9 @@ def load_run(outdir) -> RunResult:
             missing.append(name)
     if missing:
         notes.append(f"{', '.join(missing)}: not stored in curve.csv (zeros here)")
+    for name in sliding._ADAPTIVE:       # adaptive stepping only
+        if name in curve:
+            arrays[name] = np.asarray(curve[name], dtype=np.int64)
     return RunResult(**arrays, seconds=np.asarray(seconds, dtype=float),
                      messages=messages, snapshots=snapshots, final=final, stopped=stopped,
                      spec=spec, summary=summary, fields=fields, outdir=outdir,

@@ -10,6 +10,7 @@ Units: SI (m, N, Pa).
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import time
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import contact
+from . import contact, stepping
 from .lattice import Interface, check_travel
 from .model import FORMS, Model
 from .relax import DEFAULT_SOLVER, SOLVERS
@@ -61,6 +62,30 @@ class Drive:
         finder over runs) or ``"increment"`` (h_c adjusted at every increment so
         that the instantaneous normal stress is the target, the analogue of the
         experiment's PID loop).  See :mod:`fftpillar.loadcontrol`.
+    adaptive : bool
+        Adaptive, event-driven stepping (default off): the curve is still
+        recorded at the drive values above, but each interval between two of them
+        is crossed in as few sub-steps (relaxations) as the error control
+        ``criterion`` allows, bisecting where pairs release or engage
+        (:mod:`fftpillar.stepping`).  Each increment then records ``substeps`` and
+        ``relaxations``, and its ``iterations`` and ``seconds`` are summed over
+        the interval.
+    criterion : {"events", "doubling"}
+        Error control of the adaptive stepping: ``"events"`` accepts a sub-step in
+        which at most ``event_fraction`` of the engaged pairs released or newly
+        engaged; ``"doubling"`` accepts a sub-step without such events, and one
+        with events when two half steps end within ``tol`` (relative) of its
+        shear stress.
+    tol : float
+        Relative shear-stress tolerance of ``criterion = "doubling"``.
+    event_fraction : float
+        Event budget of ``criterion = "events"``: the pairs that may change their
+        engaged state in one sub-step, as a fraction of the engaged pairs at its
+        start (rounded down; 0 bisects every event).
+    max_substeps : int
+        Most sub-steps of one interval, a power of two: the finest sub-step is
+        ``step / max_substeps``, and a sub-step at that level is accepted
+        whatever the criterion says.
     """
 
     travel: float  # m
@@ -68,6 +93,11 @@ class Drive:
     start: float = 0.0  # m
     normal_stress: float | None = None  # Pa, target (load control)
     load_control: str = "window"  # "window" | "increment"
+    adaptive: bool = False
+    criterion: str = stepping.DEFAULTS["criterion"]  # "events" | "doubling"
+    tol: float = stepping.DEFAULTS["tol"]  # relative (doubling)
+    event_fraction: float = stepping.DEFAULTS["event_fraction"]  # per engaged pair
+    max_substeps: int = stepping.DEFAULTS["max_substeps"]  # power of two
 
     def __post_init__(self):
         for name in ("travel", "start"):
@@ -90,6 +120,8 @@ class Drive:
         if self.load_control not in LOAD_CONTROL_MODES:
             raise ValueError(f"load_control: got {self.load_control!r}; expected one of "
                              f"{list(LOAD_CONTROL_MODES)}")
+        stepping.check_parameters(self.adaptive, self.criterion, self.tol,
+                                  self.event_fraction, self.max_substeps)
 
     def _check_count(self, step):
         n = self.travel / step
@@ -315,6 +347,12 @@ class Increment:
         (FIRE with the release guard; 0 otherwise).
     rejected : int
         Solver steps the release guard rejected (included in ``iterations``).
+    substeps : int or None
+        Adaptive stepping (``Drive.adaptive``): the relaxations accepted on the way
+        from the previous recorded value (None with the fixed step).
+    relaxations : int or None
+        Adaptive stepping: every relaxation of the interval, rejected tries
+        included (``iterations`` and ``seconds`` are summed over them).
     """
 
     index: int
@@ -333,11 +371,15 @@ class Increment:
     stop: str | None = None
     crossings: int = 0
     rejected: int = 0
+    substeps: int | None = None
+    relaxations: int | None = None
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
            "n_contacts", "iterations", "residual", "converged", "seconds",
            "crossings", "rejected")
+#: Curves of adaptive stepping only (None on increments of a fixed step).
+_ADAPTIVE = ("substeps", "relaxations")
 
 
 @dataclass
@@ -351,6 +393,9 @@ class SlideResult:
         The recorded curves, one entry per increment (see :class:`Increment`).
     messages : list of str
         Solver message per increment.
+    substeps, relaxations : ndarray of int, shape (n,), or None
+        Adaptive stepping only (``Drive.adaptive``): accepted sub-steps and all
+        relaxations per increment (see :class:`Increment`); None otherwise.
     snapshots : dict
         ``{increment index: {"u", "v", "relative_shear"}}`` every ``snapshot_every``
         increments (and the last one).
@@ -375,6 +420,8 @@ class SlideResult:
     snapshots: dict = field(default_factory=dict)
     final: State | None = None
     stopped: str | None = None
+    substeps: np.ndarray | None = None
+    relaxations: np.ndarray | None = None
 
     @property
     def all_converged(self) -> bool:
@@ -403,7 +450,7 @@ def _initial_state(model: Model) -> State:
 
 
 def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
-           state: State | None = None):
+           state: State | None = None, substeps: int | None = None):
     """Generate the increments of a quasi-static slide.
 
     Parameters
@@ -411,11 +458,16 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     model : Model
         The assembled model.
     drive : Drive
-        Drive values.
+        Drive values (and the adaptive stepping, ``drive.adaptive``).
     relaxation : Relaxation, optional
         Solver settings.
     state : State, optional
         Resume after this equilibrium (its ``index``); default: start at rest.
+    substeps : int, optional
+        Adaptive stepping: the ``substeps`` of the increment ``state`` belongs to,
+        from which the next interval's first try is sized
+        (:func:`fftpillar.stepping.start_level`); a resume passes the recorded
+        value so that it is bit-identical to an uninterrupted slide.
 
     Yields
     ------
@@ -429,7 +481,17 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     state = _initial_state(model) if state is None else state
     for k in range(state.index + 1, len(ys)):
         sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
-        inc = relax_increment(model, relaxation, state, k, float(ys[k]), sense)
+        if drive.adaptive and k > 0:
+            def relax(start, y, k=k, sense=sense):
+                return relax_increment(model, relaxation, start, k, y, sense)
+            level = stepping.start_level(substeps, drive.max_substeps)
+            inc = stepping.relax_interval(model, drive, relax, state, float(ys[k - 1]),
+                                          float(ys[k]), sense, level=level)
+            substeps = inc.substeps
+        else:
+            inc = relax_increment(model, relaxation, state, k, float(ys[k]), sense)
+            if drive.adaptive:     # the first equilibrium: one relaxation
+                inc = dataclasses.replace(inc, substeps=1, relaxations=1)
         state = inc.state
         yield inc
         if inc.stop is not None:
@@ -571,11 +633,11 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     callback : callable, optional
         Called with each :class:`Increment` as it arrives (progress reporting).
     """
-    rows = {name: [] for name in _CURVES}
+    rows = {name: [] for name in _CURVES + _ADAPTIVE}
     messages, snapshots = [], {}
     last = None
     for inc in increments:
-        for name in _CURVES:
+        for name in _CURVES + _ADAPTIVE:
             rows[name].append(getattr(inc, name))
         messages.append(inc.message)
         if snapshot_every and inc.index % snapshot_every == 0:
@@ -591,6 +653,9 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
               "crossings": np.int64, "rejected": np.int64}
     arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
+    for name in _ADAPTIVE:     # adaptive stepping only (None with the fixed step)
+        if rows[name] and all(x is not None for x in rows[name]):
+            arrays[name] = np.asarray(rows[name], dtype=np.int64)
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,
                        final=None if last is None else last.state, stopped=stopped)
 

@@ -90,6 +90,11 @@ KEY_META = {
         "start": ("m", "finite"),
         "normal_stress": ("Pa", "> 0, or absent for a fixed h_c"),
         "load_control": ("-", '"window" or "increment"'),
+        "adaptive": ("-", "true or false (default false)"),
+        "criterion": ("-", '"events" or "doubling" (adaptive only)'),
+        "tol": ("-", "> 0 and < 1, relative shear stress (criterion doubling)"),
+        "event_fraction": ("-", ">= 0 and < 1, per engaged pair (criterion events)"),
+        "max_substeps": ("sub-steps", "a power of two from 1 to 2^20"),
     },
     "Substrate": {
         "mode": ("-", '"dense" or "fft"'),
