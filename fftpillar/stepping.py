@@ -20,9 +20,12 @@ law that releases abruptly is hysteretic).
 ``[0, log2(max_substeps)]``; sub-step ends lie on the dyadic grid of
 ``max_substeps`` points of the interval, computed from integers (no accumulated
 round-off), and the last one is the recorded value itself.  A rejected sub-step
-is bisected (l + 1) and retried from the same equilibrium; after two accepted
-sub-steps in a row the step doubles again (l - 1).  A sub-step at the finest
-level is always accepted.  Each interval starts at the level of the previous
+is retried from the same equilibrium with a shorter step: halved (l + 1) by
+``"doubling"``; by ``"events"`` cut in one jump to the level whose share of the
+events seen (at a uniform rate) fits the budget.  After two *easy* accepted
+sub-steps in a row (no more than half the event budget; for ``"doubling"`` no
+event or within tol / 4) the step doubles again (l - 1).  A sub-step at the
+finest level is always accepted.  Each interval starts at the level of the previous
 interval's sub-step count (``floor(log2(substeps))``), which a resumed run takes
 from its checkpointed curve, so a resume is bit-identical.
 
@@ -42,8 +45,15 @@ from its checkpointed curve, so a resume is bit-identical.
   step becomes the next try).  Cost: three relaxations per checked try.
 
 Both are local controls (per sub-step); the error of the recorded curve against a
-fixed fine-step path is measured, not guaranteed, by ``tests/test_stepping.py``
-and ``benchmarks/bench_experiment.py`` (see the benchmarks page of the docs).
+fixed fine-step path is measured, not guaranteed, by ``tests/test_stepping.py``,
+``benchmarks/bench_stepping.py`` and ``benchmarks/bench_experiment.py`` (see the
+benchmarks page of the docs).  Measured with ``event_fraction = 0`` and
+``max_substeps = 16`` (finest step a/80 for records every a/5): tau at the
+recorded values within 5e-3 of max |tau| of the fixed a/100 path on open patches
+of 6^2/12^2 to 41^2/57^2 pillars and on periodic cells (theta = 0 and 5 deg),
+where the fixed a/5 path was 1e-2 to 0.19 off.  ``"doubling"`` missed the
+theta = 0 errors at tol = 0.01 (1.5e-2 and 2.5e-2 off, as fixed a/5), hence the
+default ``"events"``.
 
 Units: SI (m, N, Pa).
 """
@@ -62,9 +72,14 @@ __all__ = ["CRITERIA", "DEFAULTS", "check_parameters", "start_level", "relax_int
 #: Error controls of the adaptive stepper (``Drive.criterion``).
 CRITERIA = ("events", "doubling")
 
-#: Defaults of the adaptive parameters of :class:`fftpillar.sliding.Drive`.
-DEFAULTS = {"criterion": "events", "tol": 0.01, "event_fraction": 0.002,
-            "max_substeps": 64}
+#: Defaults of the adaptive parameters of :class:`fftpillar.sliding.Drive`
+#: [choice, measured by benchmarks/bench_stepping.py: on the 41^2/57^2 patch,
+#: records every a/5, event_fraction 0.02 with 16 sub-steps at most stayed within
+#: 4.6e-3 of max |tau| of the a/100 path at theta = 0 and 5 deg with 0.77-0.82 of
+#: its relaxations; 64 sub-steps took 3-4x more relaxations for no gain; below
+#: 1 / event_fraction engaged pairs every event is bisected].
+DEFAULTS = {"criterion": "events", "tol": 0.01, "event_fraction": 0.02,
+            "max_substeps": 16}
 
 
 def check_parameters(adaptive, criterion, tol, event_fraction, max_substeps) -> None:

@@ -361,6 +361,10 @@ CURVE_DOCS = {
     "rejected": ("-", "solver steps the release guard rejected (counted in "
                  "iterations)"),
     "h_c": ("m", "height of contact used at this increment (load control)"),
+    "substeps": ("-", "adaptive stepping (``[drive] adaptive``): relaxations accepted "
+                 "on the way from the previous recorded drive value"),
+    "relaxations": ("-", "adaptive stepping: every relaxation of the interval, "
+                    "rejected tries included (iterations are summed over them)"),
 }
 
 #: fields.npz keys: meaning (unit).  Shapes are read off the file itself.
