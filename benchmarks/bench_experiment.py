@@ -99,7 +99,10 @@ def compare(args) -> int:
                                  spec.relaxation)
             logs[label] = dict(drive=[], tau=[], iters=0, relax=0, secs=0.0, conv=True)
         n_rec = int(round(args.travel / step)) + 1
+        t_case = time.perf_counter()
         for k in range(n_rec):       # side by side: one recorded value of each
+            print(f"  {name}: recorded value {k}/{n_rec - 1}, "
+                  f"{time.perf_counter() - t_case:.0f} s", flush=True)
             for label in runs:
                 for _ in range(per if label.endswith("(ref)") and k else 1):
                     inc = next(gens[label])
