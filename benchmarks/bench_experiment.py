@@ -41,7 +41,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import platform
 import resource
 import sys
 import time
@@ -52,6 +51,7 @@ import numpy as np
 from fftpillar import config
 from fftpillar import io as fio
 from fftpillar.sliding import Drive, islide
+from _common import machine_info
 
 HERE = Path(__file__).resolve().parent
 TRAVEL = 3e-3  # m, the full slide whose wall time is extrapolated
@@ -133,8 +133,7 @@ def compare(args) -> int:
     table = "\n".join(lines)
     print(table)
     out = dict(benchmark="experiment-adaptive", command=" ".join(sys.argv),
-               machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
-                            python=sys.version.split()[0]),
+               machine=machine_info(),
                settings=dict(travel=args.travel, reference_divisor=args.ref,
                              adaptive=adaptive,
                              note="a partial window from rest (the first "
@@ -233,8 +232,8 @@ def main(argv=None) -> int:
               f"{rec['n_converged']}/{len(secs)} converged, 3 mm ~ "
               f"{rec['extrapolated_hours_for_3mm']:.1f} h", flush=True)
 
-    head = (f"| dY | increments | s / increment | iterations / increment | "
-            f"s / iteration | converged | increments for 3 mm | 3 mm (h, extrapolated) |")
+    head = ("| dY | increments | s / increment | iterations / increment | "
+            "s / iteration | converged | increments for 3 mm | 3 mm (h, extrapolated) |")
     lines = [head, "|" + "---|" * 8]
     for r in records:
         lines.append(f"| a/{r['step_divisor']} | {r['increments']} | "
@@ -245,8 +244,7 @@ def main(argv=None) -> int:
     print(table)
     out = dict(benchmark="experiment", quick=args.quick, command=" ".join(sys.argv),
                example=args.example,
-               machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
-                            python=sys.version.split()[0]),
+               machine=machine_info(),
                settings=dict(top_sites=iface.top.n_sites, bottom_sites=iface.bottom.n_sites,
                              thickness=spec.material.thickness, h_c=spec.law.h_c,
                              spacing=a, n_per_step=args.n,

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -34,6 +32,7 @@ import fftpillar as fp
 from fftpillar import io as fio
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, collect, islide
+from _common import machine_info
 
 HERE = Path(__file__).resolve().parent
 A = 20e-6
@@ -127,9 +126,7 @@ def main(argv=None) -> int:
     table = "\n".join(lines)
     print(table)
     out = dict(benchmark="stepping", quick=args.quick, command=" ".join(sys.argv),
-               machine=dict(platform=platform.platform(), cpus=os.cpu_count(),
-                            python=sys.version.split()[0],
-                            loadavg=list(os.getloadavg())),
+               machine=machine_info(),
                settings=dict(travel=travel, record_step=A / 5, reference_step=A / REF_DIV,
                              h_c=8e-6, law="bending", mode="fft"),
                records=records, table=table)
