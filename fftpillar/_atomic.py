@@ -51,7 +51,7 @@ def _fsync_dir(folder: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_open(path, mode: str = "wb"):
+def atomic_open(path, mode: str = "wb", *, previous=None):
     """Open a temporary file next to ``path``; on success it replaces ``path``.
 
     The temporary file is flushed and fsync'ed before :func:`os.replace`; on an
@@ -63,6 +63,9 @@ def atomic_open(path, mode: str = "wb"):
         Target file.
     mode : {"wb", "w"}
         Binary or text (UTF-8, ``\\n`` line ends).
+    previous : str or Path, optional
+        Where the file being replaced is kept (renamed, once the new one is
+        complete and fsync'ed, just before the new one takes its place).
     """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
@@ -79,6 +82,8 @@ def atomic_open(path, mode: str = "wb"):
             yield f
             f.flush()
             os.fsync(f.fileno())
+        if previous is not None and path.exists():
+            os.replace(path, previous)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -68,7 +68,7 @@ import numpy as np
 
 # The atomic writer lives in the leaf module fftpillar._atomic (the substrate
 # layer's caches use it too, below this module); re-exported here.
-from ._atomic import _fsync_dir, _mkstemp, atomic_open, write_bytes, write_text
+from ._atomic import atomic_open, write_bytes, write_text
 
 __all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text",
            "write_json", "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
@@ -283,20 +283,8 @@ def write_checkpoint(outdir, state, curve: dict, *, meta: dict) -> Path:
     buf = _io.BytesIO()
     np.savez(buf, **arrays)
     target = outdir / CHECKPOINT
-    fd, tmp = _mkstemp(target)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        if target.exists():
-            os.replace(target, outdir / CHECKPOINT_PREV)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(outdir)
+    with atomic_open(target, "wb", previous=outdir / CHECKPOINT_PREV) as f:
+        f.write(buf.getvalue())
     return target
 
 
