@@ -348,6 +348,10 @@ class Increment:
     relaxations : int or None
         Adaptive stepping: every relaxation of the interval, rejected tries
         included (``iterations`` and ``seconds`` are summed over them).
+    engaged : ndarray of int64 or None
+        Sorted keys ``i * M + j`` of the pairs engaged at the equilibrium
+        (:func:`fftpillar.stepping.pair_keys`; empty for a non-finite state), read
+        by the adaptive stepper instead of a second pair search.
     """
 
     index: int
@@ -368,6 +372,7 @@ class Increment:
     rejected: int = 0
     substeps: int | None = None
     relaxations: int | None = None
+    engaged: np.ndarray | None = None
 
 
 _CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
@@ -571,11 +576,13 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         obs = model.observables(c, f_t)
         rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active,
                                      model.n_top)
+        engaged = stepping.pair_keys(c, model.n_bottom)
     else:  # a non-finite state has no observables; the message names the node
         obs = dict.fromkeys(("shear_stress", "substrate_shear_stress",
                              "normal_stress"), math.nan)
         obs["n_contacts"] = 0
         rel = np.zeros(model.n_top)
+        engaged = np.empty(0, np.int64)
     stop = None
     if not np.isfinite(res.residual):
         stop = "non-finite"      # nothing sensible to continue from
@@ -589,7 +596,7 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
                      iterations=res.iterations, residual=res.residual,
                      converged=res.converged, message=res.message, seconds=seconds,
                      state=new, relative_shear=rel, stop=stop,
-                     crossings=res.crossings, rejected=res.rejected)
+                     crossings=res.crossings, rejected=res.rejected, engaged=engaged)
 
 
 def _check_types(drive, relaxation) -> None:

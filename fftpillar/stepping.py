@@ -69,7 +69,7 @@ import time
 import numpy as np
 
 __all__ = ["CRITERIA", "DEFAULTS", "check_parameters", "start_level", "relax_interval",
-           "engaged_keys"]
+           "engaged_keys", "pair_keys"]
 
 #: Error controls of the adaptive stepper (``Drive.criterion``).
 CRITERIA = ("events", "doubling")
@@ -145,9 +145,23 @@ def engaged_keys(model, state, drive: float, sense: int) -> np.ndarray:
     """
     if not (np.isfinite(state.u).all() and np.isfinite(state.v).all()):
         return np.empty(0, np.int64)
-    c = model.contact(state.u, state.v, drive, sense=sense)
+    return pair_keys(model.contact(state.u, state.v, drive, sense=sense), model.n_bottom)
+
+
+def pair_keys(contact_state, n_bottom: int) -> np.ndarray:
+    """Sorted keys ``i * M + j`` (int64) of the engaged pairs of a
+    :class:`fftpillar.model.ContactState` (``M = n_bottom``)."""
+    c = contact_state
     on = np.asarray(c.pairs.engaged, dtype=bool)
-    return np.sort(c.i[on].astype(np.int64) * np.int64(model.n_bottom) + c.j[on])
+    return np.sort(c.i[on].astype(np.int64) * np.int64(n_bottom) + c.j[on])
+
+
+def _keys(model, inc, sense: int) -> np.ndarray:
+    """The engaged keys of an increment's equilibrium: the ones
+    :func:`fftpillar.sliding.relax_increment` recorded, else searched again."""
+    if inc.engaged is not None:
+        return inc.engaged
+    return engaged_keys(model, inc.state, inc.drive, sense)
 
 
 def _n_events(before: np.ndarray, after: np.ndarray) -> int:
@@ -231,7 +245,7 @@ def relax_interval(model, drive, relax, state, y0: float, y1: float, sense: int,
         pending = None
         if inc.stop is not None:
             return _combined(inc, tally, t0, stopped=True)
-        keys = engaged_keys(model, inc.state, inc.drive, sense)
+        keys = _keys(model, inc, sense)
         events = _n_events(keys0, keys)
         finest = width == 1 or level == top
         if drive.criterion == "events":
@@ -252,7 +266,7 @@ def relax_interval(model, drive, relax, state, y0: float, y1: float, sense: int,
                 if ok:
                     tally.accept(first)
                     inc = second
-                    keys = engaged_keys(model, inc.state, inc.drive, sense)
+                    keys = _keys(model, inc, sense)
                 else:
                     pending = (pos + width // 2, first)
         if ok:

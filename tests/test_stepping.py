@@ -178,8 +178,11 @@ def _fake_relax(inc0, model):
         calls.append(y)
         y_start = float(state.u[0, 0])
         u = np.full((model.n_top, 2), y)
+        # engaged=None: the fabricated state has no recorded pairs, so the stepper
+        # asks stepping.engaged_keys (which the tests replace)
         return dataclasses.replace(inc0, drive=y, shear_stress=1 + 10 * (y - y_start) ** 2,
-                                   state=dataclasses.replace(inc0.state, u=u))
+                                   state=dataclasses.replace(inc0.state, u=u),
+                                   engaged=None)
     return relax, calls
 
 
