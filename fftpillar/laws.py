@@ -60,7 +60,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ._validate import finite, nonnegative, positive
-from ._validate import poisson as _poisson
+from .pillars import Pillars
 
 __all__ = [
     "Pillars", "PairGeometry", "PairLaw", "PairForces", "BendingLaw", "BeamLaw",
@@ -113,34 +113,6 @@ def _sense(sense):
     if sense not in (1, -1):
         raise ValueError(f"sense: got {sense!r}; expected +1 or -1")
     return int(sense)
-
-
-# ----------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class Pillars:
-    """Geometry and material of the pillars (both arrays are taken identical).
-
-    Parameters
-    ----------
-    radius : float
-        Pillar radius R, m (micro-scale default of the paper: 5e-6).
-    height : float
-        Pillar height h_p, m (paper: 16e-6).
-    shear_modulus : float
-        Shear modulus G of the pillar material (PDMS), Pa (paper: 0.67e6).
-    poisson : float
-        Poisson's ratio nu, in (-1, 0.5] (paper: 0.5).
-    """
-
-    radius: float          # R, m
-    height: float          # h_p, m
-    shear_modulus: float   # G, Pa
-    poisson: float         # nu, dimensionless, (-1, 0.5]
-
-    def __post_init__(self):
-        for name in ("radius", "height", "shear_modulus"):
-            object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        object.__setattr__(self, "poisson", _poisson(self.poisson))
 
 
 # ------------------------------------------------------------ pair geometry
