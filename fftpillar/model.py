@@ -45,20 +45,44 @@ Fused compliance updates
 On periodic FFT cells the mass weighting is exact, ``P = [C^-1 + k I]^-1``, so the
 compliance-form direction ``g = F - k P F`` has the displacement ``C g = P F``,
 which the mass weighting has just computed.  The compliance-form preconditioner
-then keeps its last ``g`` and ``P F`` on the model, and the force function, when
-its new state is ``x = x_prev + s g`` to rounding (every Euler step: test in
-:func:`fftpillar._loops.linear_update`), updates ``C x = C x_prev + s P F``
-instead of transforming x: one transform pair per layer and iteration instead of
-two.  Any other state (FIRE's inertial steps, a first call) is transformed as
-before.  The updated displacements differ from ``C x`` by rounding (they are
-re-transformed every :data:`REFRESH_EVERY` updates, so the drift stays at the
-transforms' own rounding); open patches and dense substrates are unchanged.
+of such a model therefore comes with its own *fused-update tracker*
+(``precondition.tracker``): it keeps the last ``g`` and ``P F`` it computed, and
+a force function built with that preconditioner (``force_function(...,
+precondition=P)``), when its new state is ``x = x_prev + s g`` to rounding (every
+Euler step: test in :func:`fftpillar._loops.linear_update`), updates
+``C x = C x_prev + s P F`` instead of transforming x: one transform pair per
+layer and iteration instead of two.  Any other state (FIRE's inertial steps, a
+first call) is transformed as before.  The updated displacements differ from
+``C x`` by rounding (they are re-transformed every :data:`REFRESH_EVERY`
+updates, so the drift stays at the transforms' own rounding); open patches and
+dense substrates are unchanged.
+
+State passed, never parked
+--------------------------
+A :class:`Model` holds only what is fixed once built (geometry, law, substrates
+and their spectral bounds); everything one increment computes lives in the
+closures of that increment (its force function, its preconditioner and the
+tracker the two share).  So one Model can serve several slides at once (two
+generators of :func:`fftpillar.sliding.islide` interleaved give the bits of each
+alone), and :meth:`Model.with_law` shares the substrates with no hidden state.
+
+Residual forms
+--------------
+The two forms are small strategy objects (:class:`ComplianceForm`,
+:class:`StiffnessForm`; the registry :data:`RESIDUAL_FORMS`, resolved by
+:func:`residual_form`): each says how its state maps to displacements and
+substrate forces (:meth:`ComplianceForm.fields`), how an equilibrium record is
+put into its state, its plain stable step, its mass weighting and the unit of a
+step cap.  Every method of :class:`Model` and :mod:`fftpillar.sliding` that takes
+``form`` takes its name or the object.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -66,10 +90,9 @@ from . import _loops, _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
-__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD",
-           "REFRESH_EVERY"]
-
-FORMS = ("compliance", "stiffness")
+__all__ = ["Model", "ContactState", "FORMS", "RESIDUAL_FORMS", "ResidualForm",
+           "ComplianceForm", "StiffnessForm", "residual_form", "DEFAULT_SKIN",
+           "MAX_SPREAD", "REFRESH_EVERY"]
 
 #: Default Verlet skin of :meth:`Model.force_function`, in units of the pillar
 #: radius R [choice, measured in benchmarks/bench_relax.py].
@@ -87,6 +110,208 @@ MAX_SPREAD = 8.0
 #: u |C x| (u = 2^-53), so 64 of them stay within the transforms' own rounding
 #: (a few u log2(N) |C x|), at 1/64 of a transform pair per iteration.
 REFRESH_EVERY = 64
+
+
+# ------------------------------------------------------------------ residual forms
+@runtime_checkable
+class ResidualForm(Protocol):
+    """The state the solvers iterate on, and what follows from that choice.
+
+    Two implementations, :class:`ComplianceForm` and :class:`StiffnessForm`
+    (module docstring); a form holds no data, every method takes the model.
+
+    Attributes
+    ----------
+    name : str
+        The key of :data:`RESIDUAL_FORMS` (``Relaxation.form``).
+    """
+
+    name: str
+
+    def fields(self, model, x, *, compliance=None):
+        """``(uv, f)`` of a state x (N+M, 2): base displacements (m) and the
+        forces the pillars put on the substrates (N), ``f = K uv``.  ``compliance``
+        (``x -> C x``, default :meth:`Model.compliance`) is used where the form
+        needs C."""
+
+    def state(self, model, equilibrium) -> np.ndarray:
+        """The state (N+M, 2) of an equilibrium record with ``u``, ``v``,
+        ``f_top``, ``f_bottom`` (:class:`fftpillar.sliding.State`)."""
+
+    def plain_step(self, model, k_pair: float) -> float:
+        """The stable forward-Euler step without mass weighting for a Gershgorin
+        pair-stiffness bound ``k_pair`` (N/m) (:meth:`Model.stable_step`)."""
+
+    def weighting(self, model, ops, k_bar: float):
+        """The inverse mass of this form from the two layers' ``[K + k_bar]^-1``
+        (``ops``, callables on (N, 2) and (M, 2)), with its ``tracker``
+        (:meth:`Model.preconditioner`)."""
+
+    def state_move(self, model, move: float) -> float:
+        """A per-node step cap of ``move`` m of base displacement in the units of
+        the state."""
+
+
+@dataclass(frozen=True)
+class StiffnessForm:
+    """The paper's form: state ``x = [u; v]`` (m), residual ``F_b(x) - K x`` (N)."""
+
+    name: ClassVar[str] = "stiffness"
+
+    def fields(self, model, x, *, compliance=None):
+        """``(x, K x)``: the state is the displacement (``compliance`` unused)."""
+        return x, model.stiffness(x)
+
+    def state(self, model, equilibrium) -> np.ndarray:
+        """``[u; v]``, m."""
+        return model.stack(equilibrium.u, equilibrium.v)
+
+    def plain_step(self, model, k_pair: float) -> float:
+        """``1 / (k_max(K) + k_pair)``, m/N."""
+        return 1.0 / (model._bound("k_max") + k_pair)
+
+    def weighting(self, model, ops, k_bar: float):
+        """``P = [K + k_bar I]^-1`` layer by layer; its tracker is plain ``C``."""
+        n = model.n_top
+
+        def apply_p(F):
+            return np.concatenate([ops[0](F[:n]), ops[1](F[n:])], axis=0)
+
+        apply_p.tracker = _plain_tracker(model)
+        return apply_p
+
+    def state_move(self, model, move: float) -> float:
+        """``move`` itself, m."""
+        return move
+
+
+@dataclass(frozen=True)
+class ComplianceForm:
+    """State ``x = [f_top; f_bot]`` (N), displacements ``C x``, residual
+    ``F_b(C x) - x`` (N): Euler preconditioned by C."""
+
+    name: ClassVar[str] = "compliance"
+
+    def fields(self, model, x, *, compliance=None):
+        """``(C x, x)``, C by ``compliance`` when given (a fused-update tracker)."""
+        cx = model.compliance if compliance is None else compliance
+        return cx(x), x
+
+    def state(self, model, equilibrium) -> np.ndarray:
+        """``[f_top; f_bottom]``, N."""
+        return model.stack(equilibrium.f_top, equilibrium.f_bottom)
+
+    def plain_step(self, model, k_pair: float) -> float:
+        """``1 / (1 + k_pair c_max(C))``, dimensionless."""
+        return 1.0 / (1.0 + k_pair * model._bound("c_max"))
+
+    def weighting(self, model, ops, k_bar: float):
+        """``(I + k_bar C)^-1 = I - k_bar P``; fused (with its own tracker) where
+        both layers' ``precondition`` inverts exactly."""
+        if all(getattr(sub, "precondition_inverts", False)
+               for sub in (model.top_substrate, model.bottom_substrate)):
+            return _fused_weighting(model, ops, k_bar)
+        n = model.n_top
+
+        def apply_kp(F):
+            # F - k_bar P F, written layer by layer into one array: no stacked copy
+            # of P F (the same products and sums as stacking first, bit for bit)
+            out = np.empty((F.shape[0], 2))
+            np.multiply(ops[0](F[:n]), -k_bar, out=out[:n])
+            np.multiply(ops[1](F[n:]), -k_bar, out=out[n:])
+            out += F
+            return out
+
+        apply_kp.tracker = _plain_tracker(model)
+        return apply_kp
+
+    def state_move(self, model, move: float) -> float:
+        """``move / c``, N: a force move f moves a base by about c f, c the punch
+        compliance of the softer substrate (so that the cap holds on both layers)."""
+        from .greens import punch_self_compliance
+        c = max(punch_self_compliance(model.interface.radius, m.shear_modulus, m.poisson)
+                for m in (model.material, model.bottom_material))
+        return move / c
+
+
+#: The residual forms by name (``Relaxation.form``) [registry].
+RESIDUAL_FORMS = {"compliance": ComplianceForm(), "stiffness": StiffnessForm()}
+
+#: Names of the residual forms, the keys of :data:`RESIDUAL_FORMS`.
+FORMS = tuple(RESIDUAL_FORMS)
+
+
+def residual_form(form) -> ResidualForm:
+    """The form object of a name in :data:`FORMS` (an object of the registry passes).
+
+    Raises ``ValueError`` naming ``form`` otherwise.
+    """
+    if isinstance(form, str):
+        if form in RESIDUAL_FORMS:
+            return RESIDUAL_FORMS[form]
+    elif isinstance(form, (ComplianceForm, StiffnessForm)):
+        return form
+    raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+
+
+def _plain_tracker(model):
+    """``stats -> (x -> C x)`` without fused updates (the model's own C)."""
+    return lambda stats: model.compliance
+
+
+def _fused_weighting(model, ops, k_bar):
+    """``F -> F - k_bar P F`` (as the plain compliance weighting, bit for bit) that
+    keeps its last ``g`` and ``C g = P F`` for its own tracker.
+
+    ``apply_kp.tracker(stats)`` gives a new ``x -> C x`` for one force function:
+    it keeps the last state and its displacements; a state that is the last one
+    moved along this weighting's last direction (:func:`fftpillar._loops.
+    linear_update`) is updated, any other transformed (also after
+    :data:`REFRESH_EVERY` updates).  Counts the updates in ``stats["linear"]``.
+    The direction lives in this closure: two weightings of one model (two slides)
+    never see each other's.
+    """
+    n = model.n_top
+    buffers = {}                             # the private copy of g, reused
+    last = [None]                            # (g, C g top, C g bottom, m0, m1)
+
+    def apply_kp(F):
+        F = np.ascontiguousarray(F, dtype=np.float64)
+        pf_top, pf_bot = ops[0](F[:n]), ops[1](F[n:])
+        out = np.empty((F.shape[0], 2))
+        keep = buffers.get(F.shape)
+        if keep is None:
+            keep = buffers[F.shape] = np.empty((F.shape[0], 2))
+        m0, m1 = _loops.pair_direction(F, pf_top, pf_bot, float(k_bar), out, keep)
+        last[0] = (keep, pf_top, pf_bot, m0, m1)
+        return out
+
+    def tracker(stats):
+        keep = {"x": None, "uv": None, "since": 0}
+
+        def displacement(x):
+            prev, memo = keep["x"], last[0]
+            if (prev is not None and memo is not None
+                    and keep["since"] < REFRESH_EVERY and isinstance(x, np.ndarray)
+                    and x.dtype == np.float64 and x.shape == prev.shape
+                    and memo[0].shape == x.shape):
+                g, cg_top, cg_bot, m0, m1 = memo
+                # in place: the displacements are read by this call only
+                if _loops.linear_update(x, prev, g, m0, m1, cg_top, cg_bot, keep["uv"]):
+                    keep["since"] += 1
+                    stats["linear"] += 1
+                    return keep["uv"]
+            elif prev is None or prev.shape != np.shape(x):
+                keep["x"] = prev = np.empty(np.shape(x))
+            uv = model.compliance(x)
+            np.copyto(prev, x)
+            keep["uv"], keep["since"] = np.ascontiguousarray(uv), 0
+            return keep["uv"]
+
+        return displacement
+
+    apply_kp.tracker = tracker
+    return apply_kp
 
 
 @dataclass(frozen=True)
@@ -127,8 +352,10 @@ class Model:
     ----------
     interface : Interface
         Geometry of both lattices, pillar radius and height, sliding direction.
-    law : contact.BeamLaw or contact.QuarticLaw
-        Pillar-pillar force law (carries the height overlap h_c).
+    law : fftpillar.laws.PairLaw
+        Pillar-pillar force law (carries the height overlap h_c): any law of
+        :data:`fftpillar.laws.LAWS` (bending, the default of a run file; beam;
+        quartic) or another object of the protocol.
     material : Material
         Substrate material of the top part; also the pillar material.
     bottom_material : Material, optional
@@ -147,6 +374,12 @@ class Model:
         The compliance operators of the top and bottom layers (dense or FFT,
         :class:`~fftpillar.substrate.Substrate`); the layers themselves are
         ``interface.top`` and ``interface.bottom``.
+
+    Notes
+    -----
+    A Model keeps no state between the calls of the closures it returns (module
+    docstring, "State passed, never parked"): one model may serve several slides,
+    interleaved or not.
     """
 
     def __init__(self, interface: Interface, law, material: Material, *,
@@ -181,10 +414,22 @@ class Model:
         self._x_top = interface.top.positions
         self._x_bottom = interface.bottom.positions
         self.cutoff = 2.0 * interface.radius
+        # spectral bounds of the substrates, computed once when first asked for
+        # (fixed once built, like the substrates; shared by with_law copies)
         self._bounds = {}
-        # the last compliance-form direction g and its displacement C g (fused
-        # compliance updates, module docstring): (g, C g top, C g bottom, m0, m1)
-        self._direction = None
+
+    def with_law(self, law) -> "Model":
+        """This model with another pair law: the substrates (and their bounds) shared.
+
+        The way to change h_c (or the law) without rebuilding the substrates; the
+        law is checked against the pillars as in the constructor.  Safe because a
+        Model keeps no per-call state: the copy and the original may be used side
+        by side.
+        """
+        contact.check_law(law, self.pillars)
+        m = copy.copy(self)
+        m.law = law
+        return m
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -244,7 +489,7 @@ class Model:
             ``[u; v]`` (stiffness form, m) or ``[f_top; f_bot]`` (compliance form, N).
         drive : float
             Drive Y, m.
-        form : {"compliance", "stiffness"}
+        form : {"compliance", "stiffness"} or ResidualForm
         sense : {1, -1}
 
         Returns
@@ -252,14 +497,7 @@ class Model:
         ndarray, shape (N+M, 2)
             Stiffness form: ``F_b - K x``; compliance form: ``F_b(C x) - x``.
         """
-        if form == "compliance":
-            uv = self.compliance(x)
-            restoring = x
-        elif form == "stiffness":
-            uv = x
-            restoring = self.stiffness(x)
-        else:
-            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        uv, restoring = residual_form(form).fields(self, x)
         u, v = self.split(uv)
         c = self.contact(u, v, drive, sense=sense)
         return self.stack(c.force_top, c.force_bottom) - restoring
@@ -295,7 +533,7 @@ class Model:
 
         Parameters
         ----------
-        form : {"compliance", "stiffness"}
+        form : {"compliance", "stiffness"} or ResidualForm
         coordination : int, optional
             z, the largest number of partners of one pillar (2 for R <= a/4).
         k_bar : float, optional
@@ -306,17 +544,14 @@ class Model:
         float
             m/N (stiffness form) or dimensionless (compliance form, or with k_bar).
         """
-        if form not in FORMS:
-            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        form = residual_form(form)
         k_pair = 2.0 * coordination * contact.law_stiffness(self.law, self.pillars)
         if k_bar is not None:
             if not (math.isfinite(k_bar) and k_bar >= 0):
                 raise ValueError(f"k_bar: got {k_bar!r} N/m; expected >= 0")
             c_sub = self._bound("c_max")
             return 1.0 / max(1.0, (1.0 + k_pair * c_sub) / (1.0 + k_bar * c_sub))
-        if form == "stiffness":
-            return 1.0 / (self._bound("k_max") + k_pair)
-        return 1.0 / (1.0 + k_pair * self._bound("c_max"))
+        return form.plain_step(self, k_pair)
 
     @property
     def abrupt_release(self) -> bool:
@@ -334,9 +569,9 @@ class Model:
         return bool(getattr(self.law, "abrupt_release", True))
 
     # ------------------------------------------------------------ fast residual
-    def force_function(self, drive: float, *, form: str = "compliance",
+    def force_function(self, drive: float, *, form="compliance",
                        sense: int = 1, skin: float | None = None,
-                       max_spread: float | None = None):
+                       max_spread: float | None = None, precondition=None):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -350,7 +585,7 @@ class Model:
         ----------
         drive : float
             Drive Y, m.
-        form : {"compliance", "stiffness"}
+        form : {"compliance", "stiffness"} or ResidualForm
         sense : {1, -1}
         skin : float, optional
             Verlet skin, m (default ``DEFAULT_SKIN * R``); 0 searches at every call.
@@ -359,6 +594,11 @@ class Model:
             displacement, m (default ``MAX_SPREAD`` bottom spacings).  A state
             beyond it makes ``force_fn`` raise ``OverflowError``, which the solvers
             of :mod:`fftpillar.relax` report as a not-converged increment.
+        precondition : callable, optional
+            The :meth:`preconditioner` the solver will use with this function.
+            Its ``tracker`` gives the compliance map ``x -> C x``: on periodic FFT
+            cells the fused updates along the preconditioner's own last direction
+            (module docstring); without it every state is transformed.
 
         Returns
         -------
@@ -370,8 +610,7 @@ class Model:
             the state of the last call, the ``branch`` of the release guard of
             :func:`fftpillar.relax.fire`.
         """
-        if form not in FORMS:
-            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        form = residual_form(form)
         if sense not in (1, -1):
             raise ValueError(f"sense: got {sense!r}; expected +1 or -1")
         skin = DEFAULT_SKIN * self.interface.radius if skin is None else float(skin)
@@ -393,17 +632,13 @@ class Model:
         cache = {}
         stats = {"evaluations": 0, "builds": 0, "linear": 0}
         last = {"engaged": np.empty(0, np.int64)}
-        compliance = self._compliance_tracker(stats)
+        tracker = getattr(precondition, "tracker", None)
+        compliance = self.compliance if tracker is None else tracker(stats)
 
         def force_fn(x):
             stats["evaluations"] += 1
             last["engaged"] = None
-            if form == "compliance":
-                uv = compliance(x)
-                restoring = x
-            else:
-                uv = x
-                restoring = self.stiffness(x)
+            uv, restoring = form.fields(self, x, compliance=compliance)
             x_top = x_top0 + uv[:n_top]
             x_bot = x_bot0 + uv[n_top:]
             if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
@@ -460,7 +695,7 @@ class Model:
         k = pairs.stiffness[pairs.active]
         return float(k.mean()) if k.size else 0.0
 
-    def preconditioner(self, form: str, k_bar: float):
+    def preconditioner(self, form, k_bar: float):
         """Inverse mass of the mass-weighted solvers, a callable on (N+M, 2) arrays.
 
         Stiffness form (state u): ``P = [K + k_bar I]^-1``; compliance form (state
@@ -472,96 +707,25 @@ class Model:
 
         Parameters
         ----------
-        form : {"compliance", "stiffness"}
+        form : {"compliance", "stiffness"} or ResidualForm
         k_bar : float
             N/m, >= 0.
 
         Returns
         -------
         callable
+            ``P(F)``; ``P.tracker(stats)`` gives the compliance map of a force
+            function that this preconditioner serves (pass it as
+            ``force_function(..., precondition=P)``): with the fused updates on
+            periodic FFT cells (module docstring), else plain ``C``.  Each call
+            builds a new preconditioner with its own state.
         """
-        if form not in FORMS:
-            raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+        form = residual_form(form)
         if not (math.isfinite(k_bar) and k_bar >= 0):
             raise ValueError(f"k_bar: got {k_bar!r} N/m; expected >= 0")
         ops = [self._layer_preconditioner(sub, k_bar)
                for sub in (self.top_substrate, self.bottom_substrate)]
-        n = self.n_top
-
-        def apply_p(F):
-            return np.concatenate([ops[0](F[:n]), ops[1](F[n:])], axis=0)
-
-        if form == "stiffness":
-            return apply_p
-        if all(getattr(sub, "precondition_inverts", False)
-               for sub in (self.top_substrate, self.bottom_substrate)):
-            return self._fused_preconditioner(ops, k_bar)
-
-        def apply_kp(F):
-            # F - k_bar P F, written layer by layer into one array: no stacked copy
-            # of P F (the same products and sums as stacking first, bit for bit)
-            out = np.empty((F.shape[0], 2))
-            np.multiply(ops[0](F[:n]), -k_bar, out=out[:n])
-            np.multiply(ops[1](F[n:]), -k_bar, out=out[n:])
-            out += F
-            return out
-
-        return apply_kp
-
-    def _fused_preconditioner(self, ops, k_bar):
-        """``F -> F - k_bar P F`` (as ``apply_kp``, bit for bit) that also keeps
-        ``g`` and ``C g = P F`` on the model for the force function's fused update."""
-        n = self.n_top
-
-        buffers = {}                             # the private copy of g, reused
-
-        def apply_kp(F):
-            F = np.ascontiguousarray(F, dtype=np.float64)
-            pf_top, pf_bot = ops[0](F[:n]), ops[1](F[n:])
-            out = np.empty((F.shape[0], 2))
-            keep = buffers.get(F.shape)
-            if keep is None:
-                keep = buffers[F.shape] = np.empty((F.shape[0], 2))
-            m0, m1 = _loops.pair_direction(F, pf_top, pf_bot, float(k_bar), out, keep)
-            self._direction = (keep, pf_top, pf_bot, m0, m1)
-            return out
-
-        return apply_kp
-
-    def _compliance_tracker(self, stats):
-        """``x -> C x`` for one force function, by the fused update where it applies.
-
-        Keeps the last state and its displacements; a state that is the last one
-        moved along the model's last direction (:func:`fftpillar._loops.
-        linear_update`) is updated, any other transformed (also after
-        :data:`REFRESH_EVERY` updates).  Counts the updates in ``stats["linear"]``.
-        Without an exact mass weighting on both layers it is :meth:`compliance`.
-        """
-        if not all(getattr(sub, "precondition_inverts", False)
-                   for sub in (self.top_substrate, self.bottom_substrate)):
-            return self.compliance
-        keep = {"x": None, "uv": None, "since": 0}
-
-        def displacement(x):
-            prev, memo = keep["x"], self._direction
-            if (prev is not None and memo is not None
-                    and keep["since"] < REFRESH_EVERY and isinstance(x, np.ndarray)
-                    and x.dtype == np.float64 and x.shape == prev.shape
-                    and memo[0].shape == x.shape):
-                g, cg_top, cg_bot, m0, m1 = memo
-                # in place: the displacements are read by this call only
-                if _loops.linear_update(x, prev, g, m0, m1, cg_top, cg_bot, keep["uv"]):
-                    keep["since"] += 1
-                    stats["linear"] += 1
-                    return keep["uv"]
-            elif prev is None or prev.shape != np.shape(x):
-                keep["x"] = prev = np.empty(np.shape(x))
-            uv = self.compliance(x)
-            np.copyto(prev, x)
-            keep["uv"], keep["since"] = np.ascontiguousarray(uv), 0
-            return keep["uv"]
-
-        return displacement
+        return form.weighting(self, ops, k_bar)
 
     def _layer_preconditioner(self, sub, k_bar):
         """``F -> [K + k_bar]^-1 F`` for one substrate (its ``precondition``)."""

@@ -20,13 +20,12 @@ import numpy as np
 from . import contact, stepping
 from ._window import in_window
 from .lattice import Interface, check_travel
-from .model import FORMS, Model
+from .model import FORMS, Model, residual_form
 from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide",
-           "relax_increment",
-           "resolve_solver"]
+           "relax_increment", "initial_state", "resolve_solver"]
 
 
 #: Modes of load control (``Drive.load_control``; :mod:`fftpillar.loadcontrol`).
@@ -444,10 +443,19 @@ class SlideResult:
         return float(self.shear_stress[sel].mean())
 
 
-def _initial_state(model: Model) -> State:
+def initial_state(model: Model) -> State:
+    """The state a slide starts from: at rest before increment 0 (``index = -1``).
+
+    Zero displacements and zero substrate forces on both layers (shapes (N, 2) and
+    (M, 2)); :func:`islide` relaxes increment 0 from it.
+    """
     z_t = np.zeros((model.n_top, 2))
     z_b = np.zeros((model.n_bottom, 2))
     return State(-1, z_t, z_b, z_t, z_b)
+
+
+# The former private name, kept until every caller uses initial_state.
+_initial_state = initial_state
 
 
 def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
@@ -481,7 +489,7 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     """
     _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
-    state = _initial_state(model) if state is None else state
+    state = initial_state(model) if state is None else state
     for k in range(state.index + 1, len(ys)):
         sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
         if drive.adaptive and k > 0:
@@ -535,13 +543,10 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         must end after it.  The result is a function of the arguments only.
     """
     solver = SOLVERS[resolve_solver(relaxation, model)]
-    form = relaxation.form
+    form = residual_form(relaxation.form)
     ftol = model.default_ftol() if relaxation.ftol is None else relaxation.ftol
     k, y = index, drive
-    if form == "compliance":
-        x0 = model.stack(state.f_top, state.f_bottom)
-    else:
-        x0 = model.stack(state.u, state.v)
+    x0 = form.state(model, state)
     t0 = time.perf_counter()
     # Everything adaptive is a function of the state this increment starts
     # from (resumed slides are bit-identical to uninterrupted ones).
@@ -556,17 +561,15 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
     options = {**solver.driver_defaults, **relaxation.options}
     if solver.accepts("max_move"):
         options["max_move"] = _max_move(model, relaxation, form, solver)
-    force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+    # the force function gets the preconditioner it is relaxed with: on periodic
+    # FFT cells its compliance map follows that preconditioner's own directions
+    force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin,
+                                    precondition=precondition)
     if relaxation.release_guard and solver.accepts("branch") and model.abrupt_release:
         options["branch"] = force_fn.engaged_keys
     res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
                  precondition=precondition, observers=observers, **options)
-    if form == "compliance":
-        f = res.x
-        uv = model.compliance(f)
-    else:
-        uv = res.x
-        f = model.stiffness(uv)
+    uv, f = form.fields(model, res.x)
     seconds = time.perf_counter() - t0
     u, v = model.split(uv)
     f_t, f_b = model.split(f)
@@ -617,23 +620,16 @@ def resolve_solver(relaxation: Relaxation, model: Model) -> str:
     return "euler" if model.abrupt_release else DEFAULT_SOLVER
 
 
-def _max_move(model: Model, relaxation: Relaxation, form: str, solver) -> float:
+def _max_move(model: Model, relaxation: Relaxation, form, solver) -> float:
     """The per-node step cap in the units of the state (m, or N in compliance form).
 
     ``relaxation.max_move``, or by default the solver's ``driver_max_move`` times
-    the pillar radius (:class:`fftpillar.relax.Solver`).
+    the pillar radius (:class:`fftpillar.relax.Solver`), converted by the form
+    (:meth:`fftpillar.model.ComplianceForm.state_move`).
     """
     move = solver.driver_max_move * model.interface.radius \
         if relaxation.max_move is None else relaxation.max_move
-    if form == "compliance":
-        # The state is the substrate force: a force move f moves a base by about
-        # c f (c the punch compliance of its substrate), so the cap is converted with
-        # the larger compliance of the two substrates (a softer bottom included).
-        from .greens import punch_self_compliance
-        c = max(punch_self_compliance(model.interface.radius, m.shear_modulus, m.poisson)
-                for m in (model.material, model.bottom_material))
-        move = move / c
-    return move
+    return form.state_move(model, move)
 
 
 def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResult:

@@ -323,6 +323,39 @@ def test_stable_step_bounds_the_weighted_jacobian(form, weighted):
     assert lam * model.stable_step(form, k_bar=k_bar) <= 1.0
 
 
+@pytest.mark.parametrize("form", ["compliance", "stiffness"])
+@pytest.mark.parametrize("weighted", [False, True])
+def test_stable_step_is_tight_on_a_chain_of_stiff_pairs(form, weighted):
+    # Gershgorin: lambda_max(J_p) <= 2 z k for z partners per pillar.  A row of 4
+    # top pillars between 5 bottom ones (R = 0.3 a, each top pillar overlaps its two
+    # neighbours) is a chain of 9 nodes with z = 2, whose pair stiffness matrix has
+    # lambda = 2 k (1 + cos(pi / 9)) = 3.88 k, near the bound 4 k; with pillars 100x
+    # stiffer than the substrates (k = 109 N/m, k_max(K) = 32 N/m) it dominates the
+    # Jacobian.  The step must stay within half the Euler limit (step * lambda <= 1,
+    # here 0.91-0.96) and is not loose (>= 0.9); a bound of z k instead of 2 z k
+    # would give 1.75-1.87.  The finite-difference Jacobian (h = 1e-9 R, forces
+    # smooth on that scale) is exact far below these margins.
+    r = 0.3 * A
+    iface = fp.Interface.open((4, 1), (5, 1), A, radius=r, height=HP, offset=(-A / 2, 0))
+    stiff = fp.Material(shear_modulus=100 * MAT.shear_modulus, poisson=0.5)
+    model = Model(iface, fp.BeamLaw(h_c=8e-6, friction=False), MAT, pillar_material=stiff)
+    z = np.zeros((model.n_top + model.n_bottom, 2))
+    c = model.contact(z[:4], z[4:], 0.0)
+    assert c.n_contacts == 8 and np.bincount(c.j[c.pairs.active]).tolist() == [1, 2, 2, 2, 1]
+    k = contact.law_stiffness(model.law, model.pillars)
+    assert k > 3 * model.top_substrate.max_stiffness()
+    fn = model.force_function(0.0, form=form)
+    h = 1e-9 * r if form == "stiffness" else 1e-9 * r / model.top_substrate.matrix[0, 0]
+    J = -_jacobian(fn, z, h)
+    k_bar = k / 1.4 if weighted else None
+    if weighted:
+        P = model.preconditioner(form, k_bar)
+        J = np.stack([P(J[:, n].reshape(-1, 2)).reshape(-1) for n in range(J.shape[1])],
+                     axis=1)
+    lam = np.abs(np.linalg.eigvals(J)).max()
+    assert 0.9 <= lam * model.stable_step(form, k_bar=k_bar) <= 1.0
+
+
 def test_default_ftol_resolves_pair_forces_on_stiff_substrates():
     # the model document's 1e-6 k_sii R grows with the substrate modulus; with rigid substrates
     # it would exceed the pair forces and every increment would "converge" unrelaxed.
@@ -403,7 +436,7 @@ def _euler_increment(model, drive, x0):
     from fftpillar import relax
     k_bar = model.mean_pair_stiffness(*model.split(model.compliance(x0)), drive)
     precondition = model.preconditioner("compliance", k_bar)
-    ff = model.force_function(drive, form="compliance")
+    ff = model.force_function(drive, form="compliance", precondition=precondition)
     res = relax.euler(ff, x0, step=model.stable_step("compliance", k_bar=k_bar),
                       ftol=model.default_ftol(), max_iter=20_000,
                       precondition=precondition)
@@ -451,8 +484,8 @@ def test_fused_update_falls_back_for_other_states():
     rng = np.random.default_rng(4)
     n = model.n_top + model.n_bottom
     x = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
-    ff = model.force_function(3e-6, form="compliance")
     precondition = model.preconditioner("compliance", 2.0)
+    ff = model.force_function(3e-6, form="compliance", precondition=precondition)
     F = ff(x)
     g = precondition(F)
     x1 = x + 0.3 * g                    # a move along g: updated
@@ -476,9 +509,39 @@ def test_fused_update_falls_back_for_other_states():
     assert np.isnan(out[7]).all() and ff.stats["linear"] == 1
 
 
+def test_fused_updates_are_refreshed_within_the_rounding_budget():
+    # Each fused update adds a rounding of about u |C x| (u = 2^-53); the module
+    # docstring budgets 64 of them (a few u log2 N, the transforms' own rounding)
+    # before the state is transformed again.  Along 400 moves x += s P(F) (random
+    # F, seeded) the tracker must transform at least once every 65 calls, and its
+    # displacements stay within 4 u log2(N + M) of C x (measured 9 u with the
+    # refreshes; 1e-14 would already be outside).
+    _, model = _fused_cases()[0]
+    rng = np.random.default_rng(11)
+    n = model.n_top + model.n_bottom
+    precondition = model.preconditioner("compliance", 2.0)
+    stats = {"linear": 0}
+    cx = precondition.tracker(stats)
+    x = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
+    streak, longest, transforms, worst = 0, 0, 0, 0.0
+    for _ in range(400):
+        before = stats["linear"]
+        uv = cx(x)
+        ref = model.compliance(x)
+        worst = max(worst, np.abs(uv - ref).max() / np.abs(ref).max())
+        if stats["linear"] > before:
+            streak += 1
+            longest = max(longest, streak)
+        else:
+            streak, transforms = 0, transforms + 1
+        x = x + 0.01 * precondition(rng.standard_normal((n, 2)))
+    assert 0 < longest <= 64 and transforms >= 400 // 65
+    assert worst <= 4 * np.finfo(float).eps * math.log2(n)
+
+
 def test_fused_slide_resumes_bit_identically():
-    # the fused updates keep state on the model (the last direction) and in each
-    # force function; a slide resumed on a new model from a saved equilibrium must
+    # the fused updates keep state in each increment's preconditioner (the last
+    # direction) and force function; a slide resumed on a new model from a saved equilibrium must
     # still give the uninterrupted curve to the bit
     from fftpillar.sliding import Drive, Relaxation, islide
 
@@ -495,3 +558,85 @@ def test_fused_slide_resumes_bit_identically():
         np.testing.assert_array_equal(a.state.f_top, b.state.f_top)
     # Euler steps on this model are fused (test_fused_compliance_update_matches_...)
     assert all(i.iterations > 1 and i.converged for i in full)
+
+
+# ------------------------------------------------------------- one model, two slides
+def _curve_bits(increments):
+    """Per increment: index, iterations and the bytes of tau, sigma_n and f_top."""
+    return [(i.index, i.iterations, np.float64(i.shear_stress).tobytes(),
+             np.float64(i.normal_stress).tobytes(), i.state.f_top.tobytes())
+            for i in increments]
+
+
+def _interleaved(first, second):
+    """Drain two generators in turns; their increments, each in its own order."""
+    a, b = [], []
+    for x, y in zip(first, second):
+        a.append(x)
+        b.append(y)
+    return a, b
+
+
+def test_two_slides_interleaved_on_one_model_give_the_bits_of_each_alone():
+    # A Model keeps no state between the calls of its closures: two slides on one
+    # model (the fused periodic case), advanced in turns, give each the bits of
+    # that slide alone.  They differ in drive step and solver.
+    from fftpillar.sliding import Drive, Relaxation, islide
+    _, model = _fused_cases()[0]
+    d1, d2 = Drive(travel=2 * A / 25, step=A / 25), Drive(travel=2 * A / 50, step=A / 50)
+    r1, r2 = Relaxation(), Relaxation(solver="fire")
+    alone1 = _curve_bits(islide(model, d1, r1))
+    alone2 = _curve_bits(islide(model, d2, r2))
+    both1, both2 = _interleaved(islide(model, d1, r1), islide(model, d2, r2))
+    assert _curve_bits(both1) == alone1 and _curve_bits(both2) == alone2
+
+
+def _euler_steps(model, drive, x0, k_bar, n):
+    """A generator of n compliance-form Euler steps x += s P(F) (fused updates)."""
+    P = model.preconditioner("compliance", k_bar)
+    ff = model.force_function(drive, form="compliance", precondition=P)
+    step = model.stable_step("compliance", k_bar=k_bar)
+    x = x0
+    for _ in range(n):
+        x = x + step * P(ff(x))
+        yield x.tobytes(), dict(ff.stats)
+
+
+def test_two_relaxations_stepped_in_turns_on_one_model_give_the_bits_of_each_alone():
+    # The finest interleaving: the Euler steps of two relaxations on one model
+    # alternate, so that the preconditioner of one runs between a step and the next
+    # force evaluation of the other.  Each force function follows its own
+    # preconditioner's direction: the same bits and the same fused updates as alone.
+    # (With the direction parked on the model, as before issue 22, each saw the
+    # other's direction and fell back to transforms: other bits, no updates.)
+    _, model = _fused_cases()[0]
+    rng = np.random.default_rng(5)
+    n = model.n_top + model.n_bottom
+    x1 = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
+    x2 = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
+    alone1 = list(_euler_steps(model, 3e-6, x1, 2.0, 30))
+    alone2 = list(_euler_steps(model, 5e-6, x2, 1.0, 30))
+    both1, both2 = _interleaved(_euler_steps(model, 3e-6, x1, 2.0, 30),
+                                _euler_steps(model, 5e-6, x2, 1.0, 30))
+    assert both1 == alone1 and both2 == alone2
+    assert alone1[-1][1]["linear"] == 29            # every step but the first fused
+
+
+def test_with_law_shares_the_substrates_and_slides_side_by_side():
+    # h_c changed by a new law on the same substrates: the copy slides as a model
+    # built from scratch with that law, also in turns with the original
+    from fftpillar.sliding import Drive, Relaxation, islide
+    _, model = _fused_cases()[0]
+    other = model.with_law(fp.BendingLaw(h_c=9e-6))
+    assert other.top_substrate is model.top_substrate and other.law.h_c == 9e-6
+    assert model.law.h_c == 8e-6
+    fresh = Model(model.interface, fp.BendingLaw(h_c=9e-6), fp.Material(thickness=1e-3),
+                  mode="fft")
+    drive = Drive(travel=2 * A / 25, step=A / 25)
+    want = _curve_bits(islide(fresh, drive, Relaxation()))
+    want0 = _curve_bits(islide(model, drive, Relaxation()))
+    got0, got = _interleaved(islide(model, drive, Relaxation()),
+                             islide(other, drive, Relaxation()))
+    assert _curve_bits(got) == want and _curve_bits(got0) == want0
+    with pytest.raises(ValueError):
+        model.with_law(fp.BendingLaw(h_c=-1e-6))

@@ -210,6 +210,56 @@ def test_doubling_accepts_quiet_steps_and_halves_where_halves_disagree(monkeypat
     assert np.all(np.diff([c for c in calls]) != 0)
 
 
+def _event_relax(inc0, replaced):
+    """relax(state, y): every relaxation swaps ``replaced`` of the 10 engaged keys
+    for new ones (``2 * replaced`` events), recorded on the increment."""
+    calls, fresh = [], iter(range(100, 100_000))
+
+    def relax(state, y):
+        calls.append(y)
+        keys = np.sort(np.concatenate([state.engaged_now[replaced:],
+                                       [next(fresh) for _ in range(replaced)]]))
+        st = _KeyedState(state.u, state.v, state.f_top, state.f_bottom,
+                         keys.astype(np.int64))
+        return dataclasses.replace(inc0, drive=y, state=st, engaged=st.engaged_now)
+    return relax, calls
+
+
+@dataclasses.dataclass(frozen=True)
+class _KeyedState:
+    """A State stand-in that carries the engaged keys the fake relaxation evolves."""
+    u: np.ndarray
+    v: np.ndarray
+    f_top: np.ndarray
+    f_bottom: np.ndarray
+    engaged_now: np.ndarray
+
+
+@pytest.mark.parametrize("replaced, substeps", [(1, 3), (2, 4)])
+def test_events_step_doubles_only_after_two_steps_within_half_the_budget(
+        monkeypatch, replaced, substeps):
+    """The "events" control doubles the step after two accepted sub-steps with at
+    most half the event budget (module docstring).  10 engaged pairs and
+    event_fraction 0.4 give a budget of 4 events per sub-step: 2 events (one pair
+    swapped) are easy, 4 (two swapped) are accepted but not easy.  From level 2 of
+    max_substeps = 4: easy sub-steps double after two (1/4, 1/4, then 1/2: 3
+    sub-steps); the others never do (4 sub-steps of 1/4)."""
+    model = _open_model(5.0, (4, 8))
+    inc0 = next(islide(model, Drive(travel=0.0)))
+    keys0 = np.arange(10, dtype=np.int64)
+    start = _KeyedState(inc0.state.u, inc0.state.v, inc0.state.f_top,
+                        inc0.state.f_bottom, keys0)
+    monkeypatch.setattr(stepping, "engaged_keys", lambda m, s, y, sense: s.engaged_now)
+    drive = Drive(travel=1.0, step=1.0, adaptive=True, criterion="events",
+                  event_fraction=0.4, max_substeps=4)
+    relax, calls = _event_relax(inc0, replaced)
+    out = stepping.relax_interval(model, drive, relax, start, 0.0, 1.0, 1, level=2)
+    assert (out.substeps, out.relaxations) == (substeps, substeps)
+    want = [0.25, 0.5, 1.0] if substeps == 3 else [0.25, 0.5, 0.75, 1.0]
+    np.testing.assert_array_equal(calls, want)      # dyadic grid points: exact
+    assert out.drive == 1.0 and out.converged
+
+
 # ------------------------------------------------------------------ runs and resume
 def test_adaptive_run_writes_the_columns_and_resumes_bit_identically(tmp_path,
                                                                       monkeypatch):
