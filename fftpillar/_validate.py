@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 __all__ = ["is_real", "is_int", "finite", "positive", "nonnegative", "count",
-           "poisson", "finite_array"]
+           "poisson", "finite_array", "vectors"]
 
 
 def is_real(value) -> bool:
@@ -95,4 +95,19 @@ def finite_array(name: str, value) -> np.ndarray:
         raise ValueError(f"{name}: got {value!r}; expected finite numbers") from None
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: got {value!r}; expected finite values")
+    return arr
+
+
+def vectors(name: str, value, n=None) -> np.ndarray:
+    """Finite in-plane vectors as a float ndarray of shape (P, 2) (``(n, 2)`` if given).
+
+    The pair search and the per-pillar sums take positions and forces through it
+    (:mod:`fftpillar.contact`).
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
+        want = f"({n}, 2)" if n is not None else "(P, 2)"
+        raise ValueError(f"{name}: got shape {arr.shape}; expected {want}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: got non-finite values; expected finite coordinates")
     return arr

@@ -48,10 +48,12 @@ import math
 
 import numpy as np
 
+from ._validate import positive as _positive
+from ._validate import vectors as _vectors
 from .laws import (LAWS, BeamLaw, BendingLaw, PairForces, PairGeometry, PairLaw,
-                   Pillars, QuarticLaw, _positive, _vectors, beam_compliance,
-                   check_law, gap_length, law_name, law_stiffness, normal_force,
-                   pair_forces, pair_geometry, timoshenko)
+                   Pillars, QuarticLaw, beam_compliance, check_law, gap_length,
+                   law_name, law_stiffness, normal_force, pair_forces, pair_geometry,
+                   timoshenko)
 
 __all__ = [
     "Pillars",

@@ -1,4 +1,4 @@
-"""Where the pillars are: square lattices, open patches, site -> grid maps.
+"""Where the pillars are: square lattices, open patches, periodic cells, interfaces.
 
 Conventions
 -----------
@@ -14,32 +14,21 @@ is the patch's index box; for a periodic supercell it is the Smith-normal-form g
 of the cell (:ref:`model-substrate-tilted`), so that lattice translations become cyclic shifts.
 The substrate operators see only this grid; they never see rotations.
 
-Open patches are built by :meth:`Layer.patch`; periodic cells by :meth:`Layer.cell`.
+Open patches are built by :meth:`Layer.patch`; periodic cells by :meth:`Layer.cell`;
+two facing lattices by :meth:`Interface.open` and :meth:`Interface.periodic`.  The
+travel check (:func:`check_travel`) says when an open patch leaves the other.
 
-Periodic supercells
--------------------
-A supercell of one lattice is an integer matrix ``S`` (2 x 2, columns = cell vectors
-in lattice units).  Its ``|det S|`` sites are the lattice points reduced into the cell
-parallelogram.  With the Smith normal form ``L @ S @ R = diag(d1, d2)``
-(:func:`smith_normal_form`) site ``m`` goes to grid point ``(L @ m) mod (d1, d2)``;
-a lattice translation is then a cyclic shift of the d1 x d2 grid, and FFT bin ``j``
-carries the wavevector ``k`` with ``k a = 2 pi L^T D^-1 j``
-(:meth:`Layer.grid_wavevectors`).
+The pieces that are not geometry live apart: the integer algebra and the
+commensurate search in :mod:`fftpillar.supercell` (:func:`smith_normal_form`,
+:class:`Supercell`, :func:`find_supercell`), the FFT cost model and the padding
+rule in :mod:`fftpillar.fftgrid` (:func:`fft_cost`, :func:`open_padded_shape`).
+Their public names are re-exported here, where the documentation has taught them.
 
-Two lattices share one square supercell when (complex notation, :ref:`model-geometry`)
-``V = a_b w_b = a_t exp(i theta) w_t`` for Gaussian integers ``w_b``, ``w_t``;
-:func:`find_supercell` searches the smallest such cell for a requested
-``(theta, lam)`` within a strain tolerance, or, given ``min_sites``, the cell of at
-least that many sites whose grids transform fastest (:func:`fft_cost`), and
-:meth:`Interface.periodic` builds both layers on it.
-
-Units: lengths in m, angles in rad, wavevectors in rad/m; the :class:`Supercell`
-record is dimensionless (lengths in units of the bottom spacing a_b).
+Units: lengths in m, angles in rad, wavevectors in rad/m.
 """
 
 from __future__ import annotations
 
-import cmath
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -47,16 +36,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._validate import finite_array, positive
+from .fftgrid import (FFT_C0, FFT_HUGE_PRIME_WEIGHT, FFT_LARGE_PRIME_CAP,
+                      FFT_LARGE_PRIME_SLOPE, FFT_ODD_ROW_FACTOR, FFT_PRIME_WEIGHTS,
+                      check_shape, fft_cost, open_padded_shape)
+from .supercell import (DEFAULT_MAX_SITES, DEFAULT_TOL, SEARCH_BYTES_PER_SITE, Supercell,
+                        check_integer, determinant, find_supercell, integer_matrix,
+                        reduced_basis, smith_normal_form)
 
 __all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell",
-           "TravelWarning", "check_travel", "fft_cost", "find_supercell", "rotation",
-           "smith_normal_form", "travel_exit"]
+           "TravelWarning", "AngleWarning", "check_travel", "fft_cost", "find_supercell",
+           "rotation", "smith_normal_form", "travel_exit", "open_padded_shape"]
 
-#: Default bound on n_bottom + n_top of a searched supercell [choice].
-DEFAULT_MAX_SITES = 2_000_000
-#: Default strain tolerance of the commensurate search [choice]: over a moire
-#: period of ~170 a the misfit it implies is < 0.02 a, far below R = a/4.
-DEFAULT_TOL = 1e-4
+# Re-exported from fftpillar.fftgrid and fftpillar.supercell (names the docs teach
+# as lattice.X); new code imports them from their modules.
+_REEXPORTED = (FFT_C0, FFT_HUGE_PRIME_WEIGHT, FFT_LARGE_PRIME_CAP, FFT_LARGE_PRIME_SLOPE,
+               FFT_ODD_ROW_FACTOR, FFT_PRIME_WEIGHTS, SEARCH_BYTES_PER_SITE)
 
 
 def rotation(theta: float) -> np.ndarray:
@@ -69,133 +63,6 @@ def rotation(theta: float) -> np.ndarray:
 _check_finite = finite_array
 _check_positive = positive
 
-
-# --------------------------------------------------------------- integer algebra
-def _int_matrix(name, value):
-    """2 x 2 integer matrix as nested Python ints; ValueError naming ``name``."""
-    arr = np.asarray(value)
-    if arr.shape != (2, 2):
-        raise ValueError(f"{name}: got shape {arr.shape}; expected a 2 x 2 integer matrix")
-    if arr.dtype.kind in "iub":
-        return [[int(x) for x in row] for row in arr.tolist()]
-    if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.rint(arr)):
-        return [[int(x) for x in row] for row in arr.tolist()]
-    raise ValueError(f"{name}: got {value!r}; expected a 2 x 2 matrix of integers")
-
-
-def _ext_gcd(a: int, b: int):
-    """Return ``(g, x, y)`` with ``x*a + y*b = g = gcd(a, b) >= 0`` (Python ints)."""
-    x0, y0, x1, y1 = 1, 0, 0, 1
-    while b:
-        quo, rem = divmod(a, b)
-        a, b = b, rem
-        x0, x1 = x1, x0 - quo * x1
-        y0, y1 = y1, y0 - quo * y1
-    if a < 0:
-        a, x0, y0 = -a, -x0, -y0
-    return a, x0, y0
-
-
-def _mat_mul(X, Y):
-    return [[X[0][0] * Y[0][0] + X[0][1] * Y[1][0], X[0][0] * Y[0][1] + X[0][1] * Y[1][1]],
-            [X[1][0] * Y[0][0] + X[1][1] * Y[1][0], X[1][0] * Y[0][1] + X[1][1] * Y[1][1]]]
-
-
-def _det(X):
-    return X[0][0] * X[1][1] - X[0][1] * X[1][0]
-
-
-def smith_normal_form(S):
-    """Smith normal form of a non-singular integer 2 x 2 matrix.
-
-    Finds unimodular integer matrices ``L``, ``R`` (determinant +-1) with
-    ``L @ S @ R = D = diag(d1, d2)``, ``d1, d2 > 0`` and ``d1 | d2``.  Then
-    ``d1 = gcd`` of the entries of ``S`` and ``d1 * d2 = |det S|``.  The computation
-    is exact integer arithmetic (Python ints; extended Euclid), no floats.
-
-    Parameters
-    ----------
-    S : array_like of int, shape (2, 2)
-        Integer matrix with ``det S != 0`` (integer-valued floats are accepted).
-
-    Returns
-    -------
-    L, D, R : ndarray of int64, shape (2, 2)
-        ``D`` is the diagonal matrix itself, so ``L @ S @ R == D`` holds exactly.
-
-    Raises
-    ------
-    ValueError
-        If ``S`` is not a 2 x 2 integer matrix or is singular.
-
-    Notes
-    -----
-    For a supercell ``S`` (columns = cell vectors in lattice units), lattice point
-    ``m`` maps to the grid point ``(L @ m) mod (d1, d2)`` of a d1 x d2 FFT grid
-    (:ref:`model-substrate-tilted`).  For ``S = [[p, -q], [q, p]]``: ``d1 = gcd(p, q)``,
-    ``d2 = (p**2 + q**2) / d1``.
-    """
-    A = _int_matrix("S", S)
-    if _det(A) == 0:
-        raise ValueError(f"S: got {S!r} with det S = 0; expected a non-singular matrix")
-    L = [[1, 0], [0, 1]]
-    R = [[1, 0], [0, 1]]
-    while True:
-        a, c = A[0][0], A[1][0]
-        if c != 0:                               # clear column 0 by a row operation
-            if a != 0 and c % a == 0:
-                U = [[1, 0], [-(c // a), 1]]
-            else:                                # |A00| becomes gcd(a, c) < |a|
-                g, x, y = _ext_gcd(a, c)
-                U = [[x, y], [-(c // g), a // g]]
-            A, L = _mat_mul(U, A), _mat_mul(U, L)
-        a, b = A[0][0], A[0][1]
-        if b != 0:                               # clear row 0 by a column operation
-            if b % a == 0:
-                V = [[1, -(b // a)], [0, 1]]
-            else:                                # |A00| becomes gcd(a, b) < |a|
-                g, x, y = _ext_gcd(a, b)
-                V = [[x, -(b // g)], [y, a // g]]
-            A, R = _mat_mul(A, V), _mat_mul(R, V)
-            if A[1][0] != 0:
-                continue
-        if A[1][1] % A[0][0] != 0:               # enforce d1 | d2: add row 1 to row 0
-            U = [[1, 1], [0, 1]]
-            A, L = _mat_mul(U, A), _mat_mul(U, L)
-            continue
-        break
-    for i in range(2):                           # positive diagonal
-        if A[i][i] < 0:
-            A[i] = [-x for x in A[i]]
-            L[i] = [-x for x in L[i]]
-    assert _mat_mul(_mat_mul(L, _int_matrix("S", S)), R) == A
-    assert A[0][1] == A[1][0] == 0 and A[0][0] > 0 and A[1][1] % A[0][0] == 0
-    assert abs(_det(L)) == 1 and abs(_det(R)) == 1
-    return (np.array(L, dtype=np.int64), np.array(A, dtype=np.int64),
-            np.array(R, dtype=np.int64))
-
-
-def _gauss_reduce(B):
-    """Lagrange-Gauss reduced basis of the lattice spanned by the columns of ``B``.
-
-    ``B`` is a 2 x 2 integer matrix (nested lists); returns a basis ``(b1, b2)`` of
-    the same lattice with ``|b1| <= |b2|`` and ``|b1 . b2| <= |b1|^2 / 2``.
-    """
-    b1 = [B[0][0], B[1][0]]
-    b2 = [B[0][1], B[1][1]]
-
-    def dot(u, v):
-        return u[0] * v[0] + u[1] * v[1]
-
-    if dot(b1, b1) > dot(b2, b2):
-        b1, b2 = b2, b1
-    while True:
-        n1 = dot(b1, b1)
-        mu = (2 * dot(b1, b2) + n1) // (2 * n1)        # nearest integer to b1.b2 / |b1|^2
-        b2 = [b2[0] - mu * b1[0], b2[1] - mu * b1[1]]
-        if dot(b2, b2) >= n1:
-            return b1, b2
-        b1, b2 = b2, b1
 
 
 @dataclass(frozen=True, eq=False)
@@ -279,7 +146,7 @@ class Layer:
         -------
         Layer
         """
-        n1, n2 = _check_shape(shape)
+        n1, n2 = check_shape(shape)
         spacing = _check_positive("spacing", spacing)
         theta = float(_check_finite("theta", theta))
         center = _check_finite("center", center).reshape(2)
@@ -335,11 +202,11 @@ class Layer:
                 raise ValueError(f"matrix: got {matrix!r}; expected two integers (L1, L2)")
             arr = np.diag(arr)
         try:
-            S = _int_matrix("matrix", arr)
+            S = integer_matrix("matrix", arr)
         except ValueError:
             raise ValueError(f"matrix: got {matrix!r}; expected a 2 x 2 integer matrix "
                              "or a pair (L1, L2)") from None
-        det = _det(S)
+        det = determinant(S)
         if det == 0:
             raise ValueError(f"matrix: got {matrix!r} with det = 0; expected a "
                              "non-singular cell")
@@ -467,7 +334,7 @@ class Layer:
         """
         cached = self.__dict__.get("_image_cache")
         if cached is None:
-            b1, b2 = _gauss_reduce(self.cell_matrix.tolist())
+            b1, b2 = reduced_basis(self.cell_matrix.tolist())
             B = np.array([b1, b2], dtype=float).T                 # reduced basis
             V = self.spacing * self.rotation @ B                   # physical, m
             W = np.linalg.inv(V)
@@ -541,524 +408,6 @@ def _signed_bins(n: int) -> np.ndarray:
     j[j >= (n + 1) // 2] -= n
     return j
 
-
-def _check_shape(shape):
-    try:
-        n1, n2 = (int(s) for s in shape)
-    except (TypeError, ValueError):
-        raise ValueError(f"shape: got {shape!r}; expected two positive integers") from None
-    if n1 < 1 or n2 < 1 or (n1, n2) != tuple(shape):
-        raise ValueError(f"shape: got {shape!r}; expected two positive integers "
-                         "(an empty patch has no pillars)")
-    return n1, n2
-
-
-# ------------------------------------------------------------ commensurate cells
-@dataclass(frozen=True, eq=False)
-class Supercell:
-    """A square supercell common to the bottom and the (rotated, strained) top lattice.
-
-    In complex notation the cell vector is ``V = a_b w_b = a_t exp(i theta) w_t``
-    with Gaussian integers ``w_b = p_b + i q_b``, ``w_t = p_t + i q_t``; the cell is
-    spanned by ``V`` and ``i V`` (:ref:`model-geometry`).  Build with
-    :func:`find_supercell` or :meth:`from_gaussian`.
-
-    Attributes
-    ----------
-    w_bottom, w_top : tuple of int
-        ``(p, q)`` of ``w_b`` and ``w_t`` (including ``repeat``).
-    theta : float
-        Realised misorientation ``arg(w_b / w_t)``, rad, on the branch nearest
-        ``theta_requested``.
-    lam : float
-        Realised mismatch ``a_t / a_b = |w_b / w_t|``.
-    theta_requested, lam_requested : float
-        The requested values (equal to the realised ones for explicit integers).
-    strain : float
-        Relative mismatch ``|w_b / w_t - lam_r exp(i theta_r)| / lam_r`` of the
-        requested (subscript r) lattice: the strain applied to the top lattice.
-    n_bottom, n_top : int
-        Sites per cell, ``|w_b|^2`` and ``|w_t|^2``.
-    cell_vectors : ndarray, shape (2, 2)
-        ``V`` and ``i V`` as columns, in units of the bottom spacing a_b (multiply
-        by a_b for metres): ``[[p_b, -q_b], [q_b, p_b]]``.
-    period : float
-        Moire period ``D / a_b = lam / |1 - lam exp(i theta)|`` of the realised
-        lattices (``inf`` for theta = 0, lam = 1).
-    repeat : int
-        Integer factor the primitive cell was multiplied by (``repeat**2`` times
-        the sites).
-    """
-
-    w_bottom: tuple
-    w_top: tuple
-    theta: float
-    lam: float
-    theta_requested: float
-    lam_requested: float
-    strain: float
-    n_bottom: int
-    n_top: int
-    cell_vectors: np.ndarray
-    period: float
-    repeat: int = 1
-
-    @classmethod
-    def from_gaussian(cls, w_bottom, w_top, *, theta_requested: float | None = None,
-                      lam_requested: float | None = None, repeat: int = 1) -> "Supercell":
-        """The supercell of explicit Gaussian integers.
-
-        Parameters
-        ----------
-        w_bottom, w_top : pair of int
-            ``(p, q)`` of ``w_b`` and ``w_t`` (non-zero).
-        theta_requested, lam_requested : float, optional
-            Requested misorientation (rad) and mismatch, for the strain; default the
-            realised ones (strain 0).
-        repeat : int, optional
-            Multiply both Gaussian integers by this factor (default 1).
-
-        Returns
-        -------
-        Supercell
-        """
-        wb = _gaussian("w_bottom", w_bottom)
-        wt = _gaussian("w_top", w_top)
-        repeat = _check_int("repeat", repeat, 1)
-        ratio = complex(*wb) / complex(*wt)
-        explicit = theta_requested is not None or lam_requested is not None
-        lam = abs(ratio)
-        if theta_requested is None:
-            theta_requested = cmath.phase(ratio)
-        theta_requested = float(_check_finite("theta_requested", theta_requested))
-        lam_requested = lam if lam_requested is None else _check_positive(
-            "lam_requested", lam_requested)
-        z = lam_requested * cmath.exp(1j * theta_requested)
-        theta = theta_requested + cmath.phase(ratio / z)
-        strain = abs(ratio - z) / lam_requested if explicit else 0.0
-        wb = (repeat * wb[0], repeat * wb[1])
-        wt = (repeat * wt[0], repeat * wt[1])
-        vectors = np.array([[wb[0], -wb[1]], [wb[1], wb[0]]], dtype=float)
-        vectors.flags.writeable = False
-        moire = abs(1.0 - ratio)
-        period = lam / moire if moire > 0 else math.inf
-        return cls(w_bottom=wb, w_top=wt, theta=float(theta), lam=float(lam),
-                   theta_requested=theta_requested, lam_requested=float(lam_requested),
-                   strain=float(strain), n_bottom=wb[0] ** 2 + wb[1] ** 2,
-                   n_top=wt[0] ** 2 + wt[1] ** 2, cell_vectors=vectors,
-                   period=float(period), repeat=repeat)
-
-    @property
-    def n_sites(self) -> int:
-        """Total sites per cell, ``n_bottom + n_top``."""
-        return self.n_bottom + self.n_top
-
-    @property
-    def grid_bottom(self) -> tuple:
-        """Smith-normal-form FFT grid (d1, d2) of the bottom layer (``Layer.grid_shape``)."""
-        return _snf_square_grid(*self.w_bottom)
-
-    @property
-    def grid_top(self) -> tuple:
-        """Smith-normal-form FFT grid (d1, d2) of the top layer (``Layer.grid_shape``)."""
-        return _snf_square_grid(*self.w_top)
-
-    @property
-    def fft_cost(self) -> float:
-        """Modelled time, s, of one transform pair on both layers' grids (:func:`fft_cost`).
-
-        The quantity ``find_supercell(..., min_sites=N)`` minimises.
-        """
-        return fft_cost(self.grid_bottom) + fft_cost(self.grid_top)
-
-    @property
-    def bottom_matrix(self) -> np.ndarray:
-        """Bottom cell matrix ``[[p_b, -q_b], [q_b, p_b]]`` (int, lattice units)."""
-        p, q = self.w_bottom
-        return np.array([[p, -q], [q, p]], dtype=np.int64)
-
-    @property
-    def top_matrix(self) -> np.ndarray:
-        """Top cell matrix ``[[p_t, -q_t], [q_t, p_t]]`` (int, top lattice units)."""
-        p, q = self.w_top
-        return np.array([[p, -q], [q, p]], dtype=np.int64)
-
-
-def _gaussian(name, w):
-    arr = np.asarray(w)
-    if (arr.shape != (2,) or not (arr.dtype.kind in "iu" or (
-            arr.dtype.kind == "f" and np.all(arr == np.rint(arr))))):
-        raise ValueError(f"{name}: got {w!r}; expected a Gaussian integer (p, q)")
-    p, q = (int(x) for x in arr.tolist())
-    if p == 0 and q == 0:
-        raise ValueError(f"{name}: got {w!r}; expected a non-zero Gaussian integer")
-    return p, q
-
-
-def _check_int(name, value, minimum):
-    try:
-        ok = int(value) == value and not isinstance(value, bool)
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok or int(value) < minimum:
-        raise ValueError(f"{name}: got {value!r}; expected an integer >= {minimum}")
-    return int(value)
-
-
-def _isqrt(x: np.ndarray) -> np.ndarray:
-    """Exact floor(sqrt(x)) of non-negative int64 values (vectorised)."""
-    s = np.floor(np.sqrt(x.astype(float))).astype(np.int64)
-    s -= s * s > x
-    s += (s + 1) * (s + 1) <= x
-    return s
-
-
-def _quarter_annulus(n_lo: int, n_hi: int):
-    """Gaussian integers ``p + i q`` with ``p > 0``, ``q >= 0``, ``n_lo < p^2+q^2 <= n_hi``.
-
-    One representative of each orbit under multiplication by the units i^k.
-    Returns int64 arrays ``(p, q)``.
-    """
-    p = np.arange(1, math.isqrt(n_hi) + 1, dtype=np.int64)
-    q_hi = _isqrt(n_hi - p * p)
-    rest = n_lo - p * p
-    q_lo = np.where(rest < 0, 0, _isqrt(np.maximum(rest, 0)) + 1)
-    counts = np.maximum(q_hi - q_lo + 1, 0)
-    total = int(counts.sum())
-    pp = np.repeat(p, counts)
-    start = np.cumsum(counts) - counts
-    q = np.arange(total, dtype=np.int64) - np.repeat(start - q_lo, counts)
-    return pp, q
-
-
-# ------------------------------------------------------------ FFT cost model
-#: Modelled cost of one batched rfft2 + irfft2 of both components (the transform
-#: pair of one substrate application), per grid point: ``FFT_C0`` plus, for every
-#: prime factor p of the number of grid points (with multiplicity), ``w(p)``:
-#: ``FFT_PRIME_WEIGHTS[p]`` for the primes FFTW has fast codelets for, else
-#: ``min(FFT_LARGE_PRIME_SLOPE * p, FFT_LARGE_PRIME_CAP)`` (generic O(p) butterflies
-#: up to p ~ 53, a plateau of FFTW's other algorithms beyond) up to p = 127, and
-#: ``FFT_HUGE_PRIME_WEIGHT`` above (Rader-type transforms, measured between 37 and
-#: 660 ns per point for lengths with a prime factor 1009 .. 63713, the worst the odd
-#: prime lengths themselves: a deliberately heavy weight).  On a single-row grid
-#: (d1 = 1) of odd length the weights of the primes above 13 are multiplied by
-#: ``FFT_ODD_ROW_FACTOR`` (the odd real-to-complex transforms of such lengths were
-#: measured 1.9 - 3.7 times slower than the model without it, e.g. 57889 = 13 61 73,
-#: while even lengths and multi-row grids, e.g. (17, 3485), follow it to ~10 %).
-#: Seconds per point,
-#: one thread, ``FFTW_MEASURE`` [measured on the 2-core development machine by
-#: benchmarks/bench_fftcost.py (benchmarks/results/fftcost.json; 9 % rms error over
-#: 71 grids); the model only ranks cells, so a machine that differs by tens of per
-#: cent picks the same or an equally fast cell].
-FFT_C0 = 0.0
-FFT_PRIME_WEIGHTS = {2: 0.374e-9, 3: 1.026e-9, 5: 1.772e-9, 7: 1.960e-9, 11: 3.351e-9,
-                     13: 2.699e-9}
-FFT_LARGE_PRIME_SLOPE = 0.521e-9
-FFT_LARGE_PRIME_CAP = 32.1e-9
-FFT_HUGE_PRIME_WEIGHT = 150e-9
-FFT_ODD_ROW_FACTOR = 3.0
-
-
-def _prime_weight(p: int) -> float:
-    """``w(p)`` of the FFT cost model, s per grid point (see :data:`FFT_PRIME_WEIGHTS`)."""
-    if p in FFT_PRIME_WEIGHTS:
-        return FFT_PRIME_WEIGHTS[p]
-    if p > 127:
-        return FFT_HUGE_PRIME_WEIGHT
-    return min(FFT_LARGE_PRIME_SLOPE * p, FFT_LARGE_PRIME_CAP)
-
-
-def _prime_factors(n: int) -> list:
-    """Prime factors of a positive integer, with multiplicity, ascending."""
-    out, p = [], 2
-    while p * p <= n:
-        while n % p == 0:
-            out.append(p)
-            n //= p
-        p += 1 if p == 2 else 2
-    if n > 1:
-        out.append(n)
-    return out
-
-
-def fft_cost(grid_shape) -> float:
-    """Modelled time, s, of one batched rfft2 + irfft2 of both components of a grid.
-
-    ``d1 d2 (FFT_C0 + sum_p w(p))`` over the prime factors p of ``d1 d2`` (see
-    :data:`FFT_PRIME_WEIGHTS`; weights of primes above 13 times
-    ``FFT_ODD_ROW_FACTOR`` when ``d1 = 1`` and ``d2`` is odd): the transform pair of one substrate application on a
-    periodic layer's Smith-normal-form grid, one thread.  Smooth lengths (factors 2,
-    3, 5) cost 6 - 10 ns per point on the development machine; a factor 41 or 101
-    adds 20 - 30 ns.
-
-    Parameters
-    ----------
-    grid_shape : tuple of int
-        ``(d1, d2)``, positive.
-
-    Returns
-    -------
-    float
-        s (a model, calibrated by benchmarks/bench_fftcost.py; use it to rank grids).
-    """
-    d1, d2 = _check_shape(grid_shape)
-    n = d1 * d2
-    odd_row = FFT_ODD_ROW_FACTOR if d1 == 1 and d2 % 2 == 1 else 1.0
-    return n * (FFT_C0 + sum(_prime_weight(p) * (odd_row if p > 13 else 1.0)
-                             for p in _prime_factors(n)))
-
-
-def _fft_cost_points(n: np.ndarray, single_row) -> np.ndarray:
-    """:func:`fft_cost` of grids of ``n`` points (int64 array, n >= 1), vectorised.
-
-    ``single_row`` (bool array like ``n``) marks the grids with ``d1 = 1``; besides
-    that the model depends on the grid only through ``d1 d2``.  Trial division by
-    the primes up to ``sqrt(max n)``; the cofactor left (1 or a prime) is weighed
-    by :func:`_prime_weight` (memoised per distinct value).
-    """
-    n = np.asarray(n, dtype=np.int64)
-    rest = n.copy()
-    per_point = np.full(n.shape, FFT_C0)
-    large = np.zeros(n.shape)                    # weights of the primes above 13
-    limit = math.isqrt(int(n.max())) if n.size else 1
-    sieve = np.ones(limit + 1, dtype=bool)
-    sieve[:2] = False
-    for k in range(2, math.isqrt(limit) + 1):
-        if sieve[k]:
-            sieve[k * k::k] = False
-    for p in np.flatnonzero(sieve):
-        p = int(p)
-        w = _prime_weight(p)
-        acc = large if p > 13 else per_point
-        hit = rest % p == 0
-        while np.any(hit):
-            acc[hit] += w
-            rest[hit] //= p
-            hit = rest % p == 0
-    big = rest > 1
-    if np.any(big):
-        vals, inv = np.unique(rest[big], return_inverse=True)
-        weights = np.array([_prime_weight(int(v)) for v in vals])[inv]
-        small = vals[inv] <= 13
-        per_point[big] += np.where(small, weights, 0.0)
-        large[big] += np.where(small, 0.0, weights)
-    odd_row = np.asarray(single_row, dtype=bool) & (n % 2 == 1)
-    return n * (per_point + np.where(odd_row, FFT_ODD_ROW_FACTOR, 1.0) * large)
-
-
-def _snf_square_grid(p: int, q: int) -> tuple:
-    """Smith-normal-form grid (d1, d2) of the square cell ``[[p, -q], [q, p]]``.
-
-    ``d1 = gcd(p, q)`` and ``d2 = (p^2 + q^2) / d1`` (see :func:`smith_normal_form`).
-    """
-    g = math.gcd(p, q)
-    return (g, (p * p + q * q) // g)
-
-
-#: Peak bytes of :func:`find_supercell` per site of ``max_sites / repeat**2``: 21
-#: measured (tracemalloc, max_sites = 1e6 .. 1.6e7 with no cell found, ~0.7 us per
-#: site); :meth:`fftpillar.config.Geometry.sizes` checks it against the memory.
-SEARCH_BYTES_PER_SITE = 32
-
-
-def _candidate_cells(z: complex, lam: float, n_lo: int, n_hi: int) -> tuple:
-    """Candidate cells with top norms |w_t|^2 in [n_lo, n_hi), arrays of int64/float.
-
-    For each top Gaussian integer ``w_t = p + i q`` of the quarter annulus, the
-    bottom one ``w_b = pb + i qb`` is the nearest Gaussian integer to ``z w_t``
-    (``z = lam e^{i theta}``).  Returns ``(p, q, pb, qb, nt, nb, total, strain)``:
-    the norms ``nt = |w_t|^2``, ``nb = |w_b|^2`` (the site counts of the two
-    layers' cells), ``total = nt + nb`` and the relative strain
-    ``|w_b - z w_t| / (lam |w_t|)``.
-    """
-    p, q = _quarter_annulus(n_lo, n_hi)
-    zr = z.real * p - z.imag * q
-    zi = z.imag * p + z.real * q
-    pb, qb = np.rint(zr).astype(np.int64), np.rint(zi).astype(np.int64)
-    nt = p * p + q * q
-    nb = pb * pb + qb * qb
-    strain = np.hypot(pb - zr, qb - zi) / (lam * np.sqrt(nt))
-    return p, q, pb, qb, nt, nb, nt + nb, strain
-
-
-def find_supercell(theta: float, lam: float, *, max_sites: int = DEFAULT_MAX_SITES,
-                   tol: float = DEFAULT_TOL, repeat: int = 1,
-                   min_sites: int | None = None) -> Supercell:
-    """Smallest (or fastest of a size) square supercell common to both lattices.
-
-    Searches Gaussian integers ``w_t`` (one per orbit of the units, ``p > 0``,
-    ``q >= 0``) by increasing ``|w_t|`` in vectorised shells, with
-    ``w_b = round(lam exp(i theta) w_t)`` the nearest Gaussian integer, and returns
-    the cell with the fewest sites ``n_bottom + n_top = |w_b|^2 + |w_t|^2`` among
-    those with strain ``|w_b / w_t - lam exp(i theta)| / lam <= tol``; ties go to
-    the smaller strain, then the smaller ``|w_t|``.  The shells stop once no larger
-    ``w_t`` can give fewer sites.  Cost O(max_sites) at worst (~0.1 s for 4e6).
-
-    With ``min_sites`` the cell returned is instead, among those with strain
-    ``<= tol`` and ``min_sites <= n_bottom + n_top <= max_sites`` (after
-    ``repeat``), the one whose two Smith-normal-form grids transform fastest by the
-    model :func:`fft_cost` (``Supercell.fft_cost``, the sum over both layers); ties
-    go to fewer sites, then the smaller strain, then the smaller ``|w_t|``.  The
-    shells start at the size ``min_sites`` and stop once no larger cell can be
-    cheaper (the model's cost grows at least like ``n (FFT_C0 + kappa ln n)``, kappa
-    the smallest ``w(p) / ln p``).  A user asks for a size and gets a fast cell:
-    at theta = 5 deg, lam = 1.006, ``min_sites=100_000`` gives grids whose lengths
-    have only small prime factors instead of the smallest cell's 37 and 41.
-
-    Parameters
-    ----------
-    theta : float
-        Requested misorientation of the top lattice, rad.
-    lam : float
-        Requested mismatch a_top / a_bottom (> 0).
-    max_sites : int, optional
-        Bound on the sites of the final cell, ``n_bottom + n_top`` (>= 2), after
-        ``repeat``.  Default :data:`DEFAULT_MAX_SITES`.
-    tol : float, optional
-        Bound on the strain (> 0).  Default :data:`DEFAULT_TOL`.
-    repeat : int, optional
-        Multiply the cell found by this integer factor (``repeat**2`` times the
-        sites; same theta, lam and strain), e.g. an n x n cell at theta = 0,
-        lam = 1.  The search uses the budget ``max_sites // repeat**2``.
-    min_sites : int, optional
-        Lower bound on ``n_bottom + n_top`` (after ``repeat``; 2 <= min_sites <=
-        max_sites): switches the ranking to the modelled transform cost (above).
-
-    Returns
-    -------
-    Supercell
-
-    Raises
-    ------
-    ValueError
-        On invalid input (naming the parameter), or when no cell fits: the message
-        names ``max_sites`` and ``tol`` (and ``min_sites``) and, without
-        ``min_sites``, quotes the best (least-strained) cell within ``max_sites``.
-    """
-    theta = float(_check_finite("theta", theta))
-    lam = _check_positive("lam", lam)
-    tol = _check_positive("tol", tol)
-    max_sites = _check_int("max_sites", max_sites, 2)
-    repeat = _check_int("repeat", repeat, 1)
-    if min_sites is not None:
-        min_sites = _check_int("min_sites", min_sites, 2)
-        if min_sites > max_sites:
-            raise ValueError(f"min_sites: got {min_sites}; expected an integer <= "
-                             f"max_sites={max_sites}")
-        return _cheapest_supercell(theta, lam, min_sites=min_sites,
-                                   max_sites=max_sites, tol=tol, repeat=repeat)
-    budget = max_sites // repeat**2
-    z = lam * cmath.exp(1j * theta)
-    c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
-    # |w_t| = r can fit only if r^2 + (lam r - c)^2 <= budget.
-    r_max = (lam * c + math.sqrt(max(lam**2 * c**2 - (1 + lam**2) * (c**2 - budget),
-                                     0.0))) / (1 + lam**2)
-    n_max = int(math.floor(r_max**2)) + 1
-    best_fit = None                              # (total, strain, nt, p, q, pb, qb)
-    best_any = None                              # least strain within the budget
-    n_lo, n_hi = 0, 64
-    while n_lo < n_max:
-        n_hi = min(n_hi, n_max)
-        p, q, pb, qb, nt, nb, total, strain = _candidate_cells(z, lam, n_lo, n_hi)
-        ok = (total <= budget) & (nb > 0)
-        if np.any(ok):
-            idx = np.flatnonzero(ok)
-            i = idx[np.lexsort((total[idx], strain[idx]))[0]]
-            cand = (float(strain[i]), int(total[i]), int(p[i]), int(q[i]),
-                    int(pb[i]), int(qb[i]))
-            if best_any is None or cand[:2] < best_any[:2]:
-                best_any = cand
-            fit = idx[strain[idx] <= tol]
-            if fit.size:
-                i = fit[np.lexsort((nt[fit], strain[fit], total[fit]))[0]]
-                cand = (int(total[i]), float(strain[i]), int(nt[i]), int(p[i]),
-                        int(q[i]), int(pb[i]), int(qb[i]))
-                if best_fit is None or cand[:3] < best_fit[:3]:
-                    best_fit = cand
-        if best_fit is not None:
-            # every w_t beyond this shell has n_t > n_hi and |w_b| >= lam sqrt(n_hi) - c
-            bound = n_hi + max(lam * math.sqrt(n_hi) - c, 0.0) ** 2
-            if best_fit[0] <= bound:
-                break
-        n_lo, n_hi = n_hi, 4 * n_hi
-    if best_fit is None:
-        if best_any is None:
-            wb1 = complex(round(z.real), round(z.imag))
-            need = 1 + int(abs(wb1) ** 2)
-            raise ValueError(
-                f"max_sites: got {max_sites} (repeat={repeat}); no cell fits at all, the "
-                f"smallest (w_top=(1, 0)) needs {need * repeat**2} sites; increase "
-                "max_sites")
-        strain_b, total_b, p_b, q_b, pbb, qbb = best_any
-        raise ValueError(
-            f"max_sites, tol: no commensurate cell with strain <= tol={tol:g} and "
-            f"n_bottom + n_top <= max_sites={max_sites} (repeat={repeat}) for "
-            f"theta={theta!r} rad, lam={lam!r}; best within max_sites: "
-            f"w_bottom=({pbb}, {qbb}), w_top=({p_b}, {q_b}), "
-            f"n_bottom={(pbb**2 + qbb**2) * repeat**2}, n_top={(p_b**2 + q_b**2) * repeat**2}"
-            f", strain={strain_b:.3e}; increase max_sites or tol")
-    _, _, _, p, q, pb, qb = best_fit
-    return Supercell.from_gaussian((pb, qb), (p, q), theta_requested=theta,
-                                   lam_requested=lam, repeat=repeat)
-
-def _cheapest_supercell(theta, lam, *, min_sites, max_sites, tol, repeat):
-    """The ``min_sites`` branch of :func:`find_supercell` (arguments validated)."""
-    r2 = repeat * repeat
-    lo, hi = -(-min_sites // r2), max_sites // r2       # sites before the repeat
-    z = lam * cmath.exp(1j * theta)
-    c = math.sqrt(0.5)                           # largest rounding distance |w_b - z w_t|
-
-    def radius(total):
-        # largest / smallest |w_t| = r with r^2 + (lam r -/+ c)^2 = total
-        disc = math.sqrt(max(lam**2 * c**2 - (1 + lam**2) * (c**2 - total), 0.0))
-        return (lam * c + disc) / (1 + lam**2), (-lam * c + disc) / (1 + lam**2)
-
-    n_max = int(math.floor(radius(hi)[0] ** 2)) + 1
-    n_lo = max(0, int(math.floor(max(radius(lo)[1], 0.0) ** 2)) - 1)
-    # lower bound of the modelled cost per point of any n-point grid: every prime
-    # factor p costs w(p) >= kappa ln p and the factors' logs sum to ln n
-    kappa = min(_prime_weight(p) / math.log(p) for p in _prime_factors_upto(1000))
-
-    def cost_floor(n):
-        return n * (FFT_C0 + kappa * math.log(max(n, 1)))
-
-    best = None                                  # (cost, total, strain, nt, p, q, pb, qb)
-    while n_lo < n_max:
-        n_hi = min(max(int(1.25 * n_lo), n_lo + 256), n_max)
-        p, q, pb, qb, nt, nb, total, strain = _candidate_cells(z, lam, n_lo, n_hi)
-        idx = np.flatnonzero((total >= lo) & (total <= hi) & (nb > 0) & (strain <= tol))
-        if idx.size:
-            # d1 = repeat * gcd(p, q) (the Smith normal form of a square cell)
-            one_b = (repeat == 1) & (np.gcd(pb[idx], qb[idx]) == 1)
-            one_t = (repeat == 1) & (np.gcd(p[idx], q[idx]) == 1)
-            cost = (_fft_cost_points(nb[idx] * r2, one_b)
-                    + _fft_cost_points(nt[idx] * r2, one_t))
-            k = np.lexsort((p[idx], nt[idx], strain[idx], total[idx], cost))[0]
-            i = idx[k]
-            cand = (float(cost[k]), int(total[i]), float(strain[i]), int(nt[i]),
-                    int(p[i]), int(q[i]), int(pb[i]), int(qb[i]))
-            if best is None or cand < best:
-                best = cand
-        if best is not None:
-            # every w_t beyond this shell has n_t > n_hi and |w_b| >= lam sqrt(n_hi) - c
-            nb_min = max(lam * math.sqrt(n_hi) - c, 0.0) ** 2
-            if best[0] <= cost_floor(n_hi * r2) + cost_floor(nb_min * r2):
-                break
-        n_lo = n_hi
-    if best is None:
-        raise ValueError(
-            f"min_sites, max_sites, tol: no commensurate cell with strain <= tol={tol:g} "
-            f"and min_sites={min_sites} <= n_bottom + n_top <= max_sites={max_sites} "
-            f"(repeat={repeat}) for theta={theta!r} rad, lam={lam!r}; increase "
-            "max_sites or tol, or lower min_sites")
-    _, _, _, _, p, q, pb, qb = best
-    return Supercell.from_gaussian((pb, qb), (p, q), theta_requested=theta,
-                                   lam_requested=lam, repeat=repeat)
-
-
-def _prime_factors_upto(n: int) -> list:
-    """The primes <= n, ascending."""
-    return [k for k in range(2, n + 1) if _prime_factors(k) == [k]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -1246,7 +595,7 @@ class Interface:
             With the realised ``theta``, ``lam`` and the ``supercell`` record.
         """
         spacing = _check_positive("spacing", spacing)
-        repeat = _check_int("repeat", repeat, 1)
+        repeat = check_integer("repeat", repeat, 1)
         if theta is not None:
             _warn_angle(float(_check_finite("theta", theta)))
         if supercell is None:
@@ -1465,37 +814,3 @@ def check_travel(interface, drive_values):
             f"than in the bulk: enlarge {other}_shape, move the offset or shorten the "
             "travel", TravelWarning, stacklevel=2)
     return hit
-
-
-# ------------------------------------------------------------------ FFT grid rule
-def open_padded_shape(grid_shape) -> tuple:
-    """Padded FFT grid of an open patch: even FFTW-friendly sizes ``M_i >= 2 N_i - 1``.
-
-    The rule that places an open patch's index box ``(N1, N2)`` on the grid of its
-    zero-padded linear convolution (the FFT substrate, and the memory estimate that
-    precedes it): ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth),
-    raised to the next such even number if odd (odd sizes ran ~3x slower per point,
-    :ref:`model-relaxation`).
-
-    Parameters
-    ----------
-    grid_shape : tuple of int
-        The patch's index box (N1, N2).
-
-    Returns
-    -------
-    tuple of int
-        (M1, M2).
-    """
-    import scipy.fft  # third-party only: lattice imports no other fftpillar module
-
-    out = []
-    for n in grid_shape:
-        m = scipy.fft.next_fast_len(2 * int(n) - 1, real=True)
-        while m % 2:
-            m = scipy.fft.next_fast_len(m + 1, real=True)
-        out.append(int(m))
-    return tuple(out)
-
-
-__all__ += ["open_padded_shape"]

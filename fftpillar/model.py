@@ -168,7 +168,7 @@ class StiffnessForm:
 
     def plain_step(self, model, k_pair: float) -> float:
         """``1 / (k_max(K) + k_pair)``, m/N."""
-        return 1.0 / (model._bound("k_max") + k_pair)
+        return 1.0 / (model.max_stiffness() + k_pair)
 
     def weighting(self, model, ops, k_bar: float):
         """``P = [K + k_bar I]^-1`` layer by layer; its tracker is plain ``C``."""
@@ -203,7 +203,7 @@ class ComplianceForm:
 
     def plain_step(self, model, k_pair: float) -> float:
         """``1 / (1 + k_pair c_max(C))``, dimensionless."""
-        return 1.0 / (1.0 + k_pair * model._bound("c_max"))
+        return 1.0 / (1.0 + k_pair * model.max_compliance())
 
     def weighting(self, model, ops, k_bar: float):
         """``(I + k_bar C)^-1 = I - k_bar P``; fused (with its own tracker) where
@@ -502,6 +502,14 @@ class Model:
         c = self.contact(u, v, drive, sense=sense)
         return self.stack(c.force_top, c.force_bottom) - restoring
 
+    def max_compliance(self) -> float:
+        """Largest eigenvalue of C over both layers, m/N (computed once, then kept)."""
+        return self._bound("c_max")
+
+    def max_stiffness(self) -> float:
+        """Largest eigenvalue of K over both layers, N/m (computed once, then kept)."""
+        return self._bound("k_max")
+
     def _bound(self, name):
         """Cached spectral bounds of the substrates (eigen-solves are not free)."""
         if name not in self._bounds:
@@ -563,8 +571,9 @@ class Model:
         ``d = 2R``; True for the others (the bending law drops ``k delta_y`` to 0
         at its release, the quartic law may carry ``P > 0`` at ``d = 2R`` and at
         its cut-offs).  The release guard of the FIRE solver is used only where it
-        is True: on a continuous law it would cost iterations (measured 80 instead
-        of 44 per increment on a 14 x 14 beam-law slide) and change nothing.
+        is True: on a continuous law it would cost iterations and change nothing
+        (measured on the benchmarks page of the documentation, "Numbers behind
+        the defaults").
         """
         return bool(getattr(self.law, "abrupt_release", True))
 

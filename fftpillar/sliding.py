@@ -25,7 +25,8 @@ from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
 __all__ = ["Drive", "Relaxation", "State", "Increment", "SlideResult", "islide", "slide",
-           "relax_increment", "initial_state", "resolve_solver"]
+           "relax_increment", "initial_state", "resolve_solver", "collect", "CURVES",
+           "ADAPTIVE_CURVES"]
 
 
 #: Modes of load control (``Drive.load_control``; :mod:`fftpillar.loadcontrol`).
@@ -157,13 +158,11 @@ class Relaxation:
         not validated as a default).  ``"auto"`` takes Euler for laws that
         release abruptly (:attr:`fftpillar.model.Model.abrupt_release`, e.g. the
         default bending law), where the quasi-static path is the overdamped one
-        and Euler follows it by construction -- with the pair mass weighting it
-        was also the cheapest there, 2.3-4.2x less time per increment than FIRE
-        with its release guard from 872 to 29,469 sites
-        (``benchmarks/bench_guard.py``) -- and FIRE for the beam law, which
-        releases continuously and on which mass-weighted Euler needed 5-50x more
-        iterations than FIRE on the paper's 41 x 41 over 57 x 57 patch (see
-        :func:`resolve_solver`).
+        and Euler follows it by construction (with the pair mass weighting it was
+        also the cheaper one there), and FIRE for the beam law, which releases
+        continuously and on which FIRE needed far fewer iterations (see
+        :func:`resolve_solver`; the measurements are on the benchmarks page of
+        the documentation, "Numbers behind the defaults").
     form : {"compliance", "stiffness"}
         Residual form (see :mod:`fftpillar.model`).  ``"stiffness"`` with
         ``"euler"`` and ``precondition="none"`` is the paper's scheme;
@@ -374,11 +373,15 @@ class Increment:
     engaged: np.ndarray | None = None
 
 
-_CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
-           "n_contacts", "iterations", "residual", "converged", "seconds",
-           "crossings", "rejected")
+#: The recorded curves, one value per increment: the :class:`Increment` fields
+#: that :func:`collect` stacks into :class:`SlideResult` arrays.
+CURVES = ("drive", "shear_stress", "substrate_shear_stress", "normal_stress",
+          "n_contacts", "iterations", "residual", "converged", "seconds",
+          "crossings", "rejected")
 #: Curves of adaptive stepping only (None on increments of a fixed step).
-_ADAPTIVE = ("substeps", "relaxations")
+ADAPTIVE_CURVES = ("substeps", "relaxations")
+# The former private names, kept until every caller uses the public ones.
+_CURVES, _ADAPTIVE = CURVES, ADAPTIVE_CURVES
 
 
 @dataclass
@@ -643,11 +646,11 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
     callback : callable, optional
         Called with each :class:`Increment` as it arrives (progress reporting).
     """
-    rows = {name: [] for name in _CURVES + _ADAPTIVE}
+    rows = {name: [] for name in CURVES + ADAPTIVE_CURVES}
     messages, snapshots = [], {}
     last = None
     for inc in increments:
-        for name in _CURVES + _ADAPTIVE:
+        for name in CURVES + ADAPTIVE_CURVES:
             rows[name].append(getattr(inc, name))
         messages.append(inc.message)
         if snapshot_every and inc.index % snapshot_every == 0:
@@ -662,8 +665,8 @@ def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResul
         stopped = last.message
     dtypes = {"n_contacts": np.int64, "iterations": np.int64, "converged": bool,
               "crossings": np.int64, "rejected": np.int64}
-    arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in _CURVES}
-    for name in _ADAPTIVE:     # adaptive stepping only (None with the fixed step)
+    arrays = {name: np.asarray(rows[name], dtype=dtypes.get(name, float)) for name in CURVES}
+    for name in ADAPTIVE_CURVES:     # adaptive stepping only (None with the fixed step)
         if rows[name] and all(x is not None for x in rows[name]):
             arrays[name] = np.asarray(rows[name], dtype=np.int64)
     return SlideResult(**arrays, messages=messages, snapshots=snapshots,

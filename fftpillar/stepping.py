@@ -48,14 +48,9 @@ from its checkpointed curve, so a resume is bit-identical.
 
 Both are local controls (per sub-step); the error of the recorded curve against a
 fixed fine-step path is measured, not guaranteed, by ``tests/test_stepping.py``,
-``benchmarks/bench_stepping.py`` and ``benchmarks/bench_experiment.py`` (see the
-benchmarks page of the docs).  Measured with ``event_fraction = 0`` and
-``max_substeps = 16`` (finest step a/80 for records every a/5): tau at the
-recorded values within 5e-3 of max |tau| of the fixed a/100 path on open patches
-of 6^2/12^2 to 41^2/57^2 pillars and on periodic cells (theta = 0 and 5 deg),
-where the fixed a/5 path was 1e-2 to 0.19 off.  ``"doubling"`` missed the
-theta = 0 errors at tol = 0.01 (1.5e-2 and 2.5e-2 off, as fixed a/5), hence the
-default ``"events"``.
+``benchmarks/bench_stepping.py`` and ``benchmarks/bench_experiment.py``; the
+numbers, and why ``"events"`` is the default, are on the benchmarks page of the
+documentation ("Adaptive stepping" and "Numbers behind the defaults").
 
 Units: SI (m, N, Pa).
 """

@@ -113,20 +113,27 @@ def test_no_import_cycle():
 
 def test_substrate_layer_leaves():
     # the layering of the substrate layer: _validate (the scalar validators),
-    # _atomic, _loops and _memory import no fftpillar module, lattice and greens
-    # only _validate; resources only the lattice rule (open_padded_shape) and
+    # _atomic, _loops and _memory import no fftpillar module, greens only
+    # _validate; resources only the lattice rule (open_padded_shape) and
     # _memory; the two operators do not import each other's modules
     graph = import_graph()
     for leaf in ("_validate", "_window", "_atomic", "_loops", "_memory"):
         assert graph[f"fftpillar.{leaf}"] == set(), (leaf, graph[f"fftpillar.{leaf}"])
-    for leaf in ("lattice", "greens"):
-        assert graph[f"fftpillar.{leaf}"] <= {"fftpillar._validate"}, leaf
+    # the geometry: fftgrid (cost model, padding rule) a leaf, supercell (integer
+    # algebra, search) on fftgrid, lattice (layers, interfaces) on both
+    assert graph["fftpillar.fftgrid"] == set()
+    assert graph["fftpillar.supercell"] <= {"fftpillar._validate", "fftpillar.fftgrid"}
+    assert graph["fftpillar.lattice"] <= {"fftpillar._validate", "fftpillar.fftgrid",
+                                          "fftpillar.supercell"}
+    assert graph["fftpillar.greens"] <= {"fftpillar._validate"}
     assert graph["fftpillar.resources"] == {"fftpillar.lattice", "fftpillar._memory"}
     assert "fftpillar.substrate" not in graph["fftpillar.fftsubstrate"]
-    for below in ("material", "_checks", "_atomic", "greens", "lattice", "resources"):
-        assert graph[f"fftpillar.{below}"] <= {"fftpillar.greens", "fftpillar.lattice",
-                                                "fftpillar.material", "fftpillar._memory",
-                                                "fftpillar._validate"}, below
+    geometry = {"fftpillar.lattice", "fftpillar.supercell", "fftpillar.fftgrid"}
+    for below in ("material", "_checks", "_atomic", "greens", "lattice", "supercell",
+                  "fftgrid", "resources"):
+        assert graph[f"fftpillar.{below}"] <= {"fftpillar.greens", "fftpillar.material",
+                                                "fftpillar._memory",
+                                                "fftpillar._validate"} | geometry, below
 
 
 # ------------------------------------------------------------------ function size

@@ -9,12 +9,11 @@ hiding any real error (a misplaced site is off by a whole spacing).  Integer res
 
 import inspect
 import math
-import time
 
 import numpy as np
 import pytest
 
-from fftpillar import lattice as lattice_mod
+from fftpillar import supercell as supercell_mod
 from fftpillar.lattice import (
     Interface,
     Layer,
@@ -370,13 +369,24 @@ def test_find_supercell_validates(kwargs, name):
         find_supercell(**kwargs)
 
 
-def test_find_supercell_is_fast_at_four_million_sites():
-    # A no-fit search scans every w_t up to the bound (~1.6e6 Gaussian integers);
-    # it takes ~0.3 s here.  5 s only guards against a non-vectorised regression.
-    t0 = time.perf_counter()
+def test_find_supercell_scans_four_million_sites_in_a_few_vectorised_shells(
+        monkeypatch):
+    # A no-fit search scans every w_t up to the bound (~1.6e6 Gaussian integers,
+    # ~0.3 s; the speed itself is benchmarks' business, not a timed test).  It does
+    # so in shells of quadrupling norm, each one vectorised call: counted here,
+    # 1.6e6 candidates in at most log4(2e6 / 64) + 2 = 10 calls.
+    calls = []
+    candidates = supercell_mod._candidate_cells
+
+    def counted(*args):
+        out = candidates(*args)
+        calls.append(out[0].size)
+        return out
+
+    monkeypatch.setattr(supercell_mod, "_candidate_cells", counted)
     with pytest.raises(ValueError, match="best within max_sites"):
         find_supercell(math.radians(5), 1.006, max_sites=4_000_000, tol=1e-9)
-    assert time.perf_counter() - t0 < 5.0
+    assert len(calls) <= 10 and sum(calls) > 1_500_000
 
 
 # -------------------------------------------------------------- periodic interface
@@ -492,7 +502,7 @@ def test_periodic_pair_search_on_an_oblique_cell_matches_brute_force(seed):
     # neighbouring images must be compared as well
     bottom = Layer.cell([[4, 1], [1, 3]], A)
     top = Layer.cell([[4, 1], [1, 3]], A)
-    b1, b2 = lattice_mod._gauss_reduce([[4, 1], [1, 3]])
+    b1, b2 = supercell_mod.reduced_basis([[4, 1], [1, 3]])
     assert bottom.n_sites == 11 and b1[0] * b2[0] + b1[1] * b2[1] != 0
     _check_pairs_against_brute_force(top, bottom, seed)
 
@@ -519,13 +529,13 @@ def test_fft_cost_vectorised_agrees_with_scalar_model():
     # second implementation of the same model: per-value trial division (fft_cost)
     # against the sieve-based vectorised one; the same sums of float weights in the
     # same ascending order of factors, so 1e-12 relative is generous.
-    from fftpillar.lattice import _fft_cost_points, fft_cost
+    from fftpillar.fftgrid import fft_cost, fft_cost_points
     n = np.arange(1, 3001, dtype=np.int64)
-    got = _fft_cost_points(n, np.ones(n.shape, bool))
+    got = fft_cost_points(n, np.ones(n.shape, bool))
     want = [fft_cost((1, int(k))) for k in n]
     np.testing.assert_allclose(got, want, rtol=1e-12)
     # several rows (n = 2 * k on a (2, k) grid): no odd-row factor
-    got = _fft_cost_points(2 * n, np.zeros(n.shape, bool))
+    got = fft_cost_points(2 * n, np.zeros(n.shape, bool))
     want = [fft_cost((2, int(k))) for k in n]
     np.testing.assert_allclose(got, want, rtol=1e-12)
     # an odd single row with a large factor costs more than the same points in rows

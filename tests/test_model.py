@@ -387,18 +387,17 @@ def test_nominal_area_is_the_smaller_patch():
 
 def test_absurd_displacements_end_the_increment_not_converged_quickly():
     # A state far beyond the pair-search range: the force function raises
-    # OverflowError (no stencil of (300 a)^2 points) and the solver reports it.
-    import time
-
+    # OverflowError at its first call, before any search (no stencil of (300 a)^2
+    # points is built), and the solver reports it: counted, not timed.
     from fftpillar.relax import fire
     iface = fp.Interface.open((3, 3), (5, 5), 20e-6, radius=5e-6, height=16e-6)
     model = Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(), mode="dense")
     x0 = np.zeros((model.n_top + model.n_bottom, 2))
     x0[model.n_top + 3] = (300 * 20e-6, 0.0)
     f_fn = model.force_function(0.0, form="stiffness")
-    t0 = time.perf_counter()
     res = fire(f_fn, x0, step=1e-3, ftol=1e-12, max_iter=100)
-    assert time.perf_counter() - t0 < 5.0
+    assert res.out_of_range and res.iterations == 0
+    assert f_fn.stats["evaluations"] == 1 and f_fn.stats["builds"] == 0
     assert not res.converged and "bottom pillar 3" in res.message
     assert "max_spread" in res.message
     with pytest.raises(ValueError, match="max_spread"):

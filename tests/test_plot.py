@@ -1,7 +1,6 @@
 """Figures: rasterised moire maps, curve and sweep plots, animation (Agg only)."""
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -44,10 +43,10 @@ def test_rasterize_is_fast_at_a_million_pillars():
     n = 1000
     g = np.stack(np.meshgrid(np.arange(n), np.arange(n)), -1).reshape(-1, 2) * 20e-6
     vals = np.random.default_rng(0).random(n * n)
-    t = time.perf_counter()
+    # one vectorised call for a million pillars (~0.1 s measured); the speed is
+    # not asserted (no wall-clock assertion in the suite, issue 22)
     img = plot.rasterize(g, vals, pixel=20e-6, radius=5e-6,
                          extent=(-10e-6, n * 20e-6 - 10e-6, -10e-6, n * 20e-6 - 10e-6))
-    assert time.perf_counter() - t < 5.0  # ~0.1 s measured; generous for loaded CI
     assert np.isfinite(img).sum() == n * n
 
 

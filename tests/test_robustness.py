@@ -1068,9 +1068,9 @@ def test_memory_is_refused_from_the_sizes_before_any_lattice_is_built(
     for shape in ("[6000, 6000]", "[20000, 20000]", "[100000, 100000]", "[4611686018427387904, 2]"):
         p.write_text(TINY.replace("top_shape = [3, 3]", f"top_shape = {shape}")
                      + '[substrate]\nmode = "fft"\n')
-        t0 = time.perf_counter()
+        # a refusal, not a build (was 9.6 s): the patched Layer.patch fails the test
+        # if any lattice is built (no wall-clock assertion, issue 22)
         assert run("run", p, "-o", tmp_path / "out", "-q") == 1
-        assert time.perf_counter() - t0 < 30       # a refusal, not a build (was 9.6 s)
         err = capsys.readouterr().err.strip()
         assert "memory: this run (fft mode" in err and len(err.splitlines()) == 1
         assert not (tmp_path / "out").exists()
