@@ -242,16 +242,16 @@ FORMS = tuple(RESIDUAL_FORMS)
 
 
 def residual_form(form) -> ResidualForm:
-    """The form object of a name in :data:`FORMS` (an object of the registry passes).
+    """The form object of a name in :data:`FORMS`; a :class:`ResidualForm` passes.
 
     Raises ``ValueError`` naming ``form`` otherwise.
     """
     if isinstance(form, str):
         if form in RESIDUAL_FORMS:
             return RESIDUAL_FORMS[form]
-    elif isinstance(form, (ComplianceForm, StiffnessForm)):
+    elif isinstance(form, ResidualForm):
         return form
-    raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
+    raise ValueError(f"form: got {form!r}; expected one of {FORMS} or a ResidualForm")
 
 
 def _plain_tracker(model):

@@ -621,6 +621,33 @@ def test_two_relaxations_stepped_in_turns_on_one_model_give_the_bits_of_each_alo
     assert alone1[-1][1]["linear"] == 29            # every step but the first fused
 
 
+def test_residual_forms_are_objects_and_names_alike():
+    # the strategy object and its name give the same bits in every model method;
+    # the two forms' fields agree where they describe one state (u = C f, f = K u)
+    from fftpillar.model import RESIDUAL_FORMS, ComplianceForm, residual_form
+    _, model = _fused_cases()[0]
+    rng = np.random.default_rng(8)
+    n = model.n_top + model.n_bottom
+    f = model.stiffness(rng.standard_normal((n, 2)) * 0.05 * R)
+    for name, form in RESIDUAL_FORMS.items():
+        assert residual_form(name) is form and residual_form(form) is form
+        assert form.name == name
+        x = f if name == "compliance" else model.compliance(f)
+        np.testing.assert_array_equal(model.residual(x, 2e-6, form=form),
+                                      model.residual(x, 2e-6, form=name))
+        assert model.stable_step(form) == model.stable_step(name)
+    uv_c, f_c = ComplianceForm().fields(model, f)
+    uv_s, f_s = RESIDUAL_FORMS["stiffness"].fields(model, uv_c)
+    assert uv_s is uv_c and f_c is f
+    # periodic FFT: K C f = f to the transforms' rounding (~1e-15 relative)
+    np.testing.assert_allclose(f_s, f, rtol=0, atol=1e-12 * np.abs(f).max())
+    for bad in ("Compliance", None, 1):
+        with pytest.raises(ValueError, match="^form: got"):
+            residual_form(bad)
+        with pytest.raises(ValueError, match="^form: got"):
+            model.force_function(0.0, form=bad)
+
+
 def test_with_law_shares_the_substrates_and_slides_side_by_side():
     # h_c changed by a new law on the same substrates: the copy slides as a model
     # built from scratch with that law, also in turns with the original

@@ -1,0 +1,87 @@
+"""Tests of fftpillar.fftgrid: the FFT cost model, its lower bound and the padding
+rule of open patches (and that fftpillar.lattice still offers their names).
+
+The cost model is a sum of float weights: its two implementations agree to
+rounding (1e-12 relative is generous).  Grid sizes are integers, compared exactly.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from fftpillar import fftgrid, lattice, supercell
+from fftpillar.fftgrid import check_shape, cost_floor, fft_cost, fft_cost_points
+from fftpillar.fftgrid import open_padded_shape
+
+
+def test_fft_cost_vectorised_agrees_with_scalar_model():
+    # second implementation of the same model: per-value trial division (fft_cost)
+    # against the sieve-based vectorised one; the same sums of float weights in the
+    # same ascending order of factors, so 1e-12 relative is generous.
+    n = np.arange(1, 3001, dtype=np.int64)
+    got = fft_cost_points(n, np.ones(n.shape, bool))
+    want = [fft_cost((1, int(k))) for k in n]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    # several rows (n = 2 * k on a (2, k) grid): no odd-row factor
+    got = fft_cost_points(2 * n, np.zeros(n.shape, bool))
+    want = [fft_cost((2, int(k))) for k in n]
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    # an odd single row with a large factor costs more than the same points in rows
+    assert fft_cost((1, 13 * 61 * 73)) > 2 * fft_cost((13, 61 * 73))
+    # on several rows the model depends on the grid only through d1 d2; it prefers
+    # smooth lengths
+    assert fft_cost((17, 3485)) == pytest.approx(fft_cost((5, 11849)), rel=1e-15)
+    assert fft_cost((1, 2**16)) < fft_cost((1, 41 * 1600))
+    assert fft_cost((1, 3 * 2**15)) < fft_cost((1, 101 * 1000))
+
+
+
+def test_cost_floor_bounds_every_grid_of_that_size():
+    # the stopping rule of the cheapest-cell search: no grid of n points may cost
+    # less than cost_floor(n).  Every (d1, d2) with d1 d2 = n for n up to 3000, on
+    # one row and on several, against the scalar model (second implementation of
+    # the bound: the model itself).  The bound is reached by powers of two (w(2)
+    # over ln 2 is the smallest ratio): to rounding.
+    for n in range(1, 3001):
+        floor = cost_floor(n)
+        for d1 in (d for d in range(1, math.isqrt(n) + 1) if n % d == 0):
+            assert fft_cost((d1, n // d1)) >= floor * (1 - 1e-12), (d1, n // d1)
+    for k in range(1, 21):
+        assert fft_cost((2, 2 ** k // 2 or 1)) == pytest.approx(cost_floor(2 ** k),
+                                                                rel=1e-12)
+
+
+def _smooth(m):
+    for p in (2, 3, 5):
+        while m % p == 0:
+            m //= p
+    return m == 1
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 23, 45, 64, 100, 1013, 2000])
+def test_open_padded_shape_is_the_smallest_even_smooth_size(n):
+    # brute force: the smallest even 5-smooth m >= 2 n - 1, per axis
+    want = next(m for m in range(2 * n - 1, 8 * n + 8) if m % 2 == 0 and _smooth(m))
+    assert open_padded_shape((n, 3)) == (want, open_padded_shape((3,))[0])
+    assert open_padded_shape((n,)) == (want,)
+
+
+@pytest.mark.parametrize("shape", [(0, 3), (3, 0), (-1, 2), (2,), (2, 3, 4), (2.5, 3),
+                                   "ab", None])
+def test_check_shape_names_the_shape(shape):
+    with pytest.raises(ValueError, match="^shape: got"):
+        check_shape(shape)
+    with pytest.raises(ValueError, match="^shape: got"):
+        fft_cost(shape)
+
+
+def test_lattice_still_offers_the_names_the_docs_teach():
+    # the split of lattice.py (issue 22): the same objects under the old names
+    for name in ("fft_cost", "open_padded_shape", "FFT_PRIME_WEIGHTS", "FFT_C0",
+                 "FFT_ODD_ROW_FACTOR"):
+        assert getattr(lattice, name) is getattr(fftgrid, name), name
+    for name in ("find_supercell", "smith_normal_form", "Supercell", "DEFAULT_TOL",
+                 "DEFAULT_MAX_SITES", "SEARCH_BYTES_PER_SITE"):
+        assert getattr(lattice, name) is getattr(supercell, name), name
+    assert np.isfinite(lattice.fft_cost((4, 4)))
