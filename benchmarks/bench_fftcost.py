@@ -5,9 +5,9 @@ Usage::
     python benchmarks/bench_fftcost.py [--quick] [--output PATH]
     python benchmarks/bench_fftcost.py --refit benchmarks/results/fftcost.json
 
-The periodic search of :func:`fftpillar.lattice.find_supercell` with ``min_sites``
+The periodic search of :func:`fftpillar.supercell.find_supercell` with ``min_sites``
 ranks commensurate cells by a modelled cost of the transforms on their
-Smith-normal-form grids (:func:`fftpillar.lattice.fft_cost`): per grid point,
+Smith-normal-form grids (:func:`fftpillar.fftgrid.fft_cost`): per grid point,
 
     t / (d1 d2) = c0 + sum over the prime factors p of d1 d2 (with multiplicity) of w(p)
 
@@ -22,7 +22,7 @@ Rader-type transforms, are printed for ``FFT_HUGE_PRIME_WEIGHT``, which is set
 above their median because odd prime lengths were measured up to 660 ns per
 point), and prints the table.  The fitted
 values are the constants ``FFT_C0``, ``FFT_PRIME_WEIGHTS``,
-``FFT_LARGE_PRIME_SLOPE`` and ``FFT_LARGE_PRIME_CAP`` of ``fftpillar/lattice.py`` (copied by hand; the model only
+``FFT_LARGE_PRIME_SLOPE`` and ``FFT_LARGE_PRIME_CAP`` of ``fftpillar/fftgrid.py`` (copied by hand; the model only
 ranks cells, so a calibration that is off by tens of per cent changes little).
 Writes ``benchmarks/results/fftcost.json``.
 """
@@ -40,7 +40,7 @@ import pyfftw
 from scipy.optimize import nnls
 
 from fftpillar import io as fio
-from fftpillar.lattice import fft_cost
+from fftpillar.fftgrid import fft_cost
 from _common import machine_info
 
 SMALL = (2, 3, 5, 7, 11, 13)

@@ -632,7 +632,7 @@ def _max_move(model: Model, relaxation: Relaxation, form, solver) -> float:
     """
     move = solver.driver_max_move * model.interface.radius \
         if relaxation.max_move is None else relaxation.max_move
-    return form.state_move(model, move)
+    return residual_form(form).state_move(model, move)
 
 
 def collect(increments, *, snapshot_every: int = 0, callback=None) -> SlideResult:
