@@ -590,6 +590,22 @@ def test_two_slides_interleaved_on_one_model_give_the_bits_of_each_alone():
     assert _curve_bits(both1) == alone1 and _curve_bits(both2) == alone2
 
 
+def test_a_slide_leaves_the_model_as_it_found_it():
+    # "State passed, never parked": once its spectral bounds are known (a cache of
+    # fixed values, filled by the first stable_step), a slide changes no attribute
+    # of the model -- none rebound, none added, the bounds unchanged.
+    from fftpillar.sliding import Drive, Relaxation, islide
+    _, model = _fused_cases()[0]
+    list(islide(model, Drive(travel=A / 25, step=A / 25), Relaxation()))
+    before = dict(vars(model))
+    bounds = dict(model._bounds)
+    list(islide(model, Drive(travel=2 * A / 25, step=A / 25), Relaxation(solver="fire")))
+    after = vars(model)
+    assert after.keys() == before.keys()
+    assert all(after[k] is before[k] for k in before)
+    assert model._bounds == bounds
+
+
 def _euler_steps(model, drive, x0, k_bar, n):
     """A generator of n compliance-form Euler steps x += s P(F) (fused updates)."""
     P = model.preconditioner("compliance", k_bar)
