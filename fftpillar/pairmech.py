@@ -767,8 +767,8 @@ def table_offsets(radius, n_offsets, *, top=0.98):
     return 2.0 * radius * np.sin(0.5 * math.pi * u)
 
 
-def pair_table(pillars: Pillars, material: Material, h_c, *, mu=0.4, n_offsets=41,
-               n_fractions=101, n_path=200, n_steps=32, shear=True,
+def pair_table(pillars: Pillars, material: Material, h_c, *, mu=0.4, n_offsets=81,
+               n_fractions=201, n_path=200, n_steps=32, shear=True,
                base_rotation=True, extension=True, top=0.98) -> PairTable:
     """Tabulate :func:`pair_path` over offsets and engagement fractions.
 
@@ -789,7 +789,10 @@ def pair_table(pillars: Pillars, material: Material, h_c, *, mu=0.4, n_offsets=4
     mu : float
         Coulomb friction coefficient at the contact.
     n_offsets, n_fractions : int
-        Grid sizes (K, M).
+        Grid sizes (K, M).  The defaults 81 x 201 reproduce pair_path by bilinear
+        interpolation to 9e-4 of the path's peak force for t < 0.85 and
+        |dx| <= 2R sin(0.45 pi), 4e-3 to 5e-3 for t >= 0.85, where the late
+        stick -> slip kink moves with dx (validation study 13); ~3 s per h_c.
     n_path, n_steps : int
         Passed to :func:`pair_path`.
     shear, base_rotation, extension : bool
