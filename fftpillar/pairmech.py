@@ -639,121 +639,138 @@ def pair_path(pillars: Pillars, material: Material, h_c, offset=0.0, *, mu=0.4,
                     parameters=params)
 
 
+_TOL, _MAXIT = 1e-13, 60   # Newton: residual norm (dimensionless), iterations
+_FIELDS = ("delta", "fy", "fz", "sc", "stick", "angle", "energy", "m0")
+
+
+def _coulomb(p, x, delta, sc):
+    """(f_n, f_t) of a state."""
+    _, _, fn, ft, _, _, _, _ = _contact(x[0], x[1], sc, delta, p)
+    return fn, ft
+
+
+def _record(rec, p, x, delta, sc, stick):
+    _, _, _, _, ang, en, _, m0 = _contact(x[0], x[1], sc, delta, p)
+    for k, v in zip(_FIELDS, (delta, x[0], x[1], sc, stick, ang, en, m0)):
+        rec[k].append(v)
+
+
+def _start(p, d):
+    """The first state just after contact, from the linear solution: stick tried
+    first.  Returns (x, ok, stick, sigma)."""
+    ei, gas, c_r, hh, mu = p[0], p[2], p[3], p[8], p[10]
+    cp = hh**3 / (3 * ei) + hh / gas + c_r * hh * hh     # linear, lever arm H/2
+    x, ok, _ = _newton(np.array([d / (2 * cp), 0.0, hh]), 0, hh, d, 0.0, p, _TOL, _MAXIT)
+    fn, ft = _coulomb(p, x, d, hh)
+    if not abs(ft) > mu * fn:
+        return x, ok, True, 0.0
+    sigma = 1.0 if ft > 0 else -1.0
+    x, ok, _ = _newton(np.array([x[0], sigma * mu * x[0], hh]), 1, 0.0, d, sigma, p,
+                       _TOL, _MAXIT)
+    return x, ok, False, sigma
+
+
+def _stick_step(p, rec, prev, pred, sfix, dn):
+    """One drive step from a sticking state.  Returns (x, ok, stick, sigma); where
+    stick fails inside the step the onset of slip is solved for and recorded."""
+    mu = p[10]
+    d1, x1 = prev[-1]
+    pred[2] = sfix
+    xn, ok, _ = _newton(pred, 0, sfix, dn, 0.0, p, _TOL, _MAXIT)
+    fn, ft = _coulomb(p, xn, dn, sfix)
+    if not (ok and abs(ft) > mu * fn):
+        return xn, ok, True, 0.0
+    sg = 1.0 if ft > 0 else -1.0
+    fn1, ft1 = _coulomb(p, x1, d1, sfix)
+    g1, g2 = abs(ft1) - mu * fn1, abs(ft) - mu * fn
+    dt = d1 + (dn - d1) * (-g1) / (g2 - g1) if g2 != g1 else dn
+    gx = x1 + (xn - x1) * (dt - d1) / (dn - d1)
+    gx[2] = dt
+    xt, okt, _ = _newton(gx, 2, sfix, 0.0, sg, p, _TOL, _MAXIT)
+    if okt and d1 < xt[2] < dn:
+        xs = np.array([xt[0], xt[1], sfix])
+        _record(rec, p, xs, xt[2], sfix, False)
+        prev.append((xt[2], xs))
+        x1 = xs
+    xn, ok, _ = _newton(x1.copy(), 1, 0.0, dn, sg, p, _TOL, _MAXIT)
+    return xn, ok, False, sg
+
+
+def _slip_step(p, prev, pred, sigma, dn):
+    """One drive step from a slipping state.  Returns (x, ok, stick, sigma, sfix):
+    where s_c would reverse, the contact sticks at its last position (or slips on
+    in the other sense if that violates Coulomb)."""
+    mu = p[10]
+    x1 = prev[-1][1]
+    xn, ok, _ = _newton(pred, 1, 0.0, dn, sigma, p, _TOL, _MAXIT)
+    if not (ok and (xn[2] - x1[2]) * sigma < 0):
+        return xn, ok, False, sigma, 0.0
+    sfix = x1[2]
+    ps = pred.copy()
+    ps[2] = sfix
+    xs, oks, _ = _newton(ps, 0, sfix, dn, 0.0, p, _TOL, _MAXIT)
+    fn, ft = _coulomb(p, xs, dn, sfix)
+    if oks and abs(ft) <= mu * fn:
+        return xs, oks, True, 0.0, sfix
+    if not oks:
+        return xs, oks, True, 0.0, sfix
+    sigma = 1.0 if ft > 0 else -1.0
+    xn, ok, _ = _newton(ps, 1, 0.0, dn, sigma, p, _TOL, _MAXIT)
+    return xn, ok, False, sigma, 0.0
+
+
+def _tip(p, prev, xn, dn, sigma):
+    """The release inside the last step, where s_c = h_p: (x, delta) or None."""
+    L = p[7]
+    d1, x1 = prev[-1]
+    frac = (L - x1[2]) / (xn[2] - x1[2])
+    gx = x1 + (xn - x1) * frac
+    gx[2] = d1 + (dn - d1) * frac
+    xr, okr, _ = _newton(gx, 2, L, 0.0, sigma, p, _TOL, _MAXIT)
+    if okr and d1 <= xr[2] <= dn * (1 + 1e-12):
+        return np.array([xr[0], xr[1], L]), xr[2]
+    return None
+
+
 def _path(p, n_path, dmax):
     """The incremental stick/slip path (dimensionless); a dict of lists."""
-    L, hh, chord, mu = p[7], p[8], p[9], p[10]
-    ei, gas, c_r = p[0], p[2], p[3]
+    L, hh, chord = p[7], p[8], p[9]
     step = 2.0 * chord / n_path
-    tol = 1e-13
-    rec = {k: [] for k in ("delta", "fy", "fz", "sc", "stick", "angle", "energy", "m0")}
-
-    def record(x, delta, sc, stick):
-        _, _, fn, ft, ang, en, _, m0 = _contact(x[0], x[1], sc, delta, p)
-        rec["delta"].append(delta)
-        rec["fy"].append(x[0])
-        rec["fz"].append(x[1])
-        rec["sc"].append(sc)
-        rec["stick"].append(stick)
-        rec["angle"].append(ang)
-        rec["energy"].append(en)
-        rec["m0"].append(m0)
-        return fn, ft
-
-    def coulomb(x, delta, sc):
-        _, _, fn, ft, _, _, _, _ = _contact(x[0], x[1], sc, delta, p)
-        return fn, ft
-
+    rec = {k: [] for k in _FIELDS}
     # delta_y = 0: straight rods touching along the overlap, no force
-    record(np.zeros(3), 0.0, hh, True)
-    # the linear start: a small drive, stick tried first
+    _record(rec, p, np.zeros(3), 0.0, hh, True)
     d = 1e-3 * step
-    cp = hh**3 / (3 * ei) + hh / gas + c_r * hh * hh
-    guess = np.array([d / (2 * cp), 0.0, hh])
-    x, ok, _ = _newton(guess, 0, hh, d, 0.0, p, tol, 60)
-    fn, ft = coulomb(x, d, hh)
-    stick, sigma, sfix = True, 0.0, hh
-    if abs(ft) > mu * fn:
-        stick, sigma = False, (1.0 if ft > 0 else -1.0)
-        guess = np.array([x[0], sigma * mu * x[0], hh])
-        x, ok, _ = _newton(guess, 1, 0.0, d, sigma, p, tol, 60)
+    x, ok, stick, sigma = _start(p, d)
     if not ok:
         return dict(rec, release=0.0, reason="no convergence")
+    sfix = hh
     prev = [(0.0, np.array([0.0, 0.0, hh])), (d, x.copy())]
-    record(x, d, x[2], stick)
+    _record(rec, p, x, d, x[2], stick)
     delta = d
-    reason = "parted"
-    release = dmax
     while True:
         dn = min(step * (math.floor(delta / step + 1e-9) + 1), dmax)
-        # predictor: secant through the last two states
-        (d0, x0), (d1, x1) = prev[-2], prev[-1]
+        (d0, x0), (d1, x1) = prev[-2], prev[-1]     # secant predictor
         pred = x1 + (x1 - x0) * ((dn - d1) / (d1 - d0)) if d1 > d0 else x1.copy()
         if stick:
-            pred[2] = sfix
-            xn, ok, _ = _newton(pred, 0, sfix, dn, 0.0, p, tol, 60)
-            fn, ft = coulomb(xn, dn, sfix)
-            if ok and abs(ft) > mu * fn:
-                # stick fails inside (delta, dn]: solve for the onset of slip
-                sg = 1.0 if ft > 0 else -1.0
-                _, ft1 = coulomb(x1, d1, sfix)
-                fn1, _ = coulomb(x1, d1, sfix)
-                g1 = abs(ft1) - mu * fn1
-                g2 = abs(ft) - mu * fn
-                dt = d1 + (dn - d1) * (-g1) / (g2 - g1) if g2 != g1 else dn
-                gx = x1 + (xn - x1) * (dt - d1) / (dn - d1)
-                gx[2] = dt
-                xt, okt, _ = _newton(gx, 2, sfix, 0.0, sg, p, tol, 60)
-                if okt and d1 < xt[2] < dn:
-                    xs = np.array([xt[0], xt[1], sfix])
-                    record(xs, xt[2], sfix, False)
-                    prev.append((xt[2], xs))
-                    d1, x1 = xt[2], xs
-                stick, sigma = False, sg
-                pred = x1.copy()
-                xn, ok, _ = _newton(pred, 1, 0.0, dn, sigma, p, tol, 60)
+            xn, ok, stick, sigma = _stick_step(p, rec, prev, pred, sfix, dn)
         else:
-            xn, ok, _ = _newton(pred, 1, 0.0, dn, sigma, p, tol, 60)
-            if ok and (xn[2] - x1[2]) * sigma < 0:
-                # s_c would reverse: the contact sticks at its last position
-                sfix = x1[2]
-                ps = pred.copy()
-                ps[2] = sfix
-                xs, oks, _ = _newton(ps, 0, sfix, dn, 0.0, p, tol, 60)
-                fn, ft = coulomb(xs, dn, sfix)
-                if oks and abs(ft) <= mu * fn:
-                    stick, xn, ok = True, xs, oks
-                elif oks:                       # slip on in the other sense
-                    sigma = 1.0 if ft > 0 else -1.0
-                    xn, ok, _ = _newton(ps, 1, 0.0, dn, sigma, p, tol, 60)
+            xn, ok, stick, sigma, sf = _slip_step(p, prev, pred, sigma, dn)
+            sfix = sf if stick else sfix
         if not ok:
-            reason, release = "no convergence", delta
-            break
-        fn, _ = coulomb(xn, dn, xn[2])
-        if fn < 0:
-            reason, release = "separation", delta
-            break
+            return dict(rec, release=delta, reason="no convergence")
+        if _coulomb(p, xn, dn, xn[2])[0] < 0:
+            return dict(rec, release=delta, reason="separation")
         if xn[2] >= L:
-            # the contact reaches the tip inside (delta, dn]: solve for the release
-            frac = (L - x1[2]) / (xn[2] - x1[2])
-            gx = x1 + (xn - x1) * frac
-            gx[2] = d1 + (dn - d1) * frac
-            xr, okr, _ = _newton(gx, 2, L, 0.0, sigma, p, tol, 60)
-            if okr and d1 <= xr[2] <= dn * (1 + 1e-12):
-                record(np.array([xr[0], xr[1], L]), xr[2], L, False)
-                reason, release = "tip", xr[2]
-            else:
-                reason, release = "no convergence", delta
-            break
-        record(xn, dn, xn[2], stick)
+            hit = _tip(p, prev, xn, dn, sigma)
+            if hit is None:
+                return dict(rec, release=delta, reason="no convergence")
+            _record(rec, p, hit[0], hit[1], L, False)
+            return dict(rec, release=hit[1], reason="tip")
+        _record(rec, p, xn, dn, xn[2], stick)
         prev.append((dn, xn.copy()))
         delta = dn
         if dn >= dmax:
-            reason, release = "parted", dmax
-            break
-    out = dict(rec)
-    out["release"] = release
-    out["reason"] = reason
-    return out
+            return dict(rec, release=dmax, reason="parted")
 
 
 def table_offsets(radius, n_offsets, *, top=0.98):
