@@ -386,8 +386,9 @@ def _contact(fy, fz, sc, delta, p):  # pragma: no cover - compiled
 
     Returns (r_y, r_z, f_n, f_t, face_angle, U_total, phi_c, m0): the face point at
     sc minus M; the normal (into the bottom rod) and tangential (along increasing S)
-    components of F on the exact face tangent at sc- (with shear and b times the
-    curvature); the angle of that tangent from the vertical; the stored energy of
+    components of F on the face tangent at sc (the mean of the one-sided tangents,
+    the loaded side's with shear and b times the curvature); the angle of that
+    tangent from the vertical; the stored energy of
     both rods and both base springs.
     """
     ei, ea, gas, c_r = p[0], p[1], p[2], p[3]
@@ -562,7 +563,8 @@ def pair_path(pillars: Pillars, material: Material, h_c, offset=0.0, *, mu=0.4,
     the contact force F; the internal force is F between the base and the contact
     arc length s_c and zero beyond.  Coulomb friction mu at the contact, stick and
     slip resolved along the path (stick: s_c fixed; slip: ``f_t = sign(ds_c) mu
-    f_n`` on the face tangent at s_c-); the path runs from delta_y = 0 in
+    f_n`` on the face tangent at s_c, the mean of its two one-sided tangents, which
+    makes the frictionless pair conserve energy); the path runs from delta_y = 0 in
     ``n_path`` equal steps of ``2c / n_path`` until the contact reaches the tip
     (s_c = h_p; the release is solved for exactly), the bases part
     (delta_y = 2c) or the contact would open.
