@@ -21,7 +21,7 @@ Quick start::
 Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/``) for the equations.
 """
 
-from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw
+from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw, RodLaw, TableLaw
 from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model
@@ -38,4 +38,5 @@ __all__ = [
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
     "collect", "islide", "load_run", "make_substrate", "slide",
     "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
+    "RodLaw", "TableLaw",
 ]

@@ -19,7 +19,9 @@ of every parameter the kernel depends on.  Each file carries the key and a
 SHA-256 checksum over the key and the kernel's bytes; :func:`load_kernel`
 verifies both, the shape and the dtype, and a file that fails (truncated,
 altered, or another geometry's) is reported with a ``RuntimeWarning`` naming it
-and rebuilt.
+and rebuilt.  The same machinery (:func:`load_arrays`, :func:`save_arrays`)
+stores any record of float64 arrays under ``<prefix>-<key>.npz``: the tabulated pair
+laws cache their single-pair tables with it (``pairtable-<key>.npz``).
 
 Writes
 ------
@@ -53,7 +55,8 @@ except ImportError:  # pragma: no cover - not POSIX
     fcntl = None
 
 __all__ = ["LAYOUTS", "LAYOUT_CHOICES", "load_wisdom", "save_wisdom", "export_wisdom",
-           "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "locked"]
+           "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "array_path",
+           "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum", "locked"]
 
 #: Transform layouts of an FFT substrate (see :data:`fftpillar.fftsubstrate.LAYOUTS`).
 LAYOUTS = ("direct", "split")
@@ -163,29 +166,7 @@ def save_wisdom(path) -> None:
 # ------------------------------------------------------------------ kernels
 def kernel_path(cache_dir, key: str) -> Path:
     """The cache file of the kernel with hash ``key``."""
-    return Path(os.fspath(cache_dir)) / f"kernel-{key}.npz"
-
-
-def _checksum(key: str, kernel: np.ndarray) -> str:
-    h = hashlib.sha256(key.encode("ascii"))
-    h.update(np.ascontiguousarray(kernel, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
-def _read(path: Path, key: str, shape: tuple):
-    """The kernel of a cache file, or the reason it cannot be used (a str)."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            kernel, stored_key, checksum = z["kernel"], str(z["key"]), str(z["checksum"])
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        return f"unreadable ({type(exc).__name__}: {exc})"
-    if stored_key != key:
-        return "written for another geometry (key mismatch)"
-    if kernel.shape != shape or kernel.dtype != np.float64:
-        return f"shape {kernel.shape} {kernel.dtype}, expected {shape} float64"
-    if _checksum(key, kernel) != checksum:
-        return "checksum mismatch (altered values)"
-    return kernel
+    return array_path(cache_dir, "kernel", key)
 
 
 def load_kernel(cache_dir, key: str, shape: tuple):
@@ -195,25 +176,109 @@ def load_kernel(cache_dir, key: str, shape: tuple):
     that names it; the caller rebuilds the kernel and :func:`save_kernel`
     replaces the file.
     """
-    path = kernel_path(cache_dir, key)
-    if not path.exists():
-        return None
-    got = _read(path, key, tuple(shape))
-    if isinstance(got, str):
-        warnings.warn(f"cache_dir: rebuilding the kernel of cache file {path}: {got}",
-                      RuntimeWarning, stacklevel=3)
-        return None
-    return got
+    got = load_arrays(cache_dir, "kernel", key, {"kernel": tuple(shape)},
+                      what="the kernel", stacklevel=4)
+    return None if got is None else got["kernel"]
 
 
 def save_kernel(cache_dir, key: str, kernel: np.ndarray) -> Path:
     """Write ``kernel`` with its key and checksum (atomic, locked, fsync'ed)."""
-    path = kernel_path(cache_dir, key)
-    buf = io.BytesIO()
-    np.savez(buf, kernel=kernel, key=np.array(key), checksum=np.array(_checksum(key, kernel)))
-    with locked(Path(path.parent) / ".kernels"):
-        if isinstance(_read(path, key, kernel.shape), np.ndarray):
+    return save_arrays(cache_dir, "kernel", key, {"kernel": kernel})
+
+
+# ------------------------------------------------------- arrays (any record)
+def array_path(cache_dir, prefix: str, key: str) -> Path:
+    """The cache file ``<prefix>-<key>.npz`` in ``cache_dir``."""
+    return Path(os.fspath(cache_dir)) / f"{prefix}-{key}.npz"
+
+
+def checksum(key: str, *arrays) -> str:
+    """SHA-256 (hex) over the key and the float64 bytes of each array, in order."""
+    h = hashlib.sha256(key.encode("ascii"))
+    for a in arrays:
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _read(path: Path, key: str, shape: tuple):
+    """The kernel of a cache file, or the reason it cannot be used (a str)."""
+    got = read_arrays(path, key, {"kernel": tuple(shape)})
+    return got if isinstance(got, str) else got["kernel"]
+
+
+def read_arrays(path, key: str, shapes: dict):
+    """The arrays of a checksummed file (dict name -> array), or why they cannot be
+    used (a str).
+
+    ``shapes`` maps each array name to its expected shape, or to None (any shape);
+    every array must be float64 (store flags as 0.0 / 1.0).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {name: z[name] for name in shapes}
+            stored_key, stored_sum = str(z["key"]), str(z["checksum"])
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        return f"unreadable ({type(exc).__name__}: {exc})"
+    if stored_key != key:
+        return "written for another geometry (key mismatch)"
+    for name, shape in shapes.items():
+        a = arrays[name]
+        if (shape is not None and a.shape != tuple(shape)) or a.dtype != np.float64:
+            want = "float64" if shape is None else f"{tuple(shape)} float64"
+            return f"{name}: shape {a.shape} {a.dtype}, expected {want}"
+    if checksum(key, *arrays.values()) != stored_sum:
+        return "checksum mismatch (altered values)"
+    return arrays
+
+
+def load_arrays(cache_dir, prefix: str, key: str, shapes: dict, *,
+                what: str = "the record", stacklevel: int = 3):
+    """The cached arrays of ``<prefix>-<key>.npz``, or None (absent, or failed).
+
+    Parameters
+    ----------
+    cache_dir : str or Path
+    prefix, key : str
+        File name parts; ``key`` is the SHA-256 (hex) of what the arrays depend on.
+    shapes : dict
+        Array name -> expected shape (None: any); every array is float64.
+    what : str
+        Named in the warning (``"the kernel"``, ``"the pair table"``).
+
+    A file that exists but fails its checks (unreadable, another key, a shape or
+    dtype, the checksum) is reported with a ``RuntimeWarning`` that names it; the
+    caller rebuilds and :func:`save_arrays` replaces it.
+    """
+    path = array_path(cache_dir, prefix, key)
+    if not path.exists():
+        return None
+    got = read_arrays(path, key, dict(shapes))
+    if isinstance(got, str):
+        warnings.warn(f"cache_dir: rebuilding {what} of cache file {path}: {got}",
+                      RuntimeWarning, stacklevel=stacklevel)
+        return None
+    return got
+
+
+def save_arrays(cache_dir, prefix: str, key: str, arrays: dict) -> Path:
+    """Write float64 ``arrays`` with the key and a checksum over both (atomic, locked,
+    fsync'ed); a valid file another process wrote meanwhile is kept."""
+    path = array_path(cache_dir, prefix, key)
+    shapes = {name: np.shape(a) for name, a in arrays.items()}
+    with locked(Path(path.parent) / f".{prefix}s"):
+        if isinstance(read_arrays(path, key, shapes), dict):
             return path                          # another process has written it
-        with atomic_open(path, "wb") as fh:
-            fh.write(buf.getvalue())
+        write_arrays(path, key, arrays)
     return path
+
+
+def write_arrays(path, key: str, arrays: dict) -> Path:
+    """Write float64 ``arrays``, ``key`` and a checksum over both to the ``.npz`` file
+    ``path`` (atomic and fsync'ed, not locked); :func:`read_arrays` reads it back."""
+    arrays = {name: np.ascontiguousarray(a, dtype=np.float64) for name, a in arrays.items()}
+    buf = io.BytesIO()
+    np.savez(buf, **arrays, key=np.array(key),
+             checksum=np.array(checksum(key, *arrays.values())))
+    with atomic_open(path, "wb") as fh:
+        fh.write(buf.getvalue())
+    return Path(path)

@@ -86,6 +86,7 @@ from . import resources as machine
 from ._validate import is_int, is_real, positive
 from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
                       find_supercell)
+from .pairtable import PairTable
 from .sliding import Drive, Relaxation
 from .substrate import SUBSTRATE_MODES, Material
 
@@ -644,11 +645,11 @@ class RunSpec:
         return opts
 
     def referenced_files(self) -> list[Path]:
-        """Files the run file refers to (a quartic table CSV), resolved."""
-        table = self.data.get("contact", {}).get("table")
-        if isinstance(table, str):
-            return [_resolve(table, self.base_dir)]
-        return []
+        """Files the run file refers to (a law's table files), resolved."""
+        contact_table = self.data.get("contact", {})
+        return [_resolve(contact_table[key], self.base_dir)
+                for key in ("table", "normal_table")
+                if isinstance(contact_table.get(key), str)]
 
 
 # --------------------------------------------------------------------- parsing
@@ -719,7 +720,7 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     material = build("material", Material, data["material"])
     bottom = (build("bottom_material", Material, data["bottom_material"])
               if "bottom_material" in data else None)
-    law = _build_law(data["contact"], source, base_dir, build)
+    law = _build_law(data["contact"], _LawContext(source, base_dir, material), build)
     relaxation = build("relaxation", Relaxation, data.get("relaxation", {}))
     drive = build("drive", Drive, data["drive"])
     substrate = build("substrate", Substrate, data.get("substrate", {}))
@@ -746,7 +747,31 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
                    base_dir=base_dir, data=data)
 
 
-def _build_law(values, source, base_dir, build):
+class _LawContext:
+    """What a law's run-file hook (``from_run_file``, see
+    :class:`fftpillar.laws.PairLaw`) may use: the files next to the run file, the
+    ``[material]`` table and the cache folder."""
+
+    def __init__(self, source, base_dir, material):
+        self.source, self.base_dir, self.material = source, base_dir, material
+        self.cache_dir = kernel_cache_dir()
+
+    def rows(self, key, value):
+        """Inline rows, or the rows of a CSV file named relative to the run file."""
+        return _read_table(value, self.source, self.base_dir, key)
+
+    def path(self, key, value):
+        """A file named relative to the run file (inside its folder)."""
+        where = f"{self.source}: [contact] {key}"
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: got {_tname(value)}; expected the path of a file")
+        path = _resolve(value, self.base_dir)
+        _check_inside(path, self.base_dir, where)
+        return path
+
+
+def _build_law(values, context, build):
+    source = context.source
     law = values.get("law")
     if law is None:
         raise ValueError(f"{source}: [contact] law: missing; expected one of {sorted(LAWS)}")
@@ -755,14 +780,21 @@ def _build_law(values, source, base_dir, build):
                          f"{sorted(LAWS)}")
     cls = LAWS[law]
     values = {k: v for k, v in values.items() if k != "law"}
-    if cls is contact.QuarticLaw and "table" in values:
-        values["table"] = _read_table(values["table"], source, base_dir)
+    hook = getattr(cls, "from_run_file", None)
+    if hook is not None:
+        try:
+            values = hook(values, context)
+        except ValueError as exc:
+            text = _one_line(exc)
+            if text.startswith(f"{source}:"):
+                raise
+            raise ValueError(f"{source}: [contact] {text}") from None
     return build("contact", cls, values)
 
 
-def _read_table(value, source, base_dir):
+def _read_table(value, source, base_dir, key="table"):
     """Quartic table: inline rows, or a CSV path relative to the run file."""
-    where = f"{source}: [contact] table"
+    where = f"{source}: [contact] {key}"
     if isinstance(value, str):
         path = _resolve(value, base_dir)
         _check_inside(path, base_dir, where)
@@ -865,6 +897,8 @@ _CHECKS = {
     "tuple[tuple[int, int], tuple[int, int]]": (
         _pair(_pair(_check_int)), "[[p_b, q_b], [p_t, q_t]] (integers)"),
     "np.ndarray": (lambda v: v if isinstance(v, np.ndarray) else None, "an array"),
+    "PairTable": (lambda v: v if isinstance(v, PairTable) else None,
+                  "the path of a pair-table file"),
 }
 
 

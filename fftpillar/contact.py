@@ -25,7 +25,8 @@ A pair is active when ``d <= 2R`` (:ref:`model-contact`).
 
 The pair force laws, their protocol :class:`~fftpillar.laws.PairLaw`, the per-pair
 geometry, the normal-force balance and the registry :data:`LAWS` live in
-:mod:`fftpillar.laws` and are re-exported here:
+:mod:`fftpillar.laws` (the tabulated laws in :mod:`fftpillar.tablelaw`) and are
+re-exported here:
 
 :class:`BendingLaw` (``"bending"``, the default)
     Ours, of the paper's class: Timoshenko pair stiffness through the encounter,
@@ -34,7 +35,16 @@ geometry, the normal-force balance and the registry :data:`LAWS` live in
     Ours, an option: central repulsion plus Coulomb friction.
 :class:`QuarticLaw` (``"quartic"``)
     The paper's empirical law (Kaur et al., Langmuir 2026) with user-supplied
-    fit coefficients (the paper's values are not public; no table is shipped).
+    fit coefficients (the paper's values are not public; no table is shipped),
+    optionally with a fitted normal force.
+:class:`RodLaw` (``"rod"``)
+    Ours: the table of the geometrically exact single-pair solver, with its own
+    normal force (:mod:`fftpillar.tablelaw`).
+:class:`TableLaw` (``"table"``)
+    A single-pair table given as data.
+
+The normal force of a pair is the law's (:meth:`PairLaw.normal_forces`); the
+bending, beam and quartic laws take it from the balance :class:`NormalBalance`.
 
 References
 ----------
@@ -48,10 +58,10 @@ import math
 
 import numpy as np
 
-from .laws import (LAWS, BeamLaw, BendingLaw, PairForces, PairGeometry, PairLaw,
-                   Pillars, QuarticLaw, _positive, _vectors, beam_compliance,
-                   check_law, gap_length, law_name, law_stiffness, normal_force,
-                   pair_forces, pair_geometry, timoshenko)
+from .laws import (H_C_MIN_FRACTION, LAWS, BeamLaw, BendingLaw, NormalBalance, PairForces, PairGeometry,
+                   PairLaw, Pillars, QuarticLaw, RodLaw, TableLaw, _positive, _vectors,
+                   beam_compliance, check_law, gap_length, h_c_range, law_name,
+                   law_stiffness, normal_force, pair_forces, pair_geometry, timoshenko)
 
 __all__ = [
     "Pillars",
@@ -60,6 +70,9 @@ __all__ = [
     "BendingLaw",
     "BeamLaw",
     "QuarticLaw",
+    "RodLaw",
+    "TableLaw",
+    "NormalBalance",
     "LAWS",
     "law_name",
     "PairForces",
@@ -68,6 +81,8 @@ __all__ = [
     "timoshenko",
     "gap_length",
     "normal_force",
+    "h_c_range",
+    "H_C_MIN_FRACTION",
     "find_pairs",
     "pair_geometry",
     "pair_forces",

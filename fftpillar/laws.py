@@ -16,18 +16,24 @@ displacement is
 0 at incipient contact and at most ``2 sqrt(4R^2 - dx^2)`` for an active pair.
 Every force is the force ON THE TOP pillar; the bottom pillar receives minus it.
 
-The normal force of a pair (the model document, section on the normal force) is
+The normal force of a pair is the law's own (:meth:`PairLaw.normal_forces`).  A law
+without mechanics of its own for it uses the normal-force balance
+:class:`NormalBalance` (the model document, section on the normal force):
 
     N = F (tan(alpha) - mu) / (1 + mu tan(alpha)),   tan(alpha) = delta_y / (2L),
 
-with F the in-plane pair-force magnitude and ``mu`` the law's normal-balance
-friction coefficient.  2L is ``gap_length`` when given, else by ``gap_rule``:
+with F the in-plane pair-force magnitude and ``mu`` the balance's friction
+coefficient.  2L is ``gap_length`` when given, else by ``gap_rule``:
 ``"tilt"`` ``2L = 2 h_p - h_c`` (two rigid pillars tilting about their bases) or
 ``"cantilever"`` ``2L = (2 h_p - h_c) / 1.5`` (elastic cantilevers, whose tip slope
 is 1.5 times the chord slope).  N is not clipped (negative while tan(alpha) < mu).
+The bending, beam and quartic laws use it (their fields ``mu``, ``gap_length``,
+``gap_rule`` are the balance's); the quartic law with a measured ``normal_table``
+and the tabulated laws (:mod:`fftpillar.tablelaw`) supply N themselves.
 
 A pair law is one object implementing :class:`PairLaw`; :data:`LAWS` maps its TOML
-name to its class.  A new law is one class plus one registry line.
+name to its class.  A new law is one class plus one registry line; no module asks
+which class a law is.
 
 Laws
 ----
@@ -38,7 +44,13 @@ Laws
 :class:`BeamLaw` (``"beam"``)
     Ours, an option: central linear repulsion plus Coulomb friction.
 :class:`QuarticLaw` (``"quartic"``)
-    The paper's empirical quartic fits (user-supplied coefficient tables).
+    The paper's empirical quartic fits (user-supplied coefficient tables), with an
+    optional fitted normal force.
+:class:`~fftpillar.tablelaw.RodLaw` (``"rod"``)
+    Ours: the table of the geometrically exact single-pair solver
+    (:mod:`fftpillar.pairmech`), with its normal force.
+:class:`~fftpillar.tablelaw.TableLaw` (``"table"``)
+    A single-pair table given as data.
 
 References
 ----------
@@ -60,12 +72,14 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ._validate import finite, nonnegative, positive
-from .pillars import Pillars
+from .pillars import H_C_MIN_FRACTION, Pillars
+from .tablelaw import RodLaw, TableLaw
 
 __all__ = [
-    "Pillars", "PairGeometry", "PairLaw", "PairForces", "BendingLaw", "BeamLaw",
-    "QuarticLaw", "LAWS", "law_name", "check_law", "pair_geometry", "pair_forces",
-    "law_stiffness", "beam_compliance", "timoshenko", "gap_length", "normal_force",
+    "Pillars", "PairGeometry", "PairLaw", "PairForces", "NormalBalance", "BendingLaw",
+    "BeamLaw", "QuarticLaw", "RodLaw", "TableLaw", "LAWS", "law_name", "check_law",
+    "pair_geometry", "pair_forces", "law_stiffness", "beam_compliance", "timoshenko",
+    "gap_length", "normal_force", "h_c_range", "H_C_MIN_FRACTION",
 ]
 
 
@@ -204,19 +218,15 @@ class PairLaw(Protocol):
     fields, type-checked by their annotations, so write them as text: ``from
     __future__ import annotations``) registered with one line in :data:`LAWS`.
     :func:`pair_forces` builds one :class:`PairGeometry` and calls ``forces``,
-    ``stiffness`` and ``engaged`` on it; the normal force follows from ``mu`` and
-    :func:`gap_length`.
+    ``normal_forces``, ``stiffness`` and ``engaged`` on it.  The normal force is
+    the law's: from its own mechanics or data, or from a :class:`NormalBalance`
+    (the bending, beam and quartic laws carry its ``mu``, ``gap_length`` and
+    ``gap_rule`` as fields and expose it as ``law.balance``).
 
     Attributes
     ----------
     h_c : float
         Height of contact, m, in (0, h_p].
-    mu : float
-        Friction coefficient of the normal-force balance only (default 0.4).
-    gap_length : float or None
-        2L of the normal-force balance, m; None: by ``gap_rule``.
-    gap_rule : {"tilt", "cantilever"}
-        ``2L = 2 h_p - h_c`` or ``(2 h_p - h_c) / 1.5`` (see the module docstring).
     abrupt_release : bool, optional
         A class attribute (not a field): whether the pair force can jump where a
         pair engages or releases (:attr:`fftpillar.model.Model.abrupt_release`
@@ -228,6 +238,9 @@ class PairLaw(Protocol):
     -------
     forces(geom) -> ndarray (P, 2)
         Force on the top pillar, N.
+    normal_forces(geom, force) -> ndarray (P,)
+        Normal force of each pair, N, positive pushing the arrays apart; ``force``
+        is ``forces(geom)`` (a balance law reads it, a law with its own N may not).
     stiffness(geom) -> ndarray (P,)
         Pair stiffness estimate |dF/d delta|, N/m; 0 where no force acts.
     engaged(geom) -> ndarray of bool (P,)
@@ -239,14 +252,24 @@ class PairLaw(Protocol):
         parameter.
     check(pillars) -> None
         Raise ValueError if the law does not fit the pillars (h_c in (0, h_p] ...).
+    h_c_range(pillars) -> (float, float)
+        The range of h_c (m) this law's family covers, which load control may
+        search (``dataclasses.replace(law, h_c=...)`` gives the law at another h_c).
+    from_run_file(values, context) -> dict, optional classmethod
+        The run-file hook: turns the ``[contact]`` keys (without ``law``) into
+        keyword values, reading the files they name.  ``context`` offers
+        ``rows(key, value)`` (inline rows or a CSV file -> ndarray),
+        ``path(key, value)`` (a path relative to the run file, inside its folder),
+        ``material`` (the ``[material]`` table's :class:`~fftpillar.material.Material`)
+        and ``cache_dir`` (the kernels' cache folder, or None).  A law without it
+        takes the keys as they are.
     """
 
     h_c: float
-    mu: float
-    gap_length: float | None
-    gap_rule: str
 
     def forces(self, geom: PairGeometry) -> np.ndarray: ...
+
+    def normal_forces(self, geom: PairGeometry, force: np.ndarray) -> np.ndarray: ...
 
     def stiffness(self, geom: PairGeometry) -> np.ndarray: ...
 
@@ -258,6 +281,8 @@ class PairLaw(Protocol):
 
     def check(self, pillars: Pillars) -> None: ...
 
+    def h_c_range(self, pillars: Pillars) -> tuple: ...
+
 
 _GAP_RULES = ("tilt", "cantilever")
 _CANTILEVER_GAP = 1.5  # tip slope / chord slope of a tip-loaded cantilever
@@ -266,10 +291,7 @@ _CANTILEVER_GAP = 1.5  # tip slope / chord slope of a tip-loaded cantilever
 def _check_common(law):
     """Validate and normalise h_c, mu, gap_length, gap_rule of a law dataclass."""
     object.__setattr__(law, "h_c", _positive("h_c", law.h_c))
-    object.__setattr__(law, "mu", _nonnegative("mu", law.mu))
-    object.__setattr__(law, "gap_length", _optional_positive("gap_length",
-                                                             law.gap_length))
-    _choice("gap_rule", law.gap_rule, _GAP_RULES)
+    _check_balance(law)
 
 
 def _check_h_c(law, pillars):
@@ -278,6 +300,100 @@ def _check_h_c(law, pillars):
     if not 0 < law.h_c <= pillars.height:
         raise ValueError(f"h_c: got {law.h_c!r} m; expected a value in (0, h_p] = "
                          f"(0, {pillars.height!r}] m")
+
+
+@dataclass(frozen=True)
+class NormalBalance:
+    """The normal-force balance of an inclined contact (the model document, section
+    on the normal force): ``N = |F| (tan a - mu) / (1 + mu tan a)``,
+    ``tan a = delta_y / (2L)``.
+
+    Parameters
+    ----------
+    mu : float, optional
+        Friction coefficient of the balance (0.4, the paper's FE value), >= 0.
+    gap_length : float or None, optional
+        2L, m; None: by ``gap_rule``.
+    gap_rule : {"tilt", "cantilever"}, optional
+        ``2L = 2 h_p - h_c`` (default: two rigid pillars tilting about their bases)
+        or ``(2 h_p - h_c) / 1.5`` (a cantilever's tip slope is 1.5 times its chord
+        slope).
+    """
+
+    mu: float = 0.4                  # friction coefficient of the balance
+    gap_length: float | None = None  # 2L, m; None -> gap_rule
+    gap_rule: str = "tilt"           # tilt | cantilever
+
+    def __post_init__(self):
+        _check_balance(self)
+
+    def gap(self, pillars: Pillars, h_c: float) -> float:
+        """2L, m: ``gap_length``, else by ``gap_rule`` from h_p and ``h_c`` (m)."""
+        if self.gap_length is not None:
+            return self.gap_length
+        tilt = 2 * pillars.height - h_c
+        return tilt / _CANTILEVER_GAP if self.gap_rule == "cantilever" else tilt
+
+    def normal(self, force, delta_y, pillars: Pillars, h_c: float) -> np.ndarray:
+        """Normal force of each pair, N, shape (P,) (:func:`normal_force` with this
+        balance's 2L and mu).
+
+        Parameters
+        ----------
+        force : ndarray, shape (P, 2)
+            In-plane pair force, N.
+        delta_y : ndarray, shape (P,)
+            Shear displacement, m.
+        pillars : Pillars
+        h_c : float
+            Height of contact, m.
+        """
+        return normal_force(force, delta_y, self.gap(pillars, h_c), self.mu)
+
+
+def _check_balance(obj):
+    """Validate and normalise mu, gap_length, gap_rule of a balance or a law."""
+    object.__setattr__(obj, "mu", _nonnegative("mu", obj.mu))
+    object.__setattr__(obj, "gap_length", _optional_positive("gap_length",
+                                                             obj.gap_length))
+    _choice("gap_rule", obj.gap_rule, _GAP_RULES)
+
+
+class _Balanced:
+    """What a law that takes its normal force from a :class:`NormalBalance` shares
+    (its fields ``h_c``, ``mu``, ``gap_length``, ``gap_rule``)."""
+
+    @property
+    def balance(self) -> NormalBalance:
+        """The law's normal-force balance."""
+        return NormalBalance(self.mu, self.gap_length, self.gap_rule)
+
+    def normal_forces(self, geom: PairGeometry, force) -> np.ndarray:
+        """Normal force of each pair by the balance, N, shape (P,)."""
+        return self.balance.normal(force, geom.delta_y, geom.pillars, self.h_c)
+
+    def h_c_range(self, pillars: Pillars) -> tuple:
+        """``(H_C_MIN_FRACTION h_p, h_p)``, m."""
+        return H_C_MIN_FRACTION * pillars.height, pillars.height
+
+
+class _Cantilever(_Balanced):
+    """The shared base of :class:`BendingLaw` and :class:`BeamLaw`: two Timoshenko
+    cantilevers of lever arm ``lever_arm`` (None: ``h_p - h_c/2``) in series, with the
+    normal-force balance.  Adds no fields (each law keeps its own field order)."""
+
+    def _check_cantilever(self):
+        _check_common(self)
+        object.__setattr__(self, "lever_arm",
+                           _optional_positive("lever_arm", self.lever_arm))
+
+    def check(self, pillars: Pillars) -> None:
+        """Raise ValueError unless h_c and the lever arm lie in (0, h_p]."""
+        _check_lever(self, pillars)
+
+    def pair_stiffness(self, pillars: Pillars) -> float:
+        """k = 1 / (2 c_p), N/m."""
+        return _pair_stiffness(self, pillars)
 
 
 def _jsonable(value):
@@ -404,7 +520,7 @@ _RELEASES = ("shortening", "stick", "both")
 
 # --------------------------------------------------------------- BendingLaw
 @dataclass(frozen=True)
-class BendingLaw:
+class BendingLaw(_Cantilever):
     """Two bending cantilevers resisting through an encounter, then released [ours].
 
     The default pair law of fftpillar, a mechanistic law of the paper's class (the
@@ -505,21 +621,11 @@ class BendingLaw:
     allow_no_equilibrium: bool = False  # accept transverse="contact" (it warns)
 
     def __post_init__(self):
-        _check_common(self)
+        self._check_cantilever()
         _choice("release", self.release, _RELEASES)
         _check_transverse(self, _TRANSVERSE_BENDING)
         object.__setattr__(self, "friction_mu",
                            _nonnegative("friction_mu", self.friction_mu))
-        object.__setattr__(self, "lever_arm",
-                           _optional_positive("lever_arm", self.lever_arm))
-
-    def check(self, pillars: Pillars) -> None:
-        """Raise ValueError unless h_c and the lever arm lie in (0, h_p]."""
-        _check_lever(self, pillars)
-
-    def pair_stiffness(self, pillars: Pillars) -> float:
-        """k = 1 / (2 c_p), N/m."""
-        return _pair_stiffness(self, pillars)
 
     def shortening_coefficient(self, pillars: Pillars) -> float:
         """c_sh = 0.6 f_b^2 + f_b f_s + 0.5 f_s^2 (dimensionless)."""
@@ -578,7 +684,7 @@ class BendingLaw:
 
 # ------------------------------------------------------------------ BeamLaw
 @dataclass(frozen=True)
-class BeamLaw:
+class BeamLaw(_Cantilever):
     """Linear repulsion of two Timoshenko cantilevers, plus Coulomb friction [ours].
 
     Each pillar is the Timoshenko cantilever of :class:`BendingLaw` (same ``k =
@@ -632,21 +738,11 @@ class BeamLaw:
     gap_rule: str = "tilt"            # tilt | cantilever
 
     def __post_init__(self):
-        _check_common(self)
+        self._check_cantilever()
         object.__setattr__(self, "friction", _bool("friction", self.friction))
         object.__setattr__(self, "friction_mu",
                            _nonnegative("friction_mu", self.friction_mu))
         object.__setattr__(self, "eps", _positive("eps", self.eps))
-        object.__setattr__(self, "lever_arm",
-                           _optional_positive("lever_arm", self.lever_arm))
-
-    def check(self, pillars: Pillars) -> None:
-        """Raise ValueError unless h_c and the lever arm lie in (0, h_p]."""
-        _check_lever(self, pillars)
-
-    def pair_stiffness(self, pillars: Pillars) -> float:
-        """k = 1 / (2 c_p), N/m."""
-        return _pair_stiffness(self, pillars)
 
     def engaged(self, geom: PairGeometry) -> np.ndarray:
         """True where the pillars overlap (``d < 2R``), shape (P,)."""
@@ -700,7 +796,7 @@ _TRANSVERSE_QUARTIC = ("zero", "contact", "ratio")
 
 
 @dataclass(frozen=True, eq=False)
-class QuarticLaw:
+class QuarticLaw(_Balanced):
     """The paper's empirical quartic pair law, with user-supplied coefficients.
 
     At the fit (mm) scale the shear force of a pillar pair is
@@ -755,6 +851,17 @@ class QuarticLaw:
     The coefficient table is **user input**: the paper's fits are not public and
     no built-in table is provided.
 
+    **Normal force.**  Without ``normal_table`` it is the normal-force balance
+    (``mu``, ``gap_length``, ``gap_rule``; :class:`NormalBalance`).  With it (the
+    paper's single-pair experiments measured N too; ``fftpillar fit-law`` fits it),
+    the pair's normal force is the fitted quartic scaled like the force,
+
+        N = N_fit(delta_mm) / alpha^2,   N_fit(d) = q1 d^4 + q2 d^3 + q3 d^2 + q4 d,
+
+    with (q1..q4) interpolated linearly in h_c like the force table, where the pair
+    is engaged (:meth:`engaged`), and 0 elsewhere; ``mu`` and the gap are then
+    unused.  N may be negative (it is not clipped).
+
     Parameters
     ----------
     h_c : float
@@ -778,6 +885,10 @@ class QuarticLaw:
     allow_no_equilibrium : bool, optional
         Accept ``transverse="contact"`` or ``"ratio"`` with a UserWarning instead
         of raising ValueError (default False).
+    normal_table : array_like or None, optional
+        Rows ``[h_c_mm, q1, q2, q3, q4]`` of the fitted normal force (N, delta in
+        mm; shaped like ``table``, its own h_c column, which must cover h_c too);
+        None (default): the normal-force balance.
 
     Attributes
     ----------
@@ -796,6 +907,7 @@ class QuarticLaw:
     gap_length: float | None = None      # 2L, m; None -> gap_rule
     gap_rule: str = "tilt"               # tilt | cantilever
     allow_no_equilibrium: bool = False   # accept "contact" / "ratio" (they warn)
+    normal_table: np.ndarray | None = None  # (K', 5): h_c_mm, q1..q4 (N, mm); None -> balance
 
     def __post_init__(self):
         _check_common(self)
@@ -808,6 +920,59 @@ class QuarticLaw:
         coef.setflags(write=False)
         object.__setattr__(self, "_coef", coef)
         object.__setattr__(self, "_lobe", _first_lobe(coef))
+        normal_coef = None
+        if self.normal_table is not None:
+            normal = _check_table(self.normal_table, "normal_table")
+            object.__setattr__(self, "normal_table", normal)
+            normal_coef = _interpolate_coefficients(normal, self.h_c, self.alpha,
+                                                    "normal_table")
+            normal_coef.setflags(write=False)
+        object.__setattr__(self, "_normal_coef", normal_coef)
+
+    @classmethod
+    def from_run_file(cls, values: dict, context) -> dict:
+        """Run-file keys -> keyword values: ``table`` and ``normal_table`` are inline
+        rows or the path of a CSV file (``context.rows``)."""
+        values = dict(values)
+        for key in ("table", "normal_table"):
+            if key in values:
+                values[key] = context.rows(key, values[key])
+        return values
+
+    def h_c_range(self, pillars: Pillars) -> tuple:
+        """The table's h_c range at the simulation scale (``h_c_mm 1e-3 / alpha``),
+        capped at h_p (and within the normal table's range when there is one), m.
+
+        Raises
+        ------
+        ValueError
+            If that leaves no range (fewer than two rows within h_p).
+        """
+        hp = pillars.height
+        lo = float(self.table[0, 0]) * 1e-3 / self.alpha
+        hi = min(float(self.table[-1, 0]) * 1e-3 / self.alpha, hp)
+        if self.normal_table is not None:
+            lo = max(lo, float(self.normal_table[0, 0]) * 1e-3 / self.alpha)
+            hi = min(hi, float(self.normal_table[-1, 0]) * 1e-3 / self.alpha)
+        if not lo < hi:
+            raise ValueError(f"h_c: the quartic table covers h_c in [{lo!r}, {hi!r}] m "
+                             f"(with h_p = {hp!r} m); load control needs a range of h_c "
+                             "(at least two table rows within h_p)")
+        return lo, hi
+
+    @property
+    def normal_coefficients(self):
+        """(q1, q2, q3, q4) of the normal force at this h_c, shape (4,), or None."""
+        return None if self._normal_coef is None else self._normal_coef.copy()
+
+    def normal_forces(self, geom: PairGeometry, force) -> np.ndarray:
+        """Normal force of each pair, N, shape (P,): the fitted ``N_fit / alpha^2``
+        where engaged (0 elsewhere) with a ``normal_table``, else the balance."""
+        if self._normal_coef is None:
+            return self.balance.normal(force, geom.delta_y, geom.pillars, self.h_c)
+        d_mm = 1e3 * self.alpha * geom.delta_y
+        n = _cubic(self._normal_coef, d_mm) * d_mm / self.alpha**2
+        return np.where(self.engaged(geom), n, 0.0)
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -894,34 +1059,35 @@ class QuarticLaw:
         return _summary(self)
 
 
-def _check_table(table):
+def _check_table(table, name="table"):
     try:
         arr = np.array(table, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"table: got {table!r}; expected a numeric array of shape "
+        raise ValueError(f"{name}: got {table!r}; expected a numeric array of shape "
                          "(K, 5)") from None
     if arr.ndim != 2 or arr.shape[1] != 5 or arr.shape[0] < 1:
-        raise ValueError(f"table: got shape {arr.shape}; expected (K, 5) with K >= 1 "
+        raise ValueError(f"{name}: got shape {arr.shape}; expected (K, 5) with K >= 1 "
                          "rows [h_c_mm, p1, p2, p3, p4]")
     if not np.all(np.isfinite(arr)):
-        raise ValueError("table: got non-finite entries; expected finite values")
+        raise ValueError(f"{name}: got non-finite entries; expected finite values")
     if np.any(np.diff(arr[:, 0]) <= 0):
-        raise ValueError(f"table: got h_c column {arr[:, 0].tolist()}; expected "
+        raise ValueError(f"{name}: got h_c column {arr[:, 0].tolist()}; expected "
                          "strictly increasing h_c (no duplicates)")
     if arr[0, 0] <= 0:
-        raise ValueError(f"table: got h_c = {arr[0, 0]!r} mm; expected positive h_c")
+        raise ValueError(f"{name}: got h_c = {arr[0, 0]!r} mm; expected positive h_c")
     arr.setflags(write=False)
     return arr
 
 
-def _interpolate_coefficients(table, h_c, alpha):
+def _interpolate_coefficients(table, h_c, alpha, name="table"):
     h_mm = 1e3 * alpha * h_c
     lo, hi = float(table[0, 0]), float(table[-1, 0])
     rtol = 1e-9  # absorbs the rounding of the m -> mm conversion
     if not (lo * (1 - rtol) <= h_mm <= hi * (1 + rtol)):
+        what = "table's" if name == "table" else f"{name}'s"
         raise ValueError(
             f"h_c: got {h_c!r} m, i.e. {h_mm!r} mm at the fit scale (alpha = {alpha}); "
-            f"expected a value within the table's range [{lo}, {hi}] mm, i.e. "
+            f"expected a value within the {what} range [{lo}, {hi}] mm, i.e. "
             f"[{lo * 1e-3 / alpha!r}, {hi * 1e-3 / alpha!r}] m")
     h_mm = min(max(h_mm, lo), hi)
     return np.array([np.interp(h_mm, table[:, 0], table[:, k]) for k in range(1, 5)])
@@ -962,7 +1128,8 @@ def _first_lobe(coef):
 
 # ------------------------------------------------------------------ registry
 #: TOML name -> law class.  A new law: one class implementing PairLaw + one line here.
-LAWS = {"bending": BendingLaw, "beam": BeamLaw, "quartic": QuarticLaw}
+LAWS = {"bending": BendingLaw, "beam": BeamLaw, "quartic": QuarticLaw, "rod": RodLaw,
+        "table": TableLaw}
 
 
 def law_name(law) -> str:
@@ -993,13 +1160,22 @@ def check_law(law, pillars: Pillars) -> None:
 
 
 def gap_length(law, pillars: Pillars) -> float:
-    """2L of the normal-force balance, m: ``law.gap_length``, else by ``law.gap_rule``
-    (``"tilt"``: ``2h_p - h_c``; ``"cantilever"``: ``(2h_p - h_c)/1.5``)."""
+    """2L of a law's normal-force balance, m: ``law.gap_length``, else by
+    ``law.gap_rule`` (``"tilt"``: ``2h_p - h_c``; ``"cantilever"``:
+    ``(2h_p - h_c)/1.5``); :meth:`NormalBalance.gap` of ``law.balance``.
+
+    Raises
+    ------
+    ValueError
+        If the law has no normal-force balance (its N is its own).
+    """
     check_law(law, pillars)
-    if law.gap_length is not None:
-        return law.gap_length
-    tilt = 2 * pillars.height - law.h_c
-    return tilt / _CANTILEVER_GAP if law.gap_rule == "cantilever" else tilt
+    balance = getattr(law, "balance", None)
+    if not isinstance(balance, NormalBalance):
+        raise ValueError(f"law: got {law_name(law)!r}, whose normal force is its own; "
+                         "expected a law with a normal-force balance (bending, beam, "
+                         "quartic)")
+    return balance.gap(pillars, law.h_c)
 
 
 def normal_force(force, delta_y, gap, mu) -> np.ndarray:
@@ -1032,8 +1208,8 @@ class PairForces:
     force : ndarray, shape (P, 2)
         In-plane force on the top pillar, N (the bottom pillar gets minus it).
     normal : ndarray, shape (P,)
-        Normal force of the pair from the bending-angle balance, N; positive
-        pushes the arrays apart; 0 where no force acts.
+        Normal force of the pair (:meth:`PairLaw.normal_forces`: the law's own, or
+        the balance's), N; positive pushes the arrays apart; 0 where no force acts.
     delta_y : ndarray, shape (P,)
         Shear displacement ``s dy + sqrt(4R^2 - dx^2)``, m; 0 for inactive pairs.
     stiffness : ndarray, shape (P,)
@@ -1078,11 +1254,40 @@ def pair_forces(law, rel, pillars: Pillars, *, direction=(0.0, 1.0),
     check_law(law, pillars)
     geom = pair_geometry(rel, pillars, direction, sense)
     force = np.asarray(law.forces(geom), dtype=float)
-    normal = normal_force(force, geom.delta_y, gap_length(law, pillars), law.mu)
+    normal = np.asarray(_normal_forces(law)(geom, force), dtype=float)
     return PairForces(force=force, normal=normal, delta_y=geom.delta_y,
                       stiffness=np.asarray(law.stiffness(geom), dtype=float),
                       active=geom.active,
                       engaged=np.asarray(law.engaged(geom), dtype=bool))
+
+
+def _normal_forces(law):
+    """``law.normal_forces``; for a law written to the old protocol (attributes
+    ``mu``, ``gap_length``, ``gap_rule``, no ``normal_forces``) the balance of those
+    attributes, with a DeprecationWarning."""
+    method = getattr(law, "normal_forces", None)
+    if method is not None:
+        return method
+    warnings.warn(f"{type(law).__name__}: a pair law without normal_forces(geom, force) "
+                  "is deprecated; the normal-force balance of its mu, gap_length and "
+                  "gap_rule is used (give it normal_forces, e.g. through "
+                  "fftpillar.laws.NormalBalance)", DeprecationWarning, stacklevel=3)
+    balance = NormalBalance(law.mu, law.gap_length, law.gap_rule)
+    return lambda geom, force: balance.normal(force, geom.delta_y, geom.pillars, law.h_c)
+
+
+def h_c_range(law, pillars: Pillars) -> tuple:
+    """``law.h_c_range(pillars)`` (m); for a law without it (deprecated, with a
+    DeprecationWarning) ``(H_C_MIN_FRACTION h_p, h_p)``."""
+    check_law(law, pillars)
+    method = getattr(law, "h_c_range", None)
+    if method is not None:
+        lo, hi = method(pillars)
+        return float(lo), float(hi)
+    warnings.warn(f"{type(law).__name__}: a pair law without h_c_range(pillars) is "
+                  "deprecated; (H_C_MIN_FRACTION h_p, h_p) is used",
+                  DeprecationWarning, stacklevel=2)
+    return H_C_MIN_FRACTION * pillars.height, pillars.height
 
 
 def law_stiffness(law, pillars: Pillars) -> float:

@@ -67,7 +67,7 @@ __all__ = ["H_C_MIN_FRACTION", "WINDOW_RTOL", "INCREMENT_RTOL", "ACCEPT_RTOL",
 #: Smallest h_c tried for laws without a tabulated range, as a fraction of the
 #: pillar height h_p [choice: "small h_c"; below it the pair law barely depends
 #: on h_c any more].
-H_C_MIN_FRACTION = 0.05
+H_C_MIN_FRACTION = contact.H_C_MIN_FRACTION
 #: The window search stops at a slide whose mean normal stress is within this
 #: fraction of the target [choice: 4x inside ACCEPT_RTOL].
 WINDOW_RTOL = 0.005
@@ -81,22 +81,22 @@ MAX_INCREMENT_TRIALS = 16
 
 
 def h_c_bounds(law, pillars: contact.Pillars) -> tuple[float, float]:
-    """The range of h_c load control searches, m.
+    """The range of h_c load control searches, m: the law's own
+    :meth:`~fftpillar.laws.PairLaw.h_c_range` (quartic law: the table's h_c range at
+    the simulation scale, capped at h_p; bending, beam, rod:
+    ``[H_C_MIN_FRACTION h_p, h_p]``).
 
-    Quartic law: the table's h_c range at the simulation scale
-    (``h_c_mm * 1e-3 / alpha``), capped at h_p.  Other laws:
-    ``[H_C_MIN_FRACTION h_p, h_p]``.
+    Raises
+    ------
+    ValueError
+        If the range is empty (a table law of one h_c, a quartic table with fewer
+        than two rows within h_p).
     """
-    hp = pillars.height
-    if isinstance(law, contact.QuarticLaw):
-        lo = float(law.table[0, 0]) * 1e-3 / law.alpha
-        hi = min(float(law.table[-1, 0]) * 1e-3 / law.alpha, hp)
-        if not lo < hi:
-            raise ValueError(f"h_c: the quartic table covers h_c in [{lo!r}, {hi!r}] m "
-                             f"(with h_p = {hp!r} m); load control needs a range of h_c "
-                             "(at least two table rows within h_p)")
-        return lo, hi
-    return H_C_MIN_FRACTION * hp, hp
+    lo, hi = contact.h_c_range(law, pillars)
+    if not lo < hi:
+        raise ValueError(f"h_c: the {contact.law_name(law)} law covers h_c in [{lo!r}, "
+                         f"{hi!r}] m; load control needs a range of h_c")
+    return lo, hi
 
 
 def model_with_law(model: Model, law) -> Model:

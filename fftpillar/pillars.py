@@ -12,7 +12,11 @@ from dataclasses import dataclass
 from ._validate import poisson as _poisson
 from ._validate import positive as _positive
 
-__all__ = ["Pillars"]
+__all__ = ["Pillars", "H_C_MIN_FRACTION"]
+
+#: The smallest height of contact a pair law offers load control by default, as a
+#: fraction of h_p (:meth:`fftpillar.laws.PairLaw.h_c_range`) [choice].
+H_C_MIN_FRACTION = 0.05
 
 
 @dataclass(frozen=True)

@@ -285,7 +285,8 @@ def test_laws_is_the_one_registry():
     from fftpillar import contact
     assert config.LAWS is contact.LAWS
     assert config.LAWS == {"bending": fp.BendingLaw, "beam": fp.BeamLaw,
-                           "quartic": fp.QuarticLaw}
+                           "quartic": fp.QuarticLaw, "rod": fp.RodLaw,
+                           "table": fp.TableLaw}
 
 
 def test_bending_law_keys_map_onto_the_class(tmp_path):

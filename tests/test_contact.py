@@ -17,7 +17,7 @@ import pytest
 
 import fftpillar as fp
 from fftpillar import config, contact, runner
-from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, PairGeometry, PairLaw,
+from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, NormalBalance, PairGeometry, PairLaw,
                                Pillars, QuarticLaw, assemble, beam_compliance,
                                check_law, find_pairs, gap_length, law_stiffness,
                                pair_forces, pair_geometry, relative_shear)
@@ -856,9 +856,44 @@ class ToyLaw:
     def stiffness_bound(self, pillars):
         return self.k
 
+    def normal_forces(self, geom, force):
+        return NormalBalance(self.mu, self.gap_length, self.gap_rule).normal(
+            force, geom.delta_y, geom.pillars, self.h_c)
+
+    def h_c_range(self, pillars):
+        return 0.1 * pillars.height, pillars.height
+
     def summary(self):
         return {"law": contact.law_name(self), "h_c": self.h_c, "k": self.k,
                 "mu": self.mu}
+
+
+@dataclasses.dataclass(frozen=True)
+class OldToyLaw:
+    """ToyLaw written to the old protocol: mu, gap_length, gap_rule, no normal_forces
+    and no h_c_range (deprecated, still served)."""
+
+    h_c: float
+    k: float = 0.3          # N/m
+    mu: float = 0.4
+    gap_length: float | None = None
+    gap_rule: str = "tilt"
+
+    check, engaged, forces = ToyLaw.check, ToyLaw.engaged, ToyLaw.forces
+    stiffness, stiffness_bound = ToyLaw.stiffness, ToyLaw.stiffness_bound
+
+
+def test_an_old_protocol_law_gets_the_balance_with_a_deprecation_warning(monkeypatch):
+    monkeypatch.setitem(LAWS, "oldtoy", OldToyLaw)
+    rel = rel_for(np.array([1e-6, 3e-6]), 0.0)
+    with pytest.warns(DeprecationWarning, match="normal_forces"):
+        old = pair_forces(OldToyLaw(h_c=8e-6, mu=0.3), rel, PILLARS)
+    monkeypatch.setitem(LAWS, "toy", ToyLaw)
+    new = pair_forces(ToyLaw(h_c=8e-6, mu=0.3), rel, PILLARS)
+    np.testing.assert_array_equal(old.normal, new.normal)   # the same balance, same bits
+    assert np.all(old.normal != 0)
+    with pytest.warns(DeprecationWarning, match="h_c_range"):
+        assert contact.h_c_range(OldToyLaw(h_c=8e-6), PILLARS) == (0.05 * H, H)
 
 
 def test_a_new_law_is_one_class_and_one_registry_line(monkeypatch, tmp_path):

@@ -72,6 +72,22 @@ KEY_META = {
         "gap_length": ("m", "> 0"),
         "gap_rule": ("-", '"tilt" or "cantilever"'),
         "allow_no_equilibrium": ("-", "true or false"),
+        "normal_table": ("N, mm", "rows [h_c_mm, q1, q2, q3, q4] like table (its own h_c "
+                         "column covering h_c); inline array or path of a CSV file; "
+                         "omitted: the normal-force balance"),
+    },
+    "RodLaw": {
+        "h_c": ("m", "(0, height]"),
+        "mu": ("-", ">= 0 (Coulomb coefficient of the pair contact)"),
+        "n_offsets": ("-", "integer >= 2, or omitted (the solver's default)"),
+        "n_fractions": ("-", "integer >= 2, or omitted (the solver's default)"),
+        "thickness": ("m", "> 0 or inf; omitted: [material] thickness"),
+        "cache_dir": ("-", "not a run-file key (the cache is $FFTPILLAR_CACHE)"),
+    },
+    "TableLaw": {
+        "h_c": ("m", "the table's h_c"),
+        "table": ("-", "path of a pair-table .npz file (fftpillar pair-table) relative "
+                       "to the run file"),
     },
     "Relaxation": {
         "solver": ("-", '"auto", "euler", "fire" or "lbfgs"'),

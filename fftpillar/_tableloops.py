@@ -1,0 +1,106 @@
+"""Compiled interpolation of a single-pair table over the pairs (numba).
+
+:func:`interpolate` evaluates a :class:`fftpillar.pairtable.PairTable` at P pairs in
+one loop, with no numpy temporaries: the engagement, the in-plane force magnitude
+P, the normal force N and the slope ``|dP/d delta_y|`` of each pair.  It is the hot
+path of the tabulated pair laws (:mod:`fftpillar.tablelaw`); the numpy reference
+that the tests compare it with bit for bit is
+:func:`fftpillar.tablelaw.interpolate_reference`.
+
+The interpolation (the model document, section on pair laws, tabulated laws): with
+``a = |dx|`` in the offset cell ``[o_k, o_{k+1}]`` (the last cell for
+``a = o_{K-1}``), ``u = (a - o_k) / (o_{k+1} - o_k)``,
+
+    r = rel_k + u (rel_{k+1} - rel_k)                        (release, m)
+
+and a pair is engaged while ``active``, ``a <= o_{K-1}`` and ``0 <= delta_y < r``.
+Then ``t = delta_y / r`` lies in the fraction cell ``[f_m, f_{m+1}]``,
+``v = (t - f_m) / (f_{m+1} - f_m)``, and for a tabulated quantity X
+
+    lo = X[k, m] + u (X[k+1, m] - X[k, m])
+    hi = X[k, m+1] + u (X[k+1, m+1] - X[k, m+1])
+    X(a, t) = lo + v (hi - lo)
+
+(bilinear in (a, t)); the slope is ``|(hi - lo) / (f_{m+1} - f_m) / r|``, the exact
+derivative of the bilinear P along delta_y inside the cell.  Cells are found by
+bisection: ``k`` is the largest index with ``o_k <= a``, capped at K - 2 (as
+``numpy.searchsorted(o, a, "right") - 1``), and likewise ``m``.
+
+Arithmetic: the same float64 operations in the same order as the reference,
+without fused multiply-add (numba does not contract without ``fastmath``), so the
+results are bit-identical.  Compiled on first use and cached on disk; releases the
+GIL.  Shapes are not checked here: the callers own the arrays.
+"""
+
+from __future__ import annotations
+
+import numba
+
+__all__ = ["interpolate"]
+
+_JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
+
+
+@numba.njit(**_JIT)
+def _cell(grid, x):  # pragma: no cover - compiled
+    """Largest k with grid[k] <= x, capped at len(grid) - 2 (x >= grid[0])."""
+    lo = 0
+    hi = grid.shape[0] - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if grid[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+@numba.njit(**_JIT)
+def interpolate(dx, delta_y, active, offsets, fractions, release, force, normal,
+                p_out, n_out, k_out, on_out):  # pragma: no cover - compiled
+    """Engagement, P, N and |dP/d delta_y| of P pairs from one table (in place).
+
+    Parameters
+    ----------
+    dx, delta_y : ndarray, shape (P,)
+        Lateral offset (m, any sign) and shear displacement (m) of each pair.
+    active : ndarray of bool, shape (P,)
+        ``d <= 2R``.
+    offsets, fractions, release : ndarray, shapes (K,), (M,), (K,)
+        The table's grids (m, -, m).
+    force, normal : ndarray, shape (K, M)
+        Tabulated P (N) and N (N).
+    p_out, n_out, k_out : ndarray, shape (P,)
+        Written: P (N), N (N) and |dP/d delta_y| (N/m); 0 where not engaged.
+    on_out : ndarray of bool, shape (P,)
+        Written: engaged.
+    """
+    n_off = offsets.shape[0]
+    top = offsets[n_off - 1]
+    for p in range(dx.shape[0]):
+        p_out[p] = 0.0
+        n_out[p] = 0.0
+        k_out[p] = 0.0
+        on_out[p] = False
+        a = abs(dx[p])
+        d = delta_y[p]
+        if not active[p] or not a <= top:
+            continue
+        k = _cell(offsets, a)
+        u = (a - offsets[k]) / (offsets[k + 1] - offsets[k])
+        r = release[k] + u * (release[k + 1] - release[k])
+        if not (d >= 0.0 and d < r):
+            continue
+        t = d / r
+        m = _cell(fractions, t)
+        dt = fractions[m + 1] - fractions[m]
+        v = (t - fractions[m]) / dt
+        lo = force[k, m] + u * (force[k + 1, m] - force[k, m])
+        hi = force[k, m + 1] + u * (force[k + 1, m + 1] - force[k, m + 1])
+        p_out[p] = lo + v * (hi - lo)
+        k_out[p] = abs((hi - lo) / dt / r)
+        lo = normal[k, m] + u * (normal[k + 1, m] - normal[k, m])
+        hi = normal[k, m + 1] + u * (normal[k + 1, m + 1] - normal[k, m + 1])
+        n_out[p] = lo + v * (hi - lo)
+        on_out[p] = True
+
