@@ -275,7 +275,7 @@ def save_arrays(cache_dir, prefix: str, key: str, arrays: dict) -> Path:
 def write_arrays(path, key: str, arrays: dict) -> Path:
     """Write float64 ``arrays``, ``key`` and a checksum over both to the ``.npz`` file
     ``path`` (atomic and fsync'ed, not locked); :func:`read_arrays` reads it back."""
-    arrays = {name: np.ascontiguousarray(a, dtype=np.float64) for name, a in arrays.items()}
+    arrays = {name: np.array(a, dtype=np.float64, order="C") for name, a in arrays.items()}
     buf = io.BytesIO()
     np.savez(buf, **arrays, key=np.array(key),
              checksum=np.array(checksum(key, *arrays.values())))

@@ -1,4 +1,5 @@
-"""The ``fftpillar`` command line: run, plot, validate, sweep, fit-law, examples, info.
+"""The ``fftpillar`` command line: run, plot, validate, sweep, fit-law, pair-table,
+examples, info.
 
 ::
 
@@ -9,6 +10,7 @@
     fftpillar sweep SWEEP.toml [-o OUTDIR] [--workers 2] [--scheduler ADDRESS]
     fftpillar sweep --resume OUTDIR
     fftpillar fit-law DATA.csv -o OUTDIR [--alpha 300]
+    fftpillar pair-table [CASE.toml] -o OUTDIR [--h-c 4e-6,8e-6]
     fftpillar validate CASE.toml
     fftpillar examples [--show NAME]
     fftpillar info
@@ -148,9 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Least-squares quartic through the origin, P = p1 d^4 + p2 d^3 + "
                     "p3 d^2 + p4 d (N, d in mm), per height of contact, from a CSV with "
                     "the header columns h_c_mm, delta_mm, force_N (extra columns ignored; "
-                    "normal_force_N is fitted the same way when present).  Writes "
-                    "OUTDIR/law.toml (a [contact] table for a run file), law.csv (the "
-                    "table, for table = \"law.csv\"), fit.json and fit.png.")
+                    "an optional column normal_force_N, the measured normal force, is "
+                    "fitted with the same quartic form, N may be negative).  Writes "
+                    "OUTDIR/law.toml (a [contact] table for a run file, with "
+                    "normal_table when N was given: QuarticLaw then uses the measured "
+                    "N), law.csv (the table, for table = \"law.csv\"), normal.csv (for "
+                    "normal_table = \"normal.csv\"), fit.json and fit.png.")
     fl.add_argument("data", metavar="DATA.csv",
                     help="single-pair shear data (header h_c_mm, delta_mm, force_N)")
     fl.add_argument("-o", "--output", metavar="OUTDIR", required=True,
@@ -161,6 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     fl.add_argument("--quiet", "-q", action="store_true",
                     help="print nothing (default: the fitted table and the files)")
     fl.set_defaults(func=commands.cmd_fit_law)
+    _add_pair_table(sub)
 
     e = sub.add_parser("examples", help="list the built-in examples",
                        description="List the built-in example cases, or print one's "
@@ -176,6 +182,36 @@ def build_parser() -> argparse.ArgumentParser:
     for sp in sub.choices.values():
         sp.formatter_class = _HelpFormatter
     return p
+
+
+def _add_pair_table(sub) -> None:
+    """The ``pair-table`` subcommand."""
+    pt = sub.add_parser(
+        "pair-table", help="the rod law's single-pair tables, written and plotted",
+        description="Solve one pillar pair (fftpillar.pairmech: large-deflection rods, "
+                    "base rotation, Coulomb contact) on the table grid for each h_c, "
+                    "from the run file's pillars and material (or the paper's micro "
+                    "scale: R = 5 um, h_p = 16 um, PDMS G = 0.67 MPa, nu = 0.5, "
+                    "h_c = 4, 8, 12, 16 um).  Writes OUTDIR/pairtable-hc<h_c>um.npz "
+                    "(for [contact] law = \"table\"), pairtable.json and pairtable.png "
+                    "(P and N against delta_y per h_c).  Tables are cached with the "
+                    "kernels ($FFTPILLAR_CACHE).")
+    pt.add_argument("case", nargs="?", metavar="CASE.toml",
+                    help="run file whose geometry, material and h_c to use")
+    pt.add_argument("-o", "--output", metavar="OUTDIR", required=True,
+                    help="output folder (created; existing table files are overwritten)")
+    pt.add_argument("--h-c", dest="h_c", metavar="LIST",
+                    help="comma-separated heights of contact, m (default: the run "
+                         "file's h_c, or 4e-6,8e-6,12e-6,16e-6)")
+    pt.add_argument("--mu", type=float, default=0.4,
+                    help="Coulomb coefficient of the pillar contact")
+    pt.add_argument("--n-offsets", type=_positive_int, default=None,
+                    help="offsets |dx| of the grid (default: the solver's)")
+    pt.add_argument("--n-fractions", type=_positive_int, default=None,
+                    help="engagement fractions of the grid (default: the solver's)")
+    pt.add_argument("--quiet", "-q", action="store_true",
+                    help="print nothing (default: a summary and the files)")
+    pt.set_defaults(func=commands.cmd_pair_table)
 
 
 def _positive_int(text):

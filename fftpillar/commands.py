@@ -86,7 +86,7 @@ from .runner import RunError, _signal_handlers, _StopFlag, execute, versions
 from .validate import validate_case
 
 __all__ = ["CLIError", "Progress", "curve_table", "cmd_run", "cmd_plot", "cmd_validate",
-           "cmd_sweep", "cmd_fit_law", "cmd_examples", "cmd_info"]
+           "cmd_sweep", "cmd_fit_law", "cmd_pair_table", "cmd_examples", "cmd_info"]
 
 
 class CLIError(RunError):
@@ -553,32 +553,41 @@ def cmd_fit_law(args) -> int:
     if not (math.isfinite(args.alpha) and args.alpha > 0):
         raise CLIError(f"--alpha: got {args.alpha!r}; expected a positive scale factor")
     report, notes = {"source": str(data_path)}, []
-    fits = {}
-    for key, column in (("force", "force_N"), ("normal_force", "normal_force_N")):
-        if data.get(column) is None:
-            continue
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", fit.FitWarning)
-            try:
-                fits[key] = fit.fit_quartic(data["h_c_mm"], data["delta_mm"], data[column])
-            except ValueError as exc:
-                raise CLIError(f"{data_path}: column {column}: {exc}") from None
-        notes += [f"{column}: {w.message}" for w in caught]
-        report[key] = fits[key].to_dict()
-        report[key]["column"] = column
+    normal = data.get("normal_force_N")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", fit.FitWarning)
+        try:
+            law = fit.fit_quartic(data["h_c_mm"], data["delta_mm"], data["force_N"],
+                                  normal_N=normal)
+        except ValueError as exc:
+            column = "normal_force_N" if "normal_N" in str(exc) else "force_N"
+            raise CLIError(f"{data_path}: column {column}: {exc}") from None
+    notes += [f"force_N: {w.message}" for w in caught]
+    report["force"] = law.to_dict()
+    report["force"]["column"] = "force_N"
+    if law.normal is not None:
+        report["normal_force"] = law.normal.to_dict()
+        report["normal_force"]["column"] = "normal_force_N"
     report["points"] = {name: (None if v is None else v.tolist()) for name, v in data.items()}
     outdir = Path(args.output)
     if outdir.exists() and not outdir.is_dir():
         raise CLIError(f"{outdir}: exists and is not a folder")
     outdir.mkdir(parents=True, exist_ok=True)
-    law = fits["force"]
     fio.write_text(outdir / "law.toml", fit.law_toml(law, alpha=args.alpha,
                                                      source=data_path.name))
-    fio.write_text(outdir / "law.csv",
-                   "# quartic table fitted by fftpillar fit-law from " + data_path.name
-                   + "\nh_c_mm,p1,p2,p3,p4\n"
-                   + "".join(",".join(repr(float(x)) for x in row) + "\n"
-                             for row in law.table))
+    written = ["law.toml", "law.csv"]
+    for name, what, table in (("law.csv", "quartic table", law.table),
+                              ("normal.csv", "normal-force table", law.normal_table)):
+        if table is None:
+            continue
+        fio.write_text(outdir / name,
+                       f"# {what} fitted by fftpillar fit-law from " + data_path.name
+                       + "\nh_c_mm," + ("p1,p2,p3,p4" if name == "law.csv" else
+                                        "q1,q2,q3,q4") + "\n"
+                       + "".join(",".join(repr(float(x)) for x in row) + "\n"
+                                 for row in table))
+    if law.normal_table is not None:
+        written.append("normal.csv")
     fio.write_json(outdir / "fit.json", report)
     png = plot.plot_fit(outdir)
     if not args.quiet:
@@ -590,10 +599,85 @@ def cmd_fit_law(args) -> int:
             print(f"{row[0]:8.4g} " + " ".join(f"{x:12.5g}" for x in row[1:])
                   + f" {law.n_points[k]:4d} {law.rms[k]:10.3g} {law.r_squared[k]:8.5f} "
                   f"{law.lobes[k][1]:11.4g}")
-        for name in ("law.toml", "law.csv", "fit.json"):
+        for name in (*written, "fit.json"):
             print(outdir / name)
         print(png)
     return 0
+
+
+#: Heights of contact of ``fftpillar pair-table`` without a run file, m (the
+#: paper's 4-16 um at the micro scale).
+PAIR_TABLE_H_C = (4e-6, 8e-6, 12e-6, 16e-6)
+
+
+def cmd_pair_table(args) -> int:
+    """``fftpillar pair-table``: the rod law's single-pair tables, written and
+    plotted; 0."""
+    from . import plot, tablelaw
+    from .material import Material
+    if args.case is not None:
+        spec = config.load(args.case)
+        g, material = spec.geometry, spec.material
+        pillars = contact_pillars(g.radius, g.height, material)
+        h_cs = [spec.law.h_c]
+    else:
+        material = Material()
+        pillars = contact_pillars(5e-6, 16e-6, material)
+        h_cs = list(PAIR_TABLE_H_C)
+    if args.h_c is not None:
+        try:
+            h_cs = [float(x) for x in args.h_c.split(",") if x.strip()]
+        except ValueError:
+            raise CLIError(f"--h-c: got {args.h_c!r}; expected comma-separated heights "
+                           "of contact in m") from None
+    laws = [tablelaw.RodLaw(h_c=h, mu=args.mu, n_offsets=args.n_offsets,
+                            n_fractions=args.n_fractions, thickness=material.thickness,
+                            cache_dir=_str_or_none(config.kernel_cache_dir()))
+            for h in h_cs]
+    outdir = Path(args.output)
+    if outdir.exists() and not outdir.is_dir():
+        raise CLIError(f"{outdir}: exists and is not a folder")
+    outdir.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for law in laws:
+        table = law.table(pillars)
+        name = f"pairtable-hc{law.h_c * 1e6:.6g}um.npz"
+        tablelaw.write_pair_table(outdir / name, table)
+        entries.append({"file": name, **tablelaw.table_summary(table)})
+    fio.write_json(outdir / "pairtable.json",
+                   {"pillars": {"radius": pillars.radius, "height": pillars.height,
+                                "shear_modulus": pillars.shear_modulus,
+                                "poisson": pillars.poisson},
+                    "material": {"shear_modulus": material.shear_modulus,
+                                 "poisson": material.poisson,
+                                 "thickness": material.thickness},
+                    "units": {"h_c": "m", "offsets": "m", "release": "m",
+                              "force": "N", "normal": "N", "max_slope": "N/m"},
+                    "tables": entries})
+    png = plot.plot_pair_tables(outdir)
+    if not args.quiet:
+        print(f"{'h_c_um':>8} {'max_release_um':>15} {'max_P_uN':>10} {'N_min_uN':>10} "
+              f"{'N_max_uN':>10}")
+        for e in entries:
+            print(f"{e['h_c'] * 1e6:8.4g} {max(e['release']) * 1e6:15.5g} "
+                  f"{e['max_force'] * 1e6:10.5g} {e['normal_range'][0] * 1e6:10.5g} "
+                  f"{e['normal_range'][1] * 1e6:10.5g}")
+        for e in entries:
+            print(outdir / e["file"])
+        print(outdir / "pairtable.json")
+        print(png)
+    return 0
+
+
+def contact_pillars(radius, height, material):
+    """The pillars of a run file's geometry, of the substrate's material."""
+    from .pillars import Pillars
+    return Pillars(radius=radius, height=height, shear_modulus=material.shear_modulus,
+                   poisson=material.poisson)
+
+
+def _str_or_none(path):
+    return None if path is None else str(path)
 
 
 def cmd_examples(args) -> int:

@@ -11,8 +11,12 @@ distinct h_c) and returns a :class:`QuarticFit` whose ``table`` (rows
 ``[h_c_mm, p1, p2, p3, p4]``) is what :class:`fftpillar.contact.QuarticLaw` and the
 run file's ``[contact] table`` take.  :func:`read_pair_data` reads the measured
 points from a CSV file with the header columns ``h_c_mm, delta_mm, force_N``
-(extra columns are ignored; ``normal_force_N``, when present, is returned too and
-``fftpillar fit-law`` fits it the same way).
+(extra columns are ignored; ``normal_force_N``, when present, is returned too).
+With ``normal_N`` (the measured normal force of the same points) the normal force
+is fitted with the same quartic form, ``N(delta) = q1 delta^4 + ... + q4 delta``,
+without any sign constraint (N may be negative); the result's ``normal_table``
+(rows ``[h_c_mm, q1, q2, q3, q4]``) is ``QuarticLaw(normal_table=...)``, which then
+uses the measured N instead of the normal-force balance.
 
 Numerics: for each h_c the design matrix has columns ``(delta/s)^4 ... delta/s``
 with ``s = max |delta|`` of that h_c (a scaled Vandermonde, condition number
@@ -30,6 +34,7 @@ alpha here.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass
@@ -81,6 +86,9 @@ class QuarticFit:
         Per h_c, the residuals ``force - P(delta)`` of its points (input order), N.
     warnings : tuple of str
         The :class:`FitWarning` messages issued.
+    normal : QuarticFit or None
+        The fit of the normal force (``normal_N``), same form and h_c levels, no
+        warnings (N may be negative); None without ``normal_N``.
     """
 
     table: np.ndarray
@@ -92,6 +100,13 @@ class QuarticFit:
     delta_max: np.ndarray
     residuals: tuple
     warnings: tuple
+    normal: "QuarticFit | None" = None
+
+    @property
+    def normal_table(self):
+        """Rows ``[h_c_mm, q1, q2, q3, q4]`` of the fitted normal force, shape (K, 5)
+        like :attr:`table` (N, mm), or None without ``normal_N``."""
+        return None if self.normal is None else self.normal.table
 
     @property
     def h_c_mm(self) -> np.ndarray:
@@ -139,7 +154,7 @@ def _column(name, value, n=None):
     return arr
 
 
-def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None) -> QuarticFit:
+def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None, normal_N=None) -> QuarticFit:
     """Least-squares quartic through the origin, one fit per height of contact.
 
     Parameters
@@ -154,6 +169,10 @@ def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None) -> QuarticFit:
     weights : array_like, shape (n,), optional
         Non-negative weights w of the squared residuals (e.g. 1 / variance);
         default 1.
+    normal_N : array_like, shape (n,), optional
+        Measured normal force of each point, N (positive pushes the arrays apart);
+        fitted with the same quartic form and weights, per h_c, into
+        ``.normal`` / ``.normal_table``.
 
     Returns
     -------
@@ -178,6 +197,18 @@ def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None) -> QuarticFit:
     d = _column("delta_mm", delta_mm, n)
     f = _column("force_N", force_N, n)
     w = np.ones(n) if weights is None else _column("weights", weights, n)
+    fitted = _fit_levels(h, d, f, w, shape=True)
+    normal = None
+    if normal_N is not None:
+        normal = _fit_levels(h, d, _column("normal_N", normal_N, n), w, shape=False)
+    for msg in fitted.warnings:
+        warnings.warn(msg, FitWarning, stacklevel=2)
+    return dataclasses.replace(fitted, normal=normal)
+
+
+def _fit_levels(h, d, f, w, *, shape: bool) -> QuarticFit:
+    """One quartic per distinct h_c; ``shape``: collect the FitWarning messages."""
+    n = h.shape[0]
     if np.any(w < 0):
         k = int(np.flatnonzero(w < 0)[0])
         raise ValueError(f"weights: point {k} is {w[k]!r}; expected weights >= 0")
@@ -199,14 +230,13 @@ def fit_quartic(h_c_mm, delta_mm, force_N, *, weights=None) -> QuarticFit:
         ws = w[sel]
         rms.append(float(np.sqrt(np.sum(ws * r * r) / np.sum(ws))))
         r2.append(rs)
-        lobe = laws._first_lobe(coef)
+        lobe = laws.first_lobe(coef)
         lobes.append(lobe)
         top = float(np.max(np.abs(d[sel])))
         dmax.append(top)
         resid.append(r)
-        notes += _check_shape(hc, coef, lobe, top)
-    for msg in notes:
-        warnings.warn(msg, FitWarning, stacklevel=2)
+        if shape:
+            notes += _check_shape(hc, coef, lobe, top)
     table = np.array(rows, dtype=float)
     return QuarticFit(table=table, stderr=np.array(errs), n_points=np.array(counts),
                       rms=np.array(rms), r_squared=np.array(r2),
@@ -333,7 +363,8 @@ def read_pair_data(path) -> dict:
 
 def law_toml(fit: QuarticFit, *, alpha: float = 300.0, h_c: float | None = None,
              source: str = "") -> str:
-    """A ``[contact]`` table (TOML text) with the fitted quartic table.
+    """A ``[contact]`` table (TOML text) with the fitted quartic table (and the
+    fitted ``normal_table`` when the fit has one).
 
     Paste it into a run file (replacing its ``[contact]`` table); the table rows
     are also what ``table = "law.csv"`` reads from a CSV file.
@@ -365,4 +396,11 @@ def law_toml(fit: QuarticFit, *, alpha: float = 300.0, h_c: float | None = None,
     for row in table:
         lines.append("    [" + ", ".join(repr(float(x)) for x in row) + "],")
     lines.append("]")
+    if fit.normal_table is not None:
+        lines.append("# Fitted normal force, rows [h_c_mm, q1, q2, q3, q4]: N(delta) = "
+                     "q1 d^4 + ... + q4 d (N, delta in mm).")
+        lines.append("normal_table = [")
+        for row in fit.normal_table:
+            lines.append("    [" + ", ".join(repr(float(x)) for x in row) + "],")
+        lines.append("]")
     return "\n".join(lines) + "\n"

@@ -79,7 +79,7 @@ __all__ = [
     "Pillars", "PairGeometry", "PairLaw", "PairForces", "NormalBalance", "BendingLaw",
     "BeamLaw", "QuarticLaw", "RodLaw", "TableLaw", "LAWS", "law_name", "check_law",
     "pair_geometry", "pair_forces", "law_stiffness", "beam_compliance", "timoshenko",
-    "gap_length", "normal_force", "h_c_range", "H_C_MIN_FRACTION",
+    "gap_length", "normal_force", "h_c_range", "first_lobe", "H_C_MIN_FRACTION",
 ]
 
 
@@ -919,7 +919,7 @@ class QuarticLaw(_Balanced):
         coef = _interpolate_coefficients(table, self.h_c, self.alpha)
         coef.setflags(write=False)
         object.__setattr__(self, "_coef", coef)
-        object.__setattr__(self, "_lobe", _first_lobe(coef))
+        object.__setattr__(self, "_lobe", first_lobe(coef))
         normal_coef = None
         if self.normal_table is not None:
             normal = _check_table(self.normal_table, "normal_table")
@@ -1116,8 +1116,12 @@ def _positive_real_roots(poly):
     return np.unique(real)
 
 
-def _first_lobe(coef):
-    """(start, end) in mm of the first interval of delta > 0 with P(delta) > 0."""
+def first_lobe(coef):
+    """(start, end) in mm of the first interval of delta > 0 with P(delta) > 0.
+
+    ``coef`` = (p1, p2, p3, p4) of ``P = p1 d^4 + p2 d^3 + p3 d^2 + p4 d``; end may be
+    inf, and (0, 0) means P has no positive lobe.
+    """
     edges = np.concatenate([[0.0], _positive_real_roots(coef), [np.inf]])
     for a, b in zip(edges[:-1], edges[1:]):
         mid = 2 * a + 1 if np.isinf(b) else 0.5 * (a + b)

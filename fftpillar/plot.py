@@ -31,6 +31,7 @@ from matplotlib.figure import Figure
 from . import io as fio
 
 __all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
+           "plot_pair_tables",
            "animate_moire", "plot_run", "plot_sweep", "plot_fit", "EXPERIMENT_LOAD_RANGE"]
 
 #: Light red (small relative shear) -> red -> black (largest), as in the paper.
@@ -399,5 +400,43 @@ def plot_fit(outdir, *, dpi: int = 150) -> Path:
                           fontsize="medium")
     fig.tight_layout()
     path = outdir / "fit.png"
+    _save(fig, path, dpi)
+    return path
+
+
+def plot_pair_tables(outdir, *, dpi: int = 150) -> Path:
+    """``pairtable.png`` from ``pairtable.json`` and its tables (``fftpillar
+    pair-table``): P(delta_y) and N(delta_y) per h_c, head-on (|dx| = 0) solid and at
+    the offset nearest R dashed; delta_y in um, forces in uN.
+    """
+    import json
+    outdir = Path(outdir)
+    report = json.loads((outdir / "pairtable.json").read_text())
+    fig = _new_figure(6.4, 7.2)
+    ax_p, ax_n = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)
+    for k, entry in enumerate(report["tables"]):
+        with np.load(outdir / entry["file"], allow_pickle=False) as z:
+            offsets, fractions = z["offsets"], z["fractions"]
+            release, force, normal = z["release"], z["force"], z["normal"]
+            radius = float(z["radius"])
+        color = f"C{k % 10}"
+        rows = [(0, "-", "|dx| = 0")]
+        near = int(np.argmin(np.abs(offsets - radius)))
+        if near != 0:
+            rows.append((near, "--", f"|dx| = {offsets[near] * 1e6:.3g} µm"))
+        for row, style, what in rows:
+            d = fractions * release[row] * 1e6
+            label = f"h_c = {entry['h_c'] * 1e6:.3g} µm, {what}"
+            ax_p.plot(d, force[row] * 1e6, style, color=color, label=label)
+            ax_n.plot(d, normal[row] * 1e6, style, color=color, label=label)
+    for ax, what in ((ax_p, "in-plane force P (µN)"), (ax_n, "normal force N (µN)")):
+        ax.axhline(0.0, color="0.6", lw=0.6)
+        ax.set_xlabel("shear displacement δ_y (µm)")
+        ax.set_ylabel(what)
+    ax_p.legend(loc="best", fontsize="x-small")
+    ax_p.set_title("single pillar pair: force and normal force up to the release",
+                   fontsize="medium")
+    fig.tight_layout()
+    path = outdir / "pairtable.png"
     _save(fig, path, dpi)
     return path
