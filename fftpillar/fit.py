@@ -391,7 +391,8 @@ def law_toml(fit: QuarticFit, *, alpha: float = 300.0, h_c: float | None = None,
              f"# h_c (m, simulation scale) must lie in "
              f"[{float(table[0, 0]) * 1e-3 / alpha!r}, "
              f"{float(table[-1, 0]) * 1e-3 / alpha!r}] with alpha = {float(alpha)!r}.",
-             "[contact]", 'law = "quartic"', f"h_c = {h_c!r}", f"alpha = {float(alpha)!r}",
+             "[contact]", 'law = "quartic"', f"h_c = {float(h_c)!r}",
+             f"alpha = {float(alpha)!r}",
              "table = ["]
     for row in table:
         lines.append("    [" + ", ".join(repr(float(x)) for x in row) + "],")

@@ -58,6 +58,71 @@ def test_exact_data_recovered_to_rounding():
     np.testing.assert_allclose(law.coefficients, r.table[1, 1:], rtol=1e-12)
 
 
+# SYNTHETIC normal force per h_c: N(d) = q1 d^4 + ... + q4 d (N, d in mm), negative
+# early in the encounter (as the balance formula's), positive later.
+SYNTH_NORMAL = {1.2: (1e-4, -2e-4, 3e-3, -4e-3), 2.4: (2e-4, -3e-4, 4e-3, -6e-3),
+                3.6: (3e-4, -5e-4, 6e-3, -9e-3)}
+
+
+def normal_data(h, d):
+    return np.array([np.polyval([*SYNTH_NORMAL[hc], 0.0], x) for hc, x in zip(h, d)])
+
+
+def test_fitted_normal_force_reproduces_noiseless_input_through_pair_forces(tmp_path):
+    # Done-when of issue 20, item 3: fit_quartic with normal_N returns a law whose
+    # normal force reproduces noiseless input to 1e-8 (through pair_forces().normal).
+    from fftpillar.contact import Pillars, pair_forces
+    h, d, f = synthetic_data()
+    n = normal_data(h, d)
+    r = fit.fit_quartic(h, d, f, normal_N=n)
+    assert r.normal_table.shape == r.table.shape == (3, 5)
+    np.testing.assert_array_equal(r.normal_table[:, 0], r.table[:, 0])
+    np.testing.assert_array_equal(r.table, fit.fit_quartic(h, d, f).table)  # unchanged
+    alpha = 300.0
+    pillars = Pillars(5e-6, 16e-6, 0.67e6, 0.5)
+    core = TINY_CORE.replace('[contact]\nlaw = "beam"\nh_c = 8e-6\n', "")
+    for k, hc in enumerate(r.table[:, 0]):
+        sel = h == hc
+        delta_y = d[sel] * 1e-3 / alpha                     # m, simulation scale
+        rel = np.stack([np.zeros(sel.sum()), delta_y - 2 * pillars.radius], axis=1)
+        h_c = hc * 1e-3 / alpha
+        api = QuarticLaw(h_c=h_c, table=r.table, alpha=alpha, normal_table=r.normal_table)
+        toml = fit.law_toml(r, alpha=alpha, h_c=h_c)
+        case = tmp_path / f"case{k}.toml"
+        case.write_text(core + "\n" + toml)
+        from_file = config.load(case).law
+        np.testing.assert_array_equal(from_file.normal_table, r.normal_table)
+        for law in (api, from_file):
+            pf = pair_forces(law, rel, pillars)
+            on = pf.engaged
+            assert on.mean() > 0.9                          # the data lie on the lobe
+            # scaled back to the fit scale: N_mm = alpha^2 N; the noiseless fit is
+            # exact to rounding (~1e-13), 1e-8 is the issue's requirement
+            np.testing.assert_allclose(pf.normal[on] * alpha**2, n[sel][on], rtol=1e-8,
+                                       atol=1e-8 * np.abs(n[sel]).max())
+            assert np.all(pf.normal[~on] == 0)
+    # where the normal table is used, the balance's mu plays no part
+    a = QuarticLaw(h_c=2.4e-3 / alpha, table=r.table, normal_table=r.normal_table, mu=0.0)
+    b = QuarticLaw(h_c=2.4e-3 / alpha, table=r.table, normal_table=r.normal_table, mu=0.9)
+    rel = np.array([[0.0, 3e-3 / alpha - 1e-5]])
+    assert pair_forces(a, rel, pillars).normal == pair_forces(b, rel, pillars).normal
+
+
+def test_normal_fit_is_unconstrained_and_validated():
+    h, d, f = synthetic_data()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", fit.FitWarning)     # negative N does not warn
+        r = fit.fit_quartic(h, d, f, normal_N=-np.abs(normal_data(h, d)) - 1.0)
+    assert r.normal.warnings == ()
+    with pytest.raises(ValueError, match="normal_N"):
+        fit.fit_quartic(h, d, f, normal_N=np.ones(3))
+    with pytest.raises(ValueError, match="normal_table"):
+        QuarticLaw(h_c=2.4e-3 / 300, table=r.table, normal_table=np.ones((2, 4)))
+    with pytest.raises(ValueError, match="normal_table's range"):
+        QuarticLaw(h_c=2.4e-3 / 300, table=r.table, normal_table=r.normal_table[:1])
+    assert fit.fit_quartic(h, d, f).normal_table is None
+
+
 def test_noisy_data_recovered_within_the_noise():
     sigma = 2e-3  # N, about 4 % of the hump height
     n = 40
@@ -171,6 +236,15 @@ def test_fit_law_cli_writes_a_law_that_runs(tmp_path, capsys):
     case2.write_text(core + "\n" + law + f'table = "{out.name}/law.csv"\n')
     spec2 = config.load(case2)
     np.testing.assert_array_equal(spec2.law.table, direct.table)
+    # the normal column: normal_table in law.toml and normal.csv, as fit_quartic's
+    with_n = fit.fit_quartic(h, d, f, normal_N=0.3 * f)
+    np.testing.assert_array_equal(spec.law.normal_table, with_n.normal_table)
+    case3 = tmp_path / "case3.toml"
+    case3.write_text(core + "\n" + law + f'table = "{out.name}/law.csv"\n'
+                     f'normal_table = "{out.name}/normal.csv"\n')
+    spec3 = config.load(case3)
+    np.testing.assert_array_equal(spec3.law.normal_table, with_n.normal_table)
+    assert out / "normal.csv" in spec3.referenced_files()
 
 
 @pytest.mark.parametrize("edit, match", [
