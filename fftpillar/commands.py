@@ -618,11 +618,11 @@ def cmd_pair_table(args) -> int:
     if args.case is not None:
         spec = config.load(args.case)
         g, material = spec.geometry, spec.material
-        pillars = contact_pillars(g.radius, g.height, material)
+        pillars = _pillars_of(g.radius, g.height, material)
         h_cs = [spec.law.h_c]
     else:
         material = Material()
-        pillars = contact_pillars(5e-6, 16e-6, material)
+        pillars = _pillars_of(5e-6, 16e-6, material)
         h_cs = list(PAIR_TABLE_H_C)
     if args.h_c is not None:
         try:
@@ -669,8 +669,8 @@ def cmd_pair_table(args) -> int:
     return 0
 
 
-def contact_pillars(radius, height, material):
-    """The pillars of a run file's geometry, of the substrate's material."""
+def _pillars_of(radius, height, material):
+    """Pillars of radius and height (m) and of the substrate's G and nu."""
     from .pillars import Pillars
     return Pillars(radius=radius, height=height, shear_modulus=material.shear_modulus,
                    poisson=material.poisson)

@@ -53,7 +53,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import importlib
 import json
 import math
 from dataclasses import dataclass
@@ -234,7 +233,8 @@ def table_summary(table: PairTable) -> dict:
 # ------------------------------------------------------------- rod tables
 def _solver():
     """:mod:`fftpillar.pairmech`, imported on first need (the only import of it)."""
-    return importlib.import_module("fftpillar.pairmech")
+    from . import pairmech
+    return pairmech
 
 
 def table_key(pillars: Pillars, material: Material, h_c: float, *, mu: float,
@@ -361,6 +361,9 @@ class RodLaw:
         if self.cache_dir is not None and not isinstance(self.cache_dir, (str, Path)):
             raise ValueError(f"cache_dir: got {self.cache_dir!r}; expected a folder "
                              "path or None")
+        # the table of each Pillars met (expensive and fixed; dataclasses.replace
+        # gives a new law with an empty memo)
+        object.__setattr__(self, "_memo", {})
 
     @classmethod
     def from_run_file(cls, values: dict, context) -> dict:
@@ -381,11 +384,16 @@ class RodLaw:
                         thickness=self.thickness)
 
     def table(self, pillars: Pillars) -> PairTable:
-        """The table of these pillars (:func:`rod_table`)."""
-        self.check(pillars)
-        return rod_table(pillars, self.material(pillars), self.h_c, mu=self.mu,
-                         n_offsets=self.n_offsets, n_fractions=self.n_fractions,
-                         cache_dir=None if self.cache_dir is None else str(self.cache_dir))
+        """The table of these pillars (:func:`rod_table`, once per Pillars)."""
+        got = self._memo.get(pillars)
+        if got is None:
+            self.check(pillars)
+            got = rod_table(pillars, self.material(pillars), self.h_c, mu=self.mu,
+                            n_offsets=self.n_offsets, n_fractions=self.n_fractions,
+                            cache_dir=None if self.cache_dir is None
+                            else str(self.cache_dir))
+            self._memo[pillars] = got
+        return got
 
     def check(self, pillars: Pillars) -> None:
         """Raise ValueError unless h_c lies in (0, h_p] (does not build the table)."""

@@ -184,6 +184,11 @@ def test_bilinear_data_are_reproduced_exactly():
     # the slope along delta_y is (c2 + c3 a/R) / release, exactly
     np.testing.assert_allclose(pf.stiffness[on], np.abs(cf[2] + cf[3] * aa[on] / R) / 1.2e-5,
                                rtol=1e-12)
+    # and the compiled loop is the reference, bit for bit, on this non-uniform grid
+    ref = tablelaw.interpolate_reference(table, geom.dx, geom.delta_y, geom.active)
+    np.testing.assert_array_equal(-pf.force[:, 1], ref[0])
+    np.testing.assert_array_equal(pf.normal, ref[1])
+    np.testing.assert_array_equal(pf.stiffness, ref[2])
 
 
 def test_linear_table_reproduces_the_bending_law():
@@ -308,6 +313,8 @@ def fake_solver(monkeypatch):
     module.pair_table = pair_table
     module.__version__ = "test-1"
     monkeypatch.setitem(sys.modules, "fftpillar.pairmech", module)
+    monkeypatch.setattr(fp, "pairmech", module, raising=False)   # also once the real
+    # solver is merged and imported: `from . import pairmech` reads the attribute
     tablelaw.rod_table.cache_clear()
     yield calls
     tablelaw.rod_table.cache_clear()
@@ -339,12 +346,12 @@ def test_rod_law_builds_caches_and_rebuilds_a_damaged_table(fake_solver, tmp_pat
         np.savez(fh, **data)
     tablelaw.rod_table.cache_clear()
     with pytest.warns(RuntimeWarning, match=files[0].name):
-        law.table(PILLARS)
+        RodLaw(h_c=H_C, cache_dir=str(tmp_path)).table(PILLARS)
     assert len(fake_solver) == 3
     tablelaw.rod_table.cache_clear()
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)         # valid again
-        law.table(PILLARS)
+        RodLaw(h_c=H_C, cache_dir=str(tmp_path)).table(PILLARS)
     assert len(fake_solver) == 3
     assert law.summary() == {"law": "rod", "h_c": H_C, "mu": 0.4, "n_offsets": None,
                              "n_fractions": None, "thickness": math.inf}
@@ -434,3 +441,14 @@ def test_pair_table_command(fake_solver, tmp_path, monkeypatch, capsys):
     assert len(list((tmp_path / "cache" / "kernels").glob("pairtable-*.npz"))) == 2
     assert cli.main(["pair-table", "-o", str(out), "--h-c", "x"]) == 1
     assert "--h-c" in capsys.readouterr().err
+    # from a run file: its pillars, material and h_c
+    case = tmp_path / "case.toml"
+    case.write_text(RUN.format(material="thickness = 4e-5",
+                               contact='law = "bending"\nh_c = 6e-6'))
+    out2 = tmp_path / "out2"
+    assert cli.main(["pair-table", str(case), "-o", str(out2), "-q"]) == 0
+    assert capsys.readouterr().out == ""
+    report = json.loads((out2 / "pairtable.json").read_text())
+    assert [e["h_c"] for e in report["tables"]] == [6e-6]
+    assert report["material"]["thickness"] == 4e-5
+    assert fake_solver[-1][1].thickness == 4e-5
