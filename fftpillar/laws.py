@@ -907,7 +907,7 @@ class QuarticLaw(_Balanced):
     gap_length: float | None = None      # 2L, m; None -> gap_rule
     gap_rule: str = "tilt"               # tilt | cantilever
     allow_no_equilibrium: bool = False   # accept "contact" / "ratio" (they warn)
-    normal_table: np.ndarray | None = None  # (K', 5): h_c_mm, q1..q4 (N, mm); None -> balance
+    normal_table: np.ndarray | None = None  # (K', 5): h_c_mm, q1..q4; None: balance
 
     def __post_init__(self):
         _check_common(self)

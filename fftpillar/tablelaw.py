@@ -165,8 +165,17 @@ def _check_pillars(law, pillars):
 
 
 # ------------------------------------------------------------------ files
+def _plain(value):
+    """numpy scalars and arrays in a table's parameters as plain JSON values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"parameters: got {type(value).__name__}; expected JSON-able values")
+
+
 def _arrays(table: PairTable) -> dict:
-    text = json.dumps(table.parameters, sort_keys=True).encode("utf-8")
+    text = json.dumps(table.parameters, sort_keys=True, default=_plain).encode("utf-8")
     return {"h_c": np.array(table.h_c), "radius": np.array(table.radius),
             "offsets": table.offsets, "fractions": table.fractions,
             "release": table.release, "force": table.force, "normal": table.normal,

@@ -17,8 +17,8 @@ import pytest
 
 import fftpillar as fp
 from fftpillar import config, contact, runner
-from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, NormalBalance, PairGeometry, PairLaw,
-                               Pillars, QuarticLaw, assemble, beam_compliance,
+from fftpillar.contact import (LAWS, BeamLaw, BendingLaw, NormalBalance, PairGeometry,
+                               PairLaw, Pillars, QuarticLaw, assemble, beam_compliance,
                                check_law, find_pairs, gap_length, law_stiffness,
                                pair_forces, pair_geometry, relative_shear)
 from fftpillar.lattice import Layer

@@ -244,22 +244,20 @@ def test_stiffness_matches_finite_differences_and_the_bound():
     law = TableLaw(h_c=H_C, table=table)
     rng = np.random.default_rng(5)
     dx = rng.uniform(0, 1.5 * R, 300)
-    frac = rng.uniform(0.02, 0.98, 300)
-    r = np.interp(dx, t.offsets, t.release)
+    dt = t.fractions[1] - t.fractions[0]                    # a uniform grid
+    cell = np.floor(rng.uniform(0, 1, 300) / dt)
+    frac = (np.minimum(cell, t.fractions.size - 2) + rng.uniform(0.1, 0.9, 300)) * dt
+    r = np.interp(dx, t.offsets, t.release)                 # release is linear per cell
+    h = 1e-3 * dt * r                                       # +-h stays inside the cell
     delta = frac * r
-    h = 1e-4 * (t.fractions[1] - t.fractions[0]) * r  # stays inside the cell but at
-    cell = np.floor(frac / (t.fractions[1] - t.fractions[0]))   # its edges (skip those)
-    inner = np.floor((frac + 2e-4 * (t.fractions[1] - t.fractions[0])) /
-                     (t.fractions[1] - t.fractions[0])) == cell
-    inner &= np.floor((frac - 2e-4 * (t.fractions[1] - t.fractions[0])) /
-                      (t.fractions[1] - t.fractions[0])) == cell
     up = pair_forces(law, geom_of(dx, delta + h).rel, PILLARS)
     dn = pair_forces(law, geom_of(dx, delta - h).rel, PILLARS)
     mid = pair_forces(law, geom_of(dx, delta).rel, PILLARS)
+    assert mid.engaged.all()
     fd = (dn.force[:, 1] - up.force[:, 1]) / (2 * h)         # d P / d delta_y
     # P is linear in delta_y inside a cell: the central difference is exact up to
-    # rounding of P (~1e-16 P / h ~ 1e-9 relative)
-    np.testing.assert_allclose(mid.stiffness[inner], np.abs(fd[inner]), rtol=1e-7)
+    # the rounding of P (1e-16 P / (1e-3 dt P) ~ 1e-11 relative); 1e-7 leaves margin
+    np.testing.assert_allclose(mid.stiffness, np.abs(fd), rtol=1e-7)
     bound = law.stiffness_bound(PILLARS)
     assert np.all(mid.stiffness <= bound * (1 + 1e-12))
     assert bound == pytest.approx(tablelaw.slope_bound(table))
@@ -290,6 +288,13 @@ def test_table_file_round_trip_and_damage(tmp_path):
         np.testing.assert_array_equal(getattr(back, name), getattr(TABLE, name))
     assert (back.h_c, back.radius, back.parameters) == (TABLE.h_c, TABLE.radius,
                                                         TABLE.parameters)
+    # numpy values in the parameters are written as plain JSON
+    t = PairTable(h_c=H_C, radius=R, offsets=TABLE.offsets, fractions=TABLE.fractions,
+                  release=TABLE.release, force=TABLE.force, normal=TABLE.normal,
+                  stick=TABLE.stick, parameters={"mu": np.float64(0.4),
+                                                 "grid": np.array([41, 33])})
+    again = tablelaw.read_pair_table(tablelaw.write_pair_table(tmp_path / "np.npz", t))
+    assert again.parameters == {"mu": 0.4, "grid": [41, 33]}
     data = dict(np.load(path))
     data["force"] = data["force"] * (1 + 1e-12)
     np.savez(tmp_path / "bad.npz", **data)
