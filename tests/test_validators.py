@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from fftpillar import _checks, _validate, config, greens, lattice, laws, material
+from fftpillar import _checks, _validate, config, greens, lattice, laws, material, pillars
 
 
 @pytest.mark.parametrize("bad", [True, np.bool_(True), None, "1.0", b"1", [1.0, 2.0],
@@ -59,7 +59,7 @@ def test_the_modules_use_the_one_copy():
     assert lattice._check_finite is _validate.finite_array
     assert (laws._finite, laws._positive, laws._nonnegative) == (
         _validate.finite, _validate.positive, _validate.nonnegative)
-    assert laws._poisson is _validate.poisson
+    assert pillars._poisson is _validate.poisson   # Pillars moved to pillars.py
     assert config._is_number is _validate.is_real and config._is_int is _validate.is_int
     assert material.is_real is _validate.is_real
     # and through the public entry points: a bool is not a length or a modulus
