@@ -247,7 +247,7 @@ def _solver():
 
 
 def table_key(pillars: Pillars, material: Material, h_c: float, *, mu: float,
-              n_offsets, n_fractions, solver_version=None) -> str:
+              n_offsets, n_fractions, base_rotation=True, solver_version=None) -> str:
     """SHA-256 (hex) of every parameter a rod table depends on."""
     record = {"format": TABLE_FORMAT, "solver": "fftpillar.pairmech.pair_table",
               "solver_version": solver_version,
@@ -256,13 +256,15 @@ def table_key(pillars: Pillars, material: Material, h_c: float, *, mu: float,
               "material": [repr(float(getattr(material, f.name)))
                            for f in dataclasses.fields(material)],
               "h_c": repr(float(h_c)), "mu": repr(float(mu)),
-              "n_offsets": n_offsets, "n_fractions": n_fractions}
+              "n_offsets": n_offsets, "n_fractions": n_fractions,
+              "base_rotation": bool(base_rotation)}
     return hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()
 
 
 @functools.lru_cache(maxsize=64)
 def rod_table(pillars: Pillars, material: Material, h_c: float, *, mu: float = 0.4,
-              n_offsets=None, n_fractions=None, cache_dir=None) -> PairTable:
+              n_offsets=None, n_fractions=None, base_rotation=True,
+              cache_dir=None) -> PairTable:
     """The pair solver's table for these parameters: from memory, the disk cache, or
     :func:`fftpillar.pairmech.pair_table` (then written to the cache).
 
@@ -277,6 +279,8 @@ def rod_table(pillars: Pillars, material: Material, h_c: float, *, mu: float = 0
         Coulomb coefficient of the pillar contact in the solver.
     n_offsets, n_fractions : int or None, keyword-only
         Grid sizes (None: the solver's defaults).
+    base_rotation : bool, keyword-only
+        Whether the bases rotate on the substrate (False: rigidly clamped).
     cache_dir : str or None, keyword-only
         Folder of the disk cache (None: no disk cache).
 
@@ -288,7 +292,8 @@ def rod_table(pillars: Pillars, material: Material, h_c: float, *, mu: float = 0
     solver = _solver()
     version = getattr(solver, "__version__", getattr(solver, "VERSION", None))
     key = table_key(pillars, material, h_c, mu=mu, n_offsets=n_offsets,
-                    n_fractions=n_fractions, solver_version=version)
+                    n_fractions=n_fractions, base_rotation=base_rotation,
+                    solver_version=version)
     if cache_dir is not None:
         got = _cache.load_arrays(cache_dir, "pairtable", key, dict.fromkeys(_ARRAYS),
                                  what="the pair table", stacklevel=5)
@@ -299,6 +304,8 @@ def rod_table(pillars: Pillars, material: Material, h_c: float, *, mu: float = 0
         kwargs["n_offsets"] = n_offsets
     if n_fractions is not None:
         kwargs["n_fractions"] = n_fractions
+    if not base_rotation:                  # passed only when not the solver's default
+        kwargs["base_rotation"] = False
     table = solver.pair_table(pillars, material, h_c, **kwargs)
     if not isinstance(table, PairTable):
         raise TypeError(f"fftpillar.pairmech.pair_table returned "
@@ -342,6 +349,9 @@ class RodLaw:
         Thickness of the substrate under the bases, m (``inf``: a half-space), for
         their base rotation; the substrate's G and nu are the pillars'.  A run file
         that omits it takes ``[material] thickness``.
+    base_rotation : bool, optional
+        Whether the bases rotate on the substrate (default True; False clamps them
+        rigidly, the classical cantilever).
     cache_dir : str or None, optional
         Disk cache of the tables (None: none).  Not a run-file key: a run file
         uses the kernels' cache (``$FFTPILLAR_CACHE``).  Not in :meth:`summary`.
@@ -355,6 +365,7 @@ class RodLaw:
     n_offsets: int | None = None        # |dx| grid size; None -> solver default
     n_fractions: int | None = None      # t grid size; None -> solver default
     thickness: float = math.inf         # substrate thickness under the bases, m
+    base_rotation: bool = True          # bases rotate on the substrate
     cache_dir: str | None = None        # disk cache folder; None -> no disk cache
 
     def __post_init__(self):
@@ -367,6 +378,10 @@ class RodLaw:
             raise ValueError(f"thickness: got {t!r}; expected a positive thickness, m, "
                              "or inf for a half-space")
         object.__setattr__(self, "thickness", float(t))
+        if not isinstance(self.base_rotation, (bool, np.bool_)):
+            raise ValueError(f"base_rotation: got {self.base_rotation!r}; expected True "
+                             "or False")
+        object.__setattr__(self, "base_rotation", bool(self.base_rotation))
         if self.cache_dir is not None and not isinstance(self.cache_dir, (str, Path)):
             raise ValueError(f"cache_dir: got {self.cache_dir!r}; expected a folder "
                              "path or None")
@@ -399,6 +414,7 @@ class RodLaw:
             self.check(pillars)
             got = rod_table(pillars, self.material(pillars), self.h_c, mu=self.mu,
                             n_offsets=self.n_offsets, n_fractions=self.n_fractions,
+                            base_rotation=self.base_rotation,
                             cache_dir=None if self.cache_dir is None
                             else str(self.cache_dir))
             self._memo[pillars] = got

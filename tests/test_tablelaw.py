@@ -275,7 +275,7 @@ def test_bad_input_names_the_parameter():
         TableLaw(h_c=H_C, table=TABLE).check(Pillars(R, 7e-6, 0.67e6, 0.5))
     for kwargs, name in (({"n_offsets": 1}, "n_offsets"), ({"n_fractions": 2.5}, "n_fractions"),
                          ({"thickness": -1.0}, "thickness"), ({"mu": -0.1}, "mu"),
-                         ({"h_c": 0.0}, "h_c")):
+                         ({"h_c": 0.0}, "h_c"), ({"base_rotation": 1}, "base_rotation")):
         with pytest.raises(ValueError, match=name):
             RodLaw(**{"h_c": H_C, **kwargs})
 
@@ -310,8 +310,9 @@ def fake_solver(monkeypatch):
     """fftpillar.pairmech replaced by a stand-in returning the linear table."""
     calls = []
 
-    def pair_table(pillars, material, h_c, *, mu=0.4, n_offsets=None, n_fractions=None):
-        calls.append((pillars, material, h_c, mu, n_offsets, n_fractions))
+    def pair_table(pillars, material, h_c, *, mu=0.4, n_offsets=None, n_fractions=None,
+                   base_rotation=True):
+        calls.append((pillars, material, h_c, mu, n_offsets, n_fractions, base_rotation))
         return linear_table(h_c, n_offsets or 41, n_fractions or 33, mu)
 
     module = types.ModuleType("fftpillar.pairmech")
@@ -359,13 +360,16 @@ def test_rod_law_builds_caches_and_rebuilds_a_damaged_table(fake_solver, tmp_pat
         RodLaw(h_c=H_C, cache_dir=str(tmp_path)).table(PILLARS)
     assert len(fake_solver) == 3
     assert law.summary() == {"law": "rod", "h_c": H_C, "mu": 0.4, "n_offsets": None,
-                             "n_fractions": None, "thickness": math.inf}
+                             "n_fractions": None, "thickness": math.inf,
+                             "base_rotation": True}
 
 
 def test_rod_law_without_disk_cache_and_at_another_thickness(fake_solver):
     RodLaw(h_c=H_C, thickness=4e-5).table(PILLARS)
     assert fake_solver[-1][1].thickness == 4e-5
-    assert fake_solver[-1][2:] == (H_C, 0.4, None, None)
+    assert fake_solver[-1][2:] == (H_C, 0.4, None, None, True)
+    RodLaw(h_c=H_C, base_rotation=False).table(PILLARS)       # another key
+    assert len(fake_solver) == 2 and fake_solver[-1][-1] is False
 
 
 # -------------------------------------------------------------- run files

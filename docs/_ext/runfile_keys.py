@@ -82,6 +82,7 @@ KEY_META = {
         "n_offsets": ("-", "integer >= 2, or omitted (the solver's default)"),
         "n_fractions": ("-", "integer >= 2, or omitted (the solver's default)"),
         "thickness": ("m", "> 0 or inf; omitted: [material] thickness"),
+        "base_rotation": ("-", "true or false"),
         "cache_dir": ("-", "not a run-file key (the cache is $FFTPILLAR_CACHE)"),
     },
     "TableLaw": {
