@@ -30,8 +30,7 @@ from .runner import load_run
 from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
 from .substrate import DenseSubstrate, Material, make_substrate
 from .loadcontrol import LoadControlResult, slide_at_normal_stress
-
-__version__ = "0.1.0"
+from ._version import __version__
 
 __all__ = [
     "BeamLaw", "BendingLaw", "Drive", "DenseSubstrate", "Increment", "Interface", "Layer", "Material",

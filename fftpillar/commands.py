@@ -68,10 +68,8 @@ Robustness of ``fftpillar run``
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -80,9 +78,10 @@ import numpy as np
 
 from . import config
 from . import io as fio
-from . import loadcontrol, runner
+from . import runner
 from . import sweep as sweep_mod
-from .runner import RunError, _signal_handlers, _StopFlag, execute, versions
+from .runner import RunError, versions
+from .session import RunFile, RunSession, run_in
 from .validate import validate_case
 
 __all__ = ["CLIError", "Progress", "curve_table", "cmd_run", "cmd_plot", "cmd_validate",
@@ -182,7 +181,7 @@ class Progress:
 
 # ---------------------------------------------------------------- subcommands
 def _read_case(args):
-    """(bytes, source, base_dir) of the run file named by CASE or --example."""
+    """The :class:`fftpillar.session.RunFile` named by CASE or --example (or None)."""
     if getattr(args, "example", None):
         if args.case:
             raise CLIError("give either a run file or --example, not both")
@@ -190,270 +189,49 @@ def _read_case(args):
             path = config.example_path(args.example)
         except ValueError as exc:
             raise CLIError(str(exc)) from None
-        return path.read_bytes(), f"example {args.example!r} ({path})", path.parent
+        return RunFile(path.read_bytes(), f"example {args.example!r} ({path})",
+                       path.parent)
     if not args.case:
         return None
-    path = Path(args.case)
-    try:
-        return path.read_bytes(), str(path), path.resolve().parent
-    except OSError as exc:
-        raise CLIError(f"{path}: cannot read run file ({exc.strerror})") from None
+    return RunFile.read(args.case)
 
 
 def _default_outdir(name: str) -> Path:
     return Path("runs") / name
 
 
-def _clear_outdir(outdir: Path) -> None:
-    """Remove what fftpillar wrote into a folder (``--force``); other files stay."""
-    for name in fio.OUTPUT_FILES + ("sweep.toml", "sweep.csv", "sweep.json",
-                                    "friction_vs_normal.png"):
-        with contextlib.suppress(FileNotFoundError):
-            (outdir / name).unlink()
-    for pattern in ("shear_stress.png", "moire_*.png", "moire.gif"):
-        for p in outdir.glob(pattern):
-            p.unlink()
-    for sub in (fio.SNAPSHOT_DIR, "cases", "trials", loadcontrol.TRIALS_DIR):
-        if (outdir / sub).is_dir():
-            shutil.rmtree(outdir / sub)
-
-
-def _entries(outdir: Path) -> list:
-    """What a folder holds besides a run's lock file."""
-    return [p for p in outdir.iterdir() if p.name != fio.LOCK_FILE]
-
-
-def _check_outdir(outdir: Path, force: bool) -> None:
-    """Refuse an output folder that cannot be used, before anything is written."""
-    if outdir.exists() and not outdir.is_dir():
-        raise CLIError(f"{outdir}: exists and is not a folder")
-    for parent in outdir.absolute().parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise CLIError(f"{outdir}: cannot create the output folder ({parent} is "
-                               "not a folder)")
-            break
-    try:
-        busy = outdir.is_dir() and _entries(outdir)
-    except OSError as exc:
-        raise CLIError(f"{outdir}: cannot read the output folder ({exc.strerror})") from None
-    if busy and not force:
-        raise CLIError(f"{outdir}: output folder exists and is not empty; use "
-                       "--force to overwrite it or --resume to continue its run")
-
-
-def _open_outdir(outdir: Path, force: bool):
-    """Create (or clear, with ``force``) and lock an output folder.
-
-    Returns ``(lock, created)``: the held :class:`fftpillar.io.OutdirLock` and
-    the folders made here (the output folder and missing parents, innermost
-    first).  The emptiness check is repeated under the lock (another run may have
-    written into it meanwhile).
-    """
-    _check_outdir(outdir, force)
-    created = [d for d in (outdir, *outdir.parents) if not d.exists()]
-    try:
-        outdir.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CLIError(f"{outdir}: cannot create the output folder "
-                       f"({exc.strerror or exc})") from None
-    try:
-        lock = fio.OutdirLock(outdir).acquire()
-    except OSError as exc:
-        _remove_empty(created)
-        raise CLIError(f"{outdir}: cannot write into the output folder "
-                       f"({exc.strerror or exc})") from None
-    try:
-        if _entries(outdir):
-            if not force:
-                raise CLIError(f"{outdir}: output folder exists and is not empty; use "
-                               "--force to overwrite it or --resume to continue its run")
-            _clear_outdir(outdir)
-    except BaseException:
-        lock.release()
-        raise
-    return lock, created
-
-
-def _prepare_outdir(outdir: Path, force: bool) -> None:
-    """Create (or clear) an output folder without holding a lock (sweeps)."""
-    lock, _ = _open_outdir(outdir, force)
-    lock.release()
-
-
-def _remove_empty(folders) -> None:
-    """Remove the folders made for a run that left nothing in them."""
-    for d in folders:
-        try:
-            d.rmdir()
-        except OSError:
-            return
-
-
-def _undo_outdir(outdir: Path) -> None:
-    """After a run that failed before recording anything: remove what it wrote."""
-    if any((outdir / name).exists() for name in ("curve.csv", fio.CHECKPOINT)):
-        return
-    with contextlib.suppress(OSError):
-        (outdir / "run.toml").unlink()
-    with contextlib.suppress(OSError):
-        shutil.rmtree(outdir / fio.SNAPSHOT_DIR)
-
-
-def _note(args, text: str) -> None:
-    if not args.quiet:
-        print(f"fftpillar run: note: {text}", file=sys.stderr)
-
-
-def _resume_spec(args, case, outdir: Path):
-    """(spec, run_bytes, checkpoint, warnings) of ``--resume OUTDIR`` (lock held)."""
-    try:
-        ck = fio.read_checkpoint(outdir)
-    except ValueError as exc:
-        raise CLIError(f"{exc}; nothing to resume (start the run again with "
-                       "--force)") from None
-    if case is None:
-        stored = outdir / "run.toml"
-        try:
-            run_bytes = stored.read_bytes()
-        except OSError:
-            raise CLIError(f"{stored}: missing; give the run file: fftpillar run "
-                           f"CASE.toml --resume {outdir}") from None
-        base = ck.meta.get("base_dir")
-        source = str(stored)
-    else:
-        run_bytes, source, base = case
-    spec = config.loads(run_bytes, source=source, base_dir=base)
-    fp = config.fingerprint(run_bytes, spec.referenced_files())
-    stopped_at = ck.meta.get("stopped_at")
-    if fp != ck.meta.get("fingerprint"):
-        same_physics = (ck.meta.get("physics_fingerprint") is not None and
-                        config.physics_fingerprint(spec)
-                        == ck.meta.get("physics_fingerprint"))
-        if not (stopped_at is not None and same_physics):
-            only = (" (only [relaxation] may change, and only when resuming a run "
-                    "that stopped on a failed increment)" if same_physics else "")
-            raise CLIError(
-                f"{source}: differs from the run file {outdir} was started with "
-                f"(sha256 {fp[:12]} != {str(ck.meta.get('fingerprint'))[:12]}, run "
-                f"file or its quartic table changed){only}; refusing to resume -- "
-                "start a new run with -o NEWDIR, or overwrite with --force")
-        ck.meta["relaxation_changed_at"] = (
-            list(ck.meta.get("relaxation_changed_at", [])) + [int(stopped_at)])
-        _note(args, f"[relaxation] changed; the run stopped at increment {stopped_at} "
-                    f"resumes there with the new settings (increments up to {ck.index} "
-                    "keep the old ones)")
-    elif stopped_at is not None:
-        _note(args, f"the run stopped at increment {stopped_at}; retrying it unchanged "
-                    f"from the equilibrium of increment {ck.index} (change [relaxation], "
-                    "e.g. max_iter, to get past it)")
-    warnings = []
-    if ck.warning:
-        # shown even with --quiet: the run goes on from an older checkpoint
-        print(f"fftpillar run: warning: {ck.warning}", file=sys.stderr)
-        warnings.append(f"checkpoint: {ck.warning}")
-    return spec, run_bytes, ck, warnings
-
-
-def _run_session(args, spec, outdir, run_bytes, ck, plan, warnings) -> dict:
-    progress = Progress.auto(0, quiet=args.quiet)
-    flag = _StopFlag()
-    # [drive] normal_stress: load control (fftpillar.loadcontrol)
-    run = execute if spec.drive.normal_stress is None else loadcontrol.execute
-    with _signal_handlers(flag):
-        return run(spec, outdir, run_bytes=run_bytes, checkpoint=ck,
-                   progress=progress, max_increments=args.max_increments,
-                   flag=flag, plan=plan, warnings=warnings)
-
-
-def _resume_window_spec(case, outdir: Path):
-    """(spec, run_bytes) of ``--resume`` of a window-mode load-controlled run.
-
-    Such a run has no checkpoint of its own (its slides, in
-    ``OUTDIR/load_control/``, have theirs); its ``control.json`` holds the run
-    file's fingerprint and folder.
-    """
-    import json
-    control = json.loads((outdir / loadcontrol.TRIALS_DIR / "control.json").read_text())
-    stored = outdir / "run.toml"
-    if case is None:
-        try:
-            run_bytes = stored.read_bytes()
-        except OSError:
-            raise CLIError(f"{stored}: missing; cannot resume") from None
-        source, base = str(stored), control.get("base_dir")
-    else:
-        run_bytes, source, base = case
-    spec = config.loads(run_bytes, source=source, base_dir=base)
-    fp = config.fingerprint(run_bytes, spec.referenced_files())
-    if fp != control.get("fingerprint"):
-        raise CLIError(f"{source}: differs from the run file {outdir} was started with "
-                       f"(sha256 {fp[:12]} != {str(control.get('fingerprint'))[:12]}); "
-                       "refusing to resume -- start a new run with -o NEWDIR, or "
-                       "overwrite with --force")
-    return spec, run_bytes
+def _reporter(args, command="run"):
+    """``report(kind, text)`` of a session: notes unless --quiet, warnings always
+    (they concern the data: an older checkpoint, a damaged snapshot)."""
+    def report(kind, text):
+        if kind == "warning":
+            print(f"fftpillar {command}: warning: {text}", file=sys.stderr, flush=True)
+        elif not args.quiet:
+            print(f"fftpillar {command}: note: {text}", file=sys.stderr, flush=True)
+    return report
 
 
 def cmd_run(args) -> int:
     """``fftpillar run``: run, or resume, a case into OUTDIR; the exit status
     (0 complete or stopped by --max-increments, 3 stopped on a failed increment,
-    128 + N on signal N)."""
+    128 + N on signal N).  The run itself, its folder and the resume policy are
+    :func:`fftpillar.session.run_in`'s."""
     case = _read_case(args)
     if args.resume:
         if args.output:
             raise CLIError("--resume OUTDIR names the output folder; drop -o")
         outdir = Path(args.resume)
-        if not outdir.is_dir():
-            raise CLIError(f"{outdir}: no such output folder to resume")
-        try:
-            lock = fio.OutdirLock(outdir).acquire()
-        except OSError as exc:
-            raise CLIError(f"{outdir}: cannot write into the output folder "
-                           f"({exc.strerror or exc})") from None
-        try:
-            if (outdir / loadcontrol.TRIALS_DIR / "control.json").is_file():
-                spec, run_bytes = _resume_window_spec(case, outdir)
-                summary, code = _run_session(args, spec, outdir, run_bytes, None, None, [])
-                return _report(args, summary, outdir, code)
-            spec, run_bytes, ck, warnings = _resume_spec(args, case, outdir)
-            plan = runner.prepare(spec)
-            if runner.completed(ck, plan):
-                _note(args, f"the run in {outdir} is complete ({plan.planned} "
-                            "increments); nothing to resume, nothing written")
-                return 0
-            plan.build()
-            if case is not None:
-                fio.write_bytes(outdir / "run.toml", run_bytes)
-            summary, code = _run_session(args, spec, outdir, run_bytes, ck, plan,
-                                         warnings)
-        finally:
-            lock.release()
     else:
         if case is None:
             raise CLIError("give a run file, --example NAME, or --resume OUTDIR")
-        run_bytes, source, base = case
-        spec = config.loads(run_bytes, source=source, base_dir=base)
         name = args.example if args.example else Path(args.case).stem
         outdir = Path(args.output) if args.output else _default_outdir(name)
-        # the whole run is checked before anything is written, and its model is
-        # built before run.toml is; a failure before the first increment is
-        # recorded leaves nothing behind (a folder made here is removed)
-        _check_outdir(outdir, args.force)
-        plan = runner.prepare(spec)
-        lock, created = _open_outdir(outdir, args.force)
-        try:
-            if not args.quiet:
-                print(f"building the model ({spec.substrate.mode} mode)",
-                      file=sys.stderr, flush=True)
-            plan.build()
-            fio.write_bytes(outdir / "run.toml", run_bytes)
-            summary, code = _run_session(args, spec, outdir, run_bytes, None, plan, [])
-        except BaseException:
-            _undo_outdir(outdir)
-            raise
-        finally:
-            lock.release()
-            _remove_empty(created)
+    session = RunSession(outdir, force=args.force, resume=bool(args.resume),
+                         progress=Progress.auto(0, quiet=args.quiet),
+                         max_increments=args.max_increments, report=_reporter(args))
+    summary, code = run_in(session, case)
+    if args.resume and summary.get("status") == "complete" and not session.began:
+        return code                      # complete: nothing resumed, nothing written
     return _report(args, summary, outdir, code)
 
 
@@ -675,8 +453,8 @@ def cmd_validate(args) -> int:
     case = _read_case(args)
     if case is None:
         raise CLIError("give a run file or --example NAME")
-    run_bytes, source, base = case
-    spec = config.loads(run_bytes, source=source, base_dir=base)
+    source = case.source
+    spec = case.spec()
     runner.prepare(spec)  # the full case must pass the checks of a run (and build)
     ok, why = _fft_available()
     if not ok:
@@ -777,7 +555,10 @@ def cmd_sweep(args) -> int:
             raise CLIError(f"{path}: no such sweep file")
         plan = sweep_mod.load_sweep(path)
         outdir = Path(args.output) if args.output else _default_outdir(path.stem)
-        _check_outdir(outdir, args.force)
+    # the sweep holds OUTDIR's lock while it lasts, as a run does (fftpillar.session)
+    session = RunSession(outdir, force=args.force, resume=bool(args.resume),
+                         report=_reporter(args, "sweep"))
+    session.check()
     workers = plan.workers if args.workers is None else args.workers
     # load control: the slides of the h_c searches are shared by the cases
     options = ({"trial_cache": str((outdir / "trials").resolve())}
@@ -786,8 +567,13 @@ def cmd_sweep(args) -> int:
         workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
     for spec in plan.specs:              # every case is checked before anything is written
         runner.prepare(spec)
-    if not args.resume:
-        _prepare_outdir(outdir, args.force)
+    with session:
+        session.begin()                  # --force: the old files go only now
+        return _run_sweep(args, plan, outdir, workers, options)
+
+
+def _run_sweep(args, plan, outdir, workers, options) -> int:
+    """The cases of a checked sweep into its locked folder (:func:`cmd_sweep`)."""
     if not args.scheduler:
         def mapper(texts, base_dir):
             return _map_local(texts, base_dir, workers, **options)

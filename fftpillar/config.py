@@ -291,7 +291,18 @@ class Geometry:
             gcd of the cell matrix's entries, ``d1 d2`` its determinant, the sites
             per cell).  Exact Python integers however large.  A periodic cell is
             found by :func:`fftpillar.lattice.find_supercell` (integer search only).
+
+        Computed once per table (the supercell search of a large ``max_sites`` takes
+        minutes) and kept: a prepare asks for the sizes several times (memory
+        estimates before and after the geometry is built).
         """
+        cached = self.__dict__.get("_sizes")
+        if cached is None:
+            cached = self._sizes()
+            object.__setattr__(self, "_sizes", cached)    # frozen: a cache, not a field
+        return cached
+
+    def _sizes(self) -> tuple:
         if self.kind == "open":
             t, b = (tuple(int(n) for n in s) for s in (self.top_shape, self.bottom_shape))
             return (t[0] * t[1], t), (b[0] * b[1], b)

@@ -61,6 +61,7 @@ import io as _io
 import json
 import math
 import os
+import re
 import zipfile
 from pathlib import Path
 
@@ -76,7 +77,8 @@ __all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "w
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
            "OUTPUT_FILES", "SNAPSHOT_DIR", "LOCK_FILE", "OutdirLock", "OutdirLocked",
-           "CURVE_UNITS", "CSV_HEADER", "SUMMARY_UNITS"]
+           "CURVE_UNITS", "CSV_HEADER", "SUMMARY_UNITS", "TRIALS_DIR", "TOP_FILES",
+           "clear_outputs", "clear_run_folder"]
 
 CURVE_COLUMNS = ("index", "drive", "shear_stress", "substrate_shear_stress",
                  "normal_stress", "n_contacts", "iterations", "residual", "converged")
@@ -337,22 +339,32 @@ def read_checkpoint(outdir) -> Checkpoint:
 
 
 # -------------------------------------------------------------------- snapshots
-def write_snapshot(outdir, index: int, drive: float, u, v, relative_shear) -> Path:
-    """Store the fields of one increment in ``outdir/snapshots/`` (atomically)."""
+def write_snapshot(outdir, index: int, drive: float, u, v, relative_shear, *,
+                   run_id: str | None = None) -> Path:
+    """Store the fields of one increment in ``outdir/snapshots/`` (atomically).
+
+    ``run_id`` (the run's id, kept in its checkpoints) is stored with it, so that
+    :func:`read_snapshots` recognises a snapshot of another run.
+    """
     folder = Path(outdir) / SNAPSHOT_DIR
     folder.mkdir(exist_ok=True)
     path = folder / f"{int(index):08d}.npz"
+    extra = {} if run_id is None else {"run_id": np.array(str(run_id))}
     write_npz(path, index=np.array(int(index)), drive=np.array(float(drive)),
               u=np.asarray(u), v=np.asarray(v),
-              relative_shear=np.asarray(relative_shear))
+              relative_shear=np.asarray(relative_shear), **extra)
     return path
 
 
-def read_snapshots(outdir, *, upto: int | None = None) -> dict:
+def read_snapshots(outdir, *, upto: int | None = None, run_id: str | None = None,
+                   problems: list | None = None) -> dict:
     """Snapshots stored in ``outdir/snapshots/``: ``{index: {drive, u, v, relative_shear}}``.
 
     Files with an index above ``upto`` (increments after the resumed checkpoint)
-    and unreadable files are skipped.
+    are skipped; so are unreadable files and, with ``run_id``, files written by
+    another run (a file without an id, of fftpillar 0.1, is taken).  Each file
+    skipped for damage or another run is appended to ``problems`` (when given) as
+    ``(index, reason)``.
     """
     folder = Path(outdir) / SNAPSHOT_DIR
     out = {}
@@ -367,9 +379,20 @@ def read_snapshots(outdir, *, upto: int | None = None) -> dict:
             continue
         try:
             with np.load(path, allow_pickle=False) as z:
-                out[index] = {k: z[k] for k in ("drive", "u", "v", "relative_shear")}
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+                data = {k: z[k] for k in ("drive", "u", "v", "relative_shear")}
+                stored = str(z["run_id"]) if "run_id" in z.files else None
+                if int(z["index"]) != index:
+                    raise ValueError(f"holds increment {int(z['index'])}")
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            if problems is not None:
+                why = " ".join(str(exc).split()) or type(exc).__name__
+                problems.append((index, f"damaged ({why})"))
             continue
+        if run_id is not None and stored is not None and stored != run_id:
+            if problems is not None:
+                problems.append((index, "written by another run; not used"))
+            continue
+        out[index] = data
     return out
 
 
@@ -438,6 +461,77 @@ def read_fields(path) -> dict:
         out = {k: z[k] for k in z.files}
     out["metadata"] = json.loads(str(out["metadata"]))
     return out
+
+
+#: Sub-folder of a window-mode load-control run holding one run folder per
+#: evaluated h_c (``hc_<h_c>``) and ``control.json`` (:mod:`fftpillar.evaluate`).
+TRIALS_DIR = "load_control"
+
+# ------------------------------------------------------------- what we write
+#: Files fftpillar writes at the top of an output folder (run or sweep).
+TOP_FILES = OUTPUT_FILES + ("sweep.toml", "sweep.csv", "sweep.json",
+                            "friction_vs_normal.png", "shear_stress.png", "moire.gif")
+_TOP_PATTERNS = (re.compile(r"moire_.*\.png"),)
+_SNAPSHOT = re.compile(r"\d{8}\.npz")
+_RUN_FILES = re.compile("|".join(re.escape(n) for n in OUTPUT_FILES))
+
+
+def _remove_files(folder: Path, pattern) -> None:
+    for p in folder.iterdir():
+        if p.is_file() and not p.is_symlink() and pattern.fullmatch(p.name):
+            p.unlink()
+
+
+def _rmdir_if_empty(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        folder.rmdir()
+
+
+def clear_run_folder(folder: Path) -> None:
+    """Remove a run folder's own files (:data:`OUTPUT_FILES`) and snapshots; the
+    snapshot folder goes when that leaves it empty, other files stay."""
+    _remove_files(folder, _RUN_FILES)
+    snaps = folder / SNAPSHOT_DIR
+    if snaps.is_dir() and not snaps.is_symlink():
+        _remove_files(snaps, _SNAPSHOT)
+        _rmdir_if_empty(snaps)
+
+
+def clear_outputs(outdir) -> None:
+    """Remove what fftpillar wrote into a folder (``force``); other files stay.
+
+    Only files with the names fftpillar gives them are removed: the run's files
+    (:data:`fftpillar.io.OUTPUT_FILES`), a sweep's files and figures, the
+    snapshots ``snapshots/<8 digits>.npz``, a sweep's ``cases/<case>/`` files and
+    ``trials/<sha256>.json``, a load-control search's ``load_control/control.json``
+    and its ``hc_*/`` run folders.  A sub-folder is removed when that leaves it
+    empty; a user's files (and the folders holding them) stay.
+    """
+    outdir = Path(outdir)
+    for p in outdir.iterdir():
+        if p.is_file() and (p.name in TOP_FILES
+                            or any(r.fullmatch(p.name) for r in _TOP_PATTERNS)):
+            p.unlink()
+    clear_run_folder(outdir)
+    cases = outdir / "cases"
+    if cases.is_dir() and not cases.is_symlink():
+        for cdir in cases.iterdir():
+            if cdir.is_dir() and not cdir.is_symlink():
+                _remove_files(cdir, re.compile(r"run\.toml|curve\.csv|summary\.json"))
+                _rmdir_if_empty(cdir)
+        _rmdir_if_empty(cases)
+    trials = outdir / "trials"
+    if trials.is_dir() and not trials.is_symlink():
+        _remove_files(trials, re.compile(r"[0-9a-f]{64}\.json"))
+        _rmdir_if_empty(trials)
+    lc = outdir / TRIALS_DIR
+    if lc.is_dir() and not lc.is_symlink():
+        _remove_files(lc, re.compile(r"control\.json"))
+        for tdir in lc.glob("hc_*"):
+            if tdir.is_dir() and not tdir.is_symlink():
+                clear_run_folder(tdir)
+                _rmdir_if_empty(tdir)
+        _rmdir_if_empty(lc)
 
 
 # ------------------------------------------------------------------------ lock

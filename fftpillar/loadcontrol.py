@@ -45,7 +45,6 @@ Units: SI (m, N, Pa).
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import dataclasses
 import math
@@ -60,9 +59,11 @@ from .lattice import check_travel
 from .model import Model
 
 __all__ = ["H_C_MIN_FRACTION", "WINDOW_RTOL", "INCREMENT_RTOL", "ACCEPT_RTOL",
-           "ControlledIncrement", "LoadControlResult", "Trial", "h_c_bounds",
-           "model_with_law", "find_h_c", "islide_at_normal_stress",
-           "slide_at_normal_stress", "steady_window", "mean_over"]
+           "ControlledIncrement", "LoadControlResult", "Trial", "TrialRun",
+           "TrialStopped", "TargetUnreachable", "ModelEvaluator", "h_c_bounds",
+           "model_with_law", "find_h_c", "search_window", "islide_at_normal_stress",
+           "slide_at_normal_stress", "steady_window", "mean_over",
+           "load_control_summary", "not_held_message"]
 
 #: Smallest h_c tried for laws without a tabulated range, as a fraction of the
 #: pillar height h_p [choice: "small h_c"; below it the pair law barely depends
@@ -161,7 +162,7 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
     ------
     ValueError
         When the target is not between the values at the two ends (one line,
-        naming the reachable range).
+        naming the reachable range: :class:`TargetUnreachable`).
     """
     lo, hi = (float(b) for b in bounds)
     trials = []
@@ -185,7 +186,7 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
                              f"h_c = {hi!r} m: {cache[hi]!r} Pa); check the steady window")
         if g_lo * g_hi > 0:
             s_lo, s_hi = cache[lo], cache[hi]
-            raise ValueError(
+            raise TargetUnreachable(
                 f"normal_stress: target {target!r} Pa is outside what the law reaches "
                 f"between h_c = {lo:.4g} m and {hi:.4g} m: mean normal stress "
                 f"{s_lo:.4g} Pa to {s_hi:.4g} Pa over the steady window; choose a target "
@@ -197,6 +198,120 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
     best = min(trials, key=lambda t: abs(t.mean_normal_stress - target)
                if math.isfinite(t.mean_normal_stress) else math.inf)
     return best.h_c, trials
+
+
+# ------------------------------------------------------------- evaluators
+class TargetUnreachable(ValueError):
+    """The target normal stress lies outside what the law reaches over the h_c range."""
+
+
+@dataclass(frozen=True)
+class TrialRun:
+    """What an evaluator returns for one h_c: a whole slide at it.
+
+    Attributes
+    ----------
+    h_c : float
+        m.
+    mean_normal_stress : float
+        Over the steady window, Pa (NaN when no increment lies in it).
+    complete : bool
+        Whether the slide ran to its end (an interrupted or stopped slide ends the
+        search: :class:`TrialStopped`).
+    result : object
+        The evaluator's record of the slide: a :class:`~fftpillar.sliding.SlideResult`
+        (:class:`ModelEvaluator`), a run folder's summary, a sweep case's
+        ``{"curve", "summary"}`` (:mod:`fftpillar.evaluate`).
+    """
+
+    h_c: float
+    mean_normal_stress: float
+    complete: bool
+    result: object = None
+
+
+class TrialStopped(Exception):
+    """A trial slide of the window search did not complete (interrupted or stopped).
+
+    Attributes
+    ----------
+    trial : TrialRun
+    """
+
+    def __init__(self, trial: TrialRun):
+        super().__init__(f"the slide at h_c = {trial.h_c:.6g} m did not complete")
+        self.trial = trial
+
+
+class ModelEvaluator:
+    """Evaluate h_c by sliding in memory: a new law on a model sharing its substrates.
+
+    The one way h_c changes: :func:`model_with_law` with the law's ``h_c``
+    replaced; the substrates (kernels, FFT plans) are built once.
+
+    Parameters
+    ----------
+    model : Model
+    drive : Drive
+        The drive; its ``normal_stress`` is ignored (each trial is a plain slide).
+    relaxation : Relaxation
+    window : pair of float
+        Steady window, m.
+    slide : callable, optional
+        ``slide(model, drive) -> SlideResult`` (default: :func:`fftpillar.sliding.collect`
+        of :func:`fftpillar.sliding.islide` with ``relaxation``).
+    """
+
+    def __init__(self, model: Model, drive, relaxation, window, *, slide=None):
+        self.model, self.window = model, tuple(window)
+        self.drive = dataclasses.replace(drive, normal_stress=None)
+        self.relaxation = relaxation
+        self._slide = slide
+
+    def model_at(self, h_c: float) -> Model:
+        """The model with the law at ``h_c`` (m); substrates shared."""
+        return model_with_law(self.model, dataclasses.replace(self.model.law, h_c=h_c))
+
+    def __call__(self, h_c: float) -> TrialRun:
+        m = self.model_at(h_c)
+        if self._slide is None:
+            res = sliding.collect(sliding.islide(m, self.drive, self.relaxation))
+        else:
+            res = self._slide(m, self.drive)
+        mean = mean_over(res.drive, res.normal_stress, self.window)
+        # a slide the solver stopped still gives its mean (as in fftpillar 0.1)
+        return TrialRun(float(h_c), mean, True, res)
+
+
+def search_window(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
+    """The window search, over any evaluator: ``(h_c, trials, chosen TrialRun)``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``h_c (m) -> TrialRun`` (:class:`ModelEvaluator`, or the on-disk and sweep
+        evaluators of :mod:`fftpillar.evaluate`).
+    target, bounds, rtol
+        As for :func:`find_h_c`.
+
+    Raises
+    ------
+    TargetUnreachable
+        (a ``ValueError``) a target outside what the law reaches.
+    TrialStopped
+        A trial that did not complete (the search can be resumed).
+    """
+    runs = {}
+
+    def mean(h):
+        run = evaluate(h)
+        runs[h] = run
+        if not run.complete:
+            raise TrialStopped(run)
+        return run.mean_normal_stress
+
+    h, trials = find_h_c(mean, target, bounds, rtol=rtol)
+    return h, trials, runs[h]
 
 
 # ---------------------------------------------------------- increment mode
@@ -257,9 +372,8 @@ def islide_at_normal_stress(model: Model, drive: sliding.Drive,
     h = float(model.law.h_c if h_c is None else h_c)
     h = min(max(h, lo), hi)
     ys = drive.values(model.interface.bottom.spacing)
-    state = sliding._initial_state(model) if state is None else state
     plain = dataclasses.replace(drive, normal_stress=None)
-    for k in range(state.index + 1, len(ys)):
+    for k in range(-1 if state is None else state.index, len(ys) - 1):
         inc, h_new, held, n = _hold_increment(model, plain, relaxation, state, h, lo, hi,
                                               target, rtol)
         values = {f.name: getattr(inc, f.name) for f in dataclasses.fields(inc)}
@@ -469,18 +583,13 @@ def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
     window = steady_window(drive) if window is None else tuple(window)
     target = drive.normal_stress
     if drive.load_control == "window":
-        plain = dataclasses.replace(drive, normal_stress=None)
-        runs = {}
+        def slide(m, plain):
+            return sliding.collect(sliding.islide(m, plain, relaxation),
+                                   snapshot_every=snapshot_every, callback=callback)
 
-        def evaluate(h):
-            m = model_with_law(model, dataclasses.replace(law, h_c=h))
-            res = sliding.collect(sliding.islide(m, plain, relaxation),
-                                  snapshot_every=snapshot_every, callback=callback)
-            runs[h] = res
-            return mean_over(res.drive, res.normal_stress, window)
-
-        h, trials = find_h_c(evaluate, target, bounds)
-        res = runs[h]
+        evaluator = ModelEvaluator(model, drive, relaxation, window, slide=slide)
+        h, trials, chosen = search_window(evaluator, target, bounds)
+        res = chosen.result
         h_curve = np.full(len(res.drive), h)
         held_inc = None
         h_mean = h
@@ -508,310 +617,3 @@ def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
                             message="" if held else not_held_message(target, achieved),
                             held_increments=held_inc)
     return out
-
-
-# ------------------------------------------------------------ output folders
-#: Sub-folder of a window-mode run's output folder holding one run folder per
-#: evaluated h_c (``hc_<h_c>``) and ``control.json``.
-TRIALS_DIR = "load_control"
-
-
-class TrialStopped(Exception):
-    """A window-mode trial run did not complete (interrupted or stopped)."""
-
-    def __init__(self, summary, code, h_c):
-        super().__init__(summary.get("message", ""))
-        self.summary, self.code, self.h_c = summary, code, h_c
-
-
-def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None, plan=None, warnings=()) -> tuple[dict, int]:
-    """Run (or resume) a load-controlled case into an output folder.
-
-    The counterpart of :func:`fftpillar.runner.execute` for a run file with
-    ``[drive] normal_stress``; same parameters and return values.  "increment":
-    one run whose ``curve.csv`` has an ``h_c`` column, checkpointed and resumed
-    like any run.  "window": one complete run folder per evaluated h_c under
-    ``OUTDIR/load_control/`` (resumed from their checkpoints, reused when
-    complete); the chosen one's ``curve.csv`` and ``fields.npz`` are copied into
-    OUTDIR.  Both write a ``load_control`` block into ``summary.json``
-    (:func:`load_control_summary`) and set ``contact.h_c`` to the h_c used (the
-    final one; ``contact.h_c_mean`` is the mean over the steady window).
-
-    ``plan`` (:func:`fftpillar.runner.prepare` of ``spec``) is used by the
-    "increment" mode; the slides of the "window" mode prepare their own.
-
-    Raises
-    ------
-    ValueError
-        A target outside what the law reaches ("window"); the slides evaluated
-        are removed again (the message names the reachable range).
-    """
-    from pathlib import Path
-    outdir = Path(outdir)
-    if spec.drive.normal_stress is None:
-        raise ValueError("drive: normal_stress is not set; nothing to control")
-    if spec.drive.load_control == "increment":
-        return _execute_increment(spec, outdir, run_bytes=run_bytes,
-                                  checkpoint=checkpoint, progress=progress,
-                                  max_increments=max_increments, flag=flag, plan=plan,
-                                  warnings=warnings)
-    return _execute_window(spec, outdir, run_bytes=run_bytes, progress=progress,
-                           max_increments=max_increments, flag=flag, warnings=warnings)
-
-
-def _pillars(spec) -> contact.Pillars:
-    return contact.Pillars(radius=spec.geometry.radius, height=spec.geometry.height,
-                           shear_modulus=spec.material.shear_modulus,
-                           poisson=spec.material.poisson)
-
-
-def _execute_increment(spec, outdir, *, run_bytes, checkpoint, progress, max_increments,
-                       flag, plan, warnings):
-    from . import io as fio
-    from . import runner
-    h0 = None
-    if checkpoint is not None and len(checkpoint.curve.get("h_c", ())):
-        h0 = float(checkpoint.curve["h_c"][-1])
-    bounds = h_c_bounds(spec.law, _pillars(spec))
-
-    def increments(model, state):
-        return islide_at_normal_stress(model, spec.drive, spec.relaxation, state=state,
-                                       h_c=h0, bounds=bounds)
-
-    summary, code = runner.execute(spec, outdir, run_bytes=run_bytes,
-                                   checkpoint=checkpoint, progress=progress,
-                                   max_increments=max_increments, flag=flag,
-                                   plan=plan, warnings=warnings, increments=increments)
-    curve = fio.read_curve(outdir / "curve.csv")
-    target = spec.drive.normal_stress
-    window = spec.output.window(spec.drive)
-    h = curve.get("h_c", np.empty(0))
-    h_mean = mean_over(curve["drive"], h, window) if len(h) else math.nan
-    h_final = float(h[-1]) if len(h) else math.nan
-    miss = np.abs(curve["normal_stress"] - target) > INCREMENT_RTOL * target
-    _finish_summary(summary, "increment", target, h_mean, h_final, [],
-                    n_not_held=int(np.count_nonzero(miss)))
-    fio.write_json(outdir / "summary.json", summary)
-    return summary, code
-
-
-def _finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):
-    achieved = summary.get("mean_normal_stress")
-    achieved = math.nan if achieved is None else float(achieved)
-    block = load_control_summary(mode, target, achieved, h_c, h_final, trials,
-                                 n_not_held=n_not_held)
-    summary["load_control"] = block
-    summary.setdefault("contact", {})
-    summary["contact"]["h_c"] = h_final
-    summary["contact"]["h_c_mean"] = h_c
-    if not block["held"] and summary.get("status") == "complete":
-        msg = block["message"]
-        summary["message"] = f"{summary['message']}; {msg}" if summary.get("message") \
-            else msg
-    return summary
-
-
-def _trial_data(spec, h):
-    data = copy.deepcopy(spec.data)
-    data.setdefault("contact", {})["h_c"] = float(h)
-    data["drive"].pop("normal_stress", None)
-    data["drive"].pop("load_control", None)
-    return data
-
-
-def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag,
-                    warnings=()):
-    import shutil
-
-    from . import config
-    from . import io as fio
-    from . import runner
-    root = outdir / TRIALS_DIR
-    root.mkdir(parents=True, exist_ok=True)
-    fio.write_json(root / "control.json", {
-        "source": spec.source, "fingerprint": config.fingerprint(run_bytes,
-                                                                 spec.referenced_files()),
-        "base_dir": None if spec.base_dir is None else str(spec.base_dir)})
-    target = spec.drive.normal_stress
-    bounds = h_c_bounds(spec.law, _pillars(spec))
-    done = {}
-
-    def evaluate(h):
-        tdir = root / f"hc_{h:.9e}"
-        data = _trial_data(spec, h)
-        text = config.dumps(data).encode()
-        tspec = config.from_dict(data, source=f"{spec.source} [load control: h_c = "
-                                 f"{h:.6g} m]", base_dir=spec.base_dir)
-        fp = config.fingerprint(text, tspec.referenced_files())
-        ck = None
-        if (tdir / "summary.json").is_file():
-            s = fio.read_summary(tdir)
-            if s.get("fingerprint") == fp and s.get("status") == "complete":
-                done[h] = (tdir, s)
-                return math.nan if s["mean_normal_stress"] is None else \
-                    s["mean_normal_stress"]
-        if (tdir / fio.CHECKPOINT).is_file():
-            with contextlib.suppress(ValueError, OSError):   # unreadable: start over
-                c = fio.read_checkpoint(tdir)
-                if c.meta.get("fingerprint") == fp:
-                    ck = c
-        if ck is None:
-            if tdir.exists():
-                shutil.rmtree(tdir)
-            tdir.mkdir(parents=True)
-            fio.write_bytes(tdir / "run.toml", text)
-        if progress is not None:
-            progress.note(f"load control: slide at h_c = {h:.6g} m (evaluation "
-                          f"{len(done) + 1}; target {target:.6g} Pa)")
-        s, code = runner.execute(tspec, tdir, run_bytes=text, checkpoint=ck,
-                                 progress=progress, max_increments=max_increments,
-                                 flag=flag)
-        if s["status"] != "complete":
-            raise TrialStopped(s, code, h)
-        done[h] = (tdir, s)
-        return math.nan if s["mean_normal_stress"] is None else s["mean_normal_stress"]
-
-    try:
-        h, trials = find_h_c(evaluate, target, bounds)
-    except ValueError:
-        shutil.rmtree(root, ignore_errors=True)    # refused: leave nothing behind
-        raise
-    except TrialStopped as stop:
-        s = dict(stop.summary)
-        s["message"] = (f"load control (window): the slide at h_c = {stop.h_c:.6g} m "
-                        f"stopped: {s.get('message', '')}")
-        s["load_control"] = {"mode": "window", "target_normal_stress": target,
-                             "trials_dir": TRIALS_DIR, "interrupted_h_c": stop.h_c}
-        fio.write_json(outdir / "summary.json", s)
-        return s, stop.code if stop.code else (3 if s["status"] == "stopped" else 0)
-    tdir, s = done[h]
-    for name in ("curve.csv", "fields.npz"):
-        fio.write_bytes(outdir / name, (tdir / name).read_bytes())
-    s = dict(s)
-    s["source"] = spec.source
-    s["fingerprint"] = config.fingerprint(run_bytes, spec.referenced_files())
-    s["load_control_trial_dir"] = str(tdir.relative_to(outdir))
-    s["warnings"] = list(s.get("warnings", [])) + list(warnings)
-    _finish_summary(s, "window", target, h, h, trials)
-    fio.write_json(outdir / "summary.json", s)
-    return s, 0
-
-
-def run_case_in_memory(spec, base_dir=None, *, trial_cache=None) -> dict:
-    """A load-controlled case in memory (a sweep worker): ``{"curve", "summary"}``.
-
-    The counterpart of :func:`fftpillar.runner.run_sweep_case`.  A target the law
-    cannot reach gives ``status = "refused"`` with the message (a sweep goes on
-    with its other cases).
-
-    Parameters
-    ----------
-    spec : config.RunSpec
-        With ``[drive] normal_stress``.
-    base_dir : str, optional
-        Folder relative paths of the run file are resolved against.
-    trial_cache : str or Path, optional
-        "window" mode: a folder of finished trial slides (``<sha256>.json``, keyed
-        by the trial's run file and the files it refers to), shared by the cases
-        of a sweep: the cases of one geometry at several targets evaluate the same
-        slides at the ends of the h_c range.
-    """
-    import time
-    from pathlib import Path
-
-    from . import config
-    from . import io as fio
-    from . import runner
-    target = spec.drive.normal_stress
-    if spec.drive.load_control == "window":
-        runs = {}
-
-        def trial(h):
-            data = _trial_data(spec, h)
-            text = config.dumps(data)
-            path = None
-            if trial_cache is not None:
-                refs = config.from_dict(data, base_dir=base_dir).referenced_files()
-                key = config.fingerprint(text.encode(), refs)
-                path = Path(trial_cache) / f"{key}.json"
-                with contextlib.suppress(OSError, ValueError):
-                    import json
-                    return json.loads(path.read_text())
-            res = runner.run_sweep_case(text, base_dir)
-            if path is not None and res["summary"]["status"] == "complete":
-                path.parent.mkdir(parents=True, exist_ok=True)
-                fio.write_json(path, res)
-            return res
-
-        def evaluate(h):
-            res = trial(h)
-            runs[h] = res
-            if res["summary"]["status"] != "complete":
-                raise TrialStopped(res["summary"], 3, h)
-            m = res["summary"]["mean_normal_stress"]
-            return math.nan if m is None else m
-
-        t0 = time.perf_counter()
-        try:
-            h, trials = find_h_c(evaluate, target, h_c_bounds(spec.law, _pillars(spec)))
-        except ValueError as exc:
-            return _refused(spec, str(exc), time.perf_counter() - t0)
-        except TrialStopped as stop:
-            res = runs[stop.h_c]
-            res["summary"]["message"] = (f"load control (window): the slide at h_c = "
-                                         f"{stop.h_c:.6g} m stopped: "
-                                         f"{res['summary'].get('message', '')}")
-            return res
-        res = runs[h]
-        s = res["summary"]
-        s["timings"] = dict(s["timings"], wall_seconds=time.perf_counter() - t0,
-                            evaluations=len(trials))
-        _finish_summary(s, "window", target, h, h, trials)
-        return res
-    # increment mode: the sweep worker of runner with the controlled generator
-    plan = runner.prepare(spec)
-    t0 = plan.started
-    model = plan.build()
-    iface, planned = plan.interface, plan.planned
-    t1 = time.perf_counter()
-    rec = runner._Recorder(spec, model)
-    gen = islide_at_normal_stress(model, spec.drive, spec.relaxation,
-                                  bounds=h_c_bounds(spec.law, model.pillars))
-    sliding.collect(gen, callback=rec)
-    t2 = time.perf_counter()
-    curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
-             for k, v in rec.curve.items()}
-    ok = len(curve["index"]) == planned and rec.failed is None
-    summary = runner.summarise(
-        spec, iface, curve, status="complete" if ok else "stopped",
-        message="" if ok else curve["messages"][-1], planned=planned,
-        timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
-                 "wall_seconds": t2 - t0, "sessions": 1},
-        extra={"warnings": plan.warnings, "failed_increment": None if rec.failed is None
-               else int(rec.failed.index)})
-    if rec.failed is not None:
-        summary["message"] = runner.failure_message(rec.failed, model.n_top)
-    h = np.asarray(curve.get("h_c", []), dtype=float)
-    window = spec.output.window(spec.drive)
-    miss = np.abs(np.asarray(curve["normal_stress"]) - target) > INCREMENT_RTOL * target
-    _finish_summary(summary, "increment", target,
-                    mean_over(curve["drive"], h, window) if len(h) else math.nan,
-                    float(h[-1]) if len(h) else math.nan, [],
-                    n_not_held=int(np.count_nonzero(miss)))
-    return {"curve": curve, "summary": summary}
-
-
-def _refused(spec, message, seconds) -> dict:
-    from . import io as fio
-    curve = {name: [] for name in fio.CURVE_COLUMNS}
-    curve["seconds"], curve["messages"] = [], []
-    summary = {"status": "refused", "message": message, "description": spec.description,
-               "friction_stress": None, "mean_normal_stress": None, "n_increments": 0,
-               "n_increments_planned": 0, "n_not_converged": 0,
-               "contact": {"h_c": None},
-               "load_control": {"mode": spec.drive.load_control,
-                                "target_normal_stress": spec.drive.normal_stress,
-                                "held": False, "message": message},
-               "timings": {"wall_seconds": seconds}}
-    return {"curve": curve, "summary": summary}

@@ -26,8 +26,8 @@ import math
 import re
 import signal
 import sys
-import threading
 import time
+import uuid
 import warnings
 import dataclasses
 from dataclasses import dataclass
@@ -40,15 +40,19 @@ from . import config
 from . import io as fio
 from . import lattice
 from . import sliding
+from ._version import __version__
 from ._window import in_window, window_mean
 
-__all__ = ["RunError", "Plan", "prepare", "completed", "execute", "summarise",
-           "load_run", "RunResult", "failure_message", "versions",
-           "run_sweep_case", "steady_means", "STOP_REASONS"]
+__all__ = ["RunError", "Plan", "prepare", "completed", "results_intact", "execute",
+           "execute_plan", "Recorder", "summarise", "load_run", "RunResult",
+           "failure_message", "versions", "run_in_memory", "run_sweep_case",
+           "steady_means", "STOP_REASONS"]
 
 
-class RunError(Exception):
-    """A user-facing error of a run (one line; the command line exits with 1)."""
+class RunError(ValueError):
+    """A user-facing error of a run (one line; the command line exits with 1).
+
+    A ``ValueError``, as every refusal of the Python API is."""
 
 
 #: Why :func:`fftpillar.sliding.islide` ended a run early, by ``Increment.stop``.
@@ -63,7 +67,6 @@ STOP_REASONS = {
 # ----------------------------------------------------------------- versions
 def versions() -> dict:
     """Versions of fftpillar, Python and the numerical stack (None if absent)."""
-    from . import __version__
     out = {"fftpillar": __version__, "python": sys.version.split()[0]}
     for dist in ("numpy", "scipy", "pyFFTW", "numba", "matplotlib", "tqdm", "dask",
                  "distributed"):
@@ -83,37 +86,6 @@ class _Stop(Exception):
         self.signum = signum
 
 
-class _StopFlag:
-    """Set from a signal handler; checked between increments."""
-
-    def __init__(self):
-        self.signum = None
-
-
-@contextlib.contextmanager
-def _signal_handlers(flag: _StopFlag):
-    """SIGINT/SIGTERM: finish the current increment, checkpoint, stop.
-
-    A second SIGINT interrupts at once (KeyboardInterrupt); the last completed
-    increment is still checkpointed.  Only installed in the main thread.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        if flag.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        flag.signum = signum
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 def _empty_curve() -> dict:
     curve = {name: [] for name in fio.CURVE_COLUMNS}
     curve["seconds"] = []
@@ -121,15 +93,35 @@ def _empty_curve() -> dict:
     return curve
 
 
-class _Recorder:
-    """The increment callback of a run: curve, snapshots, checkpoints, progress."""
+class Recorder:
+    """The increment callback of a run: curve, snapshots, checkpoints, progress.
 
-    def __init__(self, spec, model, *, outdir=None, curve=None, meta=None, progress=None,
-                 flag=None, max_new=None):
-        self.spec, self.model, self.outdir = spec, model, outdir
+    Parameters
+    ----------
+    plan : Plan
+        The run (its spec, model and number of increments).
+    session : fftpillar.session.RunSession, optional
+        The output folder, progress, stop flag and increment budget; None records
+        in memory only (no files, no progress, no stop on request).
+    curve : dict, optional
+        The curve of a resumed run so far.
+    meta : dict, optional
+        Stored with every checkpoint.
+
+    A request to stop (a signal, ``max_increments``) after the last planned
+    increment ends nothing: the run is complete.  The last planned increment's
+    fields are also stored as a snapshot, so that a run killed after its last
+    checkpoint can still be finished by a resume (:func:`execute_plan`).
+    """
+
+    def __init__(self, plan, session=None, *, curve=None, meta=None):
+        self.plan, self.spec, self.model = plan, plan.spec, plan.model
+        self.outdir = None if session is None else session.outdir
         self.curve = _empty_curve() if curve is None else curve
         self.meta = meta or {}
-        self.progress, self.flag, self.max_new = progress, flag, max_new
+        self.progress = None if session is None else session.progress
+        self.flag = None if session is None else session.flag
+        self.max_new = None if session is None else session.max_increments
         self.new = 0
         self.last = None  # last Increment seen in this session
         self.last_state = None
@@ -162,17 +154,20 @@ class _Recorder:
         else:
             self.last_state = inc.state
         out = self.spec.output
+        last = inc.index + 1 >= self.plan.planned
         if self.outdir is not None:
-            if out.snapshot_every and inc.index % out.snapshot_every == 0:
+            if (out.snapshot_every and inc.index % out.snapshot_every == 0) or (
+                    last and inc.stop is None):
                 fio.write_snapshot(self.outdir, inc.index, inc.drive, inc.state.u,
-                                   inc.state.v, inc.relative_shear)
+                                   inc.state.v, inc.relative_shear,
+                                   run_id=self.meta.get("run_id"))
             if (out.checkpoint_every and inc.index % out.checkpoint_every == 0
                     and self.failed is None):
                 self.checkpoint()
         if self.progress is not None:
             self.progress(inc)
-        if inc.stop is not None:
-            return  # islide ends the run here: a failure outranks a stop on request
+        if inc.stop is not None or last:
+            return  # a failure outranks a stop on request; after the last: complete
         if self.flag is not None and self.flag.signum is not None:
             raise _Stop(f"interrupted by {signal.Signals(self.flag.signum).name}",
                         self.flag.signum)
@@ -338,6 +333,10 @@ class Plan:
         (:func:`fftpillar.fftsubstrate.export_wisdom`); :meth:`build` then plans
         the transforms with it, so that a resume computes with the interrupted
         run's plans whatever the wisdom cache holds.
+    fingerprint : str or None
+        SHA-256 of the run file's bytes and the files it refers to
+        (:func:`fftpillar.config.fingerprint`; stored in checkpoints and
+        ``summary.json``); None when prepared without the bytes.
     """
 
     spec: object
@@ -348,6 +347,7 @@ class Plan:
     started: float
     model: object = None
     wisdom: dict | None = None
+    fingerprint: str | None = None
 
     @property
     def planned(self) -> int:
@@ -366,20 +366,24 @@ class Plan:
         return self.model
 
 
-def prepare(spec, *, build: bool = False) -> Plan:
+def prepare(spec, *, build: bool = False, run_bytes: bytes | None = None) -> Plan:
     """Check a whole run before anything is written: sizes, memory, geometry, drive.
 
     In this order: the memory estimate from the sizes alone
     (:meth:`config.RunSpec.check_memory`; nothing is built yet), the geometry
     (:meth:`config.RunSpec.interface`), the drive values, the warnings; with
     ``build`` also the model (the substrates check their options then).  Every
-    error is a one-line ``ValueError`` naming the file and table.
+    error is a one-line ``ValueError`` naming the file and table.  The sizes (a
+    periodic cell's supercell search) are computed once
+    (:meth:`config.Geometry.sizes` keeps them).
 
     Parameters
     ----------
     spec : config.RunSpec
     build : bool, optional
         Also build the model (:meth:`Plan.build`).
+    run_bytes : bytes, optional
+        The run file's bytes: the plan's :attr:`Plan.fingerprint`.
 
     Returns
     -------
@@ -393,8 +397,11 @@ def prepare(spec, *, build: bool = False) -> Plan:
     except ValueError as exc:
         raise ValueError(f"{spec.source}: [drive] {' '.join(str(exc).split())}") from None
     memory = spec.check_memory(spec.memory_estimate(iface))
+    fp = (None if run_bytes is None
+          else config.fingerprint(run_bytes, spec.referenced_files()))
     plan = Plan(spec, iface, drive_values,
-                spec.warnings() + _travel_warnings(iface, drive_values), memory, t0)
+                spec.warnings() + _travel_warnings(iface, drive_values), memory, t0,
+                fingerprint=fp)
     if build:
         plan.build()
     return plan
@@ -402,42 +409,66 @@ def prepare(spec, *, build: bool = False) -> Plan:
 
 def completed(checkpoint, plan: Plan) -> bool:
     """True when ``checkpoint`` holds the last increment of a run that did not stop
-    on a failure (a resume has nothing to do)."""
+    on a failure (nothing is left to compute)."""
     return (checkpoint is not None and checkpoint.meta.get("stopped_at") is None
             and checkpoint.index + 1 >= plan.planned)
 
 
-def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None, plan: Plan | None = None,
-            warnings=(), increments=None) -> tuple[dict, int]:
-    """Run (or resume) one case into an output folder.
+def results_intact(outdir) -> bool:
+    """True when a folder holds the finished results of a complete run: a readable
+    ``summary.json`` with status complete, and ``curve.csv`` and ``fields.npz``."""
+    outdir = Path(outdir)
+    try:
+        summary = fio.read_summary(outdir)
+    except (OSError, ValueError):
+        return False
+    return (isinstance(summary, dict) and summary.get("status") == "complete"
+            and (outdir / "curve.csv").is_file() and (outdir / "fields.npz").is_file())
+
+
+def execute(spec, outdir, **legacy):
+    """Deprecated: use :func:`fftpillar.session.run` (or :func:`execute_plan` in a
+    :class:`fftpillar.session.RunSession`).
+
+    Runs ``spec`` into the existing folder ``outdir`` with the keyword arguments
+    of fftpillar 0.1 (``run_bytes``, ``checkpoint``, ``progress``,
+    ``max_increments``, ``plan``, ``increments``; ``flag`` and ``warnings`` are
+    ignored).
+    """
+    from .session import RunSession
+    warnings.warn("fftpillar.runner.execute is deprecated; use fftpillar.session.run",
+                  DeprecationWarning, stacklevel=2)
+    session = RunSession(outdir, progress=legacy.get("progress"),
+                         max_increments=legacy.get("max_increments"))
+    session.began = True
+    plan = legacy.get("plan")
+    if plan is None:
+        plan = prepare(spec, run_bytes=legacy.get("run_bytes", b""))
+    elif plan.fingerprint is None:
+        plan.fingerprint = config.fingerprint(legacy.get("run_bytes", b""),
+                                              spec.referenced_files())
+    return execute_plan(session, plan, checkpoint=legacy.get("checkpoint"),
+                        increments=legacy.get("increments"))
+
+
+def execute_plan(session, plan: Plan, *, checkpoint=None, increments=None):
+    """Run (or resume) one case into its session's output folder.
 
     Parameters
     ----------
-    spec : config.RunSpec
-    outdir : Path
-        Existing output folder (``run.toml`` already written; the caller holds its
-        lock, :class:`fftpillar.io.OutdirLock`).
-    run_bytes : bytes
-        The run file's bytes (for the fingerprint stored in checkpoints).
+    session : fftpillar.session.RunSession
+        The open session (folder locked, ``run.toml`` written): the output folder,
+        progress, stop flag, increment budget and warnings.
+    plan : Plan
+        From :func:`prepare`, with its fingerprint.
     checkpoint : io.Checkpoint, optional
-        Resume from it.  A resume of a completed run (:func:`completed`) writes
-        nothing and returns the stored summary.
-    progress : object, optional
-        Progress reporter (:class:`fftpillar.commands.Progress`): ``note(text)``,
-        ``start(total, initial)``, called with each increment, ``close()``.
-    max_increments : int, optional
-        Stop (resumably) after this many new increments.
-    flag : _StopFlag, optional
-        Set by signal handlers.
-    plan : Plan, optional
-        From :func:`prepare` (default: prepared here).
-    warnings : sequence of str, optional
-        More warnings for ``summary.json`` (e.g. a checkpoint fallback).
+        Resume from it.  When it holds the last increment (:func:`completed`)
+        nothing is computed: ``curve.csv``, ``fields.npz`` and ``summary.json``
+        are written from it and the stored snapshots.
     increments : callable, optional
         ``(model, state) -> iterator of Increment`` replacing
         :func:`fftpillar.sliding.islide` (load control,
-        :mod:`fftpillar.loadcontrol`); ``state`` is None or the resumed one.
+        :mod:`fftpillar.evaluate`); ``state`` is None or the resumed one.
 
     Returns
     -------
@@ -446,43 +477,61 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         Exit status: 0 done (or stopped on request), 3 the solver stopped the
         run, 128 + signal number when interrupted.
     """
-    if plan is None:
-        plan = prepare(spec)
-    t_start = plan.started
-    fp = config.fingerprint(run_bytes, spec.referenced_files())
-    if completed(checkpoint, plan):
-        return fio.read_summary(outdir), 0
-    iface, planned = plan.interface, plan.planned
+    spec, progress, outdir = plan.spec, session.progress, session.outdir
+    if checkpoint is not None and plan.wisdom is None:
+        wisdom = checkpoint.meta.get("fftw_wisdom")
+        if wisdom is not None:
+            plan.wisdom, plan.model = wisdom, None    # (re)build with the stored plans
+    finish_only = completed(checkpoint, plan)
     if progress is not None:
-        if plan.model is None:
+        if plan.model is None and not finish_only:
             progress.note(f"building the model ({spec.substrate.mode} mode)")
         for text in plan.warnings:
             progress.note(f"warning: {text}")
-    wisdom = None if checkpoint is None else checkpoint.meta.get("fftw_wisdom")
-    if wisdom is not None and plan.wisdom is None:
-        plan.wisdom, plan.model = wisdom, None     # (re)build with the stored plans
-    model = plan.build()
+    if not finish_only:
+        plan.build()
     t_built = time.perf_counter()
-    meta = _checkpoint_meta(spec, model, fp, planned)
-    state, curve, prior = _from_checkpoint(checkpoint, model, outdir, meta)
+    meta = _checkpoint_meta(plan, checkpoint)
+    state, curve, prior = _from_checkpoint(checkpoint, plan, outdir, meta)
     if progress is not None:
-        progress.start(planned, 0 if state is None else state.index + 1)
-    rec = _Recorder(spec, model, outdir=outdir, curve=curve, meta=meta, progress=progress,
-                    flag=flag, max_new=max_increments)
+        progress.start(plan.planned, 0 if state is None else state.index + 1)
+    rec = Recorder(plan, session, curve=curve, meta=meta)
     if checkpoint is not None:
         rec.last_checkpoint = state.index
 
     def timings():
-        return {"build_seconds": (t_built - t_start) + prior.get("build_seconds", 0.0),
+        return {"build_seconds": (t_built - plan.started) + prior.get("build_seconds", 0.0),
                 "relax_seconds": float(np.sum(rec.curve["seconds"])),
-                "wall_seconds": (time.perf_counter() - t_start)
+                "wall_seconds": (time.perf_counter() - plan.started)
                 + prior.get("wall_seconds", 0.0),
                 "sessions": 1 + prior.get("sessions", 0)}
     rec.timings = timings
+    status, message, code = _drain(plan, rec, state, increments, finish_only)
+    timings = rec.timings()
+    rec.last_checkpoint = None if rec.new else rec.last_checkpoint
+    if rec.new:
+        rec.checkpoint()
+    snaps = _gather_snapshots(session, plan, rec)
+    extra = {"source": spec.source, "fingerprint": plan.fingerprint,
+             "resumed_from": None if checkpoint is None else checkpoint.index,
+             "failed_increment": None if rec.failed is None else int(rec.failed.index),
+             "warnings": list(plan.warnings) + list(session.warnings),
+             "memory_estimate_bytes": plan.memory}
+    if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
+        extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
+    summary = summarise(spec, plan.interface, rec.curve, status=status, message=message,
+                        planned=plan.planned, timings=timings, extra=extra)
+    _write_results(outdir, plan.interface, rec, snaps, summary)
+    return summary, code
+
+
+def _drain(plan, rec, state, increments, finish_only):
+    """Slide from ``state`` through ``rec``; ``(status, message, exit code)``."""
     status, message, code = "complete", "", 0
-    done_before = 0 if state is None else state.index + 1
+    progress = rec.progress
     try:
-        if done_before < planned:
+        if not finish_only:
+            model, spec = plan.model, plan.spec
             gen = (sliding.islide(model, spec.drive, spec.relaxation, state=state,
                                   substeps=_last_substeps(rec.curve))
                    if increments is None else increments(model, state))
@@ -491,8 +540,8 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
         if rec.failed is not None:       # also when the last increment failed
             status, code = "stopped", 3
             why = STOP_REASONS.get(rec.failed.stop, rec.failed.stop)
-            message = f"{failure_message(rec.failed, model.n_top)} ({why})"
-        elif n < planned:  # islide returned early without flagging a stop
+            message = f"{failure_message(rec.failed, plan.interface.top.n_sites)} ({why})"
+        elif n < plan.planned:  # islide returned early without flagging a stop
             status, code = "stopped", 3
             message = rec.curve["messages"][-1] if n else "no increment"
     except _Stop as stop:
@@ -508,21 +557,7 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     finally:
         if progress is not None:
             progress.close()
-    timings = rec.timings()
-    rec.last_checkpoint = None if rec.new else rec.last_checkpoint
-    if rec.new:
-        rec.checkpoint()
-    extra = {"source": spec.source, "fingerprint": fp,
-             "resumed_from": None if checkpoint is None else checkpoint.index,
-             "failed_increment": None if rec.failed is None else int(rec.failed.index),
-             "warnings": list(plan.warnings) + list(warnings),
-             "memory_estimate_bytes": plan.memory}
-    if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
-        extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
-    summary = summarise(spec, iface, rec.curve, status=status, message=message,
-                        planned=planned, timings=timings, extra=extra)
-    _write_results(outdir, iface, rec, summary)
-    return summary, code
+    return status, message, code
 
 
 def _last_substeps(curve):
@@ -535,28 +570,38 @@ def _last_substeps(curve):
     return int(col[-1]) if col and len(col) == len(curve["index"]) else None
 
 
-def _checkpoint_meta(spec, model, fp: str, planned: int) -> dict:
-    """What every checkpoint of this run stores besides the state and the curve."""
-    meta = {"fingerprint": fp, "physics_fingerprint": config.physics_fingerprint(spec),
+def _checkpoint_meta(plan, checkpoint) -> dict:
+    """What every checkpoint of this run stores besides the state and the curve.
+
+    ``run_id`` names the run across its sessions (kept from the checkpoint it
+    resumes); its snapshots carry it, so a snapshot of another run is recognised.
+    """
+    spec, iface = plan.spec, plan.interface
+    run_id = None if checkpoint is None else checkpoint.meta.get("run_id")
+    meta = {"fingerprint": plan.fingerprint,
+            "physics_fingerprint": config.physics_fingerprint(spec),
             "source": spec.source,
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
-            "n_top": model.n_top, "n_bottom": model.n_bottom,
-            "n_increments_planned": planned, "fftpillar": versions()["fftpillar"]}
-    if spec.substrate.mode == "fft":
+            "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
+            "n_increments_planned": plan.planned, "fftpillar": __version__,
+            "run_id": run_id or uuid.uuid4().hex}
+    if spec.substrate.mode == "fft" and plan.model is not None:
         from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
         meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume
+    elif checkpoint is not None and "fftw_wisdom" in checkpoint.meta:
+        meta["fftw_wisdom"] = checkpoint.meta["fftw_wisdom"]
     return meta
 
 
-def _from_checkpoint(checkpoint, model, outdir, meta):
+def _from_checkpoint(checkpoint, plan, outdir, meta):
     """``(state, curve, prior timings)`` to resume from (all None/empty without)."""
     if checkpoint is None:
         return None, None, {}
-    if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (
-            model.n_top, model.n_bottom):
+    n_top, n_bottom = plan.interface.top.n_sites, plan.interface.bottom.n_sites
+    if (checkpoint.meta.get("n_top"), checkpoint.meta.get("n_bottom")) != (n_top, n_bottom):
         raise RunError(f"{outdir}: checkpoint has {checkpoint.meta.get('n_top')} + "
                        f"{checkpoint.meta.get('n_bottom')} sites but the run file "
-                       f"builds {model.n_top} + {model.n_bottom}; cannot resume")
+                       f"builds {n_top} + {n_bottom}; cannot resume")
     curve = {k: list(v.tolist()) if isinstance(v, np.ndarray) else list(v)
              for k, v in checkpoint.curve.items()}
     if checkpoint.meta.get("relaxation_changed_at"):
@@ -564,17 +609,39 @@ def _from_checkpoint(checkpoint, model, outdir, meta):
     return checkpoint.state(), curve, checkpoint.meta.get("timings", {})
 
 
-def _write_results(outdir, iface, rec, summary) -> None:
-    """``curve.csv``, ``fields.npz`` and ``summary.json`` at the end of a session."""
-    # fields: the snapshots of the stored increments, plus the last increment (kept
-    # in memory only: a file in snapshots/ would make a resumed run's fields.npz
-    # hold one snapshot more than an uninterrupted run's)
+def _gather_snapshots(session, plan, rec) -> dict:
+    """The snapshots of the stored increments for ``fields.npz``, each checked.
+
+    A snapshot that is damaged, missing or written by another run (its ``run_id``)
+    is left out, and a warning says so (on screen and in ``summary.json``).  The
+    last increment of this session is taken from memory.
+    """
     last_index = rec.curve["index"][-1] if rec.curve["index"] else None
-    snaps = fio.read_snapshots(outdir, upto=last_index)
+    problems = []
+    snaps = fio.read_snapshots(session.outdir, upto=last_index,
+                               run_id=rec.meta.get("run_id"), problems=problems)
     if rec.last is not None:
         inc = rec.last
         snaps[inc.index] = {"drive": inc.drive, "u": inc.state.u, "v": inc.state.v,
                             "relative_shear": inc.relative_shear}
+    every = plan.spec.output.snapshot_every
+    if last_index is not None and every:
+        found = {p[0] for p in problems}
+        for k in range(0, int(last_index) + 1, every):
+            if k not in snaps and k not in found:
+                problems.append((k, "missing"))
+    if last_index is not None and last_index not in snaps and (
+            rec.failed is None and last_index + 1 >= plan.planned):
+        if last_index not in {p[0] for p in problems}:
+            problems.append((int(last_index), "missing"))
+    for k, why in sorted(problems):
+        session.warn(f"snapshot {k} ({fio.SNAPSHOT_DIR}/{k:08d}.npz): {why}; "
+                     f"fields.npz holds no fields of increment {k}")
+    return snaps
+
+
+def _write_results(outdir, iface, rec, snaps, summary) -> None:
+    """``curve.csv``, ``fields.npz`` and ``summary.json`` at the end of a session."""
     fio.write_curve(outdir / "curve.csv", rec.curve)
     fio.write_fields(outdir / "fields.npz", snaps, iface, seconds=rec.curve["seconds"],
                      messages=rec.curve["messages"],
@@ -586,29 +653,30 @@ def _write_results(outdir, iface, rec, summary) -> None:
         fio.remove_snapshots(outdir)
 
 
-def run_sweep_case(text: str, base_dir: str | None) -> dict:
-    """Run one case in memory (a sweep worker; picklable arguments and result).
+def run_in_memory(plan: Plan, *, increments=None) -> dict:
+    """Run a prepared case in memory (no files): ``{"curve": {...}, "summary": {...}}``
+    with plain Python types (a sweep case; picklable).
 
-    Returns ``{"curve": {...}, "summary": {...}}`` with plain Python types.
+    ``increments`` as for :func:`execute_plan` (load control).
     """
-    spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
-    plan = prepare(spec)
-    t0 = plan.started
     model = plan.build()
-    iface, planned = plan.interface, plan.planned
     t1 = time.perf_counter()
-    rec = _Recorder(spec, model)
-    sliding.collect(sliding.islide(model, spec.drive, spec.relaxation), callback=rec)
+    rec = Recorder(plan)
+    spec = plan.spec
+    gen = (sliding.islide(model, spec.drive, spec.relaxation) if increments is None
+           else increments(model, None))
+    sliding.collect(gen, callback=rec)
     t2 = time.perf_counter()
-    n = len(rec.curve["index"])
-    ok = n == planned and rec.failed is None
+    ok = len(rec.curve["index"]) == plan.planned and rec.failed is None
     curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
              for k, v in rec.curve.items()}
-    summary = summarise(spec, iface, curve, status="complete" if ok else "stopped",
+    summary = summarise(spec, plan.interface, curve,
+                        status="complete" if ok else "stopped",
                         message="" if ok else curve["messages"][-1],
-                        planned=planned,
-                        timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
-                                 "wall_seconds": t2 - t0, "sessions": 1},
+                        planned=plan.planned,
+                        timings={"build_seconds": t1 - plan.started,
+                                 "relax_seconds": t2 - t1,
+                                 "wall_seconds": t2 - plan.started, "sessions": 1},
                         extra={"warnings": plan.warnings,
                                "failed_increment": None if rec.failed is None
                                else int(rec.failed.index)})
@@ -617,9 +685,25 @@ def run_sweep_case(text: str, base_dir: str | None) -> dict:
     return {"curve": curve, "summary": summary}
 
 
+def run_sweep_case(text: str, base_dir: str | None) -> dict:
+    """Run one case in memory (a sweep worker; picklable arguments and result).
+
+    Returns ``{"curve": {...}, "summary": {...}}`` with plain Python types
+    (:func:`run_in_memory`).
+    """
+    spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
+    return run_in_memory(prepare(spec))
+
+
 
 
 # ------------------------------------------------------------ reading a run back
+_RESULT_FIELDS = [f.name for f in dataclasses.fields(sliding.SlideResult)]
+#: The per-increment curves of a SlideResult (its fields before ``messages``).
+_RESULT_CURVES = tuple(_RESULT_FIELDS[:_RESULT_FIELDS.index("messages")])
+#: Curves of adaptive stepping only (optional curve columns a SlideResult has).
+_RESULT_ADAPTIVE = tuple(n for n in fio.OPTIONAL_COLUMNS
+                         if n in _RESULT_FIELDS and n not in _RESULT_CURVES)
 @dataclass
 class RunResult(sliding.SlideResult):
     """A :class:`fftpillar.sliding.SlideResult` read back from an output folder.
@@ -712,7 +796,7 @@ def load_run(outdir) -> RunResult:
     stopped = None if status == "complete" else (summary.get("message") or status
                                                  or "in progress")
     arrays, missing = {}, []
-    for name in sliding._CURVES:         # the SlideResult curves
+    for name in _RESULT_CURVES:          # the SlideResult curves
         if name == "seconds":
             continue
         if name in curve:
@@ -722,7 +806,7 @@ def load_run(outdir) -> RunResult:
             missing.append(name)
     if missing:
         notes.append(f"{', '.join(missing)}: not stored in curve.csv (zeros here)")
-    for name in sliding._ADAPTIVE:       # adaptive stepping only
+    for name in _RESULT_ADAPTIVE:        # adaptive stepping only
         if name in curve:
             arrays[name] = np.asarray(curve[name], dtype=np.int64)
     return RunResult(**arrays, seconds=np.asarray(seconds, dtype=float),

@@ -246,15 +246,15 @@ def run_case(text: str, base_dir: str | None, trial_cache: str | None = None) ->
     """Run one case in memory (a sweep worker; picklable arguments and result).
 
     Cases with ``[drive] normal_stress`` go through load control
-    (:func:`fftpillar.loadcontrol.run_case_in_memory`, sharing the slides it
+    (:func:`fftpillar.evaluate.run_case_in_memory`, sharing the slides it
     evaluates through ``trial_cache``), the others through
-    :func:`fftpillar.runner.run_sweep_case`.  Returns ``{"curve", "summary"}``.
+    :func:`fftpillar.runner.run_in_memory`.  Returns ``{"curve", "summary"}``.
     """
-    from . import loadcontrol, runner
+    from . import evaluate, runner
     spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
     if spec.drive.normal_stress is None:
-        return runner.run_sweep_case(text, base_dir)
-    return loadcontrol.run_case_in_memory(spec, base_dir, trial_cache=trial_cache)
+        return runner.run_in_memory(runner.prepare(spec))
+    return evaluate.run_case_in_memory(spec, base_dir, trial_cache=trial_cache)
 
 
 def map_local(texts, base_dir, workers, *, trial_cache=None):

@@ -1,0 +1,356 @@
+"""Load-controlled runs on disk and in sweeps: the evaluators of the window search.
+
+:mod:`fftpillar.loadcontrol` holds the physics: the search
+(:func:`~fftpillar.loadcontrol.search_window`, over any evaluator
+``h_c -> TrialRun``), the per-increment controller and the in-memory evaluator
+(:class:`~fftpillar.loadcontrol.ModelEvaluator`).  This module adds the two
+evaluators that keep their slides, and the run engines that use them:
+
+:class:`DiskEvaluator`
+    ``fftpillar run`` in "window" mode: one run folder per evaluated h_c,
+    ``OUTDIR/load_control/hc_<h_c>/`` (checkpointed, resumed, reused when
+    complete; a damaged trial summary is named and rebuilt from its checkpoint).
+:class:`MemoryEvaluator`
+    A sweep case: in memory, its finished slides shared through a trial cache
+    (``<sha256>.json``) by the cases of a sweep.
+
+Every trial is a new law on a model that shares the substrates
+(:func:`fftpillar.loadcontrol.model_with_law`): the h_c changes in this one way.
+:func:`execute` is the one entry of a run in a session
+(:class:`fftpillar.session.RunSession`): a plain run, or load control in either
+mode.
+
+Units: SI (m, N, Pa).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import config
+from . import io as fio
+from . import loadcontrol as lc
+from . import runner
+
+__all__ = ["execute", "DiskEvaluator", "MemoryEvaluator", "trial_plan",
+           "trial_key", "finish_summary", "run_case_in_memory", "TRIALS_DIR"]
+
+TRIALS_DIR = fio.TRIALS_DIR
+
+
+def execute(session, plan, *, checkpoint=None):
+    """Run (or resume) ``plan`` in ``session``: a plain run
+    (:func:`fftpillar.runner.execute_plan`) or, with ``[drive] normal_stress``,
+    load control ("window": :func:`run_window`; "increment": :func:`run_increment`).
+    """
+    drive = plan.spec.drive
+    if drive.normal_stress is None:
+        return runner.execute_plan(session, plan, checkpoint=checkpoint)
+    if drive.load_control == "increment":
+        return run_increment(session, plan, checkpoint=checkpoint)
+    return run_window(session, plan)
+
+
+# ------------------------------------------------------------- the trials
+def trial_plan(plan, h_c: float):
+    """The plan of the trial slide at ``h_c`` (m): the spec's law at that h_c, no
+    load control, the model sharing ``plan``'s substrates, its own fingerprint."""
+    spec = plan.spec
+    law = dataclasses.replace(spec.law, h_c=float(h_c))
+    drive = dataclasses.replace(spec.drive, normal_stress=None)
+    tspec = dataclasses.replace(spec, law=law, drive=drive,
+                                source=f"{spec.source} [load control: h_c = "
+                                       f"{h_c:.6g} m]")
+    model = lc.model_with_law(plan.build(), law)
+    return dataclasses.replace(plan, spec=tspec, model=model, wisdom=None,
+                               fingerprint=trial_key(plan.spec, h_c))
+
+
+def trial_key(spec, h_c: float) -> str:
+    """SHA-256 naming the trial slide of ``spec`` at ``h_c``: the run file's physics
+    without its load target and h_c (so the cases of a sweep at several targets
+    share their slides), the files it refers to and ``h_c``."""
+    data = json.loads(json.dumps(spec.data))
+    data.get("drive", {}).pop("normal_stress", None)
+    data.get("drive", {}).pop("load_control", None)
+    data.get("contact", {}).pop("h_c", None)
+    data.pop("description", None)
+    base = config.fingerprint(config.dumps(data).encode(), spec.referenced_files())
+    return hashlib.sha256(f"{base}\0h_c={float(h_c)!r}".encode()).hexdigest()
+
+
+def _mean(summary) -> float:
+    m = summary.get("mean_normal_stress")
+    return math.nan if m is None else float(m)
+
+
+class DiskEvaluator:
+    """Window-search trials as run folders ``root/hc_<h_c>/`` of one session.
+
+    A folder with a complete summary of the same trial is reused; one with a
+    checkpoint of it is resumed (also a finished one whose summary is damaged or
+    missing: it is rebuilt, and a warning names the file); anything else of
+    fftpillar's in it is replaced.
+    """
+
+    def __init__(self, session, plan, root: Path):
+        self.session, self.plan, self.root = session, plan, Path(root)
+        self.count = 0
+
+    def __call__(self, h_c: float) -> lc.TrialRun:
+        tdir = self.root / f"hc_{h_c:.9e}"
+        tplan = trial_plan(self.plan, h_c)
+        s = self._finished(tdir, tplan.fingerprint)
+        if s is not None:
+            return lc.TrialRun(h_c, _mean(s), True, (tdir, s, 0))
+        ck = None
+        if (tdir / fio.CHECKPOINT).is_file():
+            try:
+                c = fio.read_checkpoint(tdir)
+            except ValueError as exc:
+                self.session.warn(f"{' '.join(str(exc).split())}; the slide at h_c = "
+                                  f"{h_c:.6g} m is recomputed")
+            else:
+                ck = c if c.meta.get("fingerprint") == tplan.fingerprint else None
+        if ck is None and tdir.is_dir():
+            fio.clear_outputs(tdir)
+        tdir.mkdir(parents=True, exist_ok=True)
+        self.count += 1
+        if self.session.progress is not None:
+            self.session.progress.note(
+                f"load control: slide at h_c = {h_c:.6g} m (evaluation {self.count}; "
+                f"target {self.plan.spec.drive.normal_stress:.6g} Pa)")
+        s, code = runner.execute_plan(self.session.sub(tdir), tplan, checkpoint=ck)
+        return lc.TrialRun(h_c, _mean(s), s["status"] == "complete", (tdir, s, code))
+
+    def _finished(self, tdir, fp):
+        """The complete summary of this trial in ``tdir``, or None."""
+        path = tdir / "summary.json"
+        if not path.is_file():
+            return None
+        try:
+            s = fio.read_summary(tdir)
+            if not isinstance(s, dict):
+                raise ValueError(f"got JSON {type(s).__name__}; expected an object")
+        except (OSError, ValueError) as exc:
+            self.session.warn(f"{path}: damaged ({' '.join(str(exc).split())}); "
+                              "rebuilt from the trial's checkpoint")
+            return None
+        if s.get("fingerprint") == fp and s.get("status") == "complete":
+            return s
+        return None
+
+
+def run_window(session, plan):
+    """A window-mode load-controlled run in ``session`` (resumed from its trials).
+
+    The chosen trial's ``curve.csv`` and ``fields.npz`` are copied into the output
+    folder; ``summary.json`` gets the ``load_control`` block
+    (:func:`finish_summary`).  A target the law cannot reach is refused with a
+    one-line ``ValueError``; the trial folders this session made are removed
+    again, the ones of an earlier session stay.
+    """
+    spec, outdir = plan.spec, session.outdir
+    root = outdir / TRIALS_DIR
+    before = set(root.glob("hc_*")) if root.is_dir() else set()
+    made_root = not root.exists()
+    root.mkdir(parents=True, exist_ok=True)
+    fio.write_json(root / "control.json", {
+        "source": spec.source, "fingerprint": plan.fingerprint,
+        "base_dir": None if spec.base_dir is None else str(spec.base_dir)})
+    target = spec.drive.normal_stress
+    model = plan.build()
+    evaluator = DiskEvaluator(session, plan, root)
+    try:
+        h, trials, chosen = lc.search_window(evaluator, target,
+                                             lc.h_c_bounds(model.law, model.pillars))
+    except lc.TargetUnreachable:
+        _remove_trials(root, before, made_root)         # refused: leave nothing new
+        raise
+    except lc.TrialStopped as stop:
+        trial = stop.trial
+        s = dict(trial.result[1])
+        s["message"] = (f"load control (window): the slide at h_c = {trial.h_c:.6g} m "
+                        f"stopped: {s.get('message', '')}")
+        s["load_control"] = {"mode": "window", "target_normal_stress": target,
+                             "trials_dir": TRIALS_DIR, "interrupted_h_c": trial.h_c}
+        fio.write_json(outdir / "summary.json", s)
+        code = trial.result[2]
+        return s, code if code else (3 if s["status"] == "stopped" else 0)
+    tdir, s, _ = chosen.result
+    for name in ("curve.csv", "fields.npz"):
+        fio.write_bytes(outdir / name, (tdir / name).read_bytes())
+    s = dict(s)
+    s["source"] = spec.source
+    s["fingerprint"] = plan.fingerprint
+    s["load_control_trial_dir"] = str(tdir.relative_to(outdir))
+    s["warnings"] = list(s.get("warnings", [])) + [
+        w for w in session.warnings if w not in s.get("warnings", [])]
+    finish_summary(s, "window", target, h, h, trials)
+    fio.write_json(outdir / "summary.json", s)
+    return s, 0
+
+
+def _remove_trials(root: Path, before: set, made_root: bool) -> None:
+    for tdir in set(root.glob("hc_*")) - before:
+        fio.clear_outputs(tdir)
+        with contextlib.suppress(OSError):
+            tdir.rmdir()
+    if made_root:
+        with contextlib.suppress(OSError):
+            (root / "control.json").unlink()
+        with contextlib.suppress(OSError):
+            root.rmdir()
+
+
+def _controlled(spec, bounds, h0=None):
+    def increments(model, state):
+        return lc.islide_at_normal_stress(model, spec.drive, spec.relaxation,
+                                          state=state, h_c=h0, bounds=bounds)
+    return increments
+
+
+def _increment_block(summary, curve, spec):
+    target = spec.drive.normal_stress
+    window = spec.output.window(spec.drive)
+    h = np.asarray(curve.get("h_c", []), dtype=float)
+    h_mean = lc.mean_over(curve["drive"], h, window) if len(h) else math.nan
+    h_final = float(h[-1]) if len(h) else math.nan
+    miss = np.abs(np.asarray(curve["normal_stress"], dtype=float) - target) > (
+        lc.INCREMENT_RTOL * target)
+    return finish_summary(summary, "increment", target, h_mean, h_final, [],
+                          n_not_held=int(np.count_nonzero(miss)))
+
+
+def run_increment(session, plan, *, checkpoint=None):
+    """An "increment"-mode load-controlled run: one run whose ``curve.csv`` has an
+    ``h_c`` column, checkpointed and resumed like any run."""
+    h0 = None
+    if checkpoint is not None and len(checkpoint.curve.get("h_c", ())):
+        h0 = float(checkpoint.curve["h_c"][-1])
+    model = plan.build() if not runner.completed(checkpoint, plan) else None
+    pillars = model.pillars if model is not None else _pillars(plan.spec)
+    increments = _controlled(plan.spec, lc.h_c_bounds(plan.spec.law, pillars), h0)
+    summary, code = runner.execute_plan(session, plan, checkpoint=checkpoint,
+                                        increments=increments)
+    curve = fio.read_curve(session.outdir / "curve.csv")
+    _increment_block(summary, curve, plan.spec)
+    fio.write_json(session.outdir / "summary.json", summary)
+    return summary, code
+
+
+def _pillars(spec):
+    from .contact import Pillars
+    return Pillars(radius=spec.geometry.radius, height=spec.geometry.height,
+                   shear_modulus=spec.material.shear_modulus,
+                   poisson=spec.material.poisson)
+
+
+def finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):
+    """Add the ``load_control`` block (:func:`fftpillar.loadcontrol.load_control_summary`)
+    to a summary; ``contact.h_c`` becomes the h_c used (the final one) and
+    ``contact.h_c_mean`` the mean over the steady window."""
+    block = lc.load_control_summary(mode, target, _mean(summary), h_c, h_final, trials,
+                                    n_not_held=n_not_held)
+    summary["load_control"] = block
+    summary.setdefault("contact", {})
+    summary["contact"]["h_c"] = h_final
+    summary["contact"]["h_c_mean"] = h_c
+    if not block["held"] and summary.get("status") == "complete":
+        msg = block["message"]
+        summary["message"] = f"{summary['message']}; {msg}" if summary.get("message") \
+            else msg
+    return summary
+
+
+# ---------------------------------------------------------------- sweeps
+class MemoryEvaluator:
+    """Window-search trials of a sweep case, in memory, shared through a cache.
+
+    Parameters
+    ----------
+    plan : runner.Plan
+    trial_cache : str or Path, optional
+        Folder of finished trial slides (``<trial_key>.json``) shared by the cases
+        of a sweep: the cases of one geometry at several targets evaluate the same
+        slides at the ends of the h_c range.
+    """
+
+    def __init__(self, plan, trial_cache=None):
+        self.plan = plan
+        self.cache = None if trial_cache is None else Path(trial_cache)
+
+    def __call__(self, h_c: float) -> lc.TrialRun:
+        path = (None if self.cache is None
+                else self.cache / f"{trial_key(self.plan.spec, h_c)}.json")
+        res = None
+        if path is not None:
+            with contextlib.suppress(OSError, ValueError):
+                res = json.loads(path.read_text())
+            if not (isinstance(res, dict) and isinstance(res.get("summary"), dict)):
+                res = None
+        if res is None:
+            res = runner.run_in_memory(trial_plan(self.plan, h_c))
+            if path is not None and res["summary"]["status"] == "complete":
+                path.parent.mkdir(parents=True, exist_ok=True)
+                fio.write_json(path, res)
+        s = res["summary"]
+        return lc.TrialRun(h_c, _mean(s), s["status"] == "complete", res)
+
+
+def run_case_in_memory(spec, base_dir=None, *, trial_cache=None) -> dict:
+    """A load-controlled case in memory (a sweep worker): ``{"curve", "summary"}``.
+
+    The counterpart of :func:`fftpillar.runner.run_sweep_case`.  A target the law
+    cannot reach gives ``status = "refused"`` with the message (a sweep goes on
+    with its other cases).  ``base_dir`` is unused (the spec's own is used; kept
+    for the callers of fftpillar 0.1).
+    """
+    plan = runner.prepare(spec)
+    target = spec.drive.normal_stress
+    if spec.drive.load_control != "window":
+        model = plan.build()
+        res = runner.run_in_memory(
+            plan, increments=_controlled(spec, lc.h_c_bounds(spec.law, model.pillars)))
+        _increment_block(res["summary"], res["curve"], spec)
+        return res
+    t0 = time.perf_counter()
+    try:
+        h, trials, chosen = lc.search_window(MemoryEvaluator(plan, trial_cache), target,
+                                             lc.h_c_bounds(spec.law, _pillars(spec)))
+    except lc.TargetUnreachable as exc:
+        return _refused(spec, str(exc), time.perf_counter() - t0)
+    except lc.TrialStopped as stop:
+        res = stop.trial.result
+        res["summary"]["message"] = (f"load control (window): the slide at h_c = "
+                                     f"{stop.trial.h_c:.6g} m stopped: "
+                                     f"{res['summary'].get('message', '')}")
+        return res
+    res = chosen.result
+    s = res["summary"]
+    s["timings"] = dict(s["timings"], wall_seconds=time.perf_counter() - t0,
+                        evaluations=len(trials))
+    finish_summary(s, "window", target, h, h, trials)
+    return res
+
+
+def _refused(spec, message, seconds) -> dict:
+    curve = {name: [] for name in fio.CURVE_COLUMNS}
+    curve["seconds"], curve["messages"] = [], []
+    summary = {"status": "refused", "message": message, "description": spec.description,
+               "friction_stress": None, "mean_normal_stress": None, "n_increments": 0,
+               "n_increments_planned": 0, "n_not_converged": 0,
+               "contact": {"h_c": None},
+               "load_control": {"mode": spec.drive.load_control,
+                                "target_normal_stress": spec.drive.normal_stress,
+                                "held": False, "message": message},
+               "timings": {"wall_seconds": seconds}}
+    return {"curve": curve, "summary": summary}

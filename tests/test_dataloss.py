@@ -1,0 +1,174 @@
+"""Never lose a finished result (issue 23, "Data loss"): the scripted cases of
+tests/hostile/dataloss.toml (format at its top), run through the command line, plus
+the cases a script cannot express (a second process during a sweep, the Python API).
+
+Each script runs a tiny case (milliseconds per increment); the load-control ones run
+its window search (about seven slides), so the file takes some seconds.
+"""
+
+import json
+import os
+import shutil
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from fftpillar import cli, config, io as fio, resources
+from cases import TINY
+
+CORPUS = Path(__file__).parent / "hostile" / "dataloss.toml"
+CASES = tomllib.loads(CORPUS.read_text())["case"]
+#: window-mode load control on TINY: 300 Pa is reached between h_c = 0.8 and 16 um
+LC = TINY.replace("[drive]\n", "[drive]\nnormal_stress = 300.0\n")
+BASES = {"tiny": TINY, "lc": LC}
+
+
+def _dotted(obj, key):
+    for part in key.split("."):
+        obj = obj[part]
+    return obj
+
+
+def _step(step, tmp: Path, case_file: Path, capsys, held: list) -> None:
+    if "argv" in step:
+        argv = [a.replace("{case}", str(case_file)).replace("{tmp}", str(tmp))
+                for a in step["argv"]]
+        capsys.readouterr()
+        status = cli.main(argv)
+        err = capsys.readouterr().err
+        assert "Traceback" not in err, err
+        assert status == step.get("status", 0), (argv, status, err)
+        if "error" in step:
+            last = err.strip().splitlines()[-1]
+            assert ": error: " in last and step["error"] in last, err
+            assert len(err.strip().splitlines()) == 1, err
+        if "stderr" in step:
+            assert step["stderr"] in err, err
+    elif "truncate" in step:
+        paths = sorted(tmp.glob(step["truncate"]))
+        assert paths, step
+        for p in paths:
+            p.write_bytes(p.read_bytes()[:step["size"]])
+    elif "delete" in step:
+        paths = sorted(tmp.glob(step["delete"]))
+        assert paths, step
+        for p in paths:
+            p.unlink()
+    elif "copy" in step:
+        a, b = step["copy"]
+        shutil.copyfile(tmp / a, tmp / b)
+    elif "write" in step:
+        (tmp / step["write"]).parent.mkdir(parents=True, exist_ok=True)
+        (tmp / step["write"]).write_text(step["text"])
+    elif "edit" in step:
+        text = case_file.read_text()
+        for old, new in step["edit"]:
+            assert old in text, old
+            text = text.replace(old, new, 1)
+        case_file.write_text(text)
+    elif "hold_lock" in step:
+        held.append(fio.OutdirLock(tmp / step["hold_lock"]).acquire())
+    elif "json" in step:
+        data = json.loads((tmp / step["json"]).read_text())
+        got = _dotted(data, step["key"])
+        if "contains" in step:
+            assert step["contains"] in json.dumps(got), got
+        else:
+            assert got == step["value"], got
+    else:
+        raise AssertionError(f"unknown step {step}")
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c["id"] for c in CASES])
+def test_no_finished_result_is_lost(case, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.delenv(resources.MEMORY_ENV, raising=False)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "case").mkdir()
+    case_file = tmp_path / "case" / "tiny.toml"
+    case_file.write_text(BASES[case.get("run", "tiny")] + case.get("append", ""))
+    held = []
+    try:
+        for step in case["step"]:
+            _step(step, tmp_path, case_file, capsys, held)
+    finally:
+        for lock in held:
+            lock.release()
+    for pattern in case.get("exists", []):
+        assert list(tmp_path.glob(pattern)), pattern
+    for pattern in case.get("absent", []):
+        assert not list(tmp_path.glob(pattern)), (pattern, list(tmp_path.glob(pattern)))
+
+
+def test_the_corpus_covers_every_data_loss_item():
+    ids = " ".join(c["id"] for c in CASES)
+    for word in ("resume", "force", "sweep", "max-increments", "killed", "snapshot"):
+        assert word in ids, word
+
+
+def test_a_run_into_a_sweep_folder_during_the_sweep_is_refused(tmp_path, monkeypatch,
+                                                               capsys):
+    # the sweep holds OUTDIR's lock while its cases run: a `run --force` into it from
+    # another process (here: called from inside the mapper, on another descriptor)
+    # is refused, and the sweep's cases and sweep.csv stay
+    from fftpillar import commands
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "sw.toml").write_text('base = "tiny.toml"\nworkers = 1\n'
+                                      '[sweep]\nh_c = [7e-6, 8e-6]\n')
+    sw = tmp_path / "sw"
+    seen = {}
+    real = commands._map_local
+
+    def mapper(texts, base_dir, workers, **options):
+        for k, item in enumerate(real(texts, base_dir, 1, **options)):
+            if k == 1:
+                seen["status"] = cli.main(["run", str(tmp_path / "tiny.toml"), "-o",
+                                           str(sw), "-q", "--force"])
+                seen["err"] = capsys.readouterr().err
+            yield item
+
+    monkeypatch.setattr(commands, "_map_local", mapper)
+    assert cli.main(["sweep", str(tmp_path / "sw.toml"), "-o", str(sw), "-q"]) == 0
+    assert seen["status"] == 1 and "another fftpillar run" in seen["err"], seen
+    assert len(list((sw / "cases").glob("*/summary.json"))) == 2
+    assert (sw / "sweep.csv").read_text().count("\n") == 3
+
+
+def test_the_python_api_keeps_the_old_results_on_a_failed_force(tmp_path, monkeypatch):
+    # the same session object as the command line: a forced rerun that fails while
+    # building the model leaves the previous complete run as it was
+    from fftpillar import session as runner
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    spec = config.loads(TINY, source="tiny", base_dir=tmp_path)
+    summary, code = runner.run(spec, out)
+    assert code == 0 and summary["status"] == "complete"
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    bad = config.loads(TINY.replace("[output]", '[substrate]\nmode = "fft"\n'
+                                    'options = {eta = 1.0}\n[output]'),
+                       source="bad", base_dir=tmp_path)
+    with pytest.raises(ValueError, match="eta"):
+        runner.run(bad, out, force=True)
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before
+    with pytest.raises(ValueError, match="not empty"):
+        runner.run(spec, out)
+
+
+def test_the_python_api_resume_finalises_a_run_checkpointed_at_its_end(tmp_path,
+                                                                       monkeypatch):
+    from fftpillar import session as runner
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    spec = config.loads(TINY, source="tiny", base_dir=tmp_path)
+    summary, _ = runner.run(spec, out, max_increments=9)     # all 9 increments
+    assert summary["status"] == "incomplete"
+    summary, code = runner.run(None, out, resume=True)
+    assert code == 0 and summary["status"] == "complete"
+    assert fio.read_summary(out)["status"] == "complete"
+    assert (out / "fields.npz").is_file() and not (out / fio.SNAPSHOT_DIR).exists()
+    assert sorted(os.listdir(out)) == sorted(
+        ["run.toml", "curve.csv", "fields.npz", "summary.json", fio.CHECKPOINT,
+         fio.CHECKPOINT_PREV])
