@@ -29,7 +29,7 @@ from .relax import RelaxResult
 from .runner import load_run
 from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
 from .substrate import DenseSubstrate, Material, make_substrate
-from .loadcontrol import LoadControlResult, slide_at_normal_stress
+from .evaluate import LoadControlResult, slide_at_normal_stress
 from ._version import __version__
 
 __all__ = [

@@ -129,7 +129,7 @@ def _add_sweep(sub) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from ._version import __version__
     p = argparse.ArgumentParser(
         prog="fftpillar", formatter_class=_HelpFormatter,
         description="Frictional sliding of interdigitated micropillar arrays "

@@ -1,11 +1,13 @@
-"""Load-controlled runs on disk and in sweeps: the evaluators of the window search.
+"""Load control in memory, on disk and in sweeps: the evaluators of the window search.
 
 :mod:`fftpillar.loadcontrol` holds the physics: the search
-(:func:`~fftpillar.loadcontrol.search_window`, over any evaluator
-``h_c -> TrialRun``), the per-increment controller and the in-memory evaluator
-(:class:`~fftpillar.loadcontrol.ModelEvaluator`).  This module adds the two
-evaluators that keep their slides, and the run engines that use them:
+(:func:`~fftpillar.loadcontrol.search_window`, over any evaluator) and the
+per-increment controller.  This module has the three
+evaluators ``h_c -> TrialRun`` (:mod:`fftpillar.trials`) and what uses them:
 
+:class:`ModelEvaluator`
+    In memory: the Python API :func:`slide_at_normal_stress`
+    (``fftpillar.slide_at_normal_stress``, returning a :class:`LoadControlResult`).
 :class:`DiskEvaluator`
     ``fftpillar run`` in "window" mode: one run folder per evaluated h_c,
     ``OUTDIR/load_control/hc_<h_c>/`` (checkpointed, resumed, reused when
@@ -31,6 +33,7 @@ import hashlib
 import json
 import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,10 +41,14 @@ import numpy as np
 from . import config
 from . import io as fio
 from . import loadcontrol as lc
-from . import runner
+from . import runner, sliding
+from .lattice import check_travel
+from .model import Model
 
-__all__ = ["execute", "DiskEvaluator", "MemoryEvaluator", "trial_plan",
-           "trial_key", "finish_summary", "run_case_in_memory", "TRIALS_DIR"]
+__all__ = ["ModelEvaluator", "DiskEvaluator", "MemoryEvaluator", "LoadControlResult",
+           "slide_at_normal_stress", "load_control_summary", "not_held_message",
+           "execute", "trial_plan", "trial_key", "finish_summary", "run_case_in_memory",
+           "TRIALS_DIR"]
 
 TRIALS_DIR = fio.TRIALS_DIR
 
@@ -57,6 +64,203 @@ def execute(session, plan, *, checkpoint=None):
     if drive.load_control == "increment":
         return run_increment(session, plan, checkpoint=checkpoint)
     return run_window(session, plan)
+
+
+# ------------------------------------------------------------ in memory: the API
+class ModelEvaluator:
+    """Evaluate h_c by sliding in memory: a new law on a model sharing its substrates.
+
+    The one way h_c changes: :func:`fftpillar.loadcontrol.model_with_law` with the law's ``h_c``
+    replaced; the substrates (kernels, FFT plans) are built once.
+
+    Parameters
+    ----------
+    model : Model
+    drive : Drive
+        The drive; its ``normal_stress`` is ignored (each trial is a plain slide).
+    relaxation : Relaxation
+    window : pair of float
+        Steady window, m.
+    slide : callable, optional
+        ``slide(model, drive) -> SlideResult`` (default: :func:`fftpillar.sliding.collect`
+        of :func:`fftpillar.sliding.islide` with ``relaxation``).
+    """
+
+    def __init__(self, model, drive, relaxation, window, *, slide=None):
+        self.model, self.window = model, tuple(window)
+        self.drive = dataclasses.replace(drive, normal_stress=None)
+        self.relaxation = relaxation
+        self._slide = slide
+
+    def model_at(self, h_c: float):
+        """The model with the law at ``h_c`` (m); substrates shared."""
+        return lc.model_with_law(self.model, dataclasses.replace(self.model.law, h_c=h_c))
+
+    def __call__(self, h_c: float) -> lc.TrialRun:
+        m = self.model_at(h_c)
+        if self._slide is None:
+            res = sliding.collect(sliding.islide(m, self.drive, self.relaxation))
+        else:
+            res = self._slide(m, self.drive)
+        mean = lc.mean_over(res.drive, res.normal_stress, self.window)
+        # a slide the solver stopped still gives its mean (as in fftpillar 0.1)
+        return lc.TrialRun(float(h_c), mean, True, res)
+
+
+@dataclass
+class LoadControlResult:
+    """A load-controlled slide.
+
+    Attributes
+    ----------
+    result : SlideResult
+        The slide at the chosen h_c ("window") or with h_c per increment
+        ("increment").
+    mode : {"window", "increment"}
+    target : float
+        Target normal stress, Pa.
+    achieved : float
+        Mean normal stress over the steady window, Pa.
+    held : bool
+        ``|achieved - target| <= ACCEPT_RTOL * target`` (:func:`fftpillar.loadcontrol.accepted`).
+    h_c : float
+        The h_c used, m: the chosen one ("window"), the mean over the steady
+        window ("increment").
+    h_c_final : float
+        The h_c of the last increment, m.
+    h_c_curve : ndarray, shape (n,)
+        h_c per increment, m (constant in "window" mode).
+    window : pair of float
+        The steady window, m.
+    trials : list of fftpillar.loadcontrol.Trial
+        "window": every slide evaluated by the search.
+    message : str
+        Empty when held; otherwise why not.
+    held_increments : ndarray of bool, shape (n,) or None
+        "increment": whether each increment held the target.
+    """
+
+    result: sliding.SlideResult
+    mode: str
+    target: float
+    achieved: float
+    held: bool
+    h_c: float
+    h_c_final: float
+    h_c_curve: np.ndarray
+    window: tuple
+    trials: list = field(default_factory=list)
+    message: str = ""
+    held_increments: np.ndarray | None = None
+
+    def summary(self) -> dict:
+        """The ``load_control`` block of ``summary.json`` (plain types)."""
+        n_not_held = (None if self.held_increments is None
+                      else int(np.count_nonzero(~self.held_increments)))
+        return load_control_summary(self.mode, self.target, self.achieved, self.h_c,
+                                    self.h_c_final, self.trials, n_not_held=n_not_held)
+
+
+def load_control_summary(mode, target, achieved, h_c, h_c_final, trials, *,
+                         n_not_held=None) -> dict:
+    """``summary.json`` ``load_control`` block (see :class:`LoadControlResult`)."""
+    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
+    held = lc.accepted(target, achieved)
+    out = {"mode": mode, "target_normal_stress": target,
+           "achieved_mean_normal_stress": achieved, "relative_error": err,
+           "held": held, "accept_rtol": lc.ACCEPT_RTOL, "h_c": h_c, "h_c_final": h_c_final,
+           "trials": [{"h_c": t.h_c, "mean_normal_stress": t.mean_normal_stress}
+                      for t in trials]}
+    if n_not_held is not None:
+        out["n_increments_not_held"] = n_not_held
+    if not held:
+        out["message"] = not_held_message(target, achieved)
+    return out
+
+
+def not_held_message(target, achieved) -> str:
+    """One line: the achieved mean normal stress misses the target."""
+    return (f"load control: the mean normal stress over the steady window is "
+            f"{achieved:.6g} Pa, not within {100 * lc.ACCEPT_RTOL:g} % of the target "
+            f"{target:.6g} Pa")
+
+
+def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
+                           relaxation: sliding.Relaxation = sliding.Relaxation(),
+                           mode: str = "dense", bottom_material=None,
+                           pillar_material=None, substrate_options=None,
+                           snapshot_every: int = 0, callback=None, window=None,
+                           bounds=None) -> LoadControlResult:
+    """Slide at the prescribed normal stress ``drive.normal_stress`` (load control).
+
+    Same parameters as :func:`fftpillar.slide`; ``drive.normal_stress`` (Pa) is
+    the target and ``drive.load_control`` the mode (see the module docstring).
+    The law's h_c is the starting value ("increment") and is otherwise replaced.
+
+    Parameters
+    ----------
+    window : pair of float, optional
+        Steady window (Y_min, Y_max), m; default the second half of the travel.
+    bounds : pair of float, optional
+        h_c range searched, m; default :func:`fftpillar.loadcontrol.h_c_bounds`.
+    callback : callable, optional
+        Called with each increment of every slide run (window mode: of every
+        trial).
+
+    Returns
+    -------
+    LoadControlResult
+
+    Raises
+    ------
+    ValueError
+        ``drive.normal_stress`` not set, or ("window") a target outside what the
+        law reaches over the h_c range.
+    """
+    if drive.normal_stress is None:
+        raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
+                         "load control (or use fftpillar.slide)")
+    check_travel(interface, drive.values(interface.bottom.spacing))
+    model = Model(interface, law, material, bottom_material=bottom_material,
+                  pillar_material=pillar_material, mode=mode,
+                  substrate_options=substrate_options)
+    bounds = lc.h_c_bounds(law, model.pillars) if bounds is None else tuple(bounds)
+    window = lc.steady_window(drive) if window is None else tuple(window)
+    target = drive.normal_stress
+    if drive.load_control == "window":
+        def slide(m, plain):
+            return sliding.collect(sliding.islide(m, plain, relaxation),
+                                   snapshot_every=snapshot_every, callback=callback)
+
+        evaluator = ModelEvaluator(model, drive, relaxation, window, slide=slide)
+        h, trials, chosen = lc.search_window(evaluator, target, bounds)
+        res = chosen.result
+        h_curve = np.full(len(res.drive), h)
+        held_inc = None
+        h_mean = h
+    else:
+        h_list, held_list = [], []
+
+        def gen():
+            for inc in lc.islide_at_normal_stress(model, drive, relaxation, bounds=bounds):
+                h_list.append(inc.h_c)
+                held_list.append(inc.held)
+                yield inc
+
+        res = sliding.collect(gen(), snapshot_every=snapshot_every, callback=callback)
+        trials = []
+        h_curve = np.array(h_list)
+        held_inc = np.array(held_list, dtype=bool)
+        h_mean = lc.mean_over(res.drive, h_curve, window)
+    achieved = lc.mean_over(res.drive, res.normal_stress, window)
+    held = lc.accepted(target, achieved)
+    out = LoadControlResult(result=res, mode=drive.load_control, target=target,
+                            achieved=achieved, held=held, h_c=float(h_mean),
+                            h_c_final=float(h_curve[-1]) if len(h_curve) else math.nan,
+                            h_c_curve=h_curve, window=window, trials=trials,
+                            message="" if held else not_held_message(target, achieved),
+                            held_increments=held_inc)
+    return out
 
 
 # ------------------------------------------------------------- the trials
@@ -255,10 +459,10 @@ def _pillars(spec):
 
 
 def finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):
-    """Add the ``load_control`` block (:func:`fftpillar.loadcontrol.load_control_summary`)
+    """Add the ``load_control`` block (:func:`load_control_summary`)
     to a summary; ``contact.h_c`` becomes the h_c used (the final one) and
     ``contact.h_c_mean`` the mean over the steady window."""
-    block = lc.load_control_summary(mode, target, _mean(summary), h_c, h_final, trials,
+    block = load_control_summary(mode, target, _mean(summary), h_c, h_final, trials,
                                     n_not_held=n_not_held)
     summary["load_control"] = block
     summary.setdefault("contact", {})

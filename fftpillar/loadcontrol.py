@@ -13,10 +13,9 @@ becomes the unknown, found in one of two ways (``Drive.load_control``):
     found with Brent's method (:func:`scipy.optimize.brentq`), stopped as soon
     as an evaluated slide is within :data:`WINDOW_RTOL` of the target.  A
     target outside the values the two ends reach is refused with the reachable
-    range.  Every evaluated slide is kept (in memory; ``fftpillar run`` keeps
-    each in ``OUTDIR/load_control/hc_<h_c>/`` with its checkpoints), so the
-    chosen one is never recomputed and an interrupted search resumes with the
-    slides already done.
+    range.  The search (:func:`search_window`) asks one evaluator
+    ``h_c -> TrialRun``; the evaluators, in memory and on disk, are in
+    :mod:`fftpillar.evaluate`.
 ``"increment"``
     h_c is adjusted at every increment so that the instantaneous normal stress
     holds the target, the analogue of the experiment's PID loop: from the
@@ -31,14 +30,11 @@ becomes the unknown, found in one of two ways (``Drive.load_control``):
     curve.
 
 Either way the achieved mean normal stress over the steady window is compared
-with the target; :attr:`LoadControlResult.held` says whether it is within
-:data:`ACCEPT_RTOL` (2 %), and the run's message says so when it is not (a mean
-normal stress that jumps with h_c, at a release, can make the target
-unreachable to that accuracy).
-
-h_c changes only the pair law (its stiffness through the lever arm, the bending
-angle through the gap 2L = 2 h_p - h_c, the quartic's interpolated row): the
-substrates are built once and shared by all values (:func:`model_with_law`).
+with the target: :func:`accepted` within :data:`ACCEPT_RTOL` (2 %).  h_c changes
+only the pair law (its stiffness through the lever arm, the bending angle through
+the gap 2L = 2 h_p - h_c, the quartic's interpolated row): the substrates are
+built once and shared by all values (:func:`model_with_law`).  The Python API
+(:func:`fftpillar.slide_at_normal_stress`) is :mod:`fftpillar.evaluate`'s.
 
 Units: SI (m, N, Pa).
 """
@@ -48,22 +44,21 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
 
 from . import contact, sliding
 from ._window import window_mean
-from .lattice import check_travel
 from .model import Model
+from .trials import TargetUnreachable, TrialRun, TrialStopped
 
 __all__ = ["H_C_MIN_FRACTION", "WINDOW_RTOL", "INCREMENT_RTOL", "ACCEPT_RTOL",
-           "ControlledIncrement", "LoadControlResult", "Trial", "TrialRun",
-           "TrialStopped", "TargetUnreachable", "ModelEvaluator", "h_c_bounds",
-           "model_with_law", "find_h_c", "search_window", "islide_at_normal_stress",
-           "slide_at_normal_stress", "steady_window", "mean_over",
-           "load_control_summary", "not_held_message"]
+           "ControlledIncrement", "Trial", "TrialRun", "TrialStopped",
+           "TargetUnreachable", "h_c_bounds", "model_with_law", "find_h_c",
+           "search_window", "islide_at_normal_stress", "steady_window", "mean_over",
+           "accepted"]
 
 #: Smallest h_c tried for laws without a tabulated range, as a fraction of the
 #: pillar height h_p [choice: "small h_c"; below it the pair law barely depends
@@ -106,6 +101,13 @@ def model_with_law(model: Model, law) -> Model:
     m = copy.copy(model)
     m.law = law
     return m
+
+
+def accepted(target: float, achieved: float) -> bool:
+    """Whether a mean normal stress ``achieved`` holds ``target`` (both Pa): within
+    :data:`ACCEPT_RTOL` of it (NaN never does)."""
+    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
+    return bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
 
 
 def steady_window(drive: sliding.Drive) -> tuple[float, float]:
@@ -201,96 +203,14 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
 
 
 # ------------------------------------------------------------- evaluators
-class TargetUnreachable(ValueError):
-    """The target normal stress lies outside what the law reaches over the h_c range."""
-
-
-@dataclass(frozen=True)
-class TrialRun:
-    """What an evaluator returns for one h_c: a whole slide at it.
-
-    Attributes
-    ----------
-    h_c : float
-        m.
-    mean_normal_stress : float
-        Over the steady window, Pa (NaN when no increment lies in it).
-    complete : bool
-        Whether the slide ran to its end (an interrupted or stopped slide ends the
-        search: :class:`TrialStopped`).
-    result : object
-        The evaluator's record of the slide: a :class:`~fftpillar.sliding.SlideResult`
-        (:class:`ModelEvaluator`), a run folder's summary, a sweep case's
-        ``{"curve", "summary"}`` (:mod:`fftpillar.evaluate`).
-    """
-
-    h_c: float
-    mean_normal_stress: float
-    complete: bool
-    result: object = None
-
-
-class TrialStopped(Exception):
-    """A trial slide of the window search did not complete (interrupted or stopped).
-
-    Attributes
-    ----------
-    trial : TrialRun
-    """
-
-    def __init__(self, trial: TrialRun):
-        super().__init__(f"the slide at h_c = {trial.h_c:.6g} m did not complete")
-        self.trial = trial
-
-
-class ModelEvaluator:
-    """Evaluate h_c by sliding in memory: a new law on a model sharing its substrates.
-
-    The one way h_c changes: :func:`model_with_law` with the law's ``h_c``
-    replaced; the substrates (kernels, FFT plans) are built once.
-
-    Parameters
-    ----------
-    model : Model
-    drive : Drive
-        The drive; its ``normal_stress`` is ignored (each trial is a plain slide).
-    relaxation : Relaxation
-    window : pair of float
-        Steady window, m.
-    slide : callable, optional
-        ``slide(model, drive) -> SlideResult`` (default: :func:`fftpillar.sliding.collect`
-        of :func:`fftpillar.sliding.islide` with ``relaxation``).
-    """
-
-    def __init__(self, model: Model, drive, relaxation, window, *, slide=None):
-        self.model, self.window = model, tuple(window)
-        self.drive = dataclasses.replace(drive, normal_stress=None)
-        self.relaxation = relaxation
-        self._slide = slide
-
-    def model_at(self, h_c: float) -> Model:
-        """The model with the law at ``h_c`` (m); substrates shared."""
-        return model_with_law(self.model, dataclasses.replace(self.model.law, h_c=h_c))
-
-    def __call__(self, h_c: float) -> TrialRun:
-        m = self.model_at(h_c)
-        if self._slide is None:
-            res = sliding.collect(sliding.islide(m, self.drive, self.relaxation))
-        else:
-            res = self._slide(m, self.drive)
-        mean = mean_over(res.drive, res.normal_stress, self.window)
-        # a slide the solver stopped still gives its mean (as in fftpillar 0.1)
-        return TrialRun(float(h_c), mean, True, res)
-
-
 def search_window(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
     """The window search, over any evaluator: ``(h_c, trials, chosen TrialRun)``.
 
     Parameters
     ----------
     evaluate : callable
-        ``h_c (m) -> TrialRun`` (:class:`ModelEvaluator`, or the on-disk and sweep
-        evaluators of :mod:`fftpillar.evaluate`).
+        ``h_c (m) -> TrialRun`` (:mod:`fftpillar.trials`; the evaluators in memory
+        and on disk are :mod:`fftpillar.evaluate`'s).
     target, bounds, rtol
         As for :func:`find_h_c`.
 
@@ -372,10 +292,10 @@ def islide_at_normal_stress(model: Model, drive: sliding.Drive,
     h = float(model.law.h_c if h_c is None else h_c)
     h = min(max(h, lo), hi)
     ys = drive.values(model.interface.bottom.spacing)
-    plain = dataclasses.replace(drive, normal_stress=None)
+    hold = _Hold(model, dataclasses.replace(drive, normal_stress=None), relaxation,
+                 lo, hi, target, rtol)
     for k in range(-1 if state is None else state.index, len(ys) - 1):
-        inc, h_new, held, n = _hold_increment(model, plain, relaxation, state, h, lo, hi,
-                                              target, rtol)
+        inc, h_new, held, n = _hold_increment(hold, state, h)
         values = {f.name: getattr(inc, f.name) for f in dataclasses.fields(inc)}
         values["iterations"], values["seconds"] = n["iterations"], n["seconds"]
         yield ControlledIncrement(**values, h_c=h_new, held=held, trials=n["trials"])
@@ -384,8 +304,24 @@ def islide_at_normal_stress(model: Model, drive: sliding.Drive,
         state, h = inc.state, h_new
 
 
-def _hold_increment(model, drive, relaxation, state, h0, lo, hi, target, rtol):
+@dataclass(frozen=True)
+class _Hold:
+    """What every increment of a load-controlled slide shares: the model, the plain
+    drive, the relaxation, the h_c range (m), the target (Pa) and its tolerance."""
+
+    model: Model
+    drive: sliding.Drive
+    relaxation: sliding.Relaxation
+    lo: float
+    hi: float
+    target: float
+    rtol: float
+
+
+def _hold_increment(hold: _Hold, state, h0):
     """Relax the increment after ``state`` at the h_c that holds the target."""
+    model, drive, relaxation = hold.model, hold.drive, hold.relaxation
+    lo, hi, target, rtol = hold.lo, hold.hi, hold.target, hold.rtol
     done = {}
     totals = {"iterations": 0, "seconds": 0.0, "trials": 0}
     tol = rtol * abs(target)
@@ -459,161 +395,3 @@ def _last_two(pts, h1):
     others = [p for p in pts if p[0] != h1]
     near = min(others, key=lambda p: abs(p[0] - h1))
     return [near, this]
-
-
-# --------------------------------------------------------------- Python API
-@dataclass
-class LoadControlResult:
-    """A load-controlled slide.
-
-    Attributes
-    ----------
-    result : SlideResult
-        The slide at the chosen h_c ("window") or with h_c per increment
-        ("increment").
-    mode : {"window", "increment"}
-    target : float
-        Target normal stress, Pa.
-    achieved : float
-        Mean normal stress over the steady window, Pa.
-    held : bool
-        ``|achieved - target| <= ACCEPT_RTOL * target``.
-    h_c : float
-        The h_c used, m: the chosen one ("window"), the mean over the steady
-        window ("increment").
-    h_c_final : float
-        The h_c of the last increment, m.
-    h_c_curve : ndarray, shape (n,)
-        h_c per increment, m (constant in "window" mode).
-    window : pair of float
-        The steady window, m.
-    trials : list of Trial
-        "window": every slide evaluated by the search.
-    message : str
-        Empty when held; otherwise why not.
-    held_increments : ndarray of bool, shape (n,) or None
-        "increment": whether each increment held the target.
-    """
-
-    result: sliding.SlideResult
-    mode: str
-    target: float
-    achieved: float
-    held: bool
-    h_c: float
-    h_c_final: float
-    h_c_curve: np.ndarray
-    window: tuple
-    trials: list = field(default_factory=list)
-    message: str = ""
-    held_increments: np.ndarray | None = None
-
-    def summary(self) -> dict:
-        """The ``load_control`` block of ``summary.json`` (plain types)."""
-        n_not_held = (None if self.held_increments is None
-                      else int(np.count_nonzero(~self.held_increments)))
-        return load_control_summary(self.mode, self.target, self.achieved, self.h_c,
-                                    self.h_c_final, self.trials, n_not_held=n_not_held)
-
-
-def load_control_summary(mode, target, achieved, h_c, h_c_final, trials, *,
-                         n_not_held=None) -> dict:
-    """``summary.json`` ``load_control`` block (see :class:`LoadControlResult`)."""
-    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
-    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
-    out = {"mode": mode, "target_normal_stress": target,
-           "achieved_mean_normal_stress": achieved, "relative_error": err,
-           "held": held, "accept_rtol": ACCEPT_RTOL, "h_c": h_c, "h_c_final": h_c_final,
-           "trials": [{"h_c": t.h_c, "mean_normal_stress": t.mean_normal_stress}
-                      for t in trials]}
-    if n_not_held is not None:
-        out["n_increments_not_held"] = n_not_held
-    if not held:
-        out["message"] = not_held_message(target, achieved)
-    return out
-
-
-def not_held_message(target, achieved) -> str:
-    """One line: the achieved mean normal stress misses the target."""
-    return (f"load control: the mean normal stress over the steady window is "
-            f"{achieved:.6g} Pa, not within {100 * ACCEPT_RTOL:g} % of the target "
-            f"{target:.6g} Pa")
-
-
-def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
-                           relaxation: sliding.Relaxation = sliding.Relaxation(),
-                           mode: str = "dense", bottom_material=None,
-                           pillar_material=None, substrate_options=None,
-                           snapshot_every: int = 0, callback=None, window=None,
-                           bounds=None) -> LoadControlResult:
-    """Slide at the prescribed normal stress ``drive.normal_stress`` (load control).
-
-    Same parameters as :func:`fftpillar.slide`; ``drive.normal_stress`` (Pa) is
-    the target and ``drive.load_control`` the mode (see the module docstring).
-    The law's h_c is the starting value ("increment") and is otherwise replaced.
-
-    Parameters
-    ----------
-    window : pair of float, optional
-        Steady window (Y_min, Y_max), m; default the second half of the travel.
-    bounds : pair of float, optional
-        h_c range searched, m; default :func:`h_c_bounds`.
-    callback : callable, optional
-        Called with each increment of every slide run (window mode: of every
-        trial).
-
-    Returns
-    -------
-    LoadControlResult
-
-    Raises
-    ------
-    ValueError
-        ``drive.normal_stress`` not set, or ("window") a target outside what the
-        law reaches over the h_c range.
-    """
-    if drive.normal_stress is None:
-        raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
-                         "load control (or use fftpillar.slide)")
-    check_travel(interface, drive.values(interface.bottom.spacing))
-    model = Model(interface, law, material, bottom_material=bottom_material,
-                  pillar_material=pillar_material, mode=mode,
-                  substrate_options=substrate_options)
-    bounds = h_c_bounds(law, model.pillars) if bounds is None else tuple(bounds)
-    window = steady_window(drive) if window is None else tuple(window)
-    target = drive.normal_stress
-    if drive.load_control == "window":
-        def slide(m, plain):
-            return sliding.collect(sliding.islide(m, plain, relaxation),
-                                   snapshot_every=snapshot_every, callback=callback)
-
-        evaluator = ModelEvaluator(model, drive, relaxation, window, slide=slide)
-        h, trials, chosen = search_window(evaluator, target, bounds)
-        res = chosen.result
-        h_curve = np.full(len(res.drive), h)
-        held_inc = None
-        h_mean = h
-    else:
-        h_list, held_list = [], []
-
-        def gen():
-            for inc in islide_at_normal_stress(model, drive, relaxation, bounds=bounds):
-                h_list.append(inc.h_c)
-                held_list.append(inc.held)
-                yield inc
-
-        res = sliding.collect(gen(), snapshot_every=snapshot_every, callback=callback)
-        trials = []
-        h_curve = np.array(h_list)
-        held_inc = np.array(held_list, dtype=bool)
-        h_mean = mean_over(res.drive, h_curve, window)
-    achieved = mean_over(res.drive, res.normal_stress, window)
-    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
-    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
-    out = LoadControlResult(result=res, mode=drive.load_control, target=target,
-                            achieved=achieved, held=held, h_c=float(h_mean),
-                            h_c_final=float(h_curve[-1]) if len(h_curve) else math.nan,
-                            h_c_curve=h_curve, window=window, trials=trials,
-                            message="" if held else not_held_message(target, achieved),
-                            held_increments=held_inc)
-    return out

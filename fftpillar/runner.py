@@ -268,8 +268,22 @@ def steady_means(curve, window) -> dict:
             "n_steady": n}
 
 
-def summarise(spec, iface, curve, *, status, message, planned, timings, extra=None) -> dict:
-    """The ``summary.json`` content of a run (or of a sweep case)."""
+def summarise(plan, curve, *, status, message, timings, extra=None) -> dict:
+    """The ``summary.json`` content of a run (or of a sweep case).
+
+    Parameters
+    ----------
+    plan : Plan
+        The run (its spec, interface and number of increments).
+    curve : dict
+        The recorded curve.
+    status, message : str
+    timings : dict
+        Seconds by phase.
+    extra : dict, optional
+        More entries (they replace those of the same name).
+    """
+    spec, iface, planned = plan.spec, plan.interface, plan.planned
     conv = np.asarray(curve["converged"], dtype=bool)
     bad = np.asarray(curve["index"], dtype=np.int64)[~conv]
     window = spec.output.window(spec.drive)
@@ -426,21 +440,33 @@ def results_intact(outdir) -> bool:
             and (outdir / "curve.csv").is_file() and (outdir / "fields.npz").is_file())
 
 
+class _FolderOnly:
+    """What :func:`execute_plan` reads of a session, for the deprecated
+    :func:`execute` (which takes no lock: its caller held one)."""
+
+    def __init__(self, outdir, progress, max_increments, flag):
+        self.outdir, self.progress, self.max_increments = Path(outdir), progress, \
+            max_increments
+        self.flag, self.warnings = flag, []
+
+    def warn(self, text, *, record=None):
+        self.warnings.append(text if record is None else record)
+
+
 def execute(spec, outdir, **legacy):
     """Deprecated: use :func:`fftpillar.session.run` (or :func:`execute_plan` in a
     :class:`fftpillar.session.RunSession`).
 
     Runs ``spec`` into the existing folder ``outdir`` with the keyword arguments
     of fftpillar 0.1 (``run_bytes``, ``checkpoint``, ``progress``,
-    ``max_increments``, ``plan``, ``increments``; ``flag`` and ``warnings`` are
-    ignored).
+    ``max_increments``, ``flag``, ``plan``, ``warnings``, ``increments``); the
+    caller holds the folder's lock and has written ``run.toml``.
     """
-    from .session import RunSession
     warnings.warn("fftpillar.runner.execute is deprecated; use fftpillar.session.run",
                   DeprecationWarning, stacklevel=2)
-    session = RunSession(outdir, progress=legacy.get("progress"),
-                         max_increments=legacy.get("max_increments"))
-    session.began = True
+    session = _FolderOnly(outdir, legacy.get("progress"), legacy.get("max_increments"),
+                          legacy.get("flag"))
+    session.warnings += list(legacy.get("warnings", ()))
     plan = legacy.get("plan")
     if plan is None:
         plan = prepare(spec, run_bytes=legacy.get("run_bytes", b""))
@@ -519,8 +545,8 @@ def execute_plan(session, plan: Plan, *, checkpoint=None, increments=None):
              "memory_estimate_bytes": plan.memory}
     if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
         extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]
-    summary = summarise(spec, plan.interface, rec.curve, status=status, message=message,
-                        planned=plan.planned, timings=timings, extra=extra)
+    summary = summarise(plan, rec.curve, status=status, message=message,
+                        timings=timings, extra=extra)
     _write_results(outdir, plan.interface, rec, snaps, summary)
     return summary, code
 
@@ -670,10 +696,8 @@ def run_in_memory(plan: Plan, *, increments=None) -> dict:
     ok = len(rec.curve["index"]) == plan.planned and rec.failed is None
     curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
              for k, v in rec.curve.items()}
-    summary = summarise(spec, plan.interface, curve,
-                        status="complete" if ok else "stopped",
+    summary = summarise(plan, curve, status="complete" if ok else "stopped",
                         message="" if ok else curve["messages"][-1],
-                        planned=plan.planned,
                         timings={"build_seconds": t1 - plan.started,
                                  "relax_seconds": t2 - t1,
                                  "wall_seconds": t2 - plan.started, "sessions": 1},

@@ -274,14 +274,16 @@ class RunSession:
         if self._report is not None:
             self._report("note", text)
 
-    def warn(self, text: str) -> None:
-        """A warning: reported, and kept for ``summary.json``."""
+    def warn(self, text: str, *, record: str | None = None) -> None:
+        """A warning: reported as ``text``, and kept for ``summary.json`` as
+        ``record`` (default ``text``)."""
+        record = text if record is None else record
         top = self
         while top.parent is not None:
             top = top.parent
-        top.warnings.append(text)
+        top.warnings.append(record)
         if self is not top:
-            self.warnings.append(text)
+            self.warnings.append(record)
         if self._report is not None:
             self._report("warning", text)
 
@@ -440,5 +442,5 @@ def _resume_checkpoint(session, rf):
                      f"from the equilibrium of increment {ck.index} (change "
                      "[relaxation], e.g. max_iter, to get past it)")
     if ck.warning:
-        session.warn(f"checkpoint: {ck.warning}")
+        session.warn(ck.warning, record=f"checkpoint: {ck.warning}")
     return spec, rf, ck

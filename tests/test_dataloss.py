@@ -157,18 +157,35 @@ def test_the_python_api_keeps_the_old_results_on_a_failed_force(tmp_path, monkey
         runner.run(spec, out)
 
 
-def test_the_python_api_resume_finalises_a_run_checkpointed_at_its_end(tmp_path,
-                                                                       monkeypatch):
-    from fftpillar import session as runner
+def test_a_budget_that_ends_at_the_last_increment_completes_the_run(tmp_path,
+                                                                    monkeypatch):
+    # issue 23, data loss 4: --max-increments N with N the total used to leave
+    # "incomplete" for good; now the run is complete at once
+    from fftpillar import session
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    spec = config.loads(TINY, source="tiny", base_dir=tmp_path)
+    summary, code = session.run(spec, tmp_path / "out", max_increments=9)  # all 9
+    assert code == 0 and summary["status"] == "complete"
+    assert sorted(os.listdir(tmp_path / "out")) == sorted(
+        ["run.toml", "curve.csv", "fields.npz", "summary.json", fio.CHECKPOINT,
+         fio.CHECKPOINT_PREV])
+
+
+def test_a_resume_with_one_increment_left_computes_it(tmp_path, monkeypatch):
+    # kills the mutant "completed(): checkpoint.index + 2 >= planned" (issue 22): a
+    # resume with one increment left must compute it, not take the run as done
+    from fftpillar import runner, session
     monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
     out = tmp_path / "out"
     spec = config.loads(TINY, source="tiny", base_dir=tmp_path)
-    summary, _ = runner.run(spec, out, max_increments=9)     # all 9 increments
-    assert summary["status"] == "incomplete"
-    summary, code = runner.run(None, out, resume=True)
+    summary, _ = session.run(spec, out, max_increments=8)        # 8 of 9
+    assert summary["status"] == "incomplete" and summary["n_increments"] == 8
+    plan = runner.prepare(spec)
+    ck = fio.read_checkpoint(out)
+    assert ck.index == 7 and not runner.completed(ck, plan)
+    summary, code = session.run(None, out, resume=True)
     assert code == 0 and summary["status"] == "complete"
-    assert fio.read_summary(out)["status"] == "complete"
-    assert (out / "fields.npz").is_file() and not (out / fio.SNAPSHOT_DIR).exists()
-    assert sorted(os.listdir(out)) == sorted(
-        ["run.toml", "curve.csv", "fields.npz", "summary.json", fio.CHECKPOINT,
-         fio.CHECKPOINT_PREV])
+    assert summary["n_increments"] == 9 and fio.read_checkpoint(out).index == 8
+    # the resumed curve equals an uninterrupted run's, byte for byte
+    session.run(spec, tmp_path / "ref")
+    assert (out / "curve.csv").read_bytes() == (tmp_path / "ref" / "curve.csv").read_bytes()

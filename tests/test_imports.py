@@ -161,3 +161,112 @@ def test_no_function_in_the_package_is_longer_than_80_code_lines():
                 if n > 80:
                     long.append(f"{name}:{node.name} ({n} lines)")
     assert not long, long
+
+
+# ------------------------------------------------------------- private names
+def _private_uses_in(name: str, src: str, modules: set, is_package=False) -> list:
+    """``module:line name`` of every use of another fftpillar module's private name
+    in the source ``src`` of module ``name`` (see :func:`private_uses`)."""
+    found = []
+
+    def private(n):
+        return n.startswith("_") and not (n.startswith("__") and n.endswith("__"))
+
+    tree = ast.parse(src)
+    bound = {}                        # local name -> fftpillar module
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            targets = _targets(node, name, is_package, modules)
+            for alias in node.names:
+                local = alias.asname or alias.name
+                full = [t for t in targets if t.endswith("." + alias.name)]
+                if full:
+                    bound[local] = full[0]
+                elif targets and private(alias.name):
+                    found.append(f"{name}:{node.lineno} {alias.name}")
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name in modules and alias.asname:
+                    bound[alias.asname] = alias.name
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in bound and private(node.attr)
+                and bound[node.value.id] != name):
+            found.append(f"{name}:{node.lineno} {node.value.id}.{node.attr}")
+    return found
+
+
+def private_uses() -> list:
+    """Every use of another fftpillar module's private name in the package.
+
+    Counted: ``from fftpillar.X import _name`` (or ``from .X import _name``) and
+    ``X._name`` where ``X`` is a name bound to an fftpillar module by an import
+    (``from . import sliding``, ``import fftpillar.io as fio``).  Modules whose own
+    name is private (``_atomic``, ``_window``) are modules, not private names:
+    importing them is allowed.  Dunder names (``__version__``) are not private.
+    """
+    paths = sorted(PACKAGE.rglob("*.py"))
+    modules = {_module_name(p) for p in paths}
+    found = []
+    for path in paths:
+        found += _private_uses_in(_module_name(path), path.read_text(encoding="utf-8"),
+                                  modules, path.name == "__init__.py")
+    return found
+
+
+def test_private_use_scan_finds_both_kinds_of_use():
+    # the scan itself, on a made-up module: a private import and a private
+    # attribute of an imported module are found; a private module and a dunder not
+    modules = {"fftpillar.a", "fftpillar.runner", "fftpillar.sliding", "fftpillar._window"}
+    src = ("from .runner import _Stop, execute\nfrom . import sliding, _window\n"
+           "from . import __version__\nx = sliding._CURVES\ny = sliding.islide\n"
+           "z = _window.in_window\n")
+    got = _private_uses_in("fftpillar.a", src, modules)
+    assert got == ["fftpillar.a:1 _Stop", "fftpillar.a:4 sliding._CURVES"], got
+
+
+def test_the_run_layer_imports_no_private_name():
+    # issue 22: no module imports another module's private name (the run layer:
+    # runner, session, evaluate, loadcontrol, commands, sweep, config, io)
+    layer = ("runner", "session", "evaluate", "loadcontrol", "commands", "sweep",
+             "config", "io", "cli")
+    bad = [u for u in private_uses() if u.split(":")[0].split(".")[-1] in layer]
+    assert not bad, bad
+
+
+def test_version_is_a_leaf_and_no_module_imports_the_package():
+    # issue 22: the circle through `from . import __version__` in runner; the
+    # version lives in the leaf fftpillar._version
+    graph = import_graph()
+    assert graph["fftpillar._version"] == set()
+    for path in sorted(PACKAGE.rglob("*.py")):
+        if path.name == "__init__.py":
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and not node.module:
+                assert all(a.name != "__version__" for a in node.names), path.name
+            if isinstance(node, ast.ImportFrom) and node.module == "fftpillar":
+                assert all(a.name != "__version__" for a in node.names), path.name
+
+
+# ------------------------------------------------------ parameters of the run layer
+RUN_LAYER = ("runner.py", "session.py", "evaluate.py", "commands.py", "sweep.py")
+#: Public functions that mirror fftpillar.slide's keywords (the Python API).
+API_MIRRORS = {"slide_at_normal_stress"}
+
+
+def test_no_function_of_the_run_layer_takes_more_than_seven_parameters():
+    # issue 22: "no function with more than about six parameters; pass the session"
+    # (self counts; seven allows a method's self plus six)
+    wide = []
+    for name in RUN_LAYER:
+        tree = ast.parse((PACKAGE / name).read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    node.name not in API_MIRRORS:
+                a = node.args
+                n = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs)
+                if n > 7:
+                    wide.append(f"{name}:{node.name} ({n})")
+    assert not wide, wide

@@ -169,3 +169,37 @@ def test_cli_unreachable_target_one_line(tmp_path, capsys):
     assert run("run", case, "-o", tmp_path / "o", "-q") == 1
     err = capsys.readouterr().err
     assert "outside what the law reaches" in err and err.count("\n") == 1
+
+
+def test_a_mean_normal_stress_five_percent_off_the_target_is_not_held():
+    # the acceptance band is ACCEPT_RTOL = 2 % of the target (the module docstring):
+    # kills the mutant ACCEPT_RTOL 0.02 -> 0.2 (issue 22).  Values on either side of
+    # the band, far from its edge (1 % and 5 %; no rounding question at 2 %)
+    from fftpillar import evaluate
+    inside = evaluate.load_control_summary("window", 1000.0, 1010.0, 8e-6, 8e-6, [])
+    outside = evaluate.load_control_summary("window", 1000.0, 1050.0, 8e-6, 8e-6, [])
+    below = evaluate.load_control_summary("window", 1000.0, 950.0, 8e-6, 8e-6, [])
+    assert inside["held"] and "message" not in inside
+    assert not outside["held"] and "2 %" in outside["message"]
+    assert not below["held"]
+    assert loadcontrol.accepted(1000.0, 1019.0) and not loadcontrol.accepted(1000.0, 1021.0)
+    assert not loadcontrol.accepted(1000.0, math.nan)
+
+
+def test_one_window_search_behind_every_evaluator(tiny):
+    # the in-memory evaluator and the search: a new law on a model that shares the
+    # substrates (the same substrate objects); the chosen trial is the best of the
+    # trials (exact: it is one of them)
+    spec, iface = tiny
+    model = fp.Model(iface, spec.law, spec.material)
+    window = loadcontrol.steady_window(spec.drive)
+    from fftpillar import evaluate
+    ev = evaluate.ModelEvaluator(model, spec.drive, spec.relaxation, window)
+    m = ev.model_at(6e-6)
+    assert m.law.h_c == 6e-6 and m.top_substrate is model.top_substrate
+    target = TARGET
+    h, trials, chosen = loadcontrol.search_window(
+        ev, target, loadcontrol.h_c_bounds(spec.law, model.pillars))
+    assert chosen.h_c == h and chosen.complete
+    best = min(abs(t.mean_normal_stress - target) for t in trials)
+    assert abs(chosen.mean_normal_stress - target) == best
