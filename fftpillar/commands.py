@@ -10,9 +10,12 @@ on a terminal, plain lines otherwise, or nothing with ``--quiet``.  A
 ``OSError``) becomes one line on stderr with exit status 1 in
 :func:`fftpillar.cli.main`.
 
-The run engine (recording, checkpoints, ``summary.json``) is
-:mod:`fftpillar.runner`; the operator check of ``validate`` is
-:func:`fftpillar.validate.validate_case`.
+The output folder, its lock, ``--force`` and the resume policy are
+:class:`fftpillar.session.RunSession`'s (:func:`fftpillar.session.run_in`, the
+same for the Python API); the run engine (recording, checkpoints,
+``summary.json``) is :mod:`fftpillar.runner`, load control
+:mod:`fftpillar.evaluate`; the operator check of ``validate`` is
+:func:`fftpillar.validate.validate_case`.  This module only parses and prints.
 
 Robustness of ``fftpillar run``
 -------------------------------
@@ -23,7 +26,9 @@ Robustness of ``fftpillar run``
   patch that would leave the bottom patch during the slide gives a warning naming
   the increment (:func:`fftpillar.lattice.check_travel`; also in ``summary.json``
   ``warnings``).  Then OUTDIR is made and locked and the model is built; a run
-  refused up to there leaves nothing on disk (a folder made for it is removed).
+  refused up to there leaves nothing on disk (a folder made for it is removed),
+  and with ``--force`` the old results are replaced only now (only the files
+  fftpillar wrote are removed, also in its subfolders; a user's files stay).
 - One run at a time writes into OUTDIR: it holds an exclusive lock
   (:class:`fftpillar.io.OutdirLock`) for its lifetime; a second run into the
   same folder, or a resume of it, is refused with one line naming the pid.
@@ -81,7 +86,7 @@ from . import io as fio
 from . import runner
 from . import sweep as sweep_mod
 from .runner import RunError, versions
-from .session import RunFile, RunSession, run_in
+from .session import RunFile, RunSession, run_in, sweep_to_resume
 from .validate import validate_case
 
 __all__ = ["CLIError", "Progress", "curve_table", "cmd_run", "cmd_plot", "cmd_validate",
@@ -538,15 +543,7 @@ def cmd_sweep(args) -> int:
         if args.sweep or args.output:
             raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
         outdir = Path(args.resume)
-        if not outdir.is_dir():
-            raise CLIError(f"{outdir}: no such sweep folder to resume")
-        state = sweep_mod.read_state(outdir)
-        try:
-            raw = (outdir / "sweep.toml").read_bytes()
-        except OSError:
-            raise CLIError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
-        plan = sweep_mod.parse_sweep(raw, source=str(outdir / "sweep.toml"),
-                                     folder=state.get("folder", outdir))
+        plan = sweep_to_resume(outdir)
     else:
         if not args.sweep:
             raise CLIError("give a sweep file, or --resume DIR")

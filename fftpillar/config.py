@@ -59,10 +59,11 @@ the ``[geometry]`` table alone (no lattice array), so that
 too large for the machine before any of it is built.  :meth:`RunSpec.warnings`
 lists suspicious but valid values (an angle that looks like radians).
 
-Also here: the built-in examples (:func:`example_names`, :func:`example_path`),
-a small TOML writer for the data this module reads (:func:`dumps`), and the cache
-location (:func:`cache_dir`: ``$FFTPILLAR_CACHE``, else the platform's user cache
-folder).
+Also here: a small TOML writer for the data this module reads (:func:`dumps`) and
+the fingerprints.  The built-in examples (:func:`example_names`,
+:func:`example_path`) are :mod:`fftpillar.builtin`'s and the cache location
+(:func:`cache_dir`: ``$FFTPILLAR_CACHE``, else the platform's user cache folder)
+:mod:`fftpillar.paths`'s; both are re-exported here.
 """
 
 from __future__ import annotations
@@ -76,12 +77,13 @@ import os
 import tomllib
 import warnings
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from . import contact
+from .builtin import example_description, example_names, example_path
+from .paths import CACHE_ENV, cache_dir, kernel_cache_dir, wisdom_path
 from . import resources as machine
 from ._validate import is_int, is_real, positive
 from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
@@ -95,61 +97,8 @@ __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_
            "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES",
            "REQUIRED_TABLES", "LAWS"]
 
-#: Environment variable naming the cache folder (FFTW wisdom, lattice kernels).
-CACHE_ENV = "FFTPILLAR_CACHE"
-
 #: TOML ``[contact] law`` name -> law class: the one registry of the pair laws.
 LAWS = contact.LAWS
-
-
-def cache_dir() -> Path | None:
-    """Cache folder: ``$FFTPILLAR_CACHE``, else the platform's user cache folder.
-
-    Setting ``FFTPILLAR_CACHE`` to ``off``, ``none`` or ``0`` disables caching.
-    Otherwise the folder follows the platform's conventions (the rule of
-    platformdirs' ``user_cache_dir``, without the dependency): Linux and other
-    POSIX systems ``$XDG_CACHE_HOME/fftpillar`` when ``XDG_CACHE_HOME`` is an
-    absolute path, else ``~/.cache/fftpillar``; macOS ``~/Library/Caches/fftpillar``;
-    Windows ``%LOCALAPPDATA%\\fftpillar\\Cache``.  The folder is not created here.
-    Layout: ``kernels/`` holds the spectral kernels of the FFT substrate (its
-    ``cache_dir`` option, passed by :meth:`RunSpec.model` unless the run file sets
-    it); ``wisdom.json`` is the FFTW wisdom file (its ``wisdom_file`` option,
-    likewise): the plans ``FFTW_MEASURE`` chose, so that every run on this machine
-    uses the same plans and gives the same bits.
-    """
-    env = os.environ.get(CACHE_ENV)
-    if env is not None and env.strip().lower() in ("off", "none", "0", ""):
-        return None
-    if env:
-        return Path(env).expanduser()
-    return _platform_cache_dir()
-
-
-def _platform_cache_dir(platform: str | None = None) -> Path:
-    """fftpillar's folder in the platform's user cache (see :func:`cache_dir`)."""
-    import sys
-    platform = sys.platform if platform is None else platform
-    if platform == "win32":
-        local = os.environ.get("LOCALAPPDATA", "")
-        base = Path(local) if local else Path.home() / "AppData" / "Local"
-        return base / "fftpillar" / "Cache"
-    if platform == "darwin":
-        return Path.home() / "Library" / "Caches" / "fftpillar"
-    xdg = os.environ.get("XDG_CACHE_HOME", "")
-    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
-    return base / "fftpillar"
-
-
-def kernel_cache_dir() -> Path | None:
-    """Folder of cached FFT substrate kernels (``cache_dir()/kernels``), or None."""
-    base = cache_dir()
-    return None if base is None else base / "kernels"
-
-
-def wisdom_path() -> Path | None:
-    """FFTW wisdom file of fft runs (``cache_dir()/wisdom.json``), or None."""
-    base = cache_dir()
-    return None if base is None else base / "wisdom.json"
 
 
 #: Largest ``max_sites`` of a run file: its supercell search would take ~12 min
@@ -993,29 +942,3 @@ def fingerprint(run_bytes: bytes, extra_files=()) -> str:
         except OSError:
             h.update(b"<missing>")
     return h.hexdigest()
-
-
-# -------------------------------------------------------------------- examples
-def _examples_dir():
-    return resources.files("fftpillar") / "examples"
-
-
-def example_names() -> list[str]:
-    """Names of the built-in examples (file stems in ``fftpillar/examples``)."""
-    return sorted(p.name[:-5] for p in _examples_dir().iterdir()
-                  if p.name.endswith(".toml"))
-
-
-def example_path(name: str) -> Path:
-    """Path of a built-in example's run file."""
-    names = example_names()
-    if name not in names:
-        raise ValueError(f"example: got {name!r}; expected one of {names}")
-    return Path(str(_examples_dir() / f"{name}.toml"))
-
-
-def example_description(name: str) -> str:
-    """The ``description`` of a built-in example (first line)."""
-    data = tomllib.loads(example_path(name).read_text())
-    return data.get("description", "").strip().splitlines()[0] if data.get(
-        "description") else ""

@@ -40,7 +40,7 @@ from . import io as fio
 from . import runner
 
 __all__ = ["RunFile", "RunSession", "StopFlag", "signal_handlers", "clear_outputs",
-           "run", "run_in", "TRIALS_DIR"]
+           "run", "run_in", "sweep_to_resume", "TRIALS_DIR"]
 
 TRIALS_DIR = fio.TRIALS_DIR
 clear_outputs = fio.clear_outputs
@@ -444,3 +444,23 @@ def _resume_checkpoint(session, rf):
     if ck.warning:
         session.warn(ck.warning, record=f"checkpoint: {ck.warning}")
     return spec, rf, ck
+
+
+def sweep_to_resume(outdir):
+    """The :class:`fftpillar.sweep.SweepPlan` of ``fftpillar sweep --resume OUTDIR``:
+    the folder's ``sweep.toml``, with relative paths resolved as when it started
+    (``sweep.json``).  One-line errors for a folder that is not a sweep's."""
+    from . import sweep
+    outdir = Path(outdir)
+    if not outdir.is_dir():
+        raise runner.RunError(f"{outdir}: no such sweep folder to resume")
+    state = sweep.read_state(outdir)
+    if not isinstance(state, dict):
+        raise runner.RunError(f"{outdir / sweep.STATE_FILE}: damaged (got JSON "
+                              f"{type(state).__name__}; expected an object); cannot resume")
+    try:
+        raw = (outdir / "sweep.toml").read_bytes()
+    except OSError:
+        raise runner.RunError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
+    return sweep.parse_sweep(raw, source=str(outdir / "sweep.toml"),
+                             folder=state.get("folder", outdir))

@@ -325,3 +325,21 @@ def test_every_example_uses_the_bending_law():
         assert isinstance(spec.law, fp.BendingLaw), name
         assert spec.law == fp.BendingLaw(h_c=spec.law.h_c, mu=0.4), name
         assert spec.law.h_c == (2.4e-3 if name == "mm-5x5" else 8e-6), name
+
+
+def test_prepare_runs_the_supercell_search_once(monkeypatch):
+    # issue 22: sizes() ran the supercell search three times per prepare (memory
+    # estimate before and after the build); it is kept by the geometry table now
+    from fftpillar import runner
+    calls = []
+    real = config.find_supercell
+
+    def counting(*args, **kwargs):
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(config, "find_supercell", counting)
+    spec = config.load(config.example_path("periodic"))
+    runner.prepare(spec)
+    assert len(calls) == 1
+    assert spec.sizes() == spec.geometry.sizes() and len(calls) == 1

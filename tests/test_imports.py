@@ -270,3 +270,19 @@ def test_no_function_of_the_run_layer_takes_more_than_seven_parameters():
                 if n > 7:
                     wide.append(f"{name}:{node.name} ({n})")
     assert not wide, wide
+
+
+def test_the_split_out_modules_are_leaves():
+    # issue 22 items 6 and 7: the version, the cache paths, the built-in examples
+    # and the evaluator interface import no fftpillar module
+    graph = import_graph()
+    for leaf in ("_version", "paths", "builtin", "trials"):
+        assert graph[f"fftpillar.{leaf}"] == set(), (leaf, graph[f"fftpillar.{leaf}"])
+    # commands holds no output-folder or resume logic: its code names no lock, no
+    # removal and no checkpoint (the session's; the docstrings may)
+    tree = ast.parse((PACKAGE / "commands.py").read_text(encoding="utf-8"))
+    names = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    names |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    for word in ("OutdirLock", "rmtree", "clear_outputs", "read_checkpoint", "unlink",
+                 "rmdir", "fingerprint", "completed"):
+        assert word not in names, word

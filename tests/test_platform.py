@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from fftpillar import config, resources
+from fftpillar import config, paths, resources
 
 
 @pytest.fixture
@@ -23,22 +23,22 @@ def no_override(monkeypatch):
 
 def test_linux_cache_follows_xdg(no_override, monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert config._platform_cache_dir("linux") == tmp_path / "xdg" / "fftpillar"
+    assert paths._platform_cache_dir("linux") == tmp_path / "xdg" / "fftpillar"
     if sys.platform.startswith("linux"):
         assert config.cache_dir() == tmp_path / "xdg" / "fftpillar"
         assert config.wisdom_path() == tmp_path / "xdg" / "fftpillar" / "wisdom.json"
     # the XDG spec: a relative value is invalid and ignored
     monkeypatch.setenv("XDG_CACHE_HOME", "relative/dir")
-    assert config._platform_cache_dir("linux") == Path.home() / ".cache" / "fftpillar"
+    assert paths._platform_cache_dir("linux") == Path.home() / ".cache" / "fftpillar"
     monkeypatch.delenv("XDG_CACHE_HOME")
-    assert config._platform_cache_dir("linux") == Path.home() / ".cache" / "fftpillar"
+    assert paths._platform_cache_dir("linux") == Path.home() / ".cache" / "fftpillar"
 
 
 def test_macos_and_windows_cache_folders(no_override, monkeypatch, tmp_path):
-    assert config._platform_cache_dir("darwin") == (Path.home() / "Library" / "Caches"
+    assert paths._platform_cache_dir("darwin") == (Path.home() / "Library" / "Caches"
                                                     / "fftpillar")
     monkeypatch.setenv("LOCALAPPDATA", str(tmp_path / "local"))
-    assert config._platform_cache_dir("win32") == tmp_path / "local" / "fftpillar" / "Cache"
+    assert paths._platform_cache_dir("win32") == tmp_path / "local" / "fftpillar" / "Cache"
 
 
 def test_the_env_override_wins(monkeypatch, tmp_path):
