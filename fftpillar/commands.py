@@ -603,7 +603,8 @@ def _run_sweep(args, plan, outdir, workers, options) -> int:
 
     try:
         rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
-                                            resume=bool(args.resume), on_case=on_case)
+                                            resume=bool(args.resume), on_case=on_case,
+                                            locked=True)
     except KeyboardInterrupt:
         import csv
         with open(outdir / "sweep.csv", newline="") as f:

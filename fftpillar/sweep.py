@@ -343,8 +343,14 @@ def _finished(cdir: Path, case: SweepCase):
     return summary if summary.get("status") in ("complete", "stopped", "refused") else None
 
 
-def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=None):
+def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=None,
+              locked: bool = False):
     """Run the cases of ``plan`` into ``outdir`` (sweep.csv rewritten after each case).
+
+    The sweep holds ``outdir``'s lock (:class:`fftpillar.io.OutdirLock`) while it
+    runs, as a run does: a run, resume or sweep into the folder meanwhile is
+    refused.  ``locked``: the caller holds it already (``fftpillar sweep`` holds it
+    through its :class:`fftpillar.session.RunSession`).
 
     Parameters
     ----------
@@ -375,6 +381,10 @@ def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=
         Propagated after ``sweep.csv`` holds every case finished so far.
     """
     outdir = Path(outdir)
+    if not locked:
+        with fio.OutdirLock(outdir):
+            return run_sweep(plan, outdir, mapper=mapper, resume=resume,
+                             on_case=on_case, locked=True)
     fio.write_bytes(outdir / "sweep.toml", plan.raw)
     fio.write_json(outdir / STATE_FILE, {"source": plan.source, "folder": str(plan.folder),
                                           "cases": [c.name for c in plan.cases]})

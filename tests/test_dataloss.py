@@ -189,3 +189,23 @@ def test_a_resume_with_one_increment_left_computes_it(tmp_path, monkeypatch):
     # the resumed curve equals an uninterrupted run's, byte for byte
     session.run(spec, tmp_path / "ref")
     assert (out / "curve.csv").read_bytes() == (tmp_path / "ref" / "curve.csv").read_bytes()
+
+
+def test_the_python_sweep_api_holds_the_lock_too(tmp_path, monkeypatch):
+    # sweep.run_sweep without a session takes OUTDIR's lock itself: while another
+    # process holds it, the sweep is refused before writing anything
+    from fftpillar import sweep
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    (tmp_path / "tiny.toml").write_text(TINY)
+    (tmp_path / "sw.toml").write_text('base = "tiny.toml"\n[sweep]\nh_c = [8e-6]\n')
+    plan = sweep.load_sweep(tmp_path / "sw.toml")
+    out = tmp_path / "sw"
+    out.mkdir()
+
+    def mapper(texts, base_dir):
+        raise AssertionError("no case may start")
+
+    with fio.OutdirLock(out):
+        with pytest.raises(fio.OutdirLocked, match="another fftpillar run"):
+            sweep.run_sweep(plan, out, mapper=mapper)
+    assert sorted(os.listdir(out)) == []
