@@ -35,9 +35,8 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import config
+from . import config, evaluate, runner
 from . import io as fio
-from . import runner
 
 __all__ = ["RunFile", "RunSession", "StopFlag", "signal_handlers", "clear_outputs",
            "run", "run_in", "sweep_to_resume", "TRIALS_DIR"]
@@ -328,8 +327,8 @@ def _as_run_file(case):
         return RunFile.read(case)
     if isinstance(case, config.RunSpec):
         return RunFile(config.dumps(case.data).encode(), case.source, case.base_dir)
-    raise TypeError(f"case: got {type(case).__name__}; expected a RunSpec, RunFile, "
-                    "path or None")
+    raise ValueError(f"case: got {type(case).__name__}; expected a RunSpec, RunFile, "
+                     "path or None")
 
 
 def run_in(session: RunSession, case) -> tuple[dict, int]:
@@ -340,7 +339,6 @@ def run_in(session: RunSession, case) -> tuple[dict, int]:
     old results.  A resume reads the folder's checkpoint (or a window-mode
     search's ``control.json``) under the lock and refuses a changed run file.
     """
-    from . import evaluate
     rf = _as_run_file(case)
     session.check()
     if session.resume:

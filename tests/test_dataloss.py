@@ -30,7 +30,7 @@ def _dotted(obj, key):
     return obj
 
 
-def _step(step, tmp: Path, case_file: Path, capsys, held: list) -> None:
+def _step(step, tmp: Path, case_file: Path, capsys, held: list, monkeypatch) -> None:
     if "argv" in step:
         argv = [a.replace("{case}", str(case_file)).replace("{tmp}", str(tmp))
                 for a in step["argv"]]
@@ -67,6 +67,9 @@ def _step(step, tmp: Path, case_file: Path, capsys, held: list) -> None:
             assert old in text, old
             text = text.replace(old, new, 1)
         case_file.write_text(text)
+    elif "env" in step:
+        for k, v in step["env"].items():
+            monkeypatch.setenv(k, v.replace("{tmp}", str(tmp)))
     elif "hold_lock" in step:
         held.append(fio.OutdirLock(tmp / step["hold_lock"]).acquire())
     elif "json" in step:
@@ -91,7 +94,7 @@ def test_no_finished_result_is_lost(case, tmp_path, monkeypatch, capsys):
     held = []
     try:
         for step in case["step"]:
-            _step(step, tmp_path, case_file, capsys, held)
+            _step(step, tmp_path, case_file, capsys, held, monkeypatch)
     finally:
         for lock in held:
             lock.release()
