@@ -13,10 +13,9 @@ becomes the unknown, found in one of two ways (``Drive.load_control``):
     found with Brent's method (:func:`scipy.optimize.brentq`), stopped as soon
     as an evaluated slide is within :data:`WINDOW_RTOL` of the target.  A
     target outside the values the two ends reach is refused with the reachable
-    range.  Every evaluated slide is kept (in memory; ``fftpillar run`` keeps
-    each in ``OUTDIR/load_control/hc_<h_c>/`` with its checkpoints), so the
-    chosen one is never recomputed and an interrupted search resumes with the
-    slides already done.
+    range.  The search (:func:`search_window`) asks one evaluator
+    ``h_c -> TrialRun``; the evaluators, in memory and on disk, are in
+    :mod:`fftpillar.evaluate`.
 ``"increment"``
     h_c is adjusted at every increment so that the instantaneous normal stress
     holds the target, the analogue of the experiment's PID loop: from the
@@ -31,38 +30,35 @@ becomes the unknown, found in one of two ways (``Drive.load_control``):
     curve.
 
 Either way the achieved mean normal stress over the steady window is compared
-with the target; :attr:`LoadControlResult.held` says whether it is within
-:data:`ACCEPT_RTOL` (2 %), and the run's message says so when it is not (a mean
-normal stress that jumps with h_c, at a release, can make the target
-unreachable to that accuracy).
-
-h_c changes only the pair law (its stiffness through the lever arm, the bending
-angle through the gap 2L = 2 h_p - h_c, the quartic's interpolated row): the
-substrates are built once and shared by all values (:func:`model_with_law`).
+with the target: :func:`accepted` within :data:`ACCEPT_RTOL` (2 %).  h_c changes
+only the pair law (its stiffness through the lever arm, the bending angle through
+the gap 2L = 2 h_p - h_c, the quartic's interpolated row): the substrates are
+built once and shared by all values (:func:`model_with_law`).  The Python API
+(:func:`fftpillar.slide_at_normal_stress`) is :mod:`fftpillar.evaluate`'s.
 
 Units: SI (m, N, Pa).
 """
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
 
 from . import contact, sliding
 from ._window import window_mean
-from .lattice import check_travel
 from .model import Model
+from .trials import TargetUnreachable, TrialRun, TrialStopped
 
 __all__ = ["H_C_MIN_FRACTION", "WINDOW_RTOL", "INCREMENT_RTOL", "ACCEPT_RTOL",
-           "ControlledIncrement", "LoadControlResult", "Trial", "h_c_bounds",
-           "model_with_law", "find_h_c", "islide_at_normal_stress",
-           "slide_at_normal_stress", "steady_window", "mean_over"]
+           "ControlledIncrement", "Trial", "TrialRun", "TrialStopped",
+           "TargetUnreachable", "h_c_bounds", "model_with_law", "find_h_c",
+           "search_window", "islide_at_normal_stress", "steady_window", "mean_over",
+           "accepted"]
 
 #: Smallest h_c tried for laws without a tabulated range, as a fraction of the
 #: pillar height h_p [choice: "small h_c"; below it the pair law barely depends
@@ -105,6 +101,13 @@ def model_with_law(model: Model, law) -> Model:
     m = copy.copy(model)
     m.law = law
     return m
+
+
+def accepted(target: float, achieved: float) -> bool:
+    """Whether a mean normal stress ``achieved`` holds ``target`` (both Pa): within
+    :data:`ACCEPT_RTOL` of it (NaN never does)."""
+    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
+    return bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
 
 
 def steady_window(drive: sliding.Drive) -> tuple[float, float]:
@@ -161,7 +164,7 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
     ------
     ValueError
         When the target is not between the values at the two ends (one line,
-        naming the reachable range).
+        naming the reachable range: :class:`TargetUnreachable`).
     """
     lo, hi = (float(b) for b in bounds)
     trials = []
@@ -185,7 +188,7 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
                              f"h_c = {hi!r} m: {cache[hi]!r} Pa); check the steady window")
         if g_lo * g_hi > 0:
             s_lo, s_hi = cache[lo], cache[hi]
-            raise ValueError(
+            raise TargetUnreachable(
                 f"normal_stress: target {target!r} Pa is outside what the law reaches "
                 f"between h_c = {lo:.4g} m and {hi:.4g} m: mean normal stress "
                 f"{s_lo:.4g} Pa to {s_hi:.4g} Pa over the steady window; choose a target "
@@ -197,6 +200,38 @@ def find_h_c(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
     best = min(trials, key=lambda t: abs(t.mean_normal_stress - target)
                if math.isfinite(t.mean_normal_stress) else math.inf)
     return best.h_c, trials
+
+
+# ------------------------------------------------------------- evaluators
+def search_window(evaluate, target: float, bounds, *, rtol: float = WINDOW_RTOL):
+    """The window search, over any evaluator: ``(h_c, trials, chosen TrialRun)``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        ``h_c (m) -> TrialRun`` (:mod:`fftpillar.trials`; the evaluators in memory
+        and on disk are :mod:`fftpillar.evaluate`'s).
+    target, bounds, rtol
+        As for :func:`find_h_c`.
+
+    Raises
+    ------
+    TargetUnreachable
+        (a ``ValueError``) a target outside what the law reaches.
+    TrialStopped
+        A trial that did not complete (the search can be resumed).
+    """
+    runs = {}
+
+    def mean(h):
+        run = evaluate(h)
+        runs[h] = run
+        if not run.complete:
+            raise TrialStopped(run)
+        return run.mean_normal_stress
+
+    h, trials = find_h_c(mean, target, bounds, rtol=rtol)
+    return h, trials, runs[h]
 
 
 # ---------------------------------------------------------- increment mode
@@ -257,11 +292,10 @@ def islide_at_normal_stress(model: Model, drive: sliding.Drive,
     h = float(model.law.h_c if h_c is None else h_c)
     h = min(max(h, lo), hi)
     ys = drive.values(model.interface.bottom.spacing)
-    state = sliding._initial_state(model) if state is None else state
-    plain = dataclasses.replace(drive, normal_stress=None)
-    for k in range(state.index + 1, len(ys)):
-        inc, h_new, held, n = _hold_increment(model, plain, relaxation, state, h, lo, hi,
-                                              target, rtol)
+    hold = _Hold(model, dataclasses.replace(drive, normal_stress=None), relaxation,
+                 lo, hi, target, rtol)
+    for k in range(-1 if state is None else state.index, len(ys) - 1):
+        inc, h_new, held, n = _hold_increment(hold, state, h)
         values = {f.name: getattr(inc, f.name) for f in dataclasses.fields(inc)}
         values["iterations"], values["seconds"] = n["iterations"], n["seconds"]
         yield ControlledIncrement(**values, h_c=h_new, held=held, trials=n["trials"])
@@ -270,8 +304,24 @@ def islide_at_normal_stress(model: Model, drive: sliding.Drive,
         state, h = inc.state, h_new
 
 
-def _hold_increment(model, drive, relaxation, state, h0, lo, hi, target, rtol):
+@dataclass(frozen=True)
+class _Hold:
+    """What every increment of a load-controlled slide shares: the model, the plain
+    drive, the relaxation, the h_c range (m), the target (Pa) and its tolerance."""
+
+    model: Model
+    drive: sliding.Drive
+    relaxation: sliding.Relaxation
+    lo: float
+    hi: float
+    target: float
+    rtol: float
+
+
+def _hold_increment(hold: _Hold, state, h0):
     """Relax the increment after ``state`` at the h_c that holds the target."""
+    model, drive, relaxation = hold.model, hold.drive, hold.relaxation
+    lo, hi, target, rtol = hold.lo, hold.hi, hold.target, hold.rtol
     done = {}
     totals = {"iterations": 0, "seconds": 0.0, "trials": 0}
     tol = rtol * abs(target)
@@ -345,473 +395,3 @@ def _last_two(pts, h1):
     others = [p for p in pts if p[0] != h1]
     near = min(others, key=lambda p: abs(p[0] - h1))
     return [near, this]
-
-
-# --------------------------------------------------------------- Python API
-@dataclass
-class LoadControlResult:
-    """A load-controlled slide.
-
-    Attributes
-    ----------
-    result : SlideResult
-        The slide at the chosen h_c ("window") or with h_c per increment
-        ("increment").
-    mode : {"window", "increment"}
-    target : float
-        Target normal stress, Pa.
-    achieved : float
-        Mean normal stress over the steady window, Pa.
-    held : bool
-        ``|achieved - target| <= ACCEPT_RTOL * target``.
-    h_c : float
-        The h_c used, m: the chosen one ("window"), the mean over the steady
-        window ("increment").
-    h_c_final : float
-        The h_c of the last increment, m.
-    h_c_curve : ndarray, shape (n,)
-        h_c per increment, m (constant in "window" mode).
-    window : pair of float
-        The steady window, m.
-    trials : list of Trial
-        "window": every slide evaluated by the search.
-    message : str
-        Empty when held; otherwise why not.
-    held_increments : ndarray of bool, shape (n,) or None
-        "increment": whether each increment held the target.
-    """
-
-    result: sliding.SlideResult
-    mode: str
-    target: float
-    achieved: float
-    held: bool
-    h_c: float
-    h_c_final: float
-    h_c_curve: np.ndarray
-    window: tuple
-    trials: list = field(default_factory=list)
-    message: str = ""
-    held_increments: np.ndarray | None = None
-
-    def summary(self) -> dict:
-        """The ``load_control`` block of ``summary.json`` (plain types)."""
-        n_not_held = (None if self.held_increments is None
-                      else int(np.count_nonzero(~self.held_increments)))
-        return load_control_summary(self.mode, self.target, self.achieved, self.h_c,
-                                    self.h_c_final, self.trials, n_not_held=n_not_held)
-
-
-def load_control_summary(mode, target, achieved, h_c, h_c_final, trials, *,
-                         n_not_held=None) -> dict:
-    """``summary.json`` ``load_control`` block (see :class:`LoadControlResult`)."""
-    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
-    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
-    out = {"mode": mode, "target_normal_stress": target,
-           "achieved_mean_normal_stress": achieved, "relative_error": err,
-           "held": held, "accept_rtol": ACCEPT_RTOL, "h_c": h_c, "h_c_final": h_c_final,
-           "trials": [{"h_c": t.h_c, "mean_normal_stress": t.mean_normal_stress}
-                      for t in trials]}
-    if n_not_held is not None:
-        out["n_increments_not_held"] = n_not_held
-    if not held:
-        out["message"] = not_held_message(target, achieved)
-    return out
-
-
-def not_held_message(target, achieved) -> str:
-    """One line: the achieved mean normal stress misses the target."""
-    return (f"load control: the mean normal stress over the steady window is "
-            f"{achieved:.6g} Pa, not within {100 * ACCEPT_RTOL:g} % of the target "
-            f"{target:.6g} Pa")
-
-
-def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
-                           relaxation: sliding.Relaxation = sliding.Relaxation(),
-                           mode: str = "dense", bottom_material=None,
-                           pillar_material=None, substrate_options=None,
-                           snapshot_every: int = 0, callback=None, window=None,
-                           bounds=None) -> LoadControlResult:
-    """Slide at the prescribed normal stress ``drive.normal_stress`` (load control).
-
-    Same parameters as :func:`fftpillar.slide`; ``drive.normal_stress`` (Pa) is
-    the target and ``drive.load_control`` the mode (see the module docstring).
-    The law's h_c is the starting value ("increment") and is otherwise replaced.
-
-    Parameters
-    ----------
-    window : pair of float, optional
-        Steady window (Y_min, Y_max), m; default the second half of the travel.
-    bounds : pair of float, optional
-        h_c range searched, m; default :func:`h_c_bounds`.
-    callback : callable, optional
-        Called with each increment of every slide run (window mode: of every
-        trial).
-
-    Returns
-    -------
-    LoadControlResult
-
-    Raises
-    ------
-    ValueError
-        ``drive.normal_stress`` not set, or ("window") a target outside what the
-        law reaches over the h_c range.
-    """
-    if drive.normal_stress is None:
-        raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
-                         "load control (or use fftpillar.slide)")
-    check_travel(interface, drive.values(interface.bottom.spacing))
-    model = Model(interface, law, material, bottom_material=bottom_material,
-                  pillar_material=pillar_material, mode=mode,
-                  substrate_options=substrate_options)
-    bounds = h_c_bounds(law, model.pillars) if bounds is None else tuple(bounds)
-    window = steady_window(drive) if window is None else tuple(window)
-    target = drive.normal_stress
-    if drive.load_control == "window":
-        plain = dataclasses.replace(drive, normal_stress=None)
-        runs = {}
-
-        def evaluate(h):
-            m = model_with_law(model, dataclasses.replace(law, h_c=h))
-            res = sliding.collect(sliding.islide(m, plain, relaxation),
-                                  snapshot_every=snapshot_every, callback=callback)
-            runs[h] = res
-            return mean_over(res.drive, res.normal_stress, window)
-
-        h, trials = find_h_c(evaluate, target, bounds)
-        res = runs[h]
-        h_curve = np.full(len(res.drive), h)
-        held_inc = None
-        h_mean = h
-    else:
-        h_list, held_list = [], []
-
-        def gen():
-            for inc in islide_at_normal_stress(model, drive, relaxation, bounds=bounds):
-                h_list.append(inc.h_c)
-                held_list.append(inc.held)
-                yield inc
-
-        res = sliding.collect(gen(), snapshot_every=snapshot_every, callback=callback)
-        trials = []
-        h_curve = np.array(h_list)
-        held_inc = np.array(held_list, dtype=bool)
-        h_mean = mean_over(res.drive, h_curve, window)
-    achieved = mean_over(res.drive, res.normal_stress, window)
-    err = (achieved - target) / target if math.isfinite(achieved) else math.nan
-    held = bool(math.isfinite(err) and abs(err) <= ACCEPT_RTOL)
-    out = LoadControlResult(result=res, mode=drive.load_control, target=target,
-                            achieved=achieved, held=held, h_c=float(h_mean),
-                            h_c_final=float(h_curve[-1]) if len(h_curve) else math.nan,
-                            h_c_curve=h_curve, window=window, trials=trials,
-                            message="" if held else not_held_message(target, achieved),
-                            held_increments=held_inc)
-    return out
-
-
-# ------------------------------------------------------------ output folders
-#: Sub-folder of a window-mode run's output folder holding one run folder per
-#: evaluated h_c (``hc_<h_c>``) and ``control.json``.
-TRIALS_DIR = "load_control"
-
-
-class TrialStopped(Exception):
-    """A window-mode trial run did not complete (interrupted or stopped)."""
-
-    def __init__(self, summary, code, h_c):
-        super().__init__(summary.get("message", ""))
-        self.summary, self.code, self.h_c = summary, code, h_c
-
-
-def execute(spec, outdir, *, run_bytes: bytes, checkpoint=None, progress=None,
-            max_increments=None, flag=None, plan=None, warnings=()) -> tuple[dict, int]:
-    """Run (or resume) a load-controlled case into an output folder.
-
-    The counterpart of :func:`fftpillar.runner.execute` for a run file with
-    ``[drive] normal_stress``; same parameters and return values.  "increment":
-    one run whose ``curve.csv`` has an ``h_c`` column, checkpointed and resumed
-    like any run.  "window": one complete run folder per evaluated h_c under
-    ``OUTDIR/load_control/`` (resumed from their checkpoints, reused when
-    complete); the chosen one's ``curve.csv`` and ``fields.npz`` are copied into
-    OUTDIR.  Both write a ``load_control`` block into ``summary.json``
-    (:func:`load_control_summary`) and set ``contact.h_c`` to the h_c used (the
-    final one; ``contact.h_c_mean`` is the mean over the steady window).
-
-    ``plan`` (:func:`fftpillar.runner.prepare` of ``spec``) is used by the
-    "increment" mode; the slides of the "window" mode prepare their own.
-
-    Raises
-    ------
-    ValueError
-        A target outside what the law reaches ("window"); the slides evaluated
-        are removed again (the message names the reachable range).
-    """
-    from pathlib import Path
-    outdir = Path(outdir)
-    if spec.drive.normal_stress is None:
-        raise ValueError("drive: normal_stress is not set; nothing to control")
-    if spec.drive.load_control == "increment":
-        return _execute_increment(spec, outdir, run_bytes=run_bytes,
-                                  checkpoint=checkpoint, progress=progress,
-                                  max_increments=max_increments, flag=flag, plan=plan,
-                                  warnings=warnings)
-    return _execute_window(spec, outdir, run_bytes=run_bytes, progress=progress,
-                           max_increments=max_increments, flag=flag, warnings=warnings)
-
-
-def _pillars(spec) -> contact.Pillars:
-    return contact.Pillars(radius=spec.geometry.radius, height=spec.geometry.height,
-                           shear_modulus=spec.material.shear_modulus,
-                           poisson=spec.material.poisson)
-
-
-def _execute_increment(spec, outdir, *, run_bytes, checkpoint, progress, max_increments,
-                       flag, plan, warnings):
-    from . import io as fio
-    from . import runner
-    h0 = None
-    if checkpoint is not None and len(checkpoint.curve.get("h_c", ())):
-        h0 = float(checkpoint.curve["h_c"][-1])
-    bounds = h_c_bounds(spec.law, _pillars(spec))
-
-    def increments(model, state):
-        return islide_at_normal_stress(model, spec.drive, spec.relaxation, state=state,
-                                       h_c=h0, bounds=bounds)
-
-    summary, code = runner.execute(spec, outdir, run_bytes=run_bytes,
-                                   checkpoint=checkpoint, progress=progress,
-                                   max_increments=max_increments, flag=flag,
-                                   plan=plan, warnings=warnings, increments=increments)
-    curve = fio.read_curve(outdir / "curve.csv")
-    target = spec.drive.normal_stress
-    window = spec.output.window(spec.drive)
-    h = curve.get("h_c", np.empty(0))
-    h_mean = mean_over(curve["drive"], h, window) if len(h) else math.nan
-    h_final = float(h[-1]) if len(h) else math.nan
-    miss = np.abs(curve["normal_stress"] - target) > INCREMENT_RTOL * target
-    _finish_summary(summary, "increment", target, h_mean, h_final, [],
-                    n_not_held=int(np.count_nonzero(miss)))
-    fio.write_json(outdir / "summary.json", summary)
-    return summary, code
-
-
-def _finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):
-    achieved = summary.get("mean_normal_stress")
-    achieved = math.nan if achieved is None else float(achieved)
-    block = load_control_summary(mode, target, achieved, h_c, h_final, trials,
-                                 n_not_held=n_not_held)
-    summary["load_control"] = block
-    summary.setdefault("contact", {})
-    summary["contact"]["h_c"] = h_final
-    summary["contact"]["h_c_mean"] = h_c
-    if not block["held"] and summary.get("status") == "complete":
-        msg = block["message"]
-        summary["message"] = f"{summary['message']}; {msg}" if summary.get("message") \
-            else msg
-    return summary
-
-
-def _trial_data(spec, h):
-    data = copy.deepcopy(spec.data)
-    data.setdefault("contact", {})["h_c"] = float(h)
-    data["drive"].pop("normal_stress", None)
-    data["drive"].pop("load_control", None)
-    return data
-
-
-def _execute_window(spec, outdir, *, run_bytes, progress, max_increments, flag,
-                    warnings=()):
-    import shutil
-
-    from . import config
-    from . import io as fio
-    from . import runner
-    root = outdir / TRIALS_DIR
-    root.mkdir(parents=True, exist_ok=True)
-    fio.write_json(root / "control.json", {
-        "source": spec.source, "fingerprint": config.fingerprint(run_bytes,
-                                                                 spec.referenced_files()),
-        "base_dir": None if spec.base_dir is None else str(spec.base_dir)})
-    target = spec.drive.normal_stress
-    bounds = h_c_bounds(spec.law, _pillars(spec))
-    done = {}
-
-    def evaluate(h):
-        tdir = root / f"hc_{h:.9e}"
-        data = _trial_data(spec, h)
-        text = config.dumps(data).encode()
-        tspec = config.from_dict(data, source=f"{spec.source} [load control: h_c = "
-                                 f"{h:.6g} m]", base_dir=spec.base_dir)
-        fp = config.fingerprint(text, tspec.referenced_files())
-        ck = None
-        if (tdir / "summary.json").is_file():
-            s = fio.read_summary(tdir)
-            if s.get("fingerprint") == fp and s.get("status") == "complete":
-                done[h] = (tdir, s)
-                return math.nan if s["mean_normal_stress"] is None else \
-                    s["mean_normal_stress"]
-        if (tdir / fio.CHECKPOINT).is_file():
-            with contextlib.suppress(ValueError, OSError):   # unreadable: start over
-                c = fio.read_checkpoint(tdir)
-                if c.meta.get("fingerprint") == fp:
-                    ck = c
-        if ck is None:
-            if tdir.exists():
-                shutil.rmtree(tdir)
-            tdir.mkdir(parents=True)
-            fio.write_bytes(tdir / "run.toml", text)
-        if progress is not None:
-            progress.note(f"load control: slide at h_c = {h:.6g} m (evaluation "
-                          f"{len(done) + 1}; target {target:.6g} Pa)")
-        s, code = runner.execute(tspec, tdir, run_bytes=text, checkpoint=ck,
-                                 progress=progress, max_increments=max_increments,
-                                 flag=flag)
-        if s["status"] != "complete":
-            raise TrialStopped(s, code, h)
-        done[h] = (tdir, s)
-        return math.nan if s["mean_normal_stress"] is None else s["mean_normal_stress"]
-
-    try:
-        h, trials = find_h_c(evaluate, target, bounds)
-    except ValueError:
-        shutil.rmtree(root, ignore_errors=True)    # refused: leave nothing behind
-        raise
-    except TrialStopped as stop:
-        s = dict(stop.summary)
-        s["message"] = (f"load control (window): the slide at h_c = {stop.h_c:.6g} m "
-                        f"stopped: {s.get('message', '')}")
-        s["load_control"] = {"mode": "window", "target_normal_stress": target,
-                             "trials_dir": TRIALS_DIR, "interrupted_h_c": stop.h_c}
-        fio.write_json(outdir / "summary.json", s)
-        return s, stop.code if stop.code else (3 if s["status"] == "stopped" else 0)
-    tdir, s = done[h]
-    for name in ("curve.csv", "fields.npz"):
-        fio.write_bytes(outdir / name, (tdir / name).read_bytes())
-    s = dict(s)
-    s["source"] = spec.source
-    s["fingerprint"] = config.fingerprint(run_bytes, spec.referenced_files())
-    s["load_control_trial_dir"] = str(tdir.relative_to(outdir))
-    s["warnings"] = list(s.get("warnings", [])) + list(warnings)
-    _finish_summary(s, "window", target, h, h, trials)
-    fio.write_json(outdir / "summary.json", s)
-    return s, 0
-
-
-def run_case_in_memory(spec, base_dir=None, *, trial_cache=None) -> dict:
-    """A load-controlled case in memory (a sweep worker): ``{"curve", "summary"}``.
-
-    The counterpart of :func:`fftpillar.runner.run_sweep_case`.  A target the law
-    cannot reach gives ``status = "refused"`` with the message (a sweep goes on
-    with its other cases).
-
-    Parameters
-    ----------
-    spec : config.RunSpec
-        With ``[drive] normal_stress``.
-    base_dir : str, optional
-        Folder relative paths of the run file are resolved against.
-    trial_cache : str or Path, optional
-        "window" mode: a folder of finished trial slides (``<sha256>.json``, keyed
-        by the trial's run file and the files it refers to), shared by the cases
-        of a sweep: the cases of one geometry at several targets evaluate the same
-        slides at the ends of the h_c range.
-    """
-    import time
-    from pathlib import Path
-
-    from . import config
-    from . import io as fio
-    from . import runner
-    target = spec.drive.normal_stress
-    if spec.drive.load_control == "window":
-        runs = {}
-
-        def trial(h):
-            data = _trial_data(spec, h)
-            text = config.dumps(data)
-            path = None
-            if trial_cache is not None:
-                refs = config.from_dict(data, base_dir=base_dir).referenced_files()
-                key = config.fingerprint(text.encode(), refs)
-                path = Path(trial_cache) / f"{key}.json"
-                with contextlib.suppress(OSError, ValueError):
-                    import json
-                    return json.loads(path.read_text())
-            res = runner.run_sweep_case(text, base_dir)
-            if path is not None and res["summary"]["status"] == "complete":
-                path.parent.mkdir(parents=True, exist_ok=True)
-                fio.write_json(path, res)
-            return res
-
-        def evaluate(h):
-            res = trial(h)
-            runs[h] = res
-            if res["summary"]["status"] != "complete":
-                raise TrialStopped(res["summary"], 3, h)
-            m = res["summary"]["mean_normal_stress"]
-            return math.nan if m is None else m
-
-        t0 = time.perf_counter()
-        try:
-            h, trials = find_h_c(evaluate, target, h_c_bounds(spec.law, _pillars(spec)))
-        except ValueError as exc:
-            return _refused(spec, str(exc), time.perf_counter() - t0)
-        except TrialStopped as stop:
-            res = runs[stop.h_c]
-            res["summary"]["message"] = (f"load control (window): the slide at h_c = "
-                                         f"{stop.h_c:.6g} m stopped: "
-                                         f"{res['summary'].get('message', '')}")
-            return res
-        res = runs[h]
-        s = res["summary"]
-        s["timings"] = dict(s["timings"], wall_seconds=time.perf_counter() - t0,
-                            evaluations=len(trials))
-        _finish_summary(s, "window", target, h, h, trials)
-        return res
-    # increment mode: the sweep worker of runner with the controlled generator
-    plan = runner.prepare(spec)
-    t0 = plan.started
-    model = plan.build()
-    iface, planned = plan.interface, plan.planned
-    t1 = time.perf_counter()
-    rec = runner._Recorder(spec, model)
-    gen = islide_at_normal_stress(model, spec.drive, spec.relaxation,
-                                  bounds=h_c_bounds(spec.law, model.pillars))
-    sliding.collect(gen, callback=rec)
-    t2 = time.perf_counter()
-    curve = {k: [x.item() if isinstance(x, np.generic) else x for x in v]
-             for k, v in rec.curve.items()}
-    ok = len(curve["index"]) == planned and rec.failed is None
-    summary = runner.summarise(
-        spec, iface, curve, status="complete" if ok else "stopped",
-        message="" if ok else curve["messages"][-1], planned=planned,
-        timings={"build_seconds": t1 - t0, "relax_seconds": t2 - t1,
-                 "wall_seconds": t2 - t0, "sessions": 1},
-        extra={"warnings": plan.warnings, "failed_increment": None if rec.failed is None
-               else int(rec.failed.index)})
-    if rec.failed is not None:
-        summary["message"] = runner.failure_message(rec.failed, model.n_top)
-    h = np.asarray(curve.get("h_c", []), dtype=float)
-    window = spec.output.window(spec.drive)
-    miss = np.abs(np.asarray(curve["normal_stress"]) - target) > INCREMENT_RTOL * target
-    _finish_summary(summary, "increment", target,
-                    mean_over(curve["drive"], h, window) if len(h) else math.nan,
-                    float(h[-1]) if len(h) else math.nan, [],
-                    n_not_held=int(np.count_nonzero(miss)))
-    return {"curve": curve, "summary": summary}
-
-
-def _refused(spec, message, seconds) -> dict:
-    from . import io as fio
-    curve = {name: [] for name in fio.CURVE_COLUMNS}
-    curve["seconds"], curve["messages"] = [], []
-    summary = {"status": "refused", "message": message, "description": spec.description,
-               "friction_stress": None, "mean_normal_stress": None, "n_increments": 0,
-               "n_increments_planned": 0, "n_not_converged": 0,
-               "contact": {"h_c": None},
-               "load_control": {"mode": spec.drive.load_control,
-                                "target_normal_stress": spec.drive.normal_stress,
-                                "held": False, "message": message},
-               "timings": {"wall_seconds": seconds}}
-    return {"curve": curve, "summary": summary}

@@ -246,15 +246,15 @@ def run_case(text: str, base_dir: str | None, trial_cache: str | None = None) ->
     """Run one case in memory (a sweep worker; picklable arguments and result).
 
     Cases with ``[drive] normal_stress`` go through load control
-    (:func:`fftpillar.loadcontrol.run_case_in_memory`, sharing the slides it
+    (:func:`fftpillar.evaluate.run_case_in_memory`, sharing the slides it
     evaluates through ``trial_cache``), the others through
-    :func:`fftpillar.runner.run_sweep_case`.  Returns ``{"curve", "summary"}``.
+    :func:`fftpillar.runner.run_in_memory`.  Returns ``{"curve", "summary"}``.
     """
-    from . import loadcontrol, runner
+    from . import evaluate, runner
     spec = config.loads(text, source="<sweep case>", base_dir=base_dir)
     if spec.drive.normal_stress is None:
-        return runner.run_sweep_case(text, base_dir)
-    return loadcontrol.run_case_in_memory(spec, base_dir, trial_cache=trial_cache)
+        return runner.run_in_memory(runner.prepare(spec))
+    return evaluate.run_case_in_memory(spec, base_dir, trial_cache=trial_cache)
 
 
 def map_local(texts, base_dir, workers, *, trial_cache=None):
@@ -343,8 +343,14 @@ def _finished(cdir: Path, case: SweepCase):
     return summary if summary.get("status") in ("complete", "stopped", "refused") else None
 
 
-def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=None):
+def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=None,
+              locked: bool = False):
     """Run the cases of ``plan`` into ``outdir`` (sweep.csv rewritten after each case).
+
+    The sweep holds ``outdir``'s lock (:class:`fftpillar.io.OutdirLock`) while it
+    runs, as a run does: a run, resume or sweep into the folder meanwhile is
+    refused.  ``locked``: the caller holds it already (``fftpillar sweep`` holds it
+    through its :class:`fftpillar.session.RunSession`).
 
     Parameters
     ----------
@@ -375,6 +381,10 @@ def run_sweep(plan: SweepPlan, outdir, *, mapper, resume: bool = False, on_case=
         Propagated after ``sweep.csv`` holds every case finished so far.
     """
     outdir = Path(outdir)
+    if not locked:
+        with fio.OutdirLock(outdir):
+            return run_sweep(plan, outdir, mapper=mapper, resume=resume,
+                             on_case=on_case, locked=True)
     fio.write_bytes(outdir / "sweep.toml", plan.raw)
     fio.write_json(outdir / STATE_FILE, {"source": plan.source, "folder": str(plan.folder),
                                           "cases": [c.name for c in plan.cases]})
