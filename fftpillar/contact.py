@@ -48,6 +48,7 @@ import math
 
 import numpy as np
 
+from . import _search
 from .laws import (LAWS, BeamLaw, BendingLaw, PairForces, PairGeometry, PairLaw,
                    Pillars, QuarticLaw, _positive, _vectors, beam_compliance,
                    check_law, gap_length, law_name, law_stiffness, normal_force,
@@ -76,24 +77,26 @@ __all__ = [
     "relative_shear",
 ]
 
-# Candidate bottom sites are generated for this many top pillars at a time, so the
-# working arrays stay near (chunk x stencil) <= _CANDIDATES_PER_CHUNK entries.
-_CANDIDATES_PER_CHUNK = 1 << 22
+# Most bins of the candidate search per bottom pillar [choice]: cells of ~2R
+# hold ~0.8 pillars at R = a/4; more bins than pillars only cost memory.
+_BINS_PER_PILLAR = 4
 
 
 # ----------------------------------------------------------------- pair search
 def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None):
     """All (top, bottom) pillar pairs closer than ``cutoff``, in O(N).
 
-    Candidates are taken from the bottom lattice's own indexing: for each top
-    pillar at x, the lattice points within ``cutoff + D`` of ``x - s`` (s = the
-    mean displacement of the bottom pillars from their reference sites, minimum
-    image; D = the largest distance of one bottom pillar's displacement from s),
-    mapped to sites with ``bottom.site_index``.  A rigid shift of the whole bottom
-    layer therefore costs nothing; the stencil (and the time) grows like D^2.  Works for open patches
-    (lattice points without a site are skipped) and periodic layers (every lattice
-    point is a site; a pair reached through several images is kept once, with the
-    minimum-image separation).  No all-pairs search.
+    A compiled cell list (:mod:`fftpillar._search`) proposes candidates: the bottom
+    pillars are sorted into bins of about ``cutoff`` (in the cell's own frame for
+    periodic layers, so every image is reached; over the bottom pillars' bounding
+    box for open patches), and each top pillar visits the bins its disk of radius
+    ``cutoff`` (widened by 1e-9 relative) touches.  Of these, a pair is kept when
+    ``np.hypot`` of its minimum-image separation (``bottom.minimum_image``) is at
+    most ``cutoff``: the pairs and separations are those of that one exact test,
+    whatever the bins (the widening is far above rounding, so no pair is missed).
+    Cost O(N + M) whatever the displacements; works for open patches (any mask)
+    and periodic layers of any cell shape (a pair reached through several images
+    is kept once, with the minimum-image separation).  No all-pairs search.
 
     Parameters
     ----------
@@ -103,16 +106,18 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
         Current base positions of the bottom pillars, m; row j belongs to site j
         of ``bottom``.
     bottom : Layer
-        The bottom layer (anything with ``to_lattice``, ``site_index``,
-        ``minimum_image``, ``positions`` and ``spacing`` as in
+        The bottom layer (anything with ``positions``, ``spacing``,
+        ``minimum_image`` and ``cell_vectors``, None for an open patch, as in
         :class:`fftpillar.lattice.Layer`).
     cutoff : float
         Search radius, m (2R for the contact laws).  In periodic cells it should be
         below half the cell size, so that the minimum image is the only candidate.
     max_spread : float, optional
-        Largest D accepted, m (None: no limit).  Beyond it the search raises
-        ``OverflowError`` instead of building a stencil of ~(D/a)^2 points per
-        pillar (a diverging solver must not hang or exhaust memory here).
+        Largest D accepted, m (None: no limit), D the largest distance of one
+        bottom pillar's displacement from its reference site (minimum image) from
+        the mean of these displacements.  Beyond it the search raises
+        ``OverflowError``: a diverging solver is stopped here instead of
+        continuing from an absurd state.
 
     Returns
     -------
@@ -145,35 +150,44 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
             f"pair search: bottom pillar {worst} is displaced {spread:.3e} m from the "
             f"layer's mean displacement, beyond max_spread {max_spread!r} m "
             f"({spread / a:.3g} spacings); the state is out of range")
-    reach = (cutoff + spread) / a
-    reach = reach * (1 + 1e-12) + 1e-9  # margin against rounding in to_lattice
-    # Stencil of offsets o from floor(f): keep o if the unit cell [0, 1]^2 (where
-    # f - floor(f) lies) comes within `reach` of o, so no lattice point within
-    # `reach` of f is missed.
-    w = int(math.ceil(reach))
-    o1, o2 = np.meshgrid(np.arange(-w, w + 2), np.arange(-w, w + 2), indexing="ij")
-    offsets = np.stack([o1.ravel(), o2.ravel()], axis=1)
-    gap = np.maximum(0, np.maximum(-offsets, offsets - 1))
-    offsets = offsets[np.hypot(gap[:, 0], gap[:, 1]) <= reach].astype(np.int64)
+    i, j = _candidate_pairs(x_top, x_bot, bottom.cell_vectors, cutoff)
+    r = np.asarray(bottom.minimum_image(x_top[i] - x_bot[j]), dtype=float)
+    keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
+    return i[keep], j[keep], r[keep]
 
-    chunk = max(1, _CANDIDATES_PER_CHUNK // len(offsets))
-    keys, rels = [], []
-    for start in range(0, n_top, chunk):
-        xt = x_top[start:start + chunk]
-        base = np.floor(np.asarray(bottom.to_lattice(xt - shift))).astype(np.int64)
-        m = base[:, None, :] + offsets[None, :, :]
-        jj = np.asarray(bottom.site_index(m), dtype=np.int64)
-        ii, kk = np.nonzero(jj >= 0)
-        jj = jj[ii, kk]
-        r = np.asarray(bottom.minimum_image(xt[ii] - x_bot[jj]), dtype=float)
-        keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
-        keys.append((ii[keep] + start) * np.int64(n_bot) + jj[keep])
-        rels.append(r[keep])
-    keys = np.concatenate(keys)
-    rels = np.concatenate(rels)
-    # Sorts by (i, j) and drops repeats (the same site reached via two images).
-    keys, first = np.unique(keys, return_index=True)
-    return keys // n_bot, keys % n_bot, rels[first]
+
+def _candidate_pairs(x_top, x_bot, cell_vectors, cutoff):
+    """Sorted candidate pairs (i, j) of :func:`find_pairs` (a superset of the pairs).
+
+    Sets up the frame and bins of :func:`fftpillar._search.candidates`: the cell
+    (``cell_vectors``, columns, m) or the bottom pillars' bounding box (None), cut
+    into bins of at least ``cutoff`` across, at most ``_BINS_PER_PILLAR`` per
+    bottom pillar.
+    """
+    lo = x_bot.min(axis=0)
+    hi = x_bot.max(axis=0)
+    if cell_vectors is None:
+        ext = np.maximum(hi - lo, cutoff)
+        W = np.diag(1.0 / ext)
+        V = np.diag(ext)
+        origin = lo
+        periodic = False
+    else:
+        V = np.asarray(cell_vectors, dtype=float)
+        W = np.linalg.inv(V)
+        origin = np.zeros(2)
+        periodic = True
+    width = np.hypot(W[:, 0], W[:, 1]) * cutoff          # one cutoff in frame units
+    n = np.maximum(1, np.floor(1.0 / width)).astype(np.int64)
+    most = _BINS_PER_PILLAR * x_bot.shape[0] + 16
+    while int(n[0]) * int(n[1]) > most:
+        n = np.maximum(1, n // 2)
+    scale = float(np.abs(np.concatenate([lo, hi])).max() + np.abs(V).sum())
+    return _search.candidates(
+        np.ascontiguousarray(x_top), np.ascontiguousarray(x_bot),
+        float(origin[0]), float(origin[1]), np.ascontiguousarray(W.ravel()),
+        np.ascontiguousarray(V.ravel()), periodic, float(cutoff), scale,
+        int(n[0]), int(n[1]))
 
 
 # -------------------------------------------------------------- per-node sums

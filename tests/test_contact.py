@@ -111,6 +111,7 @@ class FakePeriodicLayer:
         m1, m2 = np.meshgrid(np.arange(L), np.arange(L), indexing="ij")
         self.indices = np.stack([m1.ravel(), m2.ravel()], axis=1)
         self.positions = self.origin + spacing * self.indices
+        self.cell_vectors = L * spacing * np.eye(2)
 
     def to_lattice(self, x):
         return (np.asarray(x, dtype=float) - self.origin) / self.spacing
