@@ -81,9 +81,15 @@ __all__ = [
 # hold ~0.8 pillars at R = a/4; more bins than pillars only cost memory.
 _BINS_PER_PILLAR = 4
 
+# Coordinates below this (m) give a finite spread D in find_pairs (the squares of
+# the minimum-image sums stay far from overflow), so without max_spread D is not
+# computed: it could only fail the finiteness test.
+_SURELY_FINITE = 1e150
+
 
 # ----------------------------------------------------------------- pair search
-def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None):
+def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None,
+               candidates=None):
     """All (top, bottom) pillar pairs closer than ``cutoff``, in O(N).
 
     A compiled cell list (:mod:`fftpillar._search`) proposes candidates: the bottom
@@ -118,6 +124,12 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
         the mean of these displacements.  Beyond it the search raises
         ``OverflowError``: a diverging solver is stopped here instead of
         continuing from an absurd state.
+    candidates : (ndarray, ndarray), optional
+        Candidate pairs ``(i, j)`` (int64, sorted by (i, j), no repeats) known to
+        contain every pair within ``cutoff``, e.g. a Verlet list of a larger cutoff
+        built where no pillar has since moved by more than half the difference:
+        the exact test is applied to them instead of a new cell-list pass (the
+        result is the same).
 
     Returns
     -------
@@ -133,12 +145,27 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
     ref = np.asarray(bottom.positions, dtype=float)
     x_top = _vectors("x_top", x_top)
     x_bot = _vectors("x_bot", x_bot, ref.shape[0])
-    a = float(bottom.spacing)
     n_top, n_bot = x_top.shape[0], x_bot.shape[0]
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 2)))
     if n_top == 0 or n_bot == 0:
         return empty
 
+    if max_spread is not None or not (np.abs(x_bot).max() < _SURELY_FINITE
+                                      and np.abs(ref).max() < _SURELY_FINITE):
+        _check_spread(x_bot, ref, bottom, max_spread)
+    if candidates is None:
+        i, j = _candidate_pairs(x_top, x_bot, bottom.cell_vectors, cutoff)
+    else:
+        i, j = (np.asarray(c, dtype=np.int64) for c in candidates)
+    r = np.asarray(bottom.minimum_image(x_top[i] - x_bot[j]), dtype=float)
+    keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
+    return i[keep], j[keep], r[keep]
+
+
+def _check_spread(x_bot, ref, bottom, max_spread):
+    """``OverflowError`` if the spread D of :func:`find_pairs` exceeds ``max_spread``
+    (None: if it is not finite)."""
+    a = float(bottom.spacing)
     disp = np.asarray(bottom.minimum_image(x_bot - ref), dtype=float)
     shift = disp.mean(axis=0)
     disp -= shift
@@ -150,10 +177,6 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
             f"pair search: bottom pillar {worst} is displaced {spread:.3e} m from the "
             f"layer's mean displacement, beyond max_spread {max_spread!r} m "
             f"({spread / a:.3g} spacings); the state is out of range")
-    i, j = _candidate_pairs(x_top, x_bot, bottom.cell_vectors, cutoff)
-    r = np.asarray(bottom.minimum_image(x_top[i] - x_bot[j]), dtype=float)
-    keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
-    return i[keep], j[keep], r[keep]
 
 
 def _candidate_pairs(x_top, x_bot, cell_vectors, cutoff):

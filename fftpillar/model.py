@@ -66,7 +66,7 @@ from . import _loops, _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
-__all__ = ["Model", "ContactState", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD",
+__all__ = ["Model", "ContactState", "Candidates", "FORMS", "DEFAULT_SKIN", "MAX_SPREAD",
            "REFRESH_EVERY"]
 
 FORMS = ("compliance", "stiffness")
@@ -118,6 +118,41 @@ class ContactState:
     def n_contacts(self) -> int:
         """Number of active pairs."""
         return int(np.count_nonzero(self.pairs.active))
+
+
+@dataclass(frozen=True)
+class Candidates:
+    """A Verlet candidate list: the pairs within ``2R + skin`` at one configuration.
+
+    Every pair within 2R of a configuration where no base has moved by more than
+    ``skin / 2`` from ``x_top``, ``x_bot`` is on the list (:meth:`Model.contact`
+    and :meth:`Model.force_function` reuse it there instead of searching again).
+
+    Attributes
+    ----------
+    i, j : ndarray of int64, shape (P,)
+        Top and bottom pillar of each candidate pair, sorted by (i, j).
+    x_top : ndarray, shape (N, 2)
+        Top base positions the list was built at, m.
+    x_bot : ndarray, shape (M, 2)
+        Bottom base positions the list was built at, m.
+    skin : float
+        m.
+    """
+
+    i: np.ndarray
+    j: np.ndarray
+    x_top: np.ndarray
+    x_bot: np.ndarray
+    skin: float
+
+    def covers(self, x_top, x_bot) -> bool:
+        """Whether every pair within 2R at (x_top, x_bot) is on the list (finite
+        positions of the same shapes: no base moved by more than ``skin / 2``)."""
+        if x_top.shape != self.x_top.shape or x_bot.shape != self.x_bot.shape:
+            return False
+        moved = _pairloops.max_moved(x_top, self.x_top, x_bot, self.x_bot)
+        return moved <= 0.5 * self.skin
 
 
 class Model:
@@ -207,7 +242,8 @@ class Model:
         return self.stack(self.top_substrate.force(ut), self.bottom_substrate.force(ub))
 
     # ------------------------------------------------------------------ physics
-    def contact(self, u, v, drive: float, *, sense: int = 1) -> ContactState:
+    def contact(self, u, v, drive: float, *, sense: int = 1,
+                candidates: Candidates | None = None) -> ContactState:
         """Pairs and pillar forces for base displacements u, v at drive Y.
 
         Parameters
@@ -220,6 +256,10 @@ class Model:
             Displacement Y of layer I along e_s, m.
         sense : {1, -1}
             Sliding sense s (sign of the drive increment).
+        candidates : Candidates, optional
+            A Verlet list (:meth:`candidates`, ``force_fn.candidates()``): where it
+            covers this configuration, the pairs are taken from it (the same pairs
+            as a new search); elsewhere, or without it, searched.
 
         Returns
         -------
@@ -228,7 +268,11 @@ class Model:
         e_s = self.interface.direction
         x_top = self._x_top + drive * e_s + u
         x_bot = self._x_bottom + v
-        i, j, rel = contact.find_pairs(x_top, x_bot, self.interface.bottom, self.cutoff)
+        known = None
+        if candidates is not None and candidates.covers(x_top, x_bot):
+            known = (candidates.i, candidates.j)
+        i, j, rel = contact.find_pairs(x_top, x_bot, self.interface.bottom, self.cutoff,
+                                       candidates=known)
         pairs = contact.pair_forces(self.law, rel, self.pillars, direction=e_s,
                                     sense=sense)
         f_top, f_bot = contact.assemble(i, j, pairs.force, self.n_top, self.n_bottom)
@@ -336,7 +380,8 @@ class Model:
     # ------------------------------------------------------------ fast residual
     def force_function(self, drive: float, *, form: str = "compliance",
                        sense: int = 1, skin: float | None = None,
-                       max_spread: float | None = None):
+                       max_spread: float | None = None,
+                       candidates: Candidates | None = None):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -359,6 +404,10 @@ class Model:
             displacement, m (default ``MAX_SPREAD`` bottom spacings).  A state
             beyond it makes ``force_fn`` raise ``OverflowError``, which the solvers
             of :mod:`fftpillar.relax` report as a not-converged increment.
+        candidates : Candidates, optional
+            The first Verlet list (:meth:`candidates` at the starting state, with
+            the same drive, skin and max_spread): used while it covers the states,
+            instead of a first search.
 
         Returns
         -------
@@ -368,7 +417,9 @@ class Model:
             of the module docstring); ``force_fn.engaged_keys()`` gives the
             sorted int64 keys ``i * M + j`` of the pairs engaged (carrying force) at
             the state of the last call, the ``branch`` of the release guard of
-            :func:`fftpillar.relax.fire`.
+            :func:`fftpillar.relax.fire`; ``force_fn.candidates()`` the current
+            Verlet list (a :class:`Candidates`, None before the first search), for
+            :meth:`contact` at the final state.
         """
         if form not in FORMS:
             raise ValueError(f"form: got {form!r}; expected one of {FORMS}")
@@ -392,6 +443,13 @@ class Model:
         law, pillars = self.law, self.pillars
         cache = {}
         stats = {"evaluations": 0, "builds": 0, "linear": 0}
+        if candidates is not None:
+            if candidates.skin != skin:
+                raise ValueError(f"candidates: built with skin {candidates.skin!r} m; "
+                                 f"expected the force function's {skin!r} m")
+            cache.update(i=candidates.i, j=candidates.j, x_top=candidates.x_top,
+                         x_bot=candidates.x_bot)
+            stats["builds"] += 1
         last = {"engaged": np.empty(0, np.int64)}
         compliance = self._compliance_tracker(stats)
 
@@ -446,17 +504,68 @@ class Model:
             last["engaged"] = keys
             return keys
 
+        def current_candidates():
+            """The Verlet list of the last call (None before the first search)."""
+            if not cache:
+                return None
+            return Candidates(cache["i"], cache["j"], cache["x_top"], cache["x_bot"],
+                              skin)
+
         force_fn.stats = stats
         force_fn.engaged_keys = engaged_keys
+        force_fn.candidates = current_candidates
         return force_fn
 
-    def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1) -> float:
+    def candidates(self, u, v, drive: float, *, skin: float | None = None,
+                   max_spread: float | None = None) -> Candidates:
+        """The Verlet list of :meth:`force_function` at base displacements u, v.
+
+        The pairs within ``2R + skin`` at drive Y, searched as the force function
+        does at its first call (same positions, bit for bit), for
+        :meth:`mean_pair_stiffness` and as the force function's first list: one
+        search instead of two.
+
+        Parameters
+        ----------
+        u : ndarray, shape (N, 2)
+            Top base displacements, m.
+        v : ndarray, shape (M, 2)
+            Bottom base displacements, m.
+        drive : float
+            Drive Y, m.
+        skin, max_spread : float, optional
+            As for :meth:`force_function`.
+
+        Returns
+        -------
+        Candidates
+
+        Raises
+        ------
+        OverflowError
+            Beyond ``max_spread`` (see :func:`contact.find_pairs`).
+        """
+        skin = DEFAULT_SKIN * self.interface.radius if skin is None else float(skin)
+        if not (math.isfinite(skin) and skin >= 0):
+            raise ValueError(f"skin: got {skin!r} m; expected a non-negative length")
+        if max_spread is None:
+            max_spread = MAX_SPREAD * self.interface.bottom.spacing
+        e_s = np.asarray(self.interface.direction, dtype=float)
+        x_top = (self._x_top + float(drive) * e_s) + u
+        x_bot = self._x_bottom + v
+        i, j, _ = contact.find_pairs(x_top, x_bot, self.interface.bottom,
+                                     self.cutoff + skin, max_spread=float(max_spread))
+        return Candidates(i, j, x_top, x_bot, skin)
+
+    def mean_pair_stiffness(self, u, v, drive: float, *, sense: int = 1,
+                            candidates: Candidates | None = None) -> float:
         """Mean stiffness of the active pairs at (u, v; Y), N/m; 0 without contact.
 
         The ``k_bar`` of the Fourier mass weighting (:ref:`model-relaxation`), refreshed per
-        increment from the state the increment starts from.
+        increment from the state the increment starts from; ``candidates`` as for
+        :meth:`contact` (the increment's first Verlet list: no search of its own).
         """
-        pairs = self.contact(u, v, drive, sense=sense).pairs
+        pairs = self.contact(u, v, drive, sense=sense, candidates=candidates).pairs
         k = pairs.stiffness[pairs.active]
         return float(k.mean()) if k.size else 0.0
 

@@ -545,18 +545,30 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
     t0 = time.perf_counter()
     # Everything adaptive is a function of the state this increment starts
     # from (resumed slides are bit-identical to uninterrupted ones).
+    # One pair search for k_bar and the first Verlet list (the force function
+    # would search the same positions at its first call); a state beyond the
+    # search's range is left to the solver to report.
+    start_ok = bool(np.isfinite(state.u).all() and np.isfinite(state.v).all())
+    candidates = None
+    if start_ok:
+        try:
+            candidates = model.candidates(state.u, state.v, y, skin=relaxation.skin)
+        except OverflowError:
+            candidates = None
     precondition, k_bar = None, None
     if relaxation.precondition == "pair":
         k_bar = 0.0
-        if np.isfinite(state.u).all() and np.isfinite(state.v).all():
-            k_bar = model.mean_pair_stiffness(state.u, state.v, y, sense=sense)
+        if start_ok:
+            k_bar = model.mean_pair_stiffness(state.u, state.v, y, sense=sense,
+                                              candidates=candidates)
         precondition = model.preconditioner(form, k_bar)
     step = (model.stable_step(form, k_bar=k_bar) if relaxation.step is None
             else relaxation.step)
     options = {**solver.driver_defaults, **relaxation.options}
     if solver.accepts("max_move"):
         options["max_move"] = _max_move(model, relaxation, form, solver)
-    force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin)
+    force_fn = model.force_function(y, form=form, sense=sense, skin=relaxation.skin,
+                                    candidates=candidates)
     if relaxation.release_guard and solver.accepts("branch") and model.abrupt_release:
         options["branch"] = force_fn.engaged_keys
     res = solver(force_fn, x0, step=step, ftol=ftol, max_iter=relaxation.max_iter,
@@ -572,7 +584,8 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
     f_t, f_b = model.split(f)
     new = State(k, u, v, f_t, f_b)
     if np.isfinite(uv).all() and np.isfinite(f).all():
-        c = model.contact(u, v, y, sense=sense)
+        # the last evaluation's Verlet list covers the equilibrium: no new search
+        c = model.contact(u, v, y, sense=sense, candidates=force_fn.candidates())
         obs = model.observables(c, f_t)
         rel = contact.relative_shear(c.i, c.pairs.delta_y, c.pairs.active,
                                      model.n_top)

@@ -179,25 +179,31 @@ def test_relaxation_step_sets_the_euler_step():
 
 
 def test_relaxation_skin_sets_how_often_pairs_are_searched(monkeypatch):
+    # searches that run the cell list (find_pairs without a candidate list); the
+    # k_bar estimate and the observables reuse the Verlet lists of the increment
     calls = []
     real = contact.find_pairs
     monkeypatch.setattr(contact, "find_pairs",
-                        lambda *a, **k: calls.append(1) or real(*a, **k))
+                        lambda *a, **k: (k.get("candidates") is None and calls.append(1))
+                        or real(*a, **k))
     model = Model(_tiny(), BeamLaw(h_c=H_C), Material())
     out = {}
-    for skin in (0.0, 10 * R):
+    for skin, pre in ((0.0, "none"), (10 * R, "none"), (10 * R, "pair")):
         calls.clear()
-        relax = sliding.Relaxation(skin=skin, precondition="none")
+        relax = sliding.Relaxation(skin=skin, precondition=pre)
         res = sliding.collect(sliding.islide(model, DRIVE, relax))
-        searches_in_relax = len(calls) - len(res.drive)   # one observable search each
-        out[skin] = (res, searches_in_relax)
-    res0, n0 = out[0.0]
-    res1, n1 = out[10 * R]
-    # skin 0: one search per force evaluation (iterations + 1 per increment);
-    # a skin of 10 R is never exhausted here: one search per increment
+        out[skin, pre] = (res, len(calls))
+    res0, n0 = out[0.0, "none"]
+    # skin 0: one search per force evaluation (iterations + 1 per increment), none
+    # for the observables (the last evaluation's positions, bit for bit)
     assert n0 == int((res0.iterations + 1).sum())
-    assert n1 == len(res1.drive)
+    # a skin of 10 R is never exhausted here: one search per increment, shared by
+    # k_bar, the solver and the observables
+    for pre in ("none", "pair"):
+        res1, n1 = out[10 * R, pre]
+        assert n1 == len(res1.drive)
     # the candidate list is exact either way
+    res1 = out[10 * R, "none"][0]
     np.testing.assert_allclose(res1.shear_stress, res0.shear_stress, rtol=1e-9)
 
 
