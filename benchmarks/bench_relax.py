@@ -39,8 +39,11 @@ with the substrates' threads and planner effort), ``floor_ratio`` (their ratio),
 its inverse and the mass weighting, per iteration), with ``--repeats``
 ``best_seconds_per_iteration`` and ``best_floor_ratio`` (the least time of one
 increment over repetitions, the solvers alternating; column "best"), ``peak_bytes``
-(tracemalloc peak of the relaxation, numpy and FFTW buffers included), plus the
-realised cell, its grids and the run settings.
+(tracemalloc peak of the relaxation, numpy and FFTW buffers included),
+``parts_ms_per_iteration`` (the time of an iteration by part: transforms, search,
+contact, vector, glue, measured by the wrappers of ``_common.Parts``; printed as a
+second table) and ``searches_per_increment`` (``find_pairs`` calls that searched),
+plus the realised cell, its grids and the run settings.
 """
 
 from __future__ import annotations
@@ -60,7 +63,7 @@ import fftpillar as fp
 from fftpillar import io as fio
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide, resolve_solver
-from _common import machine_info, smooth_length
+from _common import PARTS, Parts, machine_info, smooth_length
 
 A = 20e-6  # m, bottom spacing
 R = 5e-6  # m
@@ -189,11 +192,13 @@ def run(model, start, label, n_inc, **extra):
             applications[0] += 1
             return _apply(k, f)
         sub._apply = counted
+    parts = Parts().attach(fp, model)         # per-part timers (< 1 % overhead)
     tracemalloc.start()
     t0 = time.perf_counter()
     try:
         incs = _slide(model, start, rel, n_inc, label)
     finally:
+        parts.detach()
         for sub in (model.top_substrate, model.bottom_substrate):
             del sub._apply                      # the class's method again
     wall = time.perf_counter() - t0
@@ -226,6 +231,9 @@ def run(model, start, label, n_inc, **extra):
         "all_converged": all(i.converged for i in incs),
         "shear_stress_last": incs[-1].shear_stress,
         "peak_bytes": int(peak),
+        "parts_ms_per_iteration": parts.per_iteration(
+            wall, sum(int(i.iterations) for i in incs)),
+        "searches_per_increment": parts.calls.get("search:find_pairs", 0) / len(incs),
     }
 
 
@@ -275,6 +283,13 @@ def table(records):
                      f"{r['applications_per_iteration']:6.2f} "
                      f"{r.get('best_floor_ratio', math.nan):6.1f} "
                      f"{r['peak_bytes'] / 2**20:8.0f} {ratio}")
+    lines += ["", f"{'ms per iteration by part':28s} {'cells':>9s} {'sites':>9s} "
+              + " ".join(f"{p:>10s}" for p in PARTS) + f" {'srch/inc':>8s}"]
+    for r in records:
+        parts = r.get("parts_ms_per_iteration", {})
+        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['sites']:9d} "
+                     + " ".join(f"{parts.get(p, math.nan):10.2f}" for p in PARTS)
+                     + f" {r.get('searches_per_increment', math.nan):8.1f}")
     return "\n".join(lines)
 
 

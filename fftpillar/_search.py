@@ -33,6 +33,11 @@ the same margin covers (``h_k`` is ~1e-3 of a bin or more wider than needed).
 Output: the candidates sorted by (i, j), each pair once (a bottom pillar reached
 through several images, in cells smaller than 2 r, is kept once).
 
+:func:`spread` estimates the bottom layer's spread of ``find_pairs`` in one
+pass (the caller decides from it, with a rounding bound, whether the exact
+numpy evaluation is needed), and :func:`differences` gathers the candidates'
+separations before the minimum image.
+
 Top pillars whose frame coordinates exceed ``2^50`` (about 10^15 cells or patch
 sizes away) are not searched: bin indices would overflow.  The functions release
 the GIL and are compiled on first use and cached on disk.  Inputs must be finite
@@ -46,7 +51,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["candidates", "MARGIN"]
+__all__ = ["candidates", "spread", "differences", "MARGIN"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
@@ -222,3 +227,56 @@ def candidates(x_top, x_bot, o0, o1, w, v, periodic, cutoff, scale, n0, n1):
             out_j[p] = buf[a]
             p += 1
     return out_i[:p].copy(), out_j[:p].copy()
+
+
+@numba.njit(**_JIT)
+def spread(x_bot, ref, reach):  # pragma: no cover - compiled
+    """An estimate of the spread D of :func:`fftpillar.contact.find_pairs` without
+    minimum images: ``max_j |d_j - mean(d)|`` with ``d_j = x_bot[j] - ref[j]``.
+
+    Where every ``|d_j| < reach`` (half the shortest cell vector, or infinity for
+    an open patch), ``d_j`` is its own minimum image, so this differs from D only
+    by rounding (bounded by the caller).
+
+    Returns
+    -------
+    (float, float, bool)
+        The estimate (m), ``max_j |d_j|`` (m), and whether every ``|d_j| < reach``
+        (if not, the estimate is not computed: 0).
+    """
+    m = x_bot.shape[0]
+    s0 = 0.0
+    s1 = 0.0
+    big = 0.0
+    r2 = reach * reach
+    for j in range(m):
+        d0 = x_bot[j, 0] - ref[j, 0]
+        d1 = x_bot[j, 1] - ref[j, 1]
+        q = d0 * d0 + d1 * d1
+        if not q < r2:
+            return 0.0, 0.0, False
+        big = max(big, q)
+        s0 += d0
+        s1 += d1
+    c0 = s0 / m
+    c1 = s1 / m
+    best = 0.0
+    for j in range(m):
+        e0 = (x_bot[j, 0] - ref[j, 0]) - c0
+        e1 = (x_bot[j, 1] - ref[j, 1]) - c1
+        best = max(best, e0 * e0 + e1 * e1)
+    return math.sqrt(best), math.sqrt(big), True
+
+
+@numba.njit(**_JIT)
+def differences(x_top, x_bot, i, j):  # pragma: no cover - compiled
+    """``x_top[i] - x_bot[j]``, shape (P, 2), m (numpy's gather and subtraction,
+    bit for bit: one subtraction per entry)."""
+    p = i.shape[0]
+    out = np.empty((p, 2))
+    for k in range(p):
+        a = i[k]
+        b = j[k]
+        out[k, 0] = x_top[a, 0] - x_bot[b, 0]
+        out[k, 1] = x_top[a, 1] - x_bot[b, 1]
+    return out

@@ -150,16 +150,47 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
     if n_top == 0 or n_bot == 0:
         return empty
 
+    cell = bottom.cell_vectors
     if max_spread is not None or not (np.abs(x_bot).max() < _SURELY_FINITE
                                       and np.abs(ref).max() < _SURELY_FINITE):
-        _check_spread(x_bot, ref, bottom, max_spread)
+        if not _spread_surely_within(x_bot, ref, cell, max_spread):
+            _check_spread(x_bot, ref, bottom, max_spread)
     if candidates is None:
-        i, j = _candidate_pairs(x_top, x_bot, bottom.cell_vectors, cutoff)
+        i, j = _candidate_pairs(x_top, x_bot, cell, cutoff)
     else:
-        i, j = (np.asarray(c, dtype=np.int64) for c in candidates)
-    r = np.asarray(bottom.minimum_image(x_top[i] - x_bot[j]), dtype=float)
+        i, j = (np.ascontiguousarray(c, dtype=np.int64) for c in candidates)
+    r = np.asarray(bottom.minimum_image(_search.differences(x_top, x_bot, i, j)),
+                   dtype=float)
     keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
     return i[keep], j[keep], r[keep]
+
+
+def _spread_surely_within(x_bot, ref, cell_vectors, max_spread) -> bool:
+    """Whether the spread D of :func:`find_pairs` is surely finite and at most
+    ``max_spread`` (None: no limit), from the compiled estimate
+    :func:`fftpillar._search.spread` and a bound on its rounding; False when it
+    cannot tell (the exact evaluation, :func:`_check_spread`, decides then).
+
+    The estimate skips the minimum image, exact where every displacement is below
+    half the shortest cell vector (lambda_1 >= max_k min(|b_k|, area / |b_k|)).
+    Its difference from D is rounding: of the mean of M terms (M u max|d|, u =
+    2^-53, for either summation order) and of a minimum image (a few u (|d| +
+    |V|)); the bound used, 1e-15 (M + 100) (max|d| + |V|), is above both.
+    """
+    if cell_vectors is None:
+        reach, size = math.inf, 0.0
+    else:
+        V = np.asarray(cell_vectors, dtype=float)
+        area = abs(float(np.linalg.det(V)))
+        norms = np.hypot(V[0], V[1])                   # column lengths, m
+        reach = 0.5 * (1 - 1e-6) * max(min(b, area / b) for b in norms)
+        size = float(norms.sum())
+    est, big, ok = _search.spread(x_bot, ref, reach)
+    if not ok:
+        return False
+    tol = 1e-15 * (x_bot.shape[0] + 100) * (big + size)
+    limit = math.inf if max_spread is None else max_spread
+    return math.isfinite(est) and est + tol < limit
 
 
 def _check_spread(x_bot, ref, bottom, max_spread):

@@ -76,6 +76,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from . import _vec
 from ._vec import dot as _dot
 
 __all__ = ["RelaxResult", "Solver", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
@@ -127,6 +128,24 @@ def node_norms(F) -> np.ndarray:
     """Euclidean norm of each node's vector, shape (n,), for F of shape (n, 2)."""
     F = np.asarray(F)
     return np.sqrt(np.einsum("na,na->n", F, F))
+
+
+def _residual(F, iteration):
+    """``(max_n |F_n|, message)``: the message names the iteration and the first
+    non-finite node (the residual is then NaN), else it is None.
+
+    One compiled pass (:func:`fftpillar._vec.max_norm`) for float64 (n, 2) arrays,
+    bit-identical to the numpy reference that other arrays still take.
+    """
+    if isinstance(F, np.ndarray) and F.dtype == np.float64 and F.ndim == 2 \
+            and F.shape[1] == 2:
+        residual, bad, first = _vec.max_norm(F)
+        if not bad:
+            return residual, None
+        return residual, (f"non-finite residual at iteration {iteration}, node {first} "
+                          f"({bad} node(s) affected)")
+    bad = _check_finite_force(F, iteration)
+    return (float("nan") if bad else float(node_norms(F).max(initial=0.0))), bad
 
 
 def _check_finite_force(F, iteration):
@@ -296,8 +315,7 @@ def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResu
     state = solver.init(params, x, F)
     it = 0
     while True:
-        bad = _check_finite_force(F, it)
-        residual = float("nan") if bad else float(node_norms(F).max(initial=0.0))
+        residual, bad = _residual(F, it)
         for observe in observers:
             observe(it, x, F, residual)
         if bad:
@@ -344,7 +362,7 @@ def _euler_init(p: _EulerParams, x, F) -> _EulerParams:
 
 def _euler_step(p: _EulerParams, x, F, evaluate):
     """``x <- x + step P(F)``."""
-    x_next = x + p.step * (F if p.precondition is None else p.precondition(F))
+    x_next = _vec.add_scaled(x, p.step, F if p.precondition is None else p.precondition(F))
     return x_next, evaluate(x_next)
 
 

@@ -151,3 +151,47 @@ def test_a_large_displacement_costs_no_stencil():
     x_top = np.vstack([bottom.positions, x_bot[7] + (R, 0.0)])
     i, j, rel = find_pairs(x_top, x_bot, bottom, 2 * R)
     assert i.size == 25 and (25, 7) in set(zip(i.tolist(), j.tolist()))
+
+
+def _exact_spread(x_bot, bottom):
+    disp = bottom.minimum_image(x_bot - bottom.positions)
+    disp = disp - disp.mean(axis=0)
+    return float(np.max(np.hypot(disp[:, 0], disp[:, 1])))
+
+
+@pytest.mark.parametrize("case", range(4))
+def test_max_spread_refuses_exactly_where_the_stencil_search_did(case):
+    # the compiled estimate decides only where it is sure; at the edge (max_spread
+    # = D, D (1 -+ 1e-13)) the exact evaluation does, as before
+    rng = np.random.default_rng(20 + case)
+    bottom = [Layer.patch((9, 8), A, 0.3), Layer.cell((9, 8), A, 0.3),
+              Layer.cell([[5, 4], [1, 5]], A, -0.1), Layer.cell((2, 3), A)][case]
+    x_bot = jitter(rng, bottom, 0.3)
+    if case > 1:       # the estimate cannot tell: wrapped images, the exact D decides
+        x_bot[3] += bottom.cell_vectors @ np.array([2.0, -1.0])   # another image
+        x_bot[5] += 0.45 * bottom.cell_vectors[:, 0]             # near half a cell
+    x_top = jitter(rng, bottom, 0.3)
+    d = _exact_spread(x_bot, bottom)
+    for limit in (d, d * (1 - 1e-13), d * (1 + 1e-13), 0.5 * d, 2 * d):
+        try:
+            want = stencil_pairs(x_top, x_bot, bottom, 2 * R, max_spread=limit)
+        except OverflowError:
+            with pytest.raises(OverflowError, match="beyond max_spread"):
+                find_pairs(x_top, x_bot, bottom, 2 * R, max_spread=limit)
+            assert limit < d
+            continue
+        assert limit >= d
+        check_identical(find_pairs(x_top, x_bot, bottom, 2 * R, max_spread=limit), want)
+
+
+def test_candidates_argument_gives_the_pairs_of_a_search():
+    # a Verlet list of a larger cutoff, then the exact test of find_pairs
+    rng = np.random.default_rng(8)
+    bottom = Layer.cell([[7, 3], [-2, 6]], A, 0.3)
+    x_bot = jitter(rng, bottom, 0.3)
+    x_top = jitter(rng, bottom, 0.3) + (0.3 * A, 0.0)
+    i, j, _ = find_pairs(x_top, x_bot, bottom, 2.4 * R)
+    got = find_pairs(x_top, x_bot, bottom, 2 * R, candidates=(i, j))
+    check_identical(got, find_pairs(x_top, x_bot, bottom, 2 * R))
+    empty = np.empty(0, np.int64)
+    assert find_pairs(x_top, x_bot, bottom, 2 * R, candidates=(empty, empty))[0].size == 0

@@ -1,0 +1,205 @@
+"""Speed, second pass (issue 21): this library against a baseline copy, one process.
+
+The issue's cell, ``Interface.periodic(20e-6, radius=5e-6, height=16e-6,
+theta=radians(5), lam=1.006, min_sites=100_000, max_sites=160_000, tol=3e-4)``
+(53,000 + 53,650 sites), the default law (``BendingLaw(h_c=8e-6)``) and solver
+(``Relaxation()``: Euler with the pair mass weighting, compliance form), 1 mm
+layers, mode "fft", dY = a/100, from one equilibrium at Y = 0.  Both libraries
+relax the same increments, alternating, ``--repeats`` times; the least wall time
+of each is reported (the machine is shared: the minimum discards the slowed
+repetitions).  Also timed, alternating: one Verlet build (``find_pairs`` at
+2R + skin with ``max_spread``) at the equilibrium, and the floor of
+``benchmarks/bench_relax.py`` (two bare batched rfft2 + irfft2 pairs on smooth
+grids of the layers' sizes, the substrates' threads and planner effort).
+
+The curves of the two libraries must be identical (the speed work changes no
+result); the script says so and records it.
+
+Usage::
+
+    git archive main | tar -x -C /tmp/fftpillar-base     # the baseline checkout
+    python benchmarks/bench_speed.py --baseline /tmp/fftpillar-base
+
+Prints a table and writes benchmarks/results/speed.json: per library
+``ms_per_search`` (best), ``ms_per_iteration`` (best), ``floor_ratio``,
+``iterations``, ``full_searches_per_increment`` (``find_pairs`` calls that ran a
+search, not the exact test on a Verlet list), ``parts_ms_per_iteration``
+(transforms, search, contact, vector, glue; one extra run with the timers of
+``_common.Parts``), and the speed-ups.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+import fftpillar as fp
+from fftpillar import io as fio
+from _common import PARTS, Parts, machine_info
+from bench_relax import floor_times
+
+A, R, HP, H_C, THICKNESS = 20e-6, 5e-6, 16e-6, 8e-6, 1e-3
+
+
+def load_baseline(path):
+    """The package at ``path``/fftpillar imported as ``fftpillar_base``."""
+    init = os.path.join(path, "fftpillar", "__init__.py")
+    if not os.path.isfile(init):
+        raise SystemExit(f"--baseline: no fftpillar/__init__.py under {path!r}")
+    spec = importlib.util.spec_from_file_location(
+        "fftpillar_base", init, submodule_search_locations=[os.path.dirname(init)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["fftpillar_base"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def build(lib):
+    iface = lib.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
+                                   lam=1.006, min_sites=100_000, max_sites=160_000,
+                                   tol=3e-4)
+    return lib.Model(iface, lib.BendingLaw(h_c=H_C), lib.Material(thickness=THICKNESS),
+                     mode="fft")
+
+
+def slide(lib, model, start, n_inc):
+    sliding = importlib.import_module(f"{lib.__name__}.sliding")
+    state = sliding.State(start.index, start.u, start.v, start.f_top, start.f_bottom)
+    drive = sliding.Drive(travel=n_inc * A / 100, step=A / 100)
+    t0 = time.perf_counter()
+    incs = list(sliding.islide(model, drive, sliding.Relaxation(), state=state))
+    return time.perf_counter() - t0, incs
+
+
+def search_call(lib, model, start):
+    contact = importlib.import_module(f"{lib.__name__}.contact")
+    mm = importlib.import_module(f"{lib.__name__}.model")
+    x_top = model._x_top + start.u
+    x_bot = model._x_bottom + start.v
+    cut = 2 * R + mm.DEFAULT_SKIN * R
+    spread = mm.MAX_SPREAD * A
+    return lambda: contact.find_pairs(x_top, x_bot, model.interface.bottom, cut,
+                                      max_spread=spread)
+
+
+def best_of(calls, repeats):
+    best = [math.inf] * len(calls)
+    out = [None] * len(calls)
+    for _ in range(repeats):
+        for k, fn in enumerate(calls):
+            t = time.perf_counter()
+            out[k] = fn()
+            best[k] = min(best[k], time.perf_counter() - t)
+    return best, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--baseline", required=True,
+                    help="a checkout of the library to compare with (its fftpillar/)")
+    ap.add_argument("--increments", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--search-repeats", type=int, default=15)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
+                                                  "speed.json"))
+    args = ap.parse_args(argv)
+    base = load_baseline(args.baseline)
+    libs = {"baseline": base, "library": fp}
+    models = {"library": build(fp)}
+    # the same FFTW plans and transform layouts for both (FFTW_MEASURE and the
+    # layout choice time candidates; two choices may round differently)
+    importlib.import_module("fftpillar_base.fftsubstrate").import_wisdom(
+        importlib.import_module("fftpillar.fftsubstrate").export_wisdom())
+    models["baseline"] = build(base)
+    m = models["library"]
+    t0 = time.perf_counter()
+    sliding = importlib.import_module("fftpillar.sliding")
+    start = list(sliding.islide(m, sliding.Drive(travel=0.0, step=A / 100),
+                                sliding.Relaxation(ftol=0.1 * m.default_ftol())))[-1].state
+    print(f"# {m.n_top} + {m.n_bottom} sites, grids {m.interface.top.grid_shape} "
+          f"{m.interface.bottom.grid_shape}; equilibrium in "
+          f"{time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+
+    names = list(libs)
+    for n in names:                      # warm-up: numba compilation, first plans
+        slide(libs[n], models[n], start, 1)
+    t_search, found = best_of([search_call(libs[n], models[n], start) for n in names],
+                              args.search_repeats)
+    same_pairs = all(np.array_equal(a, b) for a, b in zip(found[0], found[1]))
+
+    best = {n: math.inf for n in names}
+    incs = {}
+    for rep in range(args.repeats):
+        for n in names:
+            wall, got = slide(libs[n], models[n], start, args.increments)
+            best[n] = min(best[n], wall)
+            incs[n] = got
+            print(f"# {n} repetition {rep}: {wall:.2f} s, "
+                  f"{[i.iterations for i in got]} iterations", file=sys.stderr, flush=True)
+    curves = {n: np.array([[i.shear_stress, i.normal_stress, i.residual, i.iterations]
+                           for i in incs[n]]) for n in names}
+    same_curves = np.array_equal(curves["baseline"].view(np.int64),
+                                 curves["library"].view(np.int64))
+    floor, grid = floor_times(m)
+
+    records = {}
+    for k, n in enumerate(names):
+        parts = Parts().attach(libs[n], models[n])
+        try:
+            wall, got = slide(libs[n], models[n], start, args.increments)
+        finally:
+            parts.detach()
+        its = sum(int(i.iterations) for i in got)
+        full = parts.calls.get("search:find_pairs", 0)        # full searches
+        records[n] = {
+            "ms_per_search": 1e3 * t_search[k],
+            "pairs": int(found[k][0].size),
+            "iterations": [int(i.iterations) for i in incs[n]],
+            "ms_per_iteration": 1e3 * best[n] / sum(int(i.iterations) for i in incs[n]),
+            "floor_ratio": best[n] / sum(int(i.iterations) for i in incs[n]) / floor,
+            "find_pairs_calls_per_increment": full / len(got),
+            "parts_ms_per_iteration": parts.per_iteration(wall, its),
+            "parts_calls": dict(parts.calls),
+        }
+    b, c = records["baseline"], records["library"]
+    result = {
+        "benchmark": "speed", "command": "python benchmarks/bench_speed.py "
+        + " ".join(a for a in (argv if argv is not None else sys.argv[1:])
+                   if not os.path.isabs(a)),
+        "machine": machine_info(), "loadavg_end": list(os.getloadavg()),
+        "cell": {"n_top": m.n_top, "n_bottom": m.n_bottom,
+                 "grid_top": list(m.interface.top.grid_shape),
+                 "grid_bottom": list(m.interface.bottom.grid_shape)},
+        "increments": args.increments, "repeats": args.repeats,
+        "floor_ms": 1e3 * floor, "grid_ms": 1e3 * grid,
+        "identical_pairs": bool(same_pairs), "identical_curves": bool(same_curves),
+        "records": records,
+        "search_speedup": b["ms_per_search"] / c["ms_per_search"],
+        "iteration_speedup": b["ms_per_iteration"] / c["ms_per_iteration"],
+    }
+    head = f"{'':10s} {'ms/search':>10s} {'ms/it':>8s} {'ratio':>6s} {'fp/inc':>7s} " \
+        + " ".join(f"{p:>10s}" for p in PARTS)
+    lines = [head, "-" * len(head)]
+    for n, r in records.items():
+        lines.append(f"{n:10s} {r['ms_per_search']:10.2f} {r['ms_per_iteration']:8.2f} "
+                     f"{r['floor_ratio']:6.1f} {r['find_pairs_calls_per_increment']:7.1f} "
+                     + " ".join(f"{r['parts_ms_per_iteration'][p]:10.2f}" for p in PARTS))
+    lines.append(f"floor {1e3 * floor:.2f} ms (own grids {1e3 * grid:.2f} ms); search "
+                 f"x{result['search_speedup']:.2f}, iteration "
+                 f"x{result['iteration_speedup']:.2f}; pairs identical: {same_pairs}, "
+                 f"curves identical: {same_curves}")
+    text = "\n".join(lines)
+    print(text)
+    result["table"] = text
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    fio.write_json(args.out, result)
+
+
+if __name__ == "__main__":
+    main()
