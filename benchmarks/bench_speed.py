@@ -25,7 +25,7 @@ Prints a table and writes benchmarks/results/speed.json: per library
 ``iterations``, ``full_searches_per_increment`` (``find_pairs`` calls that ran a
 search, not the exact test on a Verlet list), ``parts_ms_per_iteration``
 (transforms, search, contact, vector, glue; one extra run with the timers of
-``_common.Parts``), and the speed-ups.
+``_common.Parts``; also as ``<part>_ms``), and the speed-ups.
 """
 
 from __future__ import annotations
@@ -157,14 +157,17 @@ def main(argv=None):
             parts.detach()
         its = sum(int(i.iterations) for i in got)
         full = parts.calls.get("search:find_pairs", 0)        # full searches
+        per_part = parts.per_iteration(wall, its)
         records[n] = {
+            "library": n,
             "ms_per_search": 1e3 * t_search[k],
             "pairs": int(found[k][0].size),
             "iterations": [int(i.iterations) for i in incs[n]],
             "ms_per_iteration": 1e3 * best[n] / sum(int(i.iterations) for i in incs[n]),
             "floor_ratio": best[n] / sum(int(i.iterations) for i in incs[n]) / floor,
             "find_pairs_calls_per_increment": full / len(got),
-            "parts_ms_per_iteration": parts.per_iteration(wall, its),
+            "parts_ms_per_iteration": per_part,
+            **{f"{p}_ms": per_part[p] for p in PARTS},
             "parts_calls": dict(parts.calls),
         }
     b, c = records["baseline"], records["library"]
@@ -179,7 +182,7 @@ def main(argv=None):
         "increments": args.increments, "repeats": args.repeats,
         "floor_ms": 1e3 * floor, "grid_ms": 1e3 * grid,
         "identical_pairs": bool(same_pairs), "identical_curves": bool(same_curves),
-        "records": records,
+        "records": list(records.values()),
         "search_speedup": b["ms_per_search"] / c["ms_per_search"],
         "iteration_speedup": b["ms_per_iteration"] / c["ms_per_iteration"],
     }

@@ -441,15 +441,8 @@ class Model:
         separations = _separations_function(bottom)
         n_top, n_bot = self.n_top, self.n_bottom
         law, pillars = self.law, self.pillars
-        cache = {}
         stats = {"evaluations": 0, "builds": 0, "linear": 0}
-        if candidates is not None:
-            if candidates.skin != skin:
-                raise ValueError(f"candidates: built with skin {candidates.skin!r} m; "
-                                 f"expected the force function's {skin!r} m")
-            cache.update(i=candidates.i, j=candidates.j, x_top=candidates.x_top,
-                         x_bot=candidates.x_bot)
-            stats["builds"] += 1
+        cache = _verlet_cache(candidates, skin, stats)
         last = {"engaged": np.empty(0, np.int64)}
         compliance = self._compliance_tracker(stats)
 
@@ -504,16 +497,9 @@ class Model:
             last["engaged"] = keys
             return keys
 
-        def current_candidates():
-            """The Verlet list of the last call (None before the first search)."""
-            if not cache:
-                return None
-            return Candidates(cache["i"], cache["j"], cache["x_top"], cache["x_bot"],
-                              skin)
-
         force_fn.stats = stats
         force_fn.engaged_keys = engaged_keys
-        force_fn.candidates = current_candidates
+        force_fn.candidates = lambda: _verlet_list(cache, skin)
         return force_fn
 
     def candidates(self, u, v, drive: float, *, skin: float | None = None,
@@ -727,6 +713,26 @@ class Model:
             "shear_force": shear_force,
             "normal_force": normal_force,
         }
+
+
+def _verlet_cache(candidates, skin, stats) -> dict:
+    """The Verlet cache of a force function, started from ``candidates`` (counted
+    as its first build) or empty."""
+    if candidates is None:
+        return {}
+    if candidates.skin != skin:
+        raise ValueError(f"candidates: built with skin {candidates.skin!r} m; "
+                         f"expected the force function's {skin!r} m")
+    stats["builds"] += 1
+    return dict(i=candidates.i, j=candidates.j, x_top=candidates.x_top,
+                x_bot=candidates.x_bot)
+
+
+def _verlet_list(cache, skin):
+    """The force function's current Verlet list (None before the first search)."""
+    if not cache:
+        return None
+    return Candidates(cache["i"], cache["j"], cache["x_top"], cache["x_bot"], skin)
 
 
 def _minimum_image_function(layer):
