@@ -232,8 +232,8 @@ def _candidate_pairs(x_top, x_bot, cell_vectors, cutoff):
         origin = np.zeros(2)
         periodic = True
     width = np.hypot(W[:, 0], W[:, 1]) * cutoff          # one cutoff in frame units
-    n = np.maximum(1, np.floor(1.0 / width)).astype(np.int64)
     most = _BINS_PER_PILLAR * x_bot.shape[0] + 16
+    n = np.clip(np.floor(1.0 / width), 1, most).astype(np.int64)
     while int(n[0]) * int(n[1]) > most:
         n = np.maximum(1, n // 2)
     scale = float(np.abs(np.concatenate([lo, hi])).max() + np.abs(V).sum())

@@ -195,3 +195,16 @@ def test_candidates_argument_gives_the_pairs_of_a_search():
     check_identical(got, find_pairs(x_top, x_bot, bottom, 2 * R))
     empty = np.empty(0, np.int64)
     assert find_pairs(x_top, x_bot, bottom, 2 * R, candidates=(empty, empty))[0].size == 0
+
+
+def test_extreme_cutoffs():
+    # a cutoff far below the spacing (bins capped at a few per pillar) and one of
+    # several cells (every image visited): still the stencil search's pairs
+    rng = np.random.default_rng(9)
+    bottom = Layer.cell((3, 4), A, 0.2)
+    x_bot = jitter(rng, bottom, 0.3)
+    x_top = np.vstack([x_bot[:3] + 1e-300, jitter(rng, bottom, 0.3)])
+    for cutoff in (1e-290, 2.5 * 4 * A):
+        check_identical(find_pairs(x_top, x_bot, bottom, cutoff),
+                        stencil_pairs(x_top, x_bot, bottom, cutoff))
+    assert find_pairs(x_top, x_bot, bottom, 1e-290)[0].size == 3
