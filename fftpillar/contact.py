@@ -58,6 +58,7 @@ import math
 
 import numpy as np
 
+from . import _search
 from ._validate import positive as _positive
 from ._validate import vectors as _vectors
 from .laws import (H_C_MIN_FRACTION, LAWS, BeamLaw, BendingLaw, NormalBalance, PairForces,
@@ -93,24 +94,32 @@ __all__ = [
     "relative_shear",
 ]
 
-# Candidate bottom sites are generated for this many top pillars at a time, so the
-# working arrays stay near (chunk x stencil) <= _CANDIDATES_PER_CHUNK entries.
-_CANDIDATES_PER_CHUNK = 1 << 22
+# Most bins of the candidate search per bottom pillar [choice]: cells of ~2R
+# hold ~0.8 pillars at R = a/4; more bins than pillars only cost memory.
+_BINS_PER_PILLAR = 4
+
+# Coordinates below this (m) give a finite spread D in find_pairs (the squares of
+# the minimum-image sums stay far from overflow), so without max_spread D is not
+# computed: it could only fail the finiteness test.
+_SURELY_FINITE = 1e150
 
 
 # ----------------------------------------------------------------- pair search
-def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None):
+def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None = None,
+               candidates=None):
     """All (top, bottom) pillar pairs closer than ``cutoff``, in O(N).
 
-    Candidates are taken from the bottom lattice's own indexing: for each top
-    pillar at x, the lattice points within ``cutoff + D`` of ``x - s`` (s = the
-    mean displacement of the bottom pillars from their reference sites, minimum
-    image; D = the largest distance of one bottom pillar's displacement from s),
-    mapped to sites with ``bottom.site_index``.  A rigid shift of the whole bottom
-    layer therefore costs nothing; the stencil (and the time) grows like D^2.  Works for open patches
-    (lattice points without a site are skipped) and periodic layers (every lattice
-    point is a site; a pair reached through several images is kept once, with the
-    minimum-image separation).  No all-pairs search.
+    A compiled cell list (:mod:`fftpillar._search`) proposes candidates: the bottom
+    pillars are sorted into bins of about ``cutoff`` (in the cell's own frame for
+    periodic layers, so every image is reached; over the bottom pillars' bounding
+    box for open patches), and each top pillar visits the bins its disk of radius
+    ``cutoff`` (widened by 1e-9 relative) touches.  Of these, a pair is kept when
+    ``np.hypot`` of its minimum-image separation (``bottom.minimum_image``) is at
+    most ``cutoff``: the pairs and separations are those of that one exact test,
+    whatever the bins (the widening is far above rounding, so no pair is missed).
+    Cost O(N + M) whatever the displacements; works for open patches (any mask)
+    and periodic layers of any cell shape (a pair reached through several images
+    is kept once, with the minimum-image separation).  No all-pairs search.
 
     Parameters
     ----------
@@ -120,16 +129,24 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
         Current base positions of the bottom pillars, m; row j belongs to site j
         of ``bottom``.
     bottom : Layer
-        The bottom layer (anything with ``to_lattice``, ``site_index``,
-        ``minimum_image``, ``positions`` and ``spacing`` as in
+        The bottom layer (anything with ``positions``, ``spacing``,
+        ``minimum_image`` and ``cell_vectors``, None for an open patch, as in
         :class:`fftpillar.lattice.Layer`).
     cutoff : float
         Search radius, m (2R for the contact laws).  In periodic cells it should be
         below half the cell size, so that the minimum image is the only candidate.
     max_spread : float, optional
-        Largest D accepted, m (None: no limit).  Beyond it the search raises
-        ``OverflowError`` instead of building a stencil of ~(D/a)^2 points per
-        pillar (a diverging solver must not hang or exhaust memory here).
+        Largest D accepted, m (None: no limit), D the largest distance of one
+        bottom pillar's displacement from its reference site (minimum image) from
+        the mean of these displacements.  Beyond it the search raises
+        ``OverflowError``: a diverging solver is stopped here instead of
+        continuing from an absurd state.
+    candidates : (ndarray, ndarray), optional
+        Candidate pairs ``(i, j)`` (int64, sorted by (i, j), no repeats) known to
+        contain every pair within ``cutoff``, e.g. a Verlet list of a larger cutoff
+        built where no pillar has since moved by more than half the difference:
+        the exact test is applied to them instead of a new cell-list pass (the
+        result is the same).
 
     Returns
     -------
@@ -145,12 +162,58 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
     ref = np.asarray(bottom.positions, dtype=float)
     x_top = _vectors("x_top", x_top)
     x_bot = _vectors("x_bot", x_bot, ref.shape[0])
-    a = float(bottom.spacing)
     n_top, n_bot = x_top.shape[0], x_bot.shape[0]
     empty = (np.empty(0, np.int64), np.empty(0, np.int64), np.empty((0, 2)))
     if n_top == 0 or n_bot == 0:
         return empty
 
+    cell = bottom.cell_vectors
+    if max_spread is not None or not (np.abs(x_bot).max() < _SURELY_FINITE
+                                      and np.abs(ref).max() < _SURELY_FINITE):
+        if not _spread_surely_within(x_bot, ref, cell, max_spread):
+            _check_spread(x_bot, ref, bottom, max_spread)
+    if candidates is None:
+        i, j = _candidate_pairs(x_top, x_bot, cell, cutoff)
+    else:
+        i, j = (np.ascontiguousarray(c, dtype=np.int64) for c in candidates)
+    r = np.asarray(bottom.minimum_image(_search.differences(x_top, x_bot, i, j)),
+                   dtype=float)
+    keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
+    return i[keep], j[keep], r[keep]
+
+
+def _spread_surely_within(x_bot, ref, cell_vectors, max_spread) -> bool:
+    """Whether the spread D of :func:`find_pairs` is surely finite and at most
+    ``max_spread`` (None: no limit), from the compiled estimate
+    :func:`fftpillar._search.spread` and a bound on its rounding; False when it
+    cannot tell (the exact evaluation, :func:`_check_spread`, decides then).
+
+    The estimate skips the minimum image, exact where every displacement is below
+    half the shortest cell vector (lambda_1 >= max_k min(|b_k|, area / |b_k|)).
+    Its difference from D is rounding: of the mean of M terms (M u max|d|, u =
+    2^-53, for either summation order) and of a minimum image (a few u (|d| +
+    |V|)); the bound used, 1e-15 (M + 100) (max|d| + |V|), is above both.
+    """
+    if cell_vectors is None:
+        reach, size = math.inf, 0.0
+    else:
+        V = np.asarray(cell_vectors, dtype=float)
+        area = abs(float(np.linalg.det(V)))
+        norms = np.hypot(V[0], V[1])                   # column lengths, m
+        reach = 0.5 * (1 - 1e-6) * max(min(b, area / b) for b in norms)
+        size = float(norms.sum())
+    est, big, ok = _search.spread(x_bot, ref, reach)
+    if not ok:
+        return False
+    tol = 1e-15 * (x_bot.shape[0] + 100) * (big + size)
+    limit = math.inf if max_spread is None else max_spread
+    return math.isfinite(est) and est + tol < limit
+
+
+def _check_spread(x_bot, ref, bottom, max_spread):
+    """``OverflowError`` if the spread D of :func:`find_pairs` exceeds ``max_spread``
+    (None: if it is not finite)."""
+    a = float(bottom.spacing)
     disp = np.asarray(bottom.minimum_image(x_bot - ref), dtype=float)
     shift = disp.mean(axis=0)
     disp -= shift
@@ -162,35 +225,40 @@ def find_pairs(x_top, x_bot, bottom, cutoff: float, *, max_spread: float | None 
             f"pair search: bottom pillar {worst} is displaced {spread:.3e} m from the "
             f"layer's mean displacement, beyond max_spread {max_spread!r} m "
             f"({spread / a:.3g} spacings); the state is out of range")
-    reach = (cutoff + spread) / a
-    reach = reach * (1 + 1e-12) + 1e-9  # margin against rounding in to_lattice
-    # Stencil of offsets o from floor(f): keep o if the unit cell [0, 1]^2 (where
-    # f - floor(f) lies) comes within `reach` of o, so no lattice point within
-    # `reach` of f is missed.
-    w = int(math.ceil(reach))
-    o1, o2 = np.meshgrid(np.arange(-w, w + 2), np.arange(-w, w + 2), indexing="ij")
-    offsets = np.stack([o1.ravel(), o2.ravel()], axis=1)
-    gap = np.maximum(0, np.maximum(-offsets, offsets - 1))
-    offsets = offsets[np.hypot(gap[:, 0], gap[:, 1]) <= reach].astype(np.int64)
 
-    chunk = max(1, _CANDIDATES_PER_CHUNK // len(offsets))
-    keys, rels = [], []
-    for start in range(0, n_top, chunk):
-        xt = x_top[start:start + chunk]
-        base = np.floor(np.asarray(bottom.to_lattice(xt - shift))).astype(np.int64)
-        m = base[:, None, :] + offsets[None, :, :]
-        jj = np.asarray(bottom.site_index(m), dtype=np.int64)
-        ii, kk = np.nonzero(jj >= 0)
-        jj = jj[ii, kk]
-        r = np.asarray(bottom.minimum_image(xt[ii] - x_bot[jj]), dtype=float)
-        keep = np.hypot(r[:, 0], r[:, 1]) <= cutoff
-        keys.append((ii[keep] + start) * np.int64(n_bot) + jj[keep])
-        rels.append(r[keep])
-    keys = np.concatenate(keys)
-    rels = np.concatenate(rels)
-    # Sorts by (i, j) and drops repeats (the same site reached via two images).
-    keys, first = np.unique(keys, return_index=True)
-    return keys // n_bot, keys % n_bot, rels[first]
+
+def _candidate_pairs(x_top, x_bot, cell_vectors, cutoff):
+    """Sorted candidate pairs (i, j) of :func:`find_pairs` (a superset of the pairs).
+
+    Sets up the frame and bins of :func:`fftpillar._search.candidates`: the cell
+    (``cell_vectors``, columns, m) or the bottom pillars' bounding box (None), cut
+    into bins of at least ``cutoff`` across, at most ``_BINS_PER_PILLAR`` per
+    bottom pillar.
+    """
+    lo = x_bot.min(axis=0)
+    hi = x_bot.max(axis=0)
+    if cell_vectors is None:
+        ext = np.maximum(hi - lo, cutoff)
+        W = np.diag(1.0 / ext)
+        V = np.diag(ext)
+        origin = lo
+        periodic = False
+    else:
+        V = np.asarray(cell_vectors, dtype=float)
+        W = np.linalg.inv(V)
+        origin = np.zeros(2)
+        periodic = True
+    width = np.hypot(W[:, 0], W[:, 1]) * cutoff          # one cutoff in frame units
+    most = _BINS_PER_PILLAR * x_bot.shape[0] + 16
+    n = np.clip(np.floor(1.0 / width), 1, most).astype(np.int64)
+    while int(n[0]) * int(n[1]) > most:
+        n = np.maximum(1, n // 2)
+    scale = float(np.abs(np.concatenate([lo, hi])).max() + np.abs(V).sum())
+    return _search.candidates(
+        np.ascontiguousarray(x_top), np.ascontiguousarray(x_bot),
+        float(origin[0]), float(origin[1]), np.ascontiguousarray(W.ravel()),
+        np.ascontiguousarray(V.ravel()), periodic, float(cutoff), scale,
+        int(n[0]), int(n[1]))
 
 
 # -------------------------------------------------------------- per-node sums
