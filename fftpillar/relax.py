@@ -14,6 +14,19 @@ function may raise ``OverflowError`` for a state outside its range (the model's
 pair search does so for absurd displacements): the solver stops, not converged,
 with the error in the message and the last state it has a force for.
 
+Stagnation.  A relaxation whose best residual has not fallen by
+:data:`STAGNATION_DROP` (0.1 %) in :data:`STAGNATION_WINDOW` (2,000) iterations
+stops, not converged, with ``stagnated=True`` and a message starting "did not
+converge: stagnated" (e.g. a substrate so stiff that the residual norm
+overflows to inf while every component is finite: it can never reach ``ftol``,
+and without this test each increment ran to ``max_iter``).  The window is far
+above what converging runs need: the longest stretch without such a drop on the
+small example was 8 iterations (Euler, L-BFGS) and 39 (FIRE without mass
+weighting).  A run that converges is never stopped by it, so converged results
+are bit-identical with and without the test; a run that crawls slower than 0.1 %
+per 2,000 iterations would need over 10^6 iterations per e-fold and would end at
+``max_iter`` (100,000) anyway.
+
 Solvers (:data:`SOLVERS`, all ``solver(force_fn, x0, *, step, ftol, max_iter,
 precondition=None, observers=(), ...) -> RelaxResult``):
 
@@ -79,7 +92,13 @@ import numpy as np
 from ._vec import dot as _dot
 
 __all__ = ["RelaxResult", "Solver", "euler", "fire", "lbfgs", "node_norms", "SOLVERS",
-           "DEFAULT_SOLVER"]
+           "DEFAULT_SOLVER", "STAGNATION_WINDOW", "STAGNATION_DROP"]
+
+#: Iterations without a drop of the best residual by STAGNATION_DROP after which a
+#: relaxation stops as stagnated (see the module docstring).
+STAGNATION_WINDOW = 2000
+#: The relative drop of the best residual that counts as progress.
+STAGNATION_DROP = 1e-3
 
 @dataclass(frozen=True)
 class RelaxResult:
@@ -110,6 +129,11 @@ class RelaxResult:
         Steps rejected because they changed that set before the overdamped flow
         would (FIRE with ``branch``; 0 otherwise).  They are counted in
         ``iterations`` (each cost a force evaluation).
+    stagnated : bool
+        True when the solver stopped because its best residual had not fallen by
+        :data:`STAGNATION_DROP` in :data:`STAGNATION_WINDOW` iterations (then
+        ``converged`` is False and ``message`` starts "did not converge:
+        stagnated").
     """
 
     x: np.ndarray
@@ -121,6 +145,7 @@ class RelaxResult:
     out_of_range: bool = False
     crossings: int = 0
     rejected: int = 0
+    stagnated: bool = False
 
 
 def node_norms(F) -> np.ndarray:
@@ -272,10 +297,18 @@ def _not_converged(it, residual, ftol):
             f"(residual {residual:.3e} > ftol {ftol:.3e})")
 
 
-def _result(state, x, F, residual, it, converged, message, out_of_range=False):
+def _stagnated(it, residual, ftol, best):
+    return (f"did not converge: stagnated at iteration {it} (the best residual "
+            f"{best:.3e} has not fallen by {STAGNATION_DROP:.1%} in "
+            f"{STAGNATION_WINDOW} iterations; residual {residual:.3e} > ftol "
+            f"{ftol:.3e})")
+
+
+def _result(state, x, F, residual, it, converged, message, out_of_range=False,
+            stagnated=False):
     counters = {k: getattr(state, k) for k in _COUNTERS if hasattr(state, k)}
     return RelaxResult(x, F, residual, it, converged, message,
-                       out_of_range=out_of_range, **counters)
+                       out_of_range=out_of_range, stagnated=stagnated, **counters)
 
 
 def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResult:
@@ -283,7 +316,9 @@ def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResu
 
     Stops on a refused state (``OverflowError``: the last state with a force, or
     the start with ``residual = inf``), on a non-finite residual (naming the
-    node), on convergence (``max|F| <= ftol``) and at the iteration cap.
+    node), on convergence (``max|F| <= ftol``), at the iteration cap, and on
+    stagnation (no drop of the best residual by STAGNATION_DROP in
+    STAGNATION_WINDOW iterations).
     """
     evaluate = _evaluator(force_fn)
     x = np.array(x0, dtype=float, copy=True)
@@ -295,6 +330,7 @@ def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResu
                            out_of_range=True)
     state = solver.init(params, x, F)
     it = 0
+    best, best_it = math.inf, 0
     while True:
         bad = _check_finite_force(F, it)
         residual = float("nan") if bad else float(node_norms(F).max(initial=0.0))
@@ -307,6 +343,11 @@ def _drive(solver, params, force_fn, x0, ftol, max_iter, observers) -> RelaxResu
         if it >= max_iter:
             return _result(state, x, F, residual, it, False,
                            _not_converged(it, residual, ftol))
+        if residual < best * (1.0 - STAGNATION_DROP):
+            best, best_it = residual, it
+        elif it - best_it >= STAGNATION_WINDOW:
+            return _result(state, x, F, residual, it, False,
+                           _stagnated(it, residual, ftol, best), stagnated=True)
         it += 1
         try:
             x, F = solver.step(state, x, F, evaluate)

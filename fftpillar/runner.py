@@ -57,6 +57,7 @@ STOP_REASONS = {
     "out-of-range": "a pillar left the pair search's range; the state is not an "
                     "equilibrium",
     "on_fail": "relaxation.on_fail = 'stop'",
+    "stagnated": "a stagnated relaxation always stops",
 }
 
 

@@ -335,8 +335,9 @@ class Increment:
     stop : str or None
         None, or why :func:`islide` ends the slide after this increment:
         ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
-        left the pair search's range) or ``"on_fail"`` (not converged with
-        ``on_fail="stop"``).  Such a state is not an equilibrium.
+        left the pair search's range), ``"stagnated"`` (no progress, see
+        :data:`fftpillar.relax.STAGNATION_WINDOW`) or ``"on_fail"`` (not
+        converged with ``on_fail="stop"``).  Such a state is not an equilibrium.
     crossings : int
         Solver steps accepted although they changed the set of engaged pairs
         (FIRE with the release guard; 0 otherwise).
@@ -588,6 +589,8 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         stop = "non-finite"      # nothing sensible to continue from
     elif res.out_of_range:
         stop = "out-of-range"
+    elif res.stagnated:
+        stop = "stagnated"       # no progress: more iterations or increments won't help
     elif not res.converged and relaxation.on_fail == "stop":
         stop = "on_fail"
     return Increment(index=k, drive=y, shear_stress=obs["shear_stress"],

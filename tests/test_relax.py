@@ -533,3 +533,60 @@ def test_a_new_solver_is_an_init_step_pair_the_loop_runs():
     assert half.options == () and not half.accepts("max_move")
     with pytest.raises(TypeError, match="memory"):
         half(refusing, np.ones((3, 2)), step=1.0, ftol=1e-8, memory=3)
+
+
+# ------------------------------------------------------------------ stagnation
+@pytest.mark.parametrize("name", sorted(SOLVERS))
+def test_a_residual_norm_that_overflows_stagnates_instead_of_running_to_max_iter(name):
+    # Every component is finite (1e200) but the node norm overflows to inf, as in
+    # a substrate with shear_modulus = 1e300: the residual can never reach ftol.
+    # On main this ran all 100,000 iterations; it must stop after the window.
+    def force(x):
+        return np.full_like(x, 1e200)
+
+    res = SOLVERS[name](force, np.zeros((3, 2)), step=1e-3, ftol=1.0, max_iter=100_000)
+    assert not res.converged and res.stagnated
+    assert res.iterations == relax.STAGNATION_WINDOW
+    assert res.message.startswith("did not converge: stagnated at iteration 2000")
+
+
+def test_a_constant_residual_stagnates_and_a_slow_but_steady_one_does_not():
+    # F(x) = -c x with Euler step 1 shrinks the residual by the factor (1 - c) per
+    # iteration.  c = 4e-7: 0.1 % takes ln(1/0.999)/4e-7 = 2501 > 2000 iterations,
+    # so it stagnates exactly at the window; c = 2e-3: converges (from 1 to 1e-3
+    # in ln(1e3)/2e-3 = 3454 iterations, longer than the window) untouched.
+    x0 = np.ones((2, 2)) / np.sqrt(2)
+    slow = euler(lambda x: -4e-7 * x, x0 * 1e6, step=1.0, ftol=1e-3, max_iter=10_000)
+    assert slow.stagnated and slow.iterations == relax.STAGNATION_WINDOW
+    steady = euler(lambda x: -2e-3 * x, x0 * 500.0, step=1.0, ftol=1e-3,
+                   max_iter=10_000)
+    assert steady.converged and not steady.stagnated
+    assert steady.iterations > relax.STAGNATION_WINDOW
+    # bit-identical to the same iteration without the test (pure recurrence)
+    x = x0 * 500.0
+    for _ in range(steady.iterations):
+        x = x + 1.0 * (-2e-3 * x)
+    assert np.array_equal(steady.x, x)
+
+
+@pytest.mark.slow
+def test_a_stagnated_increment_stops_the_run_and_says_so(tmp_path, monkeypatch, capsys):
+    # The hang: the small example with shear_modulus = 1e300 ran each
+    # increment to max_iter = 100,000 (20 min).  (Dense: 4 s alone, 2 min under
+    # load; with FFT the residual is NaN at once, a different stop.)  Now: stopped (exit 3) after the
+    # window, and summary.json says why.
+    import json
+    from fftpillar import cli, config
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+    text = config.example_path("small").read_text()
+    assert "shear_modulus = 0.67e6" in text
+    case = tmp_path / "stiff.toml"
+    case.write_text(text.replace("shear_modulus = 0.67e6", "shear_modulus = 1e300"))
+    status = cli.main(["run", str(case), "-o", str(tmp_path / "out"),
+                       "--max-increments", "1"])
+    assert status == 3
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "stopped"
+    assert "did not converge: stagnated at iteration 2000" in summary["message"]
+    shown = capsys.readouterr()
+    assert "stagnated" in shown.out + shown.err
