@@ -78,7 +78,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
+from . import _inputs, config
 from . import io as fio
 from . import loadcontrol, runner
 from . import sweep as sweep_mod
@@ -195,7 +195,7 @@ def _read_case(args):
         return None
     path = Path(args.case)
     try:
-        return path.read_bytes(), str(path), path.resolve().parent
+        return _inputs.read_bytes(path), str(path), path.resolve().parent
     except OSError as exc:
         raise CLIError(f"{path}: cannot read run file ({exc.strerror})") from None
 

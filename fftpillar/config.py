@@ -81,7 +81,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import contact
+from . import _inputs, contact
 from . import resources as machine
 from ._validate import is_int, is_real, positive
 from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, Interface,
@@ -666,7 +666,7 @@ def load(path) -> RunSpec:
     """
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = _inputs.read_bytes(path)
     except OSError as exc:
         raise ValueError(f"{path}: cannot read run file ({exc.strerror})") from None
     return loads(raw, source=str(path), base_dir=path.resolve().parent)
@@ -767,7 +767,7 @@ def _read_table(value, source, base_dir):
         path = _resolve(value, base_dir)
         _check_inside(path, base_dir, where)
         try:
-            text = path.read_text()
+            text = _inputs.read_text(path)
         except OSError as exc:
             raise ValueError(f"{where}: cannot read {str(path)!r} ({exc.strerror})") from None
         rows = []

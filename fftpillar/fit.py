@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import laws
+from . import _inputs, laws
 
 __all__ = ["QuarticFit", "FitWarning", "fit_quartic", "read_pair_data", "law_toml",
            "REQUIRED_COLUMNS", "MIN_POINTS"]
@@ -288,7 +288,7 @@ def read_pair_data(path) -> dict:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = _inputs.read_text(path)
     except OSError as exc:
         raise ValueError(f"{path}: cannot read ({exc.strerror})") from None
     lines = [(k, line) for k, line in enumerate(text.splitlines(), 1)

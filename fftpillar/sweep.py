@@ -65,7 +65,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import config
+from . import _inputs, config
 from . import io as fio
 
 __all__ = ["SWEEP_KEYS", "SWEEP_COLUMNS", "SweepCase", "SweepPlan", "parse_sweep",
@@ -140,7 +140,7 @@ def load_sweep(path) -> SweepPlan:
     """Read and validate a sweep file (see the module docstring)."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = _inputs.read_bytes(path)
     except OSError as exc:
         raise SweepError(f"{path}: cannot read sweep file ({exc.strerror})") from None
     return parse_sweep(raw, source=str(path), folder=path.resolve().parent)

@@ -6,6 +6,7 @@ the corpus).  Almost all of them fail in validation, before any model is built, 
 the whole corpus runs in a few seconds.
 """
 
+import os
 import re
 import tomllib
 from pathlib import Path
@@ -60,7 +61,12 @@ def run_file_text(case: dict):
 
 def _setup(tmp: Path, entries) -> None:
     for entry in entries:
-        if "=" in entry:
+        if entry.startswith("fifo:"):          # a named pipe: reading it would block
+            os.mkfifo(tmp / entry[len("fifo:"):])
+        elif entry.startswith("symlink:"):     # "symlink:NAME->TARGET"
+            name, target = entry[len("symlink:"):].split("->")
+            (tmp / name).symlink_to(target)
+        elif "=" in entry:
             name, content = entry.split("=", 1)
             (tmp / name).write_text(content)
         elif "." in Path(entry).name or Path(entry).name == "file":
