@@ -753,9 +753,27 @@ def _format_seconds(t: float) -> str:
         f"{t // 60}m{t % 60:02d}s" if t >= 60 else f"{t}s")
 
 
+def _checking(quiet: bool, what: str):
+    """A ``progress(k, total)`` for the checks before a sweep starts: a line
+    ``sweep: <what> k/total cases`` on stderr at most every 2 s (and the last),
+    so that a 100,000-case sweep is not silent for minutes (a first line after 2 s,
+    a last one at the end if any was shown); None when quiet."""
+    if quiet:
+        return None
+    state = {"last": time.perf_counter(), "shown": False}
+
+    def progress(k, total):
+        now = time.perf_counter()
+        if now - state["last"] >= 2.0 or (k == total and state["shown"]):
+            state["last"], state["shown"] = now, True
+            print(f"sweep: {what} {k:,}/{total:,} cases", file=sys.stderr, flush=True)
+    return progress
+
+
 def cmd_sweep(args) -> int:
     """``fftpillar sweep``: run, or resume, a sweep into OUTDIR; 0 when every
-    case completed, 3 otherwise, 130 on Ctrl-C (the finished cases are kept)."""
+    case completed, 3 otherwise, 130 on Ctrl-C and 143 on SIGTERM (the finished
+    cases are kept)."""
     if args.resume:
         if args.sweep or args.output:
             raise CLIError("--resume DIR names the sweep folder; give no SWEEP.toml or -o")
@@ -768,14 +786,15 @@ def cmd_sweep(args) -> int:
         except OSError:
             raise CLIError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
         plan = sweep_mod.parse_sweep(raw, source=str(outdir / "sweep.toml"),
-                                     folder=state.get("folder", outdir))
+                                     folder=state.get("folder", outdir),
+                                     progress=_checking(args.quiet, "reading"))
     else:
         if not args.sweep:
             raise CLIError("give a sweep file, or --resume DIR")
         path = Path(args.sweep)
         if not path.is_file():
             raise CLIError(f"{path}: no such sweep file")
-        plan = sweep_mod.load_sweep(path)
+        plan = sweep_mod.load_sweep(path, progress=_checking(args.quiet, "reading"))
         outdir = Path(args.output) if args.output else _default_outdir(path.stem)
         _check_outdir(outdir, args.force)
     workers = plan.workers if args.workers is None else args.workers
@@ -784,8 +803,11 @@ def cmd_sweep(args) -> int:
                if any(s.drive.normal_stress is not None for s in plan.specs) else {})
     if not args.scheduler:
         workers = _sweep_workers_that_fit(plan.specs, workers, args.quiet)
-    for spec in plan.specs:              # every case is checked before anything is written
+    checked = _checking(args.quiet, "checked")
+    for k, spec in enumerate(plan.specs, 1):  # every case is checked before anything is written
         runner.prepare(spec)
+        if checked is not None:
+            checked(k, len(plan.specs))
     if not args.resume:
         _prepare_outdir(outdir, args.force)
     if not args.scheduler:
@@ -819,16 +841,17 @@ def cmd_sweep(args) -> int:
               f"eta {_format_seconds(ev['eta'])}", file=sys.stderr, flush=True)
 
     try:
-        rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
-                                            resume=bool(args.resume), on_case=on_case)
-    except KeyboardInterrupt:
+        with sweep_mod.sigterm_interrupts():
+            rows, skipped = sweep_mod.run_sweep(plan, outdir, mapper=mapper,
+                                                resume=bool(args.resume), on_case=on_case)
+    except KeyboardInterrupt as exc:
         import csv
         with open(outdir / "sweep.csv", newline="") as f:
             n = len(list(csv.DictReader(f)))
         print(f"fftpillar sweep: interrupted: {n}/{total} cases done (in "
               f"{outdir / 'sweep.csv'}); resume with: fftpillar sweep --resume {outdir}",
               file=sys.stderr)
-        return 130
+        return 128 + int(getattr(exc, "signum", 2))
     if args.resume and not args.quiet and skipped:
         print(f"sweep: {skipped} case(s) were already done", file=sys.stderr)
     from . import plot

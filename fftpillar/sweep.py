@@ -57,9 +57,13 @@ target; empty without load control).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import itertools
 import math
+import os
+import signal
+import threading
 import time
 import tomllib
 from dataclasses import dataclass
@@ -70,7 +74,7 @@ from . import io as fio
 
 __all__ = ["SWEEP_KEYS", "SWEEP_COLUMNS", "SweepCase", "SweepPlan", "parse_sweep",
            "load_sweep", "run_case", "map_local", "map_dask", "run_sweep", "sweep_csv",
-           "case_name", "SweepError"]
+           "case_name", "SweepError", "Terminated", "sigterm_interrupts"]
 
 #: Axes a ``[sweep]`` table may have.
 SWEEP_KEYS = ("theta_deg", "lam", "h_c", "normal_stress")
@@ -136,14 +140,16 @@ def case_name(theta, lam, h_c, normal_stress=None) -> str:
     return f"theta{theta:g}_lam{lam:g}_hc{h_c:g}"
 
 
-def load_sweep(path) -> SweepPlan:
-    """Read and validate a sweep file (see the module docstring)."""
+def load_sweep(path, *, progress=None) -> SweepPlan:
+    """Read and validate a sweep file (see the module docstring; ``progress`` as
+    in :func:`parse_sweep`)."""
     path = Path(path)
     try:
         raw = _inputs.read_bytes(path)
     except OSError as exc:
         raise SweepError(f"{path}: cannot read sweep file ({exc.strerror})") from None
-    return parse_sweep(raw, source=str(path), folder=path.resolve().parent)
+    return parse_sweep(raw, source=str(path), folder=path.resolve().parent,
+                       progress=progress)
 
 
 def _parse_grid(sweep, src: str) -> dict:
@@ -166,8 +172,12 @@ def _parse_grid(sweep, src: str) -> dict:
     return grid
 
 
-def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
-    """Validate sweep-file bytes; a relative ``base`` is resolved against ``folder``."""
+def parse_sweep(raw: bytes, *, source: str, folder, progress=None) -> SweepPlan:
+    """Validate sweep-file bytes; a relative ``base`` is resolved against ``folder``.
+
+    ``progress``, if given, is called as ``progress(k, total)`` after each of the
+    ``total`` cases is validated (a 100,000-case sweep takes minutes to check).
+    """
     src, folder = source, Path(folder)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
@@ -218,6 +228,7 @@ def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
             "normal_stress": grid.get("normal_stress", [d.get("normal_stress")])}
     base_dir = bpath.resolve().parent
     cases, specs = [], []
+    total = math.prod(len(v) for v in axes.values())
     for theta, lam, h_c, sn in itertools.product(*axes.values()):
         dd = copy.deepcopy(base)
         dd.setdefault("geometry", {})["theta_deg"] = theta
@@ -232,6 +243,8 @@ def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
         except ValueError as exc:
             raise SweepError(str(exc)) from None
         cases.append(SweepCase(name, theta, lam, h_c, sn, config.dumps(dd)))
+        if progress is not None:
+            progress(len(cases), total)
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise SweepError(f"{src}: [sweep] axis values that print alike give the same case "
@@ -242,6 +255,60 @@ def parse_sweep(raw: bytes, *, source: str, folder) -> SweepPlan:
 
 
 # ------------------------------------------------------------------ workers
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a sweep: handled as Ctrl-C (finished cases kept), exit 143."""
+
+    signum = signal.SIGTERM
+
+
+@contextlib.contextmanager
+def sigterm_interrupts():
+    """Inside the block, SIGTERM raises :class:`Terminated` (a KeyboardInterrupt).
+
+    So ``kill PID`` of ``fftpillar sweep`` ends it as Ctrl-C does: the queued
+    cases are cancelled, the workers are terminated, ``sweep.csv`` keeps the
+    finished cases.  Only in the main thread (elsewhere a no-op).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Terminated()
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: end this process when the sweep process ``parent`` dies.
+
+    Also after a SIGKILL of the parent, which no handler sees: Linux delivers
+    SIGKILL to the worker (``prctl(PR_SET_PDEATHSIG)``); elsewhere, and as a
+    second guard, a daemon thread polls the parent's pid every 0.5 s.  With no
+    worker left, multiprocessing's resource tracker sees its pipe close and exits
+    too.  Workers ignore SIGINT: the parent decides (Ctrl-C reaches the whole
+    process group; the parent cancels and terminates them).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:                           # died before the prctl
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+    threading.Thread(target=watch, name="fftpillar-parent-watch", daemon=True).start()
+
+
 def run_case(text: str, base_dir: str | None, trial_cache: str | None = None) -> dict:
     """Run one case in memory (a sweep worker; picklable arguments and result).
 
@@ -267,7 +334,8 @@ def map_local(texts, base_dir, workers, *, trial_cache=None):
     import concurrent.futures as cf
     import multiprocessing as mp
     # spawn: no fork of a process that may hold FFTW/BLAS threads
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                  initializer=_die_with_parent, initargs=(os.getpid(),))
     finished = False
     try:
         futures = {pool.submit(run_case, t, base_dir, trial_cache): k

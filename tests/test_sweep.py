@@ -171,3 +171,113 @@ def test_refused_target_is_a_row_not_a_crash(files, in_process):
     rows = read_rows(tmp / "r" / "sweep.csv")
     assert [r["status"] for r in rows] == ["complete", "refused"]
     assert rows[1]["friction_stress"] == "" and rows[1]["load_held"] == "0"
+
+
+# ------------------------------------------------- issue 23: hangs of a sweep
+def _children(pid: int) -> set:
+    """The pids of a process's children (Linux /proc)."""
+    out = set()
+    for task in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{task}/children") as f:
+                out |= {int(x) for x in f.read().split()}
+        except OSError:
+            pass
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"   # a zombie is dead
+    except OSError:
+        return False
+
+
+def _kill_leftovers(proc, pids) -> None:
+    """After a failed assertion: end the sweep and the processes it started."""
+    for pid in [proc.pid, *pids]:
+        if _alive(pid):
+            os.kill(pid, signal.SIGKILL)
+    proc.communicate(timeout=30)
+
+
+def _start_long_sweep(tmp, sw):
+    sw.write_text(SWEEP.replace("normal_stress = [2000.0, 4000.0]",
+                                "h_c = [6e-6, 7e-6, 8e-6, 9e-6, 10e-6]")
+                  .replace("travel = 2e-6", "travel = 400e-6")
+                  .replace("workers = 1", "workers = 2"))
+    out = tmp / "sig"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [os.path.dirname(os.path.dirname(cli.__file__))]
+        + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
+    proc = subprocess.Popen([sys.executable, "-m", "fftpillar", "sweep", str(sw), "-o",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, start_new_session=True)
+    t0 = time.time()
+    workers = set()
+    while time.time() - t0 < 120 and len(workers) < 2:   # both workers started
+        workers = {p for p in _children(proc.pid)
+                   if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()}
+        time.sleep(0.1)
+    assert len(workers) >= 2, "the sweep's workers did not start"
+    time.sleep(1.0)                          # the workers are inside their cases
+    return proc, workers
+
+
+@pytest.mark.slow
+def test_sigterm_of_a_sweep_is_handled_like_sigint(files):
+    # On main, SIGTERM killed the parent with a traceback-free death but left the
+    # workers running.  Now: exit 128 + 15, the interrupted line, no worker left.
+    tmp, sw = files
+    proc, workers = _start_long_sweep(tmp, sw)
+    try:
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 143, err
+        assert "Traceback" not in err
+        assert err.strip().splitlines()[-1].startswith("fftpillar sweep: interrupted: ")
+        t0 = time.time()
+        while time.time() - t0 < 10 and any(_alive(p) for p in workers):
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in workers)
+    finally:
+        _kill_leftovers(proc, workers)
+
+
+@pytest.mark.slow
+def test_the_workers_die_with_a_killed_sweep(files):
+    # SIGKILL of the parent: no handler runs.  On main the workers and the resource
+    # tracker lived on with the parent's stdout open (communicate() never returned).
+    tmp, sw = files
+    proc, workers = _start_long_sweep(tmp, sw)
+    tracker_and_workers = _children(proc.pid)
+    try:
+        proc.kill()
+        proc.communicate(timeout=30)      # EOF: nobody holds stdout/stderr any more
+        t0 = time.time()
+        while time.time() - t0 < 10 and any(_alive(p) for p in tracker_and_workers):
+            time.sleep(0.1)
+        assert not any(_alive(p) for p in tracker_and_workers)
+    finally:
+        _kill_leftovers(proc, tracker_and_workers)
+
+
+def test_a_large_sweep_reports_progress_while_it_checks_its_cases(files, monkeypatch,
+                                                                  capsys):
+    # On main a 100,000-case sweep printed nothing for over 3 minutes before its
+    # first case.  The checks now say what they do, at most every 2 s; the clock
+    # is advanced 3 s per call here so that every case prints.
+    tmp, sw = files
+    sw.write_text(SWEEP.replace("normal_stress = [2000.0, 4000.0]", "h_c = [8e-6, 9e-6]"))
+    seen = []
+    plan = sweep.load_sweep(sw, progress=lambda k, n: seen.append((k, n)))
+    assert seen == [(1, 4), (2, 4), (3, 4), (4, 4)] and len(plan.cases) == 4
+    clock = iter(range(0, 10_000, 3))
+    monkeypatch.setattr(commands.time, "perf_counter", lambda: float(next(clock)))
+    monkeypatch.setattr(commands, "_map_local",
+                        lambda texts, base_dir, workers, **kw: iter(()))
+    run("sweep", sw, "-o", tmp / "p")
+    err = capsys.readouterr().err
+    assert "sweep: reading 4/4 cases" in err and "sweep: checked 4/4 cases" in err
+    assert err.index("checked 4/4") < err.index("sweep: 4 case(s) on")
