@@ -206,6 +206,11 @@ def main(argv=None) -> int:
     except MemoryError:
         return _error(args, "out of memory (the estimate before the run was too low; "
                             f"set {resources_env()} to the memory this machine can give)")
+    except ArithmeticError as exc:  # overflow, underflow to 0, from absurd magnitudes
+        return _error(args, f"numbers out of range ({type(exc).__name__}: {exc}); "
+                            "check the magnitudes and units of the inputs (SI: m, Pa)")
+    except RecursionError:
+        return _error(args, "input nested too deeply")
     except KeyboardInterrupt:
         print(f"fftpillar {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -121,7 +121,11 @@ def cache_dir() -> Path | None:
     if env is not None and env.strip().lower() in ("off", "none", "0", ""):
         return None
     if env:
-        return Path(env).expanduser()
+        try:
+            return Path(env).expanduser()
+        except RuntimeError:      # "~nosuchuser/c": no such home directory
+            raise ValueError(f"{CACHE_ENV}: got {env!r}; expected a folder path (no "
+                             "such user's home directory), or 'off'") from None
     return _platform_cache_dir()
 
 
@@ -674,6 +678,9 @@ def load(path) -> RunSpec:
 
 def loads(text, *, source: str = "<string>", base_dir=None) -> RunSpec:
     """Parse and validate run-file text (str or bytes)."""
+    if not isinstance(text, (str, bytes)):
+        raise ValueError(f"{source}: text: got {type(text).__name__}; expected the "
+                         "run file's text (str or bytes; config.load reads a path)")
     if isinstance(text, bytes):
         try:
             text = text.decode("utf-8")
@@ -684,11 +691,17 @@ def loads(text, *, source: str = "<string>", base_dir=None) -> RunSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{source}: invalid TOML: {_one_line(exc)}") from None
+    except RecursionError:           # tomllib recurses once per nesting level
+        raise ValueError(f"{source}: invalid TOML: arrays or tables nested too deeply "
+                         "for the parser (a run file needs two levels)") from None
     return from_dict(data, source=source, base_dir=base_dir)
 
 
 def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     """Validate a parsed run file (the dict ``tomllib`` returns) into a :class:`RunSpec`."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: data: got {type(data).__name__}; expected a dict "
+                         "(the parsed run file, as tomllib.loads returns it)")
     data = copy.deepcopy(data)
     base_dir = None if base_dir is None else Path(base_dir)
     for key, value in data.items():
@@ -750,7 +763,7 @@ def _build_law(values, source, base_dir, build):
     law = values.get("law")
     if law is None:
         raise ValueError(f"{source}: [contact] law: missing; expected one of {sorted(LAWS)}")
-    if law not in LAWS:
+    if not isinstance(law, str) or law not in LAWS:
         raise ValueError(f"{source}: [contact] law: got {law!r}; expected one of "
                          f"{sorted(LAWS)}")
     cls = LAWS[law]
@@ -801,7 +814,11 @@ def _read_table(value, source, base_dir):
 def _check_inside(path: Path, base_dir, where: str) -> None:
     """A run file reads files inside its own folder only (see the module notes)."""
     base = Path("." if base_dir is None else base_dir).resolve()
-    target = Path(path).resolve()
+    try:
+        target = Path(path).resolve()
+    except (RuntimeError, OSError) as exc:   # a symlink loop (RuntimeError in 3.11)
+        raise ValueError(f"{where}: cannot read {str(path)!r} (a symbolic link loop: "
+                         f"{' '.join(str(exc).split())})") from None
     if not target.is_relative_to(base):
         raise ValueError(f"{where}: got a path outside the run file's folder; expected a "
                          "file in that folder or below it (copy the table next to the "
@@ -809,7 +826,11 @@ def _check_inside(path: Path, base_dir, where: str) -> None:
 
 
 def _resolve(path, base_dir) -> Path:
-    p = Path(path).expanduser()
+    try:
+        p = Path(path).expanduser()
+    except RuntimeError:          # "~nosuchuser/...": no such home directory
+        raise ValueError(f"{path}: got a path starting with an unknown user's home "
+                         "directory; expected an existing user or a plain path") from None
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
     return p

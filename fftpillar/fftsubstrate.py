@@ -108,7 +108,7 @@ from .lattice import Layer, open_padded_shape
 from .material import Material, lattice_pair_components, self_compliance
 
 __all__ = ["FFTSubstrate", "FFTOptions", "open_kernel_grid", "open_padded_shape",
-           "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS"]
+           "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS", "CGNotConverged"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
@@ -139,6 +139,12 @@ def _check_path(name, value):
         raise ValueError(f"{name}: got {value!r}; expected a path (str or os.PathLike) "
                          "or None")
     return value
+
+
+class CGNotConverged(ValueError, RuntimeError):
+    """The stiffness form's conjugate-gradient solve did not reach ``cg_rtol`` in
+    ``cg_maxiter`` iterations: the options cannot be met (a ``ValueError`` naming
+    them, so that the command line reports one line; a ``RuntimeError`` as before)."""
 
 
 @dataclass(frozen=True)
@@ -226,6 +232,9 @@ class FFTOptions:
             check_positive, "k0_compliance", self.k0_compliance, " m/N"))
         object.__setattr__(self, "eta", _optional(check_positive, "eta", self.eta, " 1/m"))
         object.__setattr__(self, "cg_rtol", check_positive("cg_rtol", self.cg_rtol))
+        if self.cg_rtol < 1e-15:  # below double precision's reach: CG can never get there
+            raise ValueError(f"cg_rtol: got {self.cg_rtol!r}; expected a relative "
+                             "tolerance >= 1e-15 (double precision cannot go below)")
         _optional(check_count, "cg_maxiter", self.cg_maxiter)
         if self.layout is not None and self.layout not in LAYOUTS:
             raise ValueError(f"layout: got {self.layout!r}; expected None or one of "
@@ -879,7 +888,8 @@ class FFTSubstrate(_Convolution):
 
         Periodic cells: exact, ``irfft2(K_hat^-1 . rfft2(u))``.  Open patches:
         preconditioned conjugate gradients on ``C f = u`` to the relative residual
-        ``cg_rtol`` (``RuntimeError`` if ``cg_maxiter`` is exceeded).
+        ``cg_rtol`` (:class:`CGNotConverged`, a ``RuntimeError`` and a
+        ``ValueError`` naming ``cg_maxiter``, if ``cg_maxiter`` is exceeded).
         """
         u = self._check_field("displacement", displacement)
         if self.periodic:
@@ -913,7 +923,7 @@ class FFTSubstrate(_Convolution):
         if math.sqrt(_dot(r, r)) <= tol:
             self.last_cg_iterations = self.cg_maxiter
             return x
-        raise RuntimeError(
+        raise CGNotConverged(
             f"cg_maxiter: the conjugate-gradient solve of C f = u did not reach "
             f"cg_rtol={self.cg_rtol:g} in {self.cg_maxiter} iterations (relative residual "
             f"{math.sqrt(_dot(r, r)) / bnorm:.3e})")

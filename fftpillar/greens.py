@@ -493,6 +493,9 @@ def _hankel_difference(rho, h, g, nu):
     i2 = np.empty_like(flat)
     t = flat / h                                      # rho in units of h
     need = np.maximum(_S_MAX_HANKEL, _S_MAX_HANKEL * t / _PANEL_PHASE)
+    if not np.all(need < 2.0 ** 40):   # rho / h overflows: no quadrature can resolve it
+        raise ValueError(f"thickness: got {h!r} m; expected a layer thickness that is "
+                         "not vanishingly small against the distances between pillars")
     level = np.ceil(need / 32.0).astype(int)
     for lev in np.unique(level):
         idx = np.nonzero(level == lev)[0]

@@ -214,6 +214,7 @@ def _select(indices, wanted):
     out = []
     for w in wanted:
         target = last + 1 + w if w < 0 else w
+        target = min(max(target, 0), last)   # nearest stays the same; no int overflow
         k = int(np.argmin(np.abs(indices - target)))
         if k not in out:
             out.append(k)

@@ -723,6 +723,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    if not isinstance(interface, Interface):
+        raise ValueError(f"interface: got {type(interface).__name__}; expected a "
+                         "fftpillar Interface (Interface.open(...) or "
+                         "Interface.periodic(...))")
     _check_types(drive, relaxation)
     if drive.normal_stress is not None:
         raise ValueError(f"drive: normal_stress = {drive.normal_stress!r} Pa asks for load "

@@ -277,7 +277,15 @@ class DenseSubstrate(MatrixSubstrate):
 
 
 def _fft_substrate(layer, material, *, radius, **options):
+    import inspect
+
     from .fftsubstrate import FFTSubstrate  # imported lazily: pyfftw planning
+    accepted = [name for name, p in inspect.signature(FFTSubstrate).parameters.items()
+                if p.kind is p.KEYWORD_ONLY and name != "radius"]
+    unknown = sorted(set(options) - set(accepted))
+    if unknown:
+        raise ValueError(f"substrate_options: got unknown option(s) {unknown}; expected "
+                         f"some of {sorted(accepted)}")
     return FFTSubstrate(layer, material, radius=radius, **options)
 
 

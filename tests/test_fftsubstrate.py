@@ -591,6 +591,12 @@ def test_cg_maxiter_caps_the_force_solve():
     capped = FFTSubstrate(layer, HALF, radius=R, cg_maxiter=needed - 1)
     with pytest.raises(RuntimeError, match="cg_maxiter"):
         capped.force(u)
+    # also a ValueError (the CLI's one-line error; a traceback on main)
+    with pytest.raises(ValueError, match="^cg_maxiter: the conjugate-gradient solve"):
+        capped.force(u)
+    # a tolerance double precision cannot reach is refused up front
+    with pytest.raises(ValueError, match="^cg_rtol: got 1e-300"):
+        FFTSubstrate(layer, HALF, radius=R, cg_rtol=1e-300)
     enough = FFTSubstrate(layer, HALF, radius=R, cg_maxiter=needed)
     assert np.array_equal(enough.force(u), fft.force(u))
 

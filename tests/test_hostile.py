@@ -96,7 +96,8 @@ def _api_value(v, tmp):
 
 API = {"Interface.open": fp.Interface.open, "Interface.periodic": fp.Interface.periodic,
        "Material": fp.Material, "Model": fp.Model, "slide": fp.slide, "Drive": fp.Drive,
-       "Relaxation": fp.Relaxation, "BeamLaw": fp.BeamLaw, "Layer.patch": fp.Layer.patch}
+       "Relaxation": fp.Relaxation, "BeamLaw": fp.BeamLaw, "Layer.patch": fp.Layer.patch,
+       "config.from_dict": config.from_dict, "config.loads": config.loads}
 
 
 def run_case(case: dict, tmp: Path, monkeypatch, capsys) -> dict:

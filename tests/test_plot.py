@@ -69,6 +69,15 @@ def test_plot_command_and_animation(run_dir, capsys):
     assert cli.main(["plot", str(run_dir.parent)]) == 1  # not a run folder
 
 
+def test_plot_increments_beyond_any_int64_take_the_nearest_snapshot(run_dir, capsys):
+    # issue 23: OverflowError traceback on main (numpy cannot hold the number)
+    huge = "99999999999999999999"
+    assert cli.main(["plot", str(run_dir), "--dpi", "40", "--increments",
+                     f"{huge},-{huge}"]) == 0
+    out = capsys.readouterr().out
+    assert "moire_000004.png" in out and "moire_000000.png" in out
+
+
 def test_plot_reads_results_only(run_dir):
     """Plotting does not touch the results (it only reads them)."""
     before = {p.name: p.read_bytes() for p in run_dir.iterdir()
