@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,7 @@ def rasterize(points, values, *, pixel: float, radius: float, extent, image=None
     Parameters
     ----------
     points : ndarray, shape (N, 2)
-        Disc centres, m.
+        Disc centres, m (rows with a non-finite coordinate are skipped).
     values : ndarray, shape (N,)
         Value of each disc.
     pixel : float
@@ -89,12 +90,59 @@ def rasterize(points, values, *, pixel: float, radius: float, extent, image=None
     keep = dx**2 + dy**2 <= max(r_px, 0.5) ** 2
     dx, dy = dx[keep], dy[keep]
     pts = np.asarray(points, dtype=float)
+    values = np.broadcast_to(np.asarray(values, dtype=float), pts.shape[:1])
+    finite = np.isfinite(pts).all(axis=1)      # a non-finite centre is not drawn
+    pts, values = pts[finite], values[finite]
     ix = np.floor((pts[:, 0] - x0) / pixel).astype(np.int64)[:, None] + dx[None, :]
     iy = np.floor((pts[:, 1] - y0) / pixel).astype(np.int64)[:, None] + dy[None, :]
-    vals = np.broadcast_to(np.asarray(values, dtype=float)[:, None], ix.shape)
+    vals = np.broadcast_to(values[:, None], ix.shape)
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
     image[iy[inside], ix[inside]] = vals[inside]
     return image
+
+
+# What a damaged or foreign output file raises when it is read or used: each is
+# reported as one ValueError that names the file (issue 23: tracebacks before).
+_DAMAGE = (zipfile.BadZipFile, EOFError, KeyError, IndexError, AttributeError, TypeError,
+           ValueError)
+_MOIRE_KEYS = ("direction", "top_positions", "bottom_positions", "radius", "cell",
+               "periodic", "snapshot_index", "snapshot_drive", "u", "v",
+               "relative_shear", "top_spacing")
+
+
+def _damaged(path, exc) -> ValueError:
+    what = " ".join(str(exc).split()) or type(exc).__name__
+    return ValueError(f"{path}: damaged or not written by fftpillar ({what}); run the "
+                      "case again to rewrite it")
+
+
+def _read_curve(path):
+    try:
+        return fio.read_curve(path)
+    except OSError:
+        raise
+    except _DAMAGE as exc:
+        raise _damaged(path, exc) from None
+
+
+def _read_fields(path):
+    try:
+        fields = fio.read_fields(path)
+        missing = [k for k in _MOIRE_KEYS if k not in fields]
+        if missing:
+            raise KeyError(f"no {', '.join(missing)}")
+        return fields
+    except OSError:
+        raise
+    except _DAMAGE as exc:
+        raise _damaged(path, exc) from None
+
+
+def _frames(fields, path):
+    try:
+        return _moire_frames(fields)
+    except _DAMAGE as exc:
+        raise _damaged(path, exc) from None
 
 
 def _into_cell(x, cell):
@@ -120,6 +168,9 @@ def _moire_frames(fields):
         frames.append((int(idx), y, x_top, x_bot, fields["relative_shear"][k]))
     allpts = np.concatenate([np.concatenate([f[2] for f in frames]),
                              np.concatenate([f[3] for f in frames])])
+    allpts = allpts[np.isfinite(allpts).all(axis=1)]   # a run stopped on a NaN
+    if len(allpts) == 0:
+        raise ValueError("no finite pillar position in any snapshot")
     lo, hi = allpts.min(axis=0) - radius, allpts.max(axis=0) + radius
     span = float(np.max(hi - lo))
     a_t = float(fields["top_spacing"])
@@ -159,10 +210,12 @@ def _draw_moire(fig, frame, extent, pixel, radius, vmax, unit):
 def plot_curve(outdir, *, dpi: int = 150) -> Path:
     """``shear_stress.png``: shear and normal stress vs drive, steady window shaded."""
     outdir = Path(outdir)
-    curve = fio.read_curve(outdir / "curve.csv")
+    curve = _read_curve(outdir / "curve.csv")
     try:
         summary = fio.read_summary(outdir)
     except (OSError, ValueError):
+        summary = {}
+    if not isinstance(summary, dict):      # foreign JSON: the figure goes without it
         summary = {}
     y = curve["drive"]
     scale, label = _length_unit(float(np.max(np.abs(y), initial=0.0)) or 1e-6)
@@ -233,10 +286,10 @@ def plot_moire(outdir, increments=None, *, dpi: int = 150) -> list[Path]:
         count from the end (-1 the last increment).
     """
     outdir = Path(outdir)
-    fields = fio.read_fields(outdir / "fields.npz")
+    fields = _read_fields(outdir / "fields.npz")
     if len(fields["snapshot_index"]) == 0:
         return []
-    frames, extent, pixel, radius, vmax = _moire_frames(fields)
+    frames, extent, pixel, radius, vmax = _frames(fields, outdir / "fields.npz")
     n = len(frames)
     picks = _select(fields["snapshot_index"], increments) if increments else sorted(
         {0, n // 2, n - 1})
@@ -261,10 +314,10 @@ def animate_moire(outdir, *, dpi: int = 100, fps: int = 8) -> Path | None:
     if not animation.writers.is_available("pillow"):
         return None
     outdir = Path(outdir)
-    fields = fio.read_fields(outdir / "fields.npz")
+    fields = _read_fields(outdir / "fields.npz")
     if len(fields["snapshot_index"]) == 0:
         return None
-    frames, extent, pixel, radius, vmax = _moire_frames(fields)
+    frames, extent, pixel, radius, vmax = _frames(fields, outdir / "fields.npz")
     unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
     fig = _new_figure(6.4, 5.4)
     path = outdir / "moire.gif"

@@ -29,6 +29,7 @@ import sys
 import threading
 import time
 import warnings
+import zipfile
 import dataclasses
 from dataclasses import dataclass
 from importlib import metadata
@@ -679,16 +680,28 @@ def load_run(outdir) -> RunResult:
     if not (outdir / "curve.csv").is_file():
         raise ValueError(f"outdir: {str(outdir)!r} holds no curve.csv; expected a run's "
                          "output folder")
-    curve = fio.read_curve(outdir / "curve.csv")
-    n = len(curve["index"])
-    notes = []
-    summary = fio.read_summary(outdir) if (outdir / "summary.json").is_file() else {}
-    fields, snapshots = {}, {}
-    if (outdir / "fields.npz").is_file():
-        fields = fio.read_fields(outdir / "fields.npz")
-        for k, index in enumerate(fields["snapshot_index"].tolist()):
-            snapshots[int(index)] = {key: fields[key][k]
-                                     for key in ("u", "v", "relative_shear")}
+    damage = (zipfile.BadZipFile, EOFError, KeyError, IndexError, AttributeError,
+              TypeError, ValueError)
+    name = "curve.csv"                  # the file being read, for a damaged one
+    try:
+        curve = fio.read_curve(outdir / "curve.csv")
+        n = len(curve["index"])
+        notes = []
+        name = "summary.json"
+        summary = fio.read_summary(outdir) if (outdir / "summary.json").is_file() else {}
+        if not isinstance(summary, dict):
+            raise TypeError(f"a JSON {type(summary).__name__}, not an object")
+        fields, snapshots = {}, {}
+        name = "fields.npz"
+        if (outdir / "fields.npz").is_file():
+            fields = fio.read_fields(outdir / "fields.npz")
+            for k, index in enumerate(fields["snapshot_index"].tolist()):
+                snapshots[int(index)] = {key: fields[key][k]
+                                         for key in ("u", "v", "relative_shear")}
+    except damage as exc:
+        raise ValueError(f"{outdir / name}: damaged or not written by fftpillar "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__}); run "
+                         "the case again to rewrite it") from None
     seconds = fields.get("seconds", np.full(n, np.nan))
     messages = [str(m) for m in fields.get("messages", [])]
     if len(seconds) != n or len(messages) != n:

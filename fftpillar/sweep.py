@@ -485,7 +485,11 @@ def read_state(outdir) -> dict:
     import json
     outdir = Path(outdir)
     try:
-        return json.loads((outdir / STATE_FILE).read_text())
+        state = json.loads((outdir / STATE_FILE).read_text())
     except (OSError, ValueError):
         raise SweepError(f"{outdir}: no {STATE_FILE} (not a sweep folder, or made by an "
                          "older fftpillar); nothing to resume") from None
+    if not isinstance(state, dict):
+        raise SweepError(f"{outdir / STATE_FILE}: damaged (a JSON "
+                         f"{type(state).__name__}, not an object); nothing to resume")
+    return state

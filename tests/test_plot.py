@@ -1,6 +1,7 @@
 """Figures: rasterised moire maps, curve and sweep plots, animation (Agg only)."""
 
 import math
+import shutil
 import time
 
 import numpy as np
@@ -103,3 +104,54 @@ def test_moire_colour_map_runs_light_red_to_black():
     lo, hi = plot.MOIRE_CMAP(0.0), plot.MOIRE_CMAP(1.0)
     assert hi[:3] == (0.0, 0.0, 0.0)
     assert lo[0] > 0.9 and lo[1] < lo[0]  # light red
+
+
+def _damage(run_dir, tmp_path, name, change):
+    out = tmp_path / "damaged"
+    shutil.copytree(run_dir, out)
+    change(out / name)
+    return out
+
+
+@pytest.mark.parametrize("name, change, why", [
+    ("fields.npz", lambda p: p.write_bytes(p.read_bytes()[:300]), "File is not a zip"),
+    ("fields.npz", lambda p: p.write_bytes(b""), "No data left"),
+    ("fields.npz", lambda p: np.savez(p, **{k: v for k, v in np.load(p).items()
+                                           if k != "bottom_positions"}),
+     "no bottom_positions"),
+    ("curve.csv", lambda p: p.write_text("\n".join(p.read_text().splitlines()[:3]
+                                                   + ["0.1,2"]) + "\n"), "invalid"),
+])
+def test_plot_and_load_run_name_the_damaged_file(run_dir, tmp_path, capsys, name, change,
+                                                 why):
+    # issue 23: BadZipFile, EOFError, KeyError tracebacks on main
+    from fftpillar import runner
+    out = _damage(run_dir, tmp_path, name, change)
+    assert cli.main(["plot", str(out), "--dpi", "40"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert f"{out / name}: damaged or not written by fftpillar" in err and why in err
+    if name != "fields.npz" or why != "no bottom_positions":   # load_run needs less
+        with pytest.raises(ValueError, match="damaged or not written by fftpillar"):
+            runner.load_run(out)
+
+
+def test_a_summary_that_is_not_an_object_is_named_and_plot_goes_without_it(run_dir,
+                                                                           tmp_path):
+    from fftpillar import runner
+    out = _damage(run_dir, tmp_path, "summary.json", lambda p: p.write_text("[1, 2]"))
+    assert cli.main(["plot", str(out), "--dpi", "40"]) == 0    # AttributeError on main
+    with pytest.raises(ValueError, match=r"summary.json: damaged .*JSON list"):
+        runner.load_run(out)
+
+
+def test_moire_maps_of_a_run_stopped_on_a_nan_draw_the_finite_pillars(run_dir, tmp_path):
+    # issue 23: "cannot convert float NaN to integer" on main
+    def nan_snapshot(p):
+        fields = dict(np.load(p))
+        fields["u"] = fields["u"].copy()
+        fields["u"][-1, 0, 0] = np.nan
+        np.savez(p, **fields)
+    out = _damage(run_dir, tmp_path, "fields.npz", nan_snapshot)
+    files = plot.plot_moire(out, increments=[-1], dpi=40)
+    assert len(files) == 1 and files[0].read_bytes()[:8] == PNG
