@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
+from . import advice, config
 from . import io as fio
 from . import lattice
 from . import sliding
@@ -396,7 +396,8 @@ def prepare(spec, *, build: bool = False) -> Plan:
         raise ValueError(f"{spec.source}: [drive] {' '.join(str(exc).split())}") from None
     memory = spec.check_memory(spec.memory_estimate(iface))
     plan = Plan(spec, iface, drive_values,
-                spec.warnings() + _travel_warnings(iface, drive_values), memory, t0)
+                spec.warnings() + advice.input_warnings(spec, iface, drive_values)
+                + _travel_warnings(iface, drive_values), memory, t0)
     if build:
         plan.build()
     return plan
@@ -458,6 +459,9 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     if progress is not None:
         if plan.model is None:
             progress.note(f"building the model ({spec.substrate.mode} mode)")
+        cell = advice.cell_note(spec, iface)
+        if cell is not None:
+            progress.note(cell)
         for text in plan.warnings:
             progress.note(f"warning: {text}")
     wisdom = None if checkpoint is None else checkpoint.meta.get("fftw_wisdom")
@@ -514,10 +518,14 @@ def execute(spec, outdir: Path, *, run_bytes: bytes, checkpoint=None, progress=N
     rec.last_checkpoint = None if rec.new else rec.last_checkpoint
     if rec.new:
         rec.checkpoint()
+    after = advice.result_warnings(rec.curve) if status != "incomplete" else []
+    if progress is not None:
+        for text in after:
+            progress.note(f"warning: {text}")
     extra = {"source": spec.source, "fingerprint": fp,
              "resumed_from": None if checkpoint is None else checkpoint.index,
              "failed_increment": None if rec.failed is None else int(rec.failed.index),
-             "warnings": list(plan.warnings) + list(warnings),
+             "warnings": list(plan.warnings) + list(warnings) + after,
              "memory_estimate_bytes": plan.memory}
     if checkpoint is not None and checkpoint.meta.get("relaxation_changed_at"):
         extra["relaxation_changed_at"] = checkpoint.meta["relaxation_changed_at"]

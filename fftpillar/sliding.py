@@ -134,14 +134,21 @@ class Drive:
     def values(self, spacing: float) -> np.ndarray:
         """Drive values Y_0, Y_0 + dY, ..., shape (n_increments + 1,), m.
 
-        Raises ``ValueError`` beyond :data:`MAX_INCREMENTS` increments.
+        Raises ``ValueError`` beyond :data:`MAX_INCREMENTS` increments.  A travel
+        that is not a multiple of the step ends exactly at ``start + travel``: the
+        last increment is then shorter than ``step`` (it overshot before: travel
+        10 um at step 3 um ended at 12 um, and step 1 mm with travel 4 um slid 1 mm).
         """
         step = spacing / 100.0 if self.step is None else self.step
         self._check_count(step)
         n = int(round(self.travel / step))
-        if not math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15):
+        exact = math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15)
+        if not exact:
             n = int(math.ceil(self.travel / step))
-        return self.start + step * np.arange(n + 1)
+        values = self.start + step * np.arange(n + 1)
+        if not exact:
+            values[-1] = self.start + self.travel
+        return values
 
 
 @dataclass(frozen=True)
