@@ -36,7 +36,11 @@ def cache_dir() -> Path | None:
     if env is not None and env.strip().lower() in ("off", "none", "0", ""):
         return None
     if env:
-        return Path(env).expanduser()
+        try:
+            return Path(env).expanduser()
+        except RuntimeError:      # "~nosuchuser/c": no such home directory
+            raise ValueError(f"{CACHE_ENV}: got {env!r}; expected a folder path (no "
+                             "such user's home directory), or 'off'") from None
     return _platform_cache_dir()
 
 

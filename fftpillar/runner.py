@@ -29,6 +29,7 @@ import sys
 import time
 import uuid
 import warnings
+import zipfile
 import dataclasses
 from dataclasses import dataclass
 from importlib import metadata
@@ -36,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
+from . import advice, config
 from . import io as fio
 from . import lattice
 from . import sliding
@@ -61,6 +62,7 @@ STOP_REASONS = {
     "out-of-range": "a pillar left the pair search's range; the state is not an "
                     "equilibrium",
     "on_fail": "relaxation.on_fail = 'stop'",
+    "stagnated": "a stagnated relaxation always stops",
 }
 
 
@@ -414,8 +416,8 @@ def prepare(spec, *, build: bool = False, run_bytes: bytes | None = None) -> Pla
     fp = (None if run_bytes is None
           else config.fingerprint(run_bytes, spec.referenced_files()))
     plan = Plan(spec, iface, drive_values,
-                spec.warnings() + _travel_warnings(iface, drive_values), memory, t0,
-                fingerprint=fp)
+                spec.warnings() + advice.input_warnings(spec, iface, drive_values)
+                + _travel_warnings(iface, drive_values), memory, t0, fingerprint=fp)
     if build:
         plan.build()
     return plan
@@ -512,6 +514,9 @@ def execute_plan(session, plan: Plan, *, checkpoint=None, increments=None):
     if progress is not None:
         if plan.model is None and not finish_only:
             progress.note(f"building the model ({spec.substrate.mode} mode)")
+        cell = advice.cell_note(spec, plan.interface)
+        if cell is not None:
+            progress.note(cell)
         for text in plan.warnings:
             progress.note(f"warning: {text}")
     if not finish_only:
@@ -533,6 +538,9 @@ def execute_plan(session, plan: Plan, *, checkpoint=None, increments=None):
                 "sessions": 1 + prior.get("sessions", 0)}
     rec.timings = timings
     status, message, code = _drain(plan, rec, state, increments, finish_only)
+    if status != "incomplete":    # what the finished curve says about the run
+        for text in advice.result_warnings(rec.curve):
+            session.warn(text)
     timings = rec.timings()
     rec.last_checkpoint = None if rec.new else rec.last_checkpoint
     if rec.new:
@@ -786,16 +794,28 @@ def load_run(outdir) -> RunResult:
     if not (outdir / "curve.csv").is_file():
         raise ValueError(f"outdir: {str(outdir)!r} holds no curve.csv; expected a run's "
                          "output folder")
-    curve = fio.read_curve(outdir / "curve.csv")
-    n = len(curve["index"])
-    notes = []
-    summary = fio.read_summary(outdir) if (outdir / "summary.json").is_file() else {}
-    fields, snapshots = {}, {}
-    if (outdir / "fields.npz").is_file():
-        fields = fio.read_fields(outdir / "fields.npz")
-        for k, index in enumerate(fields["snapshot_index"].tolist()):
-            snapshots[int(index)] = {key: fields[key][k]
-                                     for key in ("u", "v", "relative_shear")}
+    damage = (zipfile.BadZipFile, EOFError, KeyError, IndexError, AttributeError,
+              TypeError, ValueError)
+    name = "curve.csv"                  # the file being read, for a damaged one
+    try:
+        curve = fio.read_curve(outdir / "curve.csv")
+        n = len(curve["index"])
+        notes = []
+        name = "summary.json"
+        summary = fio.read_summary(outdir) if (outdir / "summary.json").is_file() else {}
+        if not isinstance(summary, dict):
+            raise TypeError(f"a JSON {type(summary).__name__}, not an object")
+        fields, snapshots = {}, {}
+        name = "fields.npz"
+        if (outdir / "fields.npz").is_file():
+            fields = fio.read_fields(outdir / "fields.npz")
+            for k, index in enumerate(fields["snapshot_index"].tolist()):
+                snapshots[int(index)] = {key: fields[key][k]
+                                         for key in ("u", "v", "relative_shear")}
+    except damage as exc:
+        raise ValueError(f"{outdir / name}: damaged or not written by fftpillar "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__}); run "
+                         "the case again to rewrite it") from None
     seconds = fields.get("seconds", np.full(n, np.nan))
     messages = [str(m) for m in fields.get("messages", [])]
     if len(seconds) != n or len(messages) != n:

@@ -35,7 +35,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import config, evaluate, runner
+from . import _inputs, config, evaluate, runner
 from . import io as fio
 
 __all__ = ["RunFile", "RunSession", "StopFlag", "signal_handlers", "clear_outputs",
@@ -105,7 +105,8 @@ class RunFile:
         """The run file at ``path`` (one-line ``OSError`` message when unreadable)."""
         path = Path(path)
         try:
-            return cls(path.read_bytes(), str(path), path.resolve().parent)
+            # regular files only: a FIFO or a device would block the read
+            return cls(_inputs.read_bytes(path), str(path), path.resolve().parent)
         except OSError as exc:
             raise runner.RunError(f"{path}: cannot read run file ({exc.strerror})") from None
 
@@ -444,10 +445,12 @@ def _resume_checkpoint(session, rf):
     return spec, rf, ck
 
 
-def sweep_to_resume(outdir):
+def sweep_to_resume(outdir, *, progress=None):
     """The :class:`fftpillar.sweep.SweepPlan` of ``fftpillar sweep --resume OUTDIR``:
     the folder's ``sweep.toml``, with relative paths resolved as when it started
-    (``sweep.json``).  One-line errors for a folder that is not a sweep's."""
+    (``sweep.json``).  One-line errors for a folder that is not a sweep's;
+    ``progress(k, total)``, if given, is called while the cases are checked
+    (:func:`fftpillar.sweep.parse_sweep`)."""
     from . import sweep
     outdir = Path(outdir)
     if not outdir.is_dir():
@@ -461,4 +464,4 @@ def sweep_to_resume(outdir):
     except OSError:
         raise runner.RunError(f"{outdir / 'sweep.toml'}: missing; cannot resume") from None
     return sweep.parse_sweep(raw, source=str(outdir / "sweep.toml"),
-                             folder=state.get("folder", outdir))
+                             folder=state.get("folder", outdir), progress=progress)

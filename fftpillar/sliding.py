@@ -134,14 +134,21 @@ class Drive:
     def values(self, spacing: float) -> np.ndarray:
         """Drive values Y_0, Y_0 + dY, ..., shape (n_increments + 1,), m.
 
-        Raises ``ValueError`` beyond :data:`MAX_INCREMENTS` increments.
+        Raises ``ValueError`` beyond :data:`MAX_INCREMENTS` increments.  A travel
+        that is not a multiple of the step ends exactly at ``start + travel``: the
+        last increment is then shorter than ``step`` (it overshot before: travel
+        10 um at step 3 um ended at 12 um, and step 1 mm with travel 4 um slid 1 mm).
         """
         step = spacing / 100.0 if self.step is None else self.step
         self._check_count(step)
         n = int(round(self.travel / step))
-        if not math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15):
+        exact = math.isclose(n * step, self.travel, rel_tol=1e-9, abs_tol=1e-15)
+        if not exact:
             n = int(math.ceil(self.travel / step))
-        return self.start + step * np.arange(n + 1)
+        values = self.start + step * np.arange(n + 1)
+        if not exact:
+            values[-1] = self.start + self.travel
+        return values
 
 
 @dataclass(frozen=True)
@@ -333,8 +340,9 @@ class Increment:
     stop : str or None
         None, or why :func:`islide` ends the slide after this increment:
         ``"non-finite"`` (a non-finite residual), ``"out-of-range"`` (a pillar
-        left the pair search's range) or ``"on_fail"`` (not converged with
-        ``on_fail="stop"``).  Such a state is not an equilibrium.
+        left the pair search's range), ``"stagnated"`` (no progress, see
+        :data:`fftpillar.relax.STAGNATION_WINDOW`) or ``"on_fail"`` (not
+        converged with ``on_fail="stop"``).  Such a state is not an equilibrium.
     crossings : int
         Solver steps accepted although they changed the set of engaged pairs
         (FIRE with the release guard; 0 otherwise).
@@ -606,6 +614,8 @@ def relax_increment(model: Model, relaxation: Relaxation, state: State, index: i
         stop = "non-finite"      # nothing sensible to continue from
     elif res.out_of_range:
         stop = "out-of-range"
+    elif res.stagnated:
+        stop = "stagnated"       # no progress: more iterations or increments won't help
     elif not res.converged and relaxation.on_fail == "stop":
         stop = "on_fail"
     return Increment(index=k, drive=y, shear_stress=obs["shear_stress"],
@@ -731,6 +741,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Before any work, if a top pillar of an open interface leaves the bottom
         patch during the requested travel (naming the increment).
     """
+    if not isinstance(interface, Interface):
+        raise ValueError(f"interface: got {type(interface).__name__}; expected a "
+                         "fftpillar Interface (Interface.open(...) or "
+                         "Interface.periodic(...))")
     _check_types(drive, relaxation)
     if drive.normal_stress is not None:
         raise ValueError(f"drive: normal_stress = {drive.normal_stress!r} Pa asks for load "
