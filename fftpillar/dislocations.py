@@ -80,13 +80,19 @@ from . import io as fio
 from .lattice import Layer, rotation, smith_normal_form
 
 __all__ = ["SCREW_ANGLE", "EDGE_ANGLE", "FamilyTheory", "Family", "Dislocations",
-           "Glide", "frank_bilby", "character", "disregistry", "dislocations", "track",
+           "Glide", "UNIFORM_TOL", "frank_bilby", "character", "core_phase", "disregistry", "dislocations", "track",
            "write_dislocations"]
 
 #: Largest angle between line and Burgers vector called "screw", rad [choice].
 SCREW_ANGLE = math.radians(15.0)
 #: Smallest angle between line and Burgers vector called "edge", rad [choice].
 EDGE_ANGLE = math.radians(75.0)
+#: Localisation threshold of :func:`core_phase` [choice]: a core band must hold this
+#: fraction of the pillars fewer than the band about phase 0 to move the lines off
+#: phase 0 (the sampling noise of a uniform disregistry on ~1e3 pillars is ~1 %).
+UNIFORM_TOL = 0.02
+# Half width of a direction cluster of line segments, rad [choice].
+_CLUSTER_HALF_WIDTH = math.radians(30.0)
 # A direction cluster is a family when it holds at least this fraction of its
 # component's projected line length [choice]: stray segments (kinks, nodes) are not.
 _MIN_FAMILY_FRACTION = 0.2
@@ -327,6 +333,11 @@ def disregistry(x_top, x_bottom, bottom: Layer):
         by a_b for metres); NaN for top pillars outside an open bottom patch.
         (0.5, 0.5) is the interdigitated registry (module docstring).
     """
+    return _disregistry(x_top, x_bottom, bottom)[0]
+
+
+def _disregistry(x_top, x_bottom, bottom: Layer):
+    """(:func:`disregistry`, v_loc (N, 2) m: the interpolated bottom displacement)."""
     x_top = np.asarray(x_top, dtype=float)
     v = np.asarray(bottom.minimum_image(np.asarray(x_bottom, float) - bottom.positions))
     vbar = v.mean(axis=0)
@@ -345,7 +356,49 @@ def disregistry(x_top, x_bottom, bottom: Layer):
     with np.errstate(invalid="ignore", divide="ignore"):
         v_loc = np.where(wsum[:, None] > 0, v_loc / wsum[:, None], np.nan)
     g = bottom.to_lattice(x_top - v_loc)
-    return g - np.floor(g)
+    return g - np.floor(g), v_loc
+
+
+def core_phase(phi, *, bins: int = 720) -> tuple:
+    """Where the lines are: the centre of the least populated half of the phase circle.
+
+    The disregistry of a localised array lingers at its far-field registry and
+    passes quickly through the core, so the core is the half circle of phases
+    (the central half of the Burgers vector, b/4 either side of the line) that
+    the fewest pillars hold.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N,)
+        Phases of one component, rad, in [0, 2 pi).
+    bins : int, keyword-only
+        Resolution of the search (even).
+
+    Returns
+    -------
+    cut : float
+        Phase at the lines, rad: the centre of that half circle, or 0 (a top
+        pillar on a row of bottom pillars) when no half circle holds less than
+        :data:`UNIFORM_TOL` below the one centred at 0 (no measurable
+        localisation, e.g. a rigid substrate).
+    fraction : float
+        Fraction of the pillars in the half circle about ``cut`` (1/2 for a
+        uniform disregistry).
+    """
+    phi = np.asarray(phi, dtype=float)
+    if not phi.size:
+        return 0.0, math.nan
+    h, _ = np.histogram(np.mod(phi, 2 * math.pi), bins=bins, range=(0, 2 * math.pi))
+    half = bins // 2
+    c = np.concatenate([[0], np.cumsum(np.concatenate([h, h]))])
+    # window of half the circle starting at bin b: bins b .. b + half - 1
+    win = (c[half:half + bins] - c[:bins]) / phi.size
+    start = int(np.argmin(win))
+    at_zero = float(win[(bins - half // 2) % bins])          # centred at phase 0
+    if at_zero - float(win[start]) < UNIFORM_TOL:
+        return 0.0, at_zero
+    cut = (start + half / 2) * 2 * math.pi / bins
+    return float(np.mod(cut, 2 * math.pi)), float(win[start])
 
 
 def _positions(src: _Source, s: int):
@@ -382,6 +435,8 @@ class Family:
         Core width (module docstring), m; ``spacing / 2`` without localisation.
     core_fraction : float
         Fraction of the top pillars inside the core band (``core_width / spacing``).
+    core_phase : float
+        Phase of the disregistry at the lines (the cut, :func:`core_phase`), rad.
     direction_spread : float
         Length-weighted rms angle of the segments about ``direction``, rad.
     segments : ndarray, shape (S, 2, 2)
@@ -404,6 +459,7 @@ class Family:
     spacing_fourier: float
     core_width: float
     core_fraction: float
+    core_phase: float
     direction_spread: float
     segments: np.ndarray = field(repr=False)
     theory: FamilyTheory | None = None
@@ -431,6 +487,7 @@ class Family:
             "angle_deg": math.degrees(self.angle), "character": self.character,
             "spacing_m": self.spacing, "spacing_fourier_m": self.spacing_fourier,
             "core_width_m": self.core_width, "core_fraction": self.core_fraction,
+            "core_phase_rad": self.core_phase,
             "direction_spread_deg": math.degrees(self.direction_spread),
             "n_segments": int(len(self.segments)), "glide": self.glide,
             "theory": None if th is None else {
@@ -509,8 +566,22 @@ def _bonds(top: Layer):
                      top.site_index(m + np.array([0, 1]))], axis=1)
 
 
-def _crossings(phi, x_top, top: Layer, nb, valid):
-    """Per bond (site, axis): slip s, interpolation t, bond vector l, sign of w."""
+def _crossings(phi, x_top, v_loc, src: _Source, nb, valid, k):
+    """Per bond (site, axis): slip s, interpolation t, bond vector l, sign of w.
+
+    The phase increment along a bond is taken from the positions, not from the
+    reduced phases: ``w = 2 pi [(l - (v_j - v_i)) / a_b - E]_k`` with ``l`` the
+    current bond vector, ``v`` the interpolated bottom displacements and ``E`` the
+    bottom lattice step that the bond makes in registry (the nearest bottom lattice
+    vector to the reference bond).  So a bond across which the disregistry changes
+    by more than half a spacing (a narrow core) is still read right.  The slip is
+    the number of times the phase passes the cut:
+    the closure failure of the Burgers circuit along the bond (counted from both
+    ends' reduced phases, ``rint((phi_i + w - phi_j) / 2 pi)``).
+    """
+    top, bottom = src.top, src.bottom
+    a_b = bottom.spacing
+    Rb = bottom.rotation
     n = len(phi)
     s = np.zeros((n, 2), dtype=np.int64)
     t = np.zeros((n, 2))
@@ -520,14 +591,20 @@ def _crossings(phi, x_top, top: Layer, nb, valid):
         j = nb[:, ax]
         ok = (j >= 0) & valid & valid[np.maximum(j, 0)]
         jj = np.maximum(j, 0)
-        raw = phi[jj] - phi
-        w = _wrap(raw)
-        slip = np.where(ok, np.rint((raw - w) / (2 * math.pi)), 0).astype(np.int64)
+        ref = top.spacing * (top.rotation @ np.eye(2)[ax])
+        E = np.rint((ref @ Rb) / a_b)
+        lv = np.asarray(top.minimum_image(x_top[jj] - x_top))
+        dv = np.where(ok[:, None], v_loc[jj] - v_loc, 0.0)
+        w = 2 * math.pi * ((((lv - dv) @ Rb) / a_b)[:, k] - E[k])
+        w = np.where(ok, w, 0.0)
+        # passes of the cut, counted from both ends' own reduced phases (so that a
+        # pillar exactly on the cut is on one side of it, once)
+        slip = np.where(ok, np.rint((phi + w - phi[jj]) / (2 * math.pi)), 0).astype(np.int64)
         with np.errstate(invalid="ignore", divide="ignore"):
             frac = np.where(w > 0, (2 * math.pi - phi) / w, -phi / w)
         s[:, ax] = slip
         t[:, ax] = np.clip(np.nan_to_num(frac), 0.0, 1.0)
-        ell[:, ax] = np.where(ok[:, None], top.minimum_image(x_top[jj] - x_top), 0.0)
+        ell[:, ax] = np.where(ok[:, None], lv, 0.0)
         sgn[:, ax] = np.sign(w)
     return s, t, ell, sgn
 
@@ -567,10 +644,10 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
         out_a.append(x_top[sites[p]] + a)
         out_v.append(v)
         out_g.append(g)
-        # b = -s sign(l . n) a e_k, and sign(l . n) = sign(w) for the normal n
+        # b = s sign(w) a e_k: s passes of the cut, w > 0 along the normal n
         # along the phase gradient (the orientation below)
-        bi = -slip[p, i] * wsign[p, i]
-        bj = -slip[p, j] * wsign[p, j]
+        bi = slip[p, i] * wsign[p, i]
+        bj = slip[p, j] * wsign[p, j]
         out_b.append(0.5 * (bi + bj)[:, None] * e)
 
     two = np.flatnonzero(count == 2)
@@ -596,7 +673,7 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
                 out_a.append(x_top[sites[p]] + a)
                 out_v.append(centre[crossed[odd, i]] - a)
                 out_g.append(grad[p, i])
-                b = -slip[p, i] * wsign[p, i]
+                b = slip[p, i] * wsign[p, i]
                 out_b.append(b[:, None] * e)
     if not out_a:
         z = np.zeros((0, 2))
@@ -611,30 +688,31 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
 
 
 def _cluster_directions(V):
-    """Direction clusters of oriented segments: list of index arrays.
+    """Direction clusters of segments (as undirected lines): list of index arrays.
 
-    Length-weighted circular histogram (72 bins); the heaviest bin seeds a cluster
-    of the segments within 45 degrees of its (twice refined) mean direction; the
-    rest is clustered again.  Clusters below :data:`_MIN_FAMILY_FRACTION` of the
-    total length are dropped.
+    Length-weighted histogram of the doubled angles (72 bins); the heaviest bin
+    seeds a cluster of the segments within :data:`_CLUSTER_HALF_WIDTH` of its
+    (three times refined) mean line direction; the rest is clustered again.
+    Clusters below :data:`_MIN_FAMILY_FRACTION` of the total length are dropped.
     """
     length = np.hypot(V[:, 0], V[:, 1])
-    ang = np.arctan2(V[:, 1], V[:, 0])
+    ang2 = 2 * np.arctan2(V[:, 1], V[:, 0])
     left = np.flatnonzero(length > 0)
     total = float(length.sum())
+    width = 2 * _CLUSTER_HALF_WIDTH
     clusters = []
     while left.size and total > 0:
-        h, edges = np.histogram(ang[left], bins=72, range=(-math.pi, math.pi),
+        h, edges = np.histogram(_wrap(ang2[left]), bins=72, range=(-math.pi, math.pi),
                                 weights=length[left])
         b = int(np.argmax(h))
         mean = 0.5 * (edges[b] + edges[b + 1])
         for _ in range(3):
-            near = left[np.abs(_wrap(ang[left] - mean)) <= math.pi / 4]
+            near = left[np.abs(_wrap(ang2[left] - mean)) <= width]
             if not near.size:
                 break
-            mean = math.atan2(np.sum(length[near] * np.sin(ang[near])),
-                              np.sum(length[near] * np.cos(ang[near])))
-        near = left[np.abs(_wrap(ang[left] - mean)) <= math.pi / 4]
+            mean = math.atan2(np.sum(length[near] * np.sin(ang2[near])),
+                              np.sum(length[near] * np.cos(ang2[near])))
+        near = left[np.abs(_wrap(ang2[left] - mean)) <= width]
         if not near.size:
             break
         if length[near].sum() >= _MIN_FAMILY_FRACTION * total:
@@ -679,6 +757,14 @@ def _fourier(src: _Source, z):
     return q - Rt @ (2 * math.pi / a_t * m)
 
 
+def _phase_field(phi, valid):
+    """``exp(i phi)`` minus its mean (the q = 0 term of a localised array), 0 off-patch."""
+    z = np.where(valid, np.exp(1j * phi), 0.0)
+    if valid.any():
+        z = np.where(valid, z - z[valid].mean(), 0.0)
+    return z
+
+
 def _amplitude_phase(phi, x, q, valid):
     z = np.exp(1j * (phi[valid] - x[valid] @ q))
     return float(np.angle(z.sum()))
@@ -698,11 +784,14 @@ def _pick(src: _Source, increment) -> int:
     return int(hit[0])
 
 
-def _phases(src: _Source, s: int):
+def _phases(src: _Source, s: int, *, full: bool = False):
     x_top, x_bot = _positions(src, s)
-    f = disregistry(x_top, x_bot, src.bottom)
+    f, v_loc = _disregistry(x_top, x_bot, src.bottom)
     valid = np.all(np.isfinite(f), axis=1)
-    return x_top, 2 * math.pi * np.where(valid[:, None], f, 0.0), valid, f
+    phi = 2 * math.pi * np.where(valid[:, None], f, 0.0)
+    if full:
+        return x_top, phi, valid, f, np.where(valid[:, None], v_loc, 0.0)
+    return x_top, phi, valid, f
 
 
 def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations:
@@ -735,7 +824,7 @@ def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations
     src = _source(source, interface)
     s = _pick(src, increment)
     a_b = src.bottom.spacing
-    x_top, phi, valid, f = _phases(src, s)
+    x_top, phi, valid, f, v_loc = _phases(src, s, full=True)
     nb = _bonds(src.top)
     theory = frank_bilby(src.theta, src.lam, a_b, direction=src.direction)
     area = _area(src, int(valid.sum()))
@@ -743,20 +832,35 @@ def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations
     families, n_odd = [], 0
     glides = _glides(src, s)
     for k in range(2):
-        near = np.abs(_wrap(phi[:, k])) < math.pi / 2
+        cut, frac = core_phase(phi[valid, k])
+        shifted = np.mod(phi[:, k] - cut, 2 * math.pi)
+        near = np.abs(_wrap(shifted)) < math.pi / 2
         flag |= np.where(valid & near, 1 << k, 0)
-        frac = float(np.mean(near[valid])) if valid.any() else math.nan
-        st, tt, ell, sgn = _crossings(phi[:, k], x_top, src.top, nb, valid)
+        st, tt, ell, sgn = _crossings(shifted, x_top, v_loc, src, nb, valid, k)
         A, V, B, G, odd = _segments(st, tt, ell, sgn, nb, x_top, a_b, k)
         n_odd += odd
         if not len(V):
             continue
-        q = _fourier(src, np.where(valid, np.exp(1j * phi[:, k]), 0.0))
+        q = _fourier(src, _phase_field(phi[:, k], valid))
         qn = float(np.hypot(*q))
-        for members in _cluster_directions(V):
-            Vm, Bm = V[members], B[members]
+        clusters = _cluster_directions(V)
+        if len(clusters) == 1:
+            # one family: its kinks and steps (segments off its direction) are
+            # pieces of its lines too
+            clusters = [np.arange(len(V))]
+        for members in clusters:
+            Vm, Bm, Gm = V[members], B[members], G[members]
             length = np.hypot(Vm[:, 0], Vm[:, 1])
-            tdir = (Vm.sum(axis=0)) / max(float(np.hypot(*Vm.sum(axis=0))), 1e-300)
+            # line direction: principal axis of the segments; sense: the
+            # length-weighted majority of their phase-gradient orientations
+            M = np.einsum("i,ij,ik->jk", 1 / np.maximum(length, 1e-300), Vm, Vm)
+            tdir = np.linalg.eigh(M)[1][:, -1]
+            nrm = np.array([tdir[1], -tdir[0]])
+            if float(np.sum(np.sign(Gm @ nrm) * length)) < 0:
+                tdir = -tdir
+            same = np.sign(Vm @ tdir)
+            Vm = Vm * same[:, None]
+            Bm = Bm * same[:, None]
             proj = float(np.abs(Vm @ tdir).sum())
             spacing = area / proj if proj > 0 else math.inf
             dev = _wrap(np.arctan2(Vm[:, 1], Vm[:, 0]) - math.atan2(tdir[1], tdir[0]))
@@ -769,7 +873,8 @@ def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations
                 component=k, direction=tdir, normal=np.array([tdir[1], -tdir[0]]),
                 burgers=burgers, angle=angle, character=character(angle),
                 spacing=spacing, spacing_fourier=2 * math.pi / qn if qn else math.inf,
-                core_width=frac * spacing, core_fraction=frac, direction_spread=spread,
+                core_width=frac * spacing, core_fraction=frac, core_phase=cut,
+                direction_spread=spread,
                 segments=np.stack([A[members], A[members] + Vm], axis=1), theory=th,
                 glide=glides.get(k)))
     return Dislocations(families=tuple(families), increment=int(src.index[s]),
@@ -823,7 +928,7 @@ def _glide_series(src: _Source, upto: int):
     x_top, phi, valid, _ = _phases(src, upto)
     qs = []
     for k in range(2):
-        q = _fourier(src, np.where(valid, np.exp(1j * phi[:, k]), 0.0))
+        q = _fourier(src, _phase_field(phi[:, k], valid))
         qs.append(q)
         qn = float(np.hypot(*q))
         if qn > 0:
