@@ -22,6 +22,11 @@ Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/`
 """
 
 from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw
+# ``fftpillar.dislocations`` is the analysis function (the issue's API); the module
+# of the same name is reached with ``from fftpillar.dislocations import ...`` or
+# ``importlib.import_module("fftpillar.dislocations")``.
+from .dislocations import Dislocations, frank_bilby
+from .dislocations import dislocations
 from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model
@@ -38,4 +43,5 @@ __all__ = [
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
     "collect", "islide", "load_run", "make_substrate", "slide",
     "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
+    "Dislocations", "dislocations", "frank_bilby",
 ]

@@ -6,6 +6,8 @@
     fftpillar run --example small [-o OUTDIR]
     fftpillar run [CASE.toml] --resume OUTDIR
     fftpillar plot OUTDIR [--increments 0,20,-1] [--animate]
+    fftpillar dislocations OUTDIR [--increment -1]
+    fftpillar export OUTDIR --format extxyz|vtu
     fftpillar sweep SWEEP.toml [-o OUTDIR] [--workers 2] [--scheduler ADDRESS]
     fftpillar sweep --resume OUTDIR
     fftpillar fit-law DATA.csv -o OUTDIR [--alpha 300]
@@ -128,6 +130,33 @@ def _add_sweep(sub) -> None:
     s.set_defaults(func=commands.cmd_sweep)
 
 
+def _add_dislocations(sub) -> None:
+    """The ``dislocations`` subcommand."""
+    d = sub.add_parser("dislocations", help="the interfacial dislocations of a run",
+                       description="Find the dislocation lines of a run's snapshot "
+                                   "(fftpillar.dislocations): writes dislocations.json "
+                                   "(families, Burgers vectors, spacings, core widths, "
+                                   "glide, Frank-Bilby theory) and dislocations.png.")
+    d.add_argument("outdir", metavar="OUTDIR", help="output folder of a run")
+    d.add_argument("--increment", type=int, default=-1,
+                   help="snapshot increment (negative counts snapshots from the end)")
+    d.add_argument("--dpi", type=_positive_int, default=150, help="PNG resolution")
+    d.set_defaults(func=commands.cmd_dislocations)
+
+
+def _add_export(sub) -> None:
+    """The ``export`` subcommand."""
+    e = sub.add_parser("export", help="every snapshot for OVITO (extxyz) or ParaView (vtu)",
+                       description="Write every snapshot of a run with positions, "
+                                   "displacements, forces, relative shear, contact state "
+                                   "and dislocation flag per pillar into OUTDIR/export/ "
+                                   "(needs pip install \"fftpillar[export]\").")
+    e.add_argument("outdir", metavar="OUTDIR", help="output folder of a run")
+    e.add_argument("--format", dest="fmt", choices=("extxyz", "vtu"), default="extxyz",
+                   help="extxyz (ase, OVITO) or vtu (meshio, ParaView)")
+    e.set_defaults(func=commands.cmd_export)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
     p = argparse.ArgumentParser(
@@ -140,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the version and exit")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    for add in (_add_run, _add_plot, _add_validate, _add_sweep):
+    for add in (_add_run, _add_plot, _add_validate, _add_sweep, _add_dislocations,
+                _add_export):
         add(sub)
 
     fl = sub.add_parser(

@@ -543,6 +543,23 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def cmd_dislocations(args) -> int:
+    """``fftpillar dislocations``: dislocations.json and dislocations.png; 0."""
+    from . import plot
+    from .dislocations import write_dislocations
+    print(write_dislocations(args.outdir, increment=args.increment))
+    print(plot.plot_dislocations(args.outdir, increment=args.increment, dpi=args.dpi))
+    return 0
+
+
+def cmd_export(args) -> int:
+    """``fftpillar export``: the snapshots for OVITO or ParaView; 0."""
+    from .export import export_run
+    for path in export_run(args.outdir, args.fmt):
+        print(path)
+    return 0
+
+
 def cmd_fit_law(args) -> int:
     """``fftpillar fit-law``: fit the quartic pair law to single-pair data; 0."""
     import warnings

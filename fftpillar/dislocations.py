@@ -794,7 +794,8 @@ def _phases(src: _Source, s: int, *, full: bool = False):
     return x_top, phi, valid, f
 
 
-def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations:
+def dislocations(source, increment: int = -1, *, interface=None,
+                 glide: bool = True) -> Dislocations:
     """Find and measure the interfacial dislocations of one snapshot.
 
     Parameters
@@ -808,6 +809,9 @@ def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations
         (default -1, the last).
     interface : Interface, keyword-only
         The geometry of a SlideResult.
+    glide : bool, keyword-only
+        Measure the glide over the earlier snapshots (default True; False leaves
+        ``Family.glide`` None and reads only this snapshot).
 
     Returns
     -------
@@ -830,7 +834,7 @@ def dislocations(source, increment: int = -1, *, interface=None) -> Dislocations
     area = _area(src, int(valid.sum()))
     flag = np.zeros(len(phi), dtype=np.int64)
     families, n_odd = [], 0
-    glides = _glides(src, s)
+    glides = _glides(src, s) if glide else {}
     for k in range(2):
         cut, frac = core_phase(phi[valid, k])
         shifted = np.mod(phi[:, k] - cut, 2 * math.pi)

@@ -31,7 +31,8 @@ from matplotlib.figure import Figure
 from . import io as fio
 
 __all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
-           "animate_moire", "plot_run", "plot_sweep", "plot_fit", "EXPERIMENT_LOAD_RANGE"]
+           "animate_moire", "plot_run", "plot_sweep", "plot_fit", "EXPERIMENT_LOAD_RANGE",
+           "plot_dislocations", "draw_dislocations"]
 
 #: Light red (small relative shear) -> red -> black (largest), as in the paper.
 MOIRE_CMAP = LinearSegmentedColormap.from_list(
@@ -291,9 +292,104 @@ def plot_run(outdir, *, increments=None, animate: bool = False, dpi: int = 150) 
                 notes.append("no animation: matplotlib's pillow writer is not available")
             else:
                 written.append(gif)
+        try:
+            written.append(plot_dislocations(outdir, dpi=dpi))
+        except ValueError as exc:            # no snapshots stored
+            notes.append(f"no dislocation map: {exc}")
     else:
         notes.append("no fields.npz: moire maps skipped")
     return {"written": written, "notes": notes}
+
+
+# -------------------------------------------------------------- dislocations
+_FAMILY_COLORS = ("#2166ac", "#1b7837", "#762a83", "#e08214")
+
+
+def draw_dislocations(ax, result, *, scale: float = 1.0, unit: str = "m", cell=None,
+                      arrows: int = 3):
+    """Draw the lines and Burgers vectors of a :class:`fftpillar.dislocations.Dislocations`.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+        Axes in units of ``1 / scale`` m (e.g. ``scale = 1e6`` for µm).
+    result : Dislocations
+    scale : float, keyword-only
+        Axes units per metre.
+    unit : str, keyword-only
+        Name of the axes unit, for the legend.
+    cell : ndarray, shape (2, 2), keyword-only
+        Reduce the segments into this cell (columns, m), as the moire map does.
+    arrows : int, keyword-only
+        Burgers-vector arrows per family (drawn at a fixed length on the figure;
+        the legend gives b in the axes' units).
+    """
+    from matplotlib.collections import LineCollection
+    for c, fam in enumerate(result.families):
+        seg = np.array(fam.segments, dtype=float)
+        if cell is not None and len(seg):
+            start = _into_cell(seg[:, 0], cell)
+            seg = np.stack([start, start + (seg[:, 1] - seg[:, 0])], axis=1)
+        color = _FAMILY_COLORS[c % len(_FAMILY_COLORS)]
+        b = fam.burgers * scale
+        label = (f"{fam.character}, b = ({b[0]:.3g}, {b[1]:.3g}) {unit}, "
+                 f"D = {fam.spacing * scale:.4g} {unit}")
+        if fam.theory is not None:
+            label += f" (Frank-Bilby {fam.theory.spacing * scale:.4g})"
+        ax.add_collection(LineCollection(seg * scale, colors=color, linewidths=1.2,
+                                         label=label))
+        if len(seg) and arrows:
+            mids = 0.5 * (seg[:, 0] + seg[:, 1]) * scale
+            picks = mids[np.linspace(0, len(mids) - 1, arrows).astype(int)]
+            bhat = fam.burgers / max(float(np.hypot(*fam.burgers)), 1e-300)
+            ax.quiver(picks[:, 0], picks[:, 1], np.full(len(picks), bhat[0]),
+                      np.full(len(picks), bhat[1]), color=color, angles="xy",
+                      scale_units="width", scale=20, width=0.006, zorder=5)
+    ax.legend(loc="upper right", fontsize="x-small", framealpha=0.85)
+
+
+def plot_dislocations(outdir, result=None, *, increment: int = -1, dpi: int = 150) -> Path:
+    """``dislocations.png``: the moire map with the detected lines and Burgers vectors.
+
+    Parameters
+    ----------
+    outdir : Path
+        Output folder of a run with snapshots.
+    result : Dislocations, optional
+        Precomputed analysis of the snapshot (default: computed here with
+        :func:`fftpillar.dislocations.dislocations`).
+    increment : int, keyword-only
+        Snapshot to draw (as for :func:`fftpillar.dislocations.dislocations`).
+
+    Raises
+    ------
+    ValueError
+        When the run stored no snapshots.
+    """
+    from .dislocations import dislocations
+    outdir = Path(outdir)
+    fields = fio.read_fields(outdir / "fields.npz")
+    if len(fields["snapshot_index"]) == 0:
+        raise ValueError(f"{outdir}: fields.npz holds no snapshots")
+    if result is None:
+        result = dislocations(outdir, increment, glide=False)
+    frames, extent, pixel, radius, vmax = _moire_frames(fields)
+    k = int(np.flatnonzero(fields["snapshot_index"] == result.increment)[0])
+    unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
+    fig = _new_figure(7.0, 6.0)
+    ax = _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit)
+    cell = fields["cell"] if bool(fields["periodic"]) else None
+    draw_dislocations(ax, result, scale=unit[0], unit=unit[1], cell=cell)
+    ax.set_xlim(extent[0] * unit[0], extent[1] * unit[0])
+    ax.set_ylim(extent[2] * unit[0], extent[3] * unit[0])
+    fams = ", ".join(f"{f.character} D/D_FB = {f.spacing_ratio:.4f}"
+                     for f in result.families) or "no dislocation lines found"
+    ax.set_title(f"increment {result.increment}, Y = {result.drive * unit[0]:.4g} "
+                 f"{unit[1]}: {fams}", fontsize="small")
+    fig.tight_layout()
+    path = outdir / "dislocations.png"
+    _save(fig, path, dpi)
+    return path
 
 
 #: The experiments' normal-stress range (0.075-0.4 N on a 16 mm^2 sample), Pa.
