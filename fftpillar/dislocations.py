@@ -307,10 +307,11 @@ def _source(source, interface=None) -> _Source:
                    index=index, drive=drive[index], snapshots=[snaps[int(k)] for k in index])
 
 
-def _area(src: _Source, n_valid: int) -> float:
+def _area(src: _Source, n_plaquettes: int) -> float:
+    """Area searched for lines, m^2: the cell, or the plaquettes of an open patch."""
     if src.periodic:
         return float(abs(np.linalg.det(src.top.cell_vectors)))
-    return n_valid * src.top.spacing ** 2
+    return n_plaquettes * src.top.spacing ** 2
 
 
 # -------------------------------------------------------------- disregistry
@@ -439,6 +440,10 @@ class Family:
         Phase of the disregistry at the lines (the cut, :func:`core_phase`), rad.
     direction_spread : float
         Length-weighted rms angle of the segments about ``direction``, rad.
+    facets : tuple of (float, float)
+        Direction clusters of the segments (:func:`_cluster_directions`): the angle
+        of each (rad, from +x) and its fraction of the line length; one facet for
+        straight lines, two or more for zigzag ones.
     segments : ndarray, shape (S, 2, 2)
         The line segments (start, end), m, at current positions (periodic cells:
         each segment drawn where its plaquette lies, not reduced into the cell).
@@ -461,6 +466,7 @@ class Family:
     core_fraction: float
     core_phase: float
     direction_spread: float
+    facets: tuple
     segments: np.ndarray = field(repr=False)
     theory: FamilyTheory | None = None
     glide: float | None = None
@@ -489,6 +495,8 @@ class Family:
             "core_width_m": self.core_width, "core_fraction": self.core_fraction,
             "core_phase_rad": self.core_phase,
             "direction_spread_deg": math.degrees(self.direction_spread),
+            "facets": [{"angle_deg": math.degrees(a), "length_fraction": w}
+                       for a, w in self.facets],
             "n_segments": int(len(self.segments)), "glide": self.glide,
             "theory": None if th is None else {
                 "spacing_m": th.spacing, "direction": th.direction.tolist(),
@@ -609,11 +617,12 @@ def _crossings(phi, x_top, v_loc, src: _Source, nb, valid, k):
     return s, t, ell, sgn
 
 
-def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
+def _segments(s, t, ell, sgn, nb, x_top, a_b, k, valid=None):
     """Line segments of component k from the crossed bonds of every plaquette.
 
-    Returns ``(start (S, 2), vector (S, 2), burgers (S, 2), grad (S, 2))`` and the
-    number of plaquettes with an odd number of crossings.
+    Returns ``(start (S, 2), vector (S, 2), burgers (S, 2), grad (S, 2))``, the
+    number of plaquettes with an odd number of crossings and the number of
+    plaquettes searched.
     """
     k1, k2 = nb[:, 0], nb[:, 1]
     good = (k1 >= 0) & (k2 >= 0)
@@ -622,6 +631,10 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
     k12 = nb[k1, 1]
     keep = k12 >= 0
     sites, k1, k2 = sites[keep], k1[keep], k2[keep]
+    if valid is not None:           # every corner must carry a disregistry
+        keep = valid[sites] & valid[k1] & valid[k2] & valid[nb[k1, 1]]
+        sites, k1, k2 = sites[keep], k1[keep], k2[keep]
+    n_plaq = int(sites.size)
     # the four bonds: (site, axis) and where the bond starts relative to the site
     bond_site = np.stack([sites, k1, k2, sites], axis=1)
     bond_axis = np.array([0, 1, 0, 1])
@@ -677,14 +690,14 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k):
                 out_b.append(b[:, None] * e)
     if not out_a:
         z = np.zeros((0, 2))
-        return z, z, z, z, int(odd.size)
+        return z, z, z, z, int(odd.size), n_plaq
     A, V, B, G = (np.concatenate(x) for x in (out_a, out_v, out_b, out_g))
     # orient: t such that n = (t_y, -t_x) points along the phase gradient
     nrm = np.stack([V[:, 1], -V[:, 0]], axis=1)
     flip = np.einsum("ij,ij->i", nrm, G) < 0
     A = np.where(flip[:, None], A + V, A)
     V = np.where(flip[:, None], -V, V)
-    return A, V, B, G, int(odd.size)
+    return A, V, B, G, int(odd.size), n_plaq
 
 
 def _cluster_directions(V):
@@ -831,7 +844,6 @@ def dislocations(source, increment: int = -1, *, interface=None,
     x_top, phi, valid, f, v_loc = _phases(src, s, full=True)
     nb = _bonds(src.top)
     theory = frank_bilby(src.theta, src.lam, a_b, direction=src.direction)
-    area = _area(src, int(valid.sum()))
     flag = np.zeros(len(phi), dtype=np.int64)
     families, n_odd = [], 0
     glides = _glides(src, s) if glide else {}
@@ -841,46 +853,42 @@ def dislocations(source, increment: int = -1, *, interface=None,
         near = np.abs(_wrap(shifted)) < math.pi / 2
         flag |= np.where(valid & near, 1 << k, 0)
         st, tt, ell, sgn = _crossings(shifted, x_top, v_loc, src, nb, valid, k)
-        A, V, B, G, odd = _segments(st, tt, ell, sgn, nb, x_top, a_b, k)
+        A, V, B, G, odd, n_plaq = _segments(st, tt, ell, sgn, nb, x_top, a_b, k, valid)
+        # lines are found inside plaquettes: an open patch's area is theirs
+        area = _area(src, n_plaq)
         n_odd += odd
         if not len(V):
             continue
         q = _fourier(src, _phase_field(phi[:, k], valid))
         qn = float(np.hypot(*q))
-        clusters = _cluster_directions(V)
-        if len(clusters) == 1:
-            # one family: its kinks and steps (segments off its direction) are
-            # pieces of its lines too
-            clusters = [np.arange(len(V))]
-        for members in clusters:
-            Vm, Bm, Gm = V[members], B[members], G[members]
-            length = np.hypot(Vm[:, 0], Vm[:, 1])
-            # line direction: principal axis of the segments; sense: the
-            # length-weighted majority of their phase-gradient orientations
-            M = np.einsum("i,ij,ik->jk", 1 / np.maximum(length, 1e-300), Vm, Vm)
-            tdir = np.linalg.eigh(M)[1][:, -1]
-            nrm = np.array([tdir[1], -tdir[0]])
-            if float(np.sum(np.sign(Gm @ nrm) * length)) < 0:
-                tdir = -tdir
-            same = np.sign(Vm @ tdir)
-            Vm = Vm * same[:, None]
-            Bm = Bm * same[:, None]
-            proj = float(np.abs(Vm @ tdir).sum())
-            spacing = area / proj if proj > 0 else math.inf
-            dev = _wrap(np.arctan2(Vm[:, 1], Vm[:, 0]) - math.atan2(tdir[1], tdir[0]))
-            spread = float(np.sqrt(np.sum(length * dev ** 2) / max(length.sum(), 1e-300)))
-            burgers = (Bm * length[:, None]).sum(axis=0) / max(length.sum(), 1e-300)
-            bn = float(np.hypot(*burgers))
-            angle = math.acos(min(1.0, abs(float(tdir @ burgers)) / bn)) if bn else math.nan
-            th = next((t for t in theory if t.component == k), None)
-            families.append(Family(
-                component=k, direction=tdir, normal=np.array([tdir[1], -tdir[0]]),
-                burgers=burgers, angle=angle, character=character(angle),
-                spacing=spacing, spacing_fourier=2 * math.pi / qn if qn else math.inf,
-                core_width=frac * spacing, core_fraction=frac, core_phase=cut,
-                direction_spread=spread,
-                segments=np.stack([A[members], A[members] + Vm], axis=1), theory=th,
-                glide=glides.get(k)))
+        # One family per Burgers vector (the moire of two square lattices has one
+        # per bottom axis); the direction clusters of its segments are the facets
+        # of its lines (one for straight lines; zigzag lines have two or more).
+        length = np.hypot(V[:, 0], V[:, 1])
+        total = float(length.sum())
+        net = V.sum(axis=0)                  # segments are oriented: facets average
+        tdir = net / max(float(np.hypot(*net)), 1e-300)
+        proj = float(np.abs(V @ tdir).sum())
+        spacing = area / proj if proj > 0 else math.inf
+        dev = _wrap(np.arctan2(V[:, 1], V[:, 0]) - math.atan2(tdir[1], tdir[0]))
+        spread = float(np.sqrt(np.sum(length * dev ** 2) / max(total, 1e-300)))
+        burgers = (B * length[:, None]).sum(axis=0) / max(total, 1e-300)
+        bn = float(np.hypot(*burgers))
+        angle = math.acos(min(1.0, abs(float(tdir @ burgers)) / bn)) if bn else math.nan
+        facets = []
+        for members in _cluster_directions(V):
+            vm = V[members]
+            fdir = vm.sum(axis=0)
+            facets.append((float(math.atan2(fdir[1], fdir[0])),
+                           float(length[members].sum() / total)))
+        th = next((t for t in theory if t.component == k), None)
+        families.append(Family(
+            component=k, direction=tdir, normal=np.array([tdir[1], -tdir[0]]),
+            burgers=burgers, angle=angle, character=character(angle),
+            spacing=spacing, spacing_fourier=2 * math.pi / qn if qn else math.inf,
+            core_width=frac * spacing, core_fraction=frac, core_phase=cut,
+            direction_spread=spread, facets=tuple(facets),
+            segments=np.stack([A, A + V], axis=1), theory=th, glide=glides.get(k)))
     return Dislocations(families=tuple(families), increment=int(src.index[s]),
                         drive=float(src.drive[s]), theta=src.theta, lam=src.lam,
                         spacing=a_b, theory=theory, positions=x_top,
