@@ -36,6 +36,7 @@ equilibrium they balance the substrate forces.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -188,6 +189,9 @@ def export_run(outdir, fmt: str = "extxyz") -> list:
     if fmt not in FORMATS:
         raise ValueError(f"format: got {fmt!r}; expected one of {sorted(FORMATS)}")
     lib = _require(FORMATS[fmt])
+    snapshots = frames(outdir)
+    first = next(snapshots)                   # a run with snapshots, before any write
+    snapshots = itertools.chain([first], snapshots)
     folder = Path(outdir) / EXPORT_DIR
     folder.mkdir(exist_ok=True)
     units = {"length_unit": "um", "force_unit": "uN"}
@@ -195,7 +199,7 @@ def export_run(outdir, fmt: str = "extxyz") -> list:
         from ase import Atoms
         ase_io = _require("ase.io")
         images = []
-        for fr in frames(outdir):
+        for fr in snapshots:
             arrays = _point_arrays(fr)
             cell = np.zeros((3, 3))
             pbc = False
@@ -216,7 +220,7 @@ def export_run(outdir, fmt: str = "extxyz") -> list:
         tmp.replace(path)
         return [path]
     paths = []
-    for fr in frames(outdir):
+    for fr in snapshots:
         pts = _xyz(fr)
         mesh = lib.Mesh(pts, [("vertex", np.arange(len(pts)).reshape(-1, 1))],
                         point_data=_point_arrays(fr),
