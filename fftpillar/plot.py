@@ -345,7 +345,8 @@ def draw_dislocations(ax, result, *, scale: float = 1.0, unit: str = "m", cell=N
             ax.quiver(picks[:, 0], picks[:, 1], np.full(len(picks), bhat[0]),
                       np.full(len(picks), bhat[1]), color=color, angles="xy",
                       scale_units="width", scale=20, width=0.006, zorder=5)
-    ax.legend(loc="upper right", fontsize="x-small", framealpha=0.85)
+    if result.families:
+        ax.legend(loc="upper right", fontsize="x-small", framealpha=0.85)
 
 
 def plot_dislocations(outdir, result=None, *, increment: int = -1, dpi: int = 150) -> Path:

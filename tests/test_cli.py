@@ -347,7 +347,8 @@ def test_cli_module_only_parses_and_dispatches():
     import ast
     parser = cli.build_parser()
     sub = parser._subparsers._group_actions[0].choices
-    assert set(sub) == {"run", "plot", "validate", "sweep", "fit-law", "examples", "info"}
+    assert set(sub) == {"run", "plot", "validate", "sweep", "fit-law", "examples", "info",
+                        "dislocations", "export"}
     for name, sp in sub.items():
         func = sp.get_default("func")
         assert func.__module__ == "fftpillar.commands", name
@@ -355,5 +356,5 @@ def test_cli_module_only_parses_and_dispatches():
     tree = ast.parse(open(cli.__file__, encoding="utf-8").read())
     defined = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
     assert defined == {"_HelpFormatter", "_add_run", "_add_plot", "_add_validate",
-                       "_add_sweep", "build_parser", "_positive_int", "main", "_error",
-                       "resources_env"}
+                       "_add_sweep", "_add_dislocations", "_add_export", "build_parser",
+                       "_positive_int", "main", "_error", "resources_env"}

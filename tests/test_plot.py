@@ -54,7 +54,8 @@ def test_rasterize_is_fast_at_a_million_pillars():
 def test_plot_run_writes_pngs(run_dir):
     files = plot.plot_run(run_dir, increments=[0, -1], animate=False, dpi=60)
     names = sorted(p.name for p in files["written"])
-    assert names == ["moire_000000.png", "moire_000004.png", "shear_stress.png"]
+    assert names == ["dislocations.png", "moire_000000.png", "moire_000004.png",
+                     "shear_stress.png"]
     for p in files["written"]:
         assert p.read_bytes()[:8] == PNG
 
