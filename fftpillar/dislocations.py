@@ -25,40 +25,55 @@ pillar at a bottom cell centre, out of contact); its edges (``d_k = 0 = a_b``)
 are where a top pillar crosses a row of bottom pillars.  The two phases are
 ``phi_k = 2 pi d_k / a_b`` (k = 0 along x, 1 along y).
 
-*Lines.*  Along each bond of the top lattice the phase changes by its wrapped
-increment ``w`` (in (-pi, pi]); where the reduced phase instead jumps by
-``w - 2 pi s`` (``s = +-1``), the bond crosses a dislocation line of
-component k: the disregistry slips by one lattice vector ``a_b e_k`` there
-(a Burgers circuit along the bond closes with that failure).  The crossing
-point is where the unwrapped phase passes the multiple of 2 pi (linear
+*Where the lines are* [choice].  The lines of component k are where the
+disregistry passes the core: the phase ``cut_k`` at the centre of the least
+populated half of the phase circle (:func:`core_phase`; a localised array
+lingers at its far-field registry and crosses the core quickly), or 0 when the
+phases are uniform to :data:`UNIFORM_TOL` (no localisation).
+
+*Lines.*  Along each bond ``l`` of the top lattice (neighbours i -> j) the phase
+grows by ``w = 2 pi [(l - (v_j - v_i)) / a_b - E]_k``, taken from the current
+positions (``E`` the bottom lattice step of the bond in registry), so narrow cores
+across which neighbours slip by more than half a spacing are read right.  Where
+the continuous phase passes the cut, ``s = rint((phi_i + w - phi_j) / 2 pi) != 0``
+(both ends' own reduced phases), the bond crosses a dislocation line: mapped onto
+the bottom lattice the bond closes with the failure ``s a_b e_k``, a Burgers
+circuit.  The crossing point is where the phase passes the cut (linear
 interpolation along the bond).  Inside each plaquette of the top lattice the
-crossing points are joined into segments (two crossings: one segment; four:
-the shorter pairing; an odd number: a phase singularity, a line end or a node,
-counted, its crossings joined to the plaquette centre).
+crossing points are joined into segments (two crossings: one segment; four: the
+shorter pairing; an odd number: a phase singularity, a line end or a node,
+counted in ``singularities``, its crossings joined to the plaquette centre).
 
-*Families.*  Each segment is oriented so that its normal ``n = t x z``
-(``t`` rotated by -90 degrees) points along the phase gradient; its Burgers
-vector from the circuit is ``b = -s sign(l . n) a_b e_k`` (``l`` the bond), i.e.
-crossing the line along ``n`` the unwrapped disregistry gains ``b`` and the
-reduced one loses it.  Segments of one component are clustered by direction
-(:func:`_cluster_directions`); a cluster is a family of parallel lines.  Its
-``character`` follows from the angle between ``t`` and ``b``: "screw" below
-:data:`SCREW_ANGLE`, "edge" above :data:`EDGE_ANGLE`, "mixed" between.
+*Families.*  Each segment is oriented so that its normal ``n = t x z`` (``t``
+rotated by -90 degrees) points along the phase gradient; its Burgers vector from
+the circuit is ``b = s sign(w) a_b e_k``: crossing the line along ``n`` the
+unwrapped disregistry gains ``b`` and the reduced one loses it.  The segments of
+one Burgers vector make one family (the moire of two square lattices has one per
+bottom axis); its direction ``t`` is their (oriented) sum, and their direction
+clusters (:func:`_cluster_directions`) are the facets of its lines, reported
+beside it.  The ``character`` follows from the angle between ``t`` and ``b``:
+"screw" below :data:`SCREW_ANGLE`, "edge" above :data:`EDGE_ANGLE`, "mixed"
+between.
 
-*Spacing.*  ``spacing`` is the cell area over the family's line length projected
-on its direction (a family of parallel lines of spacing D has a length A / D in
-an area A); ``spacing_fourier`` is ``2 pi / |q|`` of the Fourier peak ``q`` of
-``exp(i phi_k)`` over the top lattice (periodic cells: an exact bin of the
-supercell).  The two are independent measures and are checked against each other.
+*Spacing.*  ``spacing`` is the searched area (the cell; an open patch's
+plaquettes) over the family's line length projected on its direction (a family
+of parallel lines of spacing D has a length A / D in an area A; zigzag facets
+count by their projection); ``spacing_fourier`` is ``2 pi / |q|`` of the Fourier
+peak ``q`` of ``exp(i phi_k)`` (mean removed) over the top lattice (periodic
+cells: an exact bin of the supercell; open patches: zero-padded 4x, refined
+parabolically).  The two are independent measures and are checked against each
+other.  On an open patch of side W the line length is D-accurate to D / W only.
 
 *Core width* [choice].  The width of the band about a line in which the central
 half of the Burgers vector slips (the unwrapped disregistry within ``b/4`` of its
 value at the line): ``core_width = f * spacing``, with ``f`` the fraction of the
 top pillars whose phase lies within pi/2 of the cut.  On a rigid substrate the
 disregistry grows uniformly (no localisation): ``f = 1/2`` and
-``core_width = spacing / 2``.  For a Peierls-Nabarro profile
-``d = (b / pi) arctan(x / zeta)`` it is ``2 zeta``, the usual PN width.
-``flag`` marks the pillars inside a core band (bit k for component k).
+``core_width = spacing / 2``.  For a periodic Peierls-Nabarro array of width
+zeta it is ``(2 D / pi) arctan(tanh(pi zeta / D))``: ``2 zeta``, the usual PN
+width, for ``zeta << D``.  It is counted on the top pillars, so it is resolved to
+about one pillar spacing.  ``flag`` marks the pillars inside a core band (bit k
+for component k).
 
 *Glide.*  The position of a family's lines along ``n`` follows from the phase of
 the Fourier amplitude ``A = sum_i exp(i phi_k,i) exp(-i q . x_i)``: between two

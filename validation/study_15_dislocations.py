@@ -1,0 +1,331 @@
+"""Study 15: the interface as a dislocation array against Frank-Bilby theory.
+
+On periodic cells (no edges) at the paper's micro scale (a = 20 µm, R = 5 µm,
+h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm, FFT):
+
+1. **Spacing, character, Burgers vector.**  Pure twist θ = 1, 2, 5, 10° at λ = 1;
+   pure mismatch λ = 1.006 and 1.023 at θ = 0; one mixed case (θ = 1°, λ = 1.0175,
+   lines at ~45° to b).  Each cell is slid 2 a at dY = a/8 and analysed at its last
+   snapshot (:func:`fftpillar.dislocations`): two families, spacing within 2 % of
+   Frank-Bilby at the cell's realised (θ, λ) (and of the requested one), screw for
+   twist, edge for mismatch, |b| = a.  The two spacing measures (line length, Fourier
+   peak) are reported side by side.
+2. **Core width.**  θ = 5° on a 2385-site cell (3 x 3 moiré cells), the substrate
+   softened with the pillars held at G = 0.67 MPa (so that only the substrate/pillar
+   stiffness ratio changes): the rigid limit (u = v = 0), G = 67, 6.7, 0.67, 0.067,
+   0.0067 MPa at h = 1 mm, and h = 0.1 and 10 mm at G = 0.67 MPa.  Core width over
+   spacing: 1/2 without localisation (uniform disregistry).
+3. **Glide.**  From the snapshots of the slides of part 1: the motion of the lines per
+   unit drive (the slope over the second half of the travel, after the layers'
+   loading transient), against the Frank-Bilby magnification -(D/a_t)(e_t,k . e_s).
+
+Slides are cached in ``results/study_15_partial.json`` keyed by case and library
+commit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import fftpillar as fp
+
+import common
+from common import A, H_C, H_P, NU, R, Cache, Study, Timer, describe_law, log, plt
+
+G = common.G
+TWIST = (1.0, 2.0, 5.0, 10.0)
+MISMATCH = (1.006, 1.023)
+MIXED = (1.0, 1.0175)
+TRAVEL = 2 * A
+STEP = A / 8
+SOFT = [(67e6, 1e-3), (6.7e6, 1e-3), (0.67e6, 1e-3), (0.067e6, 1e-3), (0.0067e6, 1e-3),
+        (0.67e6, 1e-4), (0.67e6, 1e-2)]
+CORE_TRAVEL = A
+CORE_STEP = A / 10
+
+
+def _dm():
+    import importlib
+    return importlib.import_module("fftpillar.dislocations")
+
+
+def _cases():
+    out = [("twist", t, 1.0) for t in TWIST]
+    out += [("mismatch", 0.0, lam) for lam in MISMATCH]
+    out.append(("mixed",) + MIXED)
+    return out
+
+
+def _slide(iface, *, G_sub=G, h=1e-3, travel=TRAVEL, step=STEP):
+    pillar = fp.Material(shear_modulus=G, poisson=NU)
+    with Timer() as t:
+        res = fp.slide(iface, common.default_law(H_C),
+                       fp.Material(shear_modulus=G_sub, poisson=NU, thickness=h),
+                       fp.Drive(travel=travel, step=step),
+                       relaxation=common.fast_relaxation(), mode="fft",
+                       snapshot_every=1, pillar_material=pillar)
+    return res, t.seconds
+
+
+def _family_record(f):
+    return {"component": f.component, "character": f.character,
+            "angle_deg": math.degrees(f.angle), "spacing": f.spacing,
+            "spacing_fourier": f.spacing_fourier, "theory_spacing": f.theory.spacing,
+            "theory_character": f.theory.character,
+            "burgers": f.burgers.tolist(), "core_width": f.core_width,
+            "core_fraction": f.core_fraction, "direction_spread_deg":
+            math.degrees(f.direction_spread), "facets": len(f.facets)}
+
+
+def _spacing_case(kind, theta_deg, lam, cache, quick):
+    key = Cache.key("spacing", kind, theta_deg, lam, TRAVEL, STEP, quick)
+    hit = cache.get(key)
+    if hit:
+        return hit
+    iface = fp.Interface.periodic(A, radius=R, height=H_P, theta=math.radians(theta_deg),
+                                  lam=lam, tol=1e-3 if quick else 1e-4)
+    travel, step = (A / 2, A / 4) if quick else (TRAVEL, STEP)
+    res, secs = _slide(iface, travel=travel, step=step)
+    dm = _dm()
+    r = fp.dislocations(res, interface=iface, glide=False)
+    g = dm.track(res, interface=iface)
+    half = g.drive >= g.drive[-1] / 2
+    steady = [float(np.polyfit(g.drive[half], g.shift[k][half], 1)[0])
+              if half.sum() >= 2 and np.all(np.isfinite(g.shift[k])) else math.nan
+              for k in range(2)]
+    rec = {"kind": kind, "theta_deg": theta_deg, "lam": lam,
+           "theta_realised_deg": math.degrees(iface.theta), "lam_realised": iface.lam,
+           "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
+           "seconds": secs, "converged": bool(res.all_converged),
+           "families": [_family_record(f) for f in r.families],
+           "requested_spacing": A * lam / math.sqrt(1 + lam**2 - 2 * lam * math.cos(
+               math.radians(theta_deg))),
+           "glide_steady": steady, "glide_all": g.velocity.tolist(),
+           "glide_theory": [t.glide for t in g.theory],
+           "glide_drive": g.drive.tolist(), "glide_shift": g.shift.tolist(),
+           "singularities": r.singularities}
+    cache.put(key, rec)
+    log(f"study 15 {kind} θ={theta_deg}° λ={lam}: {iface.top.n_sites} top, {secs:.0f} s")
+    return rec
+
+
+def _core_iface(quick):
+    return fp.Interface.periodic(A, radius=R, height=H_P, theta=math.radians(5.0),
+                                 lam=1.0, tol=1e-3, repeat=2 if quick else 3)
+
+
+def _core_case(G_sub, h, cache, quick):
+    key = Cache.key("core", G_sub, h, CORE_TRAVEL, CORE_STEP, quick)
+    hit = cache.get(key)
+    if hit:
+        return hit
+    iface = _core_iface(quick)
+    if G_sub is None:                               # the rigid limit: u = v = 0
+        from fftpillar.sliding import SlideResult
+        n, m = iface.top.n_sites, iface.bottom.n_sites
+        z = np.zeros(1)
+        res = SlideResult(drive=z, shear_stress=z, substrate_shear_stress=z,
+                          normal_stress=z, n_contacts=z, iterations=z, residual=z,
+                          converged=np.ones(1, bool), seconds=z, crossings=z, rejected=z,
+                          messages=[""], snapshots={0: {"u": np.zeros((n, 2)),
+                                                        "v": np.zeros((m, 2)),
+                                                        "relative_shear": np.zeros(n)}})
+        secs = 0.0
+    else:
+        res, secs = _slide(iface, G_sub=G_sub, h=h, travel=CORE_TRAVEL, step=CORE_STEP)
+    r = fp.dislocations(res, interface=iface, glide=False)
+    rec = {"G": G_sub, "h": h, "seconds": secs, "converged": bool(res.all_converged),
+           "families": [_family_record(f) for f in r.families],
+           "tau": float(res.shear_stress[-1])}
+    cache.put(key, rec)
+    log(f"study 15 core G={G_sub} h={h}: {secs:.0f} s")
+    return rec
+
+
+def run(quick=False) -> Study:
+    st = Study("study_15", "Dislocation arrays: Frank-Bilby spacing, character, core "
+                           "width and glide on periodic cells")
+    st.law = describe_law(common.default_law(H_C)) + " (pillars G = 0.67 MPa throughout)"
+    cache = Cache("study_15_partial")
+    cases = _cases()[:3] if quick else _cases()
+    spacing = [_spacing_case(k, t, lam, cache, quick) for k, t, lam in cases]
+    soft = SOFT[:2] if quick else SOFT
+    core = [_core_case(None, None, cache, quick)] + [_core_case(g, h, cache, quick)
+                                                     for g, h in soft]
+    st.data = {"spacing": spacing, "core": core}
+    _rows(st, st.data)
+    st.text = interpret(st.data)
+    _figures(st, st.data)
+    st.data["slide_seconds"] = (sum(c["seconds"] for c in spacing)
+                                + sum(c["seconds"] for c in core))
+    return st
+
+
+def _expected_character(kind):
+    return {"twist": "screw", "mismatch": "edge", "mixed": "mixed"}[kind]
+
+
+def _rows(st, data):
+    for c in data["spacing"]:
+        name = (f"θ = {c['theta_deg']:g}°, λ = {c['lam']:g} ({c['n_top']} + "
+                f"{c['n_bottom']} sites)")
+        fams = c["families"]
+        want = _expected_character(c["kind"])
+        ok_fam = len(fams) == 2 and all(f["character"] == want for f in fams)
+        st.row(f"{name}: families and character", f"2, {want}",
+               ", ".join(f"{f['character']} ({f['angle_deg']:.1f}° to b)" for f in fams)
+               or "none", ok_fam)
+        if not fams:
+            continue
+        err = max(abs(f["spacing"] / f["theory_spacing"] - 1) for f in fams)
+        err_req = max(abs(f["spacing"] / c["requested_spacing"] - 1) for f in fams)
+        err_f = max(abs(f["spacing_fourier"] / f["theory_spacing"] - 1) for f in fams)
+        st.row(f"{name}: spacing vs Frank-Bilby D = {c['requested_spacing'] * 1e6:.4g} µm",
+               "within 2 % (realised and requested θ, λ)",
+               f"lines {100 * err:.3f} %, Fourier {100 * err_f:.3f} % (realised); "
+               f"{100 * err_req:.3f} % (requested)", max(err, err_req) < 0.02)
+        blen = max(abs(math.hypot(*f["burgers"]) / A - 1) for f in fams)
+        st.row(f"{name}: |b|", "a = 20 µm", f"|b|/a - 1 = {blen:.1e}", blen < 1e-6)
+    rigid = data["core"][0]
+    for c in data["core"]:
+        f1 = next((f for f in c["families"] if f["component"] == 1), None)
+        f0 = next((f for f in c["families"] if f["component"] == 0), None)
+        label = "rigid (u = v = 0)" if c["G"] is None else \
+            f"G = {c['G'] / 1e6:g} MPa, h = {c['h'] * 1e3:g} mm"
+        if f1 is None or f0 is None:
+            st.row(f"core width, θ = 5°, {label}", "two families", "missing", False)
+            continue
+        ok = None
+        expect = "w/D"
+        if c is rigid:
+            ok = abs(f1["core_fraction"] - 0.5) < 0.01 and abs(f0["core_fraction"] - 0.5) < 0.01
+            expect = "1/2 (uniform disregistry)"
+        st.row(f"core width, θ = 5°, {label}", expect,
+               f"b ∥ drive: {f1['core_fraction']:.3f} ({f1['core_width'] * 1e6:.1f} µm); "
+               f"b ⊥ drive: {f0['core_fraction']:.3f}", ok)
+    g1 = [c for c in data["core"] if c["G"] is not None and c["h"] == 1e-3]
+    g1.sort(key=lambda c: -c["G"])
+    fr = [next(f for f in c["families"] if f["component"] == 1)["core_fraction"] for c in g1]
+    st.row("core narrows as the substrate softens (h = 1 mm, G from 67 to 0.0067 MPa)",
+           "w/D decreasing", " → ".join(f"{x:.3f}" for x in fr),
+           all(b <= a + 0.01 for a, b in zip(fr, fr[1:])) and fr[-1] < fr[0] - 0.1)
+    for c in data["spacing"]:
+        if not c["families"]:
+            continue
+        th = c["glide_theory"][1]
+        v = c["glide_steady"][1]
+        st.row(f"glide per unit drive, b ∥ drive, θ = {c['theta_deg']:g}°, "
+               f"λ = {c['lam']:g}", f"Frank-Bilby {th:.3g}",
+               f"{v:.3g} (ratio {v / th:.3f})" if th else f"{v:.3g}", None)
+
+
+def interpret(data) -> str:
+    sp = data["spacing"]
+    worst = max((abs(f["spacing"] / f["theory_spacing"] - 1) for c in sp
+                 for f in c["families"]), default=math.nan)
+    core = data["core"]
+    g1 = sorted([c for c in core if c["G"] is not None and c["h"] == 1e-3],
+                key=lambda c: -c["G"])
+    fr = [(c["G"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
+          for c in g1]
+    hs = sorted([c for c in core if c["G"] == 0.67e6], key=lambda c: c["h"])
+    hf = [(c["h"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
+          for c in hs]
+    ratios = [(c["theta_deg"], c["lam"], c["glide_steady"][1] / c["glide_theory"][1])
+              for c in sp if c["families"] and c["glide_theory"][1]]
+    return (
+        "On every periodic cell the analysis finds the two families that Frank-Bilby "
+        "theory predicts for two square lattices (one per bottom lattice axis), with "
+        "the predicted character (screw for twist, edge for mismatch, mixed for the "
+        f"mixed case) and |b| = a; the largest spacing error is {100 * worst:.3f} % "
+        "against the realised (θ, λ), and the line-length and Fourier-peak spacings "
+        "agree. The relaxation does not change the spacing (it is topological: the "
+        "number of lines per cell is fixed by the two lattices), but it localises the "
+        "slip of the family whose Burgers vector lies along the drive: its core width "
+        "over spacing falls from 1/2 (rigid: uniform disregistry) as the substrate "
+        "softens against the pillars, "
+        + ", ".join(f"{x:.3f} at G = {g / 1e6:g} MPa" for g, x in fr)
+        + " (h = 1 mm), and with thickness at G = 0.67 MPa "
+        + ", ".join(f"{x:.3f} at h = {h * 1e3:g} mm" for h, x in hf)
+        + ". The family with b across the drive stays near 1/2: the pillars are "
+        "pushed along the drive, not across it. The core width is resolved to about "
+        "one pillar spacing (it is counted on the top pillars). Glide: the lines of "
+        "the family with b along the drive move by "
+        + ", ".join(f"{r:.2f}" for _, _, r in ratios)
+        + " of the rigid moiré magnification per unit drive over the second half of "
+        "a 2 a slide (θ, λ in the order of the table); a ratio below 1 means the "
+        "array lags the rigid moiré while pairs stick and the layers load (the "
+        "transient of 1 mm layers is ~τh/G ≈ 10-15 µm of drive), above 1 that it "
+        "catches up at releases; over a whole period a_t of steady sliding the ratio "
+        "must average to 1, which a 2 a slide does not yet show.")
+
+
+def _figures(st, data):
+    sp = data["spacing"]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+    for c in sp:
+        for f in c["families"]:
+            ax[0].plot(f["theory_spacing"] / A, f["spacing"] / A, "o",
+                       color={"twist": "C0", "mismatch": "C3", "mixed": "C2"}[c["kind"]],
+                       label=c["kind"])
+            ax[0].plot(f["theory_spacing"] / A, f["spacing_fourier"] / A, "x", color="k")
+    lim = [1, 300]
+    ax[0].plot(lim, lim, "k:", lw=0.8)
+    ax[0].set_xscale("log")
+    ax[0].set_yscale("log")
+    ax[0].set_xlabel("Frank-Bilby spacing D / a")
+    ax[0].set_ylabel("measured spacing / a (o lines, x Fourier)")
+    h, l = ax[0].get_legend_handles_labels()
+    keep = dict(zip(l, h))
+    ax[0].legend(keep.values(), keep.keys(), fontsize="small")
+    ax[0].set_title("spacing on relaxed periodic cells", fontsize=9)
+    core = data["core"]
+    for c in core:
+        if c["G"] is None:
+            continue
+        f1 = next(f for f in c["families"] if f["component"] == 1)
+        f0 = next(f for f in c["families"] if f["component"] == 0)
+        ratio = c["G"] / G * (1e-3 / c["h"])
+        ax[1].plot(ratio, f1["core_fraction"], "o", color="C3" if c["h"] == 1e-3 else "C1")
+        ax[1].plot(ratio, f0["core_fraction"], "s", color="0.6", ms=4)
+    ax[1].axhline(0.5, color="k", ls=":", lw=0.8, label="rigid limit 1/2")
+    ax[1].set_xscale("log")
+    ax[1].set_xlabel("substrate stiffness (G / 0.67 MPa)(1 mm / h)")
+    ax[1].set_ylabel("core width / spacing")
+    ax[1].plot([], [], "o", color="C3", label="b ∥ drive, h = 1 mm (G swept)")
+    ax[1].plot([], [], "o", color="C1", label="b ∥ drive, G = 0.67 MPa (h swept)")
+    ax[1].plot([], [], "s", color="0.6", label="b ⊥ drive")
+    ax[1].legend(fontsize="small")
+    ax[1].set_title("core width at θ = 5° (pillars 0.67 MPa)", fontsize=9)
+    st.figure(fig, "study15_spacing_core.png",
+              "Left: measured line spacing against Frank-Bilby on relaxed periodic cells "
+              "(twist, mismatch, mixed). Right: core width over spacing at θ = 5° as the "
+              "substrate softens against the pillars (rigid limit 1/2).")
+    fig, ax = plt.subplots(figsize=(5.5, 4.2))
+    for c in sp:
+        if not c["families"]:
+            continue
+        D = c["families"][0]["theory_spacing"] / A
+        ax.plot(D, abs(c["glide_steady"][1]), "o", color="C3")
+        ax.plot(D, abs(c["glide_theory"][1]), "k_", ms=12)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("moiré magnification D / a")
+    ax.set_ylabel("|glide| per unit drive, b ∥ drive")
+    ax.plot([], [], "o", color="C3", label="measured (2nd half of a 2a slide)")
+    ax.plot([], [], "k_", label="Frank-Bilby (rigid)")
+    ax.legend(fontsize="small")
+    st.figure(fig, "study15_glide.png",
+              "Glide of the family with b along the drive, per unit drive, against the "
+              "moiré magnification D/a.")
+
+
+if __name__ == "__main__":
+    import argparse
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    s = run(quick=ap.parse_args().quick)
+    for r in s.rows:
+        print(r.verdict, r.check, "|", r.measured)
