@@ -5,7 +5,7 @@ h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm,
 
 1. **Spacing, character, Burgers vector.**  Pure twist θ = 1, 2, 5, 10° at λ = 1;
    pure mismatch λ = 1.006 and 1.023 at θ = 0; one mixed case (θ = 1°, λ = 1.0175,
-   lines at ~45° to b).  Each cell is slid 2 a at dY = a/8 and analysed at its last
+   lines at ~45° to b).  Each cell is slid 1 a at dY = a/8 and analysed at its last
    snapshot (:func:`fftpillar.dislocations`): two families, spacing within 2 % of
    Frank-Bilby at the cell's realised (θ, λ) (and of the requested one), screw for
    twist, edge for mismatch, |b| = a.  The two spacing measures (line length, Fourier
@@ -38,7 +38,7 @@ G = common.G
 TWIST = (1.0, 2.0, 5.0, 10.0)
 MISMATCH = (1.006, 1.023)
 MIXED = (1.0, 1.0175)
-TRAVEL = 2 * A
+TRAVEL = A
 STEP = A / 8
 SOFT = [(67e6, 1e-3), (6.7e6, 1e-3), (0.67e6, 1e-3), (0.067e6, 1e-3), (0.0067e6, 1e-3),
         (0.67e6, 1e-4), (0.67e6, 1e-2)]
@@ -255,11 +255,11 @@ def interpret(data) -> str:
         "the family with b along the drive move by "
         + ", ".join(f"{r:.2f}" for _, _, r in ratios)
         + " of the rigid moiré magnification per unit drive over the second half of "
-        "a 2 a slide (θ, λ in the order of the table); a ratio below 1 means the "
+        "a slide of one spacing a (θ, λ in the order of the table); a ratio below 1 means the "
         "array lags the rigid moiré while pairs stick and the layers load (the "
         "transient of 1 mm layers is ~τh/G ≈ 10-15 µm of drive), above 1 that it "
         "catches up at releases; over a whole period a_t of steady sliding the ratio "
-        "must average to 1, which a 2 a slide does not yet show.")
+        "must average to 1, which so short a slide does not show.")
 
 
 def _figures(st, data):
@@ -314,7 +314,7 @@ def _figures(st, data):
     ax.set_yscale("log")
     ax.set_xlabel("moiré magnification D / a")
     ax.set_ylabel("|glide| per unit drive, b ∥ drive")
-    ax.plot([], [], "o", color="C3", label="measured (2nd half of a 2a slide)")
+    ax.plot([], [], "o", color="C3", label="measured (2nd half of a slide of a)")
     ax.plot([], [], "k_", label="Frank-Bilby (rigid)")
     ax.legend(fontsize="small")
     st.figure(fig, "study15_glide.png",
