@@ -22,11 +22,10 @@ Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/`
 """
 
 from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw
-# ``fftpillar.dislocations`` is the analysis function (the issue's API); the module
-# of the same name is reached with ``from fftpillar.dislocations import ...`` or
-# ``importlib.import_module("fftpillar.dislocations")``.
+# ``fftpillar.dislocations`` is a module that can be called: fftpillar.dislocations(
+# source) finds the dislocation lines, fftpillar.dislocations.track(source) follows them
+from . import dislocations
 from .dislocations import Dislocations, frank_bilby
-from .dislocations import dislocations
 from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model

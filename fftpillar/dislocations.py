@@ -1,5 +1,10 @@
 """The interface as an array of dislocations: find, measure and follow them.
 
+``fftpillar.dislocations`` is this module, and calling it calls
+:func:`dislocations`: ``fftpillar.dislocations(source)`` finds the lines,
+``fftpillar.dislocations.track(source)`` follows them, ``frank_bilby`` predicts
+them.
+
 Reads results only (an output folder, a :func:`fftpillar.load_run` result, or a
 :class:`fftpillar.sliding.SlideResult` with its :class:`~fftpillar.lattice.Interface`);
 it never runs the model.  Theory: :ref:`model-dislocations`.
@@ -1035,3 +1040,15 @@ def write_dislocations(outdir, *, increment: int = -1) -> Path:
     path = outdir / "dislocations.json"
     fio.write_json(path, doc)
     return path
+
+
+class _CallableModule(type(math)):
+    """This module's type: ``fftpillar.dislocations(...)`` is :func:`dislocations`."""
+
+    def __call__(self, source, increment: int = -1, **options) -> Dislocations:
+        return dislocations(source, increment, **options)
+
+
+import sys as _sys  # noqa: E402
+
+_sys.modules[__name__].__class__ = _CallableModule
