@@ -22,6 +22,10 @@ Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/`
 """
 
 from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw, RodLaw, TableLaw
+# ``fftpillar.dislocations`` is a module that can be called: fftpillar.dislocations(
+# source) finds the dislocation lines, fftpillar.dislocations.track(source) follows them
+from . import dislocations
+from .dislocations import Dislocations, frank_bilby
 from .fit import QuarticFit, fit_quartic
 from .lattice import Interface, Layer
 from .model import Model
@@ -37,5 +41,5 @@ __all__ = [
     "Model", "Pillars", "QuarticLaw", "Relaxation", "RelaxResult", "SlideResult", "State",
     "collect", "islide", "load_run", "make_substrate", "slide",
     "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
-    "RodLaw", "TableLaw",
+    "RodLaw", "TableLaw", "Dislocations", "dislocations", "frank_bilby",
 ]

@@ -348,7 +348,7 @@ def test_cli_module_only_parses_and_dispatches():
     parser = cli.build_parser()
     sub = parser._subparsers._group_actions[0].choices
     assert set(sub) == {"run", "plot", "validate", "sweep", "fit-law", "pair-table",
-                        "examples", "info"}
+                        "examples", "info", "dislocations", "export"}
     for name, sp in sub.items():
         func = sp.get_default("func")
         assert func.__module__ == "fftpillar.commands", name
@@ -356,6 +356,5 @@ def test_cli_module_only_parses_and_dispatches():
     tree = ast.parse(open(cli.__file__, encoding="utf-8").read())
     defined = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
     assert defined == {"_HelpFormatter", "_add_run", "_add_plot", "_add_validate",
-                       "_add_sweep", "_add_pair_table", "build_parser", "_positive_int",
-                       "main", "_error",
-                       "resources_env"}
+                       "_add_sweep", "_add_pair_table", "_add_dislocations", "_add_export",
+                       "build_parser", "_positive_int", "main", "_error", "resources_env"}
