@@ -11,6 +11,8 @@ import json
 import os
 
 import numpy as np
+import warnings
+
 import pytest
 
 from fftpillar import _atomic, _cache, cli, fftsubstrate
@@ -173,7 +175,11 @@ def test_a_resume_plans_with_the_wisdom_of_its_checkpoint(tmp_path, monkeypatch)
     real = fftsubstrate.import_wisdom
     monkeypatch.setattr(fftsubstrate, "import_wisdom",
                         lambda data: (seen.append(data), real(data)))
-    with pytest.warns(RuntimeWarning, match="wisdom_file"):   # read by the first build
+    # the resume plans with the checkpoint's wisdom from its first build: the
+    # damaged cache file is not read at all (no warning about it)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         assert cli.main(["run", "--resume", str(out), "-q"]) == 0
+    assert not [w for w in caught if "wisdom_file" in str(w.message)]
     assert seen and all(data == stored for data in seen)
     assert (out / "curve.csv").read_bytes() == (full / "curve.csv").read_bytes()
