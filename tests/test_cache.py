@@ -9,9 +9,9 @@ file holds, and a resumed run is planned with the wisdom its checkpoint stored.
 
 import json
 import os
+import warnings
 
 import numpy as np
-import warnings
 
 import pytest
 
