@@ -50,7 +50,7 @@ import contextlib
 import ctypes
 import os
 
-from ._memory import (MEMORY_ENV, MemoryLimitError, _parse_size, available_memory,
+from ._memory import (MEMORY_ENV, MemoryLimitError, available_memory,
                       check_memory, format_bytes)
 
 __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
