@@ -222,7 +222,10 @@ def test_cli_warns_about_travel_and_records_it(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "warning: travel: top pillar 2 " in err and "at increment 3" in err
     s = fio.read_summary(tmp_path / "out")
-    assert len(s["warnings"]) == 1 and "at increment 3" in s["warnings"][0]
+    # the travel warning once (the step of a also draws the coarse-step advice)
+    travel = [w for w in s["warnings"] if w.startswith("travel:")]
+    assert len(travel) == 1 and "at increment 3" in travel[0]
+    assert any("above a/5" in w for w in s["warnings"])
 
 
 # ------------------------------------------------------------------ memory
