@@ -21,19 +21,23 @@ Quick start::
 Units are SI throughout (m, N, Pa, rad).  See the model document (``docs/model/``) for the equations.
 """
 
-from .contact import BeamLaw, BendingLaw, Pillars, QuarticLaw, RodLaw, TableLaw
-# ``fftpillar.dislocations`` is a module that can be called: fftpillar.dislocations(
-# source) finds the dislocation lines, fftpillar.dislocations.track(source) follows them
-from . import dislocations
-from .dislocations import Dislocations, frank_bilby
-from .fit import QuarticFit, fit_quartic
-from .lattice import Interface, Layer
-from .model import Model
-from .relax import RelaxResult
-from .runner import load_run
-from .sliding import Drive, Increment, Relaxation, SlideResult, State, collect, islide, slide
-from .substrate import DenseSubstrate, Material, make_substrate
-from .evaluate import LoadControlResult, slide_at_normal_stress
+# The public names are imported when first used (PEP 562), so that ``import
+# fftpillar`` and ``fftpillar --version`` do not load numpy, scipy, pyfftw and numba
+# (measured: ``fftpillar --version`` 1.6 s -> 0.05 s).  Name -> defining module.
+_PUBLIC = {
+    "BeamLaw": "contact", "BendingLaw": "contact", "Pillars": "contact",
+    "QuarticLaw": "contact", "RodLaw": "contact", "TableLaw": "contact",
+    "Dislocations": "dislocations", "frank_bilby": "dislocations",
+    "QuarticFit": "fit", "fit_quartic": "fit",
+    "Interface": "lattice", "Layer": "lattice",
+    "Model": "model", "RelaxResult": "relax", "load_run": "runner",
+    "Drive": "sliding", "Increment": "sliding", "Relaxation": "sliding",
+    "SlideResult": "sliding", "State": "sliding", "collect": "sliding",
+    "islide": "sliding", "slide": "sliding",
+    "DenseSubstrate": "substrate", "Material": "substrate", "make_substrate": "substrate",
+    "LoadControlResult": "evaluate", "slide_at_normal_stress": "evaluate",
+}
+
 from ._version import __version__
 
 __all__ = [
@@ -43,3 +47,22 @@ __all__ = [
     "QuarticFit", "fit_quartic", "LoadControlResult", "slide_at_normal_stress",
     "RodLaw", "TableLaw", "Dislocations", "dislocations", "frank_bilby",
 ]
+
+
+def __getattr__(name):
+    """Import a public name (or a submodule, e.g. the callable
+    ``fftpillar.dislocations``) on first use."""
+    import importlib
+    import importlib.util
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(f".{_PUBLIC[name]}", __name__), name)
+    elif not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}"):
+        value = importlib.import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -33,8 +33,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import commands
-from .runner import RunError
+# The subcommands (fftpillar.commands, and through it numpy, pyfftw, numba...) are
+# imported only when one runs: ``fftpillar --version`` and ``--help`` stay fast.
 
 __all__ = ["main", "build_parser"]
 
@@ -66,7 +66,7 @@ def _add_run(sub) -> None:
     r.add_argument("--max-increments", type=_positive_int, metavar="N",
                    help="stop (resumably) after N increments of this session "
                         "(default: no limit)")
-    r.set_defaults(func=commands.cmd_run)
+    r.set_defaults(func="cmd_run")
 
 
 def _add_plot(sub) -> None:
@@ -84,7 +84,7 @@ def _add_plot(sub) -> None:
                     help="also write moire.gif over all snapshots (needs pillow)")
     pl.add_argument("--dpi", type=_positive_int, default=150,
                     help="resolution of the PNG figures, dots per inch")
-    pl.set_defaults(func=commands.cmd_plot)
+    pl.set_defaults(func="cmd_plot")
 
 
 def _add_validate(sub) -> None:
@@ -103,7 +103,7 @@ def _add_validate(sub) -> None:
     v.add_argument("--tol", type=float, default=1e-8,
                    help="relative difference above which validate prints FAIL and "
                         "exits with status 4")
-    v.set_defaults(func=commands.cmd_validate)
+    v.set_defaults(func="cmd_validate")
 
 
 def _add_sweep(sub) -> None:
@@ -129,7 +129,7 @@ def _add_sweep(sub) -> None:
                    help="overwrite an existing OUTDIR (default: refuse)")
     s.add_argument("--quiet", "-q", action="store_true",
                    help="no progress lines (default: one line per finished case)")
-    s.set_defaults(func=commands.cmd_sweep)
+    s.set_defaults(func="cmd_sweep")
 
 
 def _add_dislocations(sub) -> None:
@@ -143,7 +143,7 @@ def _add_dislocations(sub) -> None:
     d.add_argument("--increment", type=int, default=-1,
                    help="snapshot increment (negative counts snapshots from the end)")
     d.add_argument("--dpi", type=_positive_int, default=150, help="PNG resolution")
-    d.set_defaults(func=commands.cmd_dislocations)
+    d.set_defaults(func="cmd_dislocations")
 
 
 def _add_export(sub) -> None:
@@ -156,7 +156,7 @@ def _add_export(sub) -> None:
     e.add_argument("outdir", metavar="OUTDIR", help="output folder of a run")
     e.add_argument("--format", dest="fmt", choices=("extxyz", "vtu"), default="extxyz",
                    help="extxyz (ase, OVITO) or vtu (meshio, ParaView)")
-    e.set_defaults(func=commands.cmd_export)
+    e.set_defaults(func="cmd_export")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -195,20 +195,20 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: %(default)s, the paper's)")
     fl.add_argument("--quiet", "-q", action="store_true",
                     help="print nothing (default: the fitted table and the files)")
-    fl.set_defaults(func=commands.cmd_fit_law)
+    fl.set_defaults(func="cmd_fit_law")
     _add_pair_table(sub)
 
     e = sub.add_parser("examples", help="list the built-in examples",
                        description="List the built-in example cases, or print one's "
                                    "run file to copy it.")
     e.add_argument("--show", metavar="NAME", help="print an example's run file")
-    e.set_defaults(func=commands.cmd_examples)
+    e.set_defaults(func="cmd_examples")
 
     i = sub.add_parser("info", help="versions, FFTW threads, cache locations",
                        description="Print the versions of fftpillar and its libraries, "
                                    "the FFTW threads, the memory limit and the cache "
                                    "locations.")
-    i.set_defaults(func=commands.cmd_info)
+    i.set_defaults(func="cmd_info")
     for sp in sub.choices.values():
         sp.formatter_class = _HelpFormatter
     return p
@@ -241,7 +241,7 @@ def _add_pair_table(sub) -> None:
                     help="engagement fractions of the grid (default: the solver's)")
     pt.add_argument("--quiet", "-q", action="store_true",
                     help="print nothing (default: a summary and the files)")
-    pt.set_defaults(func=commands.cmd_pair_table)
+    pt.set_defaults(func="cmd_pair_table")
 
 
 def _positive_int(text):
@@ -262,8 +262,10 @@ def main(argv=None) -> int:
     if args.command is None:  # a bare ``fftpillar``
         parser.print_help()
         return 0
+    from . import commands
+    from .runner import RunError
     try:
-        return args.func(args)
+        return getattr(commands, args.func)(args)
     except (RunError, ValueError) as exc:
         return _error(args, str(exc))
     except OSError as exc:          # read-only or full disk, a folder that vanished...

@@ -85,6 +85,7 @@ from . import _inputs, config
 from . import io as fio
 from . import runner
 from . import sweep as sweep_mod
+from .progress import Progress
 from .runner import RunError, versions
 from .session import RunFile, RunSession, run_in, sweep_to_resume
 from .validate import validate_case
@@ -95,93 +96,6 @@ __all__ = ["CLIError", "Progress", "curve_table", "cmd_run", "cmd_plot", "cmd_va
 
 class CLIError(RunError):
     """A user-facing error: printed as one line, exit status 1."""
-
-
-# ------------------------------------------------------------------- progress
-class Progress:
-    """Progress of a run: a tqdm bar, plain lines, or nothing.
-
-    Parameters
-    ----------
-    total : int
-        Number of increments of the whole run.
-    initial : int
-        Increments already done (resumed runs).
-    mode : {"bar", "lines", "none"}
-    stream : file, optional
-        Where to write (default ``sys.stderr``).
-    """
-
-    def __init__(self, total: int, initial: int = 0, *, mode: str = "lines", stream=None):
-        self.mode = mode
-        self.stream = sys.stderr if stream is None else stream
-        self._bar = None
-        self.start(total, initial)
-
-    def start(self, total: int, initial: int = 0) -> None:
-        """(Re)start counting: ``total`` increments, ``initial`` of them done."""
-        self.total, self.done, self.start_done = int(total), int(initial), int(initial)
-        self.t0 = time.perf_counter()
-        self._last_print = -math.inf
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-        if self.mode == "bar" and self.total > 0:
-            from tqdm import tqdm
-            self._bar = tqdm(total=self.total, initial=self.done, unit="inc",
-                             file=self.stream, dynamic_ncols=True, desc="sliding")
-
-    @staticmethod
-    def auto(total, initial=0, *, quiet=False, stream=None) -> "Progress":
-        """Bar on a terminal, lines otherwise, nothing when ``quiet``."""
-        stream = sys.stderr if stream is None else stream
-        if quiet:
-            mode = "none"
-        elif hasattr(stream, "isatty") and stream.isatty():
-            mode = "bar"
-        else:
-            mode = "lines"
-        return Progress(total, initial, mode=mode, stream=stream)
-
-    def note(self, text: str) -> None:
-        """A one-line message (phases such as building the model)."""
-        if self.mode == "none":
-            return
-        if self._bar is not None:
-            self._bar.write(text, file=self.stream)
-        else:
-            print(text, file=self.stream, flush=True)
-
-    def __call__(self, inc) -> None:
-        self.done = inc.index + 1
-        if self.mode == "none":
-            return
-        flag = "" if inc.converged else " NOT CONVERGED"
-        if not inc.converged:
-            self.note(f"warning: increment {inc.index} (Y={inc.drive:.6g} m) did not "
-                      f"converge: {inc.message}")
-        if self._bar is not None:
-            self._bar.set_postfix_str(f"it={inc.iterations} tau={inc.shear_stress:.4g} Pa"
-                                      f"{flag}", refresh=False)
-            self._bar.update(self.done - self._bar.n)
-            return
-        now = time.perf_counter()
-        step = max(1, self.total // 20)
-        if (now - self._last_print >= 10.0 or self.done == self.total
-                or inc.index % step == 0 or not inc.converged):
-            self._last_print = now
-            elapsed = now - self.t0
-            rate = (self.done - self.start_done) / elapsed if elapsed > 0 else 0.0
-            eta = (self.total - self.done) / rate if rate > 0 else math.nan
-            print(f"increment {inc.index}/{self.total - 1}  Y={inc.drive:.6g} m  "
-                  f"tau={inc.shear_stress:.6g} Pa  iterations={inc.iterations}  "
-                  f"residual={inc.residual:.3g} N  elapsed {elapsed:.1f} s  "
-                  f"eta {eta:.1f} s{flag}", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
 
 
 # ---------------------------------------------------------------- subcommands
@@ -255,7 +169,11 @@ def _report(args, summary, outdir, code) -> int:
               + (f" ({summary['message']})" if summary["message"] else ""))
         lc = summary.get("load_control")
         if lc and "achieved_mean_normal_stress" in lc:
-            print(f"load control ({lc['mode']}): h_c = {lc['h_c_final']:.6g} m"
+            slides = summary["timings"].get("slides")
+            print(f"load control ({lc['mode']}"
+                  + (f", {slides} slides in {summary['timings']['wall_seconds']:.1f} s"
+                     if slides else "")
+                  + f"): h_c = {lc['h_c_final']:.6g} m"
                   + (f" (mean {lc['h_c']:.6g} m)" if lc["mode"] == "increment" else "")
                   + f", mean normal stress {lc['achieved_mean_normal_stress']:.6g} Pa for "
                   f"target {lc['target_normal_stress']:.6g} Pa "

@@ -90,7 +90,7 @@ from .lattice import (DEFAULT_MAX_SITES, SEARCH_BYTES_PER_SITE, AngleWarning, In
                       find_supercell)
 from .pairtable import PairTable
 from .sliding import Drive, Relaxation
-from .substrate import SUBSTRATE_MODES, Material
+from .substrate import AUTO, SUBSTRATE_MODES, Material, choose_mode
 
 __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
            "dumps", "fingerprint", "physics_fingerprint", "example_names", "example_path",
@@ -323,27 +323,46 @@ class Substrate:
     Parameters
     ----------
     mode : str
-        A key of :data:`fftpillar.substrate.SUBSTRATE_MODES` (``"dense"``, ``"fft"``).
+        ``"auto"`` (the default) or a key of
+        :data:`fftpillar.substrate.SUBSTRATE_MODES` (``"dense"``, ``"fft"``).  A
+        run file's ``"auto"`` is replaced when the file is read by the mode the
+        geometry's size asks for (:func:`fftpillar.substrate.choose_mode`):
+        :class:`RunSpec` ``substrate.mode`` is never "auto".
     options : dict
         Keyword options of the substrate (FFT mode: e.g. ``threads``), passed to
         :func:`~fftpillar.substrate.make_substrate` as they are; the substrate
-        validates them.
+        validates them.  With ``"auto"``, used only if it takes FFT.
     """
 
-    mode: str = "dense"
+    mode: str = AUTO
     options: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.mode not in SUBSTRATE_MODES:
+        if self.mode not in SUBSTRATE_MODES and self.mode != AUTO:
             raise ValueError(f"mode: got {self.mode!r}; expected one of "
-                             f"{sorted(SUBSTRATE_MODES)}")
+                             f"{sorted(SUBSTRATE_MODES) + [AUTO]}")
         if not isinstance(self.options, dict):
             raise ValueError(f"options: got {self.options!r}; expected a table of options")
         if self.mode == "dense" and self.options:
             raise ValueError(f"options: {sorted(self.options)} apply to mode = 'fft' "
                              "only; got them with mode = 'dense'")
-        if self.mode == "fft":
+        if self.mode in ("fft", AUTO):
             _check_fft_options(self.options)
+
+    def resolve(self, geometry) -> "Substrate":
+        """This table with ``"auto"`` replaced by the mode chosen for ``geometry``
+        (a :class:`Geometry`; its sizes alone, nothing is built): FFT for a
+        periodic cell or from :data:`fftpillar.substrate.AUTO_FFT_SITES` sites up;
+        a geometry whose sizes cannot be computed takes FFT (its error comes when
+        it is built)."""
+        if self.mode != AUTO:
+            return self
+        try:
+            (nt, _), (nb, _) = geometry.sizes()
+            mode = choose_mode(nt + nb, periodic=geometry.kind == "periodic")
+        except (ValueError, ArithmeticError, MemoryError):
+            mode = "fft"
+        return Substrate(mode=mode, options=dict(self.options) if mode == "fft" else {})
 
 
 @dataclass(frozen=True)
@@ -491,6 +510,19 @@ class RunSpec:
     source: str = "<string>"
     base_dir: Path | None = None
     data: dict = field(default_factory=dict, repr=False)
+
+    def mode_note(self) -> str:
+        """``"dense mode"`` / ``"fft mode"``, and when the run file left the mode to
+        ``"auto"``, why: ``"fft mode, chosen for 872 sites"``."""
+        text = f"{self.substrate.mode} mode"
+        table = self.data.get("substrate", {})
+        if isinstance(table, dict) and table.get("mode", AUTO) == AUTO:
+            try:
+                (nt, _), (nb, _) = self.geometry.sizes()
+                text += f", chosen by mode = 'auto' for {nt + nb} sites"
+            except (ValueError, ArithmeticError, MemoryError):
+                text += ", chosen by mode = 'auto'"
+        return text
 
     def interface(self) -> Interface:
         """Build the geometry (errors name the file and ``[geometry]``).
@@ -689,10 +721,12 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     material = build("material", Material, data["material"])
     bottom = (build("bottom_material", Material, data["bottom_material"])
               if "bottom_material" in data else None)
-    law = _build_law(data["contact"], _LawContext(source, base_dir, material), build)
+    load_target = data["drive"].get("normal_stress") is not None
+    law = _build_law(data["contact"], _LawContext(source, base_dir, material), build,
+                     pillars=_pillars(geometry, material) if load_target else None)
     relaxation = build("relaxation", Relaxation, data.get("relaxation", {}))
     drive = build("drive", Drive, data["drive"])
-    substrate = build("substrate", Substrate, data.get("substrate", {}))
+    substrate = build("substrate", Substrate, data.get("substrate", {})).resolve(geometry)
     for key in WRITTEN_FILE_OPTIONS:
         if key in substrate.options:
             raise ValueError(f"{source}: [substrate] options: {key}: a run file may not "
@@ -739,8 +773,25 @@ class _LawContext:
         return path
 
 
-def _build_law(values, context, build):
+def _pillars(geometry, material):
+    """The pillars of a run file (for the checks of its law), or None if the
+    tables do not make valid pillars (their own checks then say why)."""
+    try:
+        return contact.Pillars(radius=geometry.radius, height=geometry.height,
+                               shear_modulus=material.shear_modulus,
+                               poisson=material.poisson)
+    except (ValueError, TypeError, ArithmeticError):
+        return None
+
+
+def _build_law(values, context, build, pillars=None):
+    """The ``[contact]`` law.  Under load control (``pillars`` given) h_c may be
+    left out: the target replaces it, and the law starts from the middle of the h_c
+    range load control searches (:func:`_start_at_mid_range`)."""
     source = context.source
+    if pillars is not None and "h_c" not in values:
+        law = _build_law({**values, "h_c": 0.5 * pillars.height}, context, build)
+        return _start_at_mid_range(law, pillars)
     law = values.get("law")
     if law is None:
         raise ValueError(f"{source}: [contact] law: missing; expected one of {sorted(LAWS)}")
@@ -759,6 +810,18 @@ def _build_law(values, context, build):
                 raise
             raise ValueError(f"{source}: [contact] {text}") from None
     return build("contact", cls, values)
+
+
+def _start_at_mid_range(law, pillars):
+    """``law`` at the middle of :func:`fftpillar.contact.h_c_range` (m), or as it
+    is when the range cannot be computed (load control then names the problem)."""
+    try:
+        lo, hi = contact.h_c_range(law, pillars)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            return law
+        return dataclasses.replace(law, h_c=0.5 * (lo + hi))
+    except (ValueError, TypeError, ArithmeticError):
+        return law
 
 
 def _read_table(value, source, base_dir, key="table"):

@@ -138,6 +138,11 @@ class LoadControlResult:
         Empty when held; otherwise why not.
     held_increments : ndarray of bool, shape (n,) or None
         "increment": whether each increment held the target.
+    drive, shear_stress, normal_stress : ndarray, shape (n,)
+        The curves of :attr:`result` (m, Pa, Pa per increment), as on a
+        :class:`~fftpillar.sliding.SlideResult`: ``normal_stress`` is the
+        normal stress of each increment, :attr:`achieved` its mean over the
+        steady window.
     """
 
     result: sliding.SlideResult
@@ -152,6 +157,21 @@ class LoadControlResult:
     trials: list = field(default_factory=list)
     message: str = ""
     held_increments: np.ndarray | None = None
+
+    @property
+    def drive(self) -> np.ndarray:
+        """Drive Y per increment, m (``result.drive``)."""
+        return self.result.drive
+
+    @property
+    def shear_stress(self) -> np.ndarray:
+        """Shear stress per increment, Pa (``result.shear_stress``)."""
+        return self.result.shear_stress
+
+    @property
+    def normal_stress(self) -> np.ndarray:
+        """Normal stress per increment, Pa (``result.normal_stress``)."""
+        return self.result.normal_stress
 
     def summary(self) -> dict:
         """The ``load_control`` block of ``summary.json`` (plain types)."""
@@ -187,7 +207,7 @@ def not_held_message(target, achieved) -> str:
 
 def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
                            relaxation: sliding.Relaxation = sliding.Relaxation(),
-                           mode: str = "dense", bottom_material=None,
+                           mode: str = "auto", bottom_material=None,
                            pillar_material=None, substrate_options=None,
                            snapshot_every: int = 0, callback=None, window=None,
                            bounds=None) -> LoadControlResult:
@@ -308,13 +328,23 @@ class DiskEvaluator:
     def __init__(self, session, plan, root: Path):
         self.session, self.plan, self.root = session, plan, Path(root)
         self.count = 0
+        self.slides = 0                  # slides asked for (reused ones included)
+        self.relax_seconds = 0.0         # and their relaxation time, s
+
+    def _used(self, run: lc.TrialRun) -> lc.TrialRun:
+        """Count ``run``'s slide in :attr:`slides` and :attr:`relax_seconds`."""
+        summary = run.result[1]
+        self.slides += 1
+        with contextlib.suppress(AttributeError, TypeError, ValueError):
+            self.relax_seconds += float(summary["timings"]["relax_seconds"])
+        return run
 
     def __call__(self, h_c: float) -> lc.TrialRun:
         tdir = self.root / f"hc_{h_c:.9e}"
         tplan = trial_plan(self.plan, h_c)
         s = self._finished(tdir, tplan.fingerprint)
         if s is not None:
-            return lc.TrialRun(h_c, _mean(s), True, (tdir, s, 0))
+            return self._used(lc.TrialRun(h_c, _mean(s), True, (tdir, s, 0)))
         ck = None
         if (tdir / fio.CHECKPOINT).is_file():
             try:
@@ -333,7 +363,8 @@ class DiskEvaluator:
                 f"load control: slide at h_c = {h_c:.6g} m (evaluation {self.count}; "
                 f"target {self.plan.spec.drive.normal_stress:.6g} Pa)")
         s, code = runner.execute_plan(self.session.sub(tdir), tplan, checkpoint=ck)
-        return lc.TrialRun(h_c, _mean(s), s["status"] == "complete", (tdir, s, code))
+        return self._used(lc.TrialRun(h_c, _mean(s), s["status"] == "complete",
+                                      (tdir, s, code)))
 
     def _finished(self, tdir, fp):
         """The complete summary of this trial in ``tdir``, or None."""
@@ -372,6 +403,7 @@ def run_window(session, plan):
         "base_dir": None if spec.base_dir is None else str(spec.base_dir)})
     target = spec.drive.normal_stress
     model = plan.build()
+    t_built = time.perf_counter()
     evaluator = DiskEvaluator(session, plan, root)
     try:
         h, trials, chosen = lc.search_window(evaluator, target,
@@ -399,8 +431,28 @@ def run_window(session, plan):
     s["warnings"] = list(s.get("warnings", [])) + [
         w for w in session.warnings if w not in s.get("warnings", [])]
     finish_summary(s, "window", target, h, h, trials)
+    s["timings"] = command_timings(plan, t_built, evaluator, s.get("timings", {}))
     fio.write_json(outdir / "summary.json", s)
     return s, 0
+
+
+def command_timings(plan, t_built: float, evaluator: DiskEvaluator, chosen: dict) -> dict:
+    """``summary.json`` ``timings`` of a window search: the whole command, every
+    slide of it (issue 23: not only the chosen one's).
+
+    ``wall_seconds`` from the preparation (``plan.started``) to now;
+    ``build_seconds`` to the model built (``t_built``, ``time.perf_counter()``);
+    ``relax_seconds`` the sum over the slides of the search
+    (:attr:`DiskEvaluator.relax_seconds`; those reused from an earlier session
+    included, as their results are); ``slides`` their number; ``chosen_slide``
+    the timings of the slide whose curve is the result (``chosen``, its own
+    summary's)."""
+    return {"build_seconds": t_built - plan.started,
+            "relax_seconds": evaluator.relax_seconds,
+            "wall_seconds": time.perf_counter() - plan.started,
+            "slides": evaluator.slides,
+            "sessions": int(chosen.get("sessions", 1)) if isinstance(chosen, dict) else 1,
+            "chosen_slide": dict(chosen) if isinstance(chosen, dict) else {}}
 
 
 def _remove_trials(root: Path, before: set, made_root: bool) -> None:

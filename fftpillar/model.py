@@ -88,7 +88,7 @@ import numpy as np
 
 from . import _loops, _pairloops, contact
 from .lattice import Interface
-from .substrate import Material, make_substrate
+from .substrate import AUTO, Material, make_substrate, resolve_mode
 
 __all__ = ["Model", "ContactState", "Candidates", "FORMS", "RESIDUAL_FORMS",
            "ResidualForm", "ComplianceForm", "StiffnessForm", "residual_form",
@@ -398,10 +398,14 @@ class Model:
     pillar_material : Material, optional
         Material of the pillars for the beam law (default: ``material``); set it
         apart from the substrate to study limits such as rigid substrates.
-    mode : {"dense", "fft"}
-        Substrate operator (:ref:`model-substrate-modes`).
+    mode : {"auto", "dense", "fft"}
+        Substrate operator (:ref:`model-substrate-modes`); ``"auto"`` (the default)
+        takes dense below :data:`fftpillar.substrate.AUTO_FFT_SITES` sites (top +
+        bottom) on open patches and FFT otherwise
+        (:func:`fftpillar.substrate.choose_mode`); :attr:`mode` is the one taken.
     substrate_options : dict, optional
-        Passed to :func:`~fftpillar.substrate.make_substrate` for the FFT mode.
+        Passed to :func:`~fftpillar.substrate.make_substrate` for the FFT mode
+        (with ``"auto"``, only when it takes FFT).
 
     Attributes
     ----------
@@ -419,7 +423,7 @@ class Model:
 
     def __init__(self, interface: Interface, law, material: Material, *,
                  bottom_material: Material | None = None,
-                 pillar_material: Material | None = None, mode: str = "dense",
+                 pillar_material: Material | None = None, mode: str = "auto",
                  substrate_options: dict | None = None):
         if not isinstance(interface, Interface):
             raise ValueError(f"interface: got {type(interface).__name__}; expected an "
@@ -434,12 +438,15 @@ class Model:
         self.material = material
         self.bottom_material = material if bottom_material is None else bottom_material
         self.pillar_material = material if pillar_material is None else pillar_material
+        asked, mode = mode, resolve_mode(mode, interface)
         self.mode = mode
         self.pillars = contact.Pillars(radius=interface.radius, height=interface.height,
                                        shear_modulus=self.pillar_material.shear_modulus,
                                        poisson=self.pillar_material.poisson)
         contact.check_law(law, self.pillars)
         opts = dict(substrate_options or {})
+        if asked == AUTO and mode != "fft":
+            opts = {}                        # FFT options, unused by the dense choice
         self.top_substrate = make_substrate(interface.top, material,
                                             radius=interface.radius, mode=mode, **opts)
         self.bottom_substrate = make_substrate(interface.bottom, self.bottom_material,

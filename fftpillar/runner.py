@@ -513,7 +513,7 @@ def execute_plan(session, plan: Plan, *, checkpoint=None, increments=None):
     finish_only = completed(checkpoint, plan)
     if progress is not None:
         if plan.model is None and not finish_only:
-            progress.note(f"building the model ({spec.substrate.mode} mode)")
+            progress.note(f"building the model ({spec.mode_note()})")
         cell = advice.cell_note(spec, plan.interface)
         if cell is not None:
             progress.note(cell)

@@ -366,7 +366,7 @@ def run_in(session: RunSession, case) -> tuple[dict, int]:
     plan = runner.prepare(spec, run_bytes=rf.data)
     with session, session.handle_signals():
         if session.progress is not None:
-            session.progress.note(f"building the model ({spec.substrate.mode} mode)")
+            session.progress.note(f"building the model ({spec.mode_note()})")
         plan.build()
         session.begin(rf.data)
         return evaluate.execute(session, plan)

@@ -700,10 +700,10 @@ def _snapshot(inc: Increment) -> dict:
 
 
 def slide(interface: Interface, law, material: Material, drive: Drive, *,
-          relaxation: Relaxation = Relaxation(), mode: str = "dense",
+          relaxation: Relaxation = Relaxation(), mode: str = "auto",
           bottom_material: Material | None = None,
           pillar_material: Material | None = None, substrate_options: dict | None = None,
-          snapshot_every: int = 0, callback=None) -> SlideResult:
+          snapshot_every: int = 0, callback=None, progress: bool = False) -> SlideResult:
     """Slide the top lattice over the bottom one and record the curves.
 
     Parameters
@@ -718,8 +718,9 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Sliding distance and increment.
     relaxation : Relaxation, optional
         Solver settings.
-    mode : {"dense", "fft"}
-        Substrate operator.
+    mode : {"auto", "dense", "fft"}
+        Substrate operator; ``"auto"`` (default) takes dense on small open patches
+        and FFT otherwise (:class:`~fftpillar.model.Model`).
     bottom_material : Material, optional
         Bottom substrate material if different.
     pillar_material : Material, optional
@@ -730,6 +731,11 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Keep displacement fields every k increments (0: only the last).
     callback : callable, optional
         Called with each :class:`Increment`.
+    progress : bool, optional
+        Show a tqdm progress bar on ``sys.stderr`` (increments done, elapsed
+        time, the time left from the increments after the first, iterations and
+        shear stress of the last one); off by default, on in ``fftpillar run``
+        (:class:`fftpillar.progress.Progress`).
 
     Returns
     -------
@@ -751,8 +757,23 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
                          "control; use fftpillar.slide_at_normal_stress (slide runs at "
                          "the law's fixed h_c)")
     check_travel(interface, drive.values(interface.bottom.spacing))
+    if not isinstance(progress, bool):
+        raise ValueError(f"progress: got {progress!r}; expected True or False")
     model = Model(interface, law, material, bottom_material=bottom_material,
                   pillar_material=pillar_material, mode=mode,
                   substrate_options=substrate_options)
-    return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
-                   callback=callback)
+    if not progress:
+        return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
+                       callback=callback)
+    from .progress import Progress
+    bar = Progress(len(drive.values(interface.bottom.spacing)), mode="bar")
+
+    def report(inc):
+        bar(inc)
+        if callback is not None:
+            callback(inc)
+    try:
+        return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
+                       callback=report)
+    finally:
+        bar.close()

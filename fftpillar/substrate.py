@@ -20,6 +20,10 @@ Modes (:ref:`model-substrate-modes`), selected by :func:`make_substrate`:
 ``"fft"``
     The Green's-function convolution on the lattice grid (see
     :mod:`fftpillar.fftsubstrate`).
+``"auto"``
+    The default of the model and of a run file: one of the two, chosen by the
+    size of the interface at the measured crossover (:func:`choose_mode`,
+    :data:`AUTO_FFT_SITES`); the dense reference stays for validation.
 
 Every operator offers the interface :class:`Substrate` (a :class:`typing.Protocol`);
 :class:`MatrixSubstrate` is the common base of operators given by an explicit
@@ -32,6 +36,7 @@ operator is made, and nothing below imports this module.
 
 from __future__ import annotations
 
+import contextlib
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -50,7 +55,8 @@ _pair_compliance = pair_compliance
 
 __all__ = ["Material", "Substrate", "MatrixSubstrate", "DenseSubstrate",
            "dense_compliance_matrix", "make_substrate", "largest_eigenvalue",
-           "check_k_bar", "SUBSTRATE_MODES"]
+           "check_k_bar", "SUBSTRATE_MODES", "AUTO", "AUTO_FFT_SITES", "choose_mode",
+           "resolve_mode"]
 
 
 @runtime_checkable
@@ -143,10 +149,27 @@ class MatrixSubstrate:
     ``(2N)^2 * 8`` more for the eigenvectors of :meth:`precondition` once used.
     The one-time factorisations run on one BLAS thread
     (:func:`fftpillar.resources.blas_threads`) so that results are bit-identical at
-    any BLAS thread count.
+    any BLAS thread count.  So do the products of every application
+    (:attr:`BLAS_THREADS`), from :attr:`BLAS_MIN_SITES` sites up (below, a product
+    costs less than switching the threads): a matrix-vector product is bound by
+    memory bandwidth, and OpenBLAS's threads, unlimited by default, spin against
+    other work.  Measured on the 2-core machine under load 5.5 (2N x 2N, best of
+    30): N = 872, the product 1.03 ms on one thread against 0.64 ms on two, the
+    triangular solves 2.6 against 2.8 ms; N = 2,000, 9.6 against 14.4 ms and 38
+    against 64 ms; N = 4,000, 47 against 45 ms and 132 against 184 ms.  Without
+    the limit, a busy machine tripled the dense relaxation (issue 23).  The limit
+    is set and restored around each product (:func:`fftpillar.resources.
+    blas_threads`, through OpenBLAS's own ``openblas_set_num_threads``; no
+    threadpoolctl, no environment variable, which a library cannot set before
+    numpy is imported), so the caller's setting stands outside.
     """
 
     mode = "matrix"
+    #: BLAS threads of the products (:meth:`displacement`, :meth:`force`,
+    #: :meth:`precondition`).
+    BLAS_THREADS = 1
+    #: Sites from which the products run under the :attr:`BLAS_THREADS` limit.
+    BLAS_MIN_SITES = 64
 
     def __init__(self, layer: Layer, material: Material, radius: float, matrix):
         self.layer = layer
@@ -164,6 +187,12 @@ class MatrixSubstrate:
         self._eigen = None
         self._precond_cache = (None, None)
 
+    def _blas(self):
+        """The BLAS thread limit of one product (a no-op below BLAS_MIN_SITES)."""
+        if self.n_sites < self.BLAS_MIN_SITES:
+            return contextlib.nullcontext()
+        return resources.blas_threads(self.BLAS_THREADS)
+
     def _field(self, name, x) -> np.ndarray:
         x = np.asarray(x, dtype=float)
         if x.shape != (self.n_sites, 2):
@@ -172,12 +201,16 @@ class MatrixSubstrate:
 
     def displacement(self, force) -> np.ndarray:
         """Base displacements ``u = C f``, shape (N, 2), m, for forces (N, 2), N."""
-        return (self.matrix @ self._field("force", force)).reshape(-1, 2)
+        f = self._field("force", force)
+        with self._blas():
+            return (self.matrix @ f).reshape(-1, 2)
 
     def force(self, displacement) -> np.ndarray:
         """Forces ``f = K u`` (N, shape (N, 2)) that produce displacements u (m)."""
         u = self._field("displacement", displacement)
-        return scipy.linalg.cho_solve(self._factor, u, check_finite=False).reshape(-1, 2)
+        with self._blas():
+            return scipy.linalg.cho_solve(self._factor, u,
+                                          check_finite=False).reshape(-1, 2)
 
     def energy(self, displacement) -> float:
         """Elastic energy ``u.K.u / 2``, J, of displacements u (N, 2), m."""
@@ -227,7 +260,8 @@ class MatrixSubstrate:
             weight = c / (1.0 + k_bar * c)
             self._precond_cache = (k_bar, weight)
         F = np.asarray(force, dtype=float).reshape(-1)
-        return (Q @ (weight * (Q.T @ F))).reshape(-1, 2)
+        with self._blas():
+            return (Q @ (weight * (Q.T @ F))).reshape(-1, 2)
 
 
 class DenseSubstrate(MatrixSubstrate):
@@ -290,6 +324,52 @@ def _fft_substrate(layer, material, *, radius, **options):
 
 
 SUBSTRATE_MODES = {"dense": DenseSubstrate, "fft": _fft_substrate}
+
+#: The mode that chooses between them (:func:`choose_mode`): the default of
+#: :class:`fftpillar.Model`, :func:`fftpillar.slide` and a run file.
+AUTO = "auto"
+
+#: Total sites (top + bottom) from which ``"auto"`` takes the FFT operator.
+#: Measured by ``python benchmarks/bench_crossover.py`` (benchmarks/results/
+#: crossover.json) on the small example's geometry, build plus a 21-increment
+#: slide, first run (FFTW_MEASURE planning, empty cache), dense products on one
+#: BLAS thread, 2 cores under load 5: 106 sites dense 0.22 s / FFT 0.33 s, 218
+#: sites 0.36 / 0.35 s, 424 sites 1.1 / 0.62 s, 872 sites 6.2 / 0.52 s.  FFT
+#: planning (~0.2 s, less with the wisdom of an earlier run) is what dense saves
+#: on tiny patches; above, the O(N^2) products lose.
+AUTO_FFT_SITES = 200
+
+
+def choose_mode(n_sites: int, *, periodic: bool = False) -> str:
+    """The mode ``"auto"`` stands for: ``"fft"`` for periodic cells (the dense
+    operator takes open patches only) and from :data:`AUTO_FFT_SITES` total sites
+    (top + bottom) up, else ``"dense"``.
+
+    Parameters
+    ----------
+    n_sites : int
+        Sites of both layers together.
+    periodic : bool
+        Whether the interface is a periodic cell.
+
+    Returns
+    -------
+    str
+        ``"dense"`` or ``"fft"``.
+    """
+    return "fft" if periodic or int(n_sites) >= AUTO_FFT_SITES else "dense"
+
+
+def resolve_mode(mode: str, interface) -> str:
+    """``mode`` itself, or for ``"auto"`` the :func:`choose_mode` of ``interface``
+    (an :class:`~fftpillar.lattice.Interface`); ValueError for an unknown mode."""
+    if mode == AUTO:
+        return choose_mode(interface.top.n_sites + interface.bottom.n_sites,
+                           periodic=interface.top.is_periodic)
+    if mode not in SUBSTRATE_MODES:
+        raise ValueError(f"mode: got {mode!r}; expected one of "
+                         f"{sorted(SUBSTRATE_MODES) + [AUTO]}")
+    return mode
 
 
 def make_substrate(layer: Layer, material: Material, *, radius: float,

@@ -1,0 +1,208 @@
+"""Issue 23, "A new user's first day": the default substrate mode, BLAS threads,
+load control without h_c, progress, start-up time, a runnable copied run.toml.
+
+Each test fails on the code before the fix (the docstrings say how)."""
+
+import io
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import fftpillar as fp
+from fftpillar import cli, config, resources, substrate
+from fftpillar import io as fio
+from fftpillar.progress import Progress
+
+from cases import TINY, TINY_CORE
+
+# The small example's geometry in a run file without [substrate]: 196 + 676 sites.
+LARGER = TINY_CORE.replace("[3, 3]", "[14, 14]").replace("[6, 6]", "[26, 26]")
+
+
+@pytest.fixture(autouse=True)
+def _private_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv(config.CACHE_ENV, str(tmp_path / "cache"))
+
+
+def run(*argv):
+    return cli.main([str(a) for a in argv])
+
+
+# --------------------------------------------------------------- 1. auto mode
+def test_a_run_file_without_substrate_chooses_by_size():
+    """Before: always dense (the small geometry's 872 sites took 16 s dense against
+    0.9 s FFT)."""
+    assert config.loads(TINY).substrate.mode == "dense"            # 45 sites
+    spec = config.loads(LARGER)
+    assert spec.substrate.mode == "fft"                            # 872 sites
+    assert "chosen by mode = 'auto' for 872 sites" in spec.mode_note()
+    # FFT options given with "auto" apply when it takes FFT, and are dropped for dense
+    opts = '[substrate]\nmode = "auto"\noptions = {threads = 1}\n'
+    assert config.loads(LARGER + opts).substrate.options == {"threads": 1}
+    assert config.loads(TINY + opts).substrate == config.Substrate(mode="dense")
+    # an explicit mode stands
+    assert config.loads(LARGER + '[substrate]\nmode = "dense"\n').substrate.mode == "dense"
+    assert "chosen" not in config.loads(LARGER + '[substrate]\nmode = "fft"\n').mode_note()
+
+
+def test_choose_mode_at_the_documented_crossover():
+    n = substrate.AUTO_FFT_SITES
+    assert substrate.choose_mode(n - 1) == "dense"
+    assert substrate.choose_mode(n) == "fft"
+    assert substrate.choose_mode(10, periodic=True) == "fft"     # dense: open only
+    with pytest.raises(ValueError, match="mode: got 'fast'"):
+        substrate.resolve_mode("fast", None)
+
+
+def test_the_model_and_slide_default_to_auto():
+    """Before: ``Model`` and ``slide`` defaulted to dense at any size."""
+    small = fp.Interface.open((3, 3), (6, 6), 20e-6, radius=5e-6, height=16e-6)
+    large = fp.Interface.open((14, 14), (26, 26), 20e-6, radius=5e-6, height=16e-6)
+    law = fp.BendingLaw(h_c=8e-6)
+    assert fp.Model(small, law, fp.Material()).mode == "dense"
+    m = fp.Model(large, law, fp.Material(), substrate_options={"threads": 1})
+    assert m.mode == "fft" and m.top_substrate.mode == "fft"
+    # FFT options with the dense choice are not an error under "auto"
+    assert fp.Model(small, law, fp.Material(), substrate_options={"threads": 1}).mode == "dense"
+    import inspect
+    for fn in (fp.slide, fp.slide_at_normal_stress, fp.Model):
+        assert inspect.signature(fn).parameters["mode"].default == "auto"
+
+
+def test_a_cli_run_records_the_mode_auto_chose(tmp_path, capsys):
+    case = tmp_path / "larger.toml"
+    case.write_text(LARGER.replace("travel = 4e-6", "travel = 1e-6"))
+    assert run("run", case, "-o", tmp_path / "out") == 0
+    assert "building the model (fft mode, chosen by mode = 'auto' for 872 sites)" in (
+        capsys.readouterr().err)
+    assert fio.read_summary(tmp_path / "out")["mode"] == "fft"
+
+
+def test_dense_products_run_on_one_blas_thread(monkeypatch):
+    """Before: the products ran on OpenBLAS's default (every core), which spun against
+    other work and tripled the dense relaxation on a busy machine."""
+    seen = []
+    real = resources.blas_threads
+
+    def spy(n):
+        seen.append(n)
+        return real(n)
+    monkeypatch.setattr(resources, "blas_threads", spy)
+    layer = fp.Layer.patch((8, 8), 20e-6)                     # 64 sites
+    sub = substrate.DenseSubstrate(layer, fp.Material(), radius=5e-6)
+    seen.clear()
+    f = np.random.default_rng(3).standard_normal((64, 2))
+    u = sub.displacement(f)
+    sub.force(u)
+    sub.precondition(f, 1.0)
+    # the three products (and the eigen-decomposition the weighting makes once)
+    assert len(seen) >= 3 and set(seen) == {1}
+    # and the limit changes no bit: the product equals the plain matrix product
+    np.testing.assert_array_equal(u.reshape(-1), sub.matrix @ f.reshape(-1))
+
+
+# -------------------------------------------------------------- 5. load control
+LOAD = TINY.replace("h_c = 8e-6\n", "").replace("[drive]\n", "[drive]\nnormal_stress = 300.0\n")
+
+
+def test_load_control_needs_no_h_c():
+    """Before: ``[contact] h_c: missing required key`` although the target replaces it."""
+    spec = config.loads(LOAD)
+    lo, hi = fp.loadcontrol.h_c_bounds(spec.law, fp.Pillars(5e-6, 16e-6, 0.67e6, 0.5))
+    assert spec.law.h_c == pytest.approx(0.5 * (lo + hi))      # starts mid-range
+    with pytest.raises(ValueError, match=r"\[contact\] h_c: missing required key"):
+        config.loads(TINY.replace("h_c = 8e-6\n", ""))        # a fixed-h_c run needs it
+
+
+def test_window_timings_cover_every_slide(tmp_path, capsys):
+    """Before: summary.json timings and the final line were the chosen slide's."""
+    case = tmp_path / "lc.toml"
+    case.write_text(LOAD)
+    out = tmp_path / "out"
+    assert run("run", case, "-o", out) == 0
+    text = capsys.readouterr().out
+    s = fio.read_summary(out)
+    trials = sorted((out / "load_control").glob("hc_*/summary.json"))
+    assert len(trials) == s["timings"]["slides"] == len(s["load_control"]["trials"]) > 1
+    relax = sum(json.loads(p.read_text())["timings"]["relax_seconds"] for p in trials)
+    # the sum of the trials' own records, added in another order: rounding only
+    assert s["timings"]["relax_seconds"] == pytest.approx(relax, rel=1e-12)
+    assert s["timings"]["wall_seconds"] >= s["timings"]["relax_seconds"]
+    assert s["timings"]["chosen_slide"]["relax_seconds"] < relax
+    assert f"load control (window, {len(trials)} slides in " in text
+
+
+def test_load_control_result_has_the_curves():
+    """Before: ``LoadControlResult`` had no ``normal_stress``."""
+    spec = config.loads(LOAD)
+    res = fp.slide_at_normal_stress(spec.interface(), spec.law, spec.material, spec.drive,
+                                    relaxation=spec.relaxation)
+    assert res.normal_stress is res.result.normal_stress
+    assert res.shear_stress is res.result.shear_stress and res.drive is res.result.drive
+    window = fp.loadcontrol.mean_over(res.drive, res.normal_stress, res.window)
+    assert window == res.achieved
+
+
+# ------------------------------------------------------------------- 8. progress
+class _Inc:
+    def __init__(self, index):
+        self.index, self.converged, self.iterations = index, True, 5
+        self.drive = self.shear_stress = self.residual = 0.0
+        self.message = ""
+
+
+def test_the_first_eta_leaves_out_the_first_increment(monkeypatch):
+    """Before: the rate counted from the start, so a long first increment (relaxing
+    from rest, compiling) inflated the estimate (195 s shown for a 26 s run)."""
+    clock = iter([0.0, 100.0, 101.0, 102.0])    # start; increment 0 takes 100 s
+    monkeypatch.setattr("fftpillar.progress.time.perf_counter", lambda: next(clock))
+    out = io.StringIO()
+    p = Progress(11, mode="lines", stream=out)
+    p(_Inc(0))
+    assert math.isnan(p.eta(100.0)) and "eta ?" in out.getvalue()
+    p(_Inc(1))
+    p(_Inc(2))
+    # increments 1 and 2 took 1 s each: 8 left -> 8 s (the old rate gave 408 s)
+    assert p.eta(102.0) == pytest.approx(8.0)
+    assert out.getvalue().splitlines()[-1].endswith("eta 8.0 s")
+
+
+def test_slide_offers_a_progress_bar(capsys):
+    iface = fp.Interface.open((3, 3), (6, 6), 20e-6, radius=5e-6, height=16e-6,
+                              offset=(6e-6, 4e-6))
+    args = (iface, fp.BeamLaw(h_c=8e-6), fp.Material(), fp.Drive(travel=1e-6, step=0.5e-6))
+    quiet = fp.slide(*args)
+    assert capsys.readouterr().err == ""                     # off by default
+    seen = []
+    shown = fp.slide(*args, progress=True, callback=seen.append)
+    err = capsys.readouterr().err
+    assert "sliding" in err and "3/3" in err and len(seen) == 3
+    np.testing.assert_array_equal(shown.shear_stress, quiet.shear_stress)
+    with pytest.raises(ValueError, match="progress: got 'yes'"):
+        fp.slide(*args, progress="yes")
+
+
+# ----------------------------------------------------------------- 10. start-up
+def test_version_loads_no_numerical_library():
+    """Before: ``fftpillar --version`` imported numpy, scipy, pyfftw and numba
+    (3.4 s median on the busy 2-core machine; 0.08 s after)."""
+    code = ("import sys\nfrom fftpillar import cli\ntry:\n    cli.main(['--version'])\n"
+            "except SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('numpy', 'scipy', 'pyfftw', 'numba') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True)
+    assert out.stdout.split("\n")[0] == "fftpillar " + fp.__version__
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_package_namespace_is_complete_when_loaded_lazily():
+    for name in fp.__all__:
+        assert getattr(fp, name) is not None
+    assert callable(fp.dislocations) and fp.config is config
+    with pytest.raises(AttributeError):
+        fp.no_such_name
