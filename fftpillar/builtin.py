@@ -11,7 +11,24 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["example_names", "example_path", "example_description"]
+__all__ = ["example_names", "example_path", "example_description", "RUN_TIMES"]
+
+#: Expected wall time of ``fftpillar run --example NAME`` (the whole command), as
+#: ``fftpillar examples`` states it.  Measured on the 2-core development machine:
+#: the experiments idle (docs/robustness.md: 49.0 and 34.8 min); the others with
+#: ``fftpillar run --example NAME -q`` under a load of 9 to 10 from other jobs
+#: (small 25 s, 9 s of it the run itself; mm-5x5 11 s; paper-theta0, 5, 15: 39,
+#: 47, 50 s; periodic 78 s), so an idle machine takes about a third of that.
+RUN_TIMES = {
+    "experiment": "about 49 min",
+    "experiment-theta5": "about 35 min",
+    "mm-5x5": "about 10 s",
+    "paper-theta0": "under a minute",
+    "paper-theta15": "under a minute",
+    "paper-theta5": "under a minute",
+    "periodic": "1 to 2 min",
+    "small": "seconds (2 s idle, 25 s on a busy machine)",
+}
 
 
 def _examples_dir():

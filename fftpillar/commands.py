@@ -406,13 +406,27 @@ def cmd_examples(args) -> int:
         except ValueError as exc:
             raise CLIError(str(exc)) from None
         return 0
+    from .builtin import RUN_TIMES
     names = config.example_names()
     width = max(map(len, names))
     for name in names:
-        print(f"{name:<{width}}  {config.example_description(name)}")
-    print(f"\nrun one with: fftpillar run --example NAME [-o OUTDIR]; "
+        print(f"{name:<{width}}  {_example_size(name)}; "
+              f"{RUN_TIMES.get(name, 'run time not measured')}")
+        print(f"{'':<{width}}  {config.example_description(name)}")
+    print("\nrun times: the whole command on a 2-core machine; "
+          "see fftpillar.builtin.RUN_TIMES")
+    print(f"run one with: fftpillar run --example NAME [-o OUTDIR]; "
           f"copy one with: fftpillar examples --show NAME > case.toml")
     return 0
+
+
+def _example_size(name: str) -> str:
+    """``"196 + 676 pillars, 21 increments, dense"``: an example's size, from its
+    run file alone (nothing is built)."""
+    spec = config.load(config.example_path(name))
+    (nt, _), (nb, _) = spec.sizes()
+    n = len(spec.drive.values(spec.geometry.spacing))
+    return f"{nt:,} + {nb:,} pillars, {n:,} increments, {spec.substrate.mode}"
 
 
 def _fft_available() -> tuple[bool, str]:

@@ -93,7 +93,8 @@ from .sliding import Drive, Relaxation
 from .substrate import AUTO, SUBSTRATE_MODES, Material, choose_mode
 
 __all__ = ["Geometry", "Substrate", "Output", "RunSpec", "load", "loads", "from_dict",
-           "dumps", "fingerprint", "physics_fingerprint", "example_names", "example_path",
+           "dumps", "fingerprint", "physics_fingerprint", "inline_tables", "example_names",
+           "example_path",
            "example_description",
            "cache_dir", "kernel_cache_dir", "wisdom_path", "CACHE_ENV", "TABLES",
            "REQUIRED_TABLES", "LAWS"]
@@ -1032,6 +1033,55 @@ def _value(v) -> str:
     if isinstance(v, np.generic):
         return _value(v.item())
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def inline_tables(run_bytes: bytes, *, source: str = "<string>", base_dir=None) -> bytes:
+    """The run file ``run_bytes`` with its quartic CSV tables written inline.
+
+    A run file whose ``[contact]`` law is ``"quartic"`` and whose ``table`` (or
+    ``normal_table``) names a CSV file relative to the file is written again
+    (:func:`dumps`, under a comment naming the CSV files) with the rows in place
+    of the paths, so that it runs wherever it is copied (issue 23: a copied
+    ``OUTDIR/run.toml`` failed on its relative CSV path).  Any other run file,
+    or one that does not parse, comes back unchanged (errors are reported when
+    it is loaded).  Inline tables stay inline: applying this twice gives the
+    same bytes.
+
+    Parameters
+    ----------
+    run_bytes : bytes
+        The run file's bytes (UTF-8 TOML).
+    source : str
+        For messages.
+    base_dir : path, optional
+        The folder relative paths are resolved against.
+
+    Returns
+    -------
+    bytes
+    """
+    try:
+        text = run_bytes.decode("utf-8").removeprefix("\ufeff")
+        data = tomllib.loads(text)
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError, AttributeError):
+        return run_bytes
+    table = data.get("contact")
+    if not isinstance(table, dict) or table.get("law") != "quartic":
+        return run_bytes
+    names = []
+    for key in ("table", "normal_table"):
+        if isinstance(table.get(key), str):
+            try:
+                rows = _read_table(table[key], source, base_dir, key)
+            except ValueError:
+                return run_bytes
+            names.append(f"{key} = {table[key]!r}")
+            table[key] = rows.tolist()
+    if not names:
+        return run_bytes
+    head = (f"# {source}, with its quartic table written inline (was "
+            f"{', '.join(names)}) so that this copy runs anywhere\n")
+    return (head + dumps(data)).encode()
 
 
 def physics_fingerprint(spec: "RunSpec") -> str:

@@ -90,6 +90,9 @@ class RunFile:
     Attributes
     ----------
     data : bytes
+        As given, except that a quartic table named as a CSV file is written inline
+        (:func:`fftpillar.config.inline_tables`): these are the bytes stored as
+        ``OUTDIR/run.toml`` and fingerprinted.
     source : str
         For messages (a path, or ``example 'small' (...)``).
     base_dir : Path or str or None
@@ -99,6 +102,13 @@ class RunFile:
     data: bytes
     source: str
     base_dir: object = None
+
+    def __post_init__(self):
+        # one canonical form, the one stored as OUTDIR/run.toml and fingerprinted:
+        # quartic CSV tables inline (config.inline_tables), so a copy runs anywhere
+        if isinstance(self.data, bytes):
+            object.__setattr__(self, "data", config.inline_tables(
+                self.data, source=self.source, base_dir=self.base_dir))
 
     @classmethod
     def read(cls, path) -> "RunFile":

@@ -12,12 +12,16 @@ A TOML file (``fftpillar sweep SWEEP.toml``) with these top-level keys:
     fewer when their memory estimates do not fit together.
 ``[sweep]``
     The axes, each a non-empty array of numbers; the cases are their Cartesian
-    product, in the order theta_deg, lam, h_c / normal_stress (the last varies
-    fastest).  Axes: ``theta_deg`` (degrees, sets ``[geometry] theta_deg``),
-    ``lam`` (``[geometry] lam``), ``h_c`` (m, ``[contact] h_c``) and
-    ``normal_stress`` (Pa, ``[drive] normal_stress``: each case finds its h_c by
-    load control, :mod:`fftpillar.loadcontrol`; not together with ``h_c``).  An
-    axis not given takes the base's value.
+    product, in the order theta_deg, lam, the ``TABLE.KEY`` axes, h_c /
+    normal_stress (the last varies fastest).  Axes: ``theta_deg`` (degrees, sets
+    ``[geometry] theta_deg``), ``lam`` (``[geometry] lam``), ``h_c`` (m,
+    ``[contact] h_c``) and ``normal_stress`` (Pa, ``[drive] normal_stress``: each
+    case finds its h_c by load control, :mod:`fftpillar.loadcontrol`; not
+    together with ``h_c``), and any other scalar key of a run-file table as
+    ``TABLE.KEY``, e.g. ``material.shear_modulus``, ``geometry.radius``,
+    ``geometry.spacing``, ``contact.mu``, ``material.thickness``, ``drive.step``
+    (TOML dotted keys: ``material.shear_modulus = [0.5e6, 1e6]`` under
+    ``[sweep]``).  An axis not given takes the base's value.
 any run-file table (``[drive]``, ``[relaxation]``, ...)
     Keys merged into the base's table of the same name (e.g. a shorter travel
     for every case).
@@ -39,9 +43,9 @@ The output folder
 case names), ``trials/`` (load control: the slides evaluated by the h_c search,
 shared by the cases), ``cases/<name>/`` (``run.toml``, ``curve.csv``, ``summary.json`` of
 each case: ``<name>`` is ``theta<θ>_lam<λ>_hc<h_c>``, or ``..._sn<σ>`` with a
-normal-stress axis), ``sweep.csv`` (one row per finished case, columns
-:data:`SWEEP_COLUMNS`, rewritten after every case, so an interrupted sweep
-leaves the finished ones) and ``friction_vs_normal.png``.
+normal-stress axis, then ``_<KEY><value>`` per ``TABLE.KEY`` axis), ``sweep.csv``
+(one row per finished case, columns :data:`SWEEP_COLUMNS`, rewritten after every
+case, so an interrupted sweep leaves the finished ones) and ``friction_vs_normal.png``.
 ``fftpillar sweep --resume DIR`` runs only the cases without a finished
 ``summary.json`` (those whose ``run.toml`` still matches).
 
@@ -52,7 +56,8 @@ over the steady window), ``n_increments``, ``n_not_converged``, ``status``
 (``complete``, ``stopped``, ``refused`` for an unreachable load target),
 ``target_normal_stress`` (Pa, empty without load control) and
 ``load_held`` (1 / 0: the achieved mean normal stress is within 2 % of the
-target; empty without load control).
+target; empty without load control), then one column per ``TABLE.KEY`` axis
+(named so).
 """
 
 from __future__ import annotations
@@ -76,8 +81,12 @@ __all__ = ["SWEEP_KEYS", "SWEEP_COLUMNS", "SweepCase", "SweepPlan", "parse_sweep
            "load_sweep", "run_case", "map_local", "map_dask", "run_sweep", "sweep_csv",
            "case_name", "SweepError", "Terminated", "sigterm_interrupts"]
 
-#: Axes a ``[sweep]`` table may have.
+#: The named axes a ``[sweep]`` table may have; any other scalar key of a run file
+#: is an axis as ``TABLE.KEY`` (:func:`_parse_grid`).
 SWEEP_KEYS = ("theta_deg", "lam", "h_c", "normal_stress")
+#: Run-file keys with a named axis (``TABLE.KEY`` of them is refused for the name).
+_NAMED = {("geometry", "theta_deg"): "theta_deg", ("geometry", "lam"): "lam",
+          ("contact", "h_c"): "h_c", ("drive", "normal_stress"): "normal_stress"}
 #: Columns of ``sweep.csv``.
 SWEEP_COLUMNS = ("case", "theta_deg", "lam", "h_c", "friction_stress",
                  "mean_normal_stress", "n_increments", "n_not_converged", "status",
@@ -100,6 +109,9 @@ class SweepCase:
     h_c: float
     normal_stress: float | None
     text: str
+    #: ``((axis, value), ...)`` of the ``TABLE.KEY`` axes (e.g.
+    #: ``("material.shear_modulus", 5e5)``), in the sweep file's order.
+    extra: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -152,24 +164,54 @@ def load_sweep(path, *, progress=None) -> SweepPlan:
                        progress=progress)
 
 
+def _numbers(v, src: str, k: str) -> list:
+    if not isinstance(v, list) or not v or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise SweepError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
+                         "of numbers")
+    return list(v)
+
+
 def _parse_grid(sweep, src: str) -> dict:
-    """The ``[sweep]`` table as ``{axis: [float, ...]}`` (validated)."""
+    """The ``[sweep]`` table as ``{axis: [number, ...]}`` (validated).
+
+    The named axes (:data:`SWEEP_KEYS`) as floats, and any scalar key of a run-file
+    table as ``"TABLE.KEY"`` (written ``TABLE.KEY = [...]`` under ``[sweep]``,
+    which TOML reads as a sub-table), values as given (integers stay integers);
+    whether the key exists and takes numbers is checked by each case's run file.
+    """
     if not isinstance(sweep, dict):
         raise SweepError(f"{src}: sweep: expected a table [sweep]")
     grid = {}
     for k, v in sweep.items():
+        if isinstance(v, dict) and k in config.TABLES:
+            for key, values in v.items():
+                axis = f"{k}.{key}"
+                if (k, key) in _NAMED:
+                    raise SweepError(f"{src}: [sweep] {axis}: write it as "
+                                     f"{_NAMED[(k, key)]} = [...]")
+                if isinstance(values, dict):
+                    raise SweepError(f"{src}: [sweep] {axis}: got a table; expected an "
+                                     "array of numbers (scalar keys only)")
+                grid[axis] = _numbers(values, src, axis)
+            continue
         if k not in SWEEP_KEYS:
             raise SweepError(f"{src}: [sweep] {k}: unknown key; expected one of "
-                             f"{list(SWEEP_KEYS)}")
-        if not isinstance(v, list) or not v or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
-            raise SweepError(f"{src}: [sweep] {k}: got {v!r}; expected a non-empty array "
-                             "of numbers")
-        grid[k] = [float(x) for x in v]
+                             f"{list(SWEEP_KEYS)} or TABLE.KEY of a run-file table "
+                             f"(e.g. material.shear_modulus, geometry.spacing)")
+        grid[k] = [float(x) for x in _numbers(v, src, k)]
     if "h_c" in grid and "normal_stress" in grid:
         raise SweepError(f"{src}: [sweep] h_c, normal_stress: give one of them (with "
                          "normal_stress, each case finds its h_c by load control)")
     return grid
+
+
+def _extra_names(axes) -> dict:
+    """Case-name part of each ``TABLE.KEY`` axis: the key, or ``TABLE-KEY`` where
+    two tables share the key (``material.thickness``, ``bottom_material.thickness``)."""
+    keys = [a.split(".", 1)[1] for a in axes]
+    return {a: (k if keys.count(k) == 1 else a.replace(".", "-"))
+            for a, k in zip(axes, keys)}
 
 
 def parse_sweep(raw: bytes, *, source: str, folder, progress=None) -> SweepPlan:
@@ -222,27 +264,38 @@ def parse_sweep(raw: bytes, *, source: str, folder, progress=None) -> SweepPlan:
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
     g, c, d = base.get("geometry", {}), base.get("contact", {}), base.get("drive", {})
+    extra = [a for a in grid if a not in SWEEP_KEYS]
+    parts = _extra_names(extra)
+    load = "normal_stress" in grid or d.get("normal_stress") is not None
     axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
             "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
-            "h_c": grid.get("h_c", [c.get("h_c", math.nan)]),
+            **{a: grid[a] for a in extra},
+            "h_c": grid.get("h_c", [c.get("h_c", None if load else math.nan)]),
             "normal_stress": grid.get("normal_stress", [d.get("normal_stress")])}
     base_dir = bpath.resolve().parent
     cases, specs = [], []
     total = math.prod(len(v) for v in axes.values())
-    for theta, lam, h_c, sn in itertools.product(*axes.values()):
+    for values in itertools.product(*axes.values()):
+        theta, lam, *others, h_c, sn = values
         dd = copy.deepcopy(base)
         dd.setdefault("geometry", {})["theta_deg"] = theta
         dd["geometry"]["lam"] = lam
-        dd.setdefault("contact", {})["h_c"] = h_c
+        for axis, value in zip(extra, others):
+            table, key = axis.split(".", 1)
+            dd.setdefault(table, {})[key] = value
+        if h_c is not None:                      # load control needs no h_c
+            dd.setdefault("contact", {})["h_c"] = h_c
         if sn is not None:
             dd.setdefault("drive", {})["normal_stress"] = sn
-        name = case_name(theta, lam, h_c, sn)
+        name = case_name(theta, lam, math.nan if h_c is None else h_c, sn) + "".join(
+            f"_{parts[a]}{v:g}" for a, v in zip(extra, others))
         try:
-            specs.append(config.from_dict(dd, source=f"{src} (case {name})",
-                                          base_dir=base_dir))
+            spec = config.from_dict(dd, source=f"{src} (case {name})", base_dir=base_dir)
         except ValueError as exc:
             raise SweepError(str(exc)) from None
-        cases.append(SweepCase(name, theta, lam, h_c, sn, config.dumps(dd)))
+        specs.append(spec)
+        cases.append(SweepCase(name, theta, lam, spec.law.h_c if h_c is None else h_c, sn,
+                               config.dumps(dd), tuple(zip(extra, others))))
         if progress is not None:
             progress(len(cases), total)
     names = [c.name for c in cases]
@@ -378,6 +431,7 @@ def _row(case: SweepCase, summary: dict) -> dict:
     if lc is not None:   # the h_c used (none for a refused target)
         h_c = summary.get("contact", {}).get("h_c_mean")
     return {"case": case.name, "theta_deg": case.theta_deg, "lam": case.lam, "h_c": h_c,
+            **dict(case.extra),
             "friction_stress": summary.get("friction_stress"),
             "mean_normal_stress": summary.get("mean_normal_stress"),
             "n_increments": summary.get("n_increments", 0),
@@ -388,15 +442,19 @@ def _row(case: SweepCase, summary: dict) -> dict:
 
 
 def sweep_csv(rows) -> str:
-    """CSV text of sweep results (exact floats; empty field for n/a or a missing key)."""
+    """CSV text of sweep results (exact floats; empty field for n/a or a missing key):
+    the columns :data:`SWEEP_COLUMNS`, then one per ``TABLE.KEY`` axis."""
     def fmt(v):
         if v is None:
             return ""
         if isinstance(v, float):
             return repr(v)
         return str(v)
-    lines = [",".join(SWEEP_COLUMNS)]
-    lines += [",".join(fmt(r.get(k)) for k in SWEEP_COLUMNS) for r in rows]
+    columns = list(SWEEP_COLUMNS)
+    for r in rows:
+        columns += [k for k in r if k not in columns]
+    lines = [",".join(columns)]
+    lines += [",".join(fmt(r.get(k)) for k in columns) for r in rows]
     return "\n".join(lines) + "\n"
 
 

@@ -206,3 +206,132 @@ def test_the_package_namespace_is_complete_when_loaded_lazily():
     assert callable(fp.dislocations) and fp.config is config
     with pytest.raises(AttributeError):
         fp.no_such_name
+
+
+# ----------------------------------------------------------- 7. copied run.toml
+QUARTIC_ROWS = [[1.2, 0.01, -0.07, 0.07, 0.15], [3.6, 0.03, -0.21, 0.21, 0.45]]
+
+
+def test_a_copied_run_toml_runs_with_its_quartic_table_inline(tmp_path, capsys):
+    """Before: OUTDIR/run.toml kept ``table = "t.csv"``; a copy elsewhere failed
+    with "cannot read .../t.csv"."""
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    (cases / "t.csv").write_text("h_c_mm,p1,p2,p3,p4\n" + "\n".join(
+        ",".join(map(repr, r)) for r in QUARTIC_ROWS) + "\n")
+    case = cases / "q.toml"
+    case.write_text(TINY.replace('law = "beam"\nh_c = 8e-6\n',
+                                 'law = "quartic"\nh_c = 8e-6\ntable = "t.csv"\n'))
+    out = tmp_path / "out"
+    assert run("run", case, "-o", out, "-q", "--max-increments", "4") == 0
+    stored = (out / "run.toml").read_text()
+    assert "t.csv" in stored.splitlines()[0] and 'table = "' not in stored
+    assert config.loads(stored).law.table.tolist() == QUARTIC_ROWS
+    # resumable with the original file and with the stored one alike
+    assert run("run", case, "--resume", out, "-q") == 0
+    # the copy, in a folder without the CSV, runs to the same bytes
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "run.toml").write_text(stored)
+    assert run("run", other / "run.toml", "-o", tmp_path / "copy", "-q") == 0
+    assert ((tmp_path / "copy" / "curve.csv").read_bytes()
+            == (out / "curve.csv").read_bytes())
+    # inlining is idempotent: the copy's run.toml is the same file
+    assert (tmp_path / "copy" / "run.toml").read_text().splitlines()[1:] == (
+        stored.splitlines()[1:])
+    # a run file without CSV tables is stored byte for byte
+    plain = tmp_path / "plain.toml"
+    plain.write_text("# my comment\n" + TINY)
+    assert run("run", plain, "-o", tmp_path / "plain", "-q") == 0
+    assert (tmp_path / "plain" / "run.toml").read_bytes() == plain.read_bytes()
+
+
+def test_examples_state_size_and_run_time(capsys):
+    """Before: only the names and descriptions (the experiments take 35-49 min)."""
+    assert run("examples") == 0
+    text = capsys.readouterr().out
+    for name in config.example_names():
+        line = next(ln for ln in text.splitlines() if ln.startswith(name + " "))
+        assert " pillars, " in line and " increments, " in line
+        assert "not measured" not in line
+    assert "71,862 + 40,000 pillars, 751 increments, fft; about 49 min" in text
+
+
+# ------------------------------------------------------------------- 6. sweeps
+def _sweep_file(tmp_path, body):
+    (tmp_path / "tiny.toml").write_text(TINY)
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "tiny.toml"\nworkers = 1\n[drive]\ntravel = 1e-6\n' + body)
+    return path
+
+
+def test_any_scalar_key_of_the_run_file_is_a_sweep_axis(tmp_path):
+    """Before: ``[sweep] material: unknown key; expected one of ['theta_deg', 'lam',
+    'h_c', 'normal_stress']``."""
+    from fftpillar import sweep
+    path = _sweep_file(tmp_path, "[sweep]\nh_c = [6e-6, 8e-6]\n"
+                                 "material.shear_modulus = [0.5e6, 1e6]\n"
+                                 "geometry.radius = [4e-6]\ngeometry.spacing = [20e-6]\n"
+                                 "contact.mu = [0.2, 0.4]\nmaterial.thickness = [1e-3]\n"
+                                 "drive.step = [0.25e-6]\n")
+    plan = sweep.load_sweep(path)
+    assert len(plan.cases) == 2 * 2 * 2
+    first = plan.cases[0]
+    # axes in the order TOML gives them (by table: both material keys first)
+    assert first.name == ("theta5_lam1.006_hc6e-06_shear_modulus500000_thickness0.001_"
+                          "radius4e-06_spacing2e-05_mu0.2_step2.5e-07")
+    spec = plan.specs[-1]           # the last case: every axis at its last value
+    assert (spec.material.shear_modulus, spec.geometry.radius, spec.law.mu,
+            spec.material.thickness, spec.drive.step, spec.law.h_c) == (
+        1e6, 4e-6, 0.4, 1e-3, 0.25e-6, 8e-6)
+    # h_c still varies fastest, the TABLE.KEY axes before it
+    assert [c.h_c for c in plan.cases[:2]] == [6e-6, 8e-6]
+    assert dict(plan.cases[2].extra)["contact.mu"] == 0.4
+
+
+def test_sweep_axes_are_checked_by_the_run_file(tmp_path):
+    from fftpillar import sweep
+    for body, match in (
+            ("[sweep]\nmaterial.colour = [1.0]\n", r"\[material\] colour"),
+            ("[sweep]\ngeometry.theta_deg = [1.0]\n", "write it as theta_deg"),
+            ("[sweep]\nmaterial.shear_modulus = []\n", "non-empty array of numbers"),
+            ("[sweep]\nmaterial.shear_modulus = [-1.0]\n", "shear_modulus"),
+            ("[sweep]\ncolour = [1.0]\n", "TABLE.KEY")):
+        with pytest.raises(sweep.SweepError, match=match):
+            sweep.load_sweep(_sweep_file(tmp_path, body))
+
+
+def test_a_sweep_over_the_modulus_runs_and_records_its_axis(tmp_path, capsys):
+    """The TABLE.KEY axis gets its own sweep.csv column; a stiffer substrate changes
+    the friction stress (so the axis reached the cases)."""
+    import csv
+    path = _sweep_file(tmp_path, "[sweep]\nmaterial.shear_modulus = [0.5e6, 2e6]\n")
+    out = tmp_path / "out"
+    assert run("sweep", path, "-o", out, "--workers", "1", "-q") == 0
+    with open(out / "sweep.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["material.shear_modulus"]) for r in rows] == [0.5e6, 2e6]
+    assert rows[0]["friction_stress"] != rows[1]["friction_stress"]
+    for r in rows:
+        case = config.load(out / "cases" / r["case"] / "run.toml")
+        assert case.material.shear_modulus == float(r["material.shear_modulus"])
+
+
+def test_a_normal_stress_sweep_needs_no_h_c_in_its_base(tmp_path):
+    from fftpillar import sweep
+    (tmp_path / "tiny.toml").write_text(TINY.replace("h_c = 8e-6\n", ""))
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "tiny.toml"\n[sweep]\nnormal_stress = [300.0, 400.0]\n')
+    plan = sweep.load_sweep(path)
+    assert [c.name for c in plan.cases] == ["theta5_lam1.006_sn300",
+                                            "theta5_lam1.006_sn400"]
+    assert "h_c" not in config.loads(plan.cases[0].text).data["contact"]
+
+
+def test_the_cli_reference_lists_every_exit_status():
+    """Exit status 3 (a stopped run, a sweep with a case not completed) and the others
+    the commands return are in docs/cli.md."""
+    from pathlib import Path
+    text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
+    for status in (0, 1, 2, 3, 4, 130, 143):
+        assert f"\n| {status} | " in text
