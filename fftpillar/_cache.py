@@ -56,7 +56,8 @@ except ImportError:  # pragma: no cover - not POSIX
 
 __all__ = ["LAYOUTS", "LAYOUT_CHOICES", "load_wisdom", "save_wisdom", "export_wisdom",
            "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "array_path",
-           "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum", "locked"]
+           "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum", "locked",
+           "planning"]
 
 #: Transform layouts of an FFT substrate (see :data:`fftpillar.fftsubstrate.LAYOUTS`).
 LAYOUTS = ("direct", "split")
@@ -153,17 +154,41 @@ def save_wisdom(path) -> None:
     if path is None:
         return
     with locked(path):
-        # merge what another process may have written since we imported (parallel
-        # sweep workers share one file), then replace the file atomically
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            load_wisdom(path)
-        text = json.dumps(export_wisdom())
-        with atomic_open(path, "w") as fh:
-            fh.write(text)
+        _merge_and_write(path)
 
 
-# ------------------------------------------------------------------ kernels
+def _merge_and_write(path) -> None:
+    """:func:`save_wisdom` without taking the lock (the caller holds it)."""
+    # merge what another process may have written since we imported (parallel
+    # sweep workers share one file), then replace the file atomically
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        load_wisdom(path)
+    text = json.dumps(export_wisdom())
+    with atomic_open(path, "w") as fh:
+        fh.write(text)
+
+
+@contextlib.contextmanager
+def planning(path):
+    """Plan inside the block with the wisdom of the file ``path``, holding its lock.
+
+    The file is read once the lock is held, and this process's wisdom merged into
+    it before the lock is released.  So processes that share a wisdom file plan
+    one at a time, each with the plans the earlier ones stored: two first runs
+    started together on a fresh cache get the same plans, and with them the same
+    bits (issue 23: before, both timed their own candidates and differed by
+    4e-16).  ``path`` None: no file, no lock.
+    """
+    if path is None:
+        yield
+        return
+    with locked(path):
+        load_wisdom(path)
+        yield
+        _merge_and_write(path)
+
+
 def kernel_path(cache_dir, key: str) -> Path:
     """The cache file of the kernel with hash ``key``."""
     return array_path(cache_dir, "kernel", key)

@@ -71,7 +71,9 @@ process FFTW remembers its plans (wisdom), so an operator rebuilt for the same g
 and thread count gets the same plan; across processes the same holds when they
 share a ``wisdom_file`` (``fftpillar run`` uses ``config.wisdom_path()`` by
 default): the first run times the candidates and stores its choice, later runs
-import it.  Plans differ between thread counts, so ``threads=1`` and ``threads=2``
+import it.  Planning holds the wisdom file's lock from reading it to storing the
+new plans (:func:`fftpillar._cache.planning`), so runs started together on a fresh
+cache plan one after the other and the later ones take the first one's plans.  Plans differ between thread counts, so ``threads=1`` and ``threads=2``
 agree only to rounding, which the relaxation carries into the curves (measured
 and tested in tests/test_robustness.py).  ``FFTW_ESTIMATE`` plans are a function of
 the grid shape alone: bit-identical between runs and between ``threads=1`` and 2
@@ -804,12 +806,10 @@ class FFTSubstrate(_Convolution):
                        "with more memory")
         if opts.wisdom is not None:
             import_wisdom(opts.wisdom)
-        else:
-            _cache.load_wisdom(opts.wisdom_file)
-        self._plan(layer, fft_shape, _resolve_threads(opts.threads, m1 * m2),
-                   opts.planner_effort, opts.layout)
-        if opts.wisdom is None:
-            _cache.save_wisdom(opts.wisdom_file)
+        # with a wisdom file: read, plan and store under its lock (_cache.planning)
+        with _cache.planning(opts.wisdom_file if opts.wisdom is None else None):
+            self._plan(layer, fft_shape, _resolve_threads(opts.threads, m1 * m2),
+                       opts.planner_effort, opts.layout)
         self.wisdom = export_wisdom()
         self.plan_seconds = time.perf_counter() - t0
         t1 = time.perf_counter()

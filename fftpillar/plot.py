@@ -455,7 +455,8 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
     """``friction_vs_normal.png`` from ``sweep.csv``: friction vs normal stress.
 
     One line per theta (line style per lambda), points in order of normal stress,
-    each labelled with its h_c (µm); the experiments' load range
+    each labelled with its h_c (µm) where the label overlaps no other label or
+    point (:func:`_place_labels`); the experiments' load range
     (:data:`EXPERIMENT_LOAD_RANGE`, 4.7-25 kPa) shaded.  Rows without a friction
     or normal stress (not finished, refused) are left out.  Stresses in kPa.
     """
@@ -478,6 +479,7 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
     lo, hi = EXPERIMENT_LOAD_RANGE
     ax.axvspan(lo / 1e3, hi / 1e3, color="0.92", zorder=0,
                label=f"experiments' loads ({lo / 1e3:g}-{hi / 1e3:g} kPa)")
+    labels = []
     for (theta, lam), pts in sorted(groups.items()):
         pts.sort()
         x, y, h = np.array(pts).T
@@ -487,8 +489,7 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
                 color=color, label=label)
         for xi, yi, hi_ in zip(x, y, h):
             text = f"{hi_ * 1e6:.3g} µm" if math.isfinite(hi_) else "h_c ?"
-            ax.annotate(f"{text}, {theta:g}°", (xi / 1e3, yi / 1e3), fontsize=6,
-                        xytext=(3, 3), textcoords="offset points", color=color)
+            labels.append((text, xi / 1e3, yi / 1e3, color))
     xs = [p[0] for pts in groups.values() for p in pts]
     ys = [p[1] for pts in groups.values() for p in pts]
     ax.set_xlim(min(0.0, min(xs, default=0.0) / 1e3 * 1.05),
@@ -503,12 +504,47 @@ def plot_sweep(outdir, *, dpi: int = 150) -> Path:
     ax.set_xlabel("normal stress (kPa)")
     ax.set_ylabel("friction stress (kPa)")
     ax.legend(loc="best", fontsize="small")
-    ax.set_title("friction stress vs normal stress (means over the steady window; "
-                 "points labelled h_c, θ)", fontsize="medium")
+    ax.set_title("friction vs normal stress (means over the steady window; "
+                 "labels: h_c)", fontsize="medium")
     fig.tight_layout()
+    _place_labels(fig, ax, labels)
     path = outdir / "friction_vs_normal.png"
     _save(fig, path, dpi)
     return path
+
+
+#: Where :func:`_place_labels` tries a point's label, in order: offsets (points)
+#: and horizontal alignment.
+_LABEL_SPOTS = ((4, 3, "left"), (4, -9, "left"), (-4, 3, "right"), (-4, -9, "right"),
+                (4, 10, "left"), (4, -16, "left"), (-4, 10, "right"), (-4, -16, "right"))
+
+
+def _place_labels(fig, ax, labels) -> None:
+    """Annotate points without overlaps (issue 23: the h_c labels of two lines at
+    the same load overlapped): each label ``(text, x, y, color)`` goes to the
+    first of :data:`_LABEL_SPOTS` where its box meets no label placed before and
+    no point, else to the first spot."""
+    renderer = fig.canvas.get_renderer()
+    points = [ax.transData.transform((x, y)) for _, x, y, _ in labels]
+    placed = []
+    for text, x, y, color in labels:
+        for k, (dx, dy, ha) in enumerate(_LABEL_SPOTS):
+            ann = ax.annotate(text, (x, y), fontsize=6, xytext=(dx, dy),
+                              textcoords="offset points", color=color, ha=ha)
+            box = ann.get_window_extent(renderer)
+            free = (not any(box.overlaps(b) for b in placed) and
+                    not any(box.x0 - 2 <= px <= box.x1 + 2 and box.y0 - 2 <= py <= box.y1 + 2
+                            for px, py in points))
+            if free or k == len(_LABEL_SPOTS) - 1:
+                if not free:
+                    ann.remove()
+                    dx, dy, ha = _LABEL_SPOTS[0]
+                    ann = ax.annotate(text, (x, y), fontsize=6, xytext=(dx, dy),
+                                      textcoords="offset points", color=color, ha=ha)
+                    box = ann.get_window_extent(renderer)
+                placed.append(box)
+                break
+            ann.remove()
 
 
 def plot_fit(outdir, *, dpi: int = 150) -> Path:

@@ -107,8 +107,23 @@ class RunFile:
         # one canonical form, the one stored as OUTDIR/run.toml and fingerprinted:
         # quartic CSV tables inline (config.inline_tables), so a copy runs anywhere
         if isinstance(self.data, bytes):
+            object.__setattr__(self, "raw", self.data)
             object.__setattr__(self, "data", config.inline_tables(
                 self.data, source=self.source, base_dir=self.base_dir))
+
+    def legacy_fingerprint(self) -> str | None:
+        """The fingerprint fftpillar gave this run file before its CSV tables were
+        written inline (its bytes as given and the files they name), or None when
+        inlining changed nothing: a run started then still resumes."""
+        raw = getattr(self, "raw", self.data)
+        if raw == self.data:
+            return None
+        try:
+            files = config.loads(raw, source=self.source,
+                                 base_dir=self.base_dir).referenced_files()
+        except ValueError:
+            return None
+        return config.fingerprint(raw, files)
 
     @classmethod
     def read(cls, path) -> "RunFile":
@@ -433,6 +448,9 @@ def _resume_checkpoint(session, rf):
     spec = rf.spec()
     fp = config.fingerprint(rf.data, spec.referenced_files())
     stopped_at = ck.meta.get("stopped_at")
+    if fp != ck.meta.get("fingerprint") and rf.legacy_fingerprint() == ck.meta.get(
+            "fingerprint"):
+        ck.meta["fingerprint"] = fp          # started before tables were inlined
     if fp != ck.meta.get("fingerprint"):
         same_physics = (ck.meta.get("physics_fingerprint") is not None and
                         config.physics_fingerprint(spec)

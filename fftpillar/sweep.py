@@ -26,16 +26,17 @@ any run-file table (``[drive]``, ``[relaxation]``, ...)
     Keys merged into the base's table of the same name (e.g. a shorter travel
     for every case).
 
-Example (the paper's figure of friction against normal stress)::
+Example (friction against normal stress, at loads the small example's bending
+law reaches: 1 to 6 kPa at theta = 5 and 15 deg; docs/cli/sweep_format.md)::
 
-    description = "friction vs normal stress at the experiments' loads"
+    description = "friction vs normal stress on the small example"
     example = "small"
     workers = 2
     [sweep]
-    theta_deg = [0.0, 5.0, 15.0]
-    normal_stress = [4.7e3, 8e3, 12.5e3, 18e3, 25e3]
-    [contact]
-    law = "bending"
+    theta_deg = [5.0, 15.0]
+    normal_stress = [1e3, 2e3, 3e3, 4.5e3, 6e3]
+    [substrate]
+    mode = "fft"
 
 The output folder
 -----------------
@@ -214,6 +215,46 @@ def _extra_names(axes) -> dict:
             for a, k in zip(axes, keys)}
 
 
+def _cases(base: dict, grid: dict, src: str, base_dir: Path, progress) -> tuple:
+    """``(cases, specs)``: the grid's cases from the base run file ``base`` (a
+    dict), each validated (:func:`fftpillar.config.from_dict`; SweepError)."""
+    g, c, d = base.get("geometry", {}), base.get("contact", {}), base.get("drive", {})
+    extra = [a for a in grid if a not in SWEEP_KEYS]
+    parts = _extra_names(extra)
+    load = "normal_stress" in grid or d.get("normal_stress") is not None
+    axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
+            "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
+            **{a: grid[a] for a in extra},
+            "h_c": grid.get("h_c", [c.get("h_c", None if load else math.nan)]),
+            "normal_stress": grid.get("normal_stress", [d.get("normal_stress")])}
+    cases, specs = [], []
+    total = math.prod(len(v) for v in axes.values())
+    for values in itertools.product(*axes.values()):
+        theta, lam, *others, h_c, sn = values
+        dd = copy.deepcopy(base)
+        dd.setdefault("geometry", {})["theta_deg"] = theta
+        dd["geometry"]["lam"] = lam
+        for axis, value in zip(extra, others):
+            table, key = axis.split(".", 1)
+            dd.setdefault(table, {})[key] = value
+        if h_c is not None:                      # load control needs no h_c
+            dd.setdefault("contact", {})["h_c"] = h_c
+        if sn is not None:
+            dd.setdefault("drive", {})["normal_stress"] = sn
+        name = case_name(theta, lam, math.nan if h_c is None else h_c, sn) + "".join(
+            f"_{parts[a]}{v:g}" for a, v in zip(extra, others))
+        try:
+            spec = config.from_dict(dd, source=f"{src} (case {name})", base_dir=base_dir)
+        except ValueError as exc:
+            raise SweepError(str(exc)) from None
+        specs.append(spec)
+        cases.append(SweepCase(name, theta, lam, spec.law.h_c if h_c is None else h_c, sn,
+                               config.dumps(dd), tuple(zip(extra, others))))
+        if progress is not None:
+            progress(len(cases), total)
+    return cases, specs
+
+
 def parse_sweep(raw: bytes, *, source: str, folder, progress=None) -> SweepPlan:
     """Validate sweep-file bytes; a relative ``base`` is resolved against ``folder``.
 
@@ -263,46 +304,12 @@ def parse_sweep(raw: bytes, *, source: str, folder, progress=None) -> SweepPlan:
     workers = data.get("workers", 2)
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"{src}: workers: got {workers!r}; expected an integer >= 1")
-    g, c, d = base.get("geometry", {}), base.get("contact", {}), base.get("drive", {})
-    extra = [a for a in grid if a not in SWEEP_KEYS]
-    parts = _extra_names(extra)
-    load = "normal_stress" in grid or d.get("normal_stress") is not None
-    axes = {"theta_deg": grid.get("theta_deg", [float(g.get("theta_deg", 0.0))]),
-            "lam": grid.get("lam", [float(g.get("lam", 1.0))]),
-            **{a: grid[a] for a in extra},
-            "h_c": grid.get("h_c", [c.get("h_c", None if load else math.nan)]),
-            "normal_stress": grid.get("normal_stress", [d.get("normal_stress")])}
-    base_dir = bpath.resolve().parent
-    cases, specs = [], []
-    total = math.prod(len(v) for v in axes.values())
-    for values in itertools.product(*axes.values()):
-        theta, lam, *others, h_c, sn = values
-        dd = copy.deepcopy(base)
-        dd.setdefault("geometry", {})["theta_deg"] = theta
-        dd["geometry"]["lam"] = lam
-        for axis, value in zip(extra, others):
-            table, key = axis.split(".", 1)
-            dd.setdefault(table, {})[key] = value
-        if h_c is not None:                      # load control needs no h_c
-            dd.setdefault("contact", {})["h_c"] = h_c
-        if sn is not None:
-            dd.setdefault("drive", {})["normal_stress"] = sn
-        name = case_name(theta, lam, math.nan if h_c is None else h_c, sn) + "".join(
-            f"_{parts[a]}{v:g}" for a, v in zip(extra, others))
-        try:
-            spec = config.from_dict(dd, source=f"{src} (case {name})", base_dir=base_dir)
-        except ValueError as exc:
-            raise SweepError(str(exc)) from None
-        specs.append(spec)
-        cases.append(SweepCase(name, theta, lam, spec.law.h_c if h_c is None else h_c, sn,
-                               config.dumps(dd), tuple(zip(extra, others))))
-        if progress is not None:
-            progress(len(cases), total)
+    cases, specs = _cases(base, grid, src, bpath.resolve().parent, progress)
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise SweepError(f"{src}: [sweep] axis values that print alike give the same case "
                          "name twice; use distinct values")
-    return SweepPlan(raw=raw, source=src, folder=folder, base_dir=base_dir,
+    return SweepPlan(raw=raw, source=src, folder=folder, base_dir=bpath.resolve().parent,
                      workers=workers, description=data.get("description", ""),
                      cases=tuple(cases), specs=tuple(specs))
 

@@ -350,7 +350,9 @@ def test_cli_module_only_parses_and_dispatches():
     assert set(sub) == {"run", "plot", "validate", "sweep", "fit-law", "pair-table",
                         "examples", "info", "dislocations", "export"}
     for name, sp in sub.items():
-        func = sp.get_default("func")
+        # the name of the cmd_* function: commands is imported when one runs (issue
+        # 23: --version and --help without numpy)
+        func = getattr(commands, sp.get_default("func"))
         assert func.__module__ == "fftpillar.commands", name
         assert func is getattr(commands, "cmd_" + name.replace("-", "_")), name
     tree = ast.parse(open(cli.__file__, encoding="utf-8").read())

@@ -246,6 +246,26 @@ def test_a_copied_run_toml_runs_with_its_quartic_table_inline(tmp_path, capsys):
     assert (tmp_path / "plain" / "run.toml").read_bytes() == plain.read_bytes()
 
 
+def test_a_run_started_before_tables_were_inlined_still_resumes(tmp_path, monkeypatch,
+                                                                capsys):
+    """A checkpoint fingerprinted the old way (the bytes with the CSV path, and the
+    CSV) is accepted for the same run file: nothing is recomputed or refused."""
+    cases = tmp_path / "cases"
+    cases.mkdir()
+    (cases / "t.csv").write_text("\n".join(",".join(map(repr, r)) for r in QUARTIC_ROWS))
+    case = cases / "q.toml"
+    case.write_text(TINY.replace('law = "beam"\nh_c = 8e-6\n',
+                                 'law = "quartic"\nh_c = 8e-6\ntable = "t.csv"\n'))
+    assert run("run", case, "-o", tmp_path / "full", "-q") == 0
+    with monkeypatch.context() as m:            # the old code: no inlining
+        m.setattr(config, "inline_tables", lambda data, **kw: data)
+        assert run("run", case, "-o", tmp_path / "old", "-q", "--max-increments", "4") == 0
+    assert 'table = "t.csv"' in (tmp_path / "old" / "run.toml").read_text()
+    assert run("run", case, "--resume", tmp_path / "old", "-q") == 0
+    assert ((tmp_path / "old" / "curve.csv").read_bytes()
+            == (tmp_path / "full" / "curve.csv").read_bytes())
+
+
 def test_examples_state_size_and_run_time(capsys):
     """Before: only the names and descriptions (the experiments take 35-49 min)."""
     assert run("examples") == 0
@@ -335,3 +355,97 @@ def test_the_cli_reference_lists_every_exit_status():
     text = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text()
     for status in (0, 1, 2, 3, 4, 130, 143):
         assert f"\n| {status} | " in text
+
+
+def test_friction_vs_normal_labels_do_not_overlap(tmp_path, monkeypatch):
+    """Before: every label sat 3 points up-right of its point, so two lines at the
+    same load with close friction stresses printed their h_c over each other."""
+    from fftpillar import plot, sweep
+    rows = []
+    for theta, shift in ((5.0, 0.0), (15.0, -400.0), (30.0, 300.0)):
+        for k, sn in enumerate((1e3, 2e3, 3e3)):
+            rows.append({"case": f"t{theta}_{k}", "theta_deg": theta, "lam": 1.006,
+                         "h_c": 8e-6 + 1e-6 * k, "friction_stress": 12e3 + 4e3 * k + shift,
+                         "mean_normal_stress": sn, "status": "complete"})
+    (tmp_path / "sweep.csv").write_text(sweep.sweep_csv(rows))
+    figs = []
+    real = plot._save
+    monkeypatch.setattr(plot, "_save", lambda fig, path, dpi: (figs.append(fig),
+                                                               real(fig, path, dpi)))
+    plot.plot_sweep(tmp_path)
+    fig = figs[0]
+    renderer = fig.canvas.get_renderer()
+    ax = fig.axes[0]
+    boxes = [t.get_window_extent(renderer) for t in ax.texts if "µm" in t.get_text()]
+    assert len(boxes) == len(rows)
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b)
+
+
+# --------------------------------------------------------------- bit-identity
+def test_planning_holds_the_wisdom_files_lock(tmp_path, monkeypatch):
+    """Before: the wisdom file was read, then the plans timed, then the file locked
+    only to store them; two first runs on a fresh cache timed their own candidates
+    and differed by 4e-16.  Now a second process cannot read the file while one
+    plans (it waits, then takes these plans)."""
+    import fcntl
+    import os
+    from fftpillar import fftsubstrate
+    wisdom = tmp_path / "wisdom.json"
+    seen = []
+    real = fftsubstrate.FFTSubstrate._plan
+
+    def plan(self, *args, **kwargs):
+        fd = os.open(f"{wisdom}.lock", os.O_RDWR | os.O_CREAT)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            seen.append("free")
+        except BlockingIOError:
+            seen.append("held")
+        finally:
+            os.close(fd)
+        return real(self, *args, **kwargs)
+    monkeypatch.setattr(fftsubstrate.FFTSubstrate, "_plan", plan)
+    fftsubstrate.FFTSubstrate(fp.Layer.patch((4, 4), 20e-6), fp.Material(), radius=5e-6,
+                              wisdom_file=str(wisdom))
+    assert seen == ["held"]
+    assert json.loads(wisdom.read_text())["wisdom"]      # stored before the release
+
+
+FFT_TINY = TINY + '[substrate]\nmode = "fft"\n'
+
+
+@pytest.mark.slow
+def test_two_first_runs_on_a_fresh_cache_are_bit_identical(tmp_path):
+    """Two processes started together, sharing an empty cache folder, in FFT mode
+    (FFTW_MEASURE): the same bytes (one plans, the other takes its plans)."""
+    case = tmp_path / "fft.toml"
+    case.write_text(FFT_TINY)
+    env = dict(__import__("os").environ, **{config.CACHE_ENV: str(tmp_path / "cache")})
+    procs = [subprocess.Popen([sys.executable, "-m", "fftpillar", "run", str(case), "-o",
+                               str(tmp_path / f"out{k}"), "-q"], env=env)
+             for k in range(2)]
+    assert [p.wait(timeout=600) for p in procs] == [0, 0]
+    a, b = ((tmp_path / f"out{k}" / "curve.csv").read_bytes() for k in range(2))
+    assert a == b
+
+
+@pytest.mark.slow
+def test_a_resume_after_the_cache_is_deleted_is_bit_identical(tmp_path):
+    """A separate process resumes with the plans its checkpoint stored, whatever the
+    (here: deleted) cache holds."""
+    import shutil
+    case = tmp_path / "fft.toml"
+    case.write_text(FFT_TINY)
+    env = dict(__import__("os").environ, **{config.CACHE_ENV: str(tmp_path / "cache")})
+
+    def cli_run(*argv):
+        subprocess.run([sys.executable, "-m", "fftpillar", "run", *map(str, argv), "-q"],
+                       env=env, check=True, timeout=600)
+    cli_run(case, "-o", tmp_path / "full")
+    cli_run(case, "-o", tmp_path / "part", "--max-increments", "4")
+    shutil.rmtree(tmp_path / "cache")
+    cli_run("--resume", tmp_path / "part")
+    assert ((tmp_path / "part" / "curve.csv").read_bytes()
+            == (tmp_path / "full" / "curve.csv").read_bytes())
