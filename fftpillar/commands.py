@@ -2,10 +2,11 @@
 
 :mod:`fftpillar.cli` builds the argument parser and calls one ``cmd_*`` function
 of this module with the parsed arguments; each returns the exit status.  This
-module and :mod:`fftpillar.plot` are the only places that talk to the user:
-library code reports progress through the ``callback`` of
-:func:`fftpillar.sliding.collect`, which :class:`Progress` turns into a tqdm bar
-on a terminal, plain lines otherwise, or nothing with ``--quiet``.  A
+module, :mod:`fftpillar.plot` and :mod:`fftpillar.progress` are the only places
+that talk to the user: library code reports progress through the ``callback`` of
+:func:`fftpillar.sliding.collect`, which :class:`~fftpillar.progress.Progress`
+turns into a tqdm bar on a terminal, plain lines otherwise, or nothing with
+``--quiet`` (``fftpillar.slide(..., progress=True)`` asks for the bar).  A
 :class:`CLIError` (or any :class:`fftpillar.runner.RunError`, ``ValueError`` or
 ``OSError``) becomes one line on stderr with exit status 1 in
 :func:`fftpillar.cli.main`.
@@ -444,8 +445,9 @@ def cmd_info(args) -> int:
     for k, val in v.items():
         print(f"  {k:<12} {val if val is not None else '(not installed)'}")
     ok, why = _fft_available()
-    from .substrate import SUBSTRATE_MODES
-    print(f"substrate modes: {', '.join(sorted(SUBSTRATE_MODES))}"
+    from .substrate import AUTO_FFT_SITES, SUBSTRATE_MODES
+    print(f"substrate modes: {', '.join(sorted(SUBSTRATE_MODES))}, auto (the default: "
+          f"dense below {AUTO_FFT_SITES} sites, fft otherwise)"
           + ("" if ok else f"  (fft not importable: {why})"))
     threads = None
     try:

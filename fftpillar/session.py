@@ -154,7 +154,7 @@ class RunSession:
         The folder holds a run to continue (it must exist).
     progress : object, optional
         Progress reporter: ``note(text)``, ``start(total, initial)``, called with
-        each increment, ``close()`` (:class:`fftpillar.commands.Progress`).
+        each increment, ``close()`` (:class:`fftpillar.progress.Progress`).
     max_increments : int, optional
         Stop (resumably) after this many new increments.
     report : callable, optional
