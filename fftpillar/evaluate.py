@@ -41,6 +41,7 @@ import numpy as np
 from . import config
 from . import io as fio
 from . import loadcontrol as lc
+from . import progress as progress_mod
 from . import runner, sliding
 from .lattice import check_travel
 from .model import Model
@@ -210,7 +211,7 @@ def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
                            mode: str = "auto", bottom_material=None,
                            pillar_material=None, substrate_options=None,
                            snapshot_every: int = 0, callback=None, window=None,
-                           bounds=None) -> LoadControlResult:
+                           bounds=None, progress: bool = False) -> LoadControlResult:
     """Slide at the prescribed normal stress ``drive.normal_stress`` (load control).
 
     Same parameters as :func:`fftpillar.slide`; ``drive.normal_stress`` (Pa) is
@@ -226,6 +227,9 @@ def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
     callback : callable, optional
         Called with each increment of every slide run (window mode: of every
         trial).
+    progress : bool, optional
+        A tqdm bar on ``sys.stderr``, restarted for every slide of the search
+        (:func:`fftpillar.progress.reporting`); off by default.
 
     Returns
     -------
@@ -241,10 +245,19 @@ def slide_at_normal_stress(interface, law, material, drive: sliding.Drive, *,
         raise ValueError("drive: normal_stress is not set; expected a target (Pa) for "
                          "load control (or use fftpillar.slide)")
     check_travel(interface, drive.values(interface.bottom.spacing))
-    model = Model(interface, law, material, bottom_material=bottom_material,
-                  pillar_material=pillar_material, mode=mode,
-                  substrate_options=substrate_options)
-    bounds = lc.h_c_bounds(law, model.pillars) if bounds is None else tuple(bounds)
+    with progress_mod.reporting(len(drive.values(interface.bottom.spacing)), callback,
+                                show=progress) as report:
+        model = Model(interface, law, material, bottom_material=bottom_material,
+                      pillar_material=pillar_material, mode=mode,
+                      substrate_options=substrate_options)
+        return _at_normal_stress(model, drive, relaxation, snapshot_every, report,
+                                 window, bounds)
+
+
+def _at_normal_stress(model, drive, relaxation, snapshot_every, callback, window,
+                      bounds) -> LoadControlResult:
+    """:func:`slide_at_normal_stress` on a built model."""
+    bounds = lc.h_c_bounds(model.law, model.pillars) if bounds is None else tuple(bounds)
     window = lc.steady_window(drive) if window is None else tuple(window)
     target = drive.normal_stress
     if drive.load_control == "window":

@@ -8,11 +8,12 @@ and :func:`fftpillar.slide` one when asked (``progress=True``).  It writes to
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
 
-__all__ = ["Progress", "MODES"]
+__all__ = ["Progress", "MODES", "reporting"]
 
 #: Display modes of :class:`Progress`.
 MODES = ("bar", "lines", "none")
@@ -122,3 +123,37 @@ class Progress:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+@contextlib.contextmanager
+def reporting(total: int, callback=None, *, show: bool = False):
+    """The ``callback`` of :func:`fftpillar.sliding.collect` for an API slide.
+
+    With ``show`` (the ``progress`` argument of :func:`fftpillar.slide` and
+    :func:`fftpillar.slide_at_normal_stress`), each increment goes to a tqdm bar of
+    ``total`` increments on ``sys.stderr`` (restarted when a new slide begins at
+    increment 0: the trials of a load-control search), then to ``callback``;
+    without, ``callback`` itself.  The bar is closed when the block ends.
+
+    Raises
+    ------
+    ValueError
+        If ``show`` is not a bool.
+    """
+    if not isinstance(show, bool):
+        raise ValueError(f"progress: got {show!r}; expected True or False")
+    if not show:
+        yield callback
+        return
+    bar = Progress(total, mode="bar")
+
+    def report(inc):
+        if inc.index == 0 and bar.done > 0:       # the next slide of a search
+            bar.start(total)
+        bar(inc)
+        if callback is not None:
+            callback(inc)
+    try:
+        yield report
+    finally:
+        bar.close()

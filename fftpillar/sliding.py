@@ -21,6 +21,7 @@ from . import contact, stepping
 from ._window import in_window
 from .lattice import Interface, check_travel
 from .model import FORMS, Model, residual_form
+from .progress import reporting
 from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
@@ -757,23 +758,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
                          "control; use fftpillar.slide_at_normal_stress (slide runs at "
                          "the law's fixed h_c)")
     check_travel(interface, drive.values(interface.bottom.spacing))
-    if not isinstance(progress, bool):
-        raise ValueError(f"progress: got {progress!r}; expected True or False")
-    model = Model(interface, law, material, bottom_material=bottom_material,
-                  pillar_material=pillar_material, mode=mode,
-                  substrate_options=substrate_options)
-    if not progress:
-        return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
-                       callback=callback)
-    from .progress import Progress
-    bar = Progress(len(drive.values(interface.bottom.spacing)), mode="bar")
-
-    def report(inc):
-        bar(inc)
-        if callback is not None:
-            callback(inc)
-    try:
+    with reporting(len(drive.values(interface.bottom.spacing)), callback,
+                   show=progress) as report:
+        model = Model(interface, law, material, bottom_material=bottom_material,
+                      pillar_material=pillar_material, mode=mode,
+                      substrate_options=substrate_options)
         return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
                        callback=report)
-    finally:
-        bar.close()

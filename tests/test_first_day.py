@@ -186,6 +186,16 @@ def test_slide_offers_a_progress_bar(capsys):
         fp.slide(*args, progress="yes")
 
 
+def test_load_control_offers_a_progress_bar_per_slide(capsys):
+    """The bar restarts for every slide of the window search."""
+    spec = config.loads(LOAD)
+    res = fp.slide_at_normal_stress(spec.interface(), spec.law, spec.material, spec.drive,
+                                    relaxation=spec.relaxation, progress=True)
+    err = capsys.readouterr().err
+    n = len(res.drive)
+    assert err.count(f"{n}/{n}") >= len(res.trials) > 1
+
+
 # ----------------------------------------------------------------- 10. start-up
 def test_version_loads_no_numerical_library():
     """Before: ``fftpillar --version`` imported numpy, scipy, pyfftw and numba
