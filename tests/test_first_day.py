@@ -429,9 +429,12 @@ FFT_TINY = TINY + '[substrate]\nmode = "fft"\n'
 @pytest.mark.slow
 def test_two_first_runs_on_a_fresh_cache_are_bit_identical(tmp_path):
     """Two processes started together, sharing an empty cache folder, in FFT mode
-    (FFTW_MEASURE): the same bytes (one plans, the other takes its plans)."""
+    (FFTW_MEASURE): the same bytes (one plans, the other takes its plans).  On this
+    872-site case the code before differed in 3 of 3 trials (up to 3.9e-16 of the
+    largest shear stress)."""
     case = tmp_path / "fft.toml"
-    case.write_text(FFT_TINY)
+    case.write_text(LARGER.replace("travel = 4e-6", "travel = 2e-6")
+                    + '[substrate]\nmode = "fft"\n')
     env = dict(__import__("os").environ, **{config.CACHE_ENV: str(tmp_path / "cache")})
     procs = [subprocess.Popen([sys.executable, "-m", "fftpillar", "run", str(case), "-o",
                                str(tmp_path / f"out{k}"), "-q"], env=env)
