@@ -618,7 +618,7 @@ def _checkpoint_meta(plan, checkpoint) -> dict:
             "base_dir": None if spec.base_dir is None else str(spec.base_dir),
             "n_top": iface.top.n_sites, "n_bottom": iface.bottom.n_sites,
             "n_increments_planned": plan.planned, "fftpillar": __version__,
-            "run_id": run_id or uuid.uuid4().hex}
+            "run_id": run_id or uuid.uuid4().hex, "mode": spec.substrate.mode}
     if spec.substrate.mode == "fft" and plan.model is not None:
         from .fftsubstrate import export_wisdom    # pyfftw: only for fft runs
         meta["fftw_wisdom"] = export_wisdom()      # the plans, for a resume

@@ -29,6 +29,7 @@ Units: SI (m, N, Pa).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import signal
 import threading
@@ -37,6 +38,7 @@ from pathlib import Path
 
 from . import _inputs, config, evaluate, runner
 from . import io as fio
+from .substrate import AUTO
 
 __all__ = ["RunFile", "RunSession", "StopFlag", "signal_handlers", "clear_outputs",
            "run", "run_in", "sweep_to_resume", "TRIALS_DIR"]
@@ -436,6 +438,22 @@ def _resume_window(session, rf):
     return spec, rf
 
 
+def _checkpoint_mode(spec, ck):
+    """``spec`` with the substrate mode its checkpoint ran in, when the run file
+    leaves the mode to ``"auto"``: a resume continues in the mode it started in
+    (the checkpoint's ``mode``; one written before ``"auto"`` was the default has
+    FFTW wisdom for an FFT run and none for a dense one)."""
+    table = spec.data.get("substrate", {})
+    if isinstance(table, dict) and table.get("mode", AUTO) != AUTO:
+        return spec
+    mode = ck.meta.get("mode") or ("fft" if "fftw_wisdom" in ck.meta else "dense")
+    if mode == spec.substrate.mode or mode not in ("dense", "fft"):
+        return spec
+    options = dict(table.get("options", {})) if mode == "fft" and isinstance(
+        table, dict) else {}
+    return dataclasses.replace(spec, substrate=config.Substrate(mode=mode, options=options))
+
+
 def _resume_checkpoint(session, rf):
     """(spec, run file, checkpoint) of ``--resume`` (the lock held)."""
     outdir = session.outdir
@@ -445,7 +463,7 @@ def _resume_checkpoint(session, rf):
         raise runner.RunError(f"{exc}; nothing to resume (start the run again with "
                               "--force)") from None
     rf = _stored_run_file(session, rf, ck.meta.get("base_dir"))
-    spec = rf.spec()
+    spec = _checkpoint_mode(rf.spec(), ck)
     fp = config.fingerprint(rf.data, spec.referenced_files())
     stopped_at = ck.meta.get("stopped_at")
     if fp != ck.meta.get("fingerprint") and rf.legacy_fingerprint() == ck.meta.get(

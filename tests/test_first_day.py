@@ -462,3 +462,28 @@ def test_a_resume_after_the_cache_is_deleted_is_bit_identical(tmp_path):
     cli_run("--resume", tmp_path / "part")
     assert ((tmp_path / "part" / "curve.csv").read_bytes()
             == (tmp_path / "full" / "curve.csv").read_bytes())
+
+
+@pytest.mark.parametrize("legacy", [False, True])
+def test_a_resume_continues_in_the_mode_it_started_in(tmp_path, monkeypatch, legacy):
+    """A run file without [substrate] started dense (here: a higher crossover; before
+    "auto", dense was the default at every size) resumes dense, although "auto" now
+    takes FFT for its 872 sites: the checkpoint's ``mode`` decides (one written before
+    this change: no FFTW wisdom in it means dense)."""
+    from fftpillar import runner
+    case = tmp_path / "larger.toml"
+    case.write_text(LARGER + "[output]\ncheckpoint_every = 2\n")
+    with monkeypatch.context() as m:
+        m.setattr(substrate, "AUTO_FFT_SITES", 10**9)
+        assert run("run", case, "-o", tmp_path / "full", "-q") == 0
+        if legacy:
+            real = runner._checkpoint_meta
+            m.setattr(runner, "_checkpoint_meta", lambda plan, ck: {
+                k: v for k, v in real(plan, ck).items() if k != "mode"})
+        assert run("run", case, "-o", tmp_path / "part", "-q", "--max-increments", "3") == 0
+    assert ("mode" in fio.read_checkpoint(tmp_path / "part").meta) is not legacy
+    assert config.loads(LARGER).substrate.mode == "fft"
+    assert run("run", case, "--resume", tmp_path / "part", "-q") == 0
+    assert fio.read_summary(tmp_path / "part")["mode"] == "dense"
+    assert ((tmp_path / "part" / "curve.csv").read_bytes()
+            == (tmp_path / "full" / "curve.csv").read_bytes())
