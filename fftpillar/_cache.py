@@ -56,8 +56,8 @@ except ImportError:  # pragma: no cover - not POSIX
 
 __all__ = ["LAYOUTS", "LAYOUT_CHOICES", "load_wisdom", "save_wisdom", "export_wisdom",
            "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "array_path",
-           "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum", "locked",
-           "planning"]
+           "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum",
+           "locked", "planning"]
 
 #: Transform layouts of an FFT substrate (see :data:`fftpillar.fftsubstrate.LAYOUTS`).
 LAYOUTS = ("direct", "split")

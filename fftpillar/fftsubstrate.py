@@ -73,7 +73,8 @@ share a ``wisdom_file`` (``fftpillar run`` uses ``config.wisdom_path()`` by
 default): the first run times the candidates and stores its choice, later runs
 import it.  Planning holds the wisdom file's lock from reading it to storing the
 new plans (:func:`fftpillar._cache.planning`), so runs started together on a fresh
-cache plan one after the other and the later ones take the first one's plans.  Plans differ between thread counts, so ``threads=1`` and ``threads=2``
+cache plan one after the other and the later ones take the first one's plans.
+Plans differ between thread counts, so ``threads=1`` and ``threads=2``
 agree only to rounding, which the relaxation carries into the curves (measured
 and tested in tests/test_robustness.py).  ``FFTW_ESTIMATE`` plans are a function of
 the grid shape alone: bit-identical between runs and between ``threads=1`` and 2

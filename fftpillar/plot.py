@@ -533,8 +533,8 @@ def _place_labels(fig, ax, labels) -> None:
                               textcoords="offset points", color=color, ha=ha)
             box = ann.get_window_extent(renderer)
             free = (not any(box.overlaps(b) for b in placed) and
-                    not any(box.x0 - 2 <= px <= box.x1 + 2 and box.y0 - 2 <= py <= box.y1 + 2
-                            for px, py in points))
+                    not any(box.x0 - 2 <= px <= box.x1 + 2
+                            and box.y0 - 2 <= py <= box.y1 + 2 for px, py in points))
             if free or k == len(_LABEL_SPOTS) - 1:
                 if not free:
                     ann.remove()

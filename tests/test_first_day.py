@@ -67,7 +67,8 @@ def test_the_model_and_slide_default_to_auto():
     m = fp.Model(large, law, fp.Material(), substrate_options={"threads": 1})
     assert m.mode == "fft" and m.top_substrate.mode == "fft"
     # FFT options with the dense choice are not an error under "auto"
-    assert fp.Model(small, law, fp.Material(), substrate_options={"threads": 1}).mode == "dense"
+    opts = {"threads": 1}
+    assert fp.Model(small, law, fp.Material(), substrate_options=opts).mode == "dense"
     import inspect
     for fn in (fp.slide, fp.slide_at_normal_stress, fp.Model):
         assert inspect.signature(fn).parameters["mode"].default == "auto"
@@ -106,7 +107,8 @@ def test_dense_products_run_on_one_blas_thread(monkeypatch):
 
 
 # -------------------------------------------------------------- 5. load control
-LOAD = TINY.replace("h_c = 8e-6\n", "").replace("[drive]\n", "[drive]\nnormal_stress = 300.0\n")
+LOAD = TINY.replace("h_c = 8e-6\n", "").replace("[drive]\n",
+                                               "[drive]\nnormal_stress = 300.0\n")
 
 
 def test_load_control_needs_no_h_c():
