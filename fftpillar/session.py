@@ -29,6 +29,7 @@ Units: SI (m, N, Pa).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import signal
 import threading
@@ -37,6 +38,7 @@ from pathlib import Path
 
 from . import _inputs, config, evaluate, runner
 from . import io as fio
+from .substrate import AUTO
 
 __all__ = ["RunFile", "RunSession", "StopFlag", "signal_handlers", "clear_outputs",
            "run", "run_in", "sweep_to_resume", "TRIALS_DIR"]
@@ -90,6 +92,9 @@ class RunFile:
     Attributes
     ----------
     data : bytes
+        As given, except that a quartic table named as a CSV file is written inline
+        (:func:`fftpillar.config.inline_tables`): these are the bytes stored as
+        ``OUTDIR/run.toml`` and fingerprinted.
     source : str
         For messages (a path, or ``example 'small' (...)``).
     base_dir : Path or str or None
@@ -99,6 +104,28 @@ class RunFile:
     data: bytes
     source: str
     base_dir: object = None
+
+    def __post_init__(self):
+        # one canonical form, the one stored as OUTDIR/run.toml and fingerprinted:
+        # quartic CSV tables inline (config.inline_tables), so a copy runs anywhere
+        if isinstance(self.data, bytes):
+            object.__setattr__(self, "raw", self.data)
+            object.__setattr__(self, "data", config.inline_tables(
+                self.data, source=self.source, base_dir=self.base_dir))
+
+    def legacy_fingerprint(self) -> str | None:
+        """The fingerprint fftpillar gave this run file before its CSV tables were
+        written inline (its bytes as given and the files they name), or None when
+        inlining changed nothing: a run started then still resumes."""
+        raw = getattr(self, "raw", self.data)
+        if raw == self.data:
+            return None
+        try:
+            files = config.loads(raw, source=self.source,
+                                 base_dir=self.base_dir).referenced_files()
+        except ValueError:
+            return None
+        return config.fingerprint(raw, files)
 
     @classmethod
     def read(cls, path) -> "RunFile":
@@ -129,7 +156,7 @@ class RunSession:
         The folder holds a run to continue (it must exist).
     progress : object, optional
         Progress reporter: ``note(text)``, ``start(total, initial)``, called with
-        each increment, ``close()`` (:class:`fftpillar.commands.Progress`).
+        each increment, ``close()`` (:class:`fftpillar.progress.Progress`).
     max_increments : int, optional
         Stop (resumably) after this many new increments.
     report : callable, optional
@@ -366,7 +393,7 @@ def run_in(session: RunSession, case) -> tuple[dict, int]:
     plan = runner.prepare(spec, run_bytes=rf.data)
     with session, session.handle_signals():
         if session.progress is not None:
-            session.progress.note(f"building the model ({spec.substrate.mode} mode)")
+            session.progress.note(f"building the model ({spec.mode_note()})")
         plan.build()
         session.begin(rf.data)
         return evaluate.execute(session, plan)
@@ -411,6 +438,22 @@ def _resume_window(session, rf):
     return spec, rf
 
 
+def _checkpoint_mode(spec, ck):
+    """``spec`` with the substrate mode its checkpoint ran in, when the run file
+    leaves the mode to ``"auto"``: a resume continues in the mode it started in
+    (the checkpoint's ``mode``; one written before ``"auto"`` was the default has
+    FFTW wisdom for an FFT run and none for a dense one)."""
+    table = spec.data.get("substrate", {})
+    if isinstance(table, dict) and table.get("mode", AUTO) != AUTO:
+        return spec
+    mode = ck.meta.get("mode") or ("fft" if "fftw_wisdom" in ck.meta else "dense")
+    if mode == spec.substrate.mode or mode not in ("dense", "fft"):
+        return spec
+    options = dict(table.get("options", {})) if mode == "fft" and isinstance(
+        table, dict) else {}
+    return dataclasses.replace(spec, substrate=config.Substrate(mode=mode, options=options))
+
+
 def _resume_checkpoint(session, rf):
     """(spec, run file, checkpoint) of ``--resume`` (the lock held)."""
     outdir = session.outdir
@@ -420,9 +463,12 @@ def _resume_checkpoint(session, rf):
         raise runner.RunError(f"{exc}; nothing to resume (start the run again with "
                               "--force)") from None
     rf = _stored_run_file(session, rf, ck.meta.get("base_dir"))
-    spec = rf.spec()
+    spec = _checkpoint_mode(rf.spec(), ck)
     fp = config.fingerprint(rf.data, spec.referenced_files())
     stopped_at = ck.meta.get("stopped_at")
+    if fp != ck.meta.get("fingerprint") and rf.legacy_fingerprint() == ck.meta.get(
+            "fingerprint"):
+        ck.meta["fingerprint"] = fp          # started before tables were inlined
     if fp != ck.meta.get("fingerprint"):
         same_physics = (ck.meta.get("physics_fingerprint") is not None and
                         config.physics_fingerprint(spec)

@@ -21,6 +21,7 @@ from . import contact, stepping
 from ._window import in_window
 from .lattice import Interface, check_travel
 from .model import FORMS, Model, residual_form
+from .progress import reporting
 from .relax import DEFAULT_SOLVER, SOLVERS
 from .substrate import Material
 
@@ -700,10 +701,10 @@ def _snapshot(inc: Increment) -> dict:
 
 
 def slide(interface: Interface, law, material: Material, drive: Drive, *,
-          relaxation: Relaxation = Relaxation(), mode: str = "dense",
+          relaxation: Relaxation = Relaxation(), mode: str = "auto",
           bottom_material: Material | None = None,
           pillar_material: Material | None = None, substrate_options: dict | None = None,
-          snapshot_every: int = 0, callback=None) -> SlideResult:
+          snapshot_every: int = 0, callback=None, progress: bool = False) -> SlideResult:
     """Slide the top lattice over the bottom one and record the curves.
 
     Parameters
@@ -718,8 +719,9 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Sliding distance and increment.
     relaxation : Relaxation, optional
         Solver settings.
-    mode : {"dense", "fft"}
-        Substrate operator.
+    mode : {"auto", "dense", "fft"}
+        Substrate operator; ``"auto"`` (default) takes dense on small open patches
+        and FFT otherwise (:class:`~fftpillar.model.Model`).
     bottom_material : Material, optional
         Bottom substrate material if different.
     pillar_material : Material, optional
@@ -730,6 +732,11 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
         Keep displacement fields every k increments (0: only the last).
     callback : callable, optional
         Called with each :class:`Increment`.
+    progress : bool, optional
+        Show a tqdm progress bar on ``sys.stderr`` (increments done, elapsed
+        time, the time left from the increments after the first, iterations and
+        shear stress of the last one); off by default, on in ``fftpillar run``
+        (:class:`fftpillar.progress.Progress`).
 
     Returns
     -------
@@ -751,8 +758,10 @@ def slide(interface: Interface, law, material: Material, drive: Drive, *,
                          "control; use fftpillar.slide_at_normal_stress (slide runs at "
                          "the law's fixed h_c)")
     check_travel(interface, drive.values(interface.bottom.spacing))
-    model = Model(interface, law, material, bottom_material=bottom_material,
-                  pillar_material=pillar_material, mode=mode,
-                  substrate_options=substrate_options)
-    return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
-                   callback=callback)
+    with reporting(len(drive.values(interface.bottom.spacing)), callback,
+                   show=progress) as report:
+        model = Model(interface, law, material, bottom_material=bottom_material,
+                      pillar_material=pillar_material, mode=mode,
+                      substrate_options=substrate_options)
+        return collect(islide(model, drive, relaxation), snapshot_every=snapshot_every,
+                       callback=report)
