@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["interpolate"]
+__all__ = ["interpolate", "lookup"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
@@ -53,6 +53,46 @@ def _cell(grid, x):  # pragma: no cover - compiled
         else:
             hi = mid
     return lo
+
+
+@numba.njit(**_JIT)
+def lookup(dx, d, active, offsets, fractions, release, force,
+           normal):  # pragma: no cover - compiled
+    """``(P, N, |dP/d delta_y|, engaged)`` of one pair from one table.
+
+    The per-pair body of :func:`interpolate`, also called by the fused contact
+    pass (:mod:`fftpillar._contactpass`): ``(0.0, 0.0, 0.0, False)`` where the
+    pair is not engaged.
+
+    Parameters
+    ----------
+    dx, d : float
+        Lateral offset (m, any sign) and shear displacement delta_y (m).
+    active : bool
+        ``d <= 2R``.
+    offsets, fractions, release, force, normal : ndarray
+        The table's grids and values, as for :func:`interpolate`.
+    """
+    n_off = offsets.shape[0]
+    a = abs(dx)
+    if not active or not a <= offsets[n_off - 1]:
+        return 0.0, 0.0, 0.0, False
+    k = _cell(offsets, a)
+    u = (a - offsets[k]) / (offsets[k + 1] - offsets[k])
+    r = release[k] + u * (release[k + 1] - release[k])
+    if not (d >= 0.0 and d < r):
+        return 0.0, 0.0, 0.0, False
+    t = d / r
+    m = _cell(fractions, t)
+    dt = fractions[m + 1] - fractions[m]
+    v = (t - fractions[m]) / dt
+    lo = force[k, m] + u * (force[k + 1, m] - force[k, m])
+    hi = force[k, m + 1] + u * (force[k + 1, m + 1] - force[k, m + 1])
+    p_value = lo + v * (hi - lo)
+    slope = abs((hi - lo) / dt / r)
+    lo = normal[k, m] + u * (normal[k + 1, m] - normal[k, m])
+    hi = normal[k, m + 1] + u * (normal[k + 1, m + 1] - normal[k, m + 1])
+    return p_value, lo + v * (hi - lo), slope, True
 
 
 @numba.njit(**_JIT)
@@ -75,32 +115,6 @@ def interpolate(dx, delta_y, active, offsets, fractions, release, force, normal,
     on_out : ndarray of bool, shape (P,)
         Written: engaged.
     """
-    n_off = offsets.shape[0]
-    top = offsets[n_off - 1]
     for p in range(dx.shape[0]):
-        p_out[p] = 0.0
-        n_out[p] = 0.0
-        k_out[p] = 0.0
-        on_out[p] = False
-        a = abs(dx[p])
-        d = delta_y[p]
-        if not active[p] or not a <= top:
-            continue
-        k = _cell(offsets, a)
-        u = (a - offsets[k]) / (offsets[k + 1] - offsets[k])
-        r = release[k] + u * (release[k + 1] - release[k])
-        if not (d >= 0.0 and d < r):
-            continue
-        t = d / r
-        m = _cell(fractions, t)
-        dt = fractions[m + 1] - fractions[m]
-        v = (t - fractions[m]) / dt
-        lo = force[k, m] + u * (force[k + 1, m] - force[k, m])
-        hi = force[k, m + 1] + u * (force[k + 1, m + 1] - force[k, m + 1])
-        p_out[p] = lo + v * (hi - lo)
-        k_out[p] = abs((hi - lo) / dt / r)
-        lo = normal[k, m] + u * (normal[k + 1, m] - normal[k, m])
-        hi = normal[k, m + 1] + u * (normal[k + 1, m + 1] - normal[k, m + 1])
-        n_out[p] = lo + v * (hi - lo)
-        on_out[p] = True
-
+        p_out[p], n_out[p], k_out[p], on_out[p] = lookup(
+            dx[p], delta_y[p], active[p], offsets, fractions, release, force, normal)

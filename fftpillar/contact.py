@@ -55,10 +55,11 @@ Pillar Arrays", Langmuir (2026), doi:10.1021/acs.langmuir.5c05261.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from . import _search
+from . import _contactpass, _search
 from ._validate import positive as _positive
 from ._validate import vectors as _vectors
 from .laws import (H_C_MIN_FRACTION, LAWS, BeamLaw, BendingLaw, NormalBalance, PairForces,
@@ -92,6 +93,8 @@ __all__ = [
     "law_stiffness",
     "assemble",
     "relative_shear",
+    "FusedLaw",
+    "fused_law",
 ]
 
 # Most bins of the candidate search per bottom pillar [choice]: cells of ~2R
@@ -327,3 +330,73 @@ def relative_shear(i, delta_y, active, n_top: int) -> np.ndarray:
     np.maximum.at(out, i[active], delta_y[active])
     out[np.isinf(out)] = 0.0
     return out
+
+
+# ------------------------------------------------------- the fused contact pass
+class FusedLaw(NamedTuple):
+    """A pair law as the compiled contact pass takes it (:func:`fused_law`).
+
+    Attributes
+    ----------
+    kind : int
+        :data:`fftpillar._contactpass.BENDING`, ``BEAM``, ``QUARTIC`` or ``TABLE``.
+    prm : ndarray, shape (n,)
+        The law's parameters (:mod:`fftpillar._contactpass`), SI units.
+    offsets, fractions, release : ndarray, shapes (K,), (M,), (K,)
+        The table of a tabulated law (m, -, m); placeholders otherwise.
+    force, normal : ndarray, shape (K, M)
+        Its tabulated P and N, N; placeholders otherwise.
+    """
+
+    kind: int
+    prm: np.ndarray
+    offsets: np.ndarray
+    fractions: np.ndarray
+    release: np.ndarray
+    force: np.ndarray
+    normal: np.ndarray
+
+
+_NO_TABLE = (np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)))
+
+
+def fused_law(law, pillars: Pillars) -> FusedLaw:
+    """The parameters of ``law`` for :func:`fftpillar._contactpass.contact_pass`.
+
+    Every registered law (:data:`LAWS`) has them: the numbers its ``forces``,
+    ``engaged`` and ``stiffness`` use, computed by the law's own methods (the same
+    floats), so that the compiled pass reproduces the law bit for bit.
+
+    Parameters
+    ----------
+    law : PairLaw
+        A registered law (:func:`check_law`).
+    pillars : Pillars
+
+    Returns
+    -------
+    FusedLaw
+    """
+    check_law(law, pillars)
+    cp = _contactpass
+    if isinstance(law, BendingLaw):
+        prm = [law.pair_stiffness(pillars), law.release_displacement(pillars),
+               law.stick_offset(pillars), float(law.transverse == "contact")]
+        return FusedLaw(cp.BENDING, np.array(prm, dtype=float), *_NO_TABLE)
+    if isinstance(law, BeamLaw):
+        prm = [law.pair_stiffness(pillars), float(law.friction), law.friction_mu,
+               law.eps**2]
+        return FusedLaw(cp.BEAM, np.array(prm, dtype=float), *_NO_TABLE)
+    if isinstance(law, QuarticLaw):
+        p1, p2, p3, p4 = law.coefficients
+        lo, hi = law.lobe
+        rule = {"never": 0.0, "offset_gt_radius": 1.0, "overlap_gt_radius": 2.0}
+        side = {"zero": 0.0, "contact": 1.0, "ratio": 2.0}
+        alpha = law.alpha
+        # 4 * p1, 3 * p2, 2 * p3: the scalar products of laws._quartic_slope
+        prm = [1e3 * alpha, p1, p2, p3, p4, lo, hi, rule[law.cutoff_rule],
+               side[law.transverse], alpha**2, alpha, 4 * p1, 3 * p2, 2 * p3]
+        return FusedLaw(cp.QUARTIC, np.array(prm, dtype=float), *_NO_TABLE)
+    table = law.table(pillars) if isinstance(law, RodLaw) else law.table
+    return FusedLaw(cp.TABLE, np.zeros(1), table.offsets, table.fractions,
+                    table.release, table.force, table.normal)

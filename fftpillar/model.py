@@ -86,7 +86,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import _loops, _pairloops, contact
+from . import _contactpass, _loops, _pairloops, contact
 from .lattice import Interface
 from .substrate import Material, make_substrate
 
@@ -625,7 +625,7 @@ class Model:
     def force_function(self, drive: float, *, form="compliance",
                        sense: int = 1, skin: float | None = None,
                        max_spread: float | None = None, precondition=None,
-                       candidates: Candidates | None = None):
+                       candidates: Candidates | None = None, fused: bool = True):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -657,6 +657,14 @@ class Model:
             The first Verlet list (:meth:`candidates` at the starting state, with
             the same drive, skin and max_spread): used while it covers the states,
             instead of a first search.
+        fused : bool, optional
+            Evaluate the contact part in one compiled pass per call
+            (:mod:`fftpillar._contactpass`: Verlet check, separations, pair
+            geometry, law, engaged flags, accumulation, restoring force; default)
+            instead of the numpy path (:func:`contact.pair_geometry`, the law's
+            ``forces``, :mod:`fftpillar._pairloops`).  The two give the same bits
+            (tested); the numpy path is the reference, and is used anyway where
+            the pass cannot reproduce it (:func:`_fused_setup`).
 
         Returns
         -------
@@ -686,43 +694,27 @@ class Model:
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
         bottom = self.interface.bottom
-        separations = _separations_function(bottom)
-        n_top, n_bot = self.n_top, self.n_bottom
-        law, pillars = self.law, self.pillars
+        n_bot = self.n_bottom
         stats = {"evaluations": 0, "builds": 0, "linear": 0}
         cache = _verlet_cache(candidates, skin, stats)
         last = {"engaged": np.empty(0, np.int64)}
         tracker = getattr(precondition, "tracker", None)
         compliance = self.compliance if tracker is None else tracker(stats)
 
-        def force_fn(x):
-            stats["evaluations"] += 1
-            last["engaged"] = None
-            uv, restoring = form.fields(self, x, compliance=compliance)
-            x_top = x_top0 + uv[:n_top]
-            x_bot = x_bot0 + uv[n_top:]
-            if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
-                bad = ~np.isfinite(np.concatenate([x_top, x_bot])).all(axis=1)
-                out = -np.asarray(restoring, dtype=float)
-                out[bad] = np.nan
-                return out
-            if cache:
-                moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
-            if not cache or moved > 0.5 * skin:
-                i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
-                                             max_spread=max_spread)
-                cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
-                stats["builds"] += 1
-            i, j = cache["i"], cache["j"]
-            rel = separations(x_top, x_bot, i, j)
-            # forces only: the normal forces, stiffnesses and engaged flags of
-            # contact.pair_forces are observables the solver does not read (the
-            # law was checked against the pillars when the model was built)
-            geom = contact.pair_geometry(rel, pillars, e_s, sense)
-            force = np.asarray(law.forces(geom), dtype=float)
-            last["engaged"] = (i, j, geom)
-            return _pairloops.residual(i, j, force,
-                                       np.asarray(restoring, dtype=float), n_top)
+        def search(x_top, x_bot):
+            i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
+                                         max_spread=max_spread)
+            cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
+            stats["builds"] += 1
+
+        setup = _fused_setup(self, e_s, sense) if fused else None
+        if setup is None:
+            force_fn = _numpy_force_function(self, form, compliance, x_top0, x_bot0,
+                                             e_s, sense, skin, cache, stats, last,
+                                             search)
+        else:
+            force_fn = _fused_force_function(self, form, compliance, x_top0, x_bot0,
+                                             setup, skin, cache, stats, last, search)
 
         def engaged_keys():
             """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
@@ -735,8 +727,9 @@ class Model:
                 return np.empty(0, np.int64)
             if isinstance(last["engaged"], np.ndarray):
                 return last["engaged"]
-            i, j, geom = last["engaged"]
-            on = np.asarray(law.engaged(geom), dtype=bool)
+            i, j, on = last["engaged"]
+            if not isinstance(on, np.ndarray):          # the numpy path's geometry
+                on = np.asarray(self.law.engaged(on), dtype=bool)
             keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
             last["engaged"] = keys
             return keys
@@ -888,6 +881,117 @@ class Model:
         }
 
 
+def _nonfinite_residual(x_top, x_bot, restoring):
+    """The residual of a state with non-finite base positions: ``-restoring``, NaN
+    on the offending nodes (so that the solver names them)."""
+    bad = ~np.isfinite(np.concatenate([x_top, x_bot])).all(axis=1)
+    out = -np.asarray(restoring, dtype=float)
+    out[bad] = np.nan
+    return out
+
+
+def _numpy_force_function(model, form, compliance, x_top0, x_bot0, e_s, sense, skin,
+                          cache, stats, last, search):
+    """``force_fn`` of :meth:`Model.force_function` on the numpy path (the
+    reference): separations, :func:`contact.pair_geometry`, ``law.forces`` and the
+    accumulation of :func:`fftpillar._pairloops.residual`."""
+    separations = _separations_function(model.interface.bottom)
+    n_top, law, pillars = model.n_top, model.law, model.pillars
+
+    def force_fn(x):
+        stats["evaluations"] += 1
+        last["engaged"] = None
+        uv, restoring = form.fields(model, x, compliance=compliance)
+        x_top = x_top0 + uv[:n_top]
+        x_bot = x_bot0 + uv[n_top:]
+        if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
+            return _nonfinite_residual(x_top, x_bot, restoring)
+        if cache:
+            moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
+        if not cache or moved > 0.5 * skin:
+            search(x_top, x_bot)
+        i, j = cache["i"], cache["j"]
+        rel = separations(x_top, x_bot, i, j)
+        # forces only: the normal forces, stiffnesses and engaged flags of
+        # contact.pair_forces are observables the solver does not read (the
+        # law was checked against the pillars when the model was built)
+        geom = contact.pair_geometry(rel, pillars, e_s, sense)
+        force = np.asarray(law.forces(geom), dtype=float)
+        last["engaged"] = (i, j, geom)
+        return _pairloops.residual(i, j, force, np.asarray(restoring, dtype=float),
+                                   n_top)
+
+    return force_fn
+
+
+def _fused_force_function(model, form, compliance, x_top0, x_bot0, setup, skin, cache,
+                          stats, last, search):
+    """``force_fn`` of :meth:`Model.force_function` with the compiled contact pass
+    (:func:`fftpillar._contactpass.contact_pass`): the numpy path's bits."""
+    n_top, n = model.n_top, model.n_top + model.n_bottom
+    half_skin = 0.5 * skin
+    law, wrap, e_s, e_x, sense, radius = setup
+    no_stiffness = np.empty(0)
+    flags = {}          # a buffer of the engaged flags, one per list length
+
+    def run(uv, restoring, check):
+        i = cache["i"]
+        on = flags.get("on")
+        if on is None or on.shape[0] != i.shape[0]:
+            on = flags["on"] = np.empty(i.shape[0], dtype=bool)
+        out = np.empty((n, 2))
+        status = _contactpass.contact_pass(
+            law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
+            law.normal, x_top0, x_bot0, uv, restoring, i, cache["j"], cache["x_top"],
+            cache["x_bot"], half_skin, check, wrap[0], wrap[1], wrap[2], e_s, e_x,
+            sense, radius, out, on, no_stiffness, False)
+        return status, out, on
+
+    def force_fn(x):
+        stats["evaluations"] += 1
+        last["engaged"] = None
+        uv, restoring = form.fields(model, x, compliance=compliance)
+        uv = np.ascontiguousarray(uv, dtype=np.float64)
+        restoring = np.ascontiguousarray(restoring, dtype=np.float64)
+        status = _contactpass.STALE
+        if cache:
+            status, out, on = run(uv, restoring, True)
+        if status != _contactpass.OK:
+            x_top = x_top0 + uv[:n_top]
+            x_bot = x_bot0 + uv[n_top:]
+            if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
+                return _nonfinite_residual(x_top, x_bot, restoring)
+            search(x_top, x_bot)
+            status, out, on = run(uv, restoring, False)
+        last["engaged"] = (cache["i"], cache["j"], on)
+        return out
+
+    return force_fn
+
+
+def _fused_setup(model, e_s, sense):
+    """What the compiled contact pass needs of a model, or None where it cannot
+    reproduce the numpy path bit for bit (which is then used).
+
+    ``(law, wrap, e_s, e_x, sense, R)``: the :class:`contact.FusedLaw`, the cell
+    ``(v, w, periodic)`` of :func:`_wrap_parameters`, the sliding direction and its
+    -90 degree rotation (as :func:`contact.pair_geometry` forms it), the sense and
+    the pillar radius.  None for a sliding direction off the axes (the numpy path's
+    ``rel @ e_x`` goes to BLAS, whose rounding the pass cannot reproduce, see
+    :mod:`fftpillar._contactpass`) and for periodic cells with non-orthogonal cell
+    vectors (their minimum image is ``layer.minimum_image``).
+    """
+    if not all(c in (-1.0, 0.0, 1.0) for c in e_s.tolist()):
+        return None
+    wrap = _wrap_parameters(model.interface.bottom)
+    if wrap is None:
+        return None
+    e_s = np.ascontiguousarray(e_s, dtype=np.float64)
+    e_x = np.array([e_s[1], -e_s[0]])
+    return (contact.fused_law(model.law, model.pillars), wrap, e_s, e_x, int(sense),
+            float(model.pillars.radius))
+
+
 def _verlet_cache(candidates, skin, stats) -> dict:
     """The Verlet cache of a force function, started from ``candidates`` (counted
     as its first build) or empty."""
@@ -938,6 +1042,28 @@ def _minimum_image_function(layer):
     return wrap
 
 
+def _wrap_parameters(layer):
+    """``(v, w, periodic)`` of the compiled minimum image, or None where it is not
+    the exact one.
+
+    ``v`` and ``w`` (shape (4,)) are the row-major entries of the physical cell
+    vectors V (columns, m) and of ``V^-1``; the wrap ``d - V rint(V^-1 d)``
+    (:func:`fftpillar._pairloops.separations`, :func:`fftpillar._contactpass.
+    contact_pass`) is the arithmetic of :func:`_minimum_image_function`, exact for
+    orthogonal integer cell vectors.  Open layers: zeros and ``periodic=False``.
+    None for periodic cells with non-orthogonal cell vectors.
+    """
+    if not layer.is_periodic:
+        return np.zeros(4), np.zeros(4), False
+    cell = np.asarray(layer.cell_matrix, dtype=np.int64)
+    if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
+        return None
+    V = np.asarray(layer.cell_vectors, dtype=float)
+    v = np.ascontiguousarray(V.ravel())
+    w = np.ascontiguousarray(np.linalg.inv(V).ravel())
+    return v, w, True
+
+
 def _separations_function(layer):
     """``(x_top, x_bot, i, j) -> minimum image of x_top[i] - x_bot[j]``, (P, 2), m.
 
@@ -945,19 +1071,12 @@ def _separations_function(layer):
     rectangular cells (the same arithmetic as :func:`_minimum_image_function`, bit
     for bit); other cells gather with numpy and wrap with ``layer.minimum_image``.
     """
-    if layer.is_periodic:
-        cell = np.asarray(layer.cell_matrix, dtype=np.int64)
-        if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
-            return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
-        V = np.asarray(layer.cell_vectors, dtype=float)
-        v = np.ascontiguousarray(V.ravel())
-        w = np.ascontiguousarray(np.linalg.inv(V).ravel())
-        wrap = True
-    else:
-        v = w = np.zeros(4)
-        wrap = False
+    wrap = _wrap_parameters(layer)
+    if wrap is None:
+        return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
+    v, w, periodic = wrap
     return lambda x_top, x_bot, i, j: _pairloops.separations(x_top, x_bot, i, j, v, w,
-                                                             wrap)
+                                                             periodic)
 
 
 def _max_norm(d) -> float:

@@ -1,0 +1,280 @@
+"""One compiled pass of the residual's contact part per evaluation (numba).
+
+:func:`contact_pass` does, for :meth:`fftpillar.model.Model.force_function`, what
+the numpy path does in several passes and temporaries: the Verlet list's rebuild
+test, the base positions, the separations (minimum image), the pair geometry of
+:func:`fftpillar.laws.pair_geometry`, the pair law's force, engaged flag and (when
+asked) stiffness, the accumulation onto both layers and the subtraction of the
+restoring force.  One loop over the sites (finiteness and the largest move since
+the list was built), one over the candidate pairs, one over the sites; no
+temporaries (the result and the per-pair flags are the caller's buffers).
+
+The laws (``kind``, with the parameters ``prm`` that
+:func:`fftpillar.contact.fused_parameters` takes from a law object):
+
+``BENDING`` (:class:`fftpillar.laws.BendingLaw`)
+    ``prm = [k, delta_rel, stick_offset, contact]``.
+``BEAM`` (:class:`fftpillar.laws.BeamLaw`)
+    ``prm = [k, friction, friction_mu, eps^2]``.
+``QUARTIC`` (:class:`fftpillar.laws.QuarticLaw`)
+    ``prm = [1e3 alpha, p1, p2, p3, p4, lobe start, lobe end, cut-off rule,
+    transverse rule, alpha^2, alpha, 4 p1, 3 p2, 2 p3]``.
+``TABLE`` (:class:`fftpillar.tablelaw.RodLaw`, :class:`~fftpillar.tablelaw.TableLaw`)
+    the table's arrays, looked up per pair by :func:`fftpillar._tableloops.lookup`.
+
+The physics is that of :mod:`fftpillar.laws` and :mod:`fftpillar.tablelaw`, whose
+vectorised definitions stay the reference: every number here is computed with the
+same float64 operations in the same order (no fused multiply-add: numba does not
+contract without ``fastmath``), so the residual, the engaged flags and the
+stiffnesses are bit-identical to the numpy path (tested in
+tests/test_contactpass.py, for every law, on open patches and periodic cells).
+Two things of the reference cannot be written so, and the caller keeps the numpy
+path for them: the minimum image of a periodic cell with non-orthogonal cell
+vectors (``layer.minimum_image``), and ``rel @ e_x``, ``rel @ e_s``, ``n @ e_s``
+for a sliding direction off the axes, which numpy hands to BLAS (whose kernels
+may use fused multiply-adds, machine by machine).  Along an axis (e_s with
+components in {0, +-1}) each of these products is exact and so is their sum, so
+``r0 e0 + r1 e1`` here is the BLAS result whatever its order or contraction.
+
+Compiled on first use and cached on disk; releases the GIL.  Shapes are not
+checked here: the caller owns the arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ._tableloops import lookup
+
+__all__ = ["contact_pass", "BENDING", "BEAM", "QUARTIC", "TABLE", "OK", "STALE",
+           "NONFINITE"]
+
+_JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
+
+#: Law kinds of :func:`contact_pass`.
+BENDING, BEAM, QUARTIC, TABLE = 0, 1, 2, 3
+#: Return codes of :func:`contact_pass`: residual written; the Verlet list no
+#: longer covers the state (nothing written); a base position is not finite
+#: (nothing written).
+OK, STALE, NONFINITE = 0, 1, 2
+
+
+@numba.njit(**_JIT)
+def _maximum(a, b):  # pragma: no cover - compiled
+    """``np.maximum(a, b)`` for non-NaN float64 (b returned on ties)."""
+    return a if a > b else b
+
+
+@numba.njit(**_JIT)
+def _contact_x(p, dx, four_rr):  # pragma: no cover - compiled
+    """``P dx / sqrt(4R^2 - dx^2)``, 0 where the chord vanishes (laws._contact_x)."""
+    chord = math.sqrt(_maximum(four_rr - dx * dx, 0.0))
+    return p * dx / chord if chord > 0 else 0.0
+
+
+@numba.njit(**_JIT)
+def _bending(prm, dx, delta_y, active, s, four_rr):  # pragma: no cover - compiled
+    """``(F_y coefficient, F_x, engaged, stiffness)`` of BendingLaw."""
+    on = active and delta_y < prm[1] and abs(dx) <= prm[2]
+    p = prm[0] * delta_y if on else 0.0
+    f_x = _contact_x(p, dx, four_rr) if prm[3] != 0.0 else 0.0
+    return (-s) * p, f_x, on, prm[0] if on else 0.0
+
+
+@numba.njit(**_JIT)
+def _beam(prm, r0, r1, dist, active, s, e_s, two_r):  # pragma: no cover - compiled
+    """``(F_0, F_1, engaged, stiffness)`` of BeamLaw (force in cell coordinates)."""
+    if dist > 0:
+        n0 = r0 / dist
+        n1 = r1 / dist
+    else:
+        n0 = (-s) * e_s[0]
+        n1 = (-s) * e_s[1]
+    push = prm[0] * (two_r - dist) if active else 0.0
+    f0 = push * n0
+    f1 = push * n1
+    if prm[1] != 0.0 and prm[2] > 0:
+        c = n0 * e_s[0] + n1 * e_s[1]
+        t0 = s * (e_s[0] - c * n0)
+        t1 = s * (e_s[1] - c * n1)
+        scale = prm[2] * push / math.sqrt(t0 * t0 + t1 * t1 + prm[3])
+        f0 = f0 - scale * t0
+        f1 = f1 - scale * t1
+    return f0, f1, active and dist < two_r, prm[0] if active else 0.0
+
+
+@numba.njit(**_JIT)
+def _quartic(prm, dx, delta_y, active, s, radius, two_r,
+             four_rr):  # pragma: no cover - compiled
+    """``(F_y, F_x, engaged, stiffness)`` of QuarticLaw."""
+    d_mm = prm[0] * delta_y
+    ratio = ((prm[1] * d_mm + prm[2]) * d_mm + prm[3]) * d_mm + prm[4]
+    on = active and d_mm > prm[5] and d_mm < prm[6] and ratio > 0
+    rule = prm[7]
+    if rule == 2.0:
+        cut = two_r - abs(dx) > radius
+    elif rule == 1.0:
+        cut = abs(dx) > radius
+    else:
+        cut = False
+    if not on:
+        ratio = 0.0
+    p = ratio * d_mm / prm[9]
+    if prm[8] == 2.0:                                   # "ratio"
+        sign = 1.0 if dx > 0 else (-1.0 if dx < 0 else 0.0)
+        f_x = sign * ratio * (prm[0] * (two_r - abs(dx))) / prm[9]
+        f_y = 0.0 if cut else (-s) * p
+        keep = on
+    else:
+        if cut:
+            p = 0.0
+        f_y = (-s) * p
+        f_x = _contact_x(p, dx, four_rr) if prm[8] == 1.0 else 0.0 * p
+        keep = on and not cut
+    slope = 0.0
+    if keep:
+        slope = abs(((prm[11] * d_mm + prm[12]) * d_mm + prm[13]) * d_mm
+                    + prm[4]) * 1e3 / prm[10]
+    return f_y, f_x, keep, slope
+
+
+@numba.njit(**_JIT)
+def _sites(x_top0, x_bot0, uv, ref_top, ref_bot, check):  # pragma: no cover
+    """(all finite, largest squared move) of the positions ``x0 + uv``."""
+    n_top = x_top0.shape[0]
+    best = 0.0
+    for n in range(n_top + x_bot0.shape[0]):
+        if n < n_top:
+            a0, a1 = x_top0[n, 0] + uv[n, 0], x_top0[n, 1] + uv[n, 1]
+        else:
+            a0 = x_bot0[n - n_top, 0] + uv[n, 0]
+            a1 = x_bot0[n - n_top, 1] + uv[n, 1]
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            return False, 0.0
+        if check:
+            if n < n_top:
+                d0, d1 = a0 - ref_top[n, 0], a1 - ref_top[n, 1]
+            else:
+                d0, d1 = a0 - ref_bot[n - n_top, 0], a1 - ref_bot[n - n_top, 1]
+            s2 = d0 * d0 + d1 * d1
+            if s2 > best:
+                best = s2
+    return True, best
+
+
+@numba.njit(**_JIT)
+def contact_pass(kind, prm, offsets, fractions, release, table_force, table_normal,
+                 x_top0, x_bot0, uv, restoring, i, j, ref_top, ref_bot, half_skin,
+                 check, v, w, wrap, e_s, e_x, s, radius, out, engaged, stiffness,
+                 want_stiffness):  # pragma: no cover - compiled
+    """Residual ``[sum_j F_ij; -sum_i F_ij] - restoring`` of one state, in one pass.
+
+    Parameters
+    ----------
+    kind : int
+        The law (module docstring); ``prm`` its parameters, ``offsets``,
+        ``fractions``, ``release``, ``table_force``, ``table_normal`` its table
+        (any arrays of the right dimensions for the other laws, unread).
+    x_top0 : ndarray, shape (N, 2)
+        Top base positions at zero displacement, drive included, m.
+    x_bot0 : ndarray, shape (M, 2)
+        Bottom base positions at zero displacement, m.
+    uv : ndarray, shape (N+M, 2)
+        Base displacements, m; positions ``x0 + uv`` as the numpy path forms them.
+    restoring : ndarray, shape (N+M, 2)
+        Substrate force to subtract, N.
+    i, j : ndarray of int64, shape (P,)
+        The Verlet list's pairs.
+    ref_top, ref_bot : ndarray, shapes (N, 2), (M, 2)
+        Positions the list was built at, m (read when ``check``).
+    half_skin : float
+        Largest move the list covers, m: with ``check``, a larger one returns
+        ``STALE`` (the test of ``_pairloops.max_moved``).
+    v, w : ndarray, shape (4,)
+        Cell vectors and their inverse (as ``_pairloops.separations``), read when
+        ``wrap``.
+    e_s, e_x : ndarray, shape (2,)
+        Sliding direction and its -90 degree rotation (along an axis: module
+        docstring).
+    s : int
+        Sliding sense.
+    radius : float
+        Pillar radius R, m.
+    out : ndarray, shape (N+M, 2)
+        Written: the residual, N.
+    engaged : ndarray of bool, shape (P,)
+        Written: the law's engaged flags.
+    stiffness : ndarray, shape (P,) (or any when not ``want_stiffness``)
+        Written when ``want_stiffness``: the law's pair stiffness, N/m.
+
+    Returns
+    -------
+    int
+        ``OK``, ``STALE`` or ``NONFINITE``.
+    """
+    finite, best = _sites(x_top0, x_bot0, uv, ref_top, ref_bot, check)
+    if not finite:
+        return NONFINITE
+    if check and math.sqrt(best) > half_skin:
+        return STALE
+    n_top = x_top0.shape[0]
+    n = out.shape[0]
+    for r in range(n):
+        out[r, 0] = 0.0
+        out[r, 1] = 0.0
+    two_r = 2 * radius
+    four_rr = 4 * radius * radius
+    for k in range(i.shape[0]):
+        a, b = i[k], j[k]
+        d0 = (x_top0[a, 0] + uv[a, 0]) - (x_bot0[b, 0] + uv[n_top + b, 0])
+        d1 = (x_top0[a, 1] + uv[a, 1]) - (x_bot0[b, 1] + uv[n_top + b, 1])
+        if wrap:
+            m0 = np.rint(w[0] * d0 + w[1] * d1)
+            m1 = np.rint(w[2] * d0 + w[3] * d1)
+            r0 = d0 - (v[0] * m0 + v[1] * m1)
+            r1 = d1 - (v[2] * m0 + v[3] * m1)
+        else:
+            r0, r1 = d0, d1
+        dist = math.hypot(r0, r1)
+        dx = r0 * e_x[0] + r1 * e_x[1]
+        dy = r0 * e_s[0] + r1 * e_s[1]
+        active = dist <= two_r
+        delta_y = 0.0
+        if active:
+            delta_y = s * dy + math.sqrt(_maximum(four_rr - dx * dx, 0.0))
+        delta_y = _maximum(delta_y, 0.0)
+        if kind == BEAM:
+            f0, f1, on, st = _beam(prm, r0, r1, dist, active, s, e_s, two_r)
+        else:
+            if kind == BENDING:
+                fy, fx, on, st = _bending(prm, dx, delta_y, active, s, four_rr)
+            elif kind == QUARTIC:
+                fy, fx, on, st = _quartic(prm, dx, delta_y, active, s, radius, two_r,
+                                          four_rr)
+            else:
+                p, _, st, on = lookup(dx, delta_y, active, offsets, fractions, release,
+                                      table_force, table_normal)
+                fy, fx = (-s) * p, 0.0 * p
+            f0 = fy * e_s[0] + fx * e_x[0]
+            f1 = fy * e_s[1] + fx * e_x[1]
+        engaged[k] = on
+        if want_stiffness:
+            stiffness[k] = st
+        out[a, 0] += f0
+        out[a, 1] += f1
+        out[n_top + b, 0] += f0
+        out[n_top + b, 1] += f1
+    for r in range(n_top):
+        out[r, 0] = out[r, 0] - restoring[r, 0]
+        out[r, 1] = out[r, 1] - restoring[r, 1]
+    # as _pairloops.residual: the bottom sums are negated after summation (+0.0
+    # without pairs, numpy's integer 0)
+    sign = -1.0 if i.shape[0] > 0 else 1.0
+    for r in range(n_top, n):
+        out[r, 0] = sign * out[r, 0] - restoring[r, 0]
+        out[r, 1] = sign * out[r, 1] - restoring[r, 1]
+    return OK
+
