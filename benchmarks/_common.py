@@ -58,9 +58,10 @@ class Parts:
     ``search``
         ``contact.find_pairs`` (the cell list, or the exact test on a Verlet list);
     ``contact``
-        the pair geometry, the law's forces and engaged flags, ``pair_forces``, and
+        the pair geometry, the law's forces and engaged flags, ``pair_forces``,
         the compiled passes of :mod:`fftpillar._pairloops` (Verlet check,
-        separations, accumulation and restoring force);
+        separations, accumulation and restoring force) and the fused pass of
+        :mod:`fftpillar._contactpass` (all of these in one call);
     ``vector``
         the solver's and the mass weighting's vector passes that are calls
         (:mod:`fftpillar._vec`, the driver's norm and finiteness test, the fused
@@ -113,6 +114,10 @@ class Parts:
         import importlib
         mod = {n: importlib.import_module(f"{fp.__name__}.{n}")
                for n in ("contact", "relax", "_pairloops", "_loops", "_vec")}
+        try:
+            mod["_contactpass"] = importlib.import_module(f"{fp.__name__}._contactpass")
+        except ImportError:                  # a version without the fused pass
+            pass
         for sub in (model.top_substrate, model.bottom_substrate):
             self._wrap(sub, "_apply", "transforms")
         self._wrap(mod["contact"], "find_pairs", "search")
@@ -122,6 +127,8 @@ class Parts:
             self._wrap(type(model.law), name, "contact")
         for name in ("max_moved", "separations", "residual"):
             self._wrap(mod["_pairloops"], name, "contact")
+        if "_contactpass" in mod:
+            self._wrap(mod["_contactpass"], "contact_pass", "contact")
         for name in ("pair_direction", "linear_update"):
             self._wrap(mod["_loops"], name, "vector")
         for name in ("max_norm", "add_scaled"):

@@ -1,4 +1,5 @@
-"""Speed, second pass (issue 21): this library against a baseline copy, one process.
+"""Speed, second pass (issue 21): two contact paths, or this library against a
+baseline copy, one process.
 
 The issue's cell, ``Interface.periodic(20e-6, radius=5e-6, height=16e-6,
 theta=radians(5), lam=1.006, min_sites=100_000, max_sites=160_000, tol=3e-4)``
@@ -12,13 +13,21 @@ repetitions).  Also timed, alternating: one Verlet build (``find_pairs`` at
 ``benchmarks/bench_relax.py`` (two bare batched rfft2 + irfft2 pairs on smooth
 grids of the layers' sizes, the substrates' threads and planner effort).
 
-The curves of the two libraries must be identical (the speed work changes no
-result); the script says so and records it.
+The curves of the two must be identical (the speed work changes no result); the
+script says so and records it.
 
 Usage::
 
-    git archive main | tar -x -C /tmp/fftpillar-base     # the baseline checkout
+    python benchmarks/bench_speed.py                   # numpy path vs fused pass
+    git archive main | tar -x -C /tmp/fftpillar-base     # a baseline checkout
     python benchmarks/bench_speed.py --baseline /tmp/fftpillar-base
+
+Without ``--baseline`` the two are this library's contact paths on one model
+(``Model.fused_contact`` False, the numpy reference, and True, the compiled pass
+of :mod:`fftpillar._contactpass`), written to benchmarks/results/speed_fused.json;
+``--cell small`` uses a 40,000-site cell of the same construction
+(``min_sites=30_000, max_sites=50_000``) when the machine is too loaded for the
+issue's.
 
 Prints a table and writes benchmarks/results/speed.json: per library
 ``ms_per_search`` (best), ``ms_per_iteration`` (best), ``floor_ratio``,
@@ -31,6 +40,7 @@ search, not the exact test on a Verlet list), ``parts_ms_per_iteration``
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib.util
 import math
 import os
@@ -60,10 +70,14 @@ def load_baseline(path):
     return mod
 
 
-def build(lib):
+#: ``(min_sites, max_sites)`` of the cells of ``--cell``.
+CELLS = {"issue": (100_000, 160_000), "small": (30_000, 50_000)}
+
+
+def build(lib, cell="issue"):
+    lo, hi = CELLS[cell]
     iface = lib.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
-                                   lam=1.006, min_sites=100_000, max_sites=160_000,
-                                   tol=3e-4)
+                                   lam=1.006, min_sites=lo, max_sites=hi, tol=3e-4)
     return lib.Model(iface, lib.BendingLaw(h_c=H_C), lib.Material(thickness=THICKNESS),
                      mode="fft")
 
@@ -88,6 +102,35 @@ def search_call(lib, model, start):
                                       max_spread=spread)
 
 
+class _GivenFields:
+    """A residual form whose state is the displacement and whose restoring force is
+    given (zero): the force function then runs its contact part only, which is
+    what ``evaluation_call`` times."""
+
+    name = "given"
+
+    def __init__(self, restoring):
+        self.restoring = restoring
+
+    def fields(self, model, x, *, compliance=None):
+        return x, self.restoring
+
+    def state(self, model, equilibrium):
+        raise NotImplementedError("timing only")
+
+    plain_step = weighting = state_move = state
+
+
+def evaluation_call(model, start):
+    """One evaluation of the force function's contact part at the equilibrium
+    (Verlet list built, no transform): the numpy path or the fused pass, as the
+    model's ``fused_contact`` says."""
+    uv = model.stack(start.u, start.v)
+    ff = model.force_function(0.0, form=_GivenFields(np.zeros_like(uv)))
+    ff(uv)
+    return lambda: ff(uv)
+
+
 def best_of(calls, repeats):
     best = [math.inf] * len(calls)
     out = [None] * len(calls)
@@ -101,23 +144,36 @@ def best_of(calls, repeats):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", required=True,
-                    help="a checkout of the library to compare with (its fftpillar/)")
+    ap.add_argument("--baseline", default=None,
+                    help="a checkout of the library to compare with (its fftpillar/); "
+                    "without it, the numpy contact path against the fused pass")
+    ap.add_argument("--cell", choices=sorted(CELLS), default="issue")
     ap.add_argument("--increments", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--search-repeats", type=int, default=15)
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
-                                                  "speed.json"))
+    ap.add_argument("--out", default=None,
+                    help="default benchmarks/results/speed.json (with --baseline) or "
+                    "speed_fused.json")
     args = ap.parse_args(argv)
-    base = load_baseline(args.baseline)
-    libs = {"baseline": base, "library": fp}
-    models = {"library": build(fp)}
-    # the same FFTW plans and transform layouts for both (FFTW_MEASURE and the
-    # layout choice time candidates; two choices may round differently)
-    importlib.import_module("fftpillar_base.fftsubstrate").import_wisdom(
-        importlib.import_module("fftpillar.fftsubstrate").export_wisdom())
-    models["baseline"] = build(base)
-    m = models["library"]
+    if args.out is None:
+        args.out = os.path.join(os.path.dirname(__file__), "results",
+                                "speed.json" if args.baseline else "speed_fused.json")
+    if args.baseline is None:
+        m = build(fp, args.cell)
+        reference = copy.copy(m)             # the substrates shared
+        reference.fused_contact = False
+        libs = {"numpy": fp, "fused": fp}
+        models = {"numpy": reference, "fused": m}
+    else:
+        base = load_baseline(args.baseline)
+        libs = {"baseline": base, "library": fp}
+        models = {"library": build(fp, args.cell)}
+        # the same FFTW plans and transform layouts for both (FFTW_MEASURE and the
+        # layout choice time candidates; two choices may round differently)
+        importlib.import_module("fftpillar_base.fftsubstrate").import_wisdom(
+            importlib.import_module("fftpillar.fftsubstrate").export_wisdom())
+        models["baseline"] = build(base, args.cell)
+        m = models["library"]
     t0 = time.perf_counter()
     sliding = importlib.import_module("fftpillar.sliding")
     start = list(sliding.islide(m, sliding.Drive(travel=0.0, step=A / 100),
@@ -132,6 +188,9 @@ def main(argv=None):
     t_search, found = best_of([search_call(libs[n], models[n], start) for n in names],
                               args.search_repeats)
     same_pairs = all(np.array_equal(a, b) for a, b in zip(found[0], found[1]))
+    t_eval, evaluated = best_of([evaluation_call(models[n], start) for n in names],
+                                args.search_repeats)
+    same_eval = np.array_equal(evaluated[0].view(np.int64), evaluated[1].view(np.int64))
 
     best = {n: math.inf for n in names}
     incs = {}
@@ -144,8 +203,8 @@ def main(argv=None):
                   f"{[i.iterations for i in got]} iterations", file=sys.stderr, flush=True)
     curves = {n: np.array([[i.shear_stress, i.normal_stress, i.residual, i.iterations]
                            for i in incs[n]]) for n in names}
-    same_curves = np.array_equal(curves["baseline"].view(np.int64),
-                                 curves["library"].view(np.int64))
+    same_curves = np.array_equal(curves[names[0]].view(np.int64),
+                                 curves[names[1]].view(np.int64))
     floor, grid = floor_times(m)
 
     records = {}
@@ -162,6 +221,7 @@ def main(argv=None):
             "library": n,
             "ms_per_search": 1e3 * t_search[k],
             "pairs": int(found[k][0].size),
+            "ms_per_contact_evaluation": 1e3 * t_eval[k],
             "iterations": [int(i.iterations) for i in incs[n]],
             "ms_per_iteration": 1e3 * best[n] / sum(int(i.iterations) for i in incs[n]),
             "floor_ratio": best[n] / sum(int(i.iterations) for i in incs[n]) / floor,
@@ -170,7 +230,7 @@ def main(argv=None):
             **{f"{p}_ms": per_part[p] for p in PARTS},
             "parts_calls": dict(parts.calls),
         }
-    b, c = records["baseline"], records["library"]
+    b, c = records[names[0]], records[names[1]]
     result = {
         "benchmark": "speed", "command": "python benchmarks/bench_speed.py "
         + " ".join(a for a in (argv if argv is not None else sys.argv[1:])
@@ -179,23 +239,31 @@ def main(argv=None):
         "cell": {"n_top": m.n_top, "n_bottom": m.n_bottom,
                  "grid_top": list(m.interface.top.grid_shape),
                  "grid_bottom": list(m.interface.bottom.grid_shape)},
-        "increments": args.increments, "repeats": args.repeats,
+        "compared": names, "increments": args.increments, "repeats": args.repeats,
         "floor_ms": 1e3 * floor, "grid_ms": 1e3 * grid,
         "identical_pairs": bool(same_pairs), "identical_curves": bool(same_curves),
+        "identical_contact_residual": bool(same_eval),
         "records": list(records.values()),
         "search_speedup": b["ms_per_search"] / c["ms_per_search"],
         "iteration_speedup": b["ms_per_iteration"] / c["ms_per_iteration"],
+        "contact_speedup": b["contact_ms"] / c["contact_ms"],
+        "contact_evaluation_speedup": (b["ms_per_contact_evaluation"]
+                                       / c["ms_per_contact_evaluation"]),
     }
-    head = f"{'':10s} {'ms/search':>10s} {'ms/it':>8s} {'ratio':>6s} {'fp/inc':>7s} " \
+    head = f"{'':10s} {'ms/search':>10s} {'ms/eval':>8s} {'ms/it':>8s} {'ratio':>6s} " \
+        f"{'fp/inc':>7s} " \
         + " ".join(f"{p:>10s}" for p in PARTS)
     lines = [head, "-" * len(head)]
     for n, r in records.items():
-        lines.append(f"{n:10s} {r['ms_per_search']:10.2f} {r['ms_per_iteration']:8.2f} "
+        lines.append(f"{n:10s} {r['ms_per_search']:10.2f} "
+                     f"{r['ms_per_contact_evaluation']:8.2f} {r['ms_per_iteration']:8.2f} "
                      f"{r['floor_ratio']:6.1f} {r['find_pairs_calls_per_increment']:7.1f} "
                      + " ".join(f"{r['parts_ms_per_iteration'][p]:10.2f}" for p in PARTS))
     lines.append(f"floor {1e3 * floor:.2f} ms (own grids {1e3 * grid:.2f} ms); search "
                  f"x{result['search_speedup']:.2f}, iteration "
-                 f"x{result['iteration_speedup']:.2f}; pairs identical: {same_pairs}, "
+                 f"x{result['iteration_speedup']:.2f}, contact "
+                 f"x{result['contact_speedup']:.2f} (one evaluation "
+                 f"x{result['contact_evaluation_speedup']:.2f}); pairs identical: {same_pairs}, "
                  f"curves identical: {same_curves}")
     text = "\n".join(lines)
     print(text)

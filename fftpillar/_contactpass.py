@@ -227,6 +227,8 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         out[r, 1] = 0.0
     two_r = 2 * radius
     four_rr = 4 * radius * radius
+    far2 = four_rr * (1 + 1e-12)
+    near2 = four_rr * (1 - 1e-12)
     for k in range(i.shape[0]):
         a, b = i[k], j[k]
         d0 = (x_top0[a, 0] + uv[a, 0]) - (x_bot0[b, 0] + uv[n_top + b, 0])
@@ -238,10 +240,23 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
             r1 = d1 - (v[2] * m0 + v[3] * m1)
         else:
             r0, r1 = d0, d1
-        dist = math.hypot(r0, r1)
+        # d <= 2R decided from d^2 where that is sure (the margins, 1e-12
+        # relative, are far above the rounding of d^2 and of hypot), hypot (the
+        # reference's np.hypot, same bits) near the edge and wherever d is used
+        s2 = r0 * r0 + r1 * r1
+        if s2 > far2:
+            engaged[k] = False
+            if want_stiffness:
+                stiffness[k] = 0.0
+            continue                      # inactive: every law's force is +-0
+        if s2 < near2 and kind != BEAM:
+            dist = 0.0                    # unused by these laws
+            active = True
+        else:
+            dist = math.hypot(r0, r1)
+            active = dist <= two_r
         dx = r0 * e_x[0] + r1 * e_x[1]
         dy = r0 * e_s[0] + r1 * e_s[1]
-        active = dist <= two_r
         delta_y = 0.0
         if active:
             delta_y = s * dy + math.sqrt(_maximum(four_rr - dx * dx, 0.0))

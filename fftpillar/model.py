@@ -405,6 +405,10 @@ class Model:
 
     Attributes
     ----------
+    fused_contact : bool
+        Whether :meth:`force_function` evaluates the contact in one compiled pass
+        (default True) or on the numpy path, the reference (same bits; a copy
+        with False is how the benchmarks time the two side by side).
     top_substrate, bottom_substrate : Substrate
         The compliance operators of the top and bottom layers (dense or FFT,
         :class:`~fftpillar.substrate.Substrate`); the layers themselves are
@@ -416,6 +420,9 @@ class Model:
     docstring, "State passed, never parked"): one model may serve several slides,
     interleaved or not.
     """
+
+    #: Default of ``force_function(..., fused=)`` (class docstring).
+    fused_contact = True
 
     def __init__(self, interface: Interface, law, material: Material, *,
                  bottom_material: Material | None = None,
@@ -625,7 +632,7 @@ class Model:
     def force_function(self, drive: float, *, form="compliance",
                        sense: int = 1, skin: float | None = None,
                        max_spread: float | None = None, precondition=None,
-                       candidates: Candidates | None = None, fused: bool = True):
+                       candidates: Candidates | None = None, fused: bool | None = None):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -660,11 +667,12 @@ class Model:
         fused : bool, optional
             Evaluate the contact part in one compiled pass per call
             (:mod:`fftpillar._contactpass`: Verlet check, separations, pair
-            geometry, law, engaged flags, accumulation, restoring force; default)
-            instead of the numpy path (:func:`contact.pair_geometry`, the law's
+            geometry, law, engaged flags, accumulation, restoring force) instead
+            of the numpy path (:func:`contact.pair_geometry`, the law's
             ``forces``, :mod:`fftpillar._pairloops`).  The two give the same bits
             (tested); the numpy path is the reference, and is used anyway where
-            the pass cannot reproduce it (:func:`_fused_setup`).
+            the pass cannot reproduce it (:func:`_fused_setup`).  Default: the
+            model's :attr:`fused_contact`.
 
         Returns
         -------
@@ -707,6 +715,8 @@ class Model:
             cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
             stats["builds"] += 1
 
+        if fused is None:
+            fused = self.fused_contact
         setup = _fused_setup(self, e_s, sense) if fused else None
         if setup is None:
             force_fn = _numpy_force_function(self, form, compliance, x_top0, x_bot0,
