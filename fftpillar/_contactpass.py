@@ -208,7 +208,9 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
     engaged : ndarray of bool, shape (P,)
         Written: the law's engaged flags.
     stiffness : ndarray, shape (P,) (or any when not ``want_stiffness``)
-        Written when ``want_stiffness``: the law's pair stiffness, N/m.
+        Written when ``want_stiffness``: the law's pair stiffness, N/m, for the
+        active pairs (``d <= 2R``), NaN for the others (so that the caller can
+        take the mean over the active pairs, as ``Model.mean_pair_stiffness``).
 
     Returns
     -------
@@ -247,7 +249,7 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         if s2 > far2:
             engaged[k] = False
             if want_stiffness:
-                stiffness[k] = 0.0
+                stiffness[k] = math.nan
             continue                      # inactive: every law's force is +-0
         if s2 < near2 and kind != BEAM:
             dist = 0.0                    # unused by these laws
@@ -277,7 +279,7 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
             f1 = fy * e_s[1] + fx * e_x[1]
         engaged[k] = on
         if want_stiffness:
-            stiffness[k] = st
+            stiffness[k] = st if active else math.nan
         out[a, 0] += f0
         out[a, 1] += f1
         out[n_top + b, 0] += f0

@@ -797,9 +797,16 @@ class Model:
         The ``k_bar`` of the Fourier mass weighting (:ref:`model-relaxation`), refreshed per
         increment from the state the increment starts from; ``candidates`` as for
         :meth:`contact` (the increment's first Verlet list: no search of its own).
+        Where the list covers the state, the stiffnesses come from the compiled
+        contact pass (with :attr:`fused_contact`, where its pairs and separations
+        are :meth:`contact`'s to the bit: :func:`_fused_stiffness`).
         """
-        pairs = self.contact(u, v, drive, sense=sense, candidates=candidates).pairs
-        k = pairs.stiffness[pairs.active]
+        k = None
+        if candidates is not None and self.fused_contact:
+            k = _fused_stiffness(self, u, v, drive, sense, candidates)
+        if k is None:
+            pairs = self.contact(u, v, drive, sense=sense, candidates=candidates).pairs
+            k = pairs.stiffness[pairs.active]
         return float(k.mean()) if k.size else 0.0
 
     def preconditioner(self, form, k_bar: float):
@@ -977,6 +984,47 @@ def _fused_force_function(model, form, compliance, x_top0, x_bot0, setup, skin, 
         return out
 
     return force_fn
+
+
+def _fused_stiffness(model, u, v, drive, sense, candidates):
+    """The stiffnesses of the active pairs at (u, v; Y) from the compiled pass, in
+    the order of :meth:`Model.contact`'s pairs, or None where they might differ
+    from :meth:`Model.contact`'s in a bit (then the caller takes that path).
+
+    :meth:`Model.contact` keeps the candidates with ``np.hypot(r) <= 2R`` of
+    ``r = layer.minimum_image(x_i - x_j)``; the pass's separations are those bits
+    on open patches and where the layer's reduced basis is the pass's cell (an
+    orthogonal cell, :meth:`fftpillar.lattice.Layer.minimum_image`), its active
+    test is that one.  None also where the list does not cover the state.
+    """
+    e_s = np.asarray(model.interface.direction, dtype=float)
+    setup = _fused_setup(model, e_s, sense)
+    if setup is None:
+        return None
+    law, wrap = setup[0], setup[1]
+    bottom = model.interface.bottom
+    if bottom.is_periodic:
+        V, W, shifts = bottom._image_basis()
+        if shifts or not (np.array_equal(np.array(V).view(np.int64),
+                                         wrap[0].view(np.int64))
+                          and np.array_equal(np.array(W).view(np.int64),
+                                             wrap[1].view(np.int64))):
+            return None
+    x_top0 = model._x_top + drive * e_s
+    x_top, x_bot = x_top0 + u, model._x_bottom + v
+    if not candidates.covers(x_top, x_bot):
+        return None
+    uv = np.ascontiguousarray(model.stack(u, v), dtype=np.float64)
+    p = candidates.i.shape[0]
+    out, on, k = np.empty(uv.shape), np.empty(p, dtype=bool), np.empty(p)
+    status = _contactpass.contact_pass(
+        law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
+        law.normal, x_top0, model._x_bottom, uv, np.zeros(uv.shape), candidates.i,
+        candidates.j, x_top, x_bot, 0.0, False, wrap[0], wrap[1], wrap[2], setup[2],
+        setup[3], setup[4], setup[5], out, on, k, True)
+    if status != _contactpass.OK:
+        return None
+    return k[~np.isnan(k)]
 
 
 def _fused_setup(model, e_s, sense):

@@ -11,6 +11,7 @@ quartic law, the table's last offset and release), on open patches and periodic
 cells, in both senses and along both axes.
 """
 
+import copy
 import math
 import warnings
 
@@ -127,7 +128,9 @@ def _reference(law, rel, i, j, n_top, n_bot, restoring, e_s, sense):
     force = np.asarray(law.forces(geom), dtype=float)
     f_top, f_bot = contact.assemble(i, j, force, n_top, n_bot)
     out = np.concatenate([f_top, f_bot], axis=0) - restoring
-    return out, np.asarray(law.engaged(geom)), np.asarray(law.stiffness(geom))
+    # the pass gives NaN as the stiffness of inactive pairs (d > 2R)
+    k = np.where(geom.active, np.asarray(law.stiffness(geom)), np.nan)
+    return out, np.asarray(law.engaged(geom)), k
 
 
 def _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense, wrap=None):
@@ -258,6 +261,29 @@ def test_force_function_fused_equals_numpy_path(kind, name):
         assert fns[0].stats == fns[1].stats
         assert fns[0].stats["builds"] >= 2           # the list was rebuilt
         assert contacts > 0
+
+
+@pytest.mark.parametrize("kind", ["open", "periodic"])
+@pytest.mark.parametrize("name", ["bending", "beam", "quartic", "table"])
+def test_mean_pair_stiffness_fused_equals_numpy_path(kind, name):
+    # k_bar from the compiled pass (the stiffness "where asked") against the
+    # reference's pair_forces on Model.contact's pairs
+    model = _model(kind, LAWS[name])
+    reference = copy.copy(model)
+    reference.fused_contact = False
+    rng = np.random.default_rng(3)
+    y = 0.3 * A
+    u = 0.1 * R * rng.standard_normal((model.n_top, 2))
+    v = 0.1 * R * rng.standard_normal((model.n_bottom, 2))
+    cands = model.candidates(u, v, y)
+    from fftpillar.model import _fused_stiffness
+    k = _fused_stiffness(model, u, v, y, 1, cands)
+    assert k is not None and k.size > 0            # the pass was used
+    for sense in (1, -1):
+        got = model.mean_pair_stiffness(u, v, y, sense=sense, candidates=cands)
+        want = reference.mean_pair_stiffness(u, v, y, sense=sense, candidates=cands)
+        assert _bits(np.array([got]))[0] == _bits(np.array([want]))[0]
+        assert got > 0
 
 
 def test_force_function_non_finite_state_as_numpy_path():
