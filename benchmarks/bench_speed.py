@@ -33,8 +33,11 @@ Prints a table and writes benchmarks/results/speed.json: per library
 ``ms_per_search`` (best), ``ms_per_iteration`` (best), ``floor_ratio``,
 ``iterations``, ``full_searches_per_increment`` (``find_pairs`` calls that ran a
 search, not the exact test on a Verlet list), ``parts_ms_per_iteration``
-(transforms, search, contact, vector, glue; one extra run with the timers of
-``_common.Parts``; also as ``<part>_ms``), and the speed-ups.
+(transforms, search, contact, vector, glue; the least of each over ``--repeats``
+extra runs with the timers of ``_common.Parts``, alternating; also as
+``<part>_ms``), ``ms_per_contact_evaluation`` (best of ``--search-repeats``: one
+call of the force function's contact part at the equilibrium, its Verlet list
+built, no transform), and the speed-ups.
 """
 
 from __future__ import annotations
@@ -207,16 +210,24 @@ def main(argv=None):
                                  curves[names[1]].view(np.int64))
     floor, grid = floor_times(m)
 
+    # the parts: one timed run per library and repetition, alternating; the least
+    # time of each part over the repetitions (as the walls above)
+    per_part = {n: dict.fromkeys(PARTS, math.inf) for n in names}
+    calls_of = {}
+    for rep in range(args.repeats):
+        for n in names:
+            parts = Parts().attach(libs[n], models[n])
+            try:
+                wall, got = slide(libs[n], models[n], start, args.increments)
+            finally:
+                parts.detach()
+            its = sum(int(i.iterations) for i in got)
+            for p, ms in parts.per_iteration(wall, its).items():
+                per_part[n][p] = min(per_part[n][p], ms)
+            calls_of[n] = dict(parts.calls)
     records = {}
     for k, n in enumerate(names):
-        parts = Parts().attach(libs[n], models[n])
-        try:
-            wall, got = slide(libs[n], models[n], start, args.increments)
-        finally:
-            parts.detach()
-        its = sum(int(i.iterations) for i in got)
-        full = parts.calls.get("search:find_pairs", 0)        # full searches
-        per_part = parts.per_iteration(wall, its)
+        full = calls_of[n].get("search:find_pairs", 0)         # full searches
         records[n] = {
             "library": n,
             "ms_per_search": 1e3 * t_search[k],
@@ -225,10 +236,10 @@ def main(argv=None):
             "iterations": [int(i.iterations) for i in incs[n]],
             "ms_per_iteration": 1e3 * best[n] / sum(int(i.iterations) for i in incs[n]),
             "floor_ratio": best[n] / sum(int(i.iterations) for i in incs[n]) / floor,
-            "find_pairs_calls_per_increment": full / len(got),
-            "parts_ms_per_iteration": per_part,
-            **{f"{p}_ms": per_part[p] for p in PARTS},
-            "parts_calls": dict(parts.calls),
+            "find_pairs_calls_per_increment": full / len(incs[n]),
+            "parts_ms_per_iteration": per_part[n],
+            **{f"{p}_ms": per_part[n][p] for p in PARTS},
+            "parts_calls": calls_of[n],
         }
     b, c = records[names[0]], records[names[1]]
     result = {

@@ -15,9 +15,10 @@ pair law, written as one loop each instead of several numpy passes:
     the restoring force: ``[sum_j F_ij; -sum_i F_ij] - restoring`` in one pass over
     the pairs and one over the sites.
 
-The pair law itself is not here: its forces are still the one vectorised
-definition of :mod:`fftpillar.laws`, evaluated between ``separations`` and
-``residual``.  No physics is copied.
+These are the passes of the numpy path, the reference of the fused contact pass
+(:mod:`fftpillar._contactpass`), which does all of them and the pair law in one
+loop; here the pair law is the vectorised definition of :mod:`fftpillar.laws`,
+evaluated between ``separations`` and ``residual``.
 
 Arithmetic: every result is computed with the same float64 operations, in the same
 order, as the numpy reference in :mod:`fftpillar.model` and :mod:`fftpillar.contact`

@@ -31,6 +31,18 @@ its force is evaluated exactly as with a fresh search.  The list lives in the
 closure, so a relaxation depends only on its starting state (resumed slides are
 bit-identical).
 
+The contact part of one call is one compiled pass
+(:func:`fftpillar._contactpass.contact_pass`, the law's numbers from
+:func:`contact.fused_law`): the list's rebuild test, the separations, the pair
+geometry, the law's force and engaged flags, the accumulation onto both layers
+and the restoring force, one loop over the candidate pairs and no temporaries.
+The numpy path (:func:`contact.pair_geometry`, the law's ``forces``,
+:mod:`fftpillar._pairloops`) is the reference: the pass gives its bits (same
+operations in the same order, tested for every law), and the numpy path runs
+instead where that cannot be promised (a sliding direction off the axes, a
+periodic cell with non-orthogonal cell vectors: :func:`_fused_setup`) or where
+asked (``force_function(..., fused=False)``, ``Model.fused_contact``).
+
 Mass weighting
 --------------
 :meth:`Model.preconditioner` gives the inverse mass of the Fourier-weighted
@@ -56,6 +68,17 @@ first call) is transformed as before.  The updated displacements differ from
 ``C x`` by rounding (they are re-transformed every :data:`REFRESH_EVERY`
 updates, so the drift stays at the transforms' own rounding); open patches and
 dense substrates are unchanged.
+
+Open patches cannot have it exactly.  Their mass weighting is the formula of the
+padded circulant embedding (eigenvalues floored) restricted to the sites,
+``P = R [C_pad^-1 + k]^-1 E``
+(E zero-extension onto the padded grid, R restriction to the sites), while
+``C = R C_pad E``; since ``E R`` is not the identity on the padded grid (R drops
+the values outside the patch), ``C g = C F - k R C_pad E R [C_pad^-1 + k]^-1 E F``
+is not ``P F``, nor any combination of the spectra already computed: it needs
+the forward transform of the restricted ``P F``, the very transform a fused
+update saves.  Kept as they are (two transform pairs per layer and iteration);
+one pair would take another open weighting, i.e. other iterates and other bits.
 
 State passed, never parked
 --------------------------
