@@ -360,12 +360,14 @@ class FusedLaw(NamedTuple):
 _NO_TABLE = (np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)))
 
 
-def fused_law(law, pillars: Pillars) -> FusedLaw:
+def fused_law(law, pillars: Pillars) -> FusedLaw | None:
     """The parameters of ``law`` for :func:`fftpillar._contactpass.contact_pass`.
 
-    Every registered law (:data:`LAWS`) has them: the numbers its ``forces``,
-    ``engaged`` and ``stiffness`` use, computed by the law's own methods (the same
-    floats), so that the compiled pass reproduces the law bit for bit.
+    The built-in laws (bending, beam, quartic, rod, table) have them: the numbers
+    their ``forces``, ``engaged`` and ``stiffness`` use, computed by the law's own
+    methods (the same floats), so that the compiled pass reproduces the law bit for
+    bit.  None for a law registered in :data:`LAWS` later (the numpy path, which
+    calls the law's own methods, evaluates it).
 
     Parameters
     ----------
@@ -375,7 +377,7 @@ def fused_law(law, pillars: Pillars) -> FusedLaw:
 
     Returns
     -------
-    FusedLaw
+    FusedLaw or None
     """
     check_law(law, pillars)
     cp = _contactpass
@@ -397,6 +399,8 @@ def fused_law(law, pillars: Pillars) -> FusedLaw:
         prm = [1e3 * alpha, p1, p2, p3, p4, lo, hi, rule[law.cutoff_rule],
                side[law.transverse], alpha**2, alpha, 4 * p1, 3 * p2, 2 * p3]
         return FusedLaw(cp.QUARTIC, np.array(prm, dtype=float), *_NO_TABLE)
+    if not isinstance(law, (RodLaw, TableLaw)):
+        return None
     table = law.table(pillars) if isinstance(law, RodLaw) else law.table
     return FusedLaw(cp.TABLE, np.zeros(1), table.offsets, table.fractions,
                     table.release, table.force, table.normal)

@@ -40,7 +40,8 @@ The numpy path (:func:`contact.pair_geometry`, the law's ``forces``,
 :mod:`fftpillar._pairloops`) is the reference: the pass gives its bits (same
 operations in the same order, tested for every law), and the numpy path runs
 instead where that cannot be promised (a sliding direction off the axes, a
-periodic cell with non-orthogonal cell vectors: :func:`_fused_setup`) or where
+periodic cell with non-orthogonal cell vectors, a law registered later:
+:func:`_fused_setup`) or where
 asked (``force_function(..., fused=False)``, ``Model.fused_contact``).
 
 Mass weighting
@@ -1060,17 +1061,20 @@ def _fused_setup(model, e_s, sense):
     the pillar radius.  None for a sliding direction off the axes (the numpy path's
     ``rel @ e_x`` goes to BLAS, whose rounding the pass cannot reproduce, see
     :mod:`fftpillar._contactpass`) and for periodic cells with non-orthogonal cell
-    vectors (their minimum image is ``layer.minimum_image``).
+    vectors (their minimum image is ``layer.minimum_image``), and for a law the
+    pass does not know (:func:`contact.fused_law`).
     """
     if not all(c in (-1.0, 0.0, 1.0) for c in e_s.tolist()):
         return None
     wrap = _wrap_parameters(model.interface.bottom)
     if wrap is None:
         return None
+    law = contact.fused_law(model.law, model.pillars)
+    if law is None:
+        return None
     e_s = np.ascontiguousarray(e_s, dtype=np.float64)
     e_x = np.array([e_s[1], -e_s[0]])
-    return (contact.fused_law(model.law, model.pillars), wrap, e_s, e_x, int(sense),
-            float(model.pillars.radius))
+    return law, wrap, e_s, e_x, int(sense), float(model.pillars.radius)
 
 
 def _verlet_cache(candidates, skin, stats) -> dict:
