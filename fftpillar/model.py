@@ -41,8 +41,8 @@ The numpy path (:func:`contact.pair_geometry`, the law's ``forces``,
 operations in the same order, tested for every law), and the numpy path runs
 instead where that cannot be promised (a sliding direction off the axes, a
 periodic cell with non-orthogonal cell vectors, a law registered later:
-:func:`_fused_setup`) or where
-asked (``force_function(..., fused=False)``, ``Model.fused_contact``).
+:func:`_fused_setup`) or where asked (``force_function(..., fused=False)``,
+``Model.fused_contact``).
 
 Mass weighting
 --------------
@@ -72,9 +72,8 @@ dense substrates are unchanged.
 
 Open patches cannot have it exactly.  Their mass weighting is the formula of the
 padded circulant embedding (eigenvalues floored) restricted to the sites,
-``P = R [C_pad^-1 + k]^-1 E``
-(E zero-extension onto the padded grid, R restriction to the sites), while
-``C = R C_pad E``; since ``E R`` is not the identity on the padded grid (R drops
+``P = R [C_pad^-1 + k]^-1 E`` (E zero-extension onto the padded grid, R
+restriction to the sites), while ``C = R C_pad E``; since ``E R`` is not the identity on the padded grid (R drops
 the values outside the patch), ``C g = C F - k R C_pad E R [C_pad^-1 + k]^-1 E F``
 is not ``P F``, nor any combination of the spectra already computed: it needs
 the forward transform of the restricted ``P F``, the very transform a fused

@@ -14,6 +14,7 @@ cells, in both senses and along both axes.
 import copy
 import math
 import warnings
+import zlib
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ import fftpillar as fp
 from fftpillar import _contactpass, contact, tablelaw
 from fftpillar.contact import (BeamLaw, BendingLaw, Pillars, QuarticLaw, RodLaw,
                                TableLaw)
-from fftpillar.model import Model
+from fftpillar.model import Model, _minimum_image_function, _wrap_parameters
 from fftpillar.pairtable import PairTable
 
 R, HP, A = 5e-6, 16e-6, 20e-6          # m
@@ -148,29 +149,43 @@ def _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense, wrap=None):
     return out, on, k
 
 
+PERIODIC = fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
+                                 lam=1.006, tol=1e-3, max_sites=3000).bottom
+
+
 @pytest.mark.parametrize("name", sorted(LAWS))
 @pytest.mark.parametrize("sense", [1, -1])
 @pytest.mark.parametrize("e_s", [(0.0, 1.0), (-1.0, 0.0)])
-def test_pass_bit_identical_at_the_edges(name, sense, e_s):
+@pytest.mark.parametrize("periodic", [False, True])
+def test_pass_bit_identical_at_the_edges(name, sense, e_s, periodic):
     law = LAWS[name]
-    rng = np.random.default_rng(abs(hash((name, sense, e_s))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(repr((name, sense, e_s, periodic)).encode()))
     e_s = np.array(e_s)
     rel = _edge_pairs(law, sense, e_s, rng)
     p = rel.shape[0]
     # the top pillars all at 0 and the bottom ones at -rel: the pass forms
     # (0 + 0) - (-rel + 0) = rel exactly; several pairs per top pillar, one per
-    # bottom pillar, in a random order
+    # bottom pillar, in a random order.  Periodic: the bottom pillars moved by
+    # -2..2 cell vectors each, and the reference wraps with the numpy minimum
+    # image of the force function (model._minimum_image_function, same
+    # arithmetic); the edges are then crossed to within the shifts' rounding
     n_top = 37
     i = rng.integers(0, n_top, p).astype(np.int64)
     j = rng.permutation(p).astype(np.int64)
     x_top0 = np.zeros((n_top, 2))
     x_bot0 = np.empty((p, 2))
     x_bot0[j] = -rel
+    wrap = None
+    if periodic:
+        V = np.asarray(PERIODIC.cell_vectors, dtype=float)
+        x_bot0 += rng.integers(-2, 3, (p, 2)) @ V.T
+        rel = _minimum_image_function(PERIODIC)(x_top0[i] - x_bot0[j])
+        wrap = _wrap_parameters(PERIODIC)
     uv = np.zeros((n_top + p, 2))
     restoring = rng.standard_normal((n_top + p, 2)) * 1e-6
     restoring[::3] = 0.0
     want, on_want, k_want = _reference(law, rel, i, j, n_top, p, restoring, e_s, sense)
-    got, on, k = _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense)
+    got, on, k = _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense, wrap)
     np.testing.assert_array_equal(_bits(got), _bits(want))
     np.testing.assert_array_equal(on, on_want)
     np.testing.assert_array_equal(_bits(k), _bits(k_want))
