@@ -75,10 +75,11 @@ padded circulant embedding (eigenvalues floored) restricted to the sites,
 ``P = R [C_pad^-1 + k]^-1 E`` (E zero-extension onto the padded grid, R
 restriction to the sites), while ``C = R C_pad E``; since ``E R`` is not the
 identity on the padded grid (R drops the values outside the patch),
-``C g = C F - k R C_pad E R [C_pad^-1 + k]^-1 E F`` is not ``P F``, nor any combination of the spectra already computed: it needs
-the forward transform of the restricted ``P F``, the very transform a fused
-update saves.  Kept as they are (two transform pairs per layer and iteration);
-one pair would take another open weighting, i.e. other iterates and other bits.
+``C g = C F - k R C_pad E R [C_pad^-1 + k]^-1 E F`` is not ``P F``, nor any
+combination of the spectra already computed: it needs the forward transform of
+the restricted ``P F``, the very transform a fused update saves.  Kept as they
+are (two transform pairs per layer and iteration); one pair would take another
+open weighting, i.e. other iterates and other bits.
 
 State passed, never parked
 --------------------------
