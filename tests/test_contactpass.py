@@ -325,3 +325,23 @@ def test_off_axis_direction_uses_the_numpy_path():
     assert _fused_setup(model, np.asarray(iface.direction), 1) is None
     on_axis = _model("open", LAWS["bending"])
     assert _fused_setup(on_axis, np.asarray(on_axis.interface.direction), 1) is not None
+
+
+@pytest.mark.parametrize("kind, name", [("periodic", "bending"), ("open", "beam")])
+def test_slides_identical_with_either_path(kind, name):
+    # end to end, with the solvers the slide picks (Euler and its fused compliance
+    # updates on the periodic cell, FIRE for the beam law) and the k_bar of the
+    # mass weighting: the curves and iterations of both paths, bit for bit
+    from fftpillar import sliding
+    model = _model(kind, LAWS[name])
+    reference = copy.copy(model)
+    reference.fused_contact = False
+    drive = sliding.Drive(travel=3 * A / 50, step=A / 50)
+    curves = []
+    for m in (model, reference):
+        incs = list(sliding.islide(m, drive))
+        curves.append(np.array([[i.shear_stress, i.normal_stress, i.residual,
+                                 i.iterations] for i in incs]))
+        assert all(i.converged for i in incs)
+    np.testing.assert_array_equal(_bits(curves[0]), _bits(curves[1]))
+    assert np.any(curves[0][:, 0] != 0)
