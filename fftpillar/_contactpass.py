@@ -142,20 +142,6 @@ def _quartic(prm, dx, delta_y, active, s, radius, two_r,
 
 
 @numba.njit(**_JIT)
-def _along(kind, prm, offsets, fractions, release, table_force, table_normal, dx,
-           delta_y, active, s, radius, two_r, four_rr):  # pragma: no cover - compiled
-    """``(F_y, F_x, engaged, stiffness)`` of the laws whose force is
-    ``F_y e_s + F_x e_x`` (all but BEAM)."""
-    if kind == BENDING:
-        return _bending(prm, dx, delta_y, active, s, four_rr)
-    if kind == QUARTIC:
-        return _quartic(prm, dx, delta_y, active, s, radius, two_r, four_rr)
-    p, _, st, on = lookup(dx, delta_y, active, offsets, fractions, release,
-                          table_force, table_normal)
-    return (-s) * p, 0.0 * p, on, st
-
-
-@numba.njit(**_JIT)
 def _sites(x_top0, x_bot0, uv, ref_top, ref_bot, check):  # pragma: no cover
     """(all finite, largest squared move) of the positions ``x0 + uv``."""
     n_top = x_top0.shape[0]
@@ -280,9 +266,15 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         if kind == BEAM:
             f0, f1, on, st = _beam(prm, r0, r1, dist, active, s, e_s, two_r)
         else:
-            fy, fx, on, st = _along(kind, prm, offsets, fractions, release,
-                                    table_force, table_normal, dx, delta_y, active, s,
-                                    radius, two_r, four_rr)
+            if kind == BENDING:
+                fy, fx, on, st = _bending(prm, dx, delta_y, active, s, four_rr)
+            elif kind == QUARTIC:
+                fy, fx, on, st = _quartic(prm, dx, delta_y, active, s, radius, two_r,
+                                          four_rr)
+            else:
+                p, _, st, on = lookup(dx, delta_y, active, offsets, fractions, release,
+                                      table_force, table_normal)
+                fy, fx = (-s) * p, 0.0 * p
             f0 = fy * e_s[0] + fx * e_x[0]
             f1 = fy * e_s[1] + fx * e_x[1]
         engaged[k] = on
