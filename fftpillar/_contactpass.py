@@ -28,7 +28,11 @@ same float64 operations in the same order (no fused multiply-add: numba does not
 contract without ``fastmath``), so the residual, the engaged flags and the
 stiffnesses are bit-identical to the numpy path (tested in
 tests/test_contactpass.py, for every law, on open patches and periodic cells).
-Two things of the reference cannot be written so, and the caller keeps the numpy
+A pair surely beyond 2R (``d^2 > 4R^2 (1 + 1e-12)``) is skipped: its force is
++-0 under every law, and adding +-0 changes no sum (a sum that starts at +0 is
+never -0), so no bit changes; ``np.hypot`` itself is called only near ``d = 2R``
+and by the beam law, whose force uses d.  Two things of the reference cannot be
+written so, and the caller keeps the numpy
 path for them: the minimum image of a periodic cell with non-orthogonal cell
 vectors (``layer.minimum_image``), and ``rel @ e_x``, ``rel @ e_s``, ``n @ e_s``
 for a sliding direction off the axes, which numpy hands to BLAS (whose kernels
