@@ -31,6 +31,19 @@ its force is evaluated exactly as with a fresh search.  The list lives in the
 closure, so a relaxation depends only on its starting state (resumed slides are
 bit-identical).
 
+The contact part of one call is one compiled pass
+(:func:`fftpillar._contactpass.contact_pass`, the law's numbers from
+:func:`contact.fused_law`): the list's rebuild test, the separations, the pair
+geometry, the law's force and engaged flags, the accumulation onto both layers
+and the restoring force, one loop over the candidate pairs and no temporaries.
+The numpy path (:func:`contact.pair_geometry`, the law's ``forces``,
+:mod:`fftpillar._pairloops`) is the reference: the pass gives its bits (same
+operations in the same order, tested for every law), and the numpy path runs
+instead where that cannot be promised (a sliding direction off the axes, a
+periodic cell with non-orthogonal cell vectors, a law registered later:
+:func:`_fused_setup`) or where asked (``force_function(..., fused=False)``,
+``Model.fused_contact``).
+
 Mass weighting
 --------------
 :meth:`Model.preconditioner` gives the inverse mass of the Fourier-weighted
@@ -56,6 +69,17 @@ first call) is transformed as before.  The updated displacements differ from
 ``C x`` by rounding (they are re-transformed every :data:`REFRESH_EVERY`
 updates, so the drift stays at the transforms' own rounding); open patches and
 dense substrates are unchanged.
+
+Open patches cannot have it exactly.  Their mass weighting is the formula of the
+padded circulant embedding (eigenvalues floored) restricted to the sites,
+``P = R [C_pad^-1 + k]^-1 E`` (E zero-extension onto the padded grid, R
+restriction to the sites), while ``C = R C_pad E``; since ``E R`` is not the
+identity on the padded grid (R drops the values outside the patch),
+``C g = C F - k R C_pad E R [C_pad^-1 + k]^-1 E F`` is not ``P F``, nor any
+combination of the spectra already computed: it needs the forward transform of
+the restricted ``P F``, the very transform a fused update saves.  Kept as they
+are (two transform pairs per layer and iteration); one pair would take another
+open weighting, i.e. other iterates and other bits.
 
 State passed, never parked
 --------------------------
@@ -86,7 +110,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import _loops, _pairloops, contact
+from . import _contactpass, _loops, _pairloops, contact
 from .lattice import Interface
 from .substrate import AUTO, Material, make_substrate, resolve_mode
 
@@ -409,6 +433,10 @@ class Model:
 
     Attributes
     ----------
+    fused_contact : bool
+        Whether :meth:`force_function` evaluates the contact in one compiled pass
+        (default True) or on the numpy path, the reference (same bits; a copy
+        with False is how the benchmarks time the two side by side).
     top_substrate, bottom_substrate : Substrate
         The compliance operators of the top and bottom layers (dense or FFT,
         :class:`~fftpillar.substrate.Substrate`); the layers themselves are
@@ -420,6 +448,9 @@ class Model:
     docstring, "State passed, never parked"): one model may serve several slides,
     interleaved or not.
     """
+
+    #: Default of ``force_function(..., fused=)`` (class docstring).
+    fused_contact = True
 
     def __init__(self, interface: Interface, law, material: Material, *,
                  bottom_material: Material | None = None,
@@ -632,7 +663,7 @@ class Model:
     def force_function(self, drive: float, *, form="compliance",
                        sense: int = 1, skin: float | None = None,
                        max_spread: float | None = None, precondition=None,
-                       candidates: Candidates | None = None):
+                       candidates: Candidates | None = None, fused: bool | None = None):
         """The residual of one increment as ``force_fn(x) -> F`` for the solvers.
 
         Same values as :meth:`residual` (pairs beyond 2R contribute exact zeros),
@@ -664,6 +695,15 @@ class Model:
             The first Verlet list (:meth:`candidates` at the starting state, with
             the same drive, skin and max_spread): used while it covers the states,
             instead of a first search.
+        fused : bool, optional
+            Evaluate the contact part in one compiled pass per call
+            (:mod:`fftpillar._contactpass`: Verlet check, separations, pair
+            geometry, law, engaged flags, accumulation, restoring force) instead
+            of the numpy path (:func:`contact.pair_geometry`, the law's
+            ``forces``, :mod:`fftpillar._pairloops`).  The two give the same bits
+            (tested); the numpy path is the reference, and is used anyway where
+            the pass cannot reproduce it (:func:`_fused_setup`).  Default: the
+            model's :attr:`fused_contact`.
 
         Returns
         -------
@@ -693,43 +733,29 @@ class Model:
         x_top0 = self._x_top + float(drive) * e_s
         x_bot0 = self._x_bottom
         bottom = self.interface.bottom
-        separations = _separations_function(bottom)
-        n_top, n_bot = self.n_top, self.n_bottom
-        law, pillars = self.law, self.pillars
+        n_bot = self.n_bottom
         stats = {"evaluations": 0, "builds": 0, "linear": 0}
         cache = _verlet_cache(candidates, skin, stats)
         last = {"engaged": np.empty(0, np.int64)}
         tracker = getattr(precondition, "tracker", None)
         compliance = self.compliance if tracker is None else tracker(stats)
 
-        def force_fn(x):
-            stats["evaluations"] += 1
-            last["engaged"] = None
-            uv, restoring = form.fields(self, x, compliance=compliance)
-            x_top = x_top0 + uv[:n_top]
-            x_bot = x_bot0 + uv[n_top:]
-            if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
-                bad = ~np.isfinite(np.concatenate([x_top, x_bot])).all(axis=1)
-                out = -np.asarray(restoring, dtype=float)
-                out[bad] = np.nan
-                return out
-            if cache:
-                moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
-            if not cache or moved > 0.5 * skin:
-                i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
-                                             max_spread=max_spread)
-                cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
-                stats["builds"] += 1
-            i, j = cache["i"], cache["j"]
-            rel = separations(x_top, x_bot, i, j)
-            # forces only: the normal forces, stiffnesses and engaged flags of
-            # contact.pair_forces are observables the solver does not read (the
-            # law was checked against the pillars when the model was built)
-            geom = contact.pair_geometry(rel, pillars, e_s, sense)
-            force = np.asarray(law.forces(geom), dtype=float)
-            last["engaged"] = (i, j, geom)
-            return _pairloops.residual(i, j, force,
-                                       np.asarray(restoring, dtype=float), n_top)
+        def search(x_top, x_bot):
+            i, j, _ = contact.find_pairs(x_top, x_bot, bottom, self.cutoff + skin,
+                                         max_spread=max_spread)
+            cache.update(i=i, j=j, x_top=x_top, x_bot=x_bot)
+            stats["builds"] += 1
+
+        if fused is None:
+            fused = self.fused_contact
+        setup = _fused_setup(self, e_s, sense) if fused else None
+        if setup is None:
+            force_fn = _numpy_force_function(self, form, compliance, x_top0, x_bot0,
+                                             e_s, sense, skin, cache, stats, last,
+                                             search)
+        else:
+            force_fn = _fused_force_function(self, form, compliance, x_top0, x_bot0,
+                                             setup, skin, cache, stats, last, search)
 
         def engaged_keys():
             """Sorted keys ``i * M + j`` (int64) of the pairs engaged at the last state.
@@ -742,8 +768,9 @@ class Model:
                 return np.empty(0, np.int64)
             if isinstance(last["engaged"], np.ndarray):
                 return last["engaged"]
-            i, j, geom = last["engaged"]
-            on = np.asarray(law.engaged(geom), dtype=bool)
+            i, j, on = last["engaged"]
+            if not isinstance(on, np.ndarray):          # the numpy path's geometry
+                on = np.asarray(self.law.engaged(on), dtype=bool)
             keys = i[on] * np.int64(n_bot) + j[on]    # (i, j) sorted: keys sorted
             last["engaged"] = keys
             return keys
@@ -801,9 +828,16 @@ class Model:
         The ``k_bar`` of the Fourier mass weighting (:ref:`model-relaxation`), refreshed per
         increment from the state the increment starts from; ``candidates`` as for
         :meth:`contact` (the increment's first Verlet list: no search of its own).
+        Where the list covers the state, the stiffnesses come from the compiled
+        contact pass (with :attr:`fused_contact`, where its pairs and separations
+        are :meth:`contact`'s to the bit: :func:`_fused_stiffness`).
         """
-        pairs = self.contact(u, v, drive, sense=sense, candidates=candidates).pairs
-        k = pairs.stiffness[pairs.active]
+        k = None
+        if candidates is not None and self.fused_contact:
+            k = _fused_stiffness(self, u, v, drive, sense, candidates)
+        if k is None:
+            pairs = self.contact(u, v, drive, sense=sense, candidates=candidates).pairs
+            k = pairs.stiffness[pairs.active]
         return float(k.mean()) if k.size else 0.0
 
     def preconditioner(self, form, k_bar: float):
@@ -895,6 +929,161 @@ class Model:
         }
 
 
+def _nonfinite_residual(x_top, x_bot, restoring):
+    """The residual of a state with non-finite base positions: ``-restoring``, NaN
+    on the offending nodes (so that the solver names them)."""
+    bad = ~np.isfinite(np.concatenate([x_top, x_bot])).all(axis=1)
+    out = -np.asarray(restoring, dtype=float)
+    out[bad] = np.nan
+    return out
+
+
+def _numpy_force_function(model, form, compliance, x_top0, x_bot0, e_s, sense, skin,
+                          cache, stats, last, search):
+    """``force_fn`` of :meth:`Model.force_function` on the numpy path (the
+    reference): separations, :func:`contact.pair_geometry`, ``law.forces`` and the
+    accumulation of :func:`fftpillar._pairloops.residual`."""
+    separations = _separations_function(model.interface.bottom)
+    n_top, law, pillars = model.n_top, model.law, model.pillars
+
+    def force_fn(x):
+        stats["evaluations"] += 1
+        last["engaged"] = None
+        uv, restoring = form.fields(model, x, compliance=compliance)
+        x_top = x_top0 + uv[:n_top]
+        x_bot = x_bot0 + uv[n_top:]
+        if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
+            return _nonfinite_residual(x_top, x_bot, restoring)
+        if cache:
+            moved = _pairloops.max_moved(x_top, cache["x_top"], x_bot, cache["x_bot"])
+        if not cache or moved > 0.5 * skin:
+            search(x_top, x_bot)
+        i, j = cache["i"], cache["j"]
+        rel = separations(x_top, x_bot, i, j)
+        # forces only: the normal forces, stiffnesses and engaged flags of
+        # contact.pair_forces are observables the solver does not read (the
+        # law was checked against the pillars when the model was built)
+        geom = contact.pair_geometry(rel, pillars, e_s, sense)
+        force = np.asarray(law.forces(geom), dtype=float)
+        last["engaged"] = (i, j, geom)
+        return _pairloops.residual(i, j, force, np.asarray(restoring, dtype=float),
+                                   n_top)
+
+    return force_fn
+
+
+def _fused_force_function(model, form, compliance, x_top0, x_bot0, setup, skin, cache,
+                          stats, last, search):
+    """``force_fn`` of :meth:`Model.force_function` with the compiled contact pass
+    (:func:`fftpillar._contactpass.contact_pass`): the numpy path's bits."""
+    n_top, n = model.n_top, model.n_top + model.n_bottom
+    half_skin = 0.5 * skin
+    law, wrap, e_s, e_x, sense, radius = setup
+    no_stiffness = np.empty(0)
+    flags = {}          # a buffer of the engaged flags, one per list length
+
+    def run(uv, restoring, check):
+        i = cache["i"]
+        on = flags.get("on")
+        if on is None or on.shape[0] != i.shape[0]:
+            on = flags["on"] = np.empty(i.shape[0], dtype=bool)
+        out = np.empty((n, 2))
+        status = _contactpass.contact_pass(
+            law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
+            law.normal, x_top0, x_bot0, uv, restoring, i, cache["j"], cache["x_top"],
+            cache["x_bot"], half_skin, check, wrap[0], wrap[1], wrap[2], e_s, e_x,
+            sense, radius, out, on, no_stiffness, False)
+        return status, out, on
+
+    def force_fn(x):
+        stats["evaluations"] += 1
+        last["engaged"] = None
+        uv, restoring = form.fields(model, x, compliance=compliance)
+        uv = np.ascontiguousarray(uv, dtype=np.float64)
+        restoring = np.ascontiguousarray(restoring, dtype=np.float64)
+        status = _contactpass.STALE
+        if cache:
+            status, out, on = run(uv, restoring, True)
+        if status != _contactpass.OK:
+            x_top = x_top0 + uv[:n_top]
+            x_bot = x_bot0 + uv[n_top:]
+            if not (np.isfinite(x_top).all() and np.isfinite(x_bot).all()):
+                return _nonfinite_residual(x_top, x_bot, restoring)
+            search(x_top, x_bot)
+            status, out, on = run(uv, restoring, False)
+        last["engaged"] = (cache["i"], cache["j"], on)
+        return out
+
+    return force_fn
+
+
+def _fused_stiffness(model, u, v, drive, sense, candidates):
+    """The stiffnesses of the active pairs at (u, v; Y) from the compiled pass, in
+    the order of :meth:`Model.contact`'s pairs, or None where they might differ
+    from :meth:`Model.contact`'s in a bit (then the caller takes that path).
+
+    :meth:`Model.contact` keeps the candidates with ``np.hypot(r) <= 2R`` of
+    ``r = layer.minimum_image(x_i - x_j)``; the pass's separations are those bits
+    on open patches and where the layer's reduced basis is the pass's cell (an
+    orthogonal cell, :meth:`fftpillar.lattice.Layer.minimum_image`), its active
+    test is that one.  None also where the list does not cover the state.
+    """
+    e_s = np.asarray(model.interface.direction, dtype=float)
+    setup = _fused_setup(model, e_s, sense)
+    if setup is None:
+        return None
+    law, wrap = setup[0], setup[1]
+    bottom = model.interface.bottom
+    if bottom.is_periodic:
+        V, W, shifts = bottom._image_basis()
+        if shifts or not (np.array_equal(np.array(V).view(np.int64),
+                                         wrap[0].view(np.int64))
+                          and np.array_equal(np.array(W).view(np.int64),
+                                             wrap[1].view(np.int64))):
+            return None
+    x_top0 = model._x_top + drive * e_s
+    x_top, x_bot = x_top0 + u, model._x_bottom + v
+    if not candidates.covers(x_top, x_bot):
+        return None
+    uv = np.ascontiguousarray(model.stack(u, v), dtype=np.float64)
+    p = candidates.i.shape[0]
+    out, on, k = np.empty(uv.shape), np.empty(p, dtype=bool), np.empty(p)
+    status = _contactpass.contact_pass(
+        law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
+        law.normal, x_top0, model._x_bottom, uv, np.zeros(uv.shape), candidates.i,
+        candidates.j, x_top, x_bot, 0.0, False, wrap[0], wrap[1], wrap[2], setup[2],
+        setup[3], setup[4], setup[5], out, on, k, True)
+    if status != _contactpass.OK:
+        return None
+    return k[~np.isnan(k)]
+
+
+def _fused_setup(model, e_s, sense):
+    """What the compiled contact pass needs of a model, or None where it cannot
+    reproduce the numpy path bit for bit (which is then used).
+
+    ``(law, wrap, e_s, e_x, sense, R)``: the :class:`contact.FusedLaw`, the cell
+    ``(v, w, periodic)`` of :func:`_wrap_parameters`, the sliding direction and its
+    -90 degree rotation (as :func:`contact.pair_geometry` forms it), the sense and
+    the pillar radius.  None for a sliding direction off the axes (the numpy path's
+    ``rel @ e_x`` goes to BLAS, whose rounding the pass cannot reproduce, see
+    :mod:`fftpillar._contactpass`) and for periodic cells with non-orthogonal cell
+    vectors (their minimum image is ``layer.minimum_image``), and for a law the
+    pass does not know (:func:`contact.fused_law`).
+    """
+    if not all(c in (-1.0, 0.0, 1.0) for c in e_s.tolist()):
+        return None
+    wrap = _wrap_parameters(model.interface.bottom)
+    if wrap is None:
+        return None
+    law = contact.fused_law(model.law, model.pillars)
+    if law is None:
+        return None
+    e_s = np.ascontiguousarray(e_s, dtype=np.float64)
+    e_x = np.array([e_s[1], -e_s[0]])
+    return law, wrap, e_s, e_x, int(sense), float(model.pillars.radius)
+
+
 def _verlet_cache(candidates, skin, stats) -> dict:
     """The Verlet cache of a force function, started from ``candidates`` (counted
     as its first build) or empty."""
@@ -945,6 +1134,28 @@ def _minimum_image_function(layer):
     return wrap
 
 
+def _wrap_parameters(layer):
+    """``(v, w, periodic)`` of the compiled minimum image, or None where it is not
+    the exact one.
+
+    ``v`` and ``w`` (shape (4,)) are the row-major entries of the physical cell
+    vectors V (columns, m) and of ``V^-1``; the wrap ``d - V rint(V^-1 d)``
+    (:func:`fftpillar._pairloops.separations`, :func:`fftpillar._contactpass.
+    contact_pass`) is the arithmetic of :func:`_minimum_image_function`, exact for
+    orthogonal integer cell vectors.  Open layers: zeros and ``periodic=False``.
+    None for periodic cells with non-orthogonal cell vectors.
+    """
+    if not layer.is_periodic:
+        return np.zeros(4), np.zeros(4), False
+    cell = np.asarray(layer.cell_matrix, dtype=np.int64)
+    if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
+        return None
+    V = np.asarray(layer.cell_vectors, dtype=float)
+    v = np.ascontiguousarray(V.ravel())
+    w = np.ascontiguousarray(np.linalg.inv(V).ravel())
+    return v, w, True
+
+
 def _separations_function(layer):
     """``(x_top, x_bot, i, j) -> minimum image of x_top[i] - x_bot[j]``, (P, 2), m.
 
@@ -952,19 +1163,12 @@ def _separations_function(layer):
     rectangular cells (the same arithmetic as :func:`_minimum_image_function`, bit
     for bit); other cells gather with numpy and wrap with ``layer.minimum_image``.
     """
-    if layer.is_periodic:
-        cell = np.asarray(layer.cell_matrix, dtype=np.int64)
-        if int(cell[0, 0] * cell[0, 1] + cell[1, 0] * cell[1, 1]) != 0:
-            return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
-        V = np.asarray(layer.cell_vectors, dtype=float)
-        v = np.ascontiguousarray(V.ravel())
-        w = np.ascontiguousarray(np.linalg.inv(V).ravel())
-        wrap = True
-    else:
-        v = w = np.zeros(4)
-        wrap = False
+    wrap = _wrap_parameters(layer)
+    if wrap is None:
+        return lambda x_top, x_bot, i, j: layer.minimum_image(x_top[i] - x_bot[j])
+    v, w, periodic = wrap
     return lambda x_top, x_bot, i, j: _pairloops.separations(x_top, x_bot, i, j, v, w,
-                                                             wrap)
+                                                             periodic)
 
 
 def _max_norm(d) -> float:
