@@ -54,8 +54,11 @@ def __getattr__(name):
     ``fftpillar.dislocations``) on first use."""
     import importlib
     import importlib.util
+    import sys
     if name in _PUBLIC:
         value = getattr(importlib.import_module(f".{_PUBLIC[name]}", __name__), name)
+    elif f"{__name__}.{name}" in sys.modules:      # imported already (or stood in for)
+        value = sys.modules[f"{__name__}.{name}"]
     elif not name.startswith("__") and importlib.util.find_spec(f"{__name__}.{name}"):
         value = importlib.import_module(f".{name}", __name__)
     else:
