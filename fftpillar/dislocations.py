@@ -100,8 +100,8 @@ from . import io as fio
 from .lattice import Layer, rotation, smith_normal_form
 
 __all__ = ["SCREW_ANGLE", "EDGE_ANGLE", "FamilyTheory", "Family", "Dislocations",
-           "Glide", "UNIFORM_TOL", "frank_bilby", "character", "core_phase", "disregistry", "dislocations", "track",
-           "write_dislocations"]
+           "Glide", "UNIFORM_TOL", "frank_bilby", "character", "core_phase", "disregistry",
+           "dislocations", "track", "write_dislocations"]
 
 #: Largest angle between line and Burgers vector called "screw", rad [choice].
 SCREW_ANGLE = math.radians(15.0)
@@ -827,6 +827,41 @@ def _phases(src: _Source, s: int, *, full: bool = False):
     return x_top, phi, valid, f
 
 
+def _family(k, A, V, B, area, q, cut, frac, theory, glide) -> Family:
+    """Measure one family from its oriented segments (start A, vector V, Burgers B).
+
+    One family per Burgers vector (the moire of two square lattices has one per
+    bottom axis); the direction clusters of its segments are the facets of its
+    lines (one for straight lines; zigzag lines have two or more).  ``area`` is
+    the searched area (m^2), ``q`` the Fourier peak of the phase (rad/m), ``cut``
+    and ``frac`` the core phase and band fraction (:func:`core_phase`).
+    """
+    qn = float(np.hypot(*q))
+    length = np.hypot(V[:, 0], V[:, 1])
+    total = float(length.sum())
+    net = V.sum(axis=0)                      # segments are oriented: facets average
+    tdir = net / max(float(np.hypot(*net)), 1e-300)
+    proj = float(np.abs(V @ tdir).sum())
+    spacing = area / proj if proj > 0 else math.inf
+    dev = _wrap(np.arctan2(V[:, 1], V[:, 0]) - math.atan2(tdir[1], tdir[0]))
+    spread = float(np.sqrt(np.sum(length * dev ** 2) / max(total, 1e-300)))
+    burgers = (B * length[:, None]).sum(axis=0) / max(total, 1e-300)
+    bn = float(np.hypot(*burgers))
+    angle = math.acos(min(1.0, abs(float(tdir @ burgers)) / bn)) if bn else math.nan
+    facets = []
+    for members in _cluster_directions(V):
+        fdir = V[members].sum(axis=0)
+        facets.append((float(math.atan2(fdir[1], fdir[0])),
+                       float(length[members].sum() / total)))
+    return Family(
+        component=k, direction=tdir, normal=np.array([tdir[1], -tdir[0]]),
+        burgers=burgers, angle=angle, character=character(angle),
+        spacing=spacing, spacing_fourier=2 * math.pi / qn if qn else math.inf,
+        core_width=frac * spacing, core_fraction=frac, core_phase=cut,
+        direction_spread=spread, facets=tuple(facets),
+        segments=np.stack([A, A + V], axis=1), theory=theory, glide=glide)
+
+
 def dislocations(source, increment: int = -1, *, interface=None,
                  glide: bool = True) -> Dislocations:
     """Find and measure the interfacial dislocations of one snapshot.
@@ -880,35 +915,8 @@ def dislocations(source, increment: int = -1, *, interface=None,
         if not len(V):
             continue
         q = _fourier(src, _phase_field(phi[:, k], valid))
-        qn = float(np.hypot(*q))
-        # One family per Burgers vector (the moire of two square lattices has one
-        # per bottom axis); the direction clusters of its segments are the facets
-        # of its lines (one for straight lines; zigzag lines have two or more).
-        length = np.hypot(V[:, 0], V[:, 1])
-        total = float(length.sum())
-        net = V.sum(axis=0)                  # segments are oriented: facets average
-        tdir = net / max(float(np.hypot(*net)), 1e-300)
-        proj = float(np.abs(V @ tdir).sum())
-        spacing = area / proj if proj > 0 else math.inf
-        dev = _wrap(np.arctan2(V[:, 1], V[:, 0]) - math.atan2(tdir[1], tdir[0]))
-        spread = float(np.sqrt(np.sum(length * dev ** 2) / max(total, 1e-300)))
-        burgers = (B * length[:, None]).sum(axis=0) / max(total, 1e-300)
-        bn = float(np.hypot(*burgers))
-        angle = math.acos(min(1.0, abs(float(tdir @ burgers)) / bn)) if bn else math.nan
-        facets = []
-        for members in _cluster_directions(V):
-            vm = V[members]
-            fdir = vm.sum(axis=0)
-            facets.append((float(math.atan2(fdir[1], fdir[0])),
-                           float(length[members].sum() / total)))
         th = next((t for t in theory if t.component == k), None)
-        families.append(Family(
-            component=k, direction=tdir, normal=np.array([tdir[1], -tdir[0]]),
-            burgers=burgers, angle=angle, character=character(angle),
-            spacing=spacing, spacing_fourier=2 * math.pi / qn if qn else math.inf,
-            core_width=frac * spacing, core_fraction=frac, core_phase=cut,
-            direction_spread=spread, facets=tuple(facets),
-            segments=np.stack([A, A + V], axis=1), theory=th, glide=glides.get(k)))
+        families.append(_family(k, A, V, B, area, q, cut, frac, th, glides.get(k)))
     return Dislocations(families=tuple(families), increment=int(src.index[s]),
                         drive=float(src.drive[s]), theta=src.theta, lam=src.lam,
                         spacing=a_b, theory=theory, positions=x_top,
