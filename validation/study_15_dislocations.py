@@ -5,12 +5,12 @@ h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm,
 
 1. **Spacing, character, Burgers vector.**  Pure twist θ = 1, 2, 5, 10° at λ = 1;
    pure mismatch λ = 1.006 and 1.023 at θ = 0; one mixed case (θ = 1°, λ = 1.0175,
-   lines at ~45° to b).  Each cell is slid 1 a at dY = a/8 and analysed at its last
+   lines at ~45° to b), on the cells of ``CASES`` (1625 to 28224 sites a layer).  Each cell is slid 1 a at dY = a/8 and analysed at its last
    snapshot (:func:`fftpillar.dislocations`): two families, spacing within 2 % of
    Frank-Bilby at the cell's realised (θ, λ) (and of the requested one), screw for
    twist, edge for mismatch, |b| = a.  The two spacing measures (line length, Fourier
    peak) are reported side by side.
-2. **Core width.**  θ = 5° on a 2385-site cell (3 x 3 moiré cells), the substrate
+2. **Core width.**  θ = 5° on a 2385-site cell (the 265-site cell x 3 x 3), the substrate
    softened with the pillars held at G = 0.67 MPa (so that only the substrate/pillar
    stiffness ratio changes): the rigid limit (u = v = 0), G = 67, 6.7, 0.67, 0.067,
    0.0067 MPa at h = 1 mm, and h = 0.1 and 10 mm at G = 0.67 MPa.  Core width over
@@ -35,9 +35,27 @@ import common
 from common import A, H_C, H_P, NU, R, Cache, Study, Timer, describe_law, log, plt
 
 G = common.G
-TWIST = (1.0, 2.0, 5.0, 10.0)
-MISMATCH = (1.006, 1.023)
-MIXED = (1.0, 1.0175)
+# The cells [choice, for ~25 min on a loaded 2-core machine]: for each (theta, lam)
+# the smallest periodic cell whose realised Frank-Bilby spacing is within 0.6 % of
+# the requested one (so that the 2 % check tests the measurement, not the cell),
+# with at least one moire period along each lattice axis.  Sites (top + bottom) and
+# realised-vs-requested spacing:
+#   twist 1 deg   tol 2e-4        3250 + 3249    -0.52 %   (one moire cell)
+#   twist 2 deg   tol 2e-4        1625 + 1625    -0.51 %   (one moire cell)
+#   twist 5 deg   tol 1e-3 x 3    2385 + 2385    +0.42 %   (the done-when test's cell)
+#   twist 10 deg  tol 3e-4        1746 + 1745    +0.02 %
+#   lam 1.006     168 a_b = 167 a_t, 27889 + 28224  +0.20 %  (D = 168 a: one period
+#                 is the smallest cell; find_supercell's tol 1e-4 cell is -1.6 % off)
+#   lam 1.023     tol 1e-4        7569 + 7921    +0.05 %   (two periods: one period
+#                 of 44/43 is -1.1 % off)
+#   mixed 1 deg, 1.0175  tol 2e-4   1625 + 1682  +0.05 %
+CASES = (("twist", 1.0, 1.0, {"tol": 2e-4}),
+         ("twist", 2.0, 1.0, {"tol": 2e-4}),
+         ("twist", 5.0, 1.0, {"tol": 1e-3, "repeat": 3}),
+         ("twist", 10.0, 1.0, {"tol": 3e-4}),
+         ("mismatch", 0.0, 1.006, {"supercell": ((168, 0), (167, 0))}),
+         ("mismatch", 0.0, 1.023, {"tol": 1e-4}),
+         ("mixed", 1.0, 1.0175, {"tol": 2e-4}))
 TRAVEL = A
 STEP = A / 8
 SOFT = [(67e6, 1e-3), (6.7e6, 1e-3), (0.67e6, 1e-3), (0.067e6, 1e-3), (0.0067e6, 1e-3),
@@ -49,13 +67,6 @@ CORE_STEP = A / 10
 def _dm():
     import importlib
     return importlib.import_module("fftpillar.dislocations")
-
-
-def _cases():
-    out = [("twist", t, 1.0) for t in TWIST]
-    out += [("mismatch", 0.0, lam) for lam in MISMATCH]
-    out.append(("mixed",) + MIXED)
-    return out
 
 
 def _slide(iface, *, G_sub=G, h=1e-3, travel=TRAVEL, step=STEP):
@@ -79,13 +90,14 @@ def _family_record(f):
             math.degrees(f.direction_spread), "facets": len(f.facets)}
 
 
-def _spacing_case(kind, theta_deg, lam, cache, quick):
-    key = Cache.key("spacing", kind, theta_deg, lam, TRAVEL, STEP, quick)
+def _spacing_case(kind, theta_deg, lam, cell, cache, quick):
+    key = Cache.key("spacing", kind, theta_deg, lam, sorted(cell.items()), TRAVEL, STEP,
+                    quick)
     hit = cache.get(key)
     if hit:
         return hit
     iface = fp.Interface.periodic(A, radius=R, height=H_P, theta=math.radians(theta_deg),
-                                  lam=lam, tol=1e-3 if quick else 1e-4)
+                                  lam=lam, **cell)
     travel, step = (A / 2, A / 4) if quick else (TRAVEL, STEP)
     res, secs = _slide(iface, travel=travel, step=step)
     dm = _dm()
@@ -149,8 +161,8 @@ def run(quick=False) -> Study:
                            "width and glide on periodic cells")
     st.law = describe_law(common.default_law(H_C)) + " (pillars G = 0.67 MPa throughout)"
     cache = Cache("study_15_partial")
-    cases = _cases()[:3] if quick else _cases()
-    spacing = [_spacing_case(k, t, lam, cache, quick) for k, t, lam in cases]
+    cases = CASES[:3] if quick else CASES
+    spacing = [_spacing_case(k, t, lam, cell, cache, quick) for k, t, lam, cell in cases]
     soft = SOFT[:2] if quick else SOFT
     core = [_core_case(None, None, cache, quick)] + [_core_case(g, h, cache, quick)
                                                      for g, h in soft]
@@ -182,10 +194,14 @@ def _rows(st, data):
         err = max(abs(f["spacing"] / f["theory_spacing"] - 1) for f in fams)
         err_req = max(abs(f["spacing"] / c["requested_spacing"] - 1) for f in fams)
         err_f = max(abs(f["spacing_fourier"] / f["theory_spacing"] - 1) for f in fams)
+        # the issue's 2 %: against the cell's realised (theta, lam) and the requested
+        # one (the cells are within 0.6 % of it, CASES)
         st.row(f"{name}: spacing vs Frank-Bilby D = {c['requested_spacing'] * 1e6:.4g} µm",
                "within 2 % (realised and requested θ, λ)",
                f"lines {100 * err:.3f} %, Fourier {100 * err_f:.3f} % (realised); "
                f"{100 * err_req:.3f} % (requested)", max(err, err_req) < 0.02)
+        # b is a lattice vector from the circuits, averaged over segments that all
+        # carry the same one: |b| = a to rounding (1e-6 leaves room for none)
         blen = max(abs(math.hypot(*f["burgers"]) / A - 1) for f in fams)
         st.row(f"{name}: |b|", "a = 20 µm", f"|b|/a - 1 = {blen:.1e}", blen < 1e-6)
     rigid = data["core"][0]
@@ -200,6 +216,9 @@ def _rows(st, data):
         ok = None
         expect = "w/D"
         if c is rigid:
+            # rigid: the phases of a commensurate cell are evenly spaced, so the
+            # half-circle count is 1/2 to their discreteness (a few / 2385 here);
+            # 0.01 as in test_dislocations' rigid cells
             ok = abs(f1["core_fraction"] - 0.5) < 0.01 and abs(f0["core_fraction"] - 0.5) < 0.01
             expect = "1/2 (uniform disregistry)"
         st.row(f"core width, θ = 5°, {label}", expect,
@@ -208,6 +227,10 @@ def _rows(st, data):
     g1 = [c for c in data["core"] if c["G"] is not None and c["h"] == 1e-3]
     g1.sort(key=lambda c: -c["G"])
     fr = [next(f for f in c["families"] if f["component"] == 1)["core_fraction"] for c in g1]
+    # monotone to 0.01: same cell and pillars throughout, and one pillar crossing a
+    # band edge moves the fraction by 1/2385 = 4e-4, so 0.01 allows ~24 of them
+    # between neighbouring G; and by more than 0.1 over the sweep (a localisation,
+    # not noise: the band edges would have to move by > 1 pillar row, a/D = 0.09)
     st.row("core narrows as the substrate softens (h = 1 mm, G from 67 to 0.0067 MPa)",
            "w/D decreasing", " → ".join(f"{x:.3f}" for x in fr),
            all(b <= a + 0.01 for a, b in zip(fr, fr[1:])) and fr[-1] < fr[0] - 0.1)
