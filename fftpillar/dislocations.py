@@ -68,6 +68,11 @@ peak ``q`` of ``exp(i phi_k)`` (mean removed) over the top lattice (periodic
 cells: an exact bin of the supercell; open patches: zero-padded 4x, refined
 parabolically).  The two are independent measures and are checked against each
 other.  On an open patch of side W the line length is D-accurate to D / W only.
+The Fourier peak is the dominant period of the pattern, which for strongly
+relaxed, wavy lines can be a harmonic of the moire cell rather than the line
+spacing (lines modulated along their length with period D / 2 peak at
+``|q| = sqrt(5) 2 pi / D``; seen at lambda = 1.006 under sliding): the line-length
+spacing is the spacing.
 
 *Core width* [choice].  The width of the band about a line in which the central
 half of the Burgers vector slips (the unwrapped disregistry within ``b/4`` of its
@@ -81,9 +86,13 @@ about one pillar spacing.  ``flag`` marks the pillars inside a core band (bit k
 for component k).
 
 *Glide.*  The position of a family's lines along ``n`` follows from the phase of
-the Fourier amplitude ``A = sum_i exp(i phi_k,i) exp(-i q . x_i)``: between two
-snapshots the lines move by ``-Delta arg(A) / |q|`` (unwrapped, so snapshots must
-be closer than half a spacing of line motion: a drive step below a_t / 2).
+the Fourier amplitude ``A = sum_i exp(i phi_k,i) exp(-i q . x_i)`` at the
+fundamental ``q``, the mean phase gradient from the bond increments
+(:func:`_fundamental`: on a periodic cell the winding of the phase around the
+cell, which no relaxation changes; not the Fourier peak, which can be a
+harmonic): between two snapshots the lines move by ``-Delta arg(A) / |q|``
+(unwrapped, so snapshots must be closer than half a spacing of line motion: a
+drive step below a_t / 2).
 ``glide`` is the total motion over the drive (m per m), beside the Frank-Bilby
 value (:func:`frank_bilby`), the moire magnification.
 """
@@ -451,7 +460,9 @@ class Family:
     spacing : float
         Mean line spacing from the line length, m.
     spacing_fourier : float
-        ``2 pi / |q|`` of the Fourier peak of the disregistry phase, m.
+        ``2 pi / |q|`` of the Fourier peak of the disregistry phase, m: the
+        dominant period of the pattern (a harmonic for strongly wavy lines,
+        module docstring).
     core_width : float
         Core width (module docstring), m; ``spacing / 2`` without localisation.
     core_fraction : float
@@ -594,27 +605,19 @@ def _bonds(top: Layer):
                      top.site_index(m + np.array([0, 1]))], axis=1)
 
 
-def _crossings(phi, x_top, v_loc, src: _Source, nb, valid, k):
-    """Per bond (site, axis): slip s, interpolation t, bond vector l, sign of w.
+def _bond_increments(x_top, v_loc, src: _Source, nb, valid, k):
+    """Per top axis: (ok, j, l, w) of every bond i -> j = nb[i, axis].
 
-    The phase increment along a bond is taken from the positions, not from the
-    reduced phases: ``w = 2 pi [(l - (v_j - v_i)) / a_b - E]_k`` with ``l`` the
-    current bond vector, ``v`` the interpolated bottom displacements and ``E`` the
-    bottom lattice step that the bond makes in registry (the nearest bottom lattice
-    vector to the reference bond).  So a bond across which the disregistry changes
-    by more than half a spacing (a narrow core) is still read right.  The slip is
-    the number of times the phase passes the cut:
-    the closure failure of the Burgers circuit along the bond (counted from both
-    ends' reduced phases, ``rint((phi_i + w - phi_j) / 2 pi)``).
+    ``w = 2 pi [(l - (v_j - v_i)) / a_b - E]_k`` is the phase increment of
+    component k along the bond, taken from the positions (``l`` the current bond
+    vector (N, 2) m, ``v`` the interpolated bottom displacements, ``E`` the bottom
+    lattice step that the bond makes in registry); ``ok`` marks existing bonds
+    between valid pillars (w = 0 elsewhere).
     """
     top, bottom = src.top, src.bottom
     a_b = bottom.spacing
     Rb = bottom.rotation
-    n = len(phi)
-    s = np.zeros((n, 2), dtype=np.int64)
-    t = np.zeros((n, 2))
-    ell = np.zeros((n, 2, 2))
-    sgn = np.zeros((n, 2))
+    out = []
     for ax in range(2):
         j = nb[:, ax]
         ok = (j >= 0) & valid & valid[np.maximum(j, 0)]
@@ -624,7 +627,43 @@ def _crossings(phi, x_top, v_loc, src: _Source, nb, valid, k):
         lv = np.asarray(top.minimum_image(x_top[jj] - x_top))
         dv = np.where(ok[:, None], v_loc[jj] - v_loc, 0.0)
         w = 2 * math.pi * ((((lv - dv) @ Rb) / a_b)[:, k] - E[k])
-        w = np.where(ok, w, 0.0)
+        out.append((ok, jj, np.where(ok[:, None], lv, 0.0), np.where(ok, w, 0.0)))
+    return out
+
+
+def _fundamental(increments):
+    """Mean phase gradient q (lab frame, rad/m) of one component from its bond increments.
+
+    The sums of the increments along each top axis over the sums of the bond
+    vectors: ``q . sum(l_ax) = sum(w_ax)``.  On a periodic cell both sums close
+    (u and v cancel), so q is the winding of the phase around the cell, the
+    fundamental wavevector of the array whatever its relaxation (the lines may
+    narrow, their number per cell cannot change); on an open patch it is the
+    mean gradient.  The glide is read at this q (:func:`_glide_series`).
+    """
+    L = np.array([lv.sum(axis=0) for _, _, lv, _ in increments])
+    W = np.array([w.sum() for _, _, _, w in increments])
+    if not abs(np.linalg.det(L)) > 0:
+        return np.zeros(2)
+    return np.linalg.solve(L, W)
+
+
+def _crossings(phi, increments):
+    """Per bond (site, axis): slip s, interpolation t, bond vector l, sign of w.
+
+    The phase increment along a bond is taken from the positions, not from the
+    reduced phases (:func:`_bond_increments`), so a bond across which the
+    disregistry changes by more than half a spacing (a narrow core) is still read
+    right.  The slip is the number of times the phase passes the cut: the closure
+    failure of the Burgers circuit along the bond (counted from both ends' reduced
+    phases, ``rint((phi_i + w - phi_j) / 2 pi)``).
+    """
+    n = len(phi)
+    s = np.zeros((n, 2), dtype=np.int64)
+    t = np.zeros((n, 2))
+    ell = np.zeros((n, 2, 2))
+    sgn = np.zeros((n, 2))
+    for ax, (ok, jj, lv, w) in enumerate(increments):
         # passes of the cut, counted from both ends' own reduced phases (so that a
         # pillar exactly on the cut is on one side of it, once)
         slip = np.where(ok, np.rint((phi + w - phi[jj]) / (2 * math.pi)), 0).astype(np.int64)
@@ -632,7 +671,7 @@ def _crossings(phi, x_top, v_loc, src: _Source, nb, valid, k):
             frac = np.where(w > 0, (2 * math.pi - phi) / w, -phi / w)
         s[:, ax] = slip
         t[:, ax] = np.clip(np.nan_to_num(frac), 0.0, 1.0)
-        ell[:, ax] = np.where(ok[:, None], lv, 0.0)
+        ell[:, ax] = lv
         sgn[:, ax] = np.sign(w)
     return s, t, ell, sgn
 
@@ -907,7 +946,8 @@ def dislocations(source, increment: int = -1, *, interface=None,
         shifted = np.mod(phi[:, k] - cut, 2 * math.pi)
         near = np.abs(_wrap(shifted)) < math.pi / 2
         flag |= np.where(valid & near, 1 << k, 0)
-        st, tt, ell, sgn = _crossings(shifted, x_top, v_loc, src, nb, valid, k)
+        inc = _bond_increments(x_top, v_loc, src, nb, valid, k)
+        st, tt, ell, sgn = _crossings(shifted, inc)
         A, V, B, G, odd, n_plaq = _segments(st, tt, ell, sgn, nb, x_top, a_b, k, valid)
         # lines are found inside plaquettes: an open patch's area is theirs
         area = _area(src, n_plaq)
@@ -938,7 +978,8 @@ class Glide:
         Position of the lines of component k along their normal, relative to the
         first snapshot, m (unwrapped between consecutive snapshots).
     normal : ndarray, shape (2, 2)
-        Normal ``q / |q|`` of each component (rows), lab frame.
+        Normal ``q / |q|`` of each component (rows), lab frame, with ``q`` the
+        fundamental wavevector (mean phase gradient, :func:`_fundamental`).
     velocity : ndarray, shape (2,)
         Least-squares slope of ``shift`` against ``drive`` (m/m); NaN with one
         snapshot or when the component has no lines.
@@ -965,10 +1006,11 @@ def _glide_series(src: _Source, upto: int):
     S = upto + 1
     shift = np.full((2, S), np.nan)
     normal = np.full((2, 2), np.nan)
-    x_top, phi, valid, _ = _phases(src, upto)
+    x_top, phi, valid, _, v_loc = _phases(src, upto, full=True)
+    nb = _bonds(src.top)
     qs = []
     for k in range(2):
-        q = _fourier(src, _phase_field(phi[:, k], valid))
+        q = _fundamental(_bond_increments(x_top, v_loc, src, nb, valid, k))
         qs.append(q)
         qn = float(np.hypot(*q))
         if qn > 0:

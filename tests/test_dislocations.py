@@ -144,6 +144,31 @@ def test_rigid_open_patch():
         assert f.spacing_fourier == pytest.approx(A / (2 * math.sin(th / 2)), rel=0.01)
 
 
+def test_glide_of_wavy_lines_reads_the_fundamental():
+    # Lines of b along y made wavy along their length (u_y = 0.35 a sin(4 pi x / L),
+    # static): exp(i phi_y) then has Jacobi-Anger harmonics (2n, 1) of amplitude
+    # J_n(2.2), so its Fourier peak is the (2, 1) bin, |q| = sqrt(5) |q_FB| (the
+    # relaxed lambda = 1.006 cell of study 15 shows the same).  The drive shifts every
+    # phase by the same g_t . e_s Y, so the lines glide by exactly the rigid moire
+    # magnification; read at the Fourier peak it would come out sqrt(5) too small.
+    iface = _periodic(0.0, 1.0 + 1 / 42, supercell=((43, 0), (42, 0)), repeat=2)
+    L = A * iface.lam / (iface.lam - 1)
+    x = iface.top.positions[:, 0]
+    u = np.column_stack([np.zeros_like(x), 0.35 * A * np.sin(4 * math.pi * x / L)])
+    drives = np.linspace(0.0, 4e-6, 5)
+    res = _result(iface, drives, u=u)
+    r = fp.dislocations(res, interface=iface)
+    f1 = next(f for f in r.families if f.component == 1)
+    # the case is the one meant: the Fourier peak is the harmonic, the lines are not
+    assert f1.spacing_fourier == pytest.approx(f1.theory.spacing / math.sqrt(5), rel=1e-9)
+    assert f1.spacing == pytest.approx(f1.theory.spacing, rel=1e-9)
+    g = dm.track(res, interface=iface)
+    # a uniform phase shift of every pillar: exact to rounding
+    assert g.velocity[1] == pytest.approx(g.theory[1].glide, rel=1e-9)
+    assert f1.glide == pytest.approx(f1.theory.glide, rel=1e-9)
+    assert g.normal[1] == pytest.approx(f1.theory.normal, abs=1e-9)
+
+
 # ------------------------------------------------------------- disregistry
 def test_disregistry_brute_force():
     rng = np.random.default_rng(7)

@@ -254,25 +254,47 @@ def interpret(data) -> str:
     fr = [(c["G"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
           for c in g1]
     hs = sorted([c for c in core if c["G"] == 0.67e6], key=lambda c: c["h"])
+    D_core = core[0]["families"][0]["theory_spacing"]
     hf = [(c["h"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
           for c in hs]
     ratios = [(c["theta_deg"], c["lam"], c["glide_steady"][1] / c["glide_theory"][1])
               for c in sp if c["families"] and c["glide_theory"][1]]
+    # the Fourier peak is the dominant period of the pattern: a harmonic where the
+    # relaxed lines are wavy (|q| / |q_FB| = sqrt(m^2 + n^2) for the (m, n) bin)
+    harm = [(c, f) for c in sp for f in c["families"]
+            if abs(f["spacing_fourier"] / f["theory_spacing"] - 1) > 0.02]
+    if harm:
+        fourier = ("The Fourier-peak spacing agrees with the line spacing except on "
+                   + "; ".join(f"θ = {c['theta_deg']:g}°, λ = {c['lam']:g}, b along "
+                               f"{'xy'[f['component']]} (|q|/|q_FB| = "
+                               f"{f['theory_spacing'] / f['spacing_fourier']:.4f})"
+                               for c, f in harm)
+                   + ", where the relaxed lines are wavy along their length and the "
+                   "peak is a harmonic of the moiré cell (√5 = 2.2361: the (2, 1) bin), "
+                   "not the line spacing; the glide is read at the fundamental (the "
+                   "winding of the phase), so it is not affected. ")
+    else:
+        fourier = "The line-length and Fourier-peak spacings agree on every cell. "
     return (
         "On every periodic cell the analysis finds the two families that Frank-Bilby "
         "theory predicts for two square lattices (one per bottom lattice axis), with "
         "the predicted character (screw for twist, edge for mismatch, mixed for the "
         f"mixed case) and |b| = a; the largest spacing error is {100 * worst:.3f} % "
-        "against the realised (θ, λ), and the line-length and Fourier-peak spacings "
-        "agree. The relaxation does not change the spacing (it is topological: the "
-        "number of lines per cell is fixed by the two lattices), but it localises the "
+        "against the realised (θ, λ) (on a periodic cell the number of lines is "
+        "fixed by the two lattices, so this checks that every line is found once). "
+        + fourier + "The relaxation does not change the spacing, but it localises the "
         "slip of the family whose Burgers vector lies along the drive: its core width "
         "over spacing falls from 1/2 (rigid: uniform disregistry) as the substrate "
         "softens against the pillars, "
         + ", ".join(f"{x:.3f} at G = {g / 1e6:g} MPa" for g, x in fr)
         + " (h = 1 mm), and with thickness at G = 0.67 MPa "
         + ", ".join(f"{x:.3f} at h = {h * 1e3:g} mm" for h, x in hf)
-        + ". The family with b across the drive stays near 1/2: the pillars are "
+        + f": the thickness barely matters, since at the moiré wavelength D = "
+        f"{D_core * 1e6:.0f} µm every layer swept is thick (2πh/D = "
+        + ", ".join(f"{2 * math.pi * h / D_core:.3g}" for h, _ in hf)
+        + ", all above 1: each acts on the array as a half-space; h would matter "
+        "below "
+        f"~D/2π = {D_core / (2 * math.pi) * 1e6:.0f} µm), so the core is set by G. The family with b across the drive stays near 1/2: the pillars are "
         "pushed along the drive, not across it. The core width is resolved to about "
         "one pillar spacing (it is counted on the top pillars). Glide: the lines of "
         "the family with b along the drive move by "
