@@ -5,8 +5,9 @@ h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm,
 
 1. **Spacing, character, Burgers vector.**  Pure twist θ = 1, 2, 5, 10° at λ = 1;
    pure mismatch λ = 1.006 and 1.023 at θ = 0; one mixed case (θ = 1°, λ = 1.0175,
-   lines at ~45° to b), on the cells of ``CASES`` (1625 to 28224 sites a layer).  Each cell is slid 1 a at dY = a/8 and analysed at its last
-   snapshot (:func:`fftpillar.dislocations`): two families, spacing within 2 % of
+   lines at ~45° to b), on the cells of ``CASES`` (1625 to 28224 sites a layer).
+   Each cell is slid 1 a at dY = a/8 and analysed at its last snapshot
+   (:func:`fftpillar.dislocations`): two families, spacing within 2 % of
    Frank-Bilby at the cell's realised (θ, λ) (and of the requested one), screw for
    twist, edge for mismatch, |b| = a.  The two spacing measures (line length, Fourier
    peak) are reported side by side.
@@ -293,8 +294,8 @@ def interpret(data) -> str:
         f"{D_core * 1e6:.0f} µm every layer swept is thick (2πh/D = "
         + ", ".join(f"{2 * math.pi * h / D_core:.3g}" for h, _ in hf)
         + ", all above 1: each acts on the array as a half-space; h would matter "
-        "below "
-        f"~D/2π = {D_core / (2 * math.pi) * 1e6:.0f} µm), so the core is set by G. The family with b across the drive stays near 1/2: the pillars are "
+        f"below ~D/2π = {D_core / (2 * math.pi) * 1e6:.0f} µm), so the core is set "
+        "by G. The family with b across the drive stays near 1/2: the pillars are "
         "pushed along the drive, not across it. The core width is resolved to about "
         "one pillar spacing (it is counted on the top pillars). Glide: the lines of "
         "the family with b along the drive move by "
