@@ -9,11 +9,11 @@ Reads results only (an output folder, a :func:`fftpillar.load_run` result, or a
 :class:`fftpillar.sliding.SlideResult` with its :class:`~fftpillar.lattice.Interface`);
 it never runs the model.  Theory: :ref:`model-dislocations`.
 
-Conventions
------------
-SI units (m, rad).  The bottom lattice (spacing ``a_b``, axis-aligned in every
-interface fftpillar builds) is the reference lattice; Burgers vectors are its
-lattice vectors.
+Notes
+-----
+*Conventions.*  SI units (m, rad).  The bottom lattice (spacing ``a_b``,
+axis-aligned in every interface fftpillar builds) is the reference lattice;
+Burgers vectors are its lattice vectors.
 
 *Disregistry.*  Top pillar ``i`` at its current position
 ``x_i = X_i + Y e_s + u_i`` has the reduced disregistry
@@ -728,8 +728,10 @@ def _segments(s, t, ell, sgn, nb, x_top, a_b, k, valid=None):
         emit(two, idx[:, 0], idx[:, 1])
     four = np.flatnonzero(count == 4)
     if four.size:
-        d01 = np.hypot(*(pts[four, 1] - pts[four, 0]).T) + np.hypot(*(pts[four, 3] - pts[four, 2]).T)
-        d12 = np.hypot(*(pts[four, 2] - pts[four, 1]).T) + np.hypot(*(pts[four, 0] - pts[four, 3]).T)
+        def _d(i, j):
+            return np.hypot(*(pts[four, j] - pts[four, i]).T)
+        d01 = _d(0, 1) + _d(2, 3)
+        d12 = _d(1, 2) + _d(3, 0)
         a = d01 <= d12
         for (i, j), sel in (((0, 1), a), ((2, 3), a), ((1, 2), ~a), ((3, 0), ~a)):
             p = four[sel]

@@ -14,10 +14,10 @@ and by meshio (one ``export/pillars_<increment>.vtu`` per snapshot, vertex
 cells; ParaView opens the numbered series as one time series).  Both are
 optional dependencies: ``pip install "fftpillar[export]"``.
 
-Units and layout
-----------------
-Lengths are written in micrometres and forces in micronewtons (SI numbers of
-1e-5 m confuse visualisation tools' defaults); each frame states them
+Notes
+-----
+*Units and layout.*  Lengths are written in micrometres and forces in
+micronewtons (SI numbers of 1e-5 m confuse visualisation tools' defaults); each frame states them
 (``length_unit``, ``force_unit`` in the extxyz comment line, field data in the
 VTU files).  Points are 3-D: the bottom bases at z = 0, the top bases at
 z = ``height`` (the pillar height h_p), so that the two layers do not overlap.
