@@ -14,8 +14,9 @@ h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm,
 2. **Core width.**  θ = 5° on a 2385-site cell (the 265-site cell x 3 x 3), the substrate
    softened with the pillars held at G = 0.67 MPa (so that only the substrate/pillar
    stiffness ratio changes): the rigid limit (u = v = 0), G = 67, 6.7, 0.67, 0.067,
-   0.0067 MPa at h = 1 mm, and h = 0.1 and 10 mm at G = 0.67 MPa.  Core width over
-   spacing: 1/2 without localisation (uniform disregistry).
+   0.0067 MPa at h = 1 mm, and h = 0.1 and 10 mm at G = 0.67 MPa (FIRE, as
+   everywhere here; where it stagnates, G = 0.0067 MPa, the library default).  Core
+   width over spacing: 1/2 without localisation (uniform disregistry).
 3. **Glide.**  From the snapshots of the slides of part 1: the motion of the lines per
    unit drive (the slope over the second half of the travel, after the layers'
    loading transient), against the Frank-Bilby magnification -(D/a_t)(e_t,k . e_s).
@@ -70,13 +71,13 @@ def _dm():
     return importlib.import_module("fftpillar.dislocations")
 
 
-def _slide(iface, *, G_sub=G, h=1e-3, travel=TRAVEL, step=STEP):
+def _slide(iface, *, G_sub=G, h=1e-3, travel=TRAVEL, step=STEP, relaxation=None):
     pillar = fp.Material(shear_modulus=G, poisson=NU)
     with Timer() as t:
         res = fp.slide(iface, common.default_law(H_C),
                        fp.Material(shear_modulus=G_sub, poisson=NU, thickness=h),
                        fp.Drive(travel=travel, step=step),
-                       relaxation=common.fast_relaxation(), mode="fft",
+                       relaxation=relaxation or common.fast_relaxation(), mode="fft",
                        snapshot_every=1, pillar_material=pillar)
     return res, t.seconds
 
@@ -148,8 +149,19 @@ def _core_case(G_sub, h, cache, quick):
         secs = 0.0
     else:
         res, secs = _slide(iface, G_sub=G_sub, h=h, travel=CORE_TRAVEL, step=CORE_STEP)
+        solver = "fire"
+        if not res.all_converged:
+            # FIRE stagnates on the softest substrate (G = 0.0067 MPa: residual 1e-5
+            # against ftol 9e-13 at the first increment); the library's default
+            # (auto: Euler for a law that releases abruptly) converges there
+            res, more = _slide(iface, G_sub=G_sub, h=h, travel=CORE_TRAVEL,
+                               step=CORE_STEP, relaxation=fp.Relaxation())
+            secs += more
+            solver = "auto (Euler), after FIRE stagnated"
     r = fp.dislocations(res, interface=iface, glide=False)
     rec = {"G": G_sub, "h": h, "seconds": secs, "converged": bool(res.all_converged),
+           "solver": None if G_sub is None else solver,
+           "increments": int(len(res.drive)),
            "families": [_family_record(f) for f in r.families],
            "tau": float(res.shear_stress[-1])}
     cache.put(key, rec)
@@ -188,8 +200,9 @@ def _rows(st, data):
         want = _expected_character(c["kind"])
         ok_fam = len(fams) == 2 and all(f["character"] == want for f in fams)
         st.row(f"{name}: families and character", f"2, {want}",
-               ", ".join(f"{f['character']} ({f['angle_deg']:.1f}° to b)" for f in fams)
-               or "none", ok_fam)
+               (", ".join(f"{f['character']} ({f['angle_deg']:.1f}° to b)" for f in fams)
+                or "none") + ("" if c["converged"] else " (slide NOT converged)"),
+               ok_fam and c["converged"])
         if not fams:
             continue
         err = max(abs(f["spacing"] / f["theory_spacing"] - 1) for f in fams)
@@ -222,9 +235,16 @@ def _rows(st, data):
             # 0.01 as in test_dislocations' rigid cells
             ok = abs(f1["core_fraction"] - 0.5) < 0.01 and abs(f0["core_fraction"] - 0.5) < 0.01
             expect = "1/2 (uniform disregistry)"
+        note = ""
+        if c["G"] is not None:
+            note = (f" [{c.get('solver', 'fire')}]" if c.get("solver", "fire") != "fire"
+                    else "")
+            if not c["converged"]:
+                note += " (slide NOT converged)"
+                ok = False
         st.row(f"core width, θ = 5°, {label}", expect,
                f"b ∥ drive: {f1['core_fraction']:.3f} ({f1['core_width'] * 1e6:.1f} µm); "
-               f"b ⊥ drive: {f0['core_fraction']:.3f}", ok)
+               f"b ⊥ drive: {f0['core_fraction']:.3f}" + note, ok)
     g1 = [c for c in data["core"] if c["G"] is not None and c["h"] == 1e-3]
     g1.sort(key=lambda c: -c["G"])
     fr = [next(f for f in c["families"] if f["component"] == 1)["core_fraction"] for c in g1]
@@ -234,7 +254,8 @@ def _rows(st, data):
     # not noise: the band edges would have to move by > 1 pillar row, a/D = 0.09)
     st.row("core narrows as the substrate softens (h = 1 mm, G from 67 to 0.0067 MPa)",
            "w/D decreasing", " → ".join(f"{x:.3f}" for x in fr),
-           all(b <= a + 0.01 for a, b in zip(fr, fr[1:])) and fr[-1] < fr[0] - 0.1)
+           all(b <= a + 0.01 for a, b in zip(fr, fr[1:])) and fr[-1] < fr[0] - 0.1
+           and all(c["converged"] for c in g1))
     for c in data["spacing"]:
         if not c["families"]:
             continue
@@ -254,6 +275,13 @@ def interpret(data) -> str:
                 key=lambda c: -c["G"])
     fr = [(c["G"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
           for c in g1]
+    # cores narrower than one pillar spacing: counted on the pillars, only bounded
+    sharp = [(c["G"], f["core_width"]) for c in g1 for f in c["families"]
+             if f["component"] == 1 and f["core_width"] < A]
+    sharp_text = "".join(
+        f" At G = {g / 1e6:g} MPa the core ({w * 1e6:.1f} µm) is narrower than one "
+        f"pillar spacing a = {A * 1e6:g} µm: the slip is taken up across single bonds, "
+        "and the measure, counted on the pillars, only bounds it." for g, w in sharp)
     hs = sorted([c for c in core if c["G"] == 0.67e6], key=lambda c: c["h"])
     D_core = core[0]["families"][0]["theory_spacing"]
     hf = [(c["h"], next(f for f in c["families"] if f["component"] == 1)["core_fraction"])
@@ -288,7 +316,7 @@ def interpret(data) -> str:
         "over spacing falls from 1/2 (rigid: uniform disregistry) as the substrate "
         "softens against the pillars, "
         + ", ".join(f"{x:.3f} at G = {g / 1e6:g} MPa" for g, x in fr)
-        + " (h = 1 mm), and with thickness at G = 0.67 MPa "
+        + " (h = 1 mm)." + sharp_text + " With thickness at G = 0.67 MPa: "
         + ", ".join(f"{x:.3f} at h = {h * 1e3:g} mm" for h, x in hf)
         + f": the thickness barely matters, since at the moiré wavelength D = "
         f"{D_core * 1e6:.0f} µm every layer swept is thick (2πh/D = "
