@@ -441,16 +441,11 @@ class _Problem:
         the fill stays that of the ordering.  With ``refine`` the exact system is
         then solved by defect correction with that factorisation (the error shrinks
         by ~eps per pass; passes until the residual is 1e-12 of the right-hand side).
-        Inside Newton's method the factorisation serves as the Jacobian directly.
+        Newton's method uses :meth:`newton_step` instead.
         """
-        from scipy import sparse
-        from scipy.sparse.linalg import splu
         f = self.free
         Kf = K[f][:, f].tocsc()
-        nu = len(f) - self.npr
-        reg = sparse.block_diag([sparse.csc_matrix((nu, nu)), -_EPS * self.Mp]).tocsc()
-        lu = splu((Kf + reg).tocsc(), permc_spec="MMD_AT_PLUS_A",
-                  diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+        lu = self.factor(Kf)
         b = np.atleast_2d(rhs.T).T[f]
         x = lu.solve(b)
         if refine:
@@ -466,6 +461,43 @@ class _Problem:
         out = np.zeros((self.ndof, b.shape[1]))
         out[f] = x
         return out
+
+    def factor(self, Kf):
+        """Sparse LU of the quasi-definite neighbour of ``Kf`` (the free block of K,
+        CSC), its pressure block replaced by -eps M_p (see :meth:`solve`)."""
+        from scipy import sparse
+        from scipy.sparse.linalg import splu
+        nu = Kf.shape[0] - self.npr
+        reg = sparse.block_diag([sparse.csc_matrix((nu, nu)), -_EPS * self.Mp]).tocsc()
+        return splu((Kf + reg).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                    diag_pivot_thresh=0.0, options=dict(SymmetricMode=True))
+
+    def newton_step(self, K, res, lu=None):
+        """Newton correction K dx = res on the free unknowns, and the factorisation used.
+
+        With ``lu`` (a factorisation from an earlier state, :meth:`factor`) the exact
+        tangent system is solved by GMRES preconditioned with it, to 1e-8 of ``res``
+        (an inexact Newton step: it keeps the quadratic convergence down to that
+        level); when GMRES needs more than 60 iterations, or without ``lu``, the
+        tangent at this state is factorised and its quasi-definite neighbour solved
+        directly (error ~eps per step, absorbed by the next iterations).
+        """
+        from scipy.sparse.linalg import LinearOperator, gmres
+        f = self.free
+        Kf = K[f][:, f].tocsc()
+        b = res[f]
+        x = None
+        if lu is not None:
+            M = LinearOperator(Kf.shape, matvec=lu.solve, dtype=float)
+            x, info = gmres(Kf, b, M=M, rtol=1e-8, atol=0.0, restart=60, maxiter=1)
+            if info != 0:
+                x = None
+        if x is None:
+            lu = self.factor(Kf)
+            x = lu.solve(b)
+        out = np.zeros(self.ndof)
+        out[f] = x
+        return out, lu
 
 
 def _fixed_dofs(mesh, nn, *, bottom, outer, lateral):
@@ -486,8 +518,13 @@ def _fixed_dofs(mesh, nn, *, bottom, outer, lateral):
 def _newton(prob, loadvec, loads, *, tol=1e-10, max_iter=25, max_cuts=6,
             callback=None):
     """Load stepping with Newton's method for prob (G = 1); ``loadvec`` is the
-    external force of unit load.  Returns the states at every load and iterations."""
+    external force of unit load.  Returns the states at every load and iterations.
+
+    One factorisation serves as long as it preconditions the tangent well
+    (:meth:`_Problem.newton_step`), across load steps too; a new one is made when
+    GMRES with it stalls."""
     x = np.zeros(prob.ndof)
+    lu = None
     states, iters, done = [x.copy()], [], [0.0]
     lam_done = 0.0
     targets = list(loads)
@@ -505,7 +542,8 @@ def _newton(prob, loadvec, loads, *, tol=1e-10, max_iter=25, max_cuts=6,
                 ok = True
                 it -= 1
                 break
-            trial = trial - prob.solve(K, res, refine=False)[:, 0]
+            step, lu = prob.newton_step(K, res, lu)
+            trial = trial - step
         if ok:
             x = trial
             states.append(x.copy())

@@ -1,7 +1,7 @@
 """Tests of fftpillar.fe, the finite-element reference of one pillar on a block.
 
-Skipped when scikit-fem (the optional ``fe`` extra) is absent, except the test that
-the module says how to install it.
+The solver tests skip when scikit-fem (the optional ``fe`` extra) is absent; the
+install message, the closed-form rod terms and the input checks run without it.
 """
 
 import builtins
@@ -11,13 +11,20 @@ import math
 import numpy as np
 import pytest
 
+from fftpillar import fe      # importable without scikit-fem (see the first test)
 from fftpillar.pillars import Pillars
+
+try:
+    import skfem  # noqa: F401
+except ImportError:               # the optional extra is absent
+    skfem = None
+needs_skfem = pytest.mark.skipif(skfem is None, reason='needs the optional extra: '
+                                 'pip install "fftpillar[fe]"')
 
 PIL = Pillars(radius=5e-6, height=16e-6, shear_modulus=0.67e6, poisson=0.5)
 
 
 def test_missing_package_raises_import_error_with_install_line(monkeypatch):
-    fe = importlib.import_module("fftpillar.fe")   # importable without scikit-fem
     real = builtins.__import__
 
     def no_skfem(name, *args, **kw):
@@ -26,14 +33,12 @@ def test_missing_package_raises_import_error_with_install_line(monkeypatch):
         return real(name, *args, **kw)
 
     monkeypatch.setattr(builtins, "__import__", no_skfem)
+    importlib.reload(fe)          # the module itself imports without scikit-fem
     with pytest.raises(ImportError, match=r'pip install "fftpillar\[fe\]"'):
         fe.uniaxial_bar(0.1)
 
 
-skfem = pytest.importorskip("skfem")
-from fftpillar import fe  # noqa: E402
-
-
+@needs_skfem
 def test_uniaxial_linear_patch():
     # A homogeneous strain is represented exactly by the isoparametric Q2 mesh (the
     # curved O-grid included), so the solution is exact to round-off: 1e-10.
@@ -44,6 +49,7 @@ def test_uniaxial_linear_patch():
     assert spread < 1e-10
 
 
+@needs_skfem
 def test_uniaxial_neo_hookean_closed_form():
     # Incompressible neo-Hookean uniaxial dead load: lambda - lambda^-2 = T.  Exact on
     # the mesh (homogeneous); Newton converged to 1e-10 of the load: tolerance 1e-9.
@@ -76,6 +82,7 @@ def coarse():
     return plus, minus
 
 
+@needs_skfem
 def test_load_reversal_symmetry(coarse):
     # Linear: the mirror x -> -x maps the +F solution onto the -F one; exact up to
     # the solver's round-off (1e-9 relative).
@@ -88,6 +95,7 @@ def test_load_reversal_symmetry(coarse):
     assert abs(plus.shortening) < 1e-9 * abs(plus.deflection)
 
 
+@needs_skfem
 def test_small_load_compliance_against_rod_formula(coarse):
     # Study 14 (validation/results/study_14.json) measured the pillar compliance
     # (load point minus base translation) on refinements 1..3 and their Richardson
@@ -118,6 +126,7 @@ def test_bad_input():
         fe.pillar_on_block(PIL, 8e-6, 1e-6, block_radius=6e-6)
 
 
+@needs_skfem
 @pytest.mark.slow
 def test_neo_hookean_small_load_matches_linear():
     # At F = 1e-3 of the load that bends w ~ l, the neo-Hookean path is linear to
