@@ -522,7 +522,9 @@ def _newton(prob, loadvec, loads, *, tol=1e-10, max_iter=25, max_cuts=6,
 
     One factorisation serves as long as it preconditions the tangent well
     (:meth:`_Problem.newton_step`), across load steps too; a new one is made when
-    GMRES with it stalls."""
+    GMRES with it stalls.  A step has converged when the residual is ``tol`` of the
+    load, or -- at loads so small that round-off in the internal forces exceeds
+    that -- when the last correction was below 1e-12 of the solution."""
     x = np.zeros(prob.ndof)
     lu = None
     states, iters, done = [x.copy()], [], [0.0]
@@ -530,7 +532,7 @@ def _newton(prob, loadvec, loads, *, tol=1e-10, max_iter=25, max_cuts=6,
     targets = list(loads)
     while targets:
         lam = targets[0]
-        trial, it, ok = x.copy(), 0, False
+        trial, it, ok, tiny = x.copy(), 0, False, False
         fnorm = max(abs(lam), 1e-300) * np.linalg.norm(loadvec[prob.free])
         for it in range(1, max_iter + 1):
             K, r = prob.assemble(trial)
@@ -538,12 +540,13 @@ def _newton(prob, loadvec, loads, *, tol=1e-10, max_iter=25, max_cuts=6,
             rn = np.linalg.norm(res[prob.free])
             if not np.all(np.isfinite(res)):
                 break
-            if rn <= tol * fnorm and it > 1:
+            if (rn <= tol * fnorm or tiny) and it > 1:
                 ok = True
                 it -= 1
                 break
             step, lu = prob.newton_step(K, res, lu)
             trial = trial - step
+            tiny = np.linalg.norm(step) <= 1e-12 * np.linalg.norm(trial)
         if ok:
             x = trial
             states.append(x.copy())

@@ -98,12 +98,12 @@ def test_load_reversal_symmetry(coarse):
 @needs_skfem
 def test_small_load_compliance_against_rod_formula(coarse):
     # Study 14 (validation/results/study_14.json) measured the pillar compliance
-    # (load point minus base translation) on refinements 1..3 and their Richardson
-    # extrapolation: the coarsest mesh lies within 2 % of the extrapolated value, and
-    # the extrapolated value within 6 % of the rod formula (block 10 R, free sides).
-    # So the coarse mesh must lie within 8 % of the formula; the FE base rotation
-    # per moment within 10 % of the half-space punch value 3(1 - nu)/(8 G R^3)
-    # (finite clamped block, flexible base; study 14: +2..3 %).
+    # (load point minus base translation): refinement 2 lies 4.3-5.3 % below the
+    # rod formula, refinement 1 (here) 0.3-0.5 % lower still, 4.6-5.8 % below it
+    # (block 10 R, free sides).  So the coarse mesh must lie within 8 % of the
+    # formula (a 2 % margin over the measured value); the FE base rotation per moment within 10 % of the
+    # half-space punch value 3(1 - nu)/(8 G R^3) (finite clamped block, flexible
+    # base; study 14: +3.4..4.5 % at refinement 2, 1.4 % less at refinement 1).
     plus, _ = coarse
     rc = fe.rod_compliance(plus.lever_arm, PIL)
     pillar = (plus.deflection - plus.base_translation) / plus.load
@@ -127,12 +127,14 @@ def test_bad_input():
 
 
 @needs_skfem
-@pytest.mark.slow
 def test_neo_hookean_small_load_matches_linear():
-    # At F = 1e-3 of the load that bends w ~ l, the neo-Hookean path is linear to
-    # O(F): deflections agree to 1e-3 relative.
+    # At F = 1e-3 of the load that bends w ~ l, the neo-Hookean path is linear up to
+    # O(F^2) (the deflection is odd in F; study 14: 9 % at w/l = 0.55, so ~3e-7
+    # here): deflections agree to 1e-5 relative.  At
+    # this load the residual reaches its round-off floor above 1e-10 of the load, so
+    # Newton must stop on its vanishing correction instead (it raised before).
     lin = fe.pillar_on_block(PIL, 8e-6, 1e-8, refinement=1)
     nh = fe.pillar_on_block(PIL, 8e-6, 1e-8, refinement=1, model="neo-hookean",
                             steps=1)
-    assert nh.deflection == pytest.approx(lin.deflection, rel=1e-3)
+    assert nh.deflection == pytest.approx(lin.deflection, rel=1e-5)
     assert np.all(nh.newton_iterations <= 4)
