@@ -57,7 +57,7 @@ except ImportError:  # pragma: no cover - not POSIX
 __all__ = ["LAYOUTS", "LAYOUT_CHOICES", "load_wisdom", "save_wisdom", "export_wisdom",
            "import_wisdom", "kernel_path", "load_kernel", "save_kernel", "array_path",
            "load_arrays", "save_arrays", "read_arrays", "write_arrays", "checksum",
-           "locked", "planning"]
+           "locked", "planning", "check_wisdom"]
 
 #: Transform layouts of an FFT substrate (see :data:`fftpillar.fftsubstrate.LAYOUTS`).
 LAYOUTS = ("direct", "split")
@@ -83,7 +83,7 @@ def locked(path):
 
 
 # ------------------------------------------------------------------ wisdom
-def _check_wisdom(data) -> tuple:
+def check_wisdom(data) -> tuple:
     """(FFTW wisdom as bytes, layouts) of an exported dict; ValueError otherwise."""
     if not isinstance(data, dict) or not isinstance(data.get("wisdom"), (list, tuple)):
         raise ValueError("expected a dict with a 'wisdom' list")
@@ -104,7 +104,7 @@ def load_wisdom(path) -> None:
         return
     try:
         with open(path, encoding="ascii") as fh:
-            wisdom, layouts = _check_wisdom(json.load(fh))
+            wisdom, layouts = check_wisdom(json.load(fh))
         pyfftw.import_wisdom(wisdom)
         for k, v in layouts.items():
             LAYOUT_CHOICES.setdefault(k, v)       # this process's choices stand
@@ -139,7 +139,7 @@ def import_wisdom(data) -> None:
         If ``data`` is not exported wisdom.
     """
     try:
-        wisdom, layouts = _check_wisdom(data)
+        wisdom, layouts = check_wisdom(data)
     except (ValueError, TypeError, AttributeError, UnicodeError) as exc:
         raise ValueError(f"wisdom: got {type(data).__name__}; expected the dict of "
                          f"export_wisdom() ({exc})") from None

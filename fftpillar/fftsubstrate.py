@@ -227,7 +227,7 @@ class FFTOptions:
         _optional(_check_path, "cache_dir", self.cache_dir)
         if self.wisdom is not None:
             try:
-                _cache._check_wisdom(self.wisdom)
+                _cache.check_wisdom(self.wisdom)
             except (ValueError, TypeError, AttributeError, UnicodeError) as exc:
                 raise ValueError(f"wisdom: got {type(self.wisdom).__name__}; expected "
                                  f"the dict of export_wisdom() or None ({exc})") from None

@@ -241,6 +241,11 @@ def test_the_run_layer_imports_no_private_name():
     assert not bad, bad
 
 
+def test_no_module_uses_another_modules_private_name():
+    # issue 22, done-when: the whole package, not only the run layer
+    assert not private_uses(), private_uses()
+
+
 def test_version_is_a_leaf_and_no_module_imports_the_package():
     # issue 22: the circle through `from . import __version__` in runner; the
     # version lives in the leaf fftpillar._version
