@@ -10,7 +10,7 @@ the list was built), one over the candidate pairs, one over the sites; no
 temporaries (the result and the per-pair flags are the caller's buffers).
 
 The laws (``kind``, with the parameters ``prm`` that
-:func:`fftpillar.contact.fused_parameters` takes from a law object):
+:func:`fftpillar.contact.fused_law` takes from a law object):
 
 ``BENDING`` (:class:`fftpillar.laws.BendingLaw`)
     ``prm = [k, delta_rel, stick_offset, contact]``.

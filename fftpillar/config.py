@@ -12,9 +12,9 @@ table                  maps onto
 ``[bottom_material]``  :class:`~fftpillar.substrate.Material` (optional; default
                        the same as ``[material]``)
 ``[contact]``          ``law = <name>`` -> the class ``LAWS[name]``: ``"bending"``
-                       :class:`fftpillar.contact.BendingLaw` (the default law of
-                       the examples), ``"beam"`` :class:`~fftpillar.contact.BeamLaw`,
-                       ``"quartic"`` :class:`~fftpillar.contact.QuarticLaw`
+                       :class:`fftpillar.laws.BendingLaw` (the default law of
+                       the examples), ``"beam"`` :class:`~fftpillar.laws.BeamLaw`,
+                       ``"quartic"`` :class:`~fftpillar.laws.QuarticLaw`
                        (``table``: inline array of rows ``[h_c_mm, p1, p2, p3, p4]``
                        or the path of a CSV file, relative to the run file)
 ``[relaxation]``       :class:`fftpillar.sliding.Relaxation` (optional)
@@ -814,7 +814,7 @@ def _build_law(values, context, build, pillars=None):
 
 
 def _start_at_mid_range(law, pillars):
-    """``law`` at the middle of :func:`fftpillar.contact.h_c_range` (m), or as it
+    """``law`` at the middle of :func:`fftpillar.laws.h_c_range` (m), or as it
     is when the range cannot be computed (load control then names the problem)."""
     try:
         lo, hi = contact.h_c_range(law, pillars)

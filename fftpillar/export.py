@@ -27,7 +27,7 @@ Periodic runs are reduced into their supercell, written as the extxyz cell
 ``engaged``, ``dislocation``, ``radius``.
 
 The pillar forces are recomputed from the stored equilibrium with the run's pair
-law (:func:`fftpillar.contact.pair_forces` on the pairs of
+law (:func:`fftpillar.laws.pair_forces` on the pairs of
 :func:`fftpillar.contact.find_pairs`; the laws are functions of the current
 positions and the sliding sense, which is the sign of the drive step); at
 equilibrium they balance the substrate forces.

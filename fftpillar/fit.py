@@ -8,7 +8,7 @@ pair:
 
 :func:`fit_quartic` does that fit (weighted linear least squares, one fit per
 distinct h_c) and returns a :class:`QuarticFit` whose ``table`` (rows
-``[h_c_mm, p1, p2, p3, p4]``) is what :class:`fftpillar.contact.QuarticLaw` and the
+``[h_c_mm, p1, p2, p3, p4]``) is what :class:`fftpillar.laws.QuarticLaw` and the
 run file's ``[contact] table`` take.  :func:`read_pair_data` reads the measured
 points from a CSV file with the header columns ``h_c_mm, delta_mm, force_N``
 (extra columns are ignored; ``normal_force_N``, when present, is returned too).
