@@ -78,10 +78,20 @@ sphinx_gallery_conf = {
     "reset_modules_order": "both",
 }
 
+# ---------------------------------------------------------------- MathJax
+# The packaged MathJax (django-static-mathjax, [docs] extra), copied into _static by
+# fftpillar_docs at the end of the build: the equations render without network.
+mathjax_path = "mathjax/tex-chtml.js"
+
+# ------------------------------------------------------------------ text
+# Quotes and ellipses only: "--" stays two hyphens ("--resume" is copied as typed).
+smartquotes_action = "qe"
+
 # -------------------------------------------------------------------- HTML
 html_theme = "furo"
 html_title = f"fftpillar {release}"
-html_static_path = []
+html_static_path = ["_static"]
+html_css_files = ["fftpillar.css"]   # the generated reference tables fit the page
 html_show_sourcelink = False
 
 nitpicky = False

@@ -134,11 +134,21 @@ class Geometry:
         Registry offset of the top lattice, m; default (a_b/2, a_b/2).
     direction : pair of float
         Sliding direction e_s (normalised by the library); default +y.
-    top_shape, bottom_shape : pair of int
-        Open patches only (required there): sites (n1, n2) of each patch.
-    max_sites, tol, repeat : optional
-        Periodic only: bound on the sites of the searched cell, strain tolerance,
-        integer repetition of the cell (see :func:`fftpillar.lattice.find_supercell`).
+    top_shape : pair of int
+        Open patches only (required there): sites (n1, n2) of the top patch.
+    bottom_shape : pair of int
+        Open patches only (required there): sites (n1, n2) of the bottom patch.
+    max_sites : int, optional
+        Periodic only: the largest cell searched, in sites (top + bottom, after
+        ``repeat``); default :data:`fftpillar.supercell.DEFAULT_MAX_SITES` (see
+        :func:`fftpillar.lattice.find_supercell`).
+    tol : float, optional
+        Periodic only: the largest relative strain of the cell, the misfit
+        ``|w_b / w_t - lam exp(i theta)| / lam`` that the cell takes up by adjusting
+        θ and λ; default :data:`fftpillar.supercell.DEFAULT_TOL`.
+    repeat : int, optional
+        Periodic only: the found cell repeated ``repeat`` times along each of its
+        two vectors (``repeat**2`` times the sites); default 1.
     min_sites : int, optional
         Periodic only: ask for a size.  The cell with at least ``min_sites`` sites
         (top + bottom, after ``repeat``; at most ``max_sites``) within ``tol`` whose

@@ -343,8 +343,12 @@ class RodLaw:
     mu : float, optional
         Coulomb coefficient of the pillar contact in the pair solver (0.4, the
         paper's FE value).  Not a normal-balance coefficient: N is the solver's.
-    n_offsets, n_fractions : int or None, optional
-        The table's grid (None: the solver's defaults).
+    n_offsets : int or None, optional
+        Rows of the table: offsets ``|dx|`` from 0 to just below 2R, crowded towards
+        2R (None: the solver's default, 81; :func:`fftpillar.pairmech.pair_table`).
+    n_fractions : int or None, optional
+        Columns of the table: fractions ``delta_y / delta_rel`` of the path to the
+        release, uniform in [0, 1] (None: the solver's default, 201).
     thickness : float, optional
         Thickness of the substrate under the bases, m (``inf``: a half-space), for
         their base rotation; the substrate's G and nu are the pillars'.  A run file

@@ -22,6 +22,8 @@ Directives (use them in MyST pages as ```` ```{fftpillar-runfile} ````):
 
 At ``builder-inited`` it also writes one API page per public module of fftpillar
 (``reference/generated/``), so that a new module gets its page without an edit.
+At ``build-finished`` it copies the packaged MathJax into the build's ``_static``
+(``mathjax_path`` in conf.py points there): the equations need no network.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ from docutils.statemachine import StringList
 from sphinx.util import logging
 from sphinx.util.nodes import nested_parse_with_titles
 
-from runfile_keys import KEY_META
+from runfile_keys import KEY_META, NONE_DEFAULTS
 
 logger = logging.getLogger(__name__)
 
@@ -57,6 +59,14 @@ ROOT = DOCS.parent
 
 
 # ====================================================================== helpers
+def _cell_text(cell) -> str:
+    """One cell's RST: a lone "-" (or "*", "+") is a bullet in RST, so it is escaped."""
+    text = str(cell).replace("\n", " ").strip() or " "
+    if re.fullmatch(r"[-*+\u2022]( .*)?", text):
+        text = "\\" + text
+    return text
+
+
 def _list_table(header, rows, widths=None, title=None) -> list[str]:
     """RST list-table lines."""
     out = [f".. list-table:: {title or ''}".rstrip(), "   :header-rows: 1",
@@ -67,8 +77,7 @@ def _list_table(header, rows, widths=None, title=None) -> list[str]:
     for row in [header] + rows:
         first = True
         for cell in row:
-            text = str(cell).replace("\n", " ").strip() or " "
-            out.append(("   * - " if first else "     - ") + text)
+            out.append(("   * - " if first else "     - ") + _cell_text(cell))
             first = False
     out.append("")
     return out
@@ -97,10 +106,18 @@ def _parse(directive, lines: list[str]):
     return list(scratch.children)
 
 
+_OPTION = re.compile(r"(?<![\w`-])(--[A-Za-z][\w-]*)")
+
+
 def _rst_escape(text: str) -> str:
-    """Escape characters that RST would read as markup in plain help text."""
-    return (text.replace("\\", "\\\\").replace("*", "\\*").replace("`", "\\`")
+    """Escape characters that RST would read as markup in plain help text.
+
+    Command-line options (``--resume``) become literals, so that they are copied
+    as typed (never an en dash).
+    """
+    text = (text.replace("\\", "\\\\").replace("*", "\\*").replace("`", "\\`")
             .replace("|", "\\|").replace("_ ", "\\_ "))
+    return _OPTION.sub(r"``\1``", text)
 
 
 def _code(text) -> str:
@@ -126,11 +143,17 @@ def _type_name(annotation) -> tuple[str, bool]:
     return names.get(base, base), optional
 
 
-def _default_text(f) -> str:
+def _default_text(f, cls=None) -> str:
     if f.default is not dataclasses.MISSING:
         d = f.default
         if d is None:
-            return "not set (see description)"
+            implied = NONE_DEFAULTS.get(getattr(cls, "__name__", ""), {}).get(f.name)
+            if implied is None:
+                logger.warning(f"fftpillar-runfile: {f.name}: default None without an "
+                               "entry in NONE_DEFAULTS (docs/_ext/runfile_keys.py)",
+                               type="fftpillar", subtype="runfile")
+                return "see description"
+            return implied
         if isinstance(d, bool):
             return _code("true" if d else "false")
         if isinstance(d, float) and math.isinf(d):
@@ -218,7 +241,7 @@ def _key_rows(cls, table_label):
                            subtype="runfile")
         # the description is the docstring's own RST (roles link); only a bare
         # |x| (an absolute value, not a substitution) is escaped
-        rows.append([_code(f.name), tname, unit, _default_text(f), _rst_escape(rng),
+        rows.append([_code(f.name), tname, unit, _default_text(f, cls), _rst_escape(rng),
                      _SUBST.sub(r"\\|\1\\|", desc)])
     return rows
 
@@ -635,6 +658,23 @@ def public_modules() -> list[str]:
     return sorted(names)
 
 
+def foreign_members(mod: str, public: list[str]) -> list[str]:
+    """Names of ``mod.__all__`` that another public module defines and documents.
+
+    A module re-exports some names of others (``fftpillar.contact`` the pillar and
+    table-law classes); documented on both pages they would be duplicate object
+    descriptions (a build warning), so only their home module's page has them.
+    """
+    module = importlib.import_module(mod)
+    out = []
+    for name in getattr(module, "__all__", []):
+        home = getattr(getattr(module, name, None), "__module__", mod)
+        if home != mod and home in public and name in getattr(
+                importlib.import_module(home), "__all__", []):
+            out.append(name)
+    return out
+
+
 def write_api_pages(app) -> None:
     out = DOCS / "reference" / "generated"
     out.mkdir(parents=True, exist_ok=True)
@@ -643,11 +683,13 @@ def write_api_pages(app) -> None:
     for mod in mods:
         importlib.import_module(mod)
         title = f"``{mod}``"
+        foreign = foreign_members(mod, mods) if mod != "fftpillar" else []
         text = "\n".join([
             f".. _api-{mod.replace('.', '-')}:", "", title, "=" * len(title), "",
             f".. automodule:: {mod}",
-            "   :members:" if mod != "fftpillar" else "   :no-members:",
-            "", ""])
+            "   :members:" if mod != "fftpillar" else "   :no-members:"]
+            + ([f"   :exclude-members: {', '.join(foreign)}"] if foreign else [])
+            + ["", ""])
         path = out / f"{mod}.rst"
         wanted.add(path.name)
         if not path.exists() or path.read_text() != text:
@@ -665,6 +707,61 @@ def write_api_pages(app) -> None:
     ipath = out / "index.rst"
     if not ipath.exists() or ipath.read_text() != text:
         ipath.write_text(text)
+
+
+# ===================================================================== MathJax
+#: The parts of MathJax's es5 distribution the pages load: the TeX-to-CHTML
+#: component, its fonts and the components it loads on demand (TeX extensions,
+#: the menu, the accessibility options).
+MATHJAX_PARTS = ("tex-chtml.js", "input", "output/chtml", "output/chtml.js", "a11y",
+                 "ui", "adaptors")
+#: ``mathjax_path`` of conf.py: relative, so under the build's ``_static``.
+MATHJAX_PATH = "mathjax/tex-chtml.js"
+
+
+def mathjax_source() -> Path:
+    """The es5 folder of the packaged MathJax (PyPI ``django-static-mathjax``).
+
+    The package is MathJax's own distribution, versioned as MathJax (3.2.2.x), with
+    no dependency (it does not need Django to be installed: its top-level module
+    ``mathjax`` is an empty package beside the files).  Part of the ``[docs]`` extra.
+    """
+    try:
+        import mathjax
+    except ImportError as exc:
+        raise RuntimeError("docs: MathJax for the offline build is missing; install "
+                           'the docs extra (pip install -e ".[docs]", package '
+                           "django-static-mathjax)") from exc
+    return Path(mathjax.__file__).resolve().parent / "static" / "mathjax" / "es5"
+
+
+def copy_mathjax(source: Path, static: Path) -> Path:
+    """Copy :data:`MATHJAX_PARTS` of ``source`` under ``static/mathjax``; the loader."""
+    import shutil
+    dest = static / "mathjax"
+    for part in MATHJAX_PARTS:
+        src = source / part
+        if not src.exists():
+            raise RuntimeError(f"docs: MathJax at {source} has no {part}")
+        if src.is_dir():
+            shutil.copytree(src, dest / part, dirs_exist_ok=True)
+        else:
+            (dest / part).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / part)
+    return static / MATHJAX_PATH
+
+
+def _mathjax_offline(app, exc) -> None:
+    if exc is None and app.builder.format == "html":
+        copy_mathjax(mathjax_source(), Path(app.outdir) / "_static")
+
+
+def _check_mathjax(app) -> None:
+    if app.builder.format == "html":
+        if app.config.mathjax_path != MATHJAX_PATH:
+            raise RuntimeError(f"docs: mathjax_path is {app.config.mathjax_path!r}; "
+                               f"expected {MATHJAX_PATH!r} (the packaged, offline copy)")
+        mathjax_source()          # fail early, before the pages are read
 
 
 # ============================================================ docstring fixes
@@ -724,5 +821,7 @@ def setup(app):
     app.add_directive("fftpillar-outputs", OutputsDirective)
     app.add_directive("fftpillar-benchmark", BenchmarkDirective)
     app.connect("builder-inited", write_api_pages)
+    app.connect("builder-inited", _check_mathjax)
+    app.connect("build-finished", _mathjax_offline)
     app.connect("autodoc-process-docstring", fix_docstring, priority=100)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -11,9 +11,17 @@ each key -- is kept here, keyed by class name and field name.
 no longer exists.
 
 Each value is ``(unit, allowed range)``; ``"-"`` for a dimensionless quantity.
+
+:data:`NONE_DEFAULTS` says what a key whose dataclass default is ``None`` means
+when it is left out (the value the code then uses, or the rule that computes it):
+the reference shows it in the "default" column instead of "not set".  The tests
+check the numbers against the code.
 """
 
 from __future__ import annotations
+
+from fftpillar.model import DEFAULT_SKIN
+from fftpillar.supercell import DEFAULT_MAX_SITES, DEFAULT_TOL
 
 KEY_META = {
     "Geometry": {
@@ -125,4 +133,33 @@ KEY_META = {
         "checkpoint_every": ("increments", "integer >= 0 (0: only when the run stops)"),
         "steady_window": ("m", "[Y_min, Y_max], finite, Y_min <= Y_max"),
     },
+}
+
+
+#: class name -> {key: the default of a key whose field default is None}: RST text,
+#: ``code`` for a value the code uses as it is, plain words for a rule.
+NONE_DEFAULTS = {
+    "Geometry": {
+        "theta_deg": "``0``",
+        "lam": "``1``",
+        "offset": "(a_b/2, a_b/2)",
+        "top_shape": "**required** (open)",
+        "bottom_shape": "**required** (open)",
+        "max_sites": f"``{DEFAULT_MAX_SITES}``",
+        "min_sites": "none: the smallest cell",
+        "tol": f"``{DEFAULT_TOL!r}``",
+        "repeat": "``1``",
+        "supercell": "none: searched",
+    },
+    "BendingLaw": {"lever_arm": "h_p - h_c/2", "gap_length": "by ``gap_rule``"},
+    "BeamLaw": {"lever_arm": "h_p - h_c/2", "gap_length": "by ``gap_rule``"},
+    "QuarticLaw": {"gap_length": "by ``gap_rule``",
+                   "normal_table": "none: the normal-force balance"},
+    "RodLaw": {"n_offsets": "the solver's (81)", "n_fractions": "the solver's (201)",
+               "cache_dir": "none"},
+    "Relaxation": {"ftol": "from the model", "step": "from the model",
+                   "skin": f"{DEFAULT_SKIN} R",
+                   "max_move": "R/10 (FIRE), R/20 (L-BFGS)"},
+    "Drive": {"step": "a_b / 100", "normal_stress": "none: a fixed h_c"},
+    "Output": {"steady_window": "the second half of the travel"},
 }
