@@ -74,6 +74,7 @@ from ._atomic import atomic_open, write_bytes, write_text
 __all__ = ["CURVE_COLUMNS", "OPTIONAL_COLUMNS", "atomic_open", "write_bytes", "write_text",
            "write_json", "write_npz", "write_curve", "read_curve", "curve_text", "write_checkpoint",
            "read_checkpoint", "Checkpoint", "write_snapshot", "read_snapshots",
+           "fields_snapshots", "json_kind",
            "remove_snapshots", "write_fields", "read_fields", "read_summary", "CHECKPOINT",
            "CHECKPOINT_PREV",
            "OUTPUT_FILES", "SNAPSHOT_DIR", "LOCK_FILE", "OutdirLock", "OutdirLocked",
@@ -159,6 +160,13 @@ def write_npz(path, **arrays) -> None:
     write_bytes(path, buf.getvalue())
 
 
+def json_kind(value) -> str:
+    """The JSON name of a parsed value's type ("array", "null", ...), for messages."""
+    kinds = {dict: "object", list: "array", str: "string", bool: "boolean",
+             int: "number", float: "number", type(None): "null"}
+    return kinds.get(type(value), type(value).__name__)
+
+
 def read_summary(outdir) -> dict:
     """The ``summary.json`` of an output folder."""
     return json.loads((Path(outdir) / "summary.json").read_text())
@@ -202,16 +210,27 @@ def read_curve(path) -> dict:
     if not lines:
         raise ValueError(f"{path}: empty curve file")
     header = [_FROM_HEADER.get(h, h) for h in lines[0].split(",")]
+    missing = [name for name in CURVE_COLUMNS if name not in header]
+    if missing:
+        raise ValueError(f"{path}: no column {', '.join(missing)} in its header (a "
+                         "truncated file, or not a curve of fftpillar)")
     rows = [line.split(",") for line in lines[1:] if line]
+    for k, r in enumerate(rows, 2):
+        if len(r) != len(header):
+            raise ValueError(f"{path}: line {k} has {len(r)} values for "
+                             f"{len(header)} columns (a truncated file?)")
     out = {}
     for c, name in enumerate(header):
         vals = [r[c] for r in rows]
-        if name in _BOOL_COLUMNS:
-            out[name] = np.array([v == "1" for v in vals], dtype=bool)
-        elif name in _INT_COLUMNS:
-            out[name] = np.array([int(v) for v in vals], dtype=np.int64)
-        else:
-            out[name] = np.array([float(v) for v in vals], dtype=float)
+        try:
+            if name in _BOOL_COLUMNS:
+                out[name] = np.array([v == "1" for v in vals], dtype=bool)
+            elif name in _INT_COLUMNS:
+                out[name] = np.array([int(v) for v in vals], dtype=np.int64)
+            else:
+                out[name] = np.array([float(v) for v in vals], dtype=float)
+        except ValueError as exc:
+            raise ValueError(f"{path}: column {name}: {exc}") from None
     return out
 
 
@@ -305,8 +324,11 @@ def _load_checkpoint(path: Path) -> Checkpoint:
     n = len(curve["index"])
     if n and int(curve["index"][-1]) != index:
         raise ValueError("curve and state disagree")
+    meta = json.loads(str(data["meta"]))
+    if not isinstance(meta, dict):
+        raise ValueError(f"meta: got a JSON {json_kind(meta)}; expected an object")
     return Checkpoint(index, data["u"], data["v"], data["f_top"], data["f_bottom"],
-                      curve, json.loads(str(data["meta"])), path)
+                      curve, meta, path)
 
 
 def read_checkpoint(outdir) -> Checkpoint:
@@ -396,6 +418,26 @@ def read_snapshots(outdir, *, upto: int | None = None, run_id: str | None = None
     return out
 
 
+def fields_snapshots(outdir, fingerprint) -> dict:
+    """The snapshots an existing ``fields.npz`` holds, as :func:`read_snapshots` gives.
+
+    Only from a readable file of the run with this ``fingerprint`` (its
+    ``metadata``); otherwise ``{}``.  A finished run has removed its snapshot files:
+    a resume that rewrites its results (a damaged ``curve.csv`` or
+    ``summary.json``) takes the snapshots from here instead of losing them.
+    """
+    try:
+        fields = read_fields(Path(outdir) / "fields.npz")
+        if fields["metadata"].get("fingerprint") != fingerprint:
+            return {}
+        return {int(index): {"drive": float(fields["snapshot_drive"][k]),
+                             "u": fields["u"][k], "v": fields["v"][k],
+                             "relative_shear": fields["relative_shear"][k]}
+                for k, index in enumerate(fields["snapshot_index"].tolist())}
+    except (OSError, ValueError, KeyError, IndexError, EOFError, zipfile.BadZipFile):
+        return {}
+
+
 def remove_snapshots(outdir) -> None:
     """Delete the snapshot folder of a finished run."""
     folder = Path(outdir) / SNAPSHOT_DIR
@@ -460,6 +502,9 @@ def read_fields(path) -> dict:
     with np.load(path, allow_pickle=False) as z:
         out = {k: z[k] for k in z.files}
     out["metadata"] = json.loads(str(out["metadata"]))
+    if not isinstance(out["metadata"], dict):
+        raise ValueError(f"{path}: metadata is a JSON {json_kind(out['metadata'])}; "
+                         "expected an object")
     return out
 
 

@@ -112,9 +112,15 @@ _MOIRE_KEYS = ("direction", "top_positions", "bottom_positions", "radius", "cell
 
 
 def _damaged(path, exc) -> ValueError:
+    return ValueError(_damage_message(path, exc))
+
+
+def _damage_message(path, exc) -> str:
+    """One line naming a damaged output file, and how to rebuild it."""
     what = " ".join(str(exc).split()) or type(exc).__name__
-    return ValueError(f"{path}: damaged or not written by fftpillar ({what}); run the "
-                      "case again to rewrite it")
+    what = what.removeprefix(f"{path}: ")
+    return (f"{path}: damaged or not written by fftpillar ({what}); fftpillar run "
+            f"--resume {Path(path).parent} rewrites it from the run's checkpoint")
 
 
 def _read_curve(path):

@@ -432,14 +432,18 @@ def completed(checkpoint, plan: Plan) -> bool:
 
 def results_intact(outdir) -> bool:
     """True when a folder holds the finished results of a complete run: a readable
-    ``summary.json`` with status complete, and ``curve.csv`` and ``fields.npz``."""
+    ``summary.json`` with status complete, a readable ``curve.csv`` of as many rows
+    as it says, and a readable ``fields.npz`` (else a resume rewrites them from the
+    checkpoint)."""
     outdir = Path(outdir)
     try:
         summary = fio.read_summary(outdir)
-    except (OSError, ValueError):
+        curve = fio.read_curve(outdir / "curve.csv")      # readable, all columns
+        fio.read_fields(outdir / "fields.npz")            # every member's CRC
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return False
     return (isinstance(summary, dict) and summary.get("status") == "complete"
-            and (outdir / "curve.csv").is_file() and (outdir / "fields.npz").is_file())
+            and summary.get("n_increments") == len(curve["index"]))
 
 
 class _FolderOnly:
@@ -658,6 +662,11 @@ def _gather_snapshots(session, plan, rec) -> dict:
         inc = rec.last
         snaps[inc.index] = {"drive": inc.drive, "u": inc.state.u, "v": inc.state.v,
                             "relative_shear": inc.relative_shear}
+    if last_index is not None and not (session.outdir / fio.SNAPSHOT_DIR).is_dir():
+        # a finished run removed its snapshot files: they live in its fields.npz
+        for k, snap in fio.fields_snapshots(session.outdir, plan.fingerprint).items():
+            if k <= last_index:
+                snaps.setdefault(k, snap)
     every = plan.spec.output.snapshot_every
     if last_index is not None and every:
         found = {p[0] for p in problems}
@@ -813,9 +822,11 @@ def load_run(outdir) -> RunResult:
                 snapshots[int(index)] = {key: fields[key][k]
                                          for key in ("u", "v", "relative_shear")}
     except damage as exc:
+        what = (" ".join(str(exc).split()) or type(exc).__name__).removeprefix(
+            f"{outdir / name}: ")
         raise ValueError(f"{outdir / name}: damaged or not written by fftpillar "
-                         f"({' '.join(str(exc).split()) or type(exc).__name__}); run "
-                         "the case again to rewrite it") from None
+                         f"({what}); fftpillar run --resume {outdir} rewrites it from "
+                         "the run's checkpoint") from None
     seconds = fields.get("seconds", np.full(n, np.nan))
     messages = [str(m) for m in fields.get("messages", [])]
     if len(seconds) != n or len(messages) != n:

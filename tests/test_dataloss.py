@@ -12,6 +12,7 @@ import shutil
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fftpillar import cli, config, io as fio, resources
@@ -58,6 +59,19 @@ def _step(step, tmp: Path, case_file: Path, capsys, held: list, monkeypatch) -> 
     elif "copy" in step:
         a, b = step["copy"]
         shutil.copyfile(tmp / a, tmp / b)
+    elif "npz_member" in step:          # replace one member of an .npz file
+        for path in sorted(tmp.glob(step["npz_member"])):
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+            data[step["member"]] = np.array(step["text"])
+            with open(path, "wb") as f:
+                np.savez(f, **data)
+    elif "compare" in step:             # two files hold the same bytes
+        a, b = step["compare"]
+        assert (tmp / a).read_bytes() == (tmp / b).read_bytes(), (a, b)
+    elif "npz_key" in step:             # an .npz member equals a list
+        with np.load(tmp / step["npz_key"], allow_pickle=False) as z:
+            assert z[step["key"]].tolist() == step["value"], z[step["key"]]
     elif "write" in step:
         (tmp / step["write"]).parent.mkdir(parents=True, exist_ok=True)
         (tmp / step["write"]).write_text(step["text"])

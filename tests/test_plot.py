@@ -121,7 +121,10 @@ def _damage(run_dir, tmp_path, name, change):
                                            if k != "bottom_positions"}),
      "no bottom_positions"),
     ("curve.csv", lambda p: p.write_text("\n".join(p.read_text().splitlines()[:3]
-                                                   + ["0.1,2"]) + "\n"), "invalid"),
+                                                   + ["0.1,2"]) + "\n"),
+     "has 2 values for"),
+    ("curve.csv", lambda p: p.write_text("index,drive_m,shear_stress_Pa,\n"),
+     "no column substrate_shear_stress"),      # a header cut short: KeyError before
 ])
 def test_plot_and_load_run_name_the_damaged_file(run_dir, tmp_path, capsys, name, change,
                                                  why):
