@@ -149,7 +149,7 @@ def _column(name, value, n=None):
                          "point like h_c_mm")
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
-        raise ValueError(f"{name}: point {int(bad[0])} is {arr[bad[0]]!r}; expected "
+        raise ValueError(f"{name}: point {int(bad[0])} is {float(arr[bad[0]])!r}; expected "
                          "finite numbers")
     return arr
 
@@ -211,13 +211,13 @@ def _fit_levels(h, d, f, w, *, shape: bool) -> QuarticFit:
     n = h.shape[0]
     if np.any(w < 0):
         k = int(np.flatnonzero(w < 0)[0])
-        raise ValueError(f"weights: point {k} is {w[k]!r}; expected weights >= 0")
+        raise ValueError(f"weights: point {k} is {float(w[k])!r}; expected weights >= 0")
     if n == 0:
         raise ValueError("h_c_mm: got no points; expected at least "
                          f"{MIN_POINTS} per height of contact")
     if np.any(h <= 0):
         k = int(np.flatnonzero(h <= 0)[0])
-        raise ValueError(f"h_c_mm: point {k} is {h[k]!r}; expected a positive height "
+        raise ValueError(f"h_c_mm: point {k} is {float(h[k])!r}; expected a positive height "
                          "of contact (mm)")
     levels = np.unique(h)
     rows, errs, counts, rms, r2, lobes, dmax, resid, notes = ([] for _ in range(9))

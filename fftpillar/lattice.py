@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._memory import check_memory
 from ._validate import finite_array, positive
 from .fftgrid import (FFT_C0, FFT_HUGE_PRIME_WEIGHT, FFT_LARGE_PRIME_CAP,
                       FFT_LARGE_PRIME_SLOPE, FFT_ODD_ROW_FACTOR, FFT_PRIME_WEIGHTS,
@@ -47,6 +48,13 @@ __all__ = ["DEFAULT_MAX_SITES", "DEFAULT_TOL", "Interface", "Layer", "Supercell"
            "TravelWarning", "AngleWarning", "check_travel", "fft_cost", "find_supercell",
            "rotation", "smith_normal_form", "travel_exit", "open_padded_shape"]
 
+#: Peak bytes per site of building an open patch (:meth:`Layer.patch`: the mask,
+#: the nonzero indices, grid and lattice indices, positions): 72 measured with
+#: tracemalloc on 10^6 sites, with a margin.
+PATCH_BYTES_PER_SITE = 96
+#: Patches from this many sites on are checked against the available memory first.
+_CHECKED_SITES = 1_000_000
+
 # Re-exported from fftpillar.fftgrid and fftpillar.supercell (names the docs teach
 # as lattice.X); new code imports them from their modules.
 _REEXPORTED = (FFT_C0, FFT_HUGE_PRIME_WEIGHT, FFT_LARGE_PRIME_CAP, FFT_LARGE_PRIME_SLOPE,
@@ -55,8 +63,22 @@ _REEXPORTED = (FFT_C0, FFT_HUGE_PRIME_WEIGHT, FFT_LARGE_PRIME_CAP, FFT_LARGE_PRI
 
 def rotation(theta: float) -> np.ndarray:
     """Counter-clockwise rotation matrix, shape (2, 2), for an angle ``theta`` in rad."""
+    theta = float(_check_finite("theta", theta))
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s], [s, c]])
+
+
+def _named(check, name, *args, **kwargs):
+    """``check(*args, **kwargs)``, its ValueError about ``shape`` or ``mask`` (the
+    generic names of :meth:`Layer.patch`) renamed to the caller's parameter."""
+    try:
+        return check(*args, **kwargs)
+    except ValueError as exc:
+        text = str(exc)
+        for generic in ("shape: ", "mask: "):
+            if text.startswith(generic) and name.endswith(generic[:-2]):
+                raise ValueError(name + text[len(generic) - 2:]) from None
+        raise
 
 
 # The project's validators (fftpillar._validate).
@@ -150,6 +172,10 @@ class Layer:
         spacing = _check_positive("spacing", spacing)
         theta = float(_check_finite("theta", theta))
         center = _check_finite("center", center).reshape(2)
+        if n1 * n2 >= _CHECKED_SITES:      # refuse before allocating, as the CLI does
+            check_memory(PATCH_BYTES_PER_SITE * n1 * n2,
+                         what=f"a {n1} x {n2} patch ({n1 * n2:.3g} sites)",
+                         suggestion="use a smaller shape")
         if mask is None:
             mask = np.ones((n1, n2), dtype=bool)
         else:
@@ -535,8 +561,17 @@ class Interface:
             offset = (spacing / 2, spacing / 2)
         offset = _check_pair("offset", offset)
         direction = _unit("direction", direction)
-        bottom = Layer.patch(bottom_shape, spacing, 0.0, mask=bottom_mask)
-        top = Layer.patch(top_shape, lam * spacing, theta, center=offset, mask=top_mask)
+        n_sites = (math.prod(_named(check_shape, "top_shape", top_shape))
+                   + math.prod(_named(check_shape, "bottom_shape", bottom_shape)))
+        if n_sites >= _CHECKED_SITES:      # both patches, before either is built
+            check_memory(PATCH_BYTES_PER_SITE * n_sites,
+                         what=f"open patches of {n_sites:.3g} sites (top + bottom)",
+                         suggestion="use smaller top_shape and bottom_shape, or a "
+                                    "periodic cell (Interface.periodic)")
+        bottom = _named(Layer.patch, "bottom_mask", bottom_shape, spacing, 0.0,
+                        mask=bottom_mask)
+        top = _named(Layer.patch, "top_mask", top_shape, lam * spacing, theta,
+                     center=offset, mask=top_mask)
         _warn_angle(theta)
         return cls(top=top, bottom=bottom, radius=_check_positive("radius", radius),
                    height=_check_positive("height", height),
@@ -623,8 +658,11 @@ class Interface:
                 theta_r = theta
             if lam is not None:
                 lam_r = lam
-            sc = Supercell.from_gaussian(wb, wt, theta_requested=theta_r,
-                                         lam_requested=lam_r, repeat=r * repeat)
+            try:
+                sc = Supercell.from_gaussian(wb, wt, theta_requested=theta_r,
+                                             lam_requested=lam_r, repeat=r * repeat)
+            except ValueError as exc:      # w_bottom, w_top: the parts of supercell
+                raise ValueError(f"supercell: {exc}") from None
             tol = _check_positive("tol", tol)
             if (theta is not None or lam is not None) and not sc.strain <= tol:
                 raise ValueError(

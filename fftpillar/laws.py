@@ -920,6 +920,13 @@ class QuarticLaw(_Balanced):
         coef.setflags(write=False)
         object.__setattr__(self, "_coef", coef)
         object.__setattr__(self, "_lobe", first_lobe(coef))
+        if self._lobe[1] <= self._lobe[0]:
+            h_mm = 1e3 * self.alpha * self.h_c
+            raise ValueError(f"table: at h_c = {self.h_c!r} m ({h_mm:.4g} mm at the fit "
+                             f"scale) the interpolated P(delta) (p1..p4 = "
+                             f"{[float(x) for x in coef]}) is nowhere positive for "
+                             "delta > 0; expected a fit with a positive first lobe (P > 0 "
+                             "resists the sliding)")
         normal_coef = None
         if self.normal_table is not None:
             normal = _check_table(self.normal_table, "normal_table")
@@ -1070,6 +1077,14 @@ def _check_table(table, name="table"):
                          "rows [h_c_mm, p1, p2, p3, p4]")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: got non-finite entries; expected finite values")
+    big = np.abs(arr[:, 1:]) > MAX_COEFFICIENT
+    if big.any():
+        r, c = (int(i) for i in np.argwhere(big)[0])
+        column = ("p" if name == "table" else "q") + str(c + 1)
+        raise ValueError(f"{name}: got {float(arr[r, c + 1])!r} in column {column} (row "
+                         f"h_c_mm = {float(arr[r, 0])!r}); expected |coefficient| <= "
+                         f"{MAX_COEFFICIENT:.0e} (a fit in N and mm: the forces and "
+                         "their squares must stay finite)")
     if np.any(np.diff(arr[:, 0]) <= 0):
         raise ValueError(f"{name}: got h_c column {arr[:, 0].tolist()}; expected "
                          "strictly increasing h_c (no duplicates)")
@@ -1077,6 +1092,11 @@ def _check_table(table, name="table"):
         raise ValueError(f"{name}: got h_c = {arr[0, 0]!r} mm; expected positive h_c")
     arr.setflags(write=False)
     return arr
+
+
+#: Largest magnitude of a quartic coefficient (N/mm^k): fits of single-pair tests
+#: are ~1e-3 to 1e-1; far larger ones overflow the forces (and np.roots).
+MAX_COEFFICIENT = 1e100
 
 
 def _interpolate_coefficients(table, h_c, alpha, name="table"):
@@ -1110,7 +1130,7 @@ def _positive_real_roots(poly):
     poly = np.asarray(poly, dtype=float)
     if not np.any(poly):
         return np.empty(0)
-    r = np.roots(poly)
+    r = np.roots(poly / np.max(np.abs(poly)))      # scaled: no overflow in the ratios
     scale = np.maximum(1.0, np.abs(r))
     real = r.real[(np.abs(r.imag) <= 1e-7 * scale) & (r.real > 0)]
     return np.unique(real)

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 import fftpillar as fp
-from fftpillar import cli, config, resources
+from fftpillar import cli, config, lattice, resources
 from cases import TINY
 
 CORPUS = Path(__file__).parent / "hostile" / "cases.toml"
@@ -97,7 +97,9 @@ def _api_value(v, tmp):
 API = {"Interface.open": fp.Interface.open, "Interface.periodic": fp.Interface.periodic,
        "Material": fp.Material, "Model": fp.Model, "slide": fp.slide, "Drive": fp.Drive,
        "Relaxation": fp.Relaxation, "BeamLaw": fp.BeamLaw, "Layer.patch": fp.Layer.patch,
-       "config.from_dict": config.from_dict, "config.loads": config.loads}
+       "config.from_dict": config.from_dict, "config.loads": config.loads,
+       "QuarticLaw": fp.QuarticLaw, "fit_quartic": fp.fit_quartic,
+       "lattice.rotation": lattice.rotation}
 
 
 def run_case(case: dict, tmp: Path, monkeypatch, capsys) -> dict:
