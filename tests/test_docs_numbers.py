@@ -3,7 +3,8 @@
 docs/model/pair_laws.md: the height of contact from which the shortening limit of
 the bending law passes the head-on maximum 4R (was "11 µm"; the law gives 9.80 µm),
 and the radial component at the exit of the ``transverse = "contact"`` force (was
-missing its 1/(2R)).
+missing its 1/(2R)).  docs/model/known_answers.md and the ``mm-5x5`` example: the
+path it runs (glancing) and the paper's FE shear modulus.
 """
 
 import re
@@ -18,8 +19,8 @@ import fftpillar as fp
 from fftpillar import laws
 from fftpillar.pillars import Pillars
 
-PAGE = (Path(__file__).resolve().parent.parent / "docs" / "model" / "pair_laws.md"
-        ).read_text(encoding="utf-8")
+PAGE_DIR = Path(__file__).resolve().parent.parent / "docs" / "model"
+PAGE = (PAGE_DIR / "pair_laws.md").read_text(encoding="utf-8")
 R = 5e-6
 PILLARS = Pillars(radius=R, height=16e-6, shear_modulus=0.67e6, poisson=0.5)
 
@@ -53,3 +54,33 @@ def test_radial_force_at_the_exit_is_the_pages_formula(dx):
     # 1e-9: the pair sits 1e-12 (relative) inside the exit, not on it
     assert radial == pytest.approx(page, rel=1e-9)
     assert np.sign(radial) == np.sign(dx - np.sqrt(2) * R)   # outward beyond sqrt(2) R
+
+
+def test_the_fe_example_is_described_as_the_path_it_runs():
+    """mm-5x5 runs a glancing path (was called the paper's head-on FE check) at the
+    paper's FE shear modulus, 0.65 MPa (was 0.67 MPa)."""
+    from fftpillar import config
+    spec = config.load(config.example_path("mm-5x5"))
+    assert spec.material.shear_modulus == 0.65e6
+    iface = spec.geometry.build()
+    start = iface.top.positions[0]
+    e = iface.direction
+    normal = np.array([-e[1], e[0]])
+    ahead = (iface.bottom.positions - start) @ e > 0
+    lateral = np.abs((iface.bottom.positions - start) @ normal)[ahead]
+    met = lateral[lateral < 2 * iface.radius]         # the pillars the path touches
+    assert met.size and np.all(met > 0.5 * iface.radius)   # glancing, none head-on
+    description = config.example_description("mm-5x5")
+    assert "glancing" in description and "head-on" not in description.split("(")[0]
+    known = (PAGE_DIR / "known_answers.md").read_text(encoding="utf-8")
+    assert "`mm-5x5`" in known and "glancing path" in known
+
+
+def test_study_6_and_the_example_share_the_papers_modulus():
+    path = PAGE_DIR.parent.parent / "validation" / "study_6_single_pillar.py"
+    text = path.read_text(encoding="utf-8")
+    m = re.search(r"R6, HP6, A6, G6, T6, NU6 = ([^\n]+)", text)
+    values = [float(v) for v in m.group(1).split(",")]
+    from fftpillar import config
+    spec = config.load(config.example_path("mm-5x5"))
+    assert values[3] == spec.material.shear_modulus
