@@ -11,6 +11,10 @@ table                  maps onto
                        the pillars)
 ``[bottom_material]``  :class:`~fftpillar.substrate.Material` (optional; default
                        the same as ``[material]``)
+``[pillar_material]``  :class:`~fftpillar.substrate.Material` (optional): the
+                       pillars' G and nu, apart from the substrates (e.g. a
+                       rigid-substrate limit: a huge ``[material]`` G with PDMS
+                       pillars); default the same as ``[material]``
 ``[contact]``          ``law = <name>`` -> the class ``LAWS[name]``: ``"bending"``
                        :class:`fftpillar.contact.BendingLaw` (the default law of
                        the examples), ``"beam"`` :class:`~fftpillar.contact.BeamLaw`,
@@ -483,7 +487,7 @@ def _check_solver_options(relaxation) -> None:
 
 #: TOML table name -> class whose fields are its keys (contact: chosen by ``law``).
 TABLES = {"geometry": Geometry, "material": Material, "bottom_material": Material,
-          "contact": None, "relaxation": Relaxation, "drive": Drive,
+          "pillar_material": Material, "contact": None, "relaxation": Relaxation, "drive": Drive,
           "substrate": Substrate, "output": Output}
 REQUIRED_TABLES = ("geometry", "material", "contact", "drive")
 _TOP_LEVEL_KEYS = ("description",)
@@ -517,6 +521,7 @@ class RunSpec:
     drive: Drive
     substrate: Substrate
     output: Output
+    pillar_material: Material | None = None
     description: str = ""
     source: str = "<string>"
     base_dir: Path | None = None
@@ -625,10 +630,18 @@ class RunSpec:
         self.check_memory(self.memory_estimate(iface))
         try:
             return Model(iface, self.law, self.material,
-                         bottom_material=self.bottom_material, mode=self.substrate.mode,
+                         bottom_material=self.bottom_material,
+                         pillar_material=self.pillar_material, mode=self.substrate.mode,
                          substrate_options=self.substrate_options() or None)
         except ValueError as exc:
             raise ValueError(f"{self.source}: {_one_line(exc)}") from None
+
+    def pillars(self):
+        """The :class:`~fftpillar.pillars.Pillars` of this run: the geometry's R and
+        h_p, ``[pillar_material]`` (default ``[material]``) G and nu."""
+        m = self.material if self.pillar_material is None else self.pillar_material
+        return contact.Pillars(radius=self.geometry.radius, height=self.geometry.height,
+                               shear_modulus=m.shear_modulus, poisson=m.poisson)
 
     def substrate_options(self) -> dict:
         """Options for :func:`~fftpillar.substrate.make_substrate`.
@@ -732,9 +745,12 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     material = build("material", Material, data["material"])
     bottom = (build("bottom_material", Material, data["bottom_material"])
               if "bottom_material" in data else None)
+    pillar = (build("pillar_material", Material, data["pillar_material"])
+              if "pillar_material" in data else None)
     load_target = data["drive"].get("normal_stress") is not None
     law = _build_law(data["contact"], _LawContext(source, base_dir, material), build,
-                     pillars=_pillars(geometry, material) if load_target else None)
+                     pillars=_pillars(geometry, pillar or material) if load_target
+                     else None)
     relaxation = build("relaxation", Relaxation, data.get("relaxation", {}))
     drive = build("drive", Drive, data["drive"])
     substrate = build("substrate", Substrate, data.get("substrate", {})).resolve(geometry)
@@ -748,17 +764,15 @@ def from_dict(data: dict, *, source: str = "<dict>", base_dir=None) -> RunSpec:
     except ValueError as exc:
         raise ValueError(f"{source}: [relaxation] {_one_line(exc)}") from None
     output = build("output", Output, data.get("output", {}))
+    spec = RunSpec(geometry=geometry, material=material, bottom_material=bottom, law=law,
+                   relaxation=relaxation, drive=drive, substrate=substrate, output=output,
+                   pillar_material=pillar, description=data.get("description", ""),
+                   source=source, base_dir=base_dir, data=data)
     try:
-        contact.check_law(law, contact.Pillars(radius=geometry.radius,
-                                               height=geometry.height,
-                                               shear_modulus=material.shear_modulus,
-                                               poisson=material.poisson))
+        contact.check_law(law, spec.pillars())
     except ValueError as exc:
         raise ValueError(f"{source}: [contact] {_one_line(exc)}") from None
-    return RunSpec(geometry=geometry, material=material, bottom_material=bottom, law=law,
-                   relaxation=relaxation, drive=drive, substrate=substrate, output=output,
-                   description=data.get("description", ""), source=source,
-                   base_dir=base_dir, data=data)
+    return spec
 
 
 class _LawContext:

@@ -517,10 +517,7 @@ def run_increment(session, plan, *, checkpoint=None):
 
 
 def _pillars(spec):
-    from .contact import Pillars
-    return Pillars(radius=spec.geometry.radius, height=spec.geometry.height,
-                   shear_modulus=spec.material.shear_modulus,
-                   poisson=spec.material.poisson)
+    return spec.pillars()          # [pillar_material], else [material]
 
 
 def finish_summary(summary, mode, target, h_c, h_final, trials, n_not_held=None):

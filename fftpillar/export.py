@@ -100,9 +100,7 @@ def frames(outdir):
     spec = run.spec
     iface = spec.interface()
     fields = run.fields
-    pm = spec.material
-    pillars = contact.Pillars(radius=iface.radius, height=iface.height,
-                              shear_modulus=pm.shear_modulus, poisson=pm.poisson)
+    pillars = spec.pillars()
     n, m = iface.top.n_sites, iface.bottom.n_sites
     e_s = iface.direction
     cell = iface.top.cell_vectors if iface.is_periodic else None

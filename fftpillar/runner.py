@@ -299,6 +299,8 @@ def summarise(plan, curve, *, status, message, timings, extra=None) -> dict:
         "material": _material_summary(spec.material),
         **({} if spec.bottom_material is None
            else {"bottom_material": _material_summary(spec.bottom_material)}),
+        **({} if spec.pillar_material is None
+           else {"pillar_material": _material_summary(spec.pillar_material)}),
         "contact": _law_summary(spec.law),
         "n_increments": len(curve["index"]),
         "n_increments_planned": planned,

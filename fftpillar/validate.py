@@ -151,6 +151,7 @@ def validate_case(spec, *, seed: int = 0) -> dict:
     results = {}
     for mode, o in (("dense", {}), ("fft", opts)):
         model = Model(iface, small.law, small.material, bottom_material=small.bottom_material,
+                      pillar_material=small.pillar_material,
                       mode=mode, substrate_options=o or None)
         ftol = (small.relaxation.ftol or model.default_ftol()) * 1e-6
         relax = dataclasses.replace(small.relaxation, ftol=ftol,

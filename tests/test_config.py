@@ -344,3 +344,34 @@ def test_prepare_runs_the_supercell_search_once(monkeypatch):
     runner.prepare(spec)
     assert len(calls) == 1
     assert spec.sizes() == spec.geometry.sizes() and len(calls) == 1
+
+
+def test_pillar_material_table_sets_the_pillars_apart_from_the_substrates(tmp_path):
+    """issue 23: rigid substrates from a run file ([pillar_material]), as the Python
+    API's ``pillar_material`` does: the same curve, and the summary records it."""
+    import fftpillar as fp
+    from fftpillar import cli
+    from cases import TINY
+    rigid = TINY.replace("[material]\nshear_modulus = 0.67e6\n",
+                         "[material]\nshear_modulus = 1e12\n") + \
+        "[pillar_material]\nshear_modulus = 0.67e6\npoisson = 0.5\n"
+    spec = config.loads(rigid)
+    assert spec.pillar_material == fp.Material(0.67e6, 0.5)
+    assert spec.pillars().shear_modulus == 0.67e6          # not the substrate's 1e12
+    model = spec.model()
+    assert model.pillars.shear_modulus == 0.67e6 and model.material.shear_modulus == 1e12
+    case = tmp_path / "rigid.toml"
+    case.write_text(rigid)
+    assert cli.main(["run", str(case), "-o", str(tmp_path / "out"), "-q"]) == 0
+    got = fp.load_run(tmp_path / "out")
+    assert got.summary["pillar_material"]["shear_modulus"] == 0.67e6
+    iface = spec.interface()
+    ref = fp.slide(iface, spec.law, spec.material, spec.drive, relaxation=spec.relaxation,
+                   pillar_material=fp.Material(0.67e6, 0.5), mode=spec.substrate.mode)
+    np.testing.assert_array_equal(got.shear_stress, ref.shear_stress)
+    # without the table the pillars are the substrate's (1e12 Pa): a different curve
+    stiff = config.loads(rigid.split("[pillar_material]")[0])
+    assert stiff.pillar_material is None and stiff.pillars().shear_modulus == 1e12
+    with pytest.raises(ValueError, match=r"\[pillar_material\] poisson: got 0.7"):
+        config.loads(rigid.replace("[pillar_material]\nshear_modulus = 0.67e6\npoisson = 0.5",
+                                   "[pillar_material]\nshear_modulus = 0.67e6\npoisson = 0.7"))

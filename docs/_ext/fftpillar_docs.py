@@ -278,6 +278,11 @@ class RunfileDirective(Directive):
             extra = ""
             if table == "bottom_material":
                 extra = "  The bottom substrate; default: the same as ``[material]``."
+            if table == "pillar_material":
+                extra = ("  The pillars' G and nu (the pair laws' cantilevers), apart "
+                         "from the substrates: with a very stiff ``[material]`` it "
+                         "gives the rigid-substrate limit; default: the same as "
+                         "``[material]``.")
             if table == "material":
                 extra = ("  The top substrate and the pillars (and the bottom substrate "
                          "unless ``[bottom_material]`` is given).")
@@ -428,6 +433,8 @@ SUMMARY_DOCS = {
     "substrate_options": "the [substrate] options as given",
     "material": "shear_modulus (Pa), poisson, thickness (m; inf for a half-space)",
     "bottom_material": "the bottom substrate, when it differs",
+    "pillar_material": "the pillars' shear_modulus and poisson, when "
+                       "[pillar_material] is given",
     "contact": "the pair law's name and parameters (h_c in m)",
     "n_increments": "recorded increments, the initial equilibrium included",
     "n_increments_planned": "increments the drive asks for",
