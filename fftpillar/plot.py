@@ -14,7 +14,13 @@ light grey underneath; periodic runs are shown reduced into one supercell.
 Maps are rasterised with numpy (each pillar stamps a
 disc of pixels into an image shown with ``imshow``), which stays fast at 10^6
 pillars: the pixel size is chosen so that the image has about
-:data:`TARGET_PIXELS` pixels along its long side, down to one pixel per pillar.
+:data:`TARGET_PIXELS` pixels along its long side, but at least
+:data:`MIN_PIXELS_PER_SPACING` per lattice spacing (a pillar is a disc, not a
+dot); the figure's dpi then grows with the lattice so that every image pixel is
+at least one pixel of the file (up to :data:`MAX_MAP_DPI`, beyond which the image
+is averaged, not subsampled): maps at experiment scale (7e4 pillars) are not
+aliased.  Each map names θ and Y in its title and explains the grey bottom
+pillars in a legend.
 """
 
 from __future__ import annotations
@@ -31,7 +37,8 @@ from matplotlib.figure import Figure
 
 from . import io as fio
 
-__all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "rasterize", "plot_curve", "plot_moire",
+__all__ = ["MOIRE_CMAP", "TARGET_PIXELS", "MIN_PIXELS_PER_SPACING", "MAX_MAP_DPI",
+           "map_dpi", "rasterize", "plot_curve", "plot_moire",
            "plot_pair_tables", "animate_moire", "plot_run", "plot_sweep", "plot_fit",
            "EXPERIMENT_LOAD_RANGE", "plot_dislocations", "draw_dislocations"]
 
@@ -41,7 +48,18 @@ MOIRE_CMAP = LinearSegmentedColormap.from_list(
 ).with_extremes(bad="white")
 #: Pixels along the long side of a moire map (at most; at least one per pillar).
 TARGET_PIXELS = 900
+#: Fewest image pixels per top lattice spacing (and never a pixel larger than R: a
+#: pillar is a disc of radius >= 1 pixel).
+MIN_PIXELS_PER_SPACING = 4
+#: Most image pixels along a map's long side (memory: the RGBA image is 32 bytes a
+#: pixel), whatever the fewest per spacing asks for.
+MAX_IMAGE_PIXELS = 4000
+#: Largest dpi a moire map is saved at (its image pixels are averaged beyond it).
+MAX_MAP_DPI = 600
+#: Fraction of the figure width (height) the map's axes take, about, for the dpi.
+_AXES_FRACTION = (0.72, 0.82)
 _BOTTOM_VALUE = -1.0  # marks bottom pillars in the raster
+_BOTTOM_RGBA = (0.85, 0.85, 0.85, 1.0)
 
 
 def _new_figure(width=6.4, height=4.8):
@@ -181,7 +199,10 @@ def _moire_frames(fields):
     lo, hi = allpts.min(axis=0) - radius, allpts.max(axis=0) + radius
     span = float(np.max(hi - lo))
     a_t = float(fields["top_spacing"])
-    per_spacing = int(np.clip(round(TARGET_PIXELS / max(span / a_t, 1.0)), 1, 24))
+    fewest = max(MIN_PIXELS_PER_SPACING, math.ceil(a_t / radius))   # pixel <= R
+    spacings = max(span / a_t, 1.0)
+    per_spacing = int(np.clip(round(TARGET_PIXELS / spacings), fewest, max(24, fewest)))
+    per_spacing = max(1, min(per_spacing, int(MAX_IMAGE_PIXELS / spacings)))
     pixel = a_t / per_spacing
     extent = (float(lo[0]), float(lo[0] + math.ceil((hi[0] - lo[0]) / pixel) * pixel),
               float(lo[1]), float(lo[1] + math.ceil((hi[1] - lo[1]) / pixel) * pixel))
@@ -189,18 +210,33 @@ def _moire_frames(fields):
     return frames, extent, pixel, radius, vmax
 
 
-def _draw_moire(fig, frame, extent, pixel, radius, vmax, unit):
+def map_dpi(extent, pixel: float, dpi: int, size=(6.4, 5.4)) -> int:
+    """The dpi to save a moire map at: at least ``dpi``, and enough that each image
+    pixel is a pixel of the file (its axes take about :data:`_AXES_FRACTION` of
+    the figure ``size``, inches), at most :data:`MAX_MAP_DPI`."""
+    nx = math.ceil((extent[1] - extent[0]) / pixel)
+    ny = math.ceil((extent[3] - extent[2]) / pixel)
+    need = max(nx / (size[0] * _AXES_FRACTION[0]), ny / (size[1] * _AXES_FRACTION[1]))
+    return int(min(max(int(dpi), math.ceil(need)), max(MAX_MAP_DPI, int(dpi))))
+
+
+def _draw_moire(fig, frame, extent, pixel, radius, vmax, unit, *, theta=None,
+                file_dpi=None):
     idx, y, x_top, x_bot, rel = frame
     img = rasterize(x_bot, np.full(len(x_bot), _BOTTOM_VALUE), pixel=pixel,
                     radius=radius, extent=extent)
     img = rasterize(x_top, rel, pixel=pixel, radius=radius, extent=extent, image=img)
     scale, label = unit
     rgba = MOIRE_CMAP(np.clip(np.nan_to_num(img, nan=0.0) / vmax, 0.0, 1.0))
-    rgba[img == _BOTTOM_VALUE] = (0.85, 0.85, 0.85, 1.0)
+    rgba[img == _BOTTOM_VALUE] = _BOTTOM_RGBA
     rgba[np.isnan(img)] = (1.0, 1.0, 1.0, 1.0)
     ax = fig.add_subplot(1, 1, 1)
     ext = [e * scale for e in extent]
-    ax.imshow(rgba, origin="lower", extent=ext, interpolation="nearest")
+    w, h = fig.get_size_inches()
+    fits = file_dpi is not None and map_dpi(extent, pixel, 1, (w, h)) <= file_dpi
+    # one file pixel per image pixel: nearest; more image than file: averaged
+    ax.imshow(rgba, origin="lower", extent=ext,
+              interpolation="nearest" if fits else "antialiased")
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
     sm = ScalarMappable(norm=Normalize(0.0, vmax * scale), cmap=MOIRE_CMAP)
@@ -208,9 +244,24 @@ def _draw_moire(fig, frame, extent, pixel, radius, vmax, unit):
     cb.set_label(f"relative shear displacement ({label})")
     ax.set_xlabel(f"x ({label})")
     ax.set_ylabel(f"y ({label})")
-    ax.set_title(f"increment {idx}, Y = {y * scale:.4g} {label}")
+    angle = "" if theta is None else f"θ = {math.degrees(theta):.4g}°, "
+    ax.set_title(f"{angle}Y = {y * scale:.4g} {label} (increment {idx})")
     ax.set_aspect("equal")
+    from matplotlib.patches import Patch
+    ax.legend(handles=[Patch(facecolor=_BOTTOM_RGBA, edgecolor="0.6",
+                             label="bottom pillars"),
+                       Patch(facecolor=MOIRE_CMAP(0.7), edgecolor="0.6",
+                             label="top pillars (colour: relative shear)")],
+              loc="upper right", fontsize="x-small", framealpha=0.85)
     return ax
+
+
+def _theta(fields):
+    try:
+        theta = float(fields["theta"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return theta if math.isfinite(theta) else None
 
 
 # ------------------------------------------------------------------- figures
@@ -302,12 +353,14 @@ def plot_moire(outdir, increments=None, *, dpi: int = 150) -> list[Path]:
         {0, n // 2, n - 1})
     unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
     paths = []
+    file_dpi = map_dpi(extent, pixel, dpi)
     for k in picks:
         fig = _new_figure(6.4, 5.4)
-        _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit)
+        _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit,
+                    theta=_theta(fields), file_dpi=file_dpi)
         fig.tight_layout()
         path = outdir / f"moire_{frames[k][0]:06d}.png"
-        _save(fig, path, dpi)
+        _save(fig, path, file_dpi)
         paths.append(path)
     return paths
 
@@ -330,10 +383,11 @@ def animate_moire(outdir, *, dpi: int = 100, fps: int = 8) -> Path | None:
     path = outdir / "moire.gif"
     tmp = outdir / ".moire.gif.tmp.gif"
     writer = animation.PillowWriter(fps=fps)
-    with writer.saving(fig, str(tmp), dpi):
+    with writer.saving(fig, str(tmp), dpi):      # at the given dpi: averaged if need be
         for frame in frames:
             fig.clear()
-            _draw_moire(fig, frame, extent, pixel, radius, vmax, unit)
+            _draw_moire(fig, frame, extent, pixel, radius, vmax, unit,
+                        theta=_theta(fields), file_dpi=dpi)
             writer.grab_frame()
     fio.write_bytes(path, tmp.read_bytes())
     tmp.unlink()
@@ -438,18 +492,22 @@ def plot_dislocations(outdir, result=None, *, increment: int = -1, dpi: int = 15
     k = int(np.flatnonzero(fields["snapshot_index"] == result.increment)[0])
     unit = _length_unit(max(extent[1] - extent[0], extent[3] - extent[2]))
     fig = _new_figure(7.0, 6.0)
-    ax = _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit)
+    file_dpi = map_dpi(extent, pixel, dpi, (7.0, 6.0))
+    ax = _draw_moire(fig, frames[k], extent, pixel, radius, vmax, unit,
+                     theta=_theta(fields), file_dpi=file_dpi)
     cell = fields["cell"] if bool(fields["periodic"]) else None
     draw_dislocations(ax, result, scale=unit[0], unit=unit[1], cell=cell)
     ax.set_xlim(extent[0] * unit[0], extent[1] * unit[0])
     ax.set_ylim(extent[2] * unit[0], extent[3] * unit[0])
     fams = ", ".join(f"{f.character} D/D_FB = {f.spacing_ratio:.4f}"
                      for f in result.families) or "no dislocation lines found"
-    ax.set_title(f"increment {result.increment}, Y = {result.drive * unit[0]:.4g} "
-                 f"{unit[1]}: {fams}", fontsize="small")
+    theta = _theta(fields)
+    angle = "" if theta is None else f"θ = {math.degrees(theta):.4g}°, "
+    ax.set_title(f"{angle}Y = {result.drive * unit[0]:.4g} {unit[1]} (increment "
+                 f"{result.increment}): {fams}", fontsize="small")
     fig.tight_layout()
     path = outdir / "dislocations.png"
-    _save(fig, path, dpi)
+    _save(fig, path, file_dpi)
     return path
 
 

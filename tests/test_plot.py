@@ -159,3 +159,43 @@ def test_moire_maps_of_a_run_stopped_on_a_nan_draw_the_finite_pillars(run_dir, t
     out = _damage(run_dir, tmp_path, "fields.npz", nan_snapshot)
     files = plot.plot_moire(out, increments=[-1], dpi=40)
     assert len(files) == 1 and files[0].read_bytes()[:8] == PNG
+
+
+def test_map_titles_name_theta_and_y_and_the_legend_the_bottom_pillars(run_dir):
+    fields = fio.read_fields(run_dir / "fields.npz")
+    frames, extent, pixel, radius, vmax = plot._moire_frames(fields)
+    fig = plot._new_figure(6.4, 5.4)
+    ax = plot._draw_moire(fig, frames[-1], extent, pixel, radius, vmax, (1e6, "µm"),
+                          theta=plot._theta(fields), file_dpi=150)
+    title = ax.get_title()
+    assert title.startswith("θ = 5°, Y = 2 µm"), title
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0] == "bottom pillars" and "top pillars" in labels[1]
+
+
+def test_experiment_scale_maps_are_not_aliased(tmp_path):
+    """issue 23: at the experiment's 203 x 354 over 200 x 200 pillars a map had ~1
+    pixel per pillar (R = 0.75 image pixel) and 1062 image pixels shown in 960 file
+    pixels (aliased).  Now a pillar is a disc of radius >= 1 image pixel, and the
+    file has at least one pixel per image pixel."""
+    import fftpillar as fp
+    iface = fp.Interface.open((203, 354), (200, 200), 20e-6, radius=5e-6,
+                              height=16e-6, lam=1.006)
+    n, m = iface.top.n_sites, iface.bottom.n_sites
+    snap = {0: {"drive": 0.0, "u": np.zeros((n, 2)), "v": np.zeros((m, 2)),
+                "relative_shear": np.linspace(0.0, 1e-5, n)}}
+    fio.write_fields(tmp_path / "fields.npz", snap, iface, seconds=[0.0],
+                     messages=["converged"], metadata={"status": "complete"})
+    fields = fio.read_fields(tmp_path / "fields.npz")
+    frames, extent, pixel, radius, vmax = plot._moire_frames(fields)
+    assert radius / pixel >= 1.0
+    nx = math.ceil((extent[1] - extent[0]) / pixel)
+    dpi = plot.map_dpi(extent, pixel, 150)
+    assert dpi > 150 and 6.4 * 0.72 * dpi >= nx
+    path, = plot.plot_moire(tmp_path, dpi=150)
+    from PIL import Image
+    with Image.open(path) as im:
+        width = im.size[0]
+    assert width >= nx                       # every image pixel is in the file
+    assert plot.map_dpi((0.0, 1.0, 0.0, 1.0), 1e-6, 150) == plot.MAX_MAP_DPI  # capped
+    assert plot.map_dpi((0.0, 1e-4, 0.0, 1e-4), 1e-6, 150) == 150           # small map
