@@ -175,3 +175,53 @@ def test_numpy_scalar_repr_not_written(tmp_path):
     finally:
         os.chdir(old)
     assert "np.float64" not in data and "float64" not in data
+
+
+TUTORIALS = sorted((ROOT / "docs" / "examples").glob("tutorial_*.py"))
+
+
+@pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.name)
+def test_tutorial_cells_print_no_stray_value(path):
+    """A gallery cell that ends in an expression shows its value in the page
+    (``<matplotlib.legend.Legend object at ...>``): every cell ends in a statement
+    (or a ``print``)."""
+    import ast
+    source = path.read_text(encoding="utf-8")
+    cells = re.split(r"^# %%.*$", source, flags=re.M)
+    bad = []
+    for n, cell in enumerate(cells):
+        body = ast.parse(cell).body
+        last = body[-1] if body else None
+        if isinstance(last, ast.Expr) and not isinstance(last.value, ast.Constant):
+            call = last.value
+            name = getattr(getattr(call, "func", None), "id", None)
+            if name != "print":
+                bad.append(f"cell {n}: {ast.unparse(last)[:60]}")
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.name)
+def test_downloaded_tutorial_saves_its_figures(path, tmp_path, monkeypatch):
+    """Run as a script (outside the docs build), a tutorial saves every figure it
+    makes.  The slides are replaced by their stored shape: the script's last cell
+    alone runs, on the figures the earlier cells made (here: two blank figures)."""
+    import ast
+    source = path.read_text(encoding="utf-8")
+    tree = ast.parse(source)
+    names = [t.slice.value for node in ast.walk(tree) if isinstance(node, ast.Assign)
+             for t in node.targets if isinstance(t, ast.Subscript)
+             and getattr(t.value, "id", None) == "figures"]
+    first = [node for node in ast.walk(tree) if isinstance(node, ast.Assign)
+             and any(getattr(t, "id", None) == "figures" for t in node.targets)]
+    assert first and names, "the tutorial keeps no figures dict"
+    last_cell = re.split(r"^# %%.*$", source, flags=re.M)[-1]
+    assert "savefig" in last_cell and 'sys.modules' in last_cell
+    from matplotlib.figure import Figure
+    keys = list(first[0].value.keys) + [ast.Constant(n) for n in names]
+    figures = {k.value: Figure() for k in keys}
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delitem(__import__("sys").modules, "sphinx_gallery", raising=False)
+    namespace = {"figures": figures}
+    exec("import sys\nfrom pathlib import Path\n" + last_cell, namespace)  # noqa: S102
+    saved = sorted(p.name for p in tmp_path.rglob("*.png"))
+    assert saved == sorted(f"{k}.png" for k in figures), saved

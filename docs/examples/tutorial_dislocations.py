@@ -24,7 +24,9 @@ h_c = 8 µm, the FFT substrate.
 # one asked for, and the theory below uses the realised value.
 
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import matplotlib.pyplot as plt
@@ -90,6 +92,7 @@ ax.set_xlabel("x (mm)")
 ax.set_ylabel("y (mm)")
 ax.set_title(f"θ = {math.degrees(iface.theta):.3f}°, {iface.top.n_sites} top pillars: "
              "dislocation lines over the moiré map", fontsize=10)
+figures = {"dislocation_lines": fig}   # saved at the end when run as a script
 
 # %%
 # Localisation: the disregistry across the lines
@@ -111,3 +114,18 @@ ax.axhline(1 / (2 * np.pi), color="k", ls=":", lw=0.8, label="rigid lattices (un
 ax.set_xlabel("disregistry phase relative to the line, rad")
 ax.set_ylabel("density")
 ax.legend(fontsize="small")
+figures["disregistry"] = fig
+
+# %%
+# Saving the figures
+# ------------------
+# Run as a script (the download below), the tutorial writes its figures into
+# ``dislocations/`` where it is run; the documentation build shows them above
+# instead (and writes nothing).
+
+if "sphinx_gallery" not in sys.modules:      # a downloaded script, not the docs build
+    out = Path("dislocations")
+    out.mkdir(exist_ok=True)
+    for name, figure in figures.items():
+        figure.savefig(out / f"{name}.png", dpi=150)
+        print(out / f"{name}.png")

@@ -24,7 +24,9 @@ bottom patch, so that it stays over the bottom patch for the whole travel.
 # matrix on open patches (:ref:`model-substrate-open`), at a fraction of the cost.
 
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import matplotlib.pyplot as plt
@@ -63,6 +65,7 @@ for theta, res in results.items():
 ax.set_xlabel("drive Y / a")
 ax.set_ylabel("shear stress τ (Pa)")
 ax.legend(fontsize=8, ncols=2)
+figures = {"shear_stress": fig}      # saved at the end when run as a script
 
 # %%
 # The friction stress is the mean of τ over the steady part of the slide; here the
@@ -105,6 +108,7 @@ for ax, theta in zip(axes, THETAS):
     ax.set_title(f"θ = {theta}°, Y = {res.drive[k] / A:.1f} a", fontsize=9)
     ax.set_xticks([])
     ax.set_yticks([])
+figures["moire_maps"] = fig
 
 # %%
 # The same from the command line
@@ -120,3 +124,17 @@ for ax, theta in zip(axes, THETAS):
 #     theta_deg = [0, 5, 15, 30]
 #
 # run with ``fftpillar sweep theta.toml -o runs/theta``.
+
+# %%
+# Saving the figures
+# ------------------
+# Run as a script (the download below), the tutorial writes its figures into
+# ``theta_series/`` where it is run; the documentation build shows them above
+# instead (and writes nothing).
+
+if "sphinx_gallery" not in sys.modules:      # a downloaded script, not the docs build
+    out = Path("theta_series")
+    out.mkdir(exist_ok=True)
+    for name, figure in figures.items():
+        figure.savefig(out / f"{name}.png", dpi=150)
+        print(out / f"{name}.png")
