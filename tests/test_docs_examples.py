@@ -225,3 +225,16 @@ def test_downloaded_tutorial_saves_its_figures(path, tmp_path, monkeypatch):
     exec("import sys\nfrom pathlib import Path\n" + last_cell, namespace)  # noqa: S102
     saved = sorted(p.name for p in tmp_path.rglob("*.png"))
     assert saved == sorted(f"{k}.png" for k in figures), saved
+
+
+def test_readme_and_getting_started_agree_on_the_suite_time():
+    """issue 23: the README said "about a minute", getting started "a few minutes"."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    started = (ROOT / "docs" / "getting_started.md").read_text(encoding="utf-8")
+    said = []
+    for text in (readme, started):
+        m = re.search(r"suite[^.\n]*?(a few minutes|about a minute|\d+ (?:s|min))"
+                      r"[^.\n]*?(\d+ s)", " ".join(text.split()))
+        assert m, "no suite time stated"
+        said.append(m.groups())
+    assert said[0] == said[1], said
