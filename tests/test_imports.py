@@ -123,8 +123,9 @@ def test_substrate_layer_leaves():
     # algebra, search) on fftgrid, lattice (layers, interfaces) on both
     assert graph["fftpillar.fftgrid"] == set()
     assert graph["fftpillar.supercell"] <= {"fftpillar._validate", "fftpillar.fftgrid"}
+    # (and _memory, a leaf: the memory check of a large open patch before it is built)
     assert graph["fftpillar.lattice"] <= {"fftpillar._validate", "fftpillar.fftgrid",
-                                          "fftpillar.supercell"}
+                                          "fftpillar.supercell", "fftpillar._memory"}
     assert graph["fftpillar.greens"] <= {"fftpillar._validate"}
     assert graph["fftpillar.resources"] == {"fftpillar.lattice", "fftpillar._memory"}
     assert "fftpillar.substrate" not in graph["fftpillar.fftsubstrate"]
