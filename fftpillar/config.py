@@ -25,7 +25,8 @@ table                  maps onto
 ``[drive]``            :class:`fftpillar.sliding.Drive` (``normal_stress``, Pa:
                        load control instead of a fixed h_c, see
                        :mod:`fftpillar.loadcontrol`)
-``[substrate]``        :class:`Substrate`: ``mode`` and ``options`` (optional)
+``[substrate]``        :class:`Substrate`: ``mode``, ``threads`` and ``options``
+                       (optional)
 ``[output]``           :class:`Output`: snapshots, checkpoints, steady window
                        (optional)
 =====================  ==========================================================
@@ -347,10 +348,16 @@ class Substrate:
         Keyword options of the substrate (FFT mode: e.g. ``threads``), passed to
         :func:`~fftpillar.substrate.make_substrate` as they are; the substrate
         validates them.  With ``"auto"``, used only if it takes FFT.
+    threads : int, optional
+        Threads of the run (:class:`~fftpillar.model.Model`'s ``threads``): default
+        ``$FFTPILLAR_THREADS``, else the physical cores.  Bit for bit the same
+        results at any value (the FFTW threads of each transform are
+        ``options.threads``).
     """
 
     mode: str = AUTO
     options: dict = field(default_factory=dict)
+    threads: int | None = None
 
     def __post_init__(self):
         if self.mode not in SUBSTRATE_MODES and self.mode != AUTO:
@@ -363,6 +370,8 @@ class Substrate:
                              "only; got them with mode = 'dense'")
         if self.mode in ("fft", AUTO):
             _check_fft_options(self.options)
+        if self.threads is not None and not (_is_int(self.threads) and self.threads >= 1):
+            raise ValueError(f"threads: got {self.threads!r}; expected a positive integer")
 
     def resolve(self, geometry) -> "Substrate":
         """This table with ``"auto"`` replaced by the mode chosen for ``geometry``
@@ -632,7 +641,8 @@ class RunSpec:
             return Model(iface, self.law, self.material,
                          bottom_material=self.bottom_material,
                          pillar_material=self.pillar_material, mode=self.substrate.mode,
-                         substrate_options=self.substrate_options() or None)
+                         substrate_options=self.substrate_options() or None,
+                         threads=self.substrate.threads)
         except ValueError as exc:
             raise ValueError(f"{self.source}: {_one_line(exc)}") from None
 
@@ -1109,7 +1119,8 @@ def inline_tables(run_bytes: bytes, *, source: str = "<string>", base_dir=None) 
 
 
 def physics_fingerprint(spec: "RunSpec") -> str:
-    """SHA-256 of everything in a run file except its ``[relaxation]`` table (hex).
+    """SHA-256 of everything in a run file except its ``[relaxation]`` table and
+    ``[substrate] threads`` (hex).
 
     Computed from the parsed data (so comments and layout do not count) and the
     files it refers to.  A run that stopped on a failed increment may be resumed
@@ -1117,6 +1128,8 @@ def physics_fingerprint(spec: "RunSpec") -> str:
     (``fftpillar run --resume``).
     """
     data = {k: v for k, v in spec.data.items() if k not in ("relaxation", "description")}
+    if "threads" in data.get("substrate", {}):  # bit for bit the same results at any
+        data["substrate"] = {k: v for k, v in data["substrate"].items() if k != "threads"}
     return fingerprint(dumps(data).encode(), spec.referenced_files())
 
 

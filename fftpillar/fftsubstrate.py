@@ -157,8 +157,14 @@ class FFTOptions:
     Parameters
     ----------
     threads : int, optional
-        FFTW threads (also used for the per-bin product).  Default: 1 for grids
-        below 2**19 points, else every CPU available to the process.
+        FFTW threads of each transform (also used for the per-bin product).
+        Default: 1 for grids below 2**19 points, else the default threads of a run
+        (``$FFTPILLAR_THREADS``, else the physical cores,
+        :func:`fftpillar.resources.resolve_threads`).  Distinct from the threads of
+        a :class:`~fftpillar.model.Model`, which run the two layers' operators at
+        once when each of them transforms on one thread (bit for bit the results
+        of one thread; FFTW's own threads change its plans, and with them the last
+        bits).
     planner_effort : str
         FFTW planner flag, one of :data:`PLANNER_EFFORTS`; default
         ``"FFTW_MEASURE"`` (plans chosen by timing; reproducible to the bit only
@@ -245,15 +251,14 @@ class FFTOptions:
 
 
 def _resolve_threads(threads, points):
-    """The FFTW thread count: as given, else 1 below 2**19 points, else every CPU."""
+    """The FFTW thread count: as given, else 1 below 2**19 points, else the run's
+    default threads (:func:`fftpillar.resources.resolve_threads`: ``$FFTPILLAR_THREADS``
+    or the physical cores)."""
     if threads is not None:
         return int(threads)
     if points < _THREADS_MIN_POINTS:
         return 1
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    return resources.resolve_threads(None)
 
 
 def _empty_16(shape):

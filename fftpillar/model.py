@@ -110,7 +110,7 @@ from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
-from . import _contactpass, _loops, _pairloops, contact
+from . import _contactpass, _loops, _pairloops, contact, resources
 from .lattice import Interface
 from .substrate import AUTO, Material, make_substrate, resolve_mode
 
@@ -199,7 +199,7 @@ class StiffnessForm:
         n = model.n_top
 
         def apply_p(F):
-            return np.concatenate([ops[0](F[:n]), ops[1](F[n:])], axis=0)
+            return np.concatenate(model._layers(ops[0], F[:n], ops[1], F[n:]), axis=0)
 
         apply_p.tracker = _plain_tracker(model)
         return apply_p
@@ -241,8 +241,9 @@ class ComplianceForm:
             # F - k_bar P F, written layer by layer into one array: no stacked copy
             # of P F (the same products and sums as stacking first, bit for bit)
             out = np.empty((F.shape[0], 2))
-            np.multiply(ops[0](F[:n]), -k_bar, out=out[:n])
-            np.multiply(ops[1](F[n:]), -k_bar, out=out[n:])
+            p_top, p_bot = model._layers(ops[0], F[:n], ops[1], F[n:])
+            np.multiply(p_top, -k_bar, out=out[:n])
+            np.multiply(p_bot, -k_bar, out=out[n:])
             out += F
             return out
 
@@ -301,7 +302,7 @@ def _fused_weighting(model, ops, k_bar):
 
     def apply_kp(F):
         F = np.ascontiguousarray(F, dtype=np.float64)
-        pf_top, pf_bot = ops[0](F[:n]), ops[1](F[n:])
+        pf_top, pf_bot = model._layers(ops[0], F[:n], ops[1], F[n:])
         out = np.empty((F.shape[0], 2))
         keep = buffers.get(F.shape)
         if keep is None:
@@ -430,6 +431,12 @@ class Model:
     substrate_options : dict, optional
         Passed to :func:`~fftpillar.substrate.make_substrate` for the FFT mode
         (with ``"auto"``, only when it takes FFT).
+    threads : int, optional
+        Threads of the model (:func:`fftpillar.resources.resolve_threads`: default
+        ``$FFTPILLAR_THREADS``, else the physical cores).  With 2 or more, the two
+        layers' FFT operators of one evaluation run at once
+        (:class:`~fftpillar.resources.LayerRunner`; bit for bit the results of one
+        thread) when each transforms on one FFTW thread.
 
     Attributes
     ----------
@@ -455,7 +462,7 @@ class Model:
     def __init__(self, interface: Interface, law, material: Material, *,
                  bottom_material: Material | None = None,
                  pillar_material: Material | None = None, mode: str = "auto",
-                 substrate_options: dict | None = None):
+                 substrate_options: dict | None = None, threads: int | None = None):
         if not isinstance(interface, Interface):
             raise ValueError(f"interface: got {type(interface).__name__}; expected an "
                              "Interface (Interface.open or Interface.periodic)")
@@ -482,6 +489,9 @@ class Model:
                                             radius=interface.radius, mode=mode, **opts)
         self.bottom_substrate = make_substrate(interface.bottom, self.bottom_material,
                                                radius=interface.radius, mode=mode, **opts)
+        self.threads = resources.resolve_threads(threads)
+        self._layers = resources.LayerRunner.for_substrates(
+            self.threads, (self.top_substrate, self.bottom_substrate))
         self.n_top = interface.top.n_sites
         self.n_bottom = interface.bottom.n_sites
         self._x_top = interface.top.positions
@@ -516,13 +526,14 @@ class Model:
     def compliance(self, f) -> np.ndarray:
         """Displacements ``C f`` of both layers, (N+M, 2), m, for stacked forces, N."""
         ft, fb = self.split(f)
-        return self.stack(self.top_substrate.displacement(ft),
-                          self.bottom_substrate.displacement(fb))
+        return self.stack(*self._layers(self.top_substrate.displacement, ft,
+                                        self.bottom_substrate.displacement, fb))
 
     def stiffness(self, u) -> np.ndarray:
         """Forces ``K u`` of both layers, (N+M, 2), N, for stacked displacements, m."""
         ut, ub = self.split(u)
-        return self.stack(self.top_substrate.force(ut), self.bottom_substrate.force(ub))
+        return self.stack(*self._layers(self.top_substrate.force, ut,
+                                        self.bottom_substrate.force, ub))
 
     # ------------------------------------------------------------------ physics
     def contact(self, u, v, drive: float, *, sense: int = 1,

@@ -1,4 +1,4 @@
-"""Machine resources of a run: memory estimates and checks, BLAS thread control.
+"""Machine resources of a run: memory estimates and checks, threads.
 
 Memory
 ------
@@ -33,6 +33,18 @@ solver and pairs, ``n`` nodes of both layers
     ``320 n`` (some twenty (n, 2) float arrays of the solver and the residual)
     plus ``64 * 16 * n_top`` (the pair-search candidates, bounded by its chunks).
 
+Threads
+-------
+:func:`resolve_threads` gives the number of threads a run may use: as given (the
+``threads`` argument of :class:`~fftpillar.model.Model`, ``[substrate] threads`` of
+a run file), else the ``FFTPILLAR_THREADS`` environment variable (a positive
+integer), else the physical cores available to the process
+(:func:`physical_cores`).  :class:`LayerRunner` runs the two layers' substrate
+operators of one evaluation on two threads at once (each operator has its own
+plans and buffers; pyFFTW's ``execute`` and the compiled passes release the GIL),
+so that the result is bit for bit that of one thread: the arithmetic of each
+layer is unchanged, only its timing.
+
 BLAS threads
 ------------
 :func:`blas_threads` limits the threads of the OpenBLAS libraries loaded in the
@@ -49,6 +61,10 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import os
+import threading
+from concurrent.futures import ThreadPoolExecutor, wait
+
+import numpy as np
 
 from ._memory import (MEMORY_ENV, MemoryLimitError, available_memory,
                       check_memory, format_bytes)
@@ -56,7 +72,8 @@ from ._memory import (MEMORY_ENV, MemoryLimitError, available_memory,
 __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
            "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
            "solver_bytes", "estimate_run", "estimate_shapes", "concurrent_runs", "format_bytes",
-           "blas_threads"]
+           "blas_threads", "THREADS_ENV", "physical_cores", "resolve_threads",
+           "LayerRunner"]
 
 # Build temporaries of the dense matrix: rows of 512 sites at a time, each entry
 # with r (2), the block (4), its transpose copy (4), and rr/inv (2) doubles, twice.
@@ -259,3 +276,121 @@ def blas_threads(n: int):
     finally:
         for (_, set_), k in zip(controls, old):
             set_(k)
+
+
+# ------------------------------------------------------------------ run threads
+#: Environment variable of the default thread count (a positive integer).
+THREADS_ENV = "FFTPILLAR_THREADS"
+
+
+def physical_cores() -> int:
+    """Physical cores available to this process (>= 1).
+
+    psutil's count of physical cores, bounded by the CPUs the process may run on
+    (``os.sched_getaffinity``, where the platform has it); the logical count when
+    psutil cannot tell.  Hyper-threads are not counted: two threads on one core
+    share its floating-point units, and the transforms gain little from them.
+    """
+    try:
+        allowed = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        allowed = os.cpu_count() or 1
+    try:
+        import psutil
+        cores = psutil.cpu_count(logical=False)
+    except ImportError:  # pragma: no cover - psutil is a dependency
+        cores = None
+    return max(1, min(allowed, cores or allowed))
+
+
+def resolve_threads(threads=None) -> int:
+    """The number of threads of a run: ``threads``, else ``$FFTPILLAR_THREADS``,
+    else :func:`physical_cores`.
+
+    Parameters
+    ----------
+    threads : int, optional
+        A positive integer (``bool`` refused), or None for the default.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        ``threads`` or ``$FFTPILLAR_THREADS`` (named) is not a positive integer.
+    """
+    if threads is None:
+        text = os.environ.get(THREADS_ENV, "").strip()
+        if not text:
+            return physical_cores()
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise ValueError(f"{THREADS_ENV}: got {text!r}; expected a positive integer "
+                             "(the threads of a run) or unset")
+        return value
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
+            or threads < 1:
+        raise ValueError(f"threads: got {threads!r}; expected a positive integer or None")
+    return int(threads)
+
+
+_pool_lock = threading.Lock()
+_pool = None
+_WORKER_PREFIX = "fftpillar-layer"
+
+
+def _layer_pool():
+    """The process's one worker thread for the second layer (made on first use)."""
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=_WORKER_PREFIX)
+        return _pool
+
+
+class LayerRunner:
+    """Apply one operator to each layer, on two threads when allowed.
+
+    ``runner(op_a, x_a, op_b, x_b)`` returns ``(op_a(x_a), op_b(x_b))``.  With
+    ``concurrent`` True, ``op_b`` runs on the process's layer worker while this
+    thread runs ``op_a``; the two must not share mutable state (two substrate
+    operators do not: each has its own plans and buffers), so the results are
+    those of the sequential calls, bit for bit.  A call made from the worker
+    itself (a nested use) runs sequentially.  When ``op_a`` raises, ``op_b`` is
+    waited for and ``op_a``'s exception propagates.
+
+    Parameters
+    ----------
+    concurrent : bool
+        Run the two operators at once.
+    """
+
+    def __init__(self, concurrent: bool):
+        self.concurrent = bool(concurrent)
+
+    def __call__(self, op_a, x_a, op_b, x_b):
+        if not self.concurrent or threading.current_thread().name.startswith(
+                _WORKER_PREFIX):
+            return op_a(x_a), op_b(x_b)
+        future = _layer_pool().submit(op_b, x_b)
+        try:
+            a = op_a(x_a)
+        except BaseException:
+            wait([future])                   # never leave op_b running unseen
+            raise
+        return a, future.result()
+
+    @classmethod
+    def for_substrates(cls, threads: int, substrates) -> "LayerRunner":
+        """The runner of two substrates: concurrent when ``threads >= 2`` and each
+        substrate runs its transforms on one thread (an FFT substrate with
+        ``threads == 1``; a dense one, whose products are threaded BLAS, or an FFT
+        substrate on several FFTW threads, already uses the cores)."""
+        single = all(getattr(sub, "mode", None) == "fft"
+                     and getattr(sub, "threads", None) == 1 for sub in substrates)
+        return cls(int(threads) >= 2 and single)

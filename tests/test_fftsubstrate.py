@@ -619,3 +619,105 @@ def test_option_names_are_the_fields_of_fftoptions():
         FFTOptions(layout="diagonal")
     with pytest.raises(ValueError, match="wisdom_file"):
         FFTOptions(wisdom_file=3)
+
+
+# ------------------------------------------------------------------ threads
+def test_resolve_threads_argument_environment_and_default(monkeypatch):
+    from fftpillar import resources
+    monkeypatch.delenv(resources.THREADS_ENV, raising=False)
+    assert resources.resolve_threads(None) == resources.physical_cores() >= 1
+    assert resources.resolve_threads(3) == 3
+    monkeypatch.setenv(resources.THREADS_ENV, " 5 ")
+    assert resources.resolve_threads(None) == 5
+    assert resources.resolve_threads(2) == 2              # the argument wins
+    for bad in ("0", "-1", "two", "1.5"):
+        monkeypatch.setenv(resources.THREADS_ENV, bad)
+        with pytest.raises(ValueError, match=resources.THREADS_ENV):
+            resources.resolve_threads(None)
+    for bad in (0, -2, 1.0, True, "2"):
+        with pytest.raises(ValueError, match="threads"):
+            resources.resolve_threads(bad)
+
+
+def test_layer_runner_runs_the_second_operator_on_the_worker():
+    import threading
+
+    from fftpillar import resources
+    where = {}
+
+    def op(name):
+        def f(x):
+            where[name] = threading.current_thread().name
+            return 2 * x
+        return f
+
+    run = resources.LayerRunner(True)
+    assert run(op("a"), 1, op("b"), 2) == (2, 4)
+    assert where["a"] == threading.current_thread().name
+    assert where["b"] != where["a"] and where["b"].startswith("fftpillar-layer")
+    where.clear()
+    assert resources.LayerRunner(False)(op("a"), 1, op("b"), 2) == (2, 4)
+    assert where["a"] == where["b"] == threading.current_thread().name
+    # the first operator's exception propagates, after the second has finished
+    done = []
+
+    def boom(x):
+        raise ZeroDivisionError("a")
+
+    with pytest.raises(ZeroDivisionError, match="a"):
+        run(boom, 0, lambda x: done.append(x), 7)
+    assert done == [7]
+
+
+def test_layer_runner_concurrent_only_for_single_threaded_fft_substrates():
+    from fftpillar import resources
+    layer = Layer.cell((8, 8), A)
+    one = FFTSubstrate(layer, THIN, radius=R, threads=1)
+    two = FFTSubstrate(layer, THIN, radius=R, threads=2)
+    dense = DenseSubstrate(Layer.patch((3, 3), A), HALF, radius=R)
+    assert resources.LayerRunner.for_substrates(2, (one, one)).concurrent
+    assert not resources.LayerRunner.for_substrates(1, (one, one)).concurrent
+    assert not resources.LayerRunner.for_substrates(2, (one, two)).concurrent
+    assert not resources.LayerRunner.for_substrates(2, (dense, dense)).concurrent
+
+
+@pytest.mark.parametrize("kind", ["periodic", "open"])
+def test_slide_two_threads_bit_identical_to_one(monkeypatch, kind):
+    # The two layers' operators on two threads (every C, K and mass weighting of
+    # the relaxation goes through Model's LayerRunner): the same arithmetic per
+    # layer, so the curves and fields must agree to the bit, not to a tolerance.
+    from fftpillar import resources
+    if kind == "periodic":
+        iface, mat = _periodic_interface(), THIN
+    else:
+        iface = fp.Interface.open((8, 8), (12, 12), A, radius=R, height=HP,
+                                  theta=math.radians(5), lam=1.006)
+        mat = HALF
+    law = fp.BendingLaw(h_c=8e-6)
+    drive = fp.Drive(travel=4e-6, step=2e-6)
+    out = {}
+    for threads in (1, 2):
+        monkeypatch.setenv(resources.THREADS_ENV, str(threads))
+        model = fp.Model(iface, law, mat, mode="fft")
+        assert model.threads == threads and model._layers.concurrent == (threads == 2)
+        out[threads] = fp.slide(iface, law, mat, drive, mode="fft")
+    one, two = out[1], out[2]
+    assert one.all_converged and np.all(one.n_contacts > 0)
+    assert np.array_equal(one.shear_stress, two.shear_stress)
+    assert np.array_equal(one.final.u, two.final.u)
+    assert np.array_equal(one.final.v, two.final.v)
+
+
+def test_run_file_substrate_threads_reaches_the_model():
+    from fftpillar import config
+    text = open(config.example_path("periodic")).read()
+    assert "[substrate]\nmode = \"fft\"\n" in text
+    spec1 = config.loads(text.replace("[substrate]\n", "[substrate]\nthreads = 1\n"))
+    spec2 = config.loads(text.replace("[substrate]\n", "[substrate]\nthreads = 2\n"))
+    assert spec1.substrate.threads == 1 and spec2.substrate.threads == 2
+    # bit for bit the same results: not part of the physics (a resume may change it)
+    assert config.physics_fingerprint(spec1) == config.physics_fingerprint(
+        config.loads(text))
+    for bad in ("0", "1.5", "\"2\""):
+        with pytest.raises(ValueError, match="threads"):
+            config.loads(text.replace("[substrate]\n", f"[substrate]\nthreads = {bad}\n"))
