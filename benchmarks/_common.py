@@ -54,7 +54,8 @@ class Parts:
 
     ``transforms``
         the substrate operator applications (scatter, FFTW, 2 x 2 product, gather:
-        ``FFTSubstrate._apply`` of both layers);
+        ``FFTSubstrate._apply`` of both layers; the model's ``LayerRunner`` calls
+        when the two layers run on two threads);
     ``search``
         ``contact.find_pairs`` (the cell list, or the exact test on a Verlet list);
     ``contact``
@@ -118,8 +119,13 @@ class Parts:
             mod["_contactpass"] = importlib.import_module(f"{fp.__name__}._contactpass")
         except ImportError:                  # a version without the fused pass
             pass
-        for sub in (model.top_substrate, model.bottom_substrate):
-            self._wrap(sub, "_apply", "transforms")
+        if getattr(getattr(model, "_layers", None), "concurrent", False):
+            # the layers' operators on two threads: timed as one call (the stack of
+            # exclusive times is this thread's)
+            self._wrap(model, "_layers", "transforms")
+        else:
+            for sub in (model.top_substrate, model.bottom_substrate):
+                self._wrap(sub, "_apply", "transforms")
         self._wrap(mod["contact"], "find_pairs", "search")
         for name in ("pair_geometry", "pair_forces"):
             self._wrap(mod["contact"], name, "contact")

@@ -80,8 +80,9 @@ def grids(large):
     return sorted(set(out))
 
 
-def time_pair(shape, budget_s, threads=1):
-    """Best time, s, of one planned rfft2 + irfft2 of a (2, d1, d2) array."""
+def planned_pair(shape, threads=1):
+    """A call running one planned (``FFTW_MEASURE``) rfft2 + irfft2 of a (2, d1, d2)
+    array."""
     m1, m2 = shape
     real = pyfftw.empty_aligned((2, m1, m2), dtype=np.float64)
     spec = pyfftw.empty_aligned((2, m1, m2 // 2 + 1), dtype=np.complex128)
@@ -91,14 +92,97 @@ def time_pair(shape, budget_s, threads=1):
     bwd = pyfftw.FFTW(spec, out, axes=(-2, -1), direction="FFTW_BACKWARD",
                       flags=flags + ("FFTW_DESTROY_INPUT",), threads=threads)
     real[...] = np.random.default_rng(0).standard_normal(real.shape)
+    return lambda: (fwd.execute(), bwd.execute())
+
+
+def time_pair(shape, budget_s, threads=1, pair=None):
+    """Best time, s, of one planned rfft2 + irfft2 of a (2, d1, d2) array."""
+    pair = planned_pair(shape, threads) if pair is None else pair
     best, start, reps = np.inf, time.perf_counter(), 0
     while reps < 5 or (time.perf_counter() - start < budget_s and reps < 2000):
         t = time.perf_counter()
-        fwd.execute()
-        bwd.execute()
+        pair()
         best = min(best, time.perf_counter() - t)
         reps += 1
     return best
+
+
+#: Cells of the ranking check (``--cells``): the commensurate cells near
+#: (5 deg, 1.006) of 100k .. 160k sites (top + bottom) within each strain tolerance,
+#: the CELL_CHEAPEST cheapest by the model and every CELL_STRIDE-th after them up to
+#: rank CELL_DEPTH (the cells a min_sites search chooses among).
+CELL_THETA, CELL_LAM = np.radians(5.0), 1.006
+CELL_SITES = (100_000, 160_000)
+CELL_TOLS = (3e-4, 1e-3)
+CELL_CHEAPEST, CELL_STRIDE, CELL_DEPTH = 12, 4, 60
+
+
+def cells():
+    """``[(tol, total, grid_bottom, grid_top), ...]`` of the ranking check."""
+    import cmath
+    from fftpillar.supercell import _candidate_cells, _snf_square_grid
+    z = CELL_LAM * cmath.exp(1j * CELL_THETA)
+    lo, hi = CELL_SITES
+    n_lo, n_hi = int(lo / (1 + CELL_LAM**2)) - 200, int(hi / (1 + CELL_LAM**2)) + 200
+    out = []
+    for tol in CELL_TOLS:
+        p, q, pb, qb, nt, nb, total, strain = _candidate_cells(z, CELL_LAM, n_lo, n_hi)
+        seen, found = set(), []
+        for i in np.flatnonzero((total >= lo) & (total <= hi) & (strain <= tol)):
+            gb = _snf_square_grid(int(pb[i]), int(qb[i]))
+            gt = _snf_square_grid(int(p[i]), int(q[i]))
+            key = tuple(sorted((gb, gt)))
+            if key not in seen:              # mirror cells: the same two grids
+                seen.add(key)
+                found.append((fft_cost(gb) + fft_cost(gt), int(total[i]), gb, gt))
+        found.sort()
+        keep = found[:CELL_CHEAPEST] + found[CELL_CHEAPEST:CELL_DEPTH:CELL_STRIDE]
+        out += [(tol, total_, gb, gt) for _, total_, gb, gt in keep]
+    return out
+
+
+#: Open patches of the padding check (``--cells``): the built-in examples' and the
+#: experiment's patches and a few squares; for each, the grid of the old rule
+#: (5-smooth, even) and the OPEN_PICKS fastest by the model among the grids the
+#: padding rule considers (:func:`fftpillar.fftgrid.open_padded_candidates`).
+OPEN_PATCHES = ((14, 14), (26, 26), (41, 41), (57, 57), (200, 200), (233, 369),
+                (100, 100), (150, 150), (300, 300))
+OPEN_PICKS = 3
+
+
+def open_grids():
+    """``[(patch, old_grid, [candidate grids by model cost])]`` of the padding check."""
+    import itertools
+
+    from fftpillar.fftgrid import open_padded_candidates, smooth_padded_shape
+    out = []
+    for patch in OPEN_PATCHES:
+        grids_ = sorted(itertools.product(*open_padded_candidates(patch)), key=fft_cost)
+        old = smooth_padded_shape(patch)
+        out.append((patch, old, [g for g in grids_[:OPEN_PICKS]]))
+    return out
+
+
+def open_table(open_list, seconds):
+    """Records and table of the padding check: per patch, the measured time of the
+    old rule's grid, of the model's picks, and of the grid :func:`open_padded_shape`
+    chooses."""
+    from fftpillar.fftgrid import open_padded_shape
+    recs, lines = [], []
+    head = f"{'patch':>12s} {'grid':>12s} {'meas ms':>8s} {'model ms':>8s} {'vs old':>7s}"
+    lines += [head, "-" * len(head)]
+    for patch, old, picks in open_list:
+        chosen = open_padded_shape(patch)
+        for g in dict.fromkeys([old] + picks + [chosen]):
+            r = {"patch": list(patch), "grid": list(g), "measured_s": float(seconds[g]),
+                 "model_s": float(fft_cost(g)),
+                 "measured_over_old": float(seconds[g] / seconds[old]),
+                 "old_rule": g == old, "chosen": g == chosen}
+            recs.append(r)
+            tag = (" old" if g == old else "") + (" chosen" if g == chosen else "")
+            lines.append(f"{str(patch):>12s} {str(g):>12s} {r['measured_s'] * 1e3:8.3f} "
+                         f"{r['model_s'] * 1e3:8.3f} {r['measured_over_old']:7.2f}{tag}")
+    return recs, "\n".join(lines)
 
 
 def _command(script, argv):
@@ -111,39 +195,67 @@ def _command(script, argv):
     return " ".join(["python benchmarks/" + script] + args)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer primes, shorter timing")
-    ap.add_argument("--output", default=os.path.join(os.path.dirname(__file__), "results",
-                                                     "fftcost.json"))
-    ap.add_argument("--refit", metavar="JSON",
-                    help="no timing: refit the measurements stored in an earlier "
-                         "run's JSON (its records' measured_s_per_point)")
-    args = ap.parse_args(argv)
-    large = QUICK_LARGE if args.quick else LARGE
-    budget = 0.05 if args.quick else 0.2
-    if args.refit:
-        with open(args.refit) as fh:
-            old = json.load(fh)
-        measured = {tuple(r["grid"]): r["measured_s_per_point"] for r in old["records"]}
-        shapes = sorted(measured)
-        machine = old["machine"]
-    else:
-        shapes = grids(large)
-        machine = machine_info()
+def measure(shapes, budget, rounds):
+    """``{shape: seconds}``: the best of ``rounds`` rounds over all shapes in turn
+    (a busy machine slows some rounds; the minimum keeps the unhindered one)."""
+    best = dict.fromkeys(shapes, np.inf)
+    for k in range(rounds):
+        for shape in (shapes if k % 2 == 0 else shapes[::-1]):
+            best[shape] = min(best[shape], time_pair(shape, budget))
+            npts = shape[0] * shape[1]
+            print(f"# round {k + 1}/{rounds} {shape}: {best[shape] * 1e3:.3f} ms, "
+                  f"{best[shape] / npts * 1e9:.2f} ns/point", file=sys.stderr, flush=True)
+    return best
+
+
+def cell_table(cell_list, seconds):
+    """Records and table of the ranking check: each cell's measured transform time
+    (both grids) against the model's (:func:`fft_cost`), and per tolerance the
+    measured time of the model's cheapest cell against the measured fastest."""
+    recs = []
+    for tol, total, gb, gt in cell_list:
+        t = seconds[gb] + seconds[gt]
+        m = fft_cost(gb) + fft_cost(gt)
+        recs.append({"tol": tol, "sites": total, "grid_bottom": list(gb),
+                     "grid_top": list(gt), "measured_s": float(t), "model_s": float(m),
+                     "model_over_measured": float(m / t)})
+    head = (f"{'tol':>7s} {'sites':>7s} {'grid_bottom':>14s} {'grid_top':>14s} "
+            f"{'meas ms':>8s} {'model ms':>8s} {'ratio':>6s}")
+    lines = [head, "-" * len(head)]
+    for r in recs:
+        lines.append(f"{r['tol']:7.0e} {r['sites']:7d} {str(tuple(r['grid_bottom'])):>14s} "
+                     f"{str(tuple(r['grid_top'])):>14s} {r['measured_s'] * 1e3:8.3f} "
+                     f"{r['model_s'] * 1e3:8.3f} {r['model_over_measured']:6.2f}")
+    ratios = np.array([r["model_over_measured"] for r in recs])
+    summary = {"max_relative_error": float(np.abs(ratios - 1).max()),
+               "within_20_percent": int(np.sum(np.abs(ratios - 1) <= 0.2)),
+               "cells": len(recs), "picks": {}}
+    lines.append(f"model / measured: {ratios.min():.2f} .. {ratios.max():.2f}; "
+                 f"{summary['within_20_percent']} of {len(recs)} cells within 20 %")
+    for tol in sorted({r["tol"] for r in recs}):
+        sub = [r for r in recs if r["tol"] == tol]
+        pick = min(sub, key=lambda r: r["model_s"])
+        fastest = min(sub, key=lambda r: r["measured_s"])
+        summary["picks"][str(tol)] = {
+            "model_pick_sites": pick["sites"], "model_pick_measured_s": pick["measured_s"],
+            "fastest_sites": fastest["sites"], "fastest_measured_s": fastest["measured_s"],
+            "pick_over_fastest": pick["measured_s"] / fastest["measured_s"]}
+        lines.append(f"tol {tol:g}: the model's pick ({pick['sites']} sites) measures "
+                     f"{pick['measured_s'] / fastest['measured_s']:.2f}x the fastest "
+                     f"({fastest['sites']} sites)")
+    return recs, summary, "\n".join(lines)
+
+
+def fit(shapes, seconds):
+    """Relative non-negative least squares of ``t / n = c0 + sum w(p)`` and the
+    large-prime law: ``(c0, w, slope, cap, huge, fitted per point)``."""
     primes = sorted({p for s in shapes for n in s for p in _factor(n)})
     rows, times = [], []
     for shape in shapes:
         npts = shape[0] * shape[1]
-        if args.refit:
-            t = measured[shape] * npts
-        else:
-            t = time_pair(shape, budget)
-            print(f"# {shape}: {t * 1e3:.3f} ms, {t / npts * 1e9:.2f} ns/point",
-                  file=sys.stderr, flush=True)
         fac = _factor(npts)
         rows.append([1.0] + [float(fac.get(p, 0)) for p in primes])
-        times.append(t / npts)
+        times.append(seconds[shape] / npts)
     A, b = np.array(rows), np.array(times)
     # relative least squares: every grid counts alike, smooth (fast) ones included
     coef, _ = nnls(A / b[:, None], np.ones_like(b))
@@ -156,13 +268,51 @@ def main(argv=None):
     top = [w[p] for p in primes if MID_PRIME < p <= 127]
     cap = float(np.median(top)) if top else float("nan")
     huge = [w[p] for p in primes if p > 127]
-    fitted = A @ coef
+    return c0, w, slope, cap, huge, A @ coef
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer primes, shorter timing")
+    ap.add_argument("--cells", action="store_true",
+                    help="also measure the grids of the ranking check (cells of 100k .. "
+                         "160k sites, see CELL_SITES) and fit on them too")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="time every grid this many times, in turn (best of)")
+    ap.add_argument("--output", default=os.path.join(os.path.dirname(__file__), "results",
+                                                     "fftcost.json"))
+    ap.add_argument("--refit", metavar="JSON",
+                    help="no timing: refit the measurements stored in an earlier "
+                         "run's JSON (its records' measured_s_per_point)")
+    args = ap.parse_args(argv)
+    large = QUICK_LARGE if args.quick else LARGE
+    budget = 0.05 if args.quick else 0.2
+    cell_list = cells() if args.cells else []
+    open_list = open_grids() if args.cells else []
+    extra = {g for c in cell_list for g in c[2:]} | {
+        g for _, old, picks in open_list for g in [old] + picks}
+    if args.refit:
+        with open(args.refit) as fh:
+            old = json.load(fh)
+        seconds = {tuple(r["grid"]): r["measured_s_per_point"] * r["grid"][0] * r["grid"][1]
+                   for r in old["records"]}
+        shapes = sorted(seconds)
+        machine = old["machine"]
+        if not extra <= set(seconds):
+            raise SystemExit(f"--refit {args.refit}: it has no measurements of the grids "
+                             f"{sorted(extra - set(seconds))[:4]}...")
+    else:
+        shapes = sorted(set(grids(large)) | extra)
+        machine = machine_info()
+        seconds = measure(shapes, budget, args.rounds)
+    c0, w, slope, cap, huge, fitted = fit(shapes, seconds)
+    primes = sorted(w)
     records = []
-    for shape, t, f in zip(shapes, b, fitted):
-        model = fft_cost(shape) / (shape[0] * shape[1])
-        records.append({"grid": list(shape), "measured_s_per_point": float(t),
+    for shape, f in zip(shapes, fitted):
+        npts = shape[0] * shape[1]
+        records.append({"grid": list(shape), "measured_s_per_point": float(seconds[shape] / npts),
                         "fit_s_per_point": float(f),
-                        "model_s_per_point": float(model)})
+                        "model_s_per_point": float(fft_cost(shape) / npts)})
     head = f"{'grid':>14s} {'measured':>9s} {'fit':>9s} {'model':>9s}   (ns per point)"
     lines = [head, "-" * len(head)]
     for r in records:
@@ -172,20 +322,27 @@ def main(argv=None):
         f"{p}: {w[p] * 1e9:.3f}" for p in primes) + f"; slope(13 < p <= {MID_PRIME}) = "
         f"{slope * 1e9:.4f} ns; cap({MID_PRIME} < p <= 127) = {cap * 1e9:.2f} ns" + (
         f"; p > 127: {min(huge) * 1e9:.0f} .. {max(huge) * 1e9:.0f} ns" if huge else ""))
+    ranking = {}
+    if cell_list:
+        cell_recs, summary, cell_text = cell_table(cell_list, seconds)
+        lines += ["", cell_text]
+        open_recs, open_text = open_table(open_list, seconds)
+        lines += ["", open_text]
+        ranking = {"cell_records": cell_recs, "ranking": summary, "open_records": open_recs}
     text = "\n".join(lines)
     print(text)
     fio.write_json(args.output, {
         "benchmark": "fftcost", "quick": args.quick,
         "command": _command("bench_fftcost.py", argv),
         "measured_by": old.get("command", "") if args.refit else "this run",
-        "machine": machine,
+        "machine": machine, "loadavg_end": list(os.getloadavg()),
         "threads": 1, "planner": "FFTW_MEASURE",
         "c0_s_per_point": float(c0),
         "prime_weights_s_per_point": {str(p): float(w[p]) for p in primes},
         "large_prime_slope_s_per_point": slope,
         "large_prime_cap_s_per_point": cap,
         "huge_prime_weights_s_per_point": [float(x) for x in huge],
-        "records": records, "table": text,
+        "records": records, **ranking, "table": text,
     })
 
 

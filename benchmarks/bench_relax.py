@@ -25,7 +25,11 @@ Usage::
 
 ``--floor`` measures the default solver of the law (``"auto"``) and the same with
 the fused compliance updates of :mod:`fftpillar.model` turned off
-(``"auto-unfused"``), alternating, twice each.
+(``"auto-unfused"``), alternating, twice each; with ``--threads 1 2`` each of them
+at every thread count of the model (:class:`fftpillar.model.Model` ``threads``: the
+two layers' operators on two threads at once), alternating too.  The records then
+also hold ``loadavg`` (1, 5, 15 min) when each was measured: the machine is shared,
+and a second thread helps only when a core is free.
 
 Prints a table and writes benchmarks/results/relax.json (``--out`` to change): one
 record per solver and size with ``solver``, ``sites`` (top + bottom pillars),
@@ -49,6 +53,7 @@ plus the realised cell, its grids and the run settings.
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import os
 import resource
@@ -61,6 +66,7 @@ import pyfftw
 
 import fftpillar as fp
 from fftpillar import io as fio
+from fftpillar import resources
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide, resolve_solver
 from _common import PARTS, Parts, machine_info, smooth_length
@@ -163,6 +169,18 @@ def floor_times(model, budget_s=0.5):
     return best[0] + best[1], best[2] + best[3]
 
 
+def with_threads(model, threads):
+    """The model with ``threads`` (its substrates shared), or the model itself when
+    the library has no threads setting (an older version)."""
+    if threads is None or not hasattr(model, "_layers"):
+        return model
+    m = copy.copy(model)
+    m.threads = int(threads)
+    m._layers = resources.LayerRunner.for_substrates(
+        m.threads, (m.top_substrate, m.bottom_substrate))
+    return m
+
+
 def equilibrate(model):
     """The common starting equilibrium at Y = 0 (tighter than the default tolerance)."""
     rel = Relaxation(ftol=0.1 * model.default_ftol())
@@ -184,13 +202,14 @@ def _slide(model, start, rel, n_inc, label):
             model_module.REFRESH_EVERY = refresh
 
 
-def run(model, start, label, n_inc, **extra):
+def run(model, start, label, n_inc, threads=None, **extra):
+    model = with_threads(model, threads)
     rel = Relaxation(**SOLVERS[label], **extra)
-    applications = [0]
-    for sub in (model.top_substrate, model.bottom_substrate):      # count the operator applications
-        def counted(k, f, _apply=sub._apply):
-            applications[0] += 1
-            return _apply(k, f)
+    applications = [0, 0]            # one counter per layer: each on its own thread
+    for k, sub in enumerate((model.top_substrate, model.bottom_substrate)):
+        def counted(kern, f, _apply=sub._apply, _k=k):
+            applications[_k] += 1
+            return _apply(kern, f)
         sub._apply = counted
     parts = Parts().attach(fp, model)         # per-part timers (< 1 % overhead)
     tracemalloc.start()
@@ -220,13 +239,17 @@ def run(model, start, label, n_inc, **extra):
         "seconds_per_iteration": per_it,
         "floor_seconds_per_iteration": floor,
         "floor_ratio": per_it / floor,
-        "applications_per_iteration": applications[0] / max(
+        "applications_per_iteration": sum(applications) / max(
             1, sum(int(i.iterations) for i in incs)),
         "grid_seconds": grid,
         "w_bottom": list(sc.w_bottom), "w_top": list(sc.w_top), "strain": sc.strain,
         "grid_bottom": list(sc.grid_bottom), "grid_top": list(sc.grid_top),
         "fft_cost_model": sc.fft_cost,
-        "threads": model.top_substrate.threads,
+        "threads": getattr(model, "threads", model.top_substrate.threads),
+        "fftw_threads": model.top_substrate.threads,
+        "layers_concurrent": bool(getattr(getattr(model, "_layers", None), "concurrent",
+                                          False)),
+        "loadavg": list(os.getloadavg()),
         "planner": model.top_substrate.planner_effort,
         "all_converged": all(i.converged for i in incs),
         "shear_stress_last": incs[-1].shear_stress,
@@ -238,21 +261,21 @@ def run(model, start, label, n_inc, **extra):
 
 
 def best_of_repeats(model, start, labels, n_inc, repeats):
-    """Per label, the least wall time of the same ``n_inc`` increments relaxed
-    ``repeats`` times, the labels alternating (so that every label sees the same
-    machine load; the minimum discards the repetitions a busy machine slowed):
-    ``{label: (seconds, iterations)}``.  The relaxation is deterministic, so every
-    repetition does the same work."""
-    best = {label: (math.inf, 0) for label in labels}
+    """Per ``(label, threads)``, the least wall time of the same ``n_inc`` increments
+    relaxed ``repeats`` times, alternating (so that every one sees the same machine
+    load; the minimum discards the repetitions a busy machine slowed):
+    ``{(label, threads): (seconds, iterations)}``.  The relaxation is deterministic,
+    so every repetition does the same work."""
+    best = {key: (math.inf, 0) for key in labels}
     for _ in range(repeats):
-        for label in labels:
+        for label, threads in labels:
             rel = Relaxation(**SOLVERS[label])
             t0 = time.perf_counter()
-            incs = _slide(model, start, rel, n_inc, label)
+            incs = _slide(with_threads(model, threads), start, rel, n_inc, label)
             wall = time.perf_counter() - t0
             its = sum(int(i.iterations) for i in incs)
-            if wall < best[label][0]:
-                best[label] = (wall, its)
+            if wall < best[label, threads][0]:
+                best[label, threads] = (wall, its)
     return best
 
 
@@ -264,7 +287,7 @@ def slide_record(model, start, n_inc):
 
 
 def table(records):
-    head = (f"{'solver':28s} {'cells':>9s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} "
+    head = (f"{'solver':28s} {'cells':>9s} {'thr':>3s} {'sites':>9s} {'inc':>4s} {'it/inc':>8s} "
             f"{'s/inc':>8s} {'ms/it':>7s} {'floor':>6s} {'grid':>6s} {'f.ratio':>7s} "
             f"{'ops/it':>6s} {'best':>6s} "
             f"{'peak MB':>8s} {'ratio':>6s}")
@@ -274,7 +297,7 @@ def table(records):
     for r in records:
         ratio = ref.get((r["cells"], r["sites"]))
         ratio = f"{ratio / r['iterations_per_increment']:6.1f}" if ratio else "     -"
-        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['sites']:9d} "
+        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['threads']:3d} {r['sites']:9d} "
                      f"{r['increments']:4d} {r['iterations_per_increment']:8.1f} "
                      f"{r['seconds_per_increment']:8.2f} "
                      f"{r['seconds_per_iteration'] * 1e3:7.2f} "
@@ -283,11 +306,11 @@ def table(records):
                      f"{r['applications_per_iteration']:6.2f} "
                      f"{r.get('best_floor_ratio', math.nan):6.1f} "
                      f"{r['peak_bytes'] / 2**20:8.0f} {ratio}")
-    lines += ["", f"{'ms per iteration by part':28s} {'cells':>9s} {'sites':>9s} "
+    lines += ["", f"{'ms per iteration by part':28s} {'cells':>9s} {'thr':>3s} {'sites':>9s} "
               + " ".join(f"{p:>10s}" for p in PARTS) + f" {'srch/inc':>8s}"]
     for r in records:
         parts = r.get("parts_ms_per_iteration", {})
-        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['sites']:9d} "
+        lines.append(f"{r['solver']:28s} {r['cells']:>9s} {r['threads']:3d} {r['sites']:9d} "
                      + " ".join(f"{parts.get(p, math.nan):10.2f}" for p in PARTS)
                      + f" {r.get('searches_per_increment', math.nan):8.1f}")
     return "\n".join(lines)
@@ -320,6 +343,9 @@ def main(argv=None):
                     help="--floor: also relax the first increment this many times per "
                          "solver, alternating, and report the least time per iteration "
                          "(best_seconds_per_iteration, best_floor_ratio)")
+    ap.add_argument("--threads", type=int, nargs="+", default=None,
+                    help="--floor: the model's threads to measure each solver at, "
+                         "alternating (default: the library's default)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results",
                                                   "relax.json"))
     args = ap.parse_args(argv)
@@ -349,17 +375,23 @@ def main(argv=None):
         print(f"# {cells} {model.n_top + model.n_bottom} sites: cell built and "
               f"equilibrated in {time.perf_counter() - t0:.1f} s ({start.iterations} "
               "iterations)", file=sys.stderr, flush=True)
+        thread_counts = args.threads if args.floor and args.threads else [None]
         for label in labels:
-            rec = run(model, start, label, n_inc)
-            rec["cells"] = cells
-            records.append(rec)
-            print(f"# {label} {sites}: {rec['iterations']} "
-                  f"{rec['seconds_per_increment']:.2f} s/inc", file=sys.stderr, flush=True)
+            for threads in thread_counts:
+                rec = run(model, start, label, n_inc, threads=threads)
+                rec["cells"] = cells
+                records.append(rec)
+                print(f"# {label} threads={rec['threads']} {sites}: {rec['iterations']} "
+                      f"{rec['seconds_per_increment']:.2f} s/inc", file=sys.stderr,
+                      flush=True)
         if args.floor and args.repeats:
-            best = best_of_repeats(model, start, sorted(set(labels)), 1, args.repeats)
+            keys = sorted({(label, t) for label in labels for t in thread_counts},
+                          key=lambda k: (k[0], k[1] or 0))
+            best = best_of_repeats(model, start, keys, 1, args.repeats)
             for rec in records:
-                if rec["cells"] == cells and rec["solver"] in best:
-                    wall, its = best[rec["solver"]]
+                key = (rec["solver"], rec["threads"] if args.threads else None)
+                if rec["cells"] == cells and key in best:
+                    wall, its = best[key]
                     rec["best_seconds_per_iteration"] = wall / max(1, its)
                     rec["best_floor_ratio"] = wall / max(1, its) / \
                         rec["floor_seconds_per_iteration"]

@@ -19,7 +19,8 @@ import numpy as np
 
 __all__ = ["FFT_C0", "FFT_PRIME_WEIGHTS", "FFT_LARGE_PRIME_SLOPE", "FFT_LARGE_PRIME_CAP",
            "FFT_HUGE_PRIME_WEIGHT", "FFT_ODD_ROW_FACTOR", "check_shape", "fft_cost",
-           "fft_cost_points", "cost_floor", "open_padded_shape"]
+           "fft_cost_points", "cost_floor", "open_padded_shape", "smooth_padded_shape",
+           "open_padded_candidates", "PAD_PRIMES", "PAD_MIN_GAIN"]
 
 
 def check_shape(shape):
@@ -175,19 +176,29 @@ def cost_floor(n: float) -> float:
 
 
 # ------------------------------------------------------------------ FFT grid rule
-def open_padded_shape(grid_shape) -> tuple:
-    """Padded FFT grid of an open patch: even FFTW-friendly sizes ``M_i >= 2 N_i - 1``.
+#: Primes of the candidate lengths of an open patch's padded grid: those FFTW has
+#: fast codelets for (:data:`FFT_PRIME_WEIGHTS`).
+PAD_PRIMES = (2, 3, 5, 7, 11, 13)
+#: Least modelled saving, as a fraction of the old rule's cost, for which
+#: :func:`open_padded_shape` leaves the old rule's grid (:func:`smooth_padded_shape`)
+#: [choice: the cost model ranks cells within 20 % of their measured times
+#: (benchmarks/results/fftcost.json), so a smaller predicted saving is not a
+#: measured one, and a change of grid changes the results' rounding].
+PAD_MIN_GAIN = 0.2
 
-    The rule that places an open patch's index box ``(N1, N2)`` on the grid of its
-    zero-padded linear convolution (the FFT substrate, and the memory estimate that
-    precedes it): ``scipy.fft.next_fast_len(2 N_i - 1, real=True)`` (5-smooth),
-    raised to the next such even number if odd (odd sizes ran ~3x slower per point,
-    :ref:`model-relaxation`).
+
+def smooth_padded_shape(grid_shape) -> tuple:
+    """The old padding rule: per axis the smallest even 5-smooth ``M_i >= 2 N_i - 1``.
+
+    ``scipy.fft.next_fast_len(2 N_i - 1, real=True)``, raised to the next such even
+    number if odd (odd sizes ran ~3x slower per point, :ref:`model-relaxation`):
+    the rule :func:`open_padded_shape` starts from, and keeps unless a grid is
+    modelled at least :data:`PAD_MIN_GAIN` cheaper.
 
     Parameters
     ----------
     grid_shape : tuple of int
-        The patch's index box (N1, N2).
+        The patch's index box (N1, N2) (or any number of positive lengths).
 
     Returns
     -------
@@ -203,3 +214,77 @@ def open_padded_shape(grid_shape) -> tuple:
             m = scipy.fft.next_fast_len(m + 1, real=True)
         out.append(int(m))
     return tuple(out)
+
+
+def _smooth_numbers(lo: int, hi: int) -> list:
+    """The even integers in [lo, hi] whose prime factors are all in PAD_PRIMES."""
+    found = [1]
+    for p in PAD_PRIMES:
+        more = []
+        for m in found:
+            m *= p
+            while m <= hi:
+                more.append(m)
+                m *= p
+        found += more
+    return sorted(m for m in found if m >= lo and m % 2 == 0)
+
+
+def open_padded_candidates(grid_shape) -> tuple:
+    """Per axis, the lengths the padding rule weighs (lists of int, ascending).
+
+    The even ``M >= 2 N - 1`` with prime factors in :data:`PAD_PRIMES`, up to the
+    larger of the old rule's length and the next power of two, that no shorter
+    candidate beats on the per-point cost of its factors (``sum w(p)``, the Pareto
+    front of length and cost: a dominated length can never make a cheaper grid,
+    since a grid's modelled cost is ``M1 M2`` times the sum of both axes' terms).
+    """
+    old = smooth_padded_shape(grid_shape)
+    out = []
+    for n, m_old in zip(check_shape(grid_shape), old):
+        lo = 2 * n - 1 + (2 * n - 1) % 2
+        hi = max(m_old, 1 << (lo - 1).bit_length())
+        front, best = [], math.inf
+        for m in _smooth_numbers(lo, hi):
+            w = sum(_prime_weight(p) for p in _prime_factors(m))
+            if w < best:
+                front.append(m)
+                best = w
+        out.append(front)
+    return tuple(out)
+
+
+def open_padded_shape(grid_shape) -> tuple:
+    """Padded FFT grid of an open patch: the fastest grid ``M_i >= 2 N_i - 1``.
+
+    The rule that places an open patch's index box ``(N1, N2)`` on the grid of its
+    zero-padded linear convolution (the FFT substrate, and the memory estimate that
+    precedes it).  Among the grids of :func:`open_padded_candidates` (even lengths
+    of small primes, at least as large as the convolution needs), the one of least
+    modelled cost (:func:`fft_cost`, calibrated by measurement); the old rule's
+    grid (:func:`smooth_padded_shape`, the smallest even 5-smooth lengths) unless
+    that one is modelled at least :data:`PAD_MIN_GAIN` cheaper.  A larger grid may
+    be the faster: ``(512, 768)`` for a ``233 x 369`` patch instead of
+    ``(480, 750)``.  The zero-padded convolution is exact on any grid of at least
+    ``2 N_i - 1`` points per axis, so the grid changes only the rounding.
+
+    Parameters
+    ----------
+    grid_shape : tuple of int
+        The patch's index box (N1, N2); a shape of another number of axes (one
+        length) gets the old rule's lengths (the cost model is of 2-D grids).
+
+    Returns
+    -------
+    tuple of int
+        (M1, M2).
+    """
+    old = smooth_padded_shape(grid_shape)
+    if len(old) != 2:
+        return old
+    first, second = open_padded_candidates(grid_shape)
+    best = min(((m1, m2) for m1 in first for m2 in second),
+               key=lambda g: (fft_cost(g), g[0] * g[1], g))
+    if fft_cost(best) <= (1.0 - PAD_MIN_GAIN) * fft_cost(old):
+        return best
+    return old

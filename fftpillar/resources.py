@@ -357,33 +357,61 @@ class LayerRunner:
     """Apply one operator to each layer, on two threads when allowed.
 
     ``runner(op_a, x_a, op_b, x_b)`` returns ``(op_a(x_a), op_b(x_b))``.  With
-    ``concurrent`` True, ``op_b`` runs on the process's layer worker while this
-    thread runs ``op_a``; the two must not share mutable state (two substrate
-    operators do not: each has its own plans and buffers), so the results are
-    those of the sequential calls, bit for bit.  A call made from the worker
-    itself (a nested use) runs sequentially.  When ``op_a`` raises, ``op_b`` is
-    waited for and ``op_a``'s exception propagates.
+    ``concurrent`` True, ``op_b`` is offered to the process's layer worker while
+    this thread runs ``op_a``; whichever thread claims ``op_b`` first runs it: the
+    worker, if it is scheduled before this thread is done with ``op_a``, else this
+    thread itself (on a busy machine the worker may wait for a core for longer than
+    a transform takes; this thread then does not wait for it, and the call costs
+    what one thread costs).  The two operators must not share mutable state (two
+    substrate operators do not: each has its own plans and buffers), so the
+    results are those of the sequential calls, bit for bit, whichever thread ran
+    each.  A call made from the worker itself (a nested use) runs sequentially.
+    When ``op_a`` raises, a running ``op_b`` is waited for and ``op_a``'s exception
+    propagates.
 
     Parameters
     ----------
     concurrent : bool
         Run the two operators at once.
+
+    Attributes
+    ----------
+    offloaded : int
+        Calls whose ``op_b`` the worker ran (diagnostic; the others ran here).
     """
 
     def __init__(self, concurrent: bool):
         self.concurrent = bool(concurrent)
+        self.offloaded = 0
 
     def __call__(self, op_a, x_a, op_b, x_b):
         if not self.concurrent or threading.current_thread().name.startswith(
                 _WORKER_PREFIX):
             return op_a(x_a), op_b(x_b)
-        future = _layer_pool().submit(op_b, x_b)
+        claim = threading.Lock()             # held by the thread that runs op_b
+        box = {}
+
+        def offered():
+            if claim.acquire(blocking=False):
+                try:
+                    box["b"] = op_b(x_b)
+                except BaseException as exc:  # re-raised on the calling thread
+                    box["error"] = exc
+
+        future = _layer_pool().submit(offered)
         try:
             a = op_a(x_a)
         except BaseException:
-            wait([future])                   # never leave op_b running unseen
+            if not claim.acquire(blocking=False):
+                wait([future])               # never leave op_b running unseen
             raise
-        return a, future.result()
+        if claim.acquire(blocking=False):    # not started: run it here
+            return a, op_b(x_b)
+        future.result()
+        self.offloaded += 1
+        if "error" in box:
+            raise box["error"]
+        return a, box["b"]
 
     @classmethod
     def for_substrates(cls, threads: int, substrates) -> "LayerRunner":

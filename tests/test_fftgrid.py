@@ -12,7 +12,7 @@ import pytest
 
 from fftpillar import fftgrid, lattice, supercell
 from fftpillar.fftgrid import check_shape, cost_floor, fft_cost, fft_cost_points
-from fftpillar.fftgrid import open_padded_shape
+from fftpillar.fftgrid import open_padded_shape, smooth_padded_shape
 
 
 def test_fft_cost_vectorised_agrees_with_scalar_model():
@@ -60,11 +60,53 @@ def _smooth(m):
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 7, 23, 45, 64, 100, 1013, 2000])
-def test_open_padded_shape_is_the_smallest_even_smooth_size(n):
-    # brute force: the smallest even 5-smooth m >= 2 n - 1, per axis
+def test_smooth_padded_shape_is_the_smallest_even_smooth_size(n):
+    # brute force: the smallest even 5-smooth m >= 2 n - 1, per axis (the old rule)
     want = next(m for m in range(2 * n - 1, 8 * n + 8) if m % 2 == 0 and _smooth(m))
-    assert open_padded_shape((n, 3)) == (want, open_padded_shape((3,))[0])
-    assert open_padded_shape((n,)) == (want,)
+    assert smooth_padded_shape((n, 3)) == (want, smooth_padded_shape((3,))[0])
+    assert smooth_padded_shape((n,)) == (want,) == open_padded_shape((n,))
+
+
+def _factors_ok(m):
+    for p in fftgrid.PAD_PRIMES:
+        while m % p == 0:
+            m //= p
+    return m == 1
+
+
+@pytest.mark.parametrize("shape", [(1, 6), (7, 6), (14, 14), (26, 26), (41, 41), (57, 57),
+                                   (1, 45), (64, 1013), (200, 200), (233, 369), (150, 150)])
+def test_open_padded_shape_is_the_cheapest_grid_by_brute_force(shape):
+    # Brute force over every even grid of small primes from 2 N - 1 up to the next
+    # power of two (or the old rule's length, if larger): the chosen grid holds the
+    # linear convolution, and no grid is modelled cheaper than it (the Pareto
+    # pruning of open_padded_candidates loses nothing); it is the old rule's grid
+    # unless the best is modelled at least PAD_MIN_GAIN cheaper.
+    old = smooth_padded_shape(shape)
+    axes = []
+    for n, m_old in zip(shape, old):
+        hi = max(m_old, 1 << (2 * n - 2).bit_length())
+        axes.append([m for m in range(2 * n - 1, hi + 1) if m % 2 == 0 and _factors_ok(m)])
+    best = min(fft_cost((a, b)) for a in axes[0] for b in axes[1])
+    got = open_padded_shape(shape)
+    assert all(m >= 2 * n - 1 and m % 2 == 0 and _factors_ok(m)
+               for m, n in zip(got, shape))
+    if best <= (1 - fftgrid.PAD_MIN_GAIN) * fft_cost(old):
+        assert fft_cost(got) == best
+    else:
+        assert got == old
+
+
+def test_open_padded_shape_keeps_the_built_in_examples_grids():
+    # The grids of the built-in open examples (paper-theta5: 41^2 over 57^2,
+    # small: 14^2 over 26^2, experiment: 233 x 369 over 200^2) as the runs of
+    # the committed results used them: a different grid changes their rounding.
+    # [Fails if a refit of the cost model makes a grid >= PAD_MIN_GAIN cheaper:
+    # then the examples' curves change in the last bits; re-check them.]
+    for shape, grid in (((41, 41), (90, 90)), ((57, 57), (120, 120)),
+                        ((14, 14), (30, 30)), ((26, 26), (54, 54)),
+                        ((200, 200), (400, 400))):
+        assert open_padded_shape(shape) == grid, shape
 
 
 @pytest.mark.parametrize("shape", [(0, 3), (3, 0), (-1, 2), (2,), (2, 3, 4), (2.5, 3),

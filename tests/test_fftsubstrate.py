@@ -641,6 +641,7 @@ def test_resolve_threads_argument_environment_and_default(monkeypatch):
 
 def test_layer_runner_runs_the_second_operator_on_the_worker():
     import threading
+    import time
 
     from fftpillar import resources
     where = {}
@@ -652,21 +653,58 @@ def test_layer_runner_runs_the_second_operator_on_the_worker():
         return f
 
     run = resources.LayerRunner(True)
-    assert run(op("a"), 1, op("b"), 2) == (2, 4)
+    # op_a waits until the worker has claimed op_b: op_b then runs on the worker
+    started = threading.Event()
+
+    def slow_a(x):
+        assert started.wait(timeout=60)
+        return op("a")(x)
+
+    def signalling_b(x):
+        started.set()
+        return op("b")(x)
+
+    assert run(slow_a, 1, signalling_b, 2) == (2, 4)
     assert where["a"] == threading.current_thread().name
     assert where["b"] != where["a"] and where["b"].startswith("fftpillar-layer")
+    assert run.offloaded == 1
+    # a worker that has not started op_b when op_a is done: this thread runs it
+    gate = threading.Event()
+    blocker = resources._layer_pool().submit(gate.wait, 60)   # keep the worker busy
+    where.clear()
+    assert run(op("a"), 1, op("b"), 2) == (2, 4)
+    assert where["a"] == where["b"] == threading.current_thread().name
+    assert run.offloaded == 1
+    gate.set()
+    blocker.result()
     where.clear()
     assert resources.LayerRunner(False)(op("a"), 1, op("b"), 2) == (2, 4)
     assert where["a"] == where["b"] == threading.current_thread().name
     # the first operator's exception propagates, after the second has finished
     done = []
 
-    def boom(x):
+    def boom_after_b(x):
+        assert started.wait(timeout=60)
         raise ZeroDivisionError("a")
 
+    def slow_b(x):
+        started.set()
+        time.sleep(0.05)
+        done.append(x)
+
+    started.clear()
     with pytest.raises(ZeroDivisionError, match="a"):
-        run(boom, 0, lambda x: done.append(x), 7)
+        run(boom_after_b, 0, slow_b, 7)
     assert done == [7]
+    # an error of op_b on the worker reaches the caller
+    started.clear()
+
+    def raising_b(x):
+        started.set()
+        raise KeyError("b")
+
+    with pytest.raises(KeyError, match="b"):
+        run(slow_a, 1, raising_b, 2)
 
 
 def test_layer_runner_concurrent_only_for_single_threaded_fft_substrates():

@@ -126,7 +126,9 @@ KEY_META = {
     "Substrate": {
         "mode": ("-", '"dense" or "fft"'),
         "options": ("-", "fft mode only: keyword options of the FFT substrate "
-                    "(e.g. threads, planner_effort, layout)"),
+                    "(e.g. threads, FFTW's per transform; planner_effort, layout)"),
+        "threads": ("threads", "integer >= 1; default $FFTPILLAR_THREADS, else the "
+                    "physical cores (results bit for bit the same at any value)"),
     },
     "Output": {
         "snapshot_every": ("increments", "integer >= 0 (0: the last one only)"),
