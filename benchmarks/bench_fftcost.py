@@ -2,8 +2,8 @@
 
 Usage::
 
-    python benchmarks/bench_fftcost.py [--quick] [--output PATH]
-    python benchmarks/bench_fftcost.py --refit benchmarks/results/fftcost.json
+    python benchmarks/bench_fftcost.py [--quick] [--cells] [--rounds K] [--output PATH]
+    python benchmarks/bench_fftcost.py --refit benchmarks/results/fftcost.json [--cells]
 
 The periodic search of :func:`fftpillar.supercell.find_supercell` with ``min_sites``
 ranks commensurate cells by a modelled cost of the transforms on their
@@ -25,6 +25,15 @@ values are the constants ``FFT_C0``, ``FFT_PRIME_WEIGHTS``,
 ``FFT_LARGE_PRIME_SLOPE`` and ``FFT_LARGE_PRIME_CAP`` of ``fftpillar/fftgrid.py`` (copied by hand; the model only
 ranks cells, so a calibration that is off by tens of per cent changes little).
 Writes ``benchmarks/results/fftcost.json``.
+
+``--cells`` adds two checks, measured in the same run and fitted on too: the
+ranking of periodic cells (:func:`cells`: each cell's two grids, measured against
+the model, and per strain tolerance the measured time of the model's cheapest cell
+against the measured fastest), and the padding of open patches
+(:func:`open_grids`: the old rule's grid against the model's cheapest candidates
+and the grid :func:`fftpillar.fftgrid.open_padded_shape` chooses); their records
+also go to ``fftcost-cells.json`` beside the output.  ``--rounds K`` times every
+grid K times in turn and keeps the best (the machine is shared).
 """
 
 from __future__ import annotations
@@ -114,7 +123,7 @@ def time_pair(shape, budget_s, threads=1, pair=None):
 CELL_THETA, CELL_LAM = np.radians(5.0), 1.006
 CELL_SITES = (100_000, 160_000)
 CELL_TOLS = (3e-4, 1e-3)
-CELL_CHEAPEST, CELL_STRIDE, CELL_DEPTH = 12, 4, 60
+CELL_CHEAPEST, CELL_STRIDE, CELL_DEPTH = 12, 4, 40
 
 
 def cells():
@@ -159,7 +168,11 @@ def open_grids():
     for patch in OPEN_PATCHES:
         grids_ = sorted(itertools.product(*open_padded_candidates(patch)), key=fft_cost)
         old = smooth_padded_shape(patch)
-        out.append((patch, old, [g for g in grids_[:OPEN_PICKS]]))
+        picks = []
+        for g in grids_:                 # transposes are modelled alike: one of each
+            if len(picks) < OPEN_PICKS and sorted(g) not in [sorted(h) for h in picks]:
+                picks.append(g)
+        out.append((patch, old, picks))
     return out
 
 
@@ -277,6 +290,12 @@ def main(argv=None):
     ap.add_argument("--cells", action="store_true",
                     help="also measure the grids of the ranking check (cells of 100k .. "
                          "160k sites, see CELL_SITES) and fit on them too")
+    ap.add_argument("--calibration", metavar="JSON",
+                    help="take the calibration grids' times from an earlier run's JSON "
+                         "(its records) instead of timing them; time only the --cells "
+                         "grids")
+    ap.add_argument("--budget", type=float, default=None,
+                    help="seconds of timing per grid and round (default 0.2, --quick 0.05)")
     ap.add_argument("--rounds", type=int, default=1,
                     help="time every grid this many times, in turn (best of)")
     ap.add_argument("--output", default=os.path.join(os.path.dirname(__file__), "results",
@@ -286,7 +305,7 @@ def main(argv=None):
                          "run's JSON (its records' measured_s_per_point)")
     args = ap.parse_args(argv)
     large = QUICK_LARGE if args.quick else LARGE
-    budget = 0.05 if args.quick else 0.2
+    budget = args.budget or (0.05 if args.quick else 0.2)
     cell_list = cells() if args.cells else []
     open_list = open_grids() if args.cells else []
     extra = {g for c in cell_list for g in c[2:]} | {
@@ -302,9 +321,19 @@ def main(argv=None):
             raise SystemExit(f"--refit {args.refit}: it has no measurements of the grids "
                              f"{sorted(extra - set(seconds))[:4]}...")
     else:
-        shapes = sorted(set(grids(large)) | extra)
         machine = machine_info()
-        seconds = measure(shapes, budget, args.rounds)
+        seconds = {}
+        if args.calibration:
+            with open(args.calibration) as fh:
+                old = json.load(fh)
+            seconds = {tuple(r["grid"]): r["measured_s_per_point"] * r["grid"][0]
+                       * r["grid"][1] for r in old["records"]}
+            machine = {"calibration": old.get("machine"), "cells": machine}
+            timed = sorted(extra - set(seconds))
+        else:
+            timed = sorted(set(grids(large)) | extra)
+        seconds.update(measure(timed, budget, args.rounds))
+        shapes = sorted(seconds)
     c0, w, slope, cap, huge, fitted = fit(shapes, seconds)
     primes = sorted(w)
     records = []
@@ -334,7 +363,9 @@ def main(argv=None):
     fio.write_json(args.output, {
         "benchmark": "fftcost", "quick": args.quick,
         "command": _command("bench_fftcost.py", argv),
-        "measured_by": old.get("command", "") if args.refit else "this run",
+        "measured_by": (old.get("command", "") if args.refit else
+                        f"this run, calibration grids from {old.get('command', '')}"
+                        if args.calibration else "this run"),
         "machine": machine, "loadavg_end": list(os.getloadavg()),
         "threads": 1, "planner": "FFTW_MEASURE",
         "c0_s_per_point": float(c0),
@@ -344,6 +375,22 @@ def main(argv=None):
         "huge_prime_weights_s_per_point": [float(x) for x in huge],
         "records": records, **ranking, "table": text,
     })
+    if cell_list:
+        # the checks' records as a table of their own (the docs render "records")
+        stem, ext = os.path.splitext(args.output)
+        rows = [{"kind": "cell", "tol": r["tol"], "sites": r["sites"],
+                 "grids": f"{tuple(r['grid_bottom'])} + {tuple(r['grid_top'])}",
+                 "measured_ms": 1e3 * r["measured_s"], "model_ms": 1e3 * r["model_s"],
+                 "model_over_measured": r["model_over_measured"]} for r in cell_recs]
+        rows += [{"kind": "open" + (" old rule" if r["old_rule"] else "")
+                  + (" chosen" if r["chosen"] else ""), "patch": r["patch"],
+                  "grids": str(tuple(r["grid"])), "measured_ms": 1e3 * r["measured_s"],
+                  "model_ms": 1e3 * r["model_s"], "measured_over_old": r["measured_over_old"]}
+                 for r in open_recs]
+        fio.write_json(stem + "-cells" + ext, {
+            "benchmark": "fftcost-cells", "command": _command("bench_fftcost.py", argv),
+            "measured_by": old.get("command", "") if args.refit else "this run",
+            "machine": machine, "ranking": summary, "records": rows})
 
 
 if __name__ == "__main__":

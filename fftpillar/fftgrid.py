@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["FFT_C0", "FFT_PRIME_WEIGHTS", "FFT_LARGE_PRIME_SLOPE", "FFT_LARGE_PRIME_CAP",
            "FFT_HUGE_PRIME_WEIGHT", "FFT_ODD_ROW_FACTOR", "check_shape", "fft_cost",
            "fft_cost_points", "cost_floor", "open_padded_shape", "smooth_padded_shape",
-           "open_padded_candidates", "PAD_PRIMES", "PAD_MIN_GAIN"]
+           "open_padded_candidates", "PAD_PRIMES", "PAD_MIN_GAIN", "PAD_MIN_POINTS"]
 
 
 def check_shape(shape):
@@ -185,6 +185,14 @@ PAD_PRIMES = (2, 3, 5, 7, 11, 13)
 #: (benchmarks/results/fftcost.json), so a smaller predicted saving is not a
 #: measured one, and a change of grid changes the results' rounding].
 PAD_MIN_GAIN = 0.2
+#: Grid points of the old rule's grid below which :func:`open_padded_shape` keeps
+#: it: 2**16 [choice: on such grids a transform pair takes < 0.2 ms and an
+#: iteration's other work dominates; the 41 x 41 patch's (84, 84) instead of
+#: (90, 90) measured 0.077 against 0.096 ms
+#: (benchmarks/results/fftcost-ranking-cells.json), a few per cent of an iteration,
+#: and would change the built-in examples' curves (within the solver's tolerance:
+#: the open mass weighting depends on the grid)].
+PAD_MIN_POINTS = 1 << 16
 
 
 def smooth_padded_shape(grid_shape) -> tuple:
@@ -263,10 +271,17 @@ def open_padded_shape(grid_shape) -> tuple:
     of small primes, at least as large as the convolution needs), the one of least
     modelled cost (:func:`fft_cost`, calibrated by measurement); the old rule's
     grid (:func:`smooth_padded_shape`, the smallest even 5-smooth lengths) unless
-    that one is modelled at least :data:`PAD_MIN_GAIN` cheaper.  A larger grid may
+    that one is modelled at least :data:`PAD_MIN_GAIN` cheaper, and on grids of
+    fewer than :data:`PAD_MIN_POINTS` points (the built-in examples' patches).  A larger grid may
     be the faster: ``(512, 768)`` for a ``233 x 369`` patch instead of
     ``(480, 750)``.  The zero-padded convolution is exact on any grid of at least
-    ``2 N_i - 1`` points per axis, so the grid changes only the rounding.
+    ``2 N_i - 1`` points per axis: the compliance changes only in rounding
+    (4.5e-16 relative, 41 x 41 on (84, 84) against (90, 90)).  The open patches'
+    mass weighting is built on the padded circulant embedding and changes with the
+    grid (4e-3 relative there), and with it the relaxation's path: a run on
+    another grid agrees within the solver's tolerance, not to the bit (1.1e-7
+    relative in the shear stress of the paper-theta5 example), which is why small
+    grids keep the old rule's (:data:`PAD_MIN_POINTS`).
 
     Parameters
     ----------
@@ -280,7 +295,7 @@ def open_padded_shape(grid_shape) -> tuple:
         (M1, M2).
     """
     old = smooth_padded_shape(grid_shape)
-    if len(old) != 2:
+    if len(old) != 2 or old[0] * old[1] < PAD_MIN_POINTS:
         return old
     first, second = open_padded_candidates(grid_shape)
     best = min(((m1, m2) for m1 in first for m2 in second),

@@ -6,7 +6,8 @@ The same interface as :class:`~fftpillar.substrate.DenseSubstrate`
 
 Open patch (``layer.is_periodic`` is False), :ref:`model-substrate-open`
     Zero-padded linear convolution on the patch's index box ``layer.grid_shape =
-    (N1, N2)``, padded to even FFTW-friendly sizes ``M_i >= 2 N_i - 1``; masked sites
+    (N1, N2)``, padded to even FFTW-friendly sizes ``M_i >= 2 N_i - 1`` (the fastest
+    such grid, :func:`~fftpillar.fftgrid.open_padded_shape`); masked sites
     are grid points that carry no site (always zero).  The padded kernel is::
 
         Kpad[n mod M] = C(a n)           for n != 0, |n_i| <= N_i - 1,

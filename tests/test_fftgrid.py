@@ -74,14 +74,16 @@ def _factors_ok(m):
     return m == 1
 
 
-@pytest.mark.parametrize("shape", [(1, 6), (7, 6), (14, 14), (26, 26), (41, 41), (57, 57),
-                                   (1, 45), (64, 1013), (200, 200), (233, 369), (150, 150)])
+@pytest.mark.parametrize("shape", [(1, 6), (7, 6), (14, 14), (41, 41), (1, 45), (64, 1013),
+                                   (200, 200), (233, 369), (150, 150), (300, 300),
+                                   (500, 500), (1000, 1000)])
 def test_open_padded_shape_is_the_cheapest_grid_by_brute_force(shape):
     # Brute force over every even grid of small primes from 2 N - 1 up to the next
     # power of two (or the old rule's length, if larger): the chosen grid holds the
     # linear convolution, and no grid is modelled cheaper than it (the Pareto
     # pruning of open_padded_candidates loses nothing); it is the old rule's grid
-    # unless the best is modelled at least PAD_MIN_GAIN cheaper.
+    # unless the best is modelled at least PAD_MIN_GAIN cheaper, or the old grid
+    # has fewer than PAD_MIN_POINTS points.
     old = smooth_padded_shape(shape)
     axes = []
     for n, m_old in zip(shape, old):
@@ -91,22 +93,25 @@ def test_open_padded_shape_is_the_cheapest_grid_by_brute_force(shape):
     got = open_padded_shape(shape)
     assert all(m >= 2 * n - 1 and m % 2 == 0 and _factors_ok(m)
                for m, n in zip(got, shape))
-    if best <= (1 - fftgrid.PAD_MIN_GAIN) * fft_cost(old):
-        assert fft_cost(got) == best
+    if old[0] * old[1] < fftgrid.PAD_MIN_POINTS:
+        assert got == old
+    elif best <= (1 - fftgrid.PAD_MIN_GAIN) * fft_cost(old):
+        assert fft_cost(got) == best < fft_cost(old)
     else:
         assert got == old
 
 
 def test_open_padded_shape_keeps_the_built_in_examples_grids():
-    # The grids of the built-in open examples (paper-theta5: 41^2 over 57^2,
-    # small: 14^2 over 26^2, experiment: 233 x 369 over 200^2) as the runs of
-    # the committed results used them: a different grid changes their rounding.
-    # [Fails if a refit of the cost model makes a grid >= PAD_MIN_GAIN cheaper:
-    # then the examples' curves change in the last bits; re-check them.]
+    # The grids of the built-in open examples as the runs of the committed results
+    # used them (paper-theta5: 41^2 over 57^2, small: 14^2 over 26^2, both below
+    # PAD_MIN_POINTS; the experiments' 200^2 bottom, no grid 20 % cheaper): a
+    # different grid changes their rounding.  The experiment-theta5 top patch
+    # (233 x 369) moves from (480, 750) to (512, 768), measured 0.86x.
     for shape, grid in (((41, 41), (90, 90)), ((57, 57), (120, 120)),
                         ((14, 14), (30, 30)), ((26, 26), (54, 54)),
-                        ((200, 200), (400, 400))):
+                        ((200, 200), (400, 400)), ((233, 369), (512, 768))):
         assert open_padded_shape(shape) == grid, shape
+    assert smooth_padded_shape((233, 369)) == (480, 750)
 
 
 @pytest.mark.parametrize("shape", [(0, 3), (3, 0), (-1, 2), (2,), (2, 3, 4), (2.5, 3),
