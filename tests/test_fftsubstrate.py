@@ -759,3 +759,11 @@ def test_run_file_substrate_threads_reaches_the_model():
     for bad in ("0", "1.5", "\"2\""):
         with pytest.raises(ValueError, match="threads"):
             config.loads(text.replace("[substrate]\n", f"[substrate]\nthreads = {bad}\n"))
+
+
+def test_fftw_threads_default_follows_the_run_threads_only_on_large_grids(monkeypatch):
+    from fftpillar import fftsubstrate, resources
+    monkeypatch.setenv(resources.THREADS_ENV, "3")
+    assert fftsubstrate._resolve_threads(None, (1 << 19) - 1) == 1
+    assert fftsubstrate._resolve_threads(None, 1 << 19) == 3
+    assert fftsubstrate._resolve_threads(2, 10) == 2
