@@ -353,6 +353,16 @@ def _layer_pool():
         return _pool
 
 
+def _forget_pool_in_child():
+    """A forked child has no copy of the worker thread: it makes its own."""
+    global _pool, _pool_lock
+    _pool, _pool_lock = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool_in_child)
+
+
 class LayerRunner:
     """Apply one operator to each layer, on two threads when allowed.
 

@@ -767,3 +767,22 @@ def test_fftw_threads_default_follows_the_run_threads_only_on_large_grids(monkey
     assert fftsubstrate._resolve_threads(None, (1 << 19) - 1) == 1
     assert fftsubstrate._resolve_threads(None, 1 << 19) == 3
     assert fftsubstrate._resolve_threads(2, 10) == 2
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork")
+def test_layer_runner_in_a_forked_child_gets_its_own_worker():
+    # A forked child inherits the parent's pool object but not its thread; it
+    # must make a new worker (else every offered op_b would wait in a dead queue).
+    import os
+
+    from fftpillar import resources
+    run = resources.LayerRunner(True)
+    assert run(lambda x: x + 1, 1, lambda x: x + 2, 2) == (2, 4)   # parent's worker
+    pid = os.fork()
+    if pid == 0:                                                  # pragma: no cover
+        ok = resources._pool is None
+        ok = ok and run(lambda x: x + 1, 1, lambda x: x + 2, 2) == (2, 4)
+        ok = ok and resources._pool is not None
+        os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
