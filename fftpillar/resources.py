@@ -60,11 +60,10 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import numbers
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
-
-import numpy as np
 
 from ._memory import (MEMORY_ENV, MemoryLimitError, available_memory,
                       check_memory, format_bytes)
@@ -333,7 +332,7 @@ def resolve_threads(threads=None) -> int:
             raise ValueError(f"{THREADS_ENV}: got {text!r}; expected a positive integer "
                              "(the threads of a run) or unset")
         return value
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) \
             or threads < 1:
         raise ValueError(f"threads: got {threads!r}; expected a positive integer or None")
     return int(threads)
