@@ -188,7 +188,7 @@ PAD_MIN_GAIN = 0.2
 #: Grid points of the old rule's grid below which :func:`open_padded_shape` keeps
 #: it: 2**16 [choice: on such grids a transform pair takes < 0.2 ms and an
 #: iteration's other work dominates; the 41 x 41 patch's (84, 84) instead of
-#: (90, 90) measured 0.077 against 0.096 ms
+#: (90, 90) measured 0.073 against 0.091 ms
 #: (benchmarks/results/fftcost-ranking-cells.json), a few per cent of an iteration,
 #: and would change the built-in examples' curves (within the solver's tolerance:
 #: the open mass weighting depends on the grid)].

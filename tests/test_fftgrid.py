@@ -106,7 +106,7 @@ def test_open_padded_shape_keeps_the_built_in_examples_grids():
     # used them (paper-theta5: 41^2 over 57^2, small: 14^2 over 26^2, both below
     # PAD_MIN_POINTS; the experiments' 200^2 bottom, no grid 20 % cheaper): a
     # different grid changes their rounding.  The experiment-theta5 top patch
-    # (233 x 369) moves from (480, 750) to (512, 768), measured 0.86x.
+    # (233 x 369) moves from (480, 750) to (512, 768), measured 0.85x.
     for shape, grid in (((41, 41), (90, 90)), ((57, 57), (120, 120)),
                         ((14, 14), (30, 30)), ((26, 26), (54, 54)),
                         ((200, 200), (400, 400)), ((233, 369), (512, 768))):
