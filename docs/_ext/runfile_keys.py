@@ -163,5 +163,6 @@ NONE_DEFAULTS = {
                    "skin": f"{DEFAULT_SKIN} R",
                    "max_move": "R/10 (FIRE), R/20 (L-BFGS)"},
     "Drive": {"step": "a_b / 100", "normal_stress": "none: a fixed h_c"},
+    "Substrate": {"threads": "``$FFTPILLAR_THREADS``, else the physical cores"},
     "Output": {"steady_window": "the second half of the travel"},
 }
