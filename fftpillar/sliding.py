@@ -501,7 +501,11 @@ def islide(model: Model, drive: Drive, relaxation: Relaxation = Relaxation(), *,
     """
     _check_types(drive, relaxation)
     ys = drive.values(model.interface.bottom.spacing)
-    state = initial_state(model) if state is None else state
+    if state is None:
+        state = initial_state(model)
+    elif not isinstance(state, State):
+        raise ValueError(f"state: got {type(state).__name__}; expected a State (an "
+                         "equilibrium of this model, e.g. Increment.state) or None")
     for k in range(state.index + 1, len(ys)):
         sense = 1 if k == 0 or ys[k] >= ys[k - 1] else -1
         if drive.adaptive and k > 0:

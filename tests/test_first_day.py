@@ -489,3 +489,13 @@ def test_a_resume_continues_in_the_mode_it_started_in(tmp_path, monkeypatch, leg
     assert fio.read_summary(tmp_path / "part")["mode"] == "dense"
     assert ((tmp_path / "part" / "curve.csv").read_bytes()
             == (tmp_path / "full" / "curve.csv").read_bytes())
+
+
+def test_islide_names_a_state_of_the_wrong_type():
+    # issue 23: islide(state="x") raised a TypeError ("'str' object has no attribute
+    # 'index'"); it is a ValueError naming the parameter and what was expected
+    iface = fp.Interface.open((3, 3), (6, 6), 20e-6, radius=5e-6, height=16e-6)
+    model = fp.Model(iface, fp.BeamLaw(h_c=8e-6), fp.Material(), mode="dense")
+    gen = fp.islide(model, fp.Drive(travel=1e-6, step=0.5e-6), fp.Relaxation(), state="x")
+    with pytest.raises(ValueError, match="state: got str; expected a State"):
+        next(gen)
