@@ -130,7 +130,9 @@ def test_sigint_on_a_real_sweep_is_clean(files):
     tmp, sw = files
     sw.write_text(SWEEP.replace("normal_stress = [2000.0, 4000.0]",
                                 "h_c = [6e-6, 7e-6, 8e-6, 9e-6, 10e-6]")
-                  .replace("travel = 2e-6", "travel = 40e-6"))
+                  # long enough that the other cases cannot all finish between the
+                  # first one and the signal (40 um took ~0.2 s a case, compiled)
+                  .replace("travel = 2e-6", "travel = 400e-6"))
     out = tmp / "sig"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [os.path.dirname(os.path.dirname(cli.__file__))]
