@@ -1,24 +1,37 @@
-"""Study 7: the theta x h_c table, and friction stress against normal stress.
+"""Study 7: the theta x h_c table, and friction stress against normal stress, for the
+default (bending) law and the rod law.
 
 The paper compares simulated friction stress against normal stress with its
 experiments (normal loads 0.075-0.4 N on 16 mm^2, i.e. 4.7-25 kPa; friction rises
 with normal stress).  In the model the normal load is an output of the height
-overlap h_c (the normal-force balance of the model document: N = F (tan a - mu) /
-(1 + mu tan a), tan a = delta_y / 2L), so a sweep of h_c traces friction against
-normal stress.
+overlap h_c, so a sweep of h_c traces friction against normal stress.  Two laws:
 
-* The paper's patch (41 x 41 over 57 x 57, lambda = 1.006), the default law,
+* ``bending`` (the default, :class:`fftpillar.BendingLaw`): linear Timoshenko
+  cantilevers, N from the balance formula N = F (tan a - mu) / (1 + mu tan a),
+  tan a = delta_y / 2L (the model document).
+* ``rod`` (:class:`fftpillar.RodLaw`): the table of the geometrically exact pair
+  solver (large-deflection rods with shear, bases tilting on the substrate, Coulomb
+  stick/slip), N from the same equilibrium.  Its bases tilt on the slide's substrate
+  (a half-space on the open patch, the 1 mm layer in the periodic cell).
+
+* The paper's patch (41 x 41 over 57 x 57, lambda = 1.006), each law,
   theta = 0, 5, 15, 30, 45 deg x h_c = 4, 8, 12, 16 um, Y in [0, 4a] at the
   converged step (study 10), friction stress, std and mean normal stress over
-  Y in [a, 4a] (the slides at h_c = 8 um are study 3's).
+  Y in [a, 4a].
 * At 0 deg the paper's patch holds a fraction of one moire cell (167 a) and is not
   size-converged (study 5), so the trend is also measured in the periodic
   commensurate cell (167/168, 27889 + 28224 pillars, 1 mm PDMS layers: no edges),
-  h_c = 4, 8, 12, 16 um, Y in [0, 1.5a],
-  averaged over [a, 1.5a].
+  h_c = 4, 8, 12, 16 um, Y in [0, 1.5a], averaged over [a, 1.5a], for the laws in
+  ``PERIODIC_LAWS``.
+* The check that matters for the normal load: per law and theta, sigma_n within the
+  experiments' 4.7-25 kPa at EVERY h_c (a pass only if every point is inside).
 
 Per-slide numbers are kept in ``results/study_7_partial.json`` so that an
-interrupted run resumes.
+interrupted run resumes.  The bending law's slides are reused from that cache when
+their key matches up to the library commit (``|lib ...``); the library commit that
+computed each slide is recorded with it, and one of them (``SPOT``) is recomputed
+with the current library to show that the reuse is valid.  The rod law's slides
+are reused only on an exact key (library commit included).
 """
 
 from __future__ import annotations
@@ -30,9 +43,9 @@ import numpy as np
 import fftpillar as fp
 from fftpillar import lattice
 
-from common import (A, H_P, LAM, R, STEP, TRAVEL, WINDOW, Cache, Study, Timer,
-                    default_law, describe_law, fast_relaxation, log, material,
-                    open_slide, paper_slide, plt, steady_stats)
+from common import (A, H_P, LAM, R, STEP, WINDOW, Cache, Study, Timer,
+                    default_law, describe_law, describe_relaxation, fast_relaxation,
+                    log, material, open_slide, paper_slide, plt, steady_stats)
 
 THETAS = (0, 5, 15, 30, 45)
 HCS = (4e-6, 8e-6, 12e-6, 16e-6)
@@ -40,6 +53,25 @@ PERIODIC_HCS = (4e-6, 8e-6, 12e-6, 16e-6)
 PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] suffices
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
+LAW_NAMES = ("bending", "rod")      # "bending" is the default law
+PERIODIC_LAWS = ("bending", "rod")  # the laws whose periodic cells are run
+# The cached bending slide recomputed with the current library (theta deg, h_c m).
+SPOT = (5, 8e-6)
+# tau, std and sigma_n of the recomputed slide against the cached one: the slides
+# converge every increment to ftol = 1e-6 k R, so two libraries that compute the
+# same model agree far below this; 1e-4 is still 200x below the 2 % step error
+# that the table tolerates (study 10).
+SPOT_TOL = 1e-4
+
+
+def make_law(name, h_c, *, thickness=math.inf):
+    """The pair law ``name`` at ``h_c`` (m); ``thickness`` (m) is the substrate under
+    the rod law's bases (the slide's substrate)."""
+    if name == "bending":
+        return default_law(h_c)
+    if name == "rod":
+        return fp.RodLaw(h_c=h_c, thickness=thickness)
+    raise ValueError(f"name: got {name!r}; expected one of {LAW_NAMES}")
 
 
 def _record(res, window, sec, **extra):
@@ -48,27 +80,133 @@ def _record(res, window, sec, **extra):
                / max(np.abs(res.shear_stress).max(), 1e-30))
     s.update(seconds=sec, equilibrium=eq, unconverged=int((~res.converged).sum()),
              increments=int(len(res.drive) - 1), iterations=float(res.iterations.mean()),
+             finite=bool(np.isfinite(res.shear_stress).all()
+                         and np.isfinite(res.normal_stress).all()),
              **extra)
     return s
 
 
-def periodic_slide(h_c, *, travel, step):
+def _lookup(cache, key, any_library):
+    """(entry, library commit) for ``key``; with ``any_library`` also an entry whose
+    key differs only in its ``|lib ...`` part.  (None, None) if absent."""
+    stem, _, lib = key.rpartition("|lib ")
+    got = cache.get(key)
+    if got is not None:
+        return got, lib
+    if any_library:
+        for k, v in cache.data.items():
+            s, _, other = k.rpartition("|lib ")
+            if s == stem:
+                return v, other
+    return None, None
+
+
+def periodic_slide(law, h_c, *, travel, step):
     """theta = 0, the 167/168 commensurate cell on 1 mm layers (see study 5)."""
     sc = lattice.find_supercell(0.0, LAM, max_sites=200_000, tol=2e-5)
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc)
     with Timer() as t:
-        res = fp.slide(iface, default_law(h_c), material(thickness=H_PERIODIC),
+        res = fp.slide(iface, make_law(law, h_c, thickness=H_PERIODIC),
+                       material(thickness=H_PERIODIC),
                        fp.Drive(travel=travel, step=step), relaxation=fast_relaxation(),
                        mode="fft")
-    log(f"study 7 periodic θ=0 h_c={h_c * 1e6:.0f}µm {iface.top.n_sites}/"
+    log(f"study 7 periodic {law} θ=0 h_c={h_c * 1e6:.0f}µm {iface.top.n_sites}/"
         f"{iface.bottom.n_sites}: {t.seconds:.0f} s, unconverged "
         f"{int((~res.converged).sum())}")
     return res, iface, t.seconds
 
 
+def _open_points(cache, law, thetas, hcs, step, window, quick):
+    pts = []
+    for th in thetas:
+        for h_c in hcs:
+            key = cache.key("open", th, h_c, step, describe_law(make_law(law, h_c)),
+                            "quick" if quick else "paper")
+            s, lib = _lookup(cache, key, any_library=(law == "bending"))
+            if s is None:
+                if quick:
+                    res, iface, sec = open_slide(14, 26, theta=math.radians(th),
+                                                 travel=2 * A, step=step, h_c=h_c,
+                                                 law=make_law(law, h_c),
+                                                 label=f"study 7 {law}")
+                else:
+                    res, iface, sec = paper_slide(th, h_c, law=make_law(law, h_c),
+                                                  label=f"study 7 {law}")
+                s = _record(res, window, sec, theta=th, h_c=h_c, kind="open")
+                cache.put(key, s)
+            pts.append(dict(s, law=law, library=lib))
+    return pts
+
+
+def _periodic_points(cache, law, hcs, step):
+    per = []
+    for h_c in hcs:
+        key = cache.key("periodic", 0, h_c, step,
+                        describe_law(make_law(law, h_c, thickness=H_PERIODIC)))
+        s, lib = _lookup(cache, key, any_library=(law == "bending"))
+        if s is None:
+            res, iface, sec = periodic_slide(law, h_c, travel=PERIODIC_TRAVEL, step=step)
+            s = _record(res, (A, PERIODIC_TRAVEL), sec, theta=0, h_c=h_c, kind="periodic",
+                        n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
+                        lam_real=iface.supercell.lam)
+            cache.put(key, s)
+        per.append(dict(s, law=law, library=lib))
+    return per
+
+
+def _spot_check(cache, pts, step):
+    """Recompute the cached bending slide SPOT with the current library."""
+    th, h_c = SPOT
+    old = next((p for p in pts if p["law"] == "bending" and p["theta"] == th
+                and p["h_c"] == h_c), None)
+    if old is None:
+        return None
+    key = cache.key("spot", th, h_c, step, describe_law(default_law(h_c)),
+                    describe_relaxation())
+    s = cache.get(key)
+    if s is None:
+        # a fresh interface and law object: not the memoised slide of this process
+        res, iface, sec = open_slide(41, 57, theta=math.radians(th), travel=4 * A,
+                                     step=step, h_c=h_c, law=make_law("bending", h_c),
+                                     snapshot_every=0, label="study 7 spot check")
+        s = _record(res, WINDOW, sec, theta=th, h_c=h_c, kind="spot")
+        cache.put(key, s)
+    diff = max(abs(s[q] - old[q]) / abs(old["mean"]) for q in ("mean", "std", "sigma_n"))
+    return {"theta": th, "h_c": h_c, "cached_library": old["library"],
+            "library": key.rpartition("|lib ")[2], "new": s,
+            "old": {q: old[q] for q in ("mean", "std", "sigma_n")}, "diff": diff}
+
+
+def _inside(sig):
+    sig = np.asarray(sig, dtype=float)
+    return (sig >= EXP_RANGE[0]) & (sig <= EXP_RANGE[1])
+
+
+def _sweep_rows(st, label, pp):
+    """The two rows of one h_c sweep (one law, one theta or the periodic cell)."""
+    pp = sorted(pp, key=lambda p: p["h_c"])
+    sig = np.array([p["sigma_n"] for p in pp])
+    tau = np.array([p["mean"] for p in pp])
+    order = np.argsort(sig)
+    rising = bool(np.all(np.diff(tau[order]) > 0))
+    st.row(f"{label}: friction stress against σ̄_n over the h_c sweep",
+           "paper/experiment: friction rises with normal stress (τ̄ increasing in "
+           "σ̄_n)", f"σ̄_n = {sig.min() / 1e3:.2f} … {sig.max() / 1e3:.2f} kPa, "
+           f"τ̄ = {tau[order][0] / 1e3:.2f} → {tau[order][-1] / 1e3:.2f} kPa, "
+           f"{'monotonic' if rising else 'not monotonic'}", rising)
+    inside = _inside(sig)
+    st.row(f"{label}: σ̄_n within the experiments' range at every h_c",
+           "paper/experiment: 4.7–25 kPa at every point (pass only if all are inside)",
+           "; ".join(f"{p['h_c'] * 1e6:.0f} µm: {p['sigma_n'] / 1e3:.2f}"
+                     + ("" if ok else " (outside)") for p, ok in zip(pp, inside))
+           + f" kPa — {int(inside.sum())}/{len(pp)} inside", bool(inside.all()))
+
+
 def run(quick: bool = False) -> Study:
-    st = Study("study_7", "θ × h_c table; friction stress vs normal stress",
-               law=describe_law(default_law(), vary=("h_c",)))
+    laws = " and ".join(describe_law(make_law(n, HCS[0]), vary=("h_c",))
+                        for n in LAW_NAMES)
+    st = Study("study_7", "θ × h_c table; friction stress vs normal stress (bending "
+               "and rod laws)", law=laws)
     if quick:
         thetas, hcs, per_hcs, step = (0, 5), (4e-6, 12e-6), (), A / 25
         window = (A, 2 * A)
@@ -76,149 +214,187 @@ def run(quick: bool = False) -> Study:
         thetas, hcs, per_hcs, step, window = THETAS, HCS, PERIODIC_HCS, STEP, WINDOW
     cache = Cache("study_7_partial")
     pts = []
-    with Timer() as t_open:
-        for th in thetas:
-            for h_c in hcs:
-                key = cache.key("open", th, h_c, step, describe_law(default_law(h_c)),
-                                "quick" if quick else "paper")
-                s = cache.get(key)
-                if s is None:
-                    if quick:
-                        res, iface, sec = open_slide(14, 26, theta=math.radians(th),
-                                                     travel=2 * A, step=step, h_c=h_c,
-                                                     label="study 7")
-                    else:
-                        res, iface, sec = paper_slide(th, h_c, label="study 7")
-                    s = _record(res, window, sec, theta=th, h_c=h_c, kind="open")
-                    cache.put(key, s)
-                pts.append(s)
+    for law in LAW_NAMES:
+        pts += _open_points(cache, law, thetas, hcs, step, window, quick)
+    spot = None if quick else _spot_check(cache, pts, step)
     per = []
-    with Timer() as t_per:
-        for h_c in per_hcs:
-            key = cache.key("periodic", 0, h_c, step, describe_law(default_law(h_c)))
-            s = cache.get(key)
-            if s is None:
-                res, iface, sec = periodic_slide(h_c, travel=PERIODIC_TRAVEL, step=step)
-                s = _record(res, (A, PERIODIC_TRAVEL), sec, theta=0, h_c=h_c, kind="periodic",
-                            n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
-                            lam_real=iface.supercell.lam)
-                cache.put(key, s)
-            per.append(s)
-    st.data["points"] = pts
-    st.data["periodic"] = per
-    st.data["step"] = step
-    st.data["window"] = window
+    for law in PERIODIC_LAWS:
+        per += _periodic_points(cache, law, per_hcs, step)
+    st.data.update(points=pts, periodic=per, step=step, window=window, laws=LAW_NAMES,
+                   periodic_laws=PERIODIC_LAWS if per_hcs else [], spot=spot,
+                   exp_range=EXP_RANGE)
     secs = sum(p["seconds"] for p in pts) + sum(p["seconds"] for p in per)
     st.data["slide_seconds"] = secs
+    st.data["slide_seconds_by_law"] = {
+        n: sum(p["seconds"] for p in pts + per if p["law"] == n) for n in LAW_NAMES}
+    libs = {n: sorted({p["library"] for p in pts + per if p["law"] == n})
+            for n in LAW_NAMES}
+    st.data["libraries"] = libs
     st.notes.append(f"slides {secs:.0f} s in all (per-slide times from the run that "
-                    "computed them)")
+                    "computed them); library commit that computed them: "
+                    + "; ".join(f"{n}: {', '.join(v)}" for n, v in libs.items()))
 
     everything = pts + per
     unconv = sum(p["unconverged"] for p in everything)
     st.row(f"all increments converged ({len(everything)} slides)", "0 unconverged",
            f"{unconv}", unconv == 0)
+    bad = [p for p in everything if p.get("finite") is False]
+    st.row("τ(Y) and σ_n(Y) finite in every slide", "no NaN or inf",
+           f"{len(bad)} slides with non-finite values", not bad)
     eq = max(p["equilibrium"] for p in everything)
     st.row("τ from the pair forces equals the force carried by the upper substrate "
            "(K u) at every increment", "max rel. diff ≤ 1e-3",
            f"{eq:.1e}", eq <= 1e-3)
-    for th in thetas:
-        pp = sorted((p for p in pts if p["theta"] == th), key=lambda p: p["h_c"])
-        st.row(f"θ = {th}°: τ̄ / std / σ̄_n against h_c (paper's patch)",
-               "informational (the note's table)",
-               "; ".join(f"{p['h_c'] * 1e6:.0f} µm: {p['mean'] / 1e3:.2f} / "
-                         f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f}" for p in pp)
-               + " kPa", None)
-    for label, pp in [(f"θ = {th}°, paper's patch",
-                       [p for p in pts if p["theta"] == th]) for th in thetas] + \
-            ([("θ = 0°, periodic cell (no edges)", per)] if per else []):
-        if len(pp) < 2:
-            continue
-        sig = np.array([p["sigma_n"] for p in pp])
-        tau = np.array([p["mean"] for p in pp])
-        order = np.argsort(sig)
-        rising = bool(np.all(np.diff(tau[order]) > 0))
-        inside = (sig >= EXP_RANGE[0]) & (sig <= EXP_RANGE[1])
-        st.row(f"{label}: friction stress against σ̄_n over the h_c sweep",
-               "paper/experiment: friction rises with normal stress (τ̄ increasing in "
-               "σ̄_n)", f"σ̄_n = {sig.min() / 1e3:.2f} … {sig.max() / 1e3:.2f} kPa, "
-               f"τ̄ = {tau[order][0] / 1e3:.2f} → {tau[order][-1] / 1e3:.2f} kPa, "
-               f"{'monotonic' if rising else 'not monotonic'}", rising)
-        st.row(f"{label}: σ̄_n against the experiments' range",
-               "paper/experiment: 4.7–25 kPa",
-               f"{sig.min() / 1e3:.2f} … {sig.max() / 1e3:.2f} kPa "
-               f"({int(inside.sum())}/{len(pp)} points inside)", bool(inside.any()))
-
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    ax = axes[0]
-    ax.axvspan(EXP_RANGE[0] / 1e3, EXP_RANGE[1] / 1e3, color="0.9",
-               label="experimental σ_n range")
-    for th in thetas:
-        pp = sorted((p for p in pts if p["theta"] == th), key=lambda p: p["h_c"])
-        ax.plot([p["sigma_n"] / 1e3 for p in pp], [p["mean"] / 1e3 for p in pp], "o-",
-                label=f"θ = {th}°")
-        for p in pp:
-            ax.annotate(f"{p['h_c'] * 1e6:.0f}", (p["sigma_n"] / 1e3, p["mean"] / 1e3),
-                        fontsize=6, xytext=(2, 2), textcoords="offset points")
-    if per:
-        pp = sorted(per, key=lambda p: p["h_c"])
-        ax.plot([p["sigma_n"] / 1e3 for p in pp], [p["mean"] / 1e3 for p in pp], "ks--",
-                mfc="none", label="θ = 0°, periodic cell")
-    ax.set_xlabel("normal stress σ̄_n (kPa)  [labels: h_c in µm]")
-    ax.set_ylabel("friction stress τ̄ (kPa)")
-    ax.legend(fontsize=7)
-    ax = axes[1]
-    for k, th in enumerate(thetas):
-        pp = sorted((p for p in pts if p["theta"] == th), key=lambda p: p["h_c"])
-        ax.plot([p["h_c"] * 1e6 for p in pp], [p["mean"] / 1e3 for p in pp], "o-",
-                color=f"C{k}", label=f"τ̄, θ = {th}°")
-        ax.plot([p["h_c"] * 1e6 for p in pp], [p["sigma_n"] / 1e3 for p in pp], "x--",
-                color=f"C{k}", label=f"σ̄_n, θ = {th}°")
-    ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("h_c (µm)")
-    ax.set_ylabel("stress (kPa)")
-    ax.legend(fontsize=6, ncol=2)
-    st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
-              "from the h_c sweep (left; grey band: the experiments' normal-stress range) "
-              "and both stresses against h_c (right).")
+    if spot is not None:
+        st.row(f"reuse of the cached bending slides (computed with library "
+               f"{spot['cached_library']}): θ = {spot['theta']}°, h_c = "
+               f"{spot['h_c'] * 1e6:.0f} µm recomputed with library {spot['library']}",
+               f"τ̄, std and σ̄_n equal to {SPOT_TOL:.0e} of τ̄",
+               f"max diff {spot['diff']:.1e} of τ̄ (τ̄ {spot['old']['mean'] / 1e3:.3f} → "
+               f"{spot['new']['mean'] / 1e3:.3f} kPa, σ̄_n "
+               f"{spot['old']['sigma_n'] / 1e3:.3f} → {spot['new']['sigma_n'] / 1e3:.3f} "
+               f"kPa; {spot['new']['seconds']:.0f} s)", spot["diff"] <= SPOT_TOL)
+    for law in LAW_NAMES:
+        for th in thetas:
+            pp = sorted((p for p in pts if p["law"] == law and p["theta"] == th),
+                        key=lambda p: p["h_c"])
+            st.row(f"{law} law, θ = {th}°: τ̄ / std / σ̄_n against h_c (paper's patch)",
+                   "informational (the note's table)",
+                   "; ".join(f"{p['h_c'] * 1e6:.0f} µm: {p['mean'] / 1e3:.2f} / "
+                             f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f}"
+                             for p in pp) + " kPa", None)
+    for law in LAW_NAMES:
+        for th in thetas:
+            pp = [p for p in pts if p["law"] == law and p["theta"] == th]
+            if len(pp) >= 2:
+                _sweep_rows(st, f"{law} law, θ = {th}°, paper's patch", pp)
+        pp = [p for p in per if p["law"] == law]
+        if len(pp) >= 2:
+            _sweep_rows(st, f"{law} law, θ = 0°, periodic cell (no edges)", pp)
+    _figure(st, pts, per, thetas)
     return st
 
 
-def table(data) -> str:
-    """The note's table: τ̄, std/τ̄ and σ̄_n for every θ and h_c, with wall times."""
-    pts = data["points"]
+def _figure(st, pts, per, thetas):
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    styles = {"bending": ("o-", "bending (default)"), "rod": ("s--", "rod")}
+    ax = axes[0]
+    ax.axvspan(EXP_RANGE[0] / 1e3, EXP_RANGE[1] / 1e3, color="0.9",
+               label="experiments' σ_n range")
+    for law in LAW_NAMES:
+        mark, name = styles[law]
+        for k, th in enumerate(thetas):
+            pp = sorted((p for p in pts if p["law"] == law and p["theta"] == th),
+                        key=lambda p: p["h_c"])
+            ax.plot([p["sigma_n"] / 1e3 for p in pp], [p["mean"] / 1e3 for p in pp],
+                    mark, color=f"C{k}", mfc="none" if law == "rod" else None, ms=4,
+                    label=f"{name}, θ = {th}°")
+            for p in pp:
+                ax.annotate(f"{p['h_c'] * 1e6:.0f}", (p["sigma_n"] / 1e3,
+                                                      p["mean"] / 1e3),
+                            fontsize=6, xytext=(2, 2), textcoords="offset points")
+        pp = sorted((p for p in per if p["law"] == law), key=lambda p: p["h_c"])
+        if pp:
+            ax.plot([p["sigma_n"] / 1e3 for p in pp], [p["mean"] / 1e3 for p in pp],
+                    mark, color="k", mfc="none", lw=2, label=f"{name}, θ = 0°, periodic")
+    ax.axvline(0, color="k", lw=0.5)
+    ax.set_xlabel("normal stress σ̄_n (kPa)  [labels: h_c in µm]")
+    ax.set_ylabel("friction stress τ̄ (kPa)")
+    ax.legend(fontsize=6, ncol=2)
+    ax = axes[1]
+    ax.axhspan(EXP_RANGE[0] / 1e3, EXP_RANGE[1] / 1e3, color="0.9",
+               label="experiments' σ_n range")
+    for law in LAW_NAMES:
+        mark, name = styles[law]
+        for k, th in enumerate(thetas):
+            pp = sorted((p for p in pts if p["law"] == law and p["theta"] == th),
+                        key=lambda p: p["h_c"])
+            ax.plot([p["h_c"] * 1e6 for p in pp], [p["sigma_n"] / 1e3 for p in pp],
+                    mark, color=f"C{k}", mfc="none" if law == "rod" else None, ms=4,
+                    label=f"{name}, θ = {th}°")
+        pp = sorted((p for p in per if p["law"] == law), key=lambda p: p["h_c"])
+        if pp:
+            ax.plot([p["h_c"] * 1e6 for p in pp], [p["sigma_n"] / 1e3 for p in pp],
+                    mark, color="k", mfc="none", lw=2, label=f"{name}, θ = 0°, periodic")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("h_c (µm)")
+    ax.set_ylabel("mean normal stress σ̄_n (kPa)")
+    ax.legend(fontsize=6, ncol=2)
+    st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
+              "from the h_c sweep (left) and the normal stress against h_c (right), "
+              "bending law (filled, solid) and rod law (open, dashed); grey band: the "
+              "experiments' normal-stress range, 4.7–25 kPa.")
+
+
+def _cell(data, law, th, h):
+    return next((q for q in data["points"] if q.get("law", "bending") == law
+                 and q["theta"] == th and q["h_c"] == h), None)
+
+
+def _grid(data, law, fmt):
+    """A θ × h_c markdown table of ``fmt(point)`` for one law."""
+    pts = [p for p in data["points"] if p.get("law", "bending") == law]
     hcs = sorted({p["h_c"] for p in pts})
     head = ("| θ | " + " | ".join(f"h_c = {h * 1e6:.0f} µm" for h in hcs) + " |\n|---|"
             + "---|" * len(hcs))
     rows = []
     for th in sorted({p["theta"] for p in pts}):
-        cells = []
-        for h in hcs:
-            p = next((q for q in pts if q["theta"] == th and q["h_c"] == h), None)
-            cells.append("–" if p is None else
-                         f"{p['mean'] / 1e3:.2f} / {p['std'] / p['mean']:.2f} / "
-                         f"{p['sigma_n'] / 1e3:.2f} ({p['seconds']:.0f} s)")
+        cells = [(lambda p: "–" if p is None else fmt(p))(_cell(data, law, th, h))
+                 for h in hcs]
         rows.append(f"| {th}° | " + " | ".join(cells) + " |")
     return head + "\n" + "\n".join(rows)
 
 
+def table(data, law="bending") -> str:
+    """The note's table for ``law``: τ̄, std/τ̄ and σ̄_n for every θ and h_c, with
+    wall times."""
+    return _grid(data, law, lambda p: f"{p['mean'] / 1e3:.2f} / "
+                 f"{p['std'] / p['mean']:.2f} / {p['sigma_n'] / 1e3:.2f} "
+                 f"({p['seconds']:.0f} s)")
+
+
+def sigma_table(data, law="bending") -> str:
+    """σ̄_n (kPa) for every θ and h_c; points outside 4.7–25 kPa in italics."""
+    def fmt(p):
+        v = f"{p['sigma_n'] / 1e3:.2f}"
+        return v if _inside([p["sigma_n"]])[0] else f"*{v}*"
+    return _grid(data, law, fmt)
+
+
+def tau_table(data, law="bending") -> str:
+    """τ̄ (kPa) for every θ and h_c."""
+    return _grid(data, law, lambda p: f"{p['mean'] / 1e3:.2f}")
+
+
 def interpret(data) -> str:
-    pts = data["points"]
-    per = data.get("periodic", [])
-    sig = np.array([p["sigma_n"] for p in pts])
-    tau = np.array([p["mean"] for p in pts])
-    txt = (f"Each cell: τ̄ (kPa) / std/τ̄ / σ̄_n (kPa) (wall time of the slide), "
-           f"Y ∈ [{data['window'][0] / A:.0f}a, {data['window'][1] / A:.0f}a], "
-           f"ΔY = a/{round(A / data['step'])}, paper's 41²/57² patch:\n\n"
-           + table(data) + "\n\n"
-           f"Over the table the normal stress spans {sig.min() / 1e3:.2f} … "
-           f"{sig.max() / 1e3:.2f} kPa and the friction stress {tau.min() / 1e3:.2f} … "
-           f"{tau.max() / 1e3:.2f} kPa, against the experiments' 4.7–25 kPa normal "
-           "stress.")
-    if per:
-        pp = sorted(per, key=lambda p: p["h_c"])
-        txt += (" θ = 0° periodic cell (" + f"{pp[0]['n_top']} + {pp[0]['n_bottom']}"
-                f" pillars, 1 mm layers, Y ∈ [a, {PERIODIC_TRAVEL / A:.1f}a]): "
-                + "; ".join(f"h_c = {p['h_c'] * 1e6:.0f} µm: τ̄ = {p['mean'] / 1e3:.2f} "
-                            f"kPa, σ̄_n = {p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
-                            for p in pp) + ".")
+    laws = data.get("laws", ["bending"])
+    w = data["window"]
+    txt = (f"Paper's 41²/57² patch, Y ∈ [{w[0] / A:.0f}a, {w[1] / A:.0f}a], "
+           f"ΔY = a/{round(A / data['step'])}, half-space substrates; the experiments' "
+           "normal stress is 4.7–25 kPa.")
+    for law in laws:
+        pts = [p for p in data["points"] if p.get("law", "bending") == law]
+        sig = np.array([p["sigma_n"] for p in pts])
+        tau = np.array([p["mean"] for p in pts])
+        n_in = int(_inside(sig).sum())
+        txt += (f"\n\n**{law} law**{' (the default)' if law == 'bending' else ''}. "
+                "Mean normal stress σ̄_n (kPa; outside 4.7–25 kPa in italics):\n\n"
+                + sigma_table(data, law) + "\n\nFriction stress τ̄ (kPa):\n\n"
+                + tau_table(data, law) + "\n\nEach cell: τ̄ (kPa) / std/τ̄ / σ̄_n (kPa) "
+                "(wall time of the slide):\n\n" + table(data, law) + "\n\n"
+                f"Over the table σ̄_n spans {sig.min() / 1e3:.2f} … "
+                f"{sig.max() / 1e3:.2f} kPa ({n_in} of {len(pts)} points inside "
+                f"4.7–25 kPa) and τ̄ {tau.min() / 1e3:.2f} … {tau.max() / 1e3:.2f} kPa.")
+        per = sorted((p for p in data.get("periodic", [])
+                      if p.get("law", "bending") == law), key=lambda p: p["h_c"])
+        if per:
+            txt += (" θ = 0° periodic cell (" + f"{per[0]['n_top']} + "
+                    f"{per[0]['n_bottom']} pillars, 1 mm layers, Y ∈ [a, "
+                    f"{PERIODIC_TRAVEL / A:.1f}a]): "
+                    + "; ".join(f"h_c = {p['h_c'] * 1e6:.0f} µm: τ̄ = "
+                                f"{p['mean'] / 1e3:.2f} kPa, σ̄_n = "
+                                f"{p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
+                                for p in per) + ".")
+        elif data.get("periodic"):
+            txt += " The θ = 0° periodic cells were run for the bending law only."
     return txt
