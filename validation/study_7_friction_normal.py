@@ -54,7 +54,13 @@ PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] su
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 LAW_NAMES = ("bending", "rod")      # "bending" is the default law
-PERIODIC_LAWS = ("bending", "rod")  # the laws whose periodic cells are run
+# The laws whose periodic cells are run: the bending law only.  Its cells took
+# 331-874 s each; the rod law's patch slides took 0.6-3.4x the wall time of the
+# bending law's (their iterations per increment: 0.9-1.5x), and on the shared,
+# loaded machine the first rod cell had not finished after 11 min, so the rod law's
+# cells were not run (add "rod" here to run them; they resume through the partial
+# cache like the rest).
+PERIODIC_LAWS = ("bending",)
 # The cached bending slide recomputed with the current library (theta deg, h_c m).
 SPOT = (5, 8e-6)
 # tau, std and sigma_n of the recomputed slide against the cached one: the slides
@@ -300,7 +306,6 @@ def _figure(st, pts, per, thetas):
     ax.axvline(0, color="k", lw=0.5)
     ax.set_xlabel("normal stress σ̄_n (kPa)  [labels: h_c in µm]")
     ax.set_ylabel("friction stress τ̄ (kPa)")
-    ax.legend(fontsize=6, ncol=2)
     ax = axes[1]
     ax.axhspan(EXP_RANGE[0] / 1e3, EXP_RANGE[1] / 1e3, color="0.9",
                label="experiments' σ_n range")
@@ -319,7 +324,8 @@ def _figure(st, pts, per, thetas):
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel("h_c (µm)")
     ax.set_ylabel("mean normal stress σ̄_n (kPa)")
-    ax.legend(fontsize=6, ncol=2)
+    fig.legend(*ax.get_legend_handles_labels(), loc="upper center", fontsize=7, ncol=4,
+               bbox_to_anchor=(0.5, 0.0))
     st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
               "from the h_c sweep (left) and the normal stress against h_c (right), "
               "bending law (filled, solid) and rod law (open, dashed); grey band: the "
@@ -349,8 +355,13 @@ def table(data, law="bending") -> str:
     """The note's table for ``law``: τ̄, std/τ̄ and σ̄_n for every θ and h_c, with
     wall times."""
     return _grid(data, law, lambda p: f"{p['mean'] / 1e3:.2f} / "
-                 f"{p['std'] / p['mean']:.2f} / {p['sigma_n'] / 1e3:.2f} "
+                 f"{_ratio(p['std'] / p['mean'])} / {p['sigma_n'] / 1e3:.2f} "
                  f"({p['seconds']:.0f} s)")
+
+
+def _ratio(r):
+    """std/τ̄ with two decimals, three below 0.01."""
+    return f"{r:.2f}" if r >= 0.01 else f"{r:.3f}"
 
 
 def sigma_table(data, law="bending") -> str:
@@ -396,5 +407,6 @@ def interpret(data) -> str:
                                 f"{p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
                                 for p in per) + ".")
         elif data.get("periodic"):
-            txt += " The θ = 0° periodic cells were run for the bending law only."
+            txt += (" The θ = 0° periodic cells were run for the bending law only "
+                    "(not for the rod law: time).")
     return txt
