@@ -31,7 +31,9 @@ Laws
 :class:`RodLaw` (``"rod"``)
     The table of the geometrically exact pair solver
     (:func:`fftpillar.pairmech.pair_table`), built on first use for the pillars it
-    meets and cached on disk (:func:`rod_table`).
+    meets and cached on disk (:func:`rod_table`); evaluated with the row
+    ``|dx| = 2R`` appended (:func:`close_table`: P, N and the release fall to 0 at
+    the grazing offset instead of jumping there).
 :class:`TableLaw` (``"table"``)
     A table given as data: a :class:`PairTable`, or in a run file the ``.npz``
     file that ``fftpillar pair-table`` writes (:func:`write_pair_table`).
@@ -67,7 +69,7 @@ from .pairtable import PairTable
 from .pillars import H_C_MIN_FRACTION, Pillars
 
 __all__ = ["RodLaw", "TableLaw", "interpolate_reference", "slope_bound", "rod_table",
-           "table_key", "write_pair_table", "read_pair_table", "table_summary",
+           "close_table", "table_key", "write_pair_table", "read_pair_table", "table_summary",
            "TABLE_FORMAT"]
 
 #: Format tag of table files and cache keys (bumped when the layout changes).
@@ -150,6 +152,28 @@ def slope_bound(table: PairTable) -> float:
     dP = np.abs(np.diff(table.force[rows], axis=1))
     dt = np.diff(table.fractions)
     return float(np.max(dP / dt[None, :] / table.release[rows][:, None]))
+
+
+def close_table(table: PairTable) -> PairTable:
+    """``table`` with the row ``|dx| = 2R`` appended (release 0, P = N = 0, slip),
+    unless its last offset is already 2R.
+
+    At ``|dx| = 2R`` the pillars only graze: no force and no engagement.  A table
+    whose offsets stop below 2R (the pair solver's stop just below it,
+    :func:`fftpillar.pairmech.table_offsets`) would otherwise drop its last row's
+    force to 0 at once where ``|dx|`` passes the last offset, a jump in the lateral
+    offset that a relaxation cannot settle; with the row the force, the normal force
+    and the release fall linearly to 0 over the last interval.
+    """
+    two_r = 2.0 * table.radius
+    if table.offsets[-1] >= two_r:
+        return table
+    zeros = np.zeros((1, table.fractions.size))
+    return dataclasses.replace(
+        table, offsets=np.append(table.offsets, two_r),
+        release=np.append(table.release, 0.0),
+        force=np.vstack([table.force, zeros]), normal=np.vstack([table.normal, zeros]),
+        stick=np.vstack([table.stick, zeros.astype(bool)]))
 
 
 def _forces(p, geom):
@@ -408,7 +432,8 @@ class RodLaw:
                         thickness=self.thickness)
 
     def table(self, pillars: Pillars) -> PairTable:
-        """The table of these pillars (:func:`rod_table`, once per Pillars)."""
+        """The table of these pillars (:func:`rod_table`, once per Pillars), closed
+        at ``|dx| = 2R`` (:func:`close_table`)."""
         got = self._memo.get(pillars)
         if got is None:
             self.check(pillars)
@@ -417,6 +442,7 @@ class RodLaw:
                             base_rotation=self.base_rotation,
                             cache_dir=None if self.cache_dir is None
                             else str(self.cache_dir))
+            got = close_table(got)          # the solver's offsets stop below 2R
             self._memo[pillars] = got
         return got
 

@@ -335,8 +335,9 @@ def test_rod_law_builds_caches_and_rebuilds_a_damaged_table(fake_solver, tmp_pat
     assert material == Material(0.67e6, 0.5, math.inf)          # the pillars' G, nu
     files = sorted(tmp_path.glob("pairtable-*.npz"))
     assert len(files) == 1
-    # the same table as the TableLaw of the solver's table, bit for bit
-    np.testing.assert_array_equal(first.force, pair_forces(TABLE_LAW, geom.rel,
+    # the same as the TableLaw of the solver's table closed at 2R, bit for bit
+    closed = TableLaw(h_c=H_C, table=tablelaw.close_table(TABLE))
+    np.testing.assert_array_equal(first.force, pair_forces(closed, geom.rel,
                                                            PILLARS).force)
     tablelaw.rod_table.cache_clear()                           # a new process: disk hit
     again = pair_forces(RodLaw(h_c=H_C, cache_dir=str(tmp_path)), geom.rel, PILLARS)
@@ -362,6 +363,34 @@ def test_rod_law_builds_caches_and_rebuilds_a_damaged_table(fake_solver, tmp_pat
     assert law.summary() == {"law": "rod", "h_c": H_C, "mu": 0.4, "n_offsets": None,
                              "n_fractions": None, "thickness": math.inf,
                              "base_rotation": True}
+
+
+def test_rod_law_force_is_continuous_where_the_solver_offsets_end(fake_solver):
+    """Regression: the solver's offsets stop just below 2R (here 2R (1 - 1e-3)); the
+    rod law's force used to drop from its last row's value to 0 where |dx| passed the
+    last offset, and a periodic theta = 0 cell at h_c = 12 um then stagnated at its
+    first increment (validation study 7).  Closed at 2R it falls linearly to 0."""
+    law = RodLaw(h_c=H_C)
+    table = law.table(PILLARS)
+    assert table.offsets[-1] == 2 * R and table.release[-1] == 0
+    assert np.all(table.force[-1] == 0) and np.all(table.normal[-1] == 0)
+    np.testing.assert_array_equal(table.force[:-1], TABLE.force)   # the rest as built
+    last = TABLE.offsets[-1]
+    t = 0.5
+    eps = 1e-7 * R
+    dx = np.array([last - eps, last + eps, 2 * R - eps])
+    rel_release = np.interp(dx, table.offsets, table.release)
+    geom = geom_of(dx, t * rel_release)
+    p = -law.forces(geom)[:, 1]
+    # across the last offset the force changes by 2 eps times its dx-slope over the
+    # closing interval, P_last / (2R - last): 1e-4 P_last here, bounded by 1e-3
+    p_last = np.interp(t, TABLE.fractions, TABLE.force[-1])
+    assert p_last > 0
+    assert abs(p[0] - p[1]) <= 1e-3 * p_last
+    assert 0 < p[2] <= 1e-2 * p_last                       # -> 0 at grazing
+    assert np.all(law.engaged(geom))
+    # a closed table is returned as it is
+    assert tablelaw.close_table(table) is table
 
 
 def test_rod_law_without_disk_cache_and_at_another_thickness(fake_solver):
@@ -443,7 +472,7 @@ def test_pair_table_command(fake_solver, tmp_path, monkeypatch, capsys):
     assert report["units"]["force"] == "N"
     for e in report["tables"]:
         table = tablelaw.read_pair_table(out / e["file"])
-        assert table.shape == (9, 33)
+        assert table.shape == (10, 33)      # the solver's 9 offsets and |dx| = 2R
         assert e["max_force"] == float(table.force.max())
     assert (out / "pairtable.png").stat().st_size > 1000
     assert "pairtable.json" in capsys.readouterr().out
