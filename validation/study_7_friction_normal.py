@@ -55,11 +55,11 @@ H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 LAW_NAMES = ("bending", "rod")      # "bending" is the default law
 # The laws whose periodic cells are run: the bending law only.  Its cells took
-# 331-874 s each; the rod law's patch slides took 0.6-3.4x the wall time of the
-# bending law's (their iterations per increment: 0.9-1.5x), and on the shared,
-# loaded machine the first rod cell had not finished after 11 min, so the rod law's
-# cells were not run (add "rod" here to run them; they resume through the partial
-# cache like the rest).
+# 331-874 s each.  With the rod law, on the shared machine, the h_c = 16 um cell took
+# 1621 s (kept in the partial cache under its library commit) and the h_c = 12 um
+# cell stalled at its first increment until the rod law's table was closed at
+# |dx| = 2R (fftpillar.tablelaw.close_table); the rod law's cells were not run
+# again (time).  Add "rod" here to run them; they resume through the partial cache.
 PERIODIC_LAWS = ("bending",)
 # The cached bending slide recomputed with the current library (theta deg, h_c m).
 SPOT = (5, 8e-6)
@@ -140,6 +140,7 @@ def _open_points(cache, law, thetas, hcs, step, window, quick):
                                                   label=f"study 7 {law}")
                 s = _record(res, window, sec, theta=th, h_c=h_c, kind="open")
                 cache.put(key, s)
+                lib = key.rpartition("|lib ")[2]
             pts.append(dict(s, law=law, library=lib))
     return pts
 
@@ -156,6 +157,7 @@ def _periodic_points(cache, law, hcs, step):
                         n_top=iface.top.n_sites, n_bottom=iface.bottom.n_sites,
                         lam_real=iface.supercell.lam)
             cache.put(key, s)
+            lib = key.rpartition("|lib ")[2]
         per.append(dict(s, law=law, library=lib))
     return per
 
