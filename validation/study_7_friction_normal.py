@@ -22,7 +22,7 @@ overlap h_c, so a sweep of h_c traces friction against normal stress.  Two laws:
   size-converged (study 5), so the trend is also measured in the periodic
   commensurate cell (167/168, 27889 + 28224 pillars, 1 mm PDMS layers: no edges),
   h_c = 4, 8, 12, 16 um, Y in [0, 1.5a], averaged over [a, 1.5a], for the laws in
-  ``PERIODIC_LAWS``.
+  ``PERIODIC_RUNS``.
 * The check that matters for the normal load: per law and theta, sigma_n within the
   experiments' 4.7-25 kPa at EVERY h_c (a pass only if every point is inside).
 
@@ -54,13 +54,12 @@ PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] su
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 LAW_NAMES = ("bending", "rod")      # "bending" is the default law
-# The laws whose periodic cells are run: the bending law only.  Its cells took
-# 331-874 s each.  With the rod law, on the shared machine, the h_c = 16 um cell took
-# 1621 s (kept in the partial cache under its library commit) and the h_c = 12 um
-# cell stalled at its first increment until the rod law's table was closed at
-# |dx| = 2R (fftpillar.tablelaw.close_table); the rod law's cells were not run
-# again (time).  Add "rod" here to run them; they resume through the partial cache.
-PERIODIC_LAWS = ("bending",)
+# The periodic cells run per law (h_c, m): all four for the bending law (331-874 s
+# each); for the rod law only h_c = 16 um (856 s), for want of time.  Before the rod
+# law's table was closed at |dx| = 2R (fftpillar.tablelaw.close_table) its
+# h_c = 12 um cell stalled at the first increment.  Add h_c values here to run more;
+# they resume through the partial cache.
+PERIODIC_RUNS = {"bending": PERIODIC_HCS, "rod": (16e-6,)}
 # The cached bending slide recomputed with the current library (theta deg, h_c m).
 SPOT = (5, 8e-6)
 # tau, std and sigma_n of the recomputed slide against the cached one: the slides
@@ -226,11 +225,11 @@ def run(quick: bool = False) -> Study:
         pts += _open_points(cache, law, thetas, hcs, step, window, quick)
     spot = None if quick else _spot_check(cache, pts, step)
     per = []
-    for law in PERIODIC_LAWS:
-        per += _periodic_points(cache, law, per_hcs, step)
+    for law, law_hcs in PERIODIC_RUNS.items():
+        per += _periodic_points(cache, law, [h for h in per_hcs if h in law_hcs], step)
     st.data.update(points=pts, periodic=per, step=step, window=window, laws=LAW_NAMES,
-                   periodic_laws=PERIODIC_LAWS if per_hcs else [], spot=spot,
-                   exp_range=EXP_RANGE)
+                   periodic_runs={n: sorted({p["h_c"] for p in per if p["law"] == n})
+                                  for n in LAW_NAMES}, spot=spot, exp_range=EXP_RANGE)
     secs = sum(p["seconds"] for p in pts) + sum(p["seconds"] for p in per)
     st.data["slide_seconds"] = secs
     st.data["slide_seconds_by_law"] = {
@@ -279,6 +278,14 @@ def run(quick: bool = False) -> Study:
         pp = [p for p in per if p["law"] == law]
         if len(pp) >= 2:
             _sweep_rows(st, f"{law} law, θ = 0°, periodic cell (no edges)", pp)
+        elif pp:
+            p = pp[0]
+            st.row(f"{law} law, θ = 0°, periodic cell (no edges), h_c = "
+                   f"{p['h_c'] * 1e6:.0f} µm only (the other h_c not run: time)",
+                   "informational: τ̄ / std / σ̄_n", f"{p['mean'] / 1e3:.2f} / "
+                   f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f} kPa ("
+                   + ("inside" if _inside([p["sigma_n"]])[0] else "outside")
+                   + f" 4.7–25 kPa; {p['seconds']:.0f} s)", None)
     _figure(st, pts, per, thetas)
     return st
 
@@ -408,7 +415,9 @@ def interpret(data) -> str:
                                 f"{p['mean'] / 1e3:.2f} kPa, σ̄_n = "
                                 f"{p['sigma_n'] / 1e3:.2f} kPa ({p['seconds']:.0f} s)"
                                 for p in per) + ".")
+            if len(per) < len({p["h_c"] for p in data["periodic"]}):
+                txt += (" The other h_c of the periodic cell were not run with this law "
+                        "(time).")
         elif data.get("periodic"):
-            txt += (" The θ = 0° periodic cells were run for the bending law only "
-                    "(not for the rod law: time).")
+            txt += " The θ = 0° periodic cells were not run with this law (time)."
     return txt
