@@ -200,7 +200,9 @@ def test_rod_law_takes_its_table(monkeypatch):
     monkeypatch.setattr(tablelaw, "rod_table", lambda *a, **k: TABLE)
     law = RodLaw(h_c=H_C)
     fl = contact.fused_law(law, PILLARS)
-    assert fl.kind == _contactpass.TABLE and fl.release is TABLE.release
+    # the law's own table: the solver's, closed at |dx| = 2R (tablelaw.close_table)
+    assert fl.kind == _contactpass.TABLE and fl.release is law.table(PILLARS).release
+    assert fl.release.size == TABLE.release.size + 1 and fl.release[-1] == 0.0
     rng = np.random.default_rng(4)
     rel = _edge_pairs(law, 1, np.array([0.0, 1.0]), rng)
     p = rel.shape[0]
