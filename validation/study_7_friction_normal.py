@@ -55,11 +55,11 @@ H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 LAW_NAMES = ("bending", "rod")      # "bending" is the default law
 # The periodic cells run per law (h_c, m): all four for the bending law (331-874 s
-# each); for the rod law only h_c = 16 um (856 s), for want of time.  Before the rod
-# law's table was closed at |dx| = 2R (fftpillar.tablelaw.close_table) its
-# h_c = 12 um cell stalled at the first increment.  Add h_c values here to run more;
+# each); for the rod law only h_c = 12 and 16 um (553 and 856 s), for want of time.
+# Before the rod law's table was closed at |dx| = 2R (fftpillar.tablelaw.close_table)
+# its h_c = 12 um cell stalled at the first increment.  Add h_c values here to run more;
 # they resume through the partial cache.
-PERIODIC_RUNS = {"bending": PERIODIC_HCS, "rod": (16e-6,)}
+PERIODIC_RUNS = {"bending": PERIODIC_HCS, "rod": (12e-6, 16e-6)}
 # The cached bending slide recomputed with the current library (theta deg, h_c m).
 SPOT = (5, 8e-6)
 # tau, std and sigma_n of the recomputed slide against the cached one: the slides
@@ -275,17 +275,18 @@ def run(quick: bool = False) -> Study:
             pp = [p for p in pts if p["law"] == law and p["theta"] == th]
             if len(pp) >= 2:
                 _sweep_rows(st, f"{law} law, θ = {th}°, paper's patch", pp)
-        pp = [p for p in per if p["law"] == law]
-        if len(pp) >= 2:
+        pp = sorted((p for p in per if p["law"] == law), key=lambda p: p["h_c"])
+        if len(pp) >= 2 and len(pp) == len(per_hcs):
             _sweep_rows(st, f"{law} law, θ = 0°, periodic cell (no edges)", pp)
-        elif pp:
-            p = pp[0]
+        elif pp:       # part of the sweep: no verdict on it
             st.row(f"{law} law, θ = 0°, periodic cell (no edges), h_c = "
-                   f"{p['h_c'] * 1e6:.0f} µm only (the other h_c not run: time)",
-                   "informational: τ̄ / std / σ̄_n", f"{p['mean'] / 1e3:.2f} / "
-                   f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f} kPa ("
-                   + ("inside" if _inside([p["sigma_n"]])[0] else "outside")
-                   + f" 4.7–25 kPa; {p['seconds']:.0f} s)", None)
+                   + ", ".join(f"{p['h_c'] * 1e6:.0f}" for p in pp)
+                   + " µm only (the other h_c not run: time)",
+                   "informational: τ̄ / std / σ̄_n", "; ".join(
+                       f"{p['h_c'] * 1e6:.0f} µm: {p['mean'] / 1e3:.2f} / "
+                       f"{p['std'] / 1e3:.2f} / {p['sigma_n'] / 1e3:.2f} kPa ("
+                       + ("inside" if _inside([p["sigma_n"]])[0] else "outside")
+                       + f" 4.7–25 kPa; {p['seconds']:.0f} s)" for p in pp), None)
     _figure(st, pts, per, thetas)
     return st
 
