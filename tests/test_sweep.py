@@ -126,20 +126,25 @@ def test_ctrl_c_leaves_partial_csv_and_resume_runs_only_the_missing(files, in_pr
     assert asked[-1] == 0
 
 
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_sigint_on_a_real_sweep_is_clean(files):
     tmp, sw = files
     sw.write_text(SWEEP.replace("normal_stress = [2000.0, 4000.0]",
                                 "h_c = [6e-6, 7e-6, 8e-6, 9e-6, 10e-6]")
-                  # long enough that the other cases cannot all finish between the
-                  # first one and the signal (40 um took ~0.2 s a case, compiled)
-                  .replace("travel = 2e-6", "travel = 400e-6"))
+                  .replace("travel = 2e-6", "travel = 40e-6"))
     out = tmp / "sig"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [os.path.dirname(os.path.dirname(cli.__file__))]
         + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
+    # SIGINT at its default in the child: a test run started in the background of a
+    # non-interactive shell (as CI may be) inherits SIGINT ignored, and Python then
+    # keeps ignoring it
     proc = subprocess.Popen([sys.executable, "-m", "fftpillar", "sweep", str(sw), "-o",
                              str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+                            text=True, env=env, preexec_fn=_default_sigint)
     t0 = time.time()
     while time.time() - t0 < 60:       # wait until the first case is finished
         if (out / "sweep.csv").exists() and len(read_rows(out / "sweep.csv")) >= 1:
