@@ -425,7 +425,7 @@ def main(argv=None):
         "records": records,
         "table": text,
     }
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     fio.write_json(args.out, result)
 
 
