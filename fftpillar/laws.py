@@ -72,7 +72,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ._validate import finite, nonnegative, positive
-from .pillars import H_C_MIN_FRACTION, Pillars
+from ._validate import vectors as _vectors
+from .pillars import H_C_MIN_FRACTION, Pillars, check_h_c
 from .tablelaw import RodLaw, TableLaw
 
 __all__ = [
@@ -102,16 +103,6 @@ def _choice(name, value, options):
     if value not in options:
         raise ValueError(f"{name}: got {value!r}; expected one of {sorted(options)}")
     return value
-
-
-def _vectors(name, value, n=None):
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 2 or (n is not None and arr.shape[0] != n):
-        want = f"({n}, 2)" if n is not None else "(P, 2)"
-        raise ValueError(f"{name}: got shape {arr.shape}; expected {want}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: got non-finite values; expected finite coordinates")
-    return arr
 
 
 def _direction(direction):
@@ -294,14 +285,6 @@ def _check_common(law):
     _check_balance(law)
 
 
-def _check_h_c(law, pillars):
-    if not isinstance(pillars, Pillars):
-        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
-    if not 0 < law.h_c <= pillars.height:
-        raise ValueError(f"h_c: got {law.h_c!r} m; expected a value in (0, h_p] = "
-                         f"(0, {pillars.height!r}] m")
-
-
 @dataclass(frozen=True)
 class NormalBalance:
     """The normal-force balance of an inclined contact (the model document, section
@@ -459,7 +442,7 @@ def beam_compliance(law, pillars: Pillars) -> float:
 
 
 def _check_lever(law, pillars):
-    _check_h_c(law, pillars)
+    check_h_c(law.h_c, pillars)
     if law.lever_arm is not None and law.lever_arm > pillars.height:
         raise ValueError(f"lever_arm: got {law.lever_arm!r} m; expected a value in "
                          f"(0, h_p] = (0, {pillars.height!r}] m")
@@ -993,7 +976,7 @@ class QuarticLaw(_Balanced):
 
     def check(self, pillars: Pillars) -> None:
         """Raise ValueError unless h_c lies in (0, h_p]."""
-        _check_h_c(self, pillars)
+        check_h_c(self.h_c, pillars)
 
     def _load(self, geom):
         """(P / delta in N/mm, delta in mm, lobe mask, cut mask)."""

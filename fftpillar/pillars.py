@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from ._validate import poisson as _poisson
 from ._validate import positive as _positive
 
-__all__ = ["Pillars", "H_C_MIN_FRACTION"]
+__all__ = ["Pillars", "H_C_MIN_FRACTION", "check_h_c"]
 
 #: The smallest height of contact a pair law offers load control by default, as a
 #: fraction of h_p (:meth:`fftpillar.laws.PairLaw.h_c_range`) [choice].
@@ -44,3 +44,14 @@ class Pillars:
         for name in ("radius", "height", "shear_modulus"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         object.__setattr__(self, "poisson", _poisson(self.poisson))
+
+
+def check_h_c(h_c: float, pillars) -> float:
+    """``h_c`` (m) of a pair law checked against its ``pillars``: these must be
+    :class:`Pillars` and ``0 < h_c <= h_p``.  Returns ``h_c``."""
+    if not isinstance(pillars, Pillars):
+        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
+    if not 0 < h_c <= pillars.height:
+        raise ValueError(f"h_c: got {h_c!r} m; expected a value in (0, h_p] = "
+                         f"(0, {pillars.height!r}] m")
+    return h_c

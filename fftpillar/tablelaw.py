@@ -66,7 +66,7 @@ from . import _cache, _tableloops
 from ._validate import nonnegative, positive
 from .material import Material
 from .pairtable import PairTable
-from .pillars import H_C_MIN_FRACTION, Pillars
+from .pillars import H_C_MIN_FRACTION, Pillars, check_h_c
 
 __all__ = ["RodLaw", "TableLaw", "interpolate_reference", "slope_bound", "rod_table",
            "close_table", "table_key", "write_pair_table", "read_pair_table", "table_summary",
@@ -178,14 +178,6 @@ def close_table(table: PairTable) -> PairTable:
 
 def _forces(p, geom):
     return (-geom.s * p)[:, None] * geom.e_s + (0.0 * p)[:, None] * geom.e_x
-
-
-def _check_pillars(law, pillars):
-    if not isinstance(pillars, Pillars):
-        raise ValueError(f"pillars: got {type(pillars).__name__}; expected Pillars")
-    if not 0 < law.h_c <= pillars.height:
-        raise ValueError(f"h_c: got {law.h_c!r} m; expected a value in (0, h_p] = "
-                         f"(0, {pillars.height!r}] m")
 
 
 # ------------------------------------------------------------------ files
@@ -452,7 +444,7 @@ class RodLaw:
 
     def check(self, pillars: Pillars) -> None:
         """Raise ValueError unless h_c lies in (0, h_p] (does not build the table)."""
-        _check_pillars(self, pillars)
+        check_h_c(self.h_c, pillars)
 
     def h_c_range(self, pillars: Pillars) -> tuple:
         """``(H_C_MIN_FRACTION h_p, h_p)``, m: a table is built for each h_c."""
@@ -531,7 +523,7 @@ class TableLaw:
     def check(self, pillars: Pillars) -> None:
         """Raise ValueError unless h_c lies in (0, h_p] and the table's R is the
         pillars' (to 1e-12 relative)."""
-        _check_pillars(self, pillars)
+        check_h_c(self.h_c, pillars)
         if not abs(self.table.radius - pillars.radius) <= 1e-12 * pillars.radius:
             raise ValueError(f"table: got a table for R = {self.table.radius!r} m; "
                              f"expected the pillars' radius {pillars.radius!r} m")
