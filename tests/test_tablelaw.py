@@ -24,6 +24,8 @@ from fftpillar.contact import (BeamLaw, BendingLaw, NormalBalance, Pillars, Quar
 from fftpillar.material import Material
 from fftpillar.pairtable import PairTable
 
+from cases import TINY_CORE
+
 R, H = 5e-6, 16e-6
 PILLARS = Pillars(R, H, 0.67e6, 0.5)
 H_C = 8e-6
@@ -402,27 +404,10 @@ def test_rod_law_without_disk_cache_and_at_another_thickness(fake_solver):
 
 
 # -------------------------------------------------------------- run files
-RUN = """
-[geometry]
-kind = "open"
-spacing = 20e-6
-radius = 5e-6
-height = 16e-6
-theta_deg = 5.0
-lam = 1.006
-top_shape = [3, 3]
-bottom_shape = [6, 6]
-offset = [6e-6, 4e-6]
-[material]
-shear_modulus = 0.67e6
-poisson = 0.5
-{material}
-[contact]
-{contact}
-[drive]
-travel = 4e-6
-step = 0.5e-6
-"""
+# the tiny case of tests/cases.py with room for [material] keys and its own [contact]
+RUN = (TINY_CORE.replace("poisson = 0.5\n", "poisson = 0.5\n{material}\n")
+       .replace('law = "beam"\nh_c = 8e-6\n', "{contact}\n"))
+assert "{material}" in RUN and "{contact}" in RUN
 
 
 def test_run_file_table_and_rod_laws(tmp_path, monkeypatch, fake_solver):
