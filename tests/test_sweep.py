@@ -126,6 +126,17 @@ def test_ctrl_c_leaves_partial_csv_and_resume_runs_only_the_missing(files, in_pr
     assert asked[-1] == 0
 
 
+def _sweep_process(sw, out, **popen):
+    """``fftpillar sweep SW -o OUT`` of this checkout in a child process (pipes,
+    text); ``popen``: further arguments of :class:`subprocess.Popen`."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [os.path.dirname(os.path.dirname(cli.__file__))]
+        + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
+    return subprocess.Popen([sys.executable, "-m", "fftpillar", "sweep", str(sw), "-o",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=env, **popen)
+
+
 def _default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
@@ -136,15 +147,10 @@ def test_sigint_on_a_real_sweep_is_clean(files):
                                 "h_c = [6e-6, 7e-6, 8e-6, 9e-6, 10e-6]")
                   .replace("travel = 2e-6", "travel = 40e-6"))
     out = tmp / "sig"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [os.path.dirname(os.path.dirname(cli.__file__))]
-        + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
     # SIGINT at its default in the child: a test run started in the background of a
     # non-interactive shell (as CI may be) inherits SIGINT ignored, and Python then
     # keeps ignoring it
-    proc = subprocess.Popen([sys.executable, "-m", "fftpillar", "sweep", str(sw), "-o",
-                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, preexec_fn=_default_sigint)
+    proc = _sweep_process(sw, out, preexec_fn=_default_sigint)
     t0 = time.time()
     while time.time() - t0 < 60:       # wait until the first case is finished
         if (out / "sweep.csv").exists() and len(read_rows(out / "sweep.csv")) >= 1:
@@ -215,12 +221,7 @@ def _start_long_sweep(tmp, sw):
                   .replace("travel = 2e-6", "travel = 400e-6")
                   .replace("workers = 1", "workers = 2"))
     out = tmp / "sig"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [os.path.dirname(os.path.dirname(cli.__file__))]
-        + os.environ.get("PYTHONPATH", "").split(os.pathsep)))
-    proc = subprocess.Popen([sys.executable, "-m", "fftpillar", "sweep", str(sw), "-o",
-                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env, start_new_session=True)
+    proc = _sweep_process(sw, out, start_new_session=True)
     t0 = time.time()
     workers = set()
     while time.time() - t0 < 120 and len(workers) < 2:   # both workers started
