@@ -248,9 +248,10 @@ def cmd_plot(args) -> int:
 def cmd_dislocations(args) -> int:
     """``fftpillar dislocations``: dislocations.json and dislocations.png; 0."""
     from . import plot
-    from .dislocations import write_dislocations
-    print(write_dislocations(args.outdir, increment=args.increment))
-    print(plot.plot_dislocations(args.outdir, increment=args.increment, dpi=args.dpi))
+    from .dislocations import dislocations, write_dislocations
+    result = dislocations(args.outdir, args.increment)     # once, for both files
+    print(write_dislocations(args.outdir, increment=args.increment, result=result))
+    print(plot.plot_dislocations(args.outdir, result, dpi=args.dpi))
     return 0
 
 

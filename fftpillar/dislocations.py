@@ -1072,12 +1072,15 @@ def track(source, *, interface=None) -> Glide:
                                     direction=src.direction))
 
 
-def write_dislocations(outdir, *, increment: int = -1) -> Path:
+def write_dislocations(outdir, *, increment: int = -1,
+                       result: Dislocations | None = None) -> Path:
     """``dislocations.json`` of an output folder (``fftpillar dislocations OUTDIR``).
 
     The JSON holds :meth:`Dislocations.to_dict` of the chosen snapshot and, with
     several snapshots, the glide series (:meth:`Glide.to_dict`).  The figure
-    ``dislocations.png`` is :func:`fftpillar.plot.plot_dislocations`.
+    ``dislocations.png`` is :func:`fftpillar.plot.plot_dislocations`.  ``result``,
+    if given, is :func:`dislocations` of that snapshot, computed already (the
+    command passes the same one to the figure).
 
     Returns
     -------
@@ -1086,7 +1089,7 @@ def write_dislocations(outdir, *, increment: int = -1) -> Path:
     """
     outdir = Path(outdir)
     src = _source(outdir)
-    doc = dislocations(src, increment).to_dict()
+    doc = (dislocations(src, increment) if result is None else result).to_dict()
     if len(src.index) > 1:
         doc["glide"] = track(src).to_dict()
     path = outdir / "dislocations.json"
