@@ -104,15 +104,18 @@ SOLVERS = {
 }
 BEST = "fire-compliance-pair"
 REFERENCE = "euler-stiffness"
-#: The default Relaxation ("auto": Euler with the pair mass weighting for the bending
-#: law, FIRE for the beam law), and the same with the fused compliance updates of
-#: fftpillar.model turned off (every state transformed: two transform pairs per layer
-#: and iteration instead of one), measured side by side in one run.
+#: The default Relaxation ("auto": Euler with the pair mass weighting for the laws
+#: that release abruptly, rod and bending; FIRE for the beam law), and the same with
+#: the fused compliance updates of fftpillar.model turned off (every state
+#: transformed: two transform pairs per layer and iteration instead of one),
+#: measured side by side in one run.
 AUTO, UNFUSED = "auto", "auto-unfused"
 SOLVERS[AUTO] = {}
 SOLVERS[UNFUSED] = {}
-#: Pair laws of ``--law``: the beam law of the committed records, and the default law.
-LAWS = {"beam": lambda: fp.BeamLaw(h_c=H_C), "bending": lambda: fp.BendingLaw(h_c=H_C)}
+#: Pair laws of ``--law``: the beam law of the committed records, the former default
+#: (bending) and the default law (rod, its bases on the benchmark's 1 mm layers).
+LAWS = {"beam": lambda: fp.BeamLaw(h_c=H_C), "bending": lambda: fp.BendingLaw(h_c=H_C),
+        "rod": lambda: fp.RodLaw(h_c=H_C, thickness=THICKNESS)}
 
 
 #: Strain tolerance of the min_sites cells [choice: that of the legacy cells' search;
@@ -336,7 +339,7 @@ def main(argv=None):
                     help="cells asked for by size (default) or the hand-picked ones")
     ap.add_argument("--law", choices=sorted(LAWS), default="beam",
                     help="pair law (default beam, that of the committed records; "
-                         "bending is the library's default law)")
+                         "rod is the library's default law, bending the former)")
     ap.add_argument("--increments", type=int, default=None,
                     help="increments per record of --floor (default 3)")
     ap.add_argument("--repeats", type=int, default=0,

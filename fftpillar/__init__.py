@@ -14,7 +14,7 @@ Quick start::
 
     iface = fp.Interface.open((15, 15), (27, 27), 20e-6, radius=5e-6,
                               height=16e-6, theta=math.radians(5), lam=1.006)
-    law = fp.BendingLaw(h_c=8e-6)
+    law = fp.RodLaw(h_c=8e-6)          # the default pair law
     result = fp.slide(iface, law, fp.Material(), fp.Drive(travel=40e-6))
     result.shear_stress  # Pa, one value per increment
 

@@ -15,9 +15,11 @@ table                  maps onto
                        pillars' G and nu, apart from the substrates (e.g. a
                        rigid-substrate limit: a huge ``[material]`` G with PDMS
                        pillars); default the same as ``[material]``
-``[contact]``          ``law = <name>`` -> the class ``LAWS[name]``: ``"bending"``
-                       :class:`fftpillar.laws.BendingLaw` (the default law of
-                       the examples), ``"beam"`` :class:`~fftpillar.laws.BeamLaw`,
+``[contact]``          ``law = <name>`` -> the class ``LAWS[name]``: ``"rod"``
+                       :class:`fftpillar.tablelaw.RodLaw` (the default law of
+                       the examples), ``"bending"``
+                       :class:`fftpillar.laws.BendingLaw`, ``"beam"``
+                       :class:`~fftpillar.laws.BeamLaw`,
                        ``"quartic"`` :class:`~fftpillar.laws.QuarticLaw`
                        (``table``: inline array of rows ``[h_c_mm, p1, p2, p3, p4]``
                        or the path of a CSV file, relative to the run file)

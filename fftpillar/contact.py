@@ -28,18 +28,19 @@ geometry, the normal-force balance and the registry :data:`LAWS` live in
 :mod:`fftpillar.laws` (the tabulated laws in :mod:`fftpillar.tablelaw`) and are
 re-exported here:
 
-:class:`BendingLaw` (``"bending"``, the default)
-    Ours, of the paper's class: Timoshenko pair stiffness through the encounter,
-    released at a mechanical limit from beam mechanics.
+:class:`RodLaw` (``"rod"``, the default)
+    Ours: the table of the geometrically exact single-pair solver, with its own
+    normal force (:mod:`fftpillar.tablelaw`).
+:class:`BendingLaw` (``"bending"``)
+    Ours, of the paper's class (the former default): Timoshenko pair
+    stiffness through the encounter, released at a mechanical limit from beam
+    mechanics.
 :class:`BeamLaw` (``"beam"``)
     Ours, an option: central repulsion plus Coulomb friction.
 :class:`QuarticLaw` (``"quartic"``)
     The paper's empirical law (Kaur et al., Langmuir 2026) with user-supplied
     fit coefficients (the paper's values are not public; no table is shipped),
     optionally with a fitted normal force.
-:class:`RodLaw` (``"rod"``)
-    Ours: the table of the geometrically exact single-pair solver, with its own
-    normal force (:mod:`fftpillar.tablelaw`).
 :class:`TableLaw` (``"table"``)
     A single-pair table given as data.
 

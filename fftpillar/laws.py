@@ -37,7 +37,11 @@ which class a law is.
 
 Laws
 ----
-:class:`BendingLaw` (``"bending"``, the default)
+:class:`~fftpillar.tablelaw.RodLaw` (``"rod"``, the default)
+    Ours: the table of the geometrically exact single-pair solver
+    (:mod:`fftpillar.pairmech`), with its normal force.  The default because a
+    finite-element pillar confirms it (the model document's pair mechanics).
+:class:`BendingLaw` (``"bending"``; the former default)
     Ours, of the paper's class: a linear resistance with the Timoshenko pair
     stiffness through the encounter, released at a mechanical limit (bending
     shortening uses up h_c, or Coulomb stick fails).
@@ -46,9 +50,6 @@ Laws
 :class:`QuarticLaw` (``"quartic"``)
     The paper's empirical quartic fits (user-supplied coefficient tables), with an
     optional fitted normal force.
-:class:`~fftpillar.tablelaw.RodLaw` (``"rod"``)
-    Ours: the table of the geometrically exact single-pair solver
-    (:mod:`fftpillar.pairmech`), with its normal force.
 :class:`~fftpillar.tablelaw.TableLaw` (``"table"``)
     A single-pair table given as data.
 

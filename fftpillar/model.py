@@ -414,8 +414,8 @@ class Model:
         Geometry of both lattices, pillar radius and height, sliding direction.
     law : fftpillar.laws.PairLaw
         Pillar-pillar force law (carries the height overlap h_c): any law of
-        :data:`fftpillar.laws.LAWS` (bending, the default of a run file; beam;
-        quartic) or another object of the protocol.
+        :data:`fftpillar.laws.LAWS` (rod, the law of the built-in examples;
+        bending; beam; quartic; table) or another object of the protocol.
     material : Material
         Substrate material of the top part; also the pillar material.
     bottom_material : Material, optional

@@ -165,9 +165,9 @@ class Relaxation:
         (FIRE 2.0) or ``"lbfgs"`` (force-based L-BFGS, opt-in: fewer iterations,
         not validated as a default).  ``"auto"`` takes Euler for laws that
         release abruptly (:attr:`fftpillar.model.Model.abrupt_release`, e.g. the
-        default bending law), where the quasi-static path is the overdamped one
-        and Euler follows it by construction (with the pair mass weighting it was
-        also the cheaper one there), and FIRE for the beam law, which releases
+        default rod law and the bending law), where the quasi-static path is the
+        overdamped one and Euler follows it by construction (with the pair mass
+        weighting it was also the cheaper one there), and FIRE for the beam law, which releases
         continuously and on which FIRE needed far fewer iterations (see
         :func:`resolve_solver`; the measurements are on the benchmarks page of
         the documentation, "Numbers behind the defaults").

@@ -318,13 +318,17 @@ def test_beam_law_coulomb_keys(tmp_path):
     assert spec.law == fp.BeamLaw(h_c=8e-6, friction_mu=0.5, eps=0.1)
 
 
-def test_every_example_uses_the_bending_law():
-    # The built-in examples use the default law (none states another); h_c and mu as
-    # before the law changed.
+def test_every_example_uses_the_rod_law():
+    # The built-in examples use the default law, the rod law (none states another),
+    # with its own defaults; h_c and mu as before the default changed, and the rod's
+    # bases tilt on the example's own substrate ([material] thickness).
     for name in config.example_names():
         spec = config.load(config.example_path(name))
-        assert isinstance(spec.law, fp.BendingLaw), name
-        assert spec.law == fp.BendingLaw(h_c=spec.law.h_c, mu=0.4), name
+        assert isinstance(spec.law, fp.RodLaw), name
+        # (a RodLaw compares by identity, its memo holds tables: compare the
+        # parameters, which its summary lists, the cache folder apart)
+        assert spec.law.summary() == fp.RodLaw(
+            h_c=spec.law.h_c, mu=0.4, thickness=spec.material.thickness).summary(), name
         assert spec.law.h_c == (2.4e-3 if name == "mm-5x5" else 8e-6), name
 
 

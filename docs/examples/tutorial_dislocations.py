@@ -12,8 +12,8 @@ executed while the documentation is built (about a minute on two cores, almost a
 of it the first relaxation).
 
 The set-up is the paper's micro scale: a = 20 µm, R = 5 µm, h_p = 16 µm, PDMS
-(G = 0.67 MPa, ν = 0.5) on 1 mm thick layers, the default bending law at
-h_c = 8 µm, the FFT substrate.
+(G = 0.67 MPa, ν = 0.5) on 1 mm thick layers, the default rod law at h_c = 8 µm
+(its pillar bases tilt on the same 1 mm layers), the FFT substrate.
 """
 
 # %%
@@ -41,7 +41,7 @@ print(f"{iface.top.n_sites} + {iface.bottom.n_sites} pillars, realised theta = "
       f"{math.degrees(iface.theta):.4f} deg, lambda = {iface.lam:.6f}")
 
 t0 = time.perf_counter()
-res = fp.slide(iface, fp.BendingLaw(h_c=8e-6),
+res = fp.slide(iface, fp.RodLaw(h_c=8e-6, thickness=1e-3),
                fp.Material(shear_modulus=0.67e6, poisson=0.5, thickness=1e-3),
                fp.Drive(travel=0.0), mode="fft")
 print(f"initial equilibrium in {time.perf_counter() - t0:.0f} s "

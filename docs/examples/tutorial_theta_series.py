@@ -10,8 +10,8 @@ executed while the documentation is built (about a minute on two cores).
 The set-up is the paper's micro scale (:ref:`model-units`): pillars of radius
 R = 5 µm and height h_p = 16 µm on a square lattice of spacing a = 20 µm, PDMS
 substrates (G = 0.67 MPa, ν = 0.5) treated as elastic half-spaces, a lattice
-mismatch λ = 1.006 and the bending pair law (the default) with a height of contact h_c = 8 µm
-(:ref:`model-pair-laws`).  A 32 × 32 top patch slides along +y over a 52 × 52
+mismatch λ = 1.006 and the rod pair law (the default) with a height of contact
+h_c = 8 µm (:ref:`model-pair-mechanics`).  A 32 × 32 top patch slides along +y over a 52 × 52
 bottom patch, so that it stays over the bottom patch for the whole travel.
 """
 
@@ -36,7 +36,7 @@ from fftpillar.plot import MOIRE_CMAP
 
 A = 20e-6            # lattice spacing a, m
 THETAS = (0, 5, 15, 30)  # misorientations, degrees
-law = fp.BendingLaw(h_c=8e-6)
+law = fp.RodLaw(h_c=8e-6)
 material = fp.Material()                      # G = 0.67 MPa, nu = 0.5, half-space
 drive = fp.Drive(travel=3 * A, step=A / 25)   # 3 a of sliding in steps of a/25
 
