@@ -55,9 +55,21 @@ WINDOW = (A, 4 * A)        # ... averaged over Y in [a, 4a] (first spacing = run
 def default_law(h_c=H_C, **options):
     """The pair law of every study that does not state another one.
 
-    fftpillar's default law (:class:`fftpillar.BendingLaw`, its own defaults) at
-    height of contact ``h_c`` (m); ``options`` override its fields.  The one place
-    in validation/ that makes the default law.
+    fftpillar's default law (:class:`fftpillar.RodLaw`, its own defaults: a
+    half-space under the bases unless ``thickness`` is given) at height of contact
+    ``h_c`` (m); ``options`` override its fields.  The one place in validation/ that
+    makes the default law.
+    """
+    return fp.RodLaw(h_c=h_c, **options)
+
+
+def bending_law(h_c=H_C, **options):
+    """:class:`fftpillar.BendingLaw` at ``h_c`` (m), its own defaults; ``options``
+    override its fields.
+
+    The default law until the rod law replaced it; the studies that ran with it and
+    were not rerun (1-6, 9, 11, 12, 15), and those that test its formulas (2, 6, 13),
+    name it through this function.
     """
     return fp.BendingLaw(h_c=h_c, **options)
 

@@ -102,14 +102,18 @@ def write_report(results_dir: Path, report: Path, *, quick: bool, total_seconds=
         f"{platform.python_version()}, solvers available: {sorted(relax.SOLVERS)}).",
         "",
         "**Force law.** Each study states its pair law in the table below. The "
-        "default law is fftpillar's *bending law* (`BendingLaw`, a model of ours of the "
-        "paper's class: the pair resists through each encounter with the Timoshenko "
-        "pair stiffness and lets go abruptly at a mechanical limit; see the model "
-        "document, section on pair laws); the *beam law* (`BeamLaw`, a central "
-        "repulsion plus friction) is the former default, kept as an option and for "
-        "the numerical checks that have a closed form for it. The paper's quartic "
-        "fits are not public, so no quartic table is used; absolute stresses are "
-        "therefore ours, not the paper's. Substrates: PDMS, G = 0.67 MPa, ν = 0.5, "
+        "default law is fftpillar's *rod law* (`RodLaw`, ours: the table of the "
+        "large-deflection pair solver, rods with shear on bases that tilt on the "
+        "substrate, Coulomb stick and slip at the contact and the normal force of the "
+        "same equilibrium; chosen by the finite-element comparison of study 14, see "
+        "the model document, section on pair mechanics). The *bending law* "
+        "(`BendingLaw`, of the paper's class: Timoshenko pair stiffness through each "
+        "encounter, abrupt release at a mechanical limit) was the default before it; "
+        "the studies that ran with it and were not rerun name it. The *beam law* "
+        "(`BeamLaw`, a central repulsion plus friction) is an older default, kept as "
+        "an option and for the numerical checks that have a closed form for it. The "
+        "paper's quartic fits are not public, so no quartic table is used; absolute "
+        "stresses are therefore ours, not the paper's. Substrates: PDMS, G = 0.67 MPa, ν = 0.5, "
         "half-spaces for open patches unless stated, 1 mm layers for periodic cells; "
         "substrate operators FFT unless stated. All random inputs are seeded.",
         "",

@@ -5,19 +5,19 @@ patch: the mismatch spreads the pairs' phases over ~0.25 a across 41 rows, and
 their releases add up to a smooth curve.  Here lambda = 1, so that every pair has
 the same geometry: 41 x 41 over 57 x 57, theta = 0, the top lattice shifted by
 R/2 across e_s (at the default registry every pair only grazes, |dx| = 2R, and no
-force acts), the default law at h_c = 8 um, rigid substrates (1e6 G, pillars
+force acts), the bending law at h_c = 8 um, rigid substrates (1e6 G, pillars
 PDMS) and compliant PDMS half-spaces, Y in [0, 4a] at the converged step.
 """
 
 from __future__ import annotations
 
-from common import (A, G, H_C, R, STEP, TRAVEL, WINDOW, Study, default_law,
+from common import (A, G, H_C, R, STEP, TRAVEL, WINDOW, Study, bending_law,
                     describe_law, largest_jump, material, open_slide, pair_ftol, plt,
                     steady_stats)
 
 
 def run(quick: bool = False) -> Study:
-    law = default_law(H_C)
+    law = bending_law(H_C)
     st = Study("study_11", "In-phase rigid limit (λ = 1, θ = 0)", law=describe_law(law))
     n_t, n_b, travel, window = (14, 26, 2 * A, (A, 2 * A)) if quick else \
         (41, 57, TRAVEL, WINDOW)
@@ -58,7 +58,7 @@ def run(quick: bool = False) -> Study:
                  f"ΔY = a/{round(A / STEP)}", fontsize=9)
     ax.legend(fontsize=7)
     st.figure(fig, "study11_in_phase.png", "τ(Y) with every pair in phase (λ = 1, "
-              "θ = 0): rigid and compliant substrates, default law.")
+              "θ = 0): rigid and compliant substrates, bending law.")
     return st
 
 

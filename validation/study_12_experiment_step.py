@@ -2,7 +2,7 @@
 
 The experiment example (fftpillar/examples/experiment.toml: a 4 x 4 mm bottom sample,
 200 x 200 pillars, under a 203 x 354 top patch, lambda = 1.006, h_c = 8 um, the
-default bending law, 1 mm PDMS layers, FFT) slides 3 mm at dY = a/5 and reports the
+bending law, 1 mm PDMS layers, FFT) slides 3 mm at dY = a/5 and reports the
 mean tau over Y in [1, 3] mm.  On the paper's 41^2/57^2 patch (study 10) a/5 is
 +5.7 % off at theta = 0 (mostly sampling of the sawtooth) but -0.26 % at 5 deg; this
 study measures the step on the experiment itself, where a full rerun at a/25 would

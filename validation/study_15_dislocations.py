@@ -1,7 +1,7 @@
 """Study 15: the interface as a dislocation array against Frank-Bilby theory.
 
 On periodic cells (no edges) at the paper's micro scale (a = 20 µm, R = 5 µm,
-h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the default bending law at h_c = 8 µm, FFT):
+h_p = 16 µm, G = 0.67 MPa, 1 mm layers, the bending law at h_c = 8 µm, FFT):
 
 1. **Spacing, character, Burgers vector.**  Pure twist θ = 1, 2, 5, 10° at λ = 1;
    pure mismatch λ = 1.006 and 1.023 at θ = 0; one mixed case (θ = 1°, λ = 1.0175,
@@ -74,7 +74,7 @@ def _dm():
 def _slide(iface, *, G_sub=G, h=1e-3, travel=TRAVEL, step=STEP, relaxation=None):
     pillar = fp.Material(shear_modulus=G, poisson=NU)
     with Timer() as t:
-        res = fp.slide(iface, common.default_law(H_C),
+        res = fp.slide(iface, common.bending_law(H_C),
                        fp.Material(shear_modulus=G_sub, poisson=NU, thickness=h),
                        fp.Drive(travel=travel, step=step),
                        relaxation=relaxation or common.fast_relaxation(), mode="fft",
@@ -172,7 +172,7 @@ def _core_case(G_sub, h, cache, quick):
 def run(quick=False) -> Study:
     st = Study("study_15", "Dislocation arrays: Frank-Bilby spacing, character, core "
                            "width and glide on periodic cells")
-    st.law = describe_law(common.default_law(H_C)) + " (pillars G = 0.67 MPa throughout)"
+    st.law = describe_law(common.bending_law(H_C)) + " (pillars G = 0.67 MPa throughout)"
     cache = Cache("study_15_partial")
     cases = CASES[:3] if quick else CASES
     spacing = [_spacing_case(k, t, lam, cell, cache, quick) for k, t, lam, cell in cases]

@@ -28,7 +28,7 @@ from fftpillar.substrate import dense_compliance_matrix
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from periodic_dense import PeriodicDenseSubstrate  # noqa: E402
 
-from common import (A, H_C, H_P, LAM, R, Study, Timer, default_law, describe_law,  # noqa: E402
+from common import (A, H_C, H_P, LAM, R, Study, Timer, bending_law, describe_law,  # noqa: E402
                     fast_relaxation, fmt, log,
                     material, open_interface, plt, rng)
 
@@ -63,7 +63,7 @@ def _slide_pair(iface, law, mat, drive, relax, *, modes=("dense", "fft"), swap=N
 
 def run(quick: bool = False) -> Study:
     st = Study("study_1", "Dense vs FFT substrate operators",
-               law=describe_law(default_law(H_C)) + " (the relaxed slides)")
+               law=describe_law(bending_law(H_C)) + " (the relaxed slides)")
     hs, layer1mm = material(), material(thickness=1e-3)
     # ---------------------------------------------------------- open operator
     cases = [((15, 15), 0.0), ((16, 16), 0.0), ((17, 24), math.radians(5)),
@@ -98,7 +98,7 @@ def run(quick: bool = False) -> Study:
     n_t, n_b = ((15, 27) if quick else (41, 57))
     ftol = 1e-9 * 8 * 0.67e6 * R / 1.5 * R  # 1e-9 k_sii R: far below the 1e-6 default
     relax = fast_relaxation(dense=True, ftol=ftol)
-    law = default_law(H_C)
+    law = bending_law(H_C)
     slide_rows = []
     with Timer() as t_sl:
         for th in (0.0, math.radians(5)):

@@ -10,11 +10,11 @@
 * Uniform force on a periodic layer: mean displacement ``F h/(G a^2) + O(1/(G a))``.
 * One top pillar over one bottom pillar: two punch springs in series with the pair
   law.  Beam law: ``g = (2R - d0) / (1 + 2 c_self k)`` (head-on, and oblique without
-  friction).  Default (bending) law, head-on: ``delta_y = Y / (1 + 2 c_self k)``,
+  friction).  The bending law, head-on: ``delta_y = Y / (1 + 2 c_self k)``,
   force ``k delta_y`` until delta_y reaches the release displacement, then 0.
 * Rigid substrates (G_sub -> inf, pillars kept): tau(Y) equals the sum of pair forces
   of the undisplaced lattices, computed here by brute force over all pairs with
-  independent implementations of the default law and of the beam law.
+  independent implementations of the bending law and of the beam law.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ import fftpillar as fp
 from fftpillar import greens, lattice
 from fftpillar.fftsubstrate import FFTSubstrate
 
-from common import (A, G, H_C, H_P, LAM, NU, R, Study, Timer, default_law, describe_law,
+from common import (A, G, H_C, H_P, LAM, NU, R, Study, Timer, bending_law, describe_law,
                     fast_relaxation, log, material, open_interface, plt)
 
 
@@ -53,7 +53,7 @@ def beam_force(rel, k, e_s, *, mu=0.4, eps=0.05, s=1, radius=R):
 
 
 def bending_release(h_c, *, h_p=H_P, radius=R, g=G, nu=NU):
-    """Release displacement of the default law, m: the two cantilevers' load points
+    """Release displacement of the bending law, m: the two cantilevers' load points
     drop by c_sh w^2 / l each (w = delta/2, c_sh = 0.6 f_b^2 + f_b f_s + 0.5 f_s^2,
     f_b, f_s the bending and shear shares of the Timoshenko compliance) and the
     contact is lost when the two drops use up h_c: delta_rel = 2 sqrt(h_c l / (2 c_sh))."""
@@ -67,7 +67,7 @@ def bending_release(h_c, *, h_p=H_P, radius=R, g=G, nu=NU):
 
 
 def bending_force(rel, k, e_s, delta_rel, *, s=1, radius=R):
-    """Force on the top pillar, default law: -s k delta_y e_s while d <= 2R and
+    """Force on the top pillar, bending law: -s k delta_y e_s while d <= 2R and
     delta_y = s dy + sqrt(4R^2 - dx^2) < delta_rel, else 0 (transverse zero)."""
     e_x = np.array([e_s[1], -e_s[0]])
     dx, dy = rel @ e_x, rel @ e_s
@@ -97,7 +97,7 @@ def rigid_tau(iface, ys, k, force=None):
 
 def run(quick: bool = False) -> Study:
     st = Study("study_2", "Analytic references",
-               law=f"{describe_law(default_law(H_C))} and {describe_law(fp.BeamLaw(h_c=H_C))}"
+               law=f"{describe_law(bending_law(H_C))} and {describe_law(fp.BeamLaw(h_c=H_C))}"
                    " (each row names its law)")
     c_self = greens.punch_self_compliance(R, G, NU)
     h = 1e-3
@@ -240,10 +240,10 @@ def run(quick: bool = False) -> Study:
            "P = k(2R − d₀)/(1 + 2 c_self k), head-on (friction on) and oblique "
            "(frictionless), 13 drive values", "rel. diff ≤ 1e-8 (ftol 1e-10 k R)",
            f"{e_p:.1e}", e_p <= 1e-8)
-    # default law, head-on: delta = Y / (1 + 2 c k), force k delta until delta_rel
+    # bending law, head-on: delta = Y / (1 + 2 c k), force k delta until delta_rel
     d_rel = bending_release(H_C)
     ifc1 = fp.Interface.open((1, 1), (1, 1), A, radius=R, height=H_P, offset=(0.0, -2 * R))
-    res = fp.slide(ifc1, default_law(H_C), material(),
+    res = fp.slide(ifc1, bending_law(H_C), material(),
                    fp.Drive(travel=4.4 * R, step=R / 10), relaxation=relax)
     delta = res.drive / (1 + 2 * c_self * k)
     expect = np.where(delta < d_rel, k * delta, 0.0)
@@ -251,12 +251,12 @@ def run(quick: bool = False) -> Study:
     e_b = float(np.abs(got - expect).max() / np.abs(expect).max())
     off_ = (np.abs(got) <= 1e-6 * np.abs(expect).max()) & (res.drive > 0)
     rel_at = float(res.drive[off_][0]) if off_.any() else float("nan")
-    pair_rows["default law, head-on"] = dict(drive=res.drive, got=got, expect=expect,
+    pair_rows["bending law, head-on"] = dict(drive=res.drive, got=got, expect=expect,
                                              err=e_b)
     st.data["single_pair"] = pair_rows
     st.data["bending_release"] = dict(delta_rel=d_rel, k=k, c_self=c_self,
                                       drive_release=rel_at)
-    st.row(f"default law, one top over one bottom pillar, head-on: shear force vs "
+    st.row(f"bending law, one top over one bottom pillar, head-on: shear force vs "
            f"k Y/(1 + 2 c_self k) up to the release δ_rel = {d_rel * 1e6:.2f} µm "
            f"(own formula), 0 after, {len(res.drive)} drive values to 4.4 R",
            "rel. diff ≤ 1e-8 (ftol 1e-10 k R); release at the predicted drive",
@@ -270,7 +270,7 @@ def run(quick: bool = False) -> Study:
     stiff = material(shear_modulus=G * 1e6)
     drive = fp.Drive(travel=A, step=A / 25)
     with Timer() as t_rig:
-        res_b = fp.slide(ifr, default_law(H_C), stiff, drive,
+        res_b = fp.slide(ifr, bending_law(H_C), stiff, drive,
                          relaxation=fast_relaxation(dense=True, ftol=1e-8 * k * R),
                          pillar_material=material())
         ref_b = rigid_tau(ifr, res_b.drive, k,
@@ -288,7 +288,7 @@ def run(quick: bool = False) -> Study:
                             tau_bending=res_b.shear_stress, ref_bending=ref_b,
                             err_bending=e_rb,
                             iterations_default_ftol=res_def.iterations)
-    st.row(f"default law, rigid substrates (G_sub = 10⁶ G, pillars PDMS), {n_t}² over "
+    st.row(f"bending law, rigid substrates (G_sub = 10⁶ G, pillars PDMS), {n_t}² over "
            f"{n_b}², θ = 5°: τ(Y) vs brute-force sum of independent pair forces (own "
            "bending-law code)", "rel. diff ≤ 1e-5 (residual substrate compliance ~1e-6)",
            f"{e_rb:.1e}", e_rb <= 1e-5)
@@ -356,8 +356,8 @@ def run(quick: bool = False) -> Study:
             "(brute force)")
     ax.plot(res.drive * 1e6, res.shear_stress / 1e3, "x", label="beam law: fftpillar, "
             "G_sub = 10⁶ G")
-    ax.plot(res_b.drive * 1e6, ref_b / 1e3, "-", label="default law: brute force")
-    ax.plot(res_b.drive * 1e6, res_b.shear_stress / 1e3, "+", label="default law: "
+    ax.plot(res_b.drive * 1e6, ref_b / 1e3, "-", label="bending law: brute force")
+    ax.plot(res_b.drive * 1e6, res_b.shear_stress / 1e3, "+", label="bending law: "
             "fftpillar")
     ax.set_xlabel("Y (µm)")
     ax.set_ylabel("τ (kPa)")
@@ -375,8 +375,8 @@ def run(quick: bool = False) -> Study:
         "is a consistent discretisation of the layer. The uniform-shear compliance is "
         f"h/(G a²) + {corrs.mean():.4f}/(G a) with a constant correction, as stated in "
         "the model specification states. The single-pair and rigid-limit checks use "
-        "independent re-implementations of the default (bending) law and of the beam "
-        "law and agree to the solver tolerance; for the default law the single pair "
+        "independent re-implementations of the bending law and of the beam "
+        "law and agree to the solver tolerance; for the bending law the single pair "
         "also lets go at the predicted drive.")
     st.notes.append(f"sinusoid {t_sin.seconds:.0f} s, rigid limit {t_rig.seconds:.0f} s")
     return st

@@ -1,7 +1,7 @@
 """Study 3: the paper's misorientation series at lambda = 1.006.
 
 41 x 41 top pillars (1681) over 57 x 57 bottom pillars (3249), a = 20 um, R = 5 um,
-h_p = 16 um, the default pair law with h_c = 8 um, PDMS half-spaces (G = 0.67 MPa,
+h_p = 16 um, the bending law with h_c = 8 um, PDMS half-spaces (G = 0.67 MPa,
 nu = 0.5), theta = 0, 5, 15, 30, 45 deg, sliding along +y over Y in [0, 4a] at the
 converged drive increment of study 10.  tau(Y), the steady-window mean (friction
 stress) and standard deviation (oscillation amplitude), the fading of the
@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from common import (A, H_C, LAM, R, STEP, TRAVEL, WINDOW, Study, Timer, default_law,
+from common import (A, H_C, LAM, R, STEP, TRAVEL, WINDOW, Study, Timer, bending_law,
                     describe_law, moire_map, open_slide, paper_slide, plt, registry_map,
                     steady_stats)
 
@@ -25,7 +25,7 @@ MAP_THETAS = (0, 5, 15)
 
 def run(quick: bool = False) -> Study:
     st = Study("study_3", "θ series at λ = 1.006 (paper set-up)",
-               law=describe_law(default_law(H_C)))
+               law=describe_law(bending_law(H_C)))
     if quick:
         n_t, n_b, travel, step, thetas = 14, 26, 2 * A, A / 25, (0, 5, 15)
         window = (A, travel)
@@ -42,7 +42,7 @@ def run(quick: bool = False) -> Study:
     curves, stats = {}, {}
     with Timer() as t_all:
         for th in thetas:
-            res, iface, sec = slide(th)
+            res, iface, sec = slide(th, law=bending_law(H_C))
             curves[th] = (res, iface)
             s = steady_stats(res, window)
             s.update(seconds=sec, unconverged=int((~res.converged).sum()),
@@ -187,4 +187,4 @@ def interpret(data) -> str:
         f"{reg['std'] / 1e3:.2f} kPa (std/τ̄ {reg['std'] / reg['mean']:.2f}). The "
         "moiré maps show a slowly varying registry at 0°, square moiré cells of "
         "≈ 11.5 a at 5° and ≈ 3.8 a at 15°, which persist while sliding. Absolute "
-        "stresses are those of our default law, not of the paper's quartic fits.")
+        "stresses are those of our bending law, not of the paper's quartic fits.")

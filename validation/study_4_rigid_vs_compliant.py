@@ -3,7 +3,7 @@
 Independent pillars (substrate modulus 1e6 G, pillars kept PDMS through
 ``pillar_material``) give the sawtooth of the paper's earlier model; compliant PDMS
 half-spaces couple the pillars and smooth it.  Measured on the study-3 set-up
-(41 x 41 over 57 x 57, lambda = 1.006, h_c = 8 um, the default law) for the
+(41 x 41 over 57 x 57, lambda = 1.006, h_c = 8 um, the bending law) for the
 default registry and for the top lattice shifted by R/2 across e_s (every top
 column engaged), at dY = a/100 so that a jump between two increments is a release
 and not the slope of the curve times a coarse step.  Sawtooth: the largest change
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from common import (A, G, H_C, R, TRAVEL, WINDOW, Study, Timer, default_law,
+from common import (A, G, H_C, R, TRAVEL, WINDOW, Study, Timer, bending_law,
                     describe_law, largest_jump, material, open_slide, pair_ftol, plt,
                     steady_stats)
 
@@ -34,7 +34,7 @@ def _tv(res, window):
 
 
 def run(quick: bool = False) -> Study:
-    law = default_law(H_C)
+    law = bending_law(H_C)
     st = Study("study_4", "Rigid vs compliant substrate at θ = 0", law=describe_law(law))
     if quick:
         n_t, n_b, travel, step = 14, 26, 2 * A, A / 25
@@ -95,7 +95,7 @@ def run(quick: bool = False) -> Study:
         ax.legend(fontsize=7)
     np.atleast_1d(axes)[-1].set_xlabel("Y (µm)")
     st.figure(fig, "study4_rigid_vs_compliant.png", "τ(Y) at θ = 0° for rigid and "
-              "compliant substrates (default law).")
+              "compliant substrates (bending law).")
     return st
 
 

@@ -1,7 +1,7 @@
 """Study 5: size convergence of friction stress and oscillation amplitude.
 
 The paper states that results converge at ~1700 top over ~3200 bottom pillars.
-Tested at lambda = 1.006 for theta = 0 and 5 deg (the default law, h_c = 8 um; the
+Tested at lambda = 1.006 for theta = 0 and 5 deg (the bending law, h_c = 8 um; the
 saved results may predate it: the report names the law of the saved run):
 
 * open patches on PDMS half-spaces (FFT mode), n x n top pillars over
@@ -27,7 +27,7 @@ import numpy as np
 import fftpillar as fp
 from fftpillar import lattice
 
-from common import (A, H_C, H_P, LAM, R, Study, Timer, default_law, describe_law,
+from common import (A, H_C, H_P, LAM, R, Study, Timer, bending_law, describe_law,
                     fast_relaxation, log, material, open_slide, plt, steady_stats)
 
 H_PERIODIC = 1e-3  # m, substrate thickness of the periodic cells
@@ -51,7 +51,7 @@ def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
     sc = lattice.find_supercell(theta, LAM, max_sites=200_000, tol=tol)
     iface = fp.Interface.periodic(A, radius=R, height=H_P, supercell=sc, repeat=repeat)
     with Timer() as t:
-        res = fp.slide(iface, default_law(h_c), material(thickness=H_PERIODIC),
+        res = fp.slide(iface, bending_law(h_c), material(thickness=H_PERIODIC),
                        fp.Drive(travel=travel, step=step),
                        relaxation=fast_relaxation(), mode="fft")
     log(f"study 5 periodic θ={math.degrees(theta):.1f} repeat={repeat} "
@@ -60,7 +60,7 @@ def periodic_slide(theta, repeat, *, travel, step, h_c=H_C):
 
 
 def run(quick: bool = False) -> Study:
-    st = Study("study_5", "Size convergence", law=describe_law(default_law(H_C)))
+    st = Study("study_5", "Size convergence", law=describe_law(bending_law(H_C)))
     travel, step = 2 * A, A / 25
     window = (A, travel)
     if quick:
@@ -90,7 +90,8 @@ def run(quick: bool = False) -> Study:
                     rows.append(done[key])
                     continue
                 res, iface, sec = open_slide(n, _bottom(n), theta=math.radians(th),
-                                             travel=travel, step=step, label="study 5")
+                                             travel=travel, step=step, law=bending_law(H_C),
+                                             label="study 5")
                 s = steady_stats(res, window)
                 s.update(kind="open", theta=th, n_top=iface.top.n_sites,
                          n_bottom=iface.bottom.n_sites, seconds=sec,
@@ -206,7 +207,7 @@ def interpret(data) -> str:
         parts.append(txt + ".")
     old = ("" if data.get("law") else
            "**These numbers were computed with the beam law** (the former default, a "
-           "central repulsion plus friction), not with the default bending law: the "
+           "central repulsion plus friction), not with the bending law: the "
            "study (about 15 min) was not rerun. What carries over is geometric — the "
            "moiré period against the patch size — not the magnitudes. ")
     return (old + " ".join(parts) + " At θ = 0 and λ = 1.006 the moiré period is 167 a, "

@@ -3,7 +3,7 @@
 The paper's finite-element comparison: R = 1.5 mm, h_p = 4.8 mm, a = 4R = 6 mm, one
 top pillar sliding along (1, 1)/sqrt(2) over 5 x 5 bottom pillars, h_c = 1.2, 2.4,
 3.6 mm, substrates 12 mm thick, shear modulus scaled to 0.65 MPa as in the paper's
-FE forces.  Run at the mm scale directly, with the default pair law (no quartic
+FE forces.  Run at the mm scale directly, with the bending law (no quartic
 table is public); dense operators on 12 mm layers.
 
 Two straight diagonal paths, both starting outside the bottom patch:
@@ -13,7 +13,7 @@ Two straight diagonal paths, both starting outside the bottom patch:
 * shifted by R perpendicular to the path: every pair meets with lateral offset R.
 
 The paper reports "strong agreement in normal force" with its FE model, whose
-curves are public only as figures; so the default law must give a non-zero shear
+curves are public only as figures; so the bending law must give a non-zero shear
 and normal force here, and its normal force is compared with a single-pillar beam
 estimate (derived in :func:`beam_estimate`).
 """
@@ -27,7 +27,7 @@ import numpy as np
 import fftpillar as fp
 from fftpillar import contact
 
-from common import Study, Timer, default_law, describe_law, fast_relaxation, log, plt
+from common import Study, Timer, bending_law, describe_law, fast_relaxation, log, plt
 
 R6, HP6, A6, G6, T6, NU6 = 1.5e-3, 4.8e-3, 6e-3, 0.65e6, 12e-3, 0.5
 HCS = (1.2e-3, 2.4e-3, 3.6e-3)
@@ -75,7 +75,7 @@ def _slide(h_c, lateral, *, step):
                               direction=e)
     mat = fp.Material(shear_modulus=G6, poisson=NU6, thickness=T6)
     travel = 6 * A6 * math.sqrt(2) - A6 * math.sqrt(2) / 2
-    law = default_law(h_c)
+    law = bending_law(h_c)
     pil = contact.Pillars(radius=R6, height=HP6, shear_modulus=G6, poisson=NU6)
     k = law.pair_stiffness(pil)
     res = fp.slide(iface, law, mat, fp.Drive(travel=travel, step=step),
@@ -86,7 +86,7 @@ def _slide(h_c, lateral, *, step):
 
 def run(quick: bool = False) -> Study:
     st = Study("study_6", "One pillar over 5×5, diagonal, mm scale (FE case)",
-               law=describe_law(default_law(HCS[0]), vary=("h_c",)))
+               law=describe_law(bending_law(HCS[0]), vary=("h_c",)))
     step = A6 / (25 if quick else 100)
     out = {}
     with Timer():
@@ -150,7 +150,7 @@ def run(quick: bool = False) -> Study:
         axes[0, col].legend(fontsize=7)
         axes[1, col].axhline(0, color="k", lw=0.5)
     st.figure(fig, "study6_single_pillar.png", "One top pillar sliding diagonally over "
-              "5×5 bottom pillars at mm scale (default law, G = 0.65 MPa, 12 mm layers): "
+              "5×5 bottom pillars at mm scale (bending law, G = 0.65 MPa, 12 mm layers): "
               "shear force along the path (top) and normal force (bottom; dotted: the "
               "single-pillar beam estimate at release, head-on).")
     return st
@@ -169,7 +169,7 @@ def interpret(data) -> str:
                      f"h_c = {h[:-2]} mm: normal peak {max(v['normal']):.4f} N, beam "
                      f"estimate {e['N_rel']:.4f} N")
     return (
-        "With the default law each head-on encounter loads the pair linearly with the "
+        "With the bending law each head-on encounter loads the pair linearly with the "
         "Timoshenko pair stiffness (in series with the two substrate punch "
         "compliances) until the bending shortening uses up h_c, then lets go: the "
         "shear force resists through each of the five encounters and the mean shear "

@@ -1,18 +1,19 @@
 """Study 7: the theta x h_c table, and friction stress against normal stress, for the
-default (bending) law and the rod law.
+default (rod) law and the bending law.
 
 The paper compares simulated friction stress against normal stress with its
 experiments (normal loads 0.075-0.4 N on 16 mm^2, i.e. 4.7-25 kPa; friction rises
 with normal stress).  In the model the normal load is an output of the height
 overlap h_c, so a sweep of h_c traces friction against normal stress.  Two laws:
 
-* ``bending`` (the default, :class:`fftpillar.BendingLaw`): linear Timoshenko
-  cantilevers, N from the balance formula N = F (tan a - mu) / (1 + mu tan a),
-  tan a = delta_y / 2L (the model document).
-* ``rod`` (:class:`fftpillar.RodLaw`): the table of the geometrically exact pair
-  solver (large-deflection rods with shear, bases tilting on the substrate, Coulomb
-  stick/slip), N from the same equilibrium.  Its bases tilt on the slide's substrate
-  (a half-space on the open patch, the 1 mm layer in the periodic cell).
+* ``rod`` (the default, :class:`fftpillar.RodLaw`): the table of the geometrically
+  exact pair solver (large-deflection rods with shear, bases tilting on the
+  substrate, Coulomb stick/slip), N from the same equilibrium.  Its bases tilt on
+  the slide's substrate (a half-space on the open patch, the 1 mm layer in the
+  periodic cell).
+* ``bending`` (the former default, :class:`fftpillar.BendingLaw`): linear
+  Timoshenko cantilevers, N from the balance formula
+  N = F (tan a - mu) / (1 + mu tan a), tan a = delta_y / 2L (the model document).
 
 * The paper's patch (41 x 41 over 57 x 57, lambda = 1.006), each law,
   theta = 0, 5, 15, 30, 45 deg x h_c = 4, 8, 12, 16 um, Y in [0, 4a] at the
@@ -27,11 +28,10 @@ overlap h_c, so a sweep of h_c traces friction against normal stress.  Two laws:
   experiments' 4.7-25 kPa at EVERY h_c (a pass only if every point is inside).
 
 Per-slide numbers are kept in ``results/study_7_partial.json`` so that an
-interrupted run resumes.  The bending law's slides are reused from that cache when
+interrupted run resumes.  Slides of either law are reused from that cache when
 their key matches up to the library commit (``|lib ...``); the library commit that
-computed each slide is recorded with it, and one of them (``SPOT``) is recomputed
-with the current library to show that the reuse is valid.  The rod law's slides
-are reused only on an exact key (library commit included).
+computed each slide is recorded with it, and one slide of each law (``SPOT``) is
+recomputed with the current library to show that the reuse is valid.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import fftpillar as fp
 from fftpillar import lattice
 
 from common import (A, H_P, LAM, R, STEP, WINDOW, Cache, Study, Timer,
-                    default_law, describe_law, describe_relaxation, fast_relaxation,
+                    bending_law, default_law, describe_law, describe_relaxation, fast_relaxation,
                     log, material, open_slide, paper_slide, plt, steady_stats)
 
 THETAS = (0, 5, 15, 30, 45)
@@ -53,14 +53,14 @@ PERIODIC_HCS = (4e-6, 8e-6, 12e-6, 16e-6)
 PERIODIC_TRAVEL = 1.5 * A  # tau(Y) is flat in the cell (no edges): [a, 1.5a] suffices
 H_PERIODIC = 1e-3          # m, substrate thickness of the periodic cell
 EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
-LAW_NAMES = ("bending", "rod")      # "bending" is the default law
-# The periodic cells run per law (h_c, m): all four for the bending law (331-874 s
-# each); for the rod law only h_c = 12 and 16 um (553 and 856 s), for want of time.
-# Before the rod law's table was closed at |dx| = 2R (fftpillar.tablelaw.close_table)
-# its h_c = 12 um cell stalled at the first increment.  Add h_c values here to run more;
-# they resume through the partial cache.
-PERIODIC_RUNS = {"bending": PERIODIC_HCS, "rod": (12e-6, 16e-6)}
-# The cached bending slide recomputed with the current library (theta deg, h_c m).
+LAW_NAMES = ("rod", "bending")      # "rod" is the default law
+DEFAULT = LAW_NAMES[0]
+# The periodic cells run per law (h_c, m): all four for both laws (bending 331-874 s
+# each; rod 553 and 856 s at 12 and 16 um).  Before the rod law's table was closed at
+# |dx| = 2R (fftpillar.tablelaw.close_table) its h_c = 12 um cell stalled at the first
+# increment.  They resume through the partial cache.
+PERIODIC_RUNS = {"rod": PERIODIC_HCS, "bending": PERIODIC_HCS}
+# The cached slide of each law recomputed with the current library (theta deg, h_c m).
 SPOT = (5, 8e-6)
 # tau, std and sigma_n of the recomputed slide against the cached one: the slides
 # converge every increment to ftol = 1e-6 k R, so two libraries that compute the
@@ -72,10 +72,10 @@ SPOT_TOL = 1e-4
 def make_law(name, h_c, *, thickness=math.inf):
     """The pair law ``name`` at ``h_c`` (m); ``thickness`` (m) is the substrate under
     the rod law's bases (the slide's substrate)."""
-    if name == "bending":
-        return default_law(h_c)
     if name == "rod":
-        return fp.RodLaw(h_c=h_c, thickness=thickness)
+        return default_law(h_c, thickness=thickness)
+    if name == "bending":
+        return bending_law(h_c)
     raise ValueError(f"name: got {name!r}; expected one of {LAW_NAMES}")
 
 
@@ -127,7 +127,7 @@ def _open_points(cache, law, thetas, hcs, step, window, quick):
         for h_c in hcs:
             key = cache.key("open", th, h_c, step, describe_law(make_law(law, h_c)),
                             "quick" if quick else "paper")
-            s, lib = _lookup(cache, key, any_library=(law == "bending"))
+            s, lib = _lookup(cache, key, any_library=True)
             if s is None:
                 if quick:
                     res, iface, sec = open_slide(14, 26, theta=math.radians(th),
@@ -149,7 +149,7 @@ def _periodic_points(cache, law, hcs, step):
     for h_c in hcs:
         key = cache.key("periodic", 0, h_c, step,
                         describe_law(make_law(law, h_c, thickness=H_PERIODIC)))
-        s, lib = _lookup(cache, key, any_library=(law == "bending"))
+        s, lib = _lookup(cache, key, any_library=True)
         if s is None:
             res, iface, sec = periodic_slide(law, h_c, travel=PERIODIC_TRAVEL, step=step)
             s = _record(res, (A, PERIODIC_TRAVEL), sec, theta=0, h_c=h_c, kind="periodic",
@@ -161,25 +161,25 @@ def _periodic_points(cache, law, hcs, step):
     return per
 
 
-def _spot_check(cache, pts, step):
-    """Recompute the cached bending slide SPOT with the current library."""
+def _spot_check(cache, pts, step, law):
+    """Recompute the cached slide SPOT of ``law`` with the current library."""
     th, h_c = SPOT
-    old = next((p for p in pts if p["law"] == "bending" and p["theta"] == th
+    old = next((p for p in pts if p["law"] == law and p["theta"] == th
                 and p["h_c"] == h_c), None)
     if old is None:
         return None
-    key = cache.key("spot", th, h_c, step, describe_law(default_law(h_c)),
+    key = cache.key("spot", th, h_c, step, describe_law(make_law(law, h_c)),
                     describe_relaxation())
     s = cache.get(key)
     if s is None:
         # a fresh interface and law object: not the memoised slide of this process
         res, iface, sec = open_slide(41, 57, theta=math.radians(th), travel=4 * A,
-                                     step=step, h_c=h_c, law=make_law("bending", h_c),
+                                     step=step, h_c=h_c, law=make_law(law, h_c),
                                      snapshot_every=0, label="study 7 spot check")
         s = _record(res, WINDOW, sec, theta=th, h_c=h_c, kind="spot")
         cache.put(key, s)
     diff = max(abs(s[q] - old[q]) / abs(old["mean"]) for q in ("mean", "std", "sigma_n"))
-    return {"theta": th, "h_c": h_c, "cached_library": old["library"],
+    return {"law": law, "theta": th, "h_c": h_c, "cached_library": old["library"],
             "library": key.rpartition("|lib ")[2], "new": s,
             "old": {q: old[q] for q in ("mean", "std", "sigma_n")}, "diff": diff}
 
@@ -212,8 +212,8 @@ def _sweep_rows(st, label, pp):
 def run(quick: bool = False) -> Study:
     laws = " and ".join(describe_law(make_law(n, HCS[0]), vary=("h_c",))
                         for n in LAW_NAMES)
-    st = Study("study_7", "θ × h_c table; friction stress vs normal stress (bending "
-               "and rod laws)", law=laws)
+    st = Study("study_7", "θ × h_c table; friction stress vs normal stress (rod and "
+               "bending laws)", law=laws)
     if quick:
         thetas, hcs, per_hcs, step = (0, 5), (4e-6, 12e-6), (), A / 25
         window = (A, 2 * A)
@@ -223,13 +223,14 @@ def run(quick: bool = False) -> Study:
     pts = []
     for law in LAW_NAMES:
         pts += _open_points(cache, law, thetas, hcs, step, window, quick)
-    spot = None if quick else _spot_check(cache, pts, step)
+    spots = [] if quick else [s for s in (_spot_check(cache, pts, step, n)
+                                          for n in LAW_NAMES) if s is not None]
     per = []
     for law, law_hcs in PERIODIC_RUNS.items():
         per += _periodic_points(cache, law, [h for h in per_hcs if h in law_hcs], step)
     st.data.update(points=pts, periodic=per, step=step, window=window, laws=LAW_NAMES,
                    periodic_runs={n: sorted({p["h_c"] for p in per if p["law"] == n})
-                                  for n in LAW_NAMES}, spot=spot, exp_range=EXP_RANGE)
+                                  for n in LAW_NAMES}, spots=spots, exp_range=EXP_RANGE)
     secs = sum(p["seconds"] for p in pts) + sum(p["seconds"] for p in per)
     st.data["slide_seconds"] = secs
     st.data["slide_seconds_by_law"] = {
@@ -252,8 +253,8 @@ def run(quick: bool = False) -> Study:
     st.row("τ from the pair forces equals the force carried by the upper substrate "
            "(K u) at every increment", "max rel. diff ≤ 1e-3",
            f"{eq:.1e}", eq <= 1e-3)
-    if spot is not None:
-        st.row(f"reuse of the cached bending slides (computed with library "
+    for spot in spots:
+        st.row(f"reuse of the cached {spot['law']} slides (computed with library "
                f"{spot['cached_library']}): θ = {spot['theta']}°, h_c = "
                f"{spot['h_c'] * 1e6:.0f} µm recomputed with library {spot['library']}",
                f"τ̄, std and σ̄_n equal to {SPOT_TOL:.0e} of τ̄",
@@ -293,7 +294,7 @@ def run(quick: bool = False) -> Study:
 
 def _figure(st, pts, per, thetas):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    styles = {"bending": ("o-", "bending (default)"), "rod": ("s--", "rod")}
+    styles = {"bending": ("o-", "bending"), "rod": ("s--", "rod (default)")}
     ax = axes[0]
     ax.axvspan(EXP_RANGE[0] / 1e3, EXP_RANGE[1] / 1e3, color="0.9",
                label="experiments' σ_n range")
@@ -338,7 +339,7 @@ def _figure(st, pts, per, thetas):
                bbox_to_anchor=(0.5, 0.0))
     st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
               "from the h_c sweep (left) and the normal stress against h_c (right), "
-              "bending law (filled, solid) and rod law (open, dashed); grey band: the "
+              "rod law (the default: open, dashed) and bending law (filled, solid); grey band: the "
               "experiments' normal-stress range, 4.7–25 kPa.")
 
 
@@ -361,7 +362,7 @@ def _grid(data, law, fmt):
     return head + "\n" + "\n".join(rows)
 
 
-def table(data, law="bending") -> str:
+def table(data, law=DEFAULT) -> str:
     """The note's table for ``law``: τ̄, std/τ̄ and σ̄_n for every θ and h_c, with
     wall times."""
     return _grid(data, law, lambda p: f"{p['mean'] / 1e3:.2f} / "
@@ -374,7 +375,7 @@ def _ratio(r):
     return f"{r:.2f}" if r >= 0.01 else f"{r:.3f}"
 
 
-def sigma_table(data, law="bending") -> str:
+def sigma_table(data, law=DEFAULT) -> str:
     """σ̄_n (kPa) for every θ and h_c; points outside 4.7–25 kPa in italics."""
     def fmt(p):
         v = f"{p['sigma_n'] / 1e3:.2f}"
@@ -382,7 +383,7 @@ def sigma_table(data, law="bending") -> str:
     return _grid(data, law, fmt)
 
 
-def tau_table(data, law="bending") -> str:
+def tau_table(data, law=DEFAULT) -> str:
     """τ̄ (kPa) for every θ and h_c."""
     return _grid(data, law, lambda p: f"{p['mean'] / 1e3:.2f}")
 
@@ -398,7 +399,7 @@ def interpret(data) -> str:
         sig = np.array([p["sigma_n"] for p in pts])
         tau = np.array([p["mean"] for p in pts])
         n_in = int(_inside(sig).sum())
-        txt += (f"\n\n**{law} law**{' (the default)' if law == 'bending' else ''}. "
+        txt += (f"\n\n**{law} law**{' (the default)' if law == DEFAULT else ''}. "
                 "Mean normal stress σ̄_n (kPa; outside 4.7–25 kPa in italics):\n\n"
                 + sigma_table(data, law) + "\n\nFriction stress τ̄ (kPa):\n\n"
                 + tau_table(data, law) + "\n\nEach cell: τ̄ (kPa) / std/τ̄ / σ̄_n (kPa) "

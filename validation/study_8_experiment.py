@@ -5,19 +5,21 @@ The paper's experiment (Kaur et al., Langmuir 2026): a 4 x 4 mm bottom sample
 friction stress is the mean shear stress over 1-3 mm of sliding, forces divided by
 the 16 mm^2 sample area.  Here theta = 0, lambda = 1.006, h_c = 8 um, 1 mm PDMS
 layers, FFT, the run file's solver: the built-in example ``experiment``
-(fftpillar/examples/experiment.toml), with the default bending law.  Its inputs are
+(fftpillar/examples/experiment.toml), with the default rod law.  Its inputs are
 run folders under ``validation/runs/`` (not tracked), made from the repository's
 root by::
 
     fftpillar run --example experiment -o validation/runs/experiment -q
     fftpillar run --example experiment-theta5 -o validation/runs/experiment-theta5 -q
 
-(49 and 35 minutes on 2 cores with the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
+(about 85 and 55 minutes side by side on 2 cores with the rod law, 49 and 35 with
+the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
 names another folder for the first, and ``<that folder>-theta5`` is then used for
 the second).  A third, optional folder, ``-dy10`` (made by ``fftpillar run
 validation/cases/experiment-dy10.toml``), is the former beam-law check of a/5
 against a/10 and a/100 on the experiment itself; its rows appear only when its law
-is the law of the experiment run (with the bending law that check is study 12).
+is the law of the experiment run (with the bending law that check is study 12;
+with the rod law it has not been made).
 Every run read states its law (``contact.law`` of its ``summary.json``, or of its
 run file) in the study's data and rows.  This study does not run those slides; it
 reads the output folders, finished or not: ``summary.json`` when the run has ended, otherwise
@@ -31,7 +33,7 @@ the rows of the experiment run are taken from the committed results
 It also runs (and caches in ``results/study_8_dy.json``, keyed by the law) a step
 study on a scaled copy of the experiment (a 1 x 1 mm, 50 x 50 bottom sample under a
 top patch that covers it for the whole slide, same theta, lambda and 1 mm layers,
-the default law), slid 0.3 mm at dY = a/100, a/50, a/20, a/10, a/5, a/4, a/2,
+the default law, its bases on the 1 mm layers), slid 0.3 mm at dY = a/100, a/50, a/20, a/10, a/5, a/4, a/2,
 friction stress and std over 0.1-0.3 mm.  (The experiment's own step is measured by
 study 12, restarted from the experiment's snapshots.)  And it checks that the top patch of the
 example covers the bottom sample for the whole 3 mm travel.
@@ -153,7 +155,7 @@ def dy_study(quick=False):
     done = json.loads(cache.read_text()) if cache.exists() else {}
     iface = scaled_interface()
     cov = coverage(iface, [0.0, travel])
-    law = common.default_law(H_C)
+    law = common.default_law(H_C, thickness=H_LAYER)
     out = []
     for d in divisors:
         # entries without a law in the key are the former beam-law study
@@ -532,7 +534,7 @@ def run(quick: bool = False) -> Study:
         st.notes.append(f"the a/100 continuation in results/study_8_dy_experiment.json "
                         f"was made with {fine.get('law', 'the beam law')}, not the "
                         f"experiment run's {run_['law']}: not used (study 12 measures the "
-                        "step of the bending-law experiment)")
+                        "step of the bending-law experiment, not of the rod-law one)")
         fine = None
     if fine is not None:
         a_t = fine["a_t"]

@@ -15,7 +15,7 @@ and a smooth end of the lobe at 6 mm (20 um = 4R at alpha = 300),
 
 Combinations that the library refuses at construction (ValueError: no equilibrium)
 are probed with ``allow_no_equilibrium=True`` along the same slide up to their third
-unconverged increment, to record the measurement behind the refusal.  The bending law (the default law) is run on the same
+unconverged increment, to record the measurement behind the refusal.  The bending law (the former default) is run on the same
 set-up as a reference.
 
 Run: ``python validation/study_9_quartic_options.py [--quick]`` (~15 min on 2 busy
@@ -165,7 +165,7 @@ def run(quick: bool = False) -> Study:
                     f"{entry['n_converged']}/{entry['n_increments']} converged, "
                     f"tau={entry.get('friction_stress')}, {sec:.0f} s")
                 rows.append(entry)
-        for law_name, law in (("bending (default)", fp.BendingLaw(h_c=H_C)),):
+        for law_name, law in (("bending", fp.BendingLaw(h_c=H_C)),):
             res, sec = _slide(iface, law, travel, step)
             entry = {"theta_deg": theta, "law": law_name, **_record(res, sec, window)}
             rows.append(entry)
