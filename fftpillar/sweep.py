@@ -26,15 +26,15 @@ any run-file table (``[drive]``, ``[relaxation]``, ...)
     Keys merged into the base's table of the same name (e.g. a shorter travel
     for every case).
 
-Example (friction against normal stress, at loads the small example's bending
-law reaches: 1 to 6 kPa at theta = 5 and 15 deg; docs/cli/sweep_format.md)::
+Example (friction against normal stress, at loads the small example's rod law
+reaches: 3 to 12 kPa at theta = 5 and 15 deg; docs/cli/sweep_format.md)::
 
     description = "friction vs normal stress on the small example"
     example = "small"
     workers = 2
     [sweep]
     theta_deg = [5.0, 15.0]
-    normal_stress = [1e3, 2e3, 3e3, 4.5e3, 6e3]
+    normal_stress = [3e3, 4.5e3, 6e3, 9e3, 12e3]
     [substrate]
     mode = "fft"
 
