@@ -22,9 +22,10 @@ Then ``t = delta_y / r`` lies in the fraction cell ``[f_m, f_{m+1}]``,
     X(a, t) = lo + v (hi - lo)
 
 (bilinear in (a, t)); the slope is ``|(hi - lo) / (f_{m+1} - f_m) / r|``, the exact
-derivative of the bilinear P along delta_y inside the cell.  Cells are found by
-bisection: ``k`` is the largest index with ``o_k <= a``, capped at K - 2 (as
-``numpy.searchsorted(o, a, "right") - 1``), and likewise ``m``.
+derivative of the bilinear P along delta_y inside the cell.  ``k`` is the largest
+index with ``o_k <= a``, capped at K - 2 (as ``numpy.searchsorted(o, a, "right") -
+1``), and likewise ``m``: found from the uniform-grid guess when it brackets the
+value, else by bisection (:func:`_cell`).
 
 Arithmetic: the same float64 operations in the same order as the reference,
 without fused multiply-add (numba does not contract without ``fastmath``), so the
@@ -43,7 +44,25 @@ _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
 @numba.njit(**_JIT)
 def _cell(grid, x):  # pragma: no cover - compiled
-    """Largest k with grid[k] <= x, capped at len(grid) - 2 (x >= grid[0])."""
+    """Largest k with grid[k] <= x, capped at len(grid) - 2 (x >= grid[0]).
+
+    First the cell that a uniform grid with the same ends would give, kept if it
+    brackets x (always, on the uniform fraction grids; often, on the offsets);
+    else bisection.  The same k either way on a sorted grid (the check accepts
+    only the answer), so only the time differs: on the rod law's 82 x 201 table the
+    two bisections cost about 90 ns a pair, the guesses about half of that, and one
+    iteration at 159,092 sites went from 19.1-19.7 to 15.8-16.6 ms (best of eight,
+    ``benchmarks/bench_relax.py --floor --law rod``, results
+    ``relax-floor-rod-bisection.json`` and ``relax-floor-rod.json``).
+    """
+    n = grid.shape[0]
+    g = (x - grid[0]) / (grid[n - 1] - grid[0]) * (n - 1)
+    if g >= 0.0:                        # False for NaN and for x < grid[0]
+        k = n - 2
+        if g < n - 2:
+            k = int(g)
+        if grid[k] <= x and (k == n - 2 or x < grid[k + 1]):
+            return k
     lo = 0
     hi = grid.shape[0] - 1
     while hi - lo > 1:

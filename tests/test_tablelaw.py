@@ -153,6 +153,28 @@ def test_compiled_interpolation_equals_the_numpy_reference_bit_for_bit():
     assert 0.2 < pf.engaged.mean() < 0.8                     # both branches exercised
 
 
+@pytest.mark.parametrize("grid", [
+    np.linspace(0.0, 1.0, 201),                                   # the fractions
+    2 * R * np.sin(0.5 * np.pi * np.arange(81) / 80),             # crowded to 2R
+    np.array([0.0, 1e-9, 2e-9, 5e-6, 9.9e-6, 1e-5]),              # far from uniform
+    np.array([0.0, 1.0]),                                         # one cell
+])
+def test_cell_lookup_is_the_sorted_search_whatever_the_guess(grid):
+    # The compiled cell search tries the uniform-grid cell first and bisects when
+    # that does not bracket the value: it must give numpy's searchsorted cell
+    # (capped at K - 2) exactly, at the grid values, one ulp either side, between
+    # them, below, above and for NaN (the callers' x >= grid[0] is not assumed).
+    from fftpillar import _tableloops
+    rng = np.random.default_rng(7)
+    xs = np.concatenate([grid, np.nextafter(grid, -np.inf), np.nextafter(grid, np.inf),
+                         rng.uniform(-0.1, 1.1, 2000) * grid[-1],
+                         [-1.0, 0.0, 2 * grid[-1], np.inf, np.nan]])
+    got = np.array([_tableloops._cell(grid, x) for x in xs])
+    want = np.clip(np.searchsorted(grid, xs, "right") - 1, 0, grid.size - 2)
+    want[np.isnan(xs)] = 0                    # bisection's answer, as before
+    assert np.array_equal(got, want)
+
+
 def test_bilinear_data_are_reproduced_exactly():
     # X(a, t) = c0 + c1 a + c2 t + c3 a t is bilinear, so the interpolation is exact
     # (up to rounding: ~10 float operations on O(1) values, tolerance 1e-13 of the
