@@ -14,20 +14,21 @@ from pathlib import Path
 __all__ = ["example_names", "example_path", "example_description", "RUN_TIMES"]
 
 #: Expected wall time of ``fftpillar run --example NAME`` (the whole command), as
-#: ``fftpillar examples`` states it.  Measured on the 2-core development machine:
-#: the experiments idle (docs/robustness.md: 49.0 and 34.8 min); the others with
-#: ``fftpillar run --example NAME -q`` under a load of 9 to 10 from other jobs
-#: (small 25 s, 9 s of it the run itself; mm-5x5 11 s; paper-theta0, 5, 15: 39,
-#: 47, 50 s; periodic 78 s), so an idle machine takes about a third of that.
+#: ``fftpillar examples`` states it.  Measured on the 2-core development machine with
+#: the rod law: the experiments started side by side (README, "The experiment
+#: itself": 53.6 and 39.5 min); the others with ``fftpillar run --example
+#: NAME -q`` while the other core ran an experiment, the rod tables cached (small
+#: 4.4 s, 5.3 s with the table built; mm-5x5 5.1 s; paper-theta0, 5, 15: 8.9, 12.1,
+#: 11.4 s; periodic 19.7 s).
 RUN_TIMES = {
-    "experiment": "about 49 min",
-    "experiment-theta5": "about 35 min",
-    "mm-5x5": "about 10 s",
+    "experiment": "about 55 min",
+    "experiment-theta5": "about 40 min",
+    "mm-5x5": "about 5 s",
     "paper-theta0": "under a minute",
     "paper-theta15": "under a minute",
     "paper-theta5": "under a minute",
-    "periodic": "1 to 2 min",
-    "small": "seconds (2 s idle, 25 s on a busy machine)",
+    "periodic": "under a minute",
+    "small": "seconds (about 5 s)",
 }
 
 

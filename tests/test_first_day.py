@@ -279,14 +279,14 @@ def test_a_run_started_before_tables_were_inlined_still_resumes(tmp_path, monkey
 
 
 def test_examples_state_size_and_run_time(capsys):
-    """Before: only the names and descriptions (the experiments take 35-49 min)."""
+    """Before: only the names and descriptions (the experiments take 40-55 min)."""
     assert run("examples") == 0
     text = capsys.readouterr().out
     for name in config.example_names():
         line = next(ln for ln in text.splitlines() if ln.startswith(name + " "))
         assert " pillars, " in line and " increments, " in line
         assert "not measured" not in line
-    assert "71,862 + 40,000 pillars, 751 increments, fft; about 49 min" in text
+    assert "71,862 + 40,000 pillars, 751 increments, fft; about 55 min" in text
 
 
 # ------------------------------------------------------------------- 6. sweeps

@@ -12,8 +12,8 @@ root by::
     fftpillar run --example experiment -o validation/runs/experiment -q
     fftpillar run --example experiment-theta5 -o validation/runs/experiment-theta5 -q
 
-(about 85 and 55 minutes side by side on 2 cores with the rod law, 49 and 35 with
-the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
+(53.6 and 39.5 minutes, started side by side on 2 cores, with the rod law; 49 and
+35 with the bending law; ``FFTPILLAR_EXPERIMENT_RUN``
 names another folder for the first, and ``<that folder>-theta5`` is then used for
 the second).  A third, optional folder, ``-dy10`` (made by ``fftpillar run
 validation/cases/experiment-dy10.toml``), is the former beam-law check of a/5
