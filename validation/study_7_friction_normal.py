@@ -43,8 +43,8 @@ import numpy as np
 import fftpillar as fp
 from fftpillar import lattice
 
-from common import (A, H_P, LAM, R, STEP, WINDOW, Cache, Study, Timer,
-                    bending_law, default_law, describe_law, describe_relaxation, fast_relaxation,
+from common import (A, H_P, LAM, R, STEP, WINDOW, Cache, Study, Timer, bending_law,
+                    default_law, describe_law, describe_relaxation, fast_relaxation,
                     log, material, open_slide, paper_slide, plt, steady_stats)
 
 THETAS = (0, 5, 15, 30, 45)
@@ -56,7 +56,7 @@ EXP_RANGE = (4.7e3, 25e3)  # Pa [paper]
 LAW_NAMES = ("rod", "bending")      # "rod" is the default law
 DEFAULT = LAW_NAMES[0]
 # The periodic cells run per law (h_c, m): all four for both laws (bending 331-874 s
-# each; rod 553 and 856 s at 12 and 16 um).  Before the rod law's table was closed at
+# each; rod 336-1621 s).  Before the rod law's table was closed at
 # |dx| = 2R (fftpillar.tablelaw.close_table) its h_c = 12 um cell stalled at the first
 # increment.  They resume through the partial cache.
 PERIODIC_RUNS = {"rod": PERIODIC_HCS, "bending": PERIODIC_HCS}
@@ -339,8 +339,8 @@ def _figure(st, pts, per, thetas):
                bbox_to_anchor=(0.5, 0.0))
     st.figure(fig, "study7_friction_normal.png", "Friction stress against normal stress "
               "from the h_c sweep (left) and the normal stress against h_c (right), "
-              "rod law (the default: open, dashed) and bending law (filled, solid); grey band: the "
-              "experiments' normal-stress range, 4.7–25 kPa.")
+              "rod law (the default: open, dashed) and bending law (filled, solid); "
+              "grey band: the experiments' normal-stress range, 4.7–25 kPa.")
 
 
 def _cell(data, law, th, h):
