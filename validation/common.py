@@ -68,7 +68,7 @@ def bending_law(h_c=H_C, **options):
     override its fields.
 
     The default law until the rod law replaced it; the studies that ran with it and
-    were not rerun (1-6, 9, 11, 12, 15), and those that test its formulas (2, 6, 13),
+    were not rerun (1-6, 9, 11, 15), and those that test its formulas (2, 6, 13),
     name it through this function.
     """
     return fp.BendingLaw(h_c=h_c, **options)

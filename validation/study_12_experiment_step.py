@@ -2,7 +2,9 @@
 
 The experiment example (fftpillar/examples/experiment.toml: a 4 x 4 mm bottom sample,
 200 x 200 pillars, under a 203 x 354 top patch, lambda = 1.006, h_c = 8 um, the
-bending law, 1 mm PDMS layers, FFT) slides 3 mm at dY = a/5 and reports the
+law of its run file (the rod law; the bending law's windows, from the runs made
+before the default changed, stay in the cache), 1 mm PDMS layers, FFT) slides 3 mm
+at dY = a/5 and reports the
 mean tau over Y in [1, 3] mm.  On the paper's 41^2/57^2 patch (study 10) a/5 is
 +5.7 % off at theta = 0 (mostly sampling of the sawtooth) but -0.26 % at 5 deg; this
 study measures the step on the experiment itself, where a full rerun at a/25 would
@@ -319,13 +321,24 @@ def periodic_estimate(rec, info):
 
 
 def _windows(quick):
-    """Cached windows whose run law matches the runs present (all cached ones when the
-    run folders are absent: a fresh clone reads the committed numbers)."""
+    """Cached windows whose run law matches the runs present; where a run folder is
+    absent (a fresh clone reads the committed numbers), those of the law that the
+    committed results/study_12.json used at that angle (the cache holds the windows
+    of every law the experiment ran with; all of them where nothing says which)."""
     _, data = _cache()
     have = {th: (d / "summary.json").exists() for th, d in RUN_DIRS.items()}
+    committed = {}
+    old = common.RESULTS / "study_12.json"
+    if old.exists():
+        for w in json.loads(old.read_text())["data"].get("windows", {}).values():
+            committed[w["theta"]] = w["law"]
     out = {}
     for key, w in data.items():
-        if have.get(w["theta"]) and not key.endswith(law_of(RUN_DIRS[w["theta"]])):
+        th = w["theta"]
+        if have.get(th):
+            if not key.endswith(law_of(RUN_DIRS[th])):
+                continue
+        elif th in committed and w["law"] != committed[th]:
             continue
         out[key] = w
     return out, have
