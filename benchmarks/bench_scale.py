@@ -1,0 +1,132 @@
+"""Scale benchmark (issue 21): a periodic cell of about 10^6 sites, the default law.
+
+For each size asked for, the cell ``Interface.periodic(20e-6, radius=5e-6,
+height=16e-6, theta=radians(5), lam=1.006, min_sites=N, tol=1e-3)`` with the
+default pair law (``RodLaw(h_c=8e-6)``, its bases on the 1 mm layers), 1 mm PDMS
+layers, mode "fft", the default relaxation and threads.  Timed, in one process:
+
+``interface_s``
+    Building the interface (the supercell search), s.
+``model_s``
+    Building the :class:`fftpillar.Model`: the substrate kernels (computed: no
+    kernel cache, as in a first run), the FFT plans (the library's wisdom file) and
+    the rod law's pair table (read from ``$FFTPILLAR_CACHE`` when that is set and
+    holds it, else computed; the record names the folder), s.
+``first_s``, ``first_iterations``
+    The equilibrium at Y = 0, relaxed from rest.
+``increment_s``, ``iterations``
+    Each of ``--increments`` increments of a/100 after it (their mean is
+    ``per_increment_s``).
+``rss_bytes``, ``bytes_per_site``
+    The peak resident set of the process after the slide, and its excess over the
+    peak after the imports (fftpillar's model and sliding, numpy, pyFFTW:
+    ``baseline_bytes``) per site (top + bottom).
+    A peak only grows, so each size after the first is measured against the
+    larger of the baseline and the peaks before it: run one size per process
+    (the default) for a clean number.
+
+Usage::
+
+    python benchmarks/bench_scale.py                      # 10^6 sites, 3 increments
+    python benchmarks/bench_scale.py --sites 100000 --increments 5
+
+Prints a table and writes benchmarks/results/scale.json (atomically).  The targets
+of issue 21 at 10^6 sites: <= 2 s per increment, <= 600 B per site, a build of
+<= 15 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+
+BASELINE = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # before numpy
+
+import fftpillar as fp  # noqa: E402
+from fftpillar.model import Model  # noqa: E402
+from fftpillar.sliding import collect, islide  # noqa: E402
+
+from _common import machine_info  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+A, R, HP, H_C, THICKNESS = 20e-6, 5e-6, 16e-6, 8e-6, 1e-3   # m
+
+
+def _peak() -> int:
+    """Peak resident set of this process so far, bytes (Linux reports KiB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def one(min_sites: int, increments: int, baseline: int) -> dict:
+    """Build and slide one cell; the timings (s), iterations and memory (bytes)."""
+    t0 = time.perf_counter()
+    iface = fp.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5.0),
+                                  lam=1.006, min_sites=min_sites, tol=1e-3)
+    t1 = time.perf_counter()
+    law = fp.RodLaw(h_c=H_C, thickness=THICKNESS,
+                    cache_dir=os.environ.get("FFTPILLAR_CACHE"))
+    model = Model(iface, law, fp.Material(thickness=THICKNESS), mode="fft")
+    t2 = time.perf_counter()
+    drive = fp.Drive(travel=increments * A / 100, step=A / 100)
+    res = collect(islide(model, drive, fp.Relaxation()))
+    sites = iface.top.n_sites + iface.bottom.n_sites
+    peak = _peak()
+    secs = [float(s) for s in res.seconds]
+    its = [int(i) for i in res.iterations]
+    return {"min_sites": min_sites, "sites": sites, "n_top": iface.top.n_sites,
+            "n_bottom": iface.bottom.n_sites, "interface_s": t1 - t0,
+            "model_s": t2 - t1, "first_s": secs[0], "first_iterations": its[0],
+            "increment_s": secs[1:], "iterations": its[1:],
+            "per_increment_s": sum(secs[1:]) / max(1, len(secs) - 1),
+            "ms_per_iteration": 1e3 * sum(secs[1:]) / max(1, sum(its[1:])),
+            "all_converged": bool(res.converged.all()), "rss_bytes": peak,
+            "bytes_per_site": (peak - baseline) / sites}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sites", type=int, nargs="+", default=[1_000_000],
+                    help="min_sites of each cell (default 1000000)")
+    ap.add_argument("--increments", type=int, default=3,
+                    help="increments of a/100 after the first equilibrium (default 3)")
+    ap.add_argument("--output", default=str(HERE / "results" / "scale.json"))
+    args = ap.parse_args(argv)
+    for name, value in (("sites", min(args.sites)), ("increments", args.increments)):
+        if value < 1:
+            raise ValueError(f"--{name}: got {value}; expected a positive integer")
+    baseline = _peak()
+    records = []
+    for n in args.sites:
+        rec = one(n, args.increments, max([baseline] + [r["rss_bytes"] for r in records]))
+        records.append(rec)
+        print(f"# min_sites {n}: {rec['sites']} sites done", file=sys.stderr, flush=True)
+    header = ("sites", "interface_s", "model_s", "first_s", "per_increment_s",
+              "ms_per_iteration", "bytes_per_site")
+    print(" ".join(f"{h:>16}" for h in header))
+    for r in records:
+        print(" ".join(f"{r[h]:>16.4g}" if isinstance(r[h], float) else f"{r[h]:>16}"
+                       for h in header))
+    out = {"benchmark": "scale", "command": "python benchmarks/bench_scale.py "
+           + " ".join(argv if argv is not None else sys.argv[1:]),
+           "machine": machine_info(), "cache": os.environ.get("FFTPILLAR_CACHE"),
+           "baseline_bytes": baseline, "baseline_before_numpy_bytes": BASELINE,
+           "law": fp.RodLaw(h_c=H_C, thickness=THICKNESS).summary(),
+           "records": records, "loadavg_end": list(os.getloadavg())}
+    path = Path(args.output)
+    if path.parent == Path("."):
+        path = HERE / "results" / path.name
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(out, indent=1) + "\n")
+    os.replace(tmp, path)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
