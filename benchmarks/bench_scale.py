@@ -11,7 +11,7 @@ layers, mode "fft", the default relaxation and threads.  Timed, in one process:
     Building the :class:`fftpillar.Model`: the substrate kernels (computed: no
     kernel cache, as in a first run), the FFT plans (the library's wisdom file) and
     the rod law's pair table (read from ``$FFTPILLAR_CACHE`` when that is set and
-    holds it, else computed; the record names the folder), s.
+    holds it, else computed; the record's ``cache`` says whether it was set), s.
 ``first_s``, ``first_iterations``
     The equilibrium at Y = 0, relaxed from rest.
 ``increment_s``, ``iterations``
@@ -114,7 +114,9 @@ def main(argv=None) -> int:
                        for h in header))
     out = {"benchmark": "scale", "command": "python benchmarks/bench_scale.py "
            + " ".join(argv if argv is not None else sys.argv[1:]),
-           "machine": machine_info(), "cache": os.environ.get("FFTPILLAR_CACHE"),
+           "machine": machine_info(),
+           # where the pair table came from, without the folder (no machine paths)
+           "cache": "$FFTPILLAR_CACHE" if os.environ.get("FFTPILLAR_CACHE") else None,
            "baseline_bytes": baseline, "baseline_before_numpy_bytes": BASELINE,
            "law": fp.RodLaw(h_c=H_C, thickness=THICKNESS).summary(),
            "records": records, "loadavg_end": list(os.getloadavg())}
