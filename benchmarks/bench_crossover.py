@@ -32,15 +32,14 @@ products run on one BLAS thread (:class:`fftpillar.substrate.MatrixSubstrate`).
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import fftpillar as fp
+from fftpillar import io as fio
 from fftpillar import sliding
 
 from _common import machine_info
@@ -118,9 +117,7 @@ def main(argv=None) -> int:
            "machine": machine_info(), "crossover_sites": cross, "records": records}
     path = Path(args.output)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_path = path.with_name(path.name + ".tmp")
-    tmp_path.write_text(json.dumps(out, indent=1) + "\n")
-    os.replace(tmp_path, path)
+    fio.write_json(path, out)
     print(f"wrote {path}")
     return 0
 

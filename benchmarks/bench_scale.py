@@ -38,7 +38,6 @@ of issue 21 at 10^6 sites: <= 2 s per increment, <= 600 B per site, a build of
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import resource
@@ -49,6 +48,7 @@ from pathlib import Path
 BASELINE = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024   # before numpy
 
 import fftpillar as fp  # noqa: E402
+from fftpillar import io as fio  # noqa: E402
 from fftpillar.model import Model  # noqa: E402
 from fftpillar.sliding import collect, islide  # noqa: E402
 
@@ -123,9 +123,7 @@ def main(argv=None) -> int:
     path = Path(args.output)
     if path.parent == Path("."):
         path = HERE / "results" / path.name
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(out, indent=1) + "\n")
-    os.replace(tmp, path)
+    fio.write_json(path, out)
     print(f"wrote {path}")
     return 0
 
