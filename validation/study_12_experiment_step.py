@@ -320,6 +320,13 @@ def periodic_estimate(rec, info):
                 run_path=run_f / ref - 1)
 
 
+def _committed() -> dict:
+    """The ``data`` of the committed results/study_12.json ({} without one): what a
+    fresh clone, without the run folders, reports."""
+    old = common.RESULTS / "study_12.json"
+    return json.loads(old.read_text())["data"] if old.exists() else {}
+
+
 def _windows(quick):
     """Cached windows whose run law matches the runs present; where a run folder is
     absent (a fresh clone reads the committed numbers), those of the law that the
@@ -327,11 +334,8 @@ def _windows(quick):
     of every law the experiment ran with; all of them where nothing says which)."""
     _, data = _cache()
     have = {th: (d / "summary.json").exists() for th, d in RUN_DIRS.items()}
-    committed = {}
-    old = common.RESULTS / "study_12.json"
-    if old.exists():
-        for w in json.loads(old.read_text())["data"].get("windows", {}).values():
-            committed[w["theta"]] = w["law"]
+    committed = {w["theta"]: w["law"]
+                 for w in _committed().get("windows", {}).values()}
     out = {}
     for key, w in data.items():
         th = w["theta"]
@@ -388,17 +392,13 @@ def run(quick: bool = False) -> Study:
             checks[f"{w['theta']}|{w['start'] * 1e3:.4f}"] = restart_check(
                 w, RUN_DIRS[w["theta"]])
     if not all(have.values()):   # keep the committed restart checks
-        old = common.RESULTS / "study_12.json"
-        if old.exists():
-            for k, v in json.loads(old.read_text())["data"].get("restart", {}).items():
-                checks.setdefault(k, v)
+        for k, v in _committed().get("restart", {}).items():
+            checks.setdefault(k, v)
     st.data["restart"] = checks
     infos = {str(th): run_info(d) for th, d in RUN_DIRS.items() if have[th]}
     if not all(have.values()):   # the committed numbers of the absent runs
-        old = common.RESULTS / "study_12.json"
-        if old.exists():
-            for k, v in json.loads(old.read_text())["data"].get("runs", {}).items():
-                infos.setdefault(k, v)
+        for k, v in _committed().get("runs", {}).items():
+            infos.setdefault(k, v)
     st.data["runs"] = infos
     periodic = {}
     for key, c in cmp_.items():
