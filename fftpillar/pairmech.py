@@ -244,6 +244,11 @@ class CantileverResult:
     energy: float
 
 
+#: Largest mismatch of the load point's axial position, relative to the lever arm,
+#: that :func:`cantilever` accepts as converged (its secant stops at 1e-14).
+_SHOOT_TOL = 1e-9
+
+
 def cantilever(load, lever_arm, pillars: Pillars, material: Material, *, shear=True,
                base_rotation=True, extension=True, rtol=1e-13) -> CantileverResult:
     """Geometrically exact cantilever with a perpendicular dead load.
@@ -324,6 +329,18 @@ def cantilever(load, lever_arm, pillars: Pillars, material: Material, *, shear=T
     else:  # pragma: no cover - the secant converges in ~10 steps for w/l < 1
         raise RuntimeError("cantilever: the shooting did not converge")
     y, z, phi, u_rod = shoot(z1)
+    # a stalled secant (g1 == g0) leaves the loop too: only a consistent load
+    # point is an answer (at larger loads the secant from the straight rod stalls
+    # or runs to another branch)
+    if not abs(z - z1) <= _SHOOT_TOL * ell:
+        raise RuntimeError(f"cantilever: the shooting did not converge (load {P!r} N, "
+                           f"lever arm {ell!r} m: load point inconsistent by "
+                           f"{abs(z - z1) / ell:.1e} of the lever arm)")
+    # ... and only the loaded branch: a positive load moves its point along itself
+    if not y > 0:
+        raise RuntimeError(f"cantilever: the shooting found an equilibrium off the "
+                           f"loaded branch (load {P!r} N, lever arm {ell!r} m: "
+                           f"deflection {float(y)!r} m against the load)")
     m0 = P * z1
     return CantileverResult(load=P, lever_arm=ell, deflection=float(y),
                             shortening=float(ell - z), rotation=float(phi),

@@ -67,6 +67,24 @@ def test_pure_bending_matches_the_elliptic_elastica(w_lin):
     assert r.base_rotation == 0.0
 
 
+def test_cantilever_beyond_its_reach_raises_instead_of_answering():
+    # The secant from the straight rod reaches the loaded branch of the pure-bending
+    # elastica up to a linear deflection of ~1.9 l (exact w/l 0.74).  Beyond, it
+    # either fails (2 l, 3 l) or stalls on a looped equilibrium with the load point
+    # moved against the load (6 l: w/l = -0.35 before this check).  Either way the
+    # answer must be an error, not a number.
+    EI, _ = _constants()
+    ell = 12e-6
+    for w_lin in (2.0, 3.0, 6.0):
+        with pytest.raises(RuntimeError, match="cantilever: the shooting"):
+            pm.cantilever(3 * EI * w_lin / ell**2, ell, PIL, HALF, **EXACT)
+    # up to there it is exact (the elastica test above, to linear 1.5 l)
+    P = 3 * EI * 1.9 / ell**2
+    y, _, _ = elastica(math.sqrt(P * ell**2 / EI))
+    assert pm.cantilever(P, ell, PIL, HALF, **EXACT).deflection / ell == \
+        pytest.approx(y, rel=1e-6)
+
+
 def test_small_load_compliance_each_term_and_all():
     # P such that the exact response is linear to ~1e-9 (the nonlinear correction is
     # O((w/l)^2) = 1e-8 here); the tolerance is 1e-3, we hold 1e-6.
