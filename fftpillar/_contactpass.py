@@ -1,4 +1,4 @@
-"""One compiled pass of the residual's contact part per evaluation (numba).
+"""The residual's contact part of one evaluation in compiled passes (numba).
 
 :func:`contact_pass` does, for :meth:`fftpillar.model.Model.force_function`, what
 the numpy path does in several passes and temporaries: the Verlet list's rebuild
@@ -6,8 +6,13 @@ test, the base positions, the separations (minimum image), the pair geometry of
 :func:`fftpillar.laws.pair_geometry`, the pair law's force, engaged flag and (when
 asked) stiffness, the accumulation onto both layers and the subtraction of the
 restoring force.  One loop over the sites (finiteness and the largest move since
-the list was built), one over the candidate pairs, one over the sites; no
-temporaries (the result and the per-pair flags are the caller's buffers).
+the list was built), one over the candidate pairs (:func:`pair_forces`, which
+writes one force per pair into a buffer the caller may keep) and one over the
+pairs and the sites that sums them (:func:`fftpillar._pairloops.residual_into`,
+the sums of the numpy path).  The pair loop may run
+as two halves on two threads (``runner``): each pair's numbers depend on that
+pair alone and the sums are made afterwards in the pairs' order, so one thread
+and two give the same bits.
 
 The laws (``kind``, with the parameters ``prm`` that
 :func:`fftpillar.contact.fused_law` takes from a law object):
@@ -28,9 +33,9 @@ same float64 operations in the same order (no fused multiply-add: numba does not
 contract without ``fastmath``), so the residual, the engaged flags and the
 stiffnesses are bit-identical to the numpy path (tested in
 tests/test_contactpass.py, for every law, on open patches and periodic cells).
-A pair surely beyond 2R (``d^2 > 4R^2 (1 + 1e-12)``) is skipped: its force is
-+-0 under every law, and adding +-0 changes no sum (a sum that starts at +0 is
-never -0), so no bit changes; ``np.hypot`` itself is called only near ``d = 2R``
+A pair surely beyond 2R (``d^2 > 4R^2 (1 + 1e-12)``) gets the force +0 without
+its law: its force is +-0 under every law, and adding +0 where the reference adds
++-0 changes no sum (a sum that starts at +0 is never -0), so no bit changes; ``np.hypot`` itself is called only near ``d = 2R``
 and by the beam law, whose force uses d.  Two things of the reference cannot be
 written so, and the caller keeps the numpy
 path for them: the minimum image of a periodic cell with non-orthogonal cell
@@ -40,8 +45,9 @@ may use fused multiply-adds, machine by machine).  Along an axis (e_s with
 components in {0, +-1}) each of these products is exact and so is their sum, so
 ``r0 e0 + r1 e1`` here is the BLAS result whatever its order or contraction.
 
-Compiled on first use and cached on disk; releases the GIL.  Shapes are not
-checked here: the caller owns the arrays.
+The passes are compiled on first use, cached on disk and release the GIL
+(:func:`contact_pass` itself is Python: it runs them).  Shapes are not checked
+here: the caller owns the arrays.
 """
 
 from __future__ import annotations
@@ -51,12 +57,17 @@ import math
 import numba
 import numpy as np
 
+from ._pairloops import residual_into
 from ._tableloops import lookup
 
-__all__ = ["contact_pass", "BENDING", "BEAM", "QUARTIC", "TABLE", "OK", "STALE",
-           "NONFINITE"]
+__all__ = ["contact_pass", "pair_forces", "SPLIT_MIN_PAIRS", "BENDING", "BEAM",
+           "QUARTIC", "TABLE", "OK", "STALE", "NONFINITE"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
+#: The per-pair helpers are inlined into the pass by numba itself (``inline=
+#: "always"``): as calls, LLVM kept them out of line and the per-pair call cost
+#: more than the arithmetic (see :data:`fftpillar._tableloops._INLINE`).
+_INLINE = dict(_JIT, inline="always")
 
 #: Law kinds of :func:`contact_pass`.
 BENDING, BEAM, QUARTIC, TABLE = 0, 1, 2, 3
@@ -66,20 +77,20 @@ BENDING, BEAM, QUARTIC, TABLE = 0, 1, 2, 3
 OK, STALE, NONFINITE = 0, 1, 2
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _maximum(a, b):  # pragma: no cover - compiled
     """``np.maximum(a, b)`` for non-NaN float64 (b returned on ties)."""
     return a if a > b else b
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _contact_x(p, dx, four_rr):  # pragma: no cover - compiled
     """``P dx / sqrt(4R^2 - dx^2)``, 0 where the chord vanishes (laws._contact_x)."""
     chord = math.sqrt(_maximum(four_rr - dx * dx, 0.0))
     return p * dx / chord if chord > 0 else 0.0
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _bending(prm, dx, delta_y, active, s, four_rr):  # pragma: no cover - compiled
     """``(F_y coefficient, F_x, engaged, stiffness)`` of BendingLaw."""
     on = active and delta_y < prm[1] and abs(dx) <= prm[2]
@@ -88,7 +99,7 @@ def _bending(prm, dx, delta_y, active, s, four_rr):  # pragma: no cover - compil
     return (-s) * p, f_x, on, prm[0] if on else 0.0
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _beam(prm, r0, r1, dist, active, s, e_s, two_r):  # pragma: no cover - compiled
     """``(F_0, F_1, engaged, stiffness)`` of BeamLaw (force in cell coordinates)."""
     if dist > 0:
@@ -110,7 +121,7 @@ def _beam(prm, r0, r1, dist, active, s, e_s, two_r):  # pragma: no cover - compi
     return f0, f1, active and dist < two_r, prm[0] if active else 0.0
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _quartic(prm, dx, delta_y, active, s, radius, two_r,
              four_rr):  # pragma: no cover - compiled
     """``(F_y, F_x, engaged, stiffness)`` of QuarticLaw."""
@@ -169,12 +180,26 @@ def _sites(x_top0, x_bot0, uv, ref_top, ref_bot, check):  # pragma: no cover
     return True, best
 
 
-@numba.njit(**_JIT)
+#: Fewest candidate pairs for which :func:`contact_pass` splits the pairs between
+#: two threads (with a concurrent ``runner``) [choice: below it the hand-over to
+#: the worker, tens of microseconds, is a noticeable part of the pass].
+SPLIT_MIN_PAIRS = 20_000
+
+
 def contact_pass(kind, prm, offsets, fractions, release, table_force, table_normal,
                  x_top0, x_bot0, uv, restoring, i, j, ref_top, ref_bot, half_skin,
                  check, v, w, wrap, e_s, e_x, s, radius, out, engaged, stiffness,
-                 want_stiffness):  # pragma: no cover - compiled
-    """Residual ``[sum_j F_ij; -sum_i F_ij] - restoring`` of one state, in one pass.
+                 want_stiffness, runner=None, scratch=None):
+    """Residual ``[sum_j F_ij; -sum_i F_ij] - restoring`` of one state.
+
+    Three compiled passes: the sites (finiteness and the Verlet test,
+    :func:`_sites`), the pairs (:func:`pair_forces`: geometry, law, engaged flags
+    and stiffnesses, one force per pair) and the sums (:func:`fftpillar._pairloops.residual_into`,
+    in the pairs' order).  With a concurrent ``runner`` and at least
+    :data:`SPLIT_MIN_PAIRS` pairs, the pairs are split in two halves run on two
+    threads at once; each pair's force depends on that pair only and the sums run
+    afterwards in one order, so the residual, flags and stiffnesses are the same
+    bits on one thread or two (tested).
 
     Parameters
     ----------
@@ -215,6 +240,11 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         Written when ``want_stiffness``: the law's pair stiffness, N/m, for the
         active pairs (``d <= 2R``), NaN for the others (so that the caller can
         take the mean over the active pairs, as ``Model.mean_pair_stiffness``).
+    want_stiffness : bool
+    runner : fftpillar.resources.LayerRunner, optional
+        Runs two calls at once when ``runner.concurrent`` (default: one thread).
+    scratch : ndarray, shape (P, 2), optional
+        Buffer of the per-pair forces (N), reused where given; else allocated.
 
     Returns
     -------
@@ -226,16 +256,39 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         return NONFINITE
     if check and math.sqrt(best) > half_skin:
         return STALE
+    p = i.shape[0]
+    force = scratch if scratch is not None and scratch.shape == (p, 2) else \
+        np.empty((p, 2))
+    args = (kind, prm, offsets, fractions, release, table_force, table_normal,
+            x_top0, x_bot0, uv, i, j, v, w, wrap, e_s, e_x, s, radius, force,
+            engaged, stiffness, want_stiffness)
+    if runner is not None and runner.concurrent and p >= SPLIT_MIN_PAIRS:
+        half = p // 2
+        runner(lambda r: pair_forces(*args, *r), (0, half),
+               lambda r: pair_forces(*args, *r), (half, p))
+    else:
+        pair_forces(*args, 0, p)
+    residual_into(i, j, force, restoring, x_top0.shape[0], out)
+    return OK
+
+
+@numba.njit(**_JIT)
+def pair_forces(kind, prm, offsets, fractions, release, table_force, table_normal,
+                x_top0, x_bot0, uv, i, j, v, w, wrap, e_s, e_x, s, radius, force,
+                engaged, stiffness, want_stiffness, k0, k1):  # pragma: no cover
+    """The force on the top pillar of pairs ``k0 <= k < k1`` (in place).
+
+    Writes ``force[k]`` (N; +0 for a pair surely beyond 2R, whose force is +-0
+    under every law: adding +0 to a sum changes no bit), ``engaged[k]`` and,
+    with ``want_stiffness``, ``stiffness[k]``; reads nothing another range
+    writes.  Arguments as :func:`contact_pass`.
+    """
     n_top = x_top0.shape[0]
-    n = out.shape[0]
-    for r in range(n):
-        out[r, 0] = 0.0
-        out[r, 1] = 0.0
     two_r = 2 * radius
     four_rr = 4 * radius * radius
     far2 = four_rr * (1 + 1e-12)
     near2 = four_rr * (1 - 1e-12)
-    for k in range(i.shape[0]):
+    for k in range(k0, k1):
         a, b = i[k], j[k]
         d0 = (x_top0[a, 0] + uv[a, 0]) - (x_bot0[b, 0] + uv[n_top + b, 0])
         d1 = (x_top0[a, 1] + uv[a, 1]) - (x_bot0[b, 1] + uv[n_top + b, 1])
@@ -251,6 +304,8 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
         # reference's np.hypot, same bits) near the edge and wherever d is used
         s2 = r0 * r0 + r1 * r1
         if s2 > far2:
+            force[k, 0] = 0.0
+            force[k, 1] = 0.0
             engaged[k] = False
             if want_stiffness:
                 stiffness[k] = math.nan
@@ -281,21 +336,9 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
                 fy, fx = (-s) * p, 0.0 * p
             f0 = fy * e_s[0] + fx * e_x[0]
             f1 = fy * e_s[1] + fx * e_x[1]
+        force[k, 0] = f0
+        force[k, 1] = f1
         engaged[k] = on
         if want_stiffness:
             stiffness[k] = st if active else math.nan
-        out[a, 0] += f0
-        out[a, 1] += f1
-        out[n_top + b, 0] += f0
-        out[n_top + b, 1] += f1
-    for r in range(n_top):
-        out[r, 0] = out[r, 0] - restoring[r, 0]
-        out[r, 1] = out[r, 1] - restoring[r, 1]
-    # as _pairloops.residual: the bottom sums are negated after summation (+0.0
-    # without pairs, numpy's integer 0)
-    sign = -1.0 if i.shape[0] > 0 else 1.0
-    for r in range(n_top, n):
-        out[r, 0] = sign * out[r, 0] - restoring[r, 0]
-        out[r, 1] = sign * out[r, 1] - restoring[r, 1]
-    return OK
 

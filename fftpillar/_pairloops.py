@@ -13,11 +13,12 @@ pair law, written as one loop each instead of several numpy passes:
 ``residual``
     Accumulate the pair forces onto both layers (Newton's third law) and subtract
     the restoring force: ``[sum_j F_ij; -sum_i F_ij] - restoring`` in one pass over
-    the pairs and one over the sites.
+    the pairs and one over the sites (``residual_into``: the same into a given
+    array, the sums the compiled contact pass also uses).
 
 These are the passes of the numpy path, the reference of the fused contact pass
-(:mod:`fftpillar._contactpass`), which does all of them and the pair law in one
-loop; here the pair law is the vectorised definition of :mod:`fftpillar.laws`,
+(:mod:`fftpillar._contactpass`), which does the others and the pair law in one
+loop over the pairs; here the pair law is the vectorised definition of :mod:`fftpillar.laws`,
 evaluated between ``separations`` and ``residual``.
 
 Arithmetic: every result is computed with the same float64 operations, in the same
@@ -38,7 +39,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["max_moved", "separations", "residual"]
+__all__ = ["max_moved", "separations", "residual", "residual_into"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
@@ -125,23 +126,32 @@ def residual(i, j, force, restoring, n_top):  # pragma: no cover - compiled
     -------
     ndarray, shape (n, 2)
     """
-    n = restoring.shape[0]
-    out = np.zeros((n, 2))
-    acc = np.zeros((n - n_top, 2))
+    out = np.empty((restoring.shape[0], 2))
+    residual_into(i, j, force, restoring, n_top, out)
+    return out
+
+
+@numba.njit(**_JIT)
+def residual_into(i, j, force, restoring, n_top, out):  # pragma: no cover - compiled
+    """:func:`residual` written into ``out`` (shape (n, 2)), summed in the pairs'
+    order (also the sums of the compiled contact pass, :mod:`fftpillar._contactpass`)."""
+    n = out.shape[0]
+    for r in range(n):
+        out[r, 0] = 0.0
+        out[r, 1] = 0.0
     for k in range(i.shape[0]):
         a, b = i[k], j[k]
         f0, f1 = force[k, 0], force[k, 1]
         out[a, 0] += f0
         out[a, 1] += f1
-        acc[b, 0] += f0
-        acc[b, 1] += f1
+        out[n_top + b, 0] += f0
+        out[n_top + b, 1] += f1
     for r in range(n_top):
         out[r, 0] = out[r, 0] - restoring[r, 0]
         out[r, 1] = out[r, 1] - restoring[r, 1]
     # numpy's bincount of no pairs is an integer 0, whose negation has no sign:
     # keep +0.0 then, -0.0 (the negated float sum) otherwise, as the reference does
     sign = -1.0 if i.shape[0] > 0 else 1.0
-    for r in range(n - n_top):
-        out[n_top + r, 0] = sign * acc[r, 0] - restoring[n_top + r, 0]
-        out[n_top + r, 1] = sign * acc[r, 1] - restoring[n_top + r, 1]
-    return out
+    for r in range(n_top, n):
+        out[r, 0] = sign * out[r, 0] - restoring[r, 0]
+        out[r, 1] = sign * out[r, 1] - restoring[r, 1]

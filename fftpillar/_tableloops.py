@@ -40,9 +40,16 @@ import numba
 __all__ = ["interpolate", "lookup"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
+#: The per-pair body and its cell search are inlined by numba into their callers
+#: (``inline="always"``, numba's own IR inlining; the arithmetic and its order are
+#: unchanged, so are the bits).  As calls they were not inlined by LLVM: at
+#: 74,856 candidate pairs one evaluation of the table (``interpolate``) took
+#: 6.4-6.9 ms as calls and 4.1 ms inlined (2.3 ms for the same body written into
+#: the loop by hand, without the normal force).
+_INLINE = dict(_JIT, inline="always")
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def _cell(grid, x):  # pragma: no cover - compiled
     """Largest k with grid[k] <= x, capped at len(grid) - 2 (x >= grid[0]).
 
@@ -74,7 +81,7 @@ def _cell(grid, x):  # pragma: no cover - compiled
     return lo
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_INLINE)
 def lookup(dx, d, active, offsets, fractions, release, force,
            normal):  # pragma: no cover - compiled
     """``(P, N, |dP/d delta_y|, engaged)`` of one pair from one table.

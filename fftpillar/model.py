@@ -31,11 +31,13 @@ its force is evaluated exactly as with a fresh search.  The list lives in the
 closure, so a relaxation depends only on its starting state (resumed slides are
 bit-identical).
 
-The contact part of one call is one compiled pass
+The contact part of one call is one compiled contact pass
 (:func:`fftpillar._contactpass.contact_pass`, the law's numbers from
 :func:`contact.fused_law`): the list's rebuild test, the separations, the pair
 geometry, the law's force and engaged flags, the accumulation onto both layers
-and the restoring force, one loop over the candidate pairs and no temporaries.
+and the restoring force, in one loop over the candidate pairs (split in two
+halves on two threads when the model has ``threads >= 2``, the same bits) and a
+loop that sums them in the pairs' order.
 The numpy path (:func:`contact.pair_geometry`, the law's ``forces``,
 :mod:`fftpillar._pairloops`) is the reference: the pass gives its bits (same
 operations in the same order, tested for every law), and the numpy path runs
@@ -436,7 +438,9 @@ class Model:
         ``$FFTPILLAR_THREADS``, else the physical cores).  With 2 or more, the two
         layers' FFT operators of one evaluation run at once
         (:class:`~fftpillar.resources.LayerRunner`; bit for bit the results of one
-        thread) when each transforms on one FFTW thread.
+        thread) when each transforms on one FFTW thread, and the compiled
+        contact pass splits its pairs between two threads (from
+        :data:`fftpillar._contactpass.SPLIT_MIN_PAIRS` pairs on; the same bits).
 
     Attributes
     ----------
@@ -489,9 +493,7 @@ class Model:
                                             radius=interface.radius, mode=mode, **opts)
         self.bottom_substrate = make_substrate(interface.bottom, self.bottom_material,
                                                radius=interface.radius, mode=mode, **opts)
-        self.threads = resources.resolve_threads(threads)
-        self._layers = resources.LayerRunner.for_substrates(
-            self.threads, (self.top_substrate, self.bottom_substrate))
+        self._set_threads(resources.resolve_threads(threads))
         self.n_top = interface.top.n_sites
         self.n_bottom = interface.bottom.n_sites
         self._x_top = interface.top.positions
@@ -513,6 +515,24 @@ class Model:
         m = copy.copy(self)
         m.law = law
         return m
+
+    def with_threads(self, threads: int) -> "Model":
+        """This model run on ``threads`` threads (the substrates shared).
+
+        The layers' operators and the contact pass's pairs go on two threads from
+        ``threads >= 2`` (the class docstring's ``threads``; the same bits as one
+        thread); the substrates' own FFTW threads are those they were built with.
+        """
+        m = copy.copy(self)
+        m._set_threads(resources.resolve_threads(threads))
+        return m
+
+    def _set_threads(self, threads: int) -> None:
+        self.threads = threads
+        self._layers = resources.LayerRunner.for_substrates(
+            threads, (self.top_substrate, self.bottom_substrate))
+        # the compiled contact pass's two halves of the pairs
+        self._pairs = resources.LayerRunner(threads >= 2)
 
     # ------------------------------------------------------------ bookkeeping
     def split(self, x):
@@ -991,19 +1011,21 @@ def _fused_force_function(model, form, compliance, x_top0, x_bot0, setup, skin, 
     half_skin = 0.5 * skin
     law, wrap, e_s, e_x, sense, radius = setup
     no_stiffness = np.empty(0)
-    flags = {}          # a buffer of the engaged flags, one per list length
+    flags = {}          # buffers of the engaged flags and pair forces, per list length
 
     def run(uv, restoring, check):
         i = cache["i"]
         on = flags.get("on")
         if on is None or on.shape[0] != i.shape[0]:
             on = flags["on"] = np.empty(i.shape[0], dtype=bool)
+            flags["force"] = np.empty((i.shape[0], 2))
         out = np.empty((n, 2))
         status = _contactpass.contact_pass(
             law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
             law.normal, x_top0, x_bot0, uv, restoring, i, cache["j"], cache["x_top"],
             cache["x_bot"], half_skin, check, wrap[0], wrap[1], wrap[2], e_s, e_x,
-            sense, radius, out, on, no_stiffness, False)
+            sense, radius, out, on, no_stiffness, False, runner=model._pairs,
+            scratch=flags["force"])
         return status, out, on
 
     def force_fn(x):
@@ -1063,7 +1085,7 @@ def _fused_stiffness(model, u, v, drive, sense, candidates):
         law.kind, law.prm, law.offsets, law.fractions, law.release, law.force,
         law.normal, x_top0, model._x_bottom, uv, np.zeros(uv.shape), candidates.i,
         candidates.j, x_top, x_bot, 0.0, False, wrap[0], wrap[1], wrap[2], setup[2],
-        setup[3], setup[4], setup[5], out, on, k, True)
+        setup[3], setup[4], setup[5], out, on, k, True, runner=model._pairs)
     if status != _contactpass.OK:
         return None
     return k[~np.isnan(k)]

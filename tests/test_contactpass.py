@@ -215,6 +215,56 @@ def test_rod_law_takes_its_table(monkeypatch):
     np.testing.assert_array_equal(on, on_want)
 
 
+@pytest.mark.parametrize("name", ["bending", "beam", "quartic", "table"])
+def test_pass_split_between_two_threads_gives_the_bits_of_one(monkeypatch, name):
+    # The pairs split in two halves (contact_pass with a concurrent runner): every
+    # pair's force depends on that pair alone and the sums run afterwards in one
+    # order, so the residual, flags and stiffnesses must be the same bits, not
+    # merely close.  A recording runner checks that the split happened (and on
+    # which ranges); the process's real two-thread runner is then run as well.
+    from fftpillar import resources
+    law = LAWS[name]
+    fl = contact.fused_law(law, PILLARS)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    e_s = np.array([0.0, 1.0])
+    rel = _edge_pairs(law, 1, e_s, rng)
+    p = rel.shape[0]
+    n_top = 41
+    i = np.sort(rng.integers(0, n_top, p)).astype(np.int64)
+    j = rng.permutation(p).astype(np.int64)
+    x_top0, x_bot0 = np.zeros((n_top, 2)), np.empty((p, 2))
+    x_bot0[j] = -rel
+    uv = rng.standard_normal((n_top + p, 2)) * 1e-9
+    restoring = rng.standard_normal((n_top + p, 2)) * 1e-6
+
+    class Recording:
+        concurrent = True
+        ranges = []
+
+        def __call__(self, op_a, x_a, op_b, x_b):
+            self.ranges += [x_a, x_b]
+            return op_a(x_a), op_b(x_b)
+
+    def run(runner):
+        out, on, k = np.empty_like(restoring), np.empty(p, bool), np.empty(p)
+        status = _contactpass.contact_pass(
+            fl.kind, fl.prm, fl.offsets, fl.fractions, fl.release, fl.force,
+            fl.normal, x_top0, x_bot0, uv, restoring, i, j, x_top0, x_bot0, 0.0,
+            False, np.zeros(4), np.zeros(4), False, e_s, np.array([1.0, 0.0]), 1, R,
+            out, on, k, True, runner=runner)
+        assert status == _contactpass.OK
+        return _bits(out), on, _bits(k)
+
+    want = run(None)
+    monkeypatch.setattr(_contactpass, "SPLIT_MIN_PAIRS", 2)
+    rec = Recording()
+    for got in (run(rec), run(resources.LayerRunner(True))):
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)
+    assert rec.ranges == [(0, p // 2), (p // 2, p)]
+    assert 0 < want[1].sum() < p                  # engaged and free pairs alike
+
+
 def test_pass_reports_stale_lists_and_non_finite_states():
     law = LAWS["bending"]
     fl = contact.fused_law(law, PILLARS)

@@ -719,12 +719,32 @@ def test_layer_runner_concurrent_only_for_single_threaded_fft_substrates():
     assert not resources.LayerRunner.for_substrates(2, (dense, dense)).concurrent
 
 
+def test_model_with_threads_sets_both_runners():
+    # with_threads: the layers' operators and the contact pass's pairs follow the
+    # new count (a copy that kept the old pair runner would split the pairs of a
+    # one-thread model), the substrates are shared, and a bad count is refused
+    model = fp.Model(_periodic_interface(), fp.BendingLaw(h_c=8e-6), THIN, mode="fft",
+                     threads=2)
+    assert model._layers.concurrent and model._pairs.concurrent
+    one = model.with_threads(1)
+    assert one.threads == 1 and not one._layers.concurrent and not one._pairs.concurrent
+    assert one.top_substrate is model.top_substrate
+    assert model._pairs.concurrent                     # the original unchanged
+    assert model.with_threads(2)._pairs.concurrent
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="threads"):
+            model.with_threads(bad)
+
+
 @pytest.mark.parametrize("kind", ["periodic", "open"])
 def test_slide_two_threads_bit_identical_to_one(monkeypatch, kind):
     # The two layers' operators on two threads (every C, K and mass weighting of
     # the relaxation goes through Model's LayerRunner): the same arithmetic per
     # layer, so the curves and fields must agree to the bit, not to a tolerance.
-    from fftpillar import resources
+    from fftpillar import _contactpass, resources
+    # and the compiled contact pass's pairs split between the two threads, which
+    # it does only from SPLIT_MIN_PAIRS pairs on (more than these patches have)
+    monkeypatch.setattr(_contactpass, "SPLIT_MIN_PAIRS", 2)
     if kind == "periodic":
         iface, mat = _periodic_interface(), THIN
     else:
@@ -738,6 +758,7 @@ def test_slide_two_threads_bit_identical_to_one(monkeypatch, kind):
         monkeypatch.setenv(resources.THREADS_ENV, str(threads))
         model = fp.Model(iface, law, mat, mode="fft")
         assert model.threads == threads and model._layers.concurrent == (threads == 2)
+        assert model._pairs.concurrent == (threads == 2)
         out[threads] = fp.slide(iface, law, mat, drive, mode="fft")
     one, two = out[1], out[2]
     assert one.all_converged and np.all(one.n_contacts > 0)
