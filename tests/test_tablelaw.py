@@ -342,9 +342,12 @@ def fake_solver(monkeypatch):
     module = types.ModuleType("fftpillar.pairmech")
     module.pair_table = pair_table
     module.__version__ = "test-1"
+    # the attribute first: reading its old value may import the real solver (the
+    # package's lazy __getattr__), and with the stand-in already in sys.modules it
+    # would record and later restore the stand-in, leaking it into later tests
+    monkeypatch.setattr(fp, "pairmech", module, raising=False)   # `from . import
+    # pairmech` reads the attribute
     monkeypatch.setitem(sys.modules, "fftpillar.pairmech", module)
-    monkeypatch.setattr(fp, "pairmech", module, raising=False)   # also once the real
-    # solver is merged and imported: `from . import pairmech` reads the attribute
     tablelaw.rod_table.cache_clear()
     yield calls
     tablelaw.rod_table.cache_clear()
@@ -497,3 +500,12 @@ def test_pair_table_command(fake_solver, tmp_path, monkeypatch, capsys):
     assert [e["h_c"] for e in report["tables"]] == [6e-6]
     assert report["material"]["thickness"] == 4e-5
     assert fake_solver[-1][1].thickness == 4e-5
+
+
+def test_the_stand_in_solver_is_gone_after_its_tests():
+    # Runs after the tests that use fake_solver (file order): the real solver is
+    # back both as the package attribute and in sys.modules (a leaked stand-in made
+    # a later rod-law run in the same session build the test's linear table: the
+    # mm-5x5 example failed with "math domain error" after this file)
+    assert getattr(fp.pairmech, "__file__", None) is not None
+    assert sys.modules.get("fftpillar.pairmech") in (None, fp.pairmech)
