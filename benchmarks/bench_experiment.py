@@ -34,11 +34,22 @@ over the window::
     python benchmarks/bench_experiment.py --travel 2e-4 --examples experiment-theta5
 
 writes benchmarks/results/experiment-adaptive.json (``--out`` to change).
+
+Whole runs (``--runs``): the 3 mm slides themselves take 20-60 min each, so they are
+run by ``fftpillar run --example experiment[-theta5] -o DIR`` and recorded
+afterwards from their folders: wall and relaxation time, iterations per increment,
+convergence, friction and normal stress, and a sha256 of the curves (drive, tau,
+sigma_n, iterations), by which two runs are bit-identical or not::
+
+    python benchmarks/bench_experiment.py --runs DIR1 DIR2 --labels "a,b"
+
+writes benchmarks/results/experiment-runs.json (``--out`` to change).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import os
 import resource
@@ -151,8 +162,61 @@ def compare(args) -> int:
     return 0
 
 
+def _curve_digest(run) -> str:
+    """sha256 of a run's drive, shear and normal stress and iterations (the bits)."""
+    h = hashlib.sha256()
+    for name in ("drive", "shear_stress", "normal_stress", "iterations"):
+        h.update(np.ascontiguousarray(getattr(run, name)).tobytes())
+    return h.hexdigest()
+
+
+def read_runs(args) -> int:
+    """Record finished runs of the experiment examples (``--runs``)."""
+    from fftpillar.runner import load_run
+    records, lines = [], [
+        "| run | label | sites | wall s | relax s | it/inc | not conv. | tau 1-3 mm "
+        "| sigma_n | curve sha256 |", "|" + "---|" * 10]
+    labels = args.labels.split(",") if args.labels else []
+    for k, folder in enumerate(args.runs):
+        run = load_run(folder)
+        summary = run.summary
+        geom, t = summary["geometry"], summary["timings"]
+        rec = {"run": Path(folder).name, "label": labels[k] if k < len(labels) else "",
+               "status": summary["status"], "theta_deg": geom["theta_deg"],
+               "n_top": geom["n_top"], "n_bottom": geom["n_bottom"],
+               "law": summary["contact"]["law"], "increments": summary["n_increments"],
+               "n_not_converged": summary["n_not_converged"],
+               "wall_seconds": t["wall_seconds"], "relax_seconds": t["relax_seconds"],
+               "build_seconds": t["build_seconds"], "sessions": t["sessions"],
+               "iterations_per_increment": float(np.mean(run.iterations)),
+               "friction_stress": summary["friction_stress"],
+               "mean_normal_stress": summary["mean_normal_stress"],
+               "curve_sha256": _curve_digest(run)}
+        records.append(rec)
+        cells = (rec["run"], rec["label"], rec["n_top"] + rec["n_bottom"],
+                 f"{rec['wall_seconds']:.1f}", f"{rec['relax_seconds']:.1f}",
+                 f"{rec['iterations_per_increment']:.1f}", rec["n_not_converged"],
+                 f"{rec['friction_stress']:.2f}", f"{rec['mean_normal_stress']:.2f}",
+                 rec["curve_sha256"][:12])
+        lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    text = "\n".join(lines)
+    print(text)
+    target = Path(args.out or HERE / "results" / "experiment-runs.json")
+    fio.write_json(target, {"benchmark": "experiment-runs", "command":
+                            "python benchmarks/bench_experiment.py --runs ...",
+                            "machine": machine_info(), "records": records,
+                            "table": text})
+    print(f"wrote {target}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", nargs="+", default=None, metavar="DIR",
+                   help="record these finished run folders (wall time, iterations, "
+                        "friction, the curves' sha256) instead of sliding")
+    p.add_argument("--labels", default="",
+                   help="with --runs: comma-separated labels, one per folder")
     p.add_argument("--travel", type=float, default=None,
                    help="compare fixed and adaptive stepping over this partial window, m")
     p.add_argument("--examples", default="experiment,experiment-theta5",
@@ -170,6 +234,8 @@ def main(argv=None) -> int:
                    help="JSON file (default results/experiment.json, or "
                         "results/experiment-adaptive.json with --travel)")
     args = p.parse_args(argv)
+    if args.runs:
+        return read_runs(args)
     if args.travel is not None:
         return compare(args)
     args.out = args.out or str(HERE / "results" / "experiment.json")

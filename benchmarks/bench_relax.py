@@ -177,6 +177,8 @@ def with_threads(model, threads):
     the library has no threads setting (an older version)."""
     if threads is None or not hasattr(model, "_layers"):
         return model
+    if hasattr(model, "with_threads"):
+        return model.with_threads(threads)
     m = copy.copy(model)
     m.threads = int(threads)
     m._layers = resources.LayerRunner.for_substrates(

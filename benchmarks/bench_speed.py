@@ -3,7 +3,7 @@ baseline copy, one process.
 
 The issue's cell, ``Interface.periodic(20e-6, radius=5e-6, height=16e-6,
 theta=radians(5), lam=1.006, min_sites=100_000, max_sites=160_000, tol=3e-4)``
-(53,000 + 53,650 sites), the default law (``BendingLaw(h_c=8e-6)``) and solver
+(53,000 + 53,650 sites), the default law (``RodLaw(h_c=8e-6)``, ``--law``) and solver
 (``Relaxation()``: Euler with the pair mass weighting, compliance form), 1 mm
 layers, mode "fft", dY = a/100, from one equilibrium at Y = 0.  Both libraries
 relax the same increments, alternating, ``--repeats`` times; the least wall time
@@ -29,6 +29,11 @@ of :mod:`fftpillar._contactpass`), written to benchmarks/results/speed_fused.jso
 (``min_sites=30_000, max_sites=50_000``) when the machine is too loaded for the
 issue's.
 
+``--cell experiment-theta5`` (or ``experiment``) takes a built-in example's model
+instead (the 4 x 4 mm sample and its top patch, open patches, the example's law,
+relaxation and step a/5): the per-iteration cost of the experiment, without its
+whole slide.
+
 Prints a table and writes benchmarks/results/speed.json: per library
 ``ms_per_search`` (best), ``ms_per_iteration`` (best), ``floor_ratio``,
 ``iterations``, ``full_searches_per_increment`` (``find_pairs`` calls that ran a
@@ -44,6 +49,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import importlib.util
 import math
 import os
@@ -77,20 +83,55 @@ def load_baseline(path):
 CELLS = {"issue": (100_000, 160_000), "small": (30_000, 50_000)}
 
 
-def build(lib, cell="issue"):
+#: Pair laws of ``--law``: the default law (rod, its bases on the 1 mm layers) and
+#: the former default of the issue's measurements (bending).
+LAWS = {"rod": lambda lib: lib.RodLaw(h_c=H_C, thickness=THICKNESS),
+        "bending": lambda lib: lib.BendingLaw(h_c=H_C)}
+
+
+#: Built-in examples of ``--cell``: the model of the example's run file (its own
+#: law, relaxation and drive step; ``--law`` does not apply), open patches.
+EXAMPLES = ("experiment", "experiment-theta5")
+
+
+@functools.lru_cache(maxsize=None)
+def _example(lib, cell):
+    """The run file of example ``cell`` as ``lib`` reads it (read once)."""
+    config = importlib.import_module(f"{lib.__name__}.config")
+    return config.load(config.example_path(cell))
+
+
+def step_of(cell):
+    """Drive step of the slides, m: a/100, or the example's own."""
+    return _example(fp, cell).drive.step if cell in EXAMPLES else A / 100
+
+
+def relaxation_of(lib, cell):
+    """The slides' Relaxation: the default, or the example's own."""
+    if cell in EXAMPLES:
+        return _example(lib, cell).relaxation
+    return importlib.import_module(f"{lib.__name__}.sliding").Relaxation()
+
+
+def build(lib, cell="issue", law="rod"):
+    if cell in EXAMPLES:
+        spec = _example(lib, cell)
+        return spec.model(spec.interface())
     lo, hi = CELLS[cell]
     iface = lib.Interface.periodic(A, radius=R, height=HP, theta=math.radians(5),
                                    lam=1.006, min_sites=lo, max_sites=hi, tol=3e-4)
-    return lib.Model(iface, lib.BendingLaw(h_c=H_C), lib.Material(thickness=THICKNESS),
+    return lib.Model(iface, LAWS[law](lib), lib.Material(thickness=THICKNESS),
                      mode="fft")
 
 
-def slide(lib, model, start, n_inc):
+def slide(lib, model, start, n_inc, cell="issue"):
     sliding = importlib.import_module(f"{lib.__name__}.sliding")
     state = sliding.State(start.index, start.u, start.v, start.f_top, start.f_bottom)
-    drive = sliding.Drive(travel=n_inc * A / 100, step=A / 100)
+    step = step_of(cell)
+    drive = sliding.Drive(travel=n_inc * step, step=step)
+    relaxation = relaxation_of(lib, cell)
     t0 = time.perf_counter()
-    incs = list(sliding.islide(model, drive, sliding.Relaxation(), state=state))
+    incs = list(sliding.islide(model, drive, relaxation, state=state))
     return time.perf_counter() - t0, incs
 
 
@@ -150,7 +191,9 @@ def main(argv=None):
     ap.add_argument("--baseline", default=None,
                     help="a checkout of the library to compare with (its fftpillar/); "
                     "without it, the numpy contact path against the fused pass")
-    ap.add_argument("--cell", choices=sorted(CELLS), default="issue")
+    ap.add_argument("--cell", choices=sorted(CELLS) + list(EXAMPLES), default="issue")
+    ap.add_argument("--law", choices=sorted(LAWS), default="rod",
+                    help="pair law (default: rod, the library's default)")
     ap.add_argument("--increments", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--search-repeats", type=int, default=15)
@@ -162,7 +205,7 @@ def main(argv=None):
         args.out = os.path.join(os.path.dirname(__file__), "results",
                                 "speed.json" if args.baseline else "speed_fused.json")
     if args.baseline is None:
-        m = build(fp, args.cell)
+        m = build(fp, args.cell, args.law)
         reference = copy.copy(m)             # the substrates shared
         reference.fused_contact = False
         libs = {"numpy": fp, "fused": fp}
@@ -170,12 +213,12 @@ def main(argv=None):
     else:
         base = load_baseline(args.baseline)
         libs = {"baseline": base, "library": fp}
-        models = {"library": build(fp, args.cell)}
+        models = {"library": build(fp, args.cell, args.law)}
         # the same FFTW plans and transform layouts for both (FFTW_MEASURE and the
         # layout choice time candidates; two choices may round differently)
         importlib.import_module("fftpillar_base.fftsubstrate").import_wisdom(
             importlib.import_module("fftpillar.fftsubstrate").export_wisdom())
-        models["baseline"] = build(base, args.cell)
+        models["baseline"] = build(base, args.cell, args.law)
         m = models["library"]
     t0 = time.perf_counter()
     sliding = importlib.import_module("fftpillar.sliding")
@@ -187,7 +230,7 @@ def main(argv=None):
 
     names = list(libs)
     for n in names:                      # warm-up: numba compilation, first plans
-        slide(libs[n], models[n], start, 1)
+        slide(libs[n], models[n], start, 1, args.cell)
     t_search, found = best_of([search_call(libs[n], models[n], start) for n in names],
                               args.search_repeats)
     same_pairs = all(np.array_equal(a, b) for a, b in zip(found[0], found[1]))
@@ -199,7 +242,7 @@ def main(argv=None):
     incs = {}
     for rep in range(args.repeats):
         for n in names:
-            wall, got = slide(libs[n], models[n], start, args.increments)
+            wall, got = slide(libs[n], models[n], start, args.increments, args.cell)
             best[n] = min(best[n], wall)
             incs[n] = got
             print(f"# {n} repetition {rep}: {wall:.2f} s, "
@@ -218,7 +261,7 @@ def main(argv=None):
         for n in names:
             parts = Parts().attach(libs[n], models[n])
             try:
-                wall, got = slide(libs[n], models[n], start, args.increments)
+                wall, got = slide(libs[n], models[n], start, args.increments, args.cell)
             finally:
                 parts.detach()
             its = sum(int(i.iterations) for i in got)
@@ -250,6 +293,8 @@ def main(argv=None):
         "cell": {"n_top": m.n_top, "n_bottom": m.n_bottom,
                  "grid_top": list(m.interface.top.grid_shape),
                  "grid_bottom": list(m.interface.bottom.grid_shape)},
+        "cell_name": args.cell,
+        "law": "the example's" if args.cell in EXAMPLES else args.law,
         "compared": names, "increments": args.increments, "repeats": args.repeats,
         "floor_ms": 1e3 * floor, "grid_ms": 1e3 * grid,
         "identical_pairs": bool(same_pairs), "identical_curves": bool(same_curves),
@@ -279,8 +324,11 @@ def main(argv=None):
     text = "\n".join(lines)
     print(text)
     result["table"] = text
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    fio.write_json(args.out, result)
+    out = args.out
+    if not os.path.dirname(out):             # a bare name: into results/
+        out = os.path.join(os.path.dirname(__file__), "results", out)
+    fio.write_json(out, result)
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
