@@ -15,14 +15,15 @@ __all__ = ["example_names", "example_path", "example_description", "RUN_TIMES"]
 
 #: Expected wall time of ``fftpillar run --example NAME`` (the whole command), as
 #: ``fftpillar examples`` states it.  Measured on the 2-core development machine with
-#: the rod law: the experiments started side by side (README, "The experiment
-#: itself": 53.6 and 39.5 min); the others with ``fftpillar run --example
-#: NAME -q`` while the other core ran an experiment, the rod tables cached (small
+#: the rod law: the experiments one at a time (README, "The experiment itself":
+#: 30.2 and 19.0 min; 53.6 and 39.5 min when the two shared the cores); the others
+#: with ``fftpillar run --example NAME -q`` while the other core ran an experiment,
+#: the rod tables cached (small
 #: 4.4 s, 5.3 s with the table built; mm-5x5 5.1 s; paper-theta0, 5, 15: 8.9, 12.1,
 #: 11.4 s; periodic 19.7 s).
 RUN_TIMES = {
-    "experiment": "about 55 min",
-    "experiment-theta5": "about 40 min",
+    "experiment": "about 30 min",
+    "experiment-theta5": "about 20 min",
     "mm-5x5": "about 5 s",
     "paper-theta0": "under a minute",
     "paper-theta15": "under a minute",
