@@ -10,6 +10,10 @@ several ufunc passes over the same data:
 ``scatter_box`` / ``gather_box``
     Forces (N, 2) in row-major site order into the component-major FFT input
     buffer (2, M1, M2), and displacements back; one pass each.
+``scatter_component``
+    One component of the forces into its plane of that buffer (the first stage
+    of an application run as two halves, one component per thread:
+    :meth:`fftpillar.fftsubstrate.KernelOperator.halves`).
 ``pair_direction`` / ``linear_update``
     The compliance-form mass weighting ``F - k_bar P F``, and the update
     ``C x = C x_prev + s C g`` of a move ``x = x_prev + s g`` with its rounding
@@ -29,7 +33,8 @@ from __future__ import annotations
 
 import numba
 
-__all__ = ["multiply_rows", "scatter_box", "gather_box", "pair_direction", "linear_update"]
+__all__ = ["multiply_rows", "scatter_box", "scatter_component", "gather_box",
+           "pair_direction", "linear_update"]
 
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 
@@ -84,6 +89,15 @@ def scatter_box(f, buf, n2, r0, r1):  # pragma: no cover - compiled
         for j in range(n2):
             buf[0, i, j] = f[i * n2 + j, 0]
             buf[1, i, j] = f[i * n2 + j, 1]
+
+
+@numba.njit(**_JIT)
+def scatter_component(f, buf, n2, c, r0, r1):  # pragma: no cover - compiled
+    """``buf[c, i, j] = f[i n2 + j, c]`` for rows ``r0 <= i < r1``, ``j < n2``
+    (:func:`scatter_box` of one component ``c``; the other plane is not touched)."""
+    for i in range(r0, r1):
+        for j in range(n2):
+            buf[c, i, j] = f[i * n2 + j, c]
 
 
 @numba.njit(**_JIT)

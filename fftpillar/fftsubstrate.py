@@ -111,8 +111,8 @@ from ._vec import dot as _dot
 from .lattice import Layer, open_padded_shape
 from .material import Material, lattice_pair_components, self_compliance
 
-__all__ = ["FFTSubstrate", "FFTOptions", "open_kernel_grid", "open_padded_shape",
-           "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS", "CGNotConverged"]
+__all__ = ["FFTSubstrate", "FFTOptions", "KernelOperator", "open_kernel_grid",
+           "open_padded_shape", "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS", "CGNotConverged"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")
@@ -435,7 +435,8 @@ class _Convolution:
         real[...] = 0.0
         direct = layout == "direct"
         return {"_direct": direct, "_real": real, "_out": out,
-                "_spec_t": spec if direct else None, "_fwd": fwd, "_bwd": bwd}
+                "_spec_t": spec if direct else None, "_fwd": fwd, "_bwd": bwd,
+                "_component": None}            # planned by _component_plans
 
     def _use(self, plans):
         """Install the buffers and plans of :meth:`_make_plans`."""
@@ -596,6 +597,104 @@ class _Convolution:
         self._multiply(k)
         return self._backward()
 
+    # ------------------------------------------------- an application in halves
+    @property
+    def supports_halves(self) -> bool:
+        """Whether an application can run as two halves on two threads
+        (:meth:`KernelOperator.halves`): the split layout on one FFTW thread."""
+        return self.layout == "split" and self.threads == 1
+
+    def _component_plans(self):
+        """``(forward, backward)``, one plan per force component on the batched
+        plans' own buffers, or None where they do not give the batched plans' bits.
+
+        Planned on first use and kept (with the planner effort of the batched
+        plans).  A batched plan of FFTW transforms its two components one after
+        the other with the plan of one, as a rule, but it need not: the
+        component plans are run once on a seeded random field against the
+        batched ones, forward and backward, and kept only if every output agrees
+        to the bit (measured so on the experiment's grids (512, 768), (432,
+        720), (400, 400)); else None, and the applications stay whole.
+        """
+        if self._component is not None:
+            return self._component or None
+        flags = (self.planner_effort,)
+        # planning may overwrite the buffers: plan first, test, zero afterwards
+        fwd = [pyfftw.FFTW(self._real[c], self._spec[c], axes=(0, 1),
+                           direction="FFTW_FORWARD", flags=flags, threads=1)
+               for c in (0, 1)]
+        bwd = [pyfftw.FFTW(self._spec[c], self._out[c], axes=(0, 1),
+                           direction="FFTW_BACKWARD",
+                           flags=flags + ("FFTW_DESTROY_INPUT",), threads=1)
+               for c in (0, 1)]
+        field = np.random.default_rng(0).standard_normal(self._real.shape)
+        self._real[...] = field
+        self._fwd.execute()
+        spec = self._spec.copy()
+        self._bwd.execute()
+        out = self._out.copy()
+        self._real[...] = field
+        for plan in fwd:
+            plan.execute()
+        same = np.array_equal(self._spec, spec)
+        self._spec[...] = spec
+        for plan in bwd:
+            plan.execute()
+        same = same and np.array_equal(self._out, out)
+        self._real[...] = 0.0
+        self._component = (fwd, bwd) if same else False
+        return self._component or None
+
+    def _halves(self, k, f):
+        """:meth:`_apply` as stages of two independent halves, or None.
+
+        Returns ``(stages, result)``: ``stages`` a list of pairs of calls without
+        arguments, the two calls of a stage touching disjoint data (so that they
+        may run at once, and the stages in order give the bits of :meth:`_apply`),
+        and ``result()`` the displacements once every stage has run.  The stages:
+        scatter and forward transform, one component each; the per-bin product,
+        half of the rows each; the backward transforms, one component each; the
+        gather, half of the rows each.  None where :attr:`supports_halves` is
+        False or the component plans do not reproduce the batched ones.
+        """
+        f = self._check_field("force", f)
+        plans = self._component_plans() if self.supports_halves else None
+        if plans is None:
+            return None
+        fwd, bwd = plans
+        real, spec_f, out, box = self._real, self._spec_f, self._out, self._box
+        u = np.empty((self.n_sites, 2))
+        m1 = spec_f.shape[1]
+
+        def forward(c):
+            def run():
+                if box is not None:
+                    _loops.scatter_component(f, real, box[1], c, 0, box[0])
+                else:
+                    real[c].reshape(-1)[self._flat] = f[:, c]
+                fwd[c].execute()
+            return run
+
+        def multiply(r0, r1):
+            return lambda: _loops.multiply_rows(k, spec_f, spec_f, r0, r1)
+
+        def gather():
+            if box is not None:
+                n1, n2 = box
+                return (lambda: _loops.gather_box(out, u, n2, 0, n1 // 2),
+                        lambda: _loops.gather_box(out, u, n2, n1 // 2, n1))
+
+            def whole():                       # masked patches: one numpy gather
+                u[:, 0] = out[0].reshape(-1)[self._flat]
+                u[:, 1] = out[1].reshape(-1)[self._flat]
+            return whole, lambda: None
+
+        stages = [(forward(0), forward(1)),
+                  (multiply(0, m1 // 2), multiply(m1 // 2, m1)),
+                  (bwd[0].execute, bwd[1].execute),
+                  gather()]
+        return stages, lambda: u
+
     def _transform_real(self, grids):
         """Real spectra of real, even grids (P, M1, M2) through the split plan.
 
@@ -632,6 +731,33 @@ class _Convolution:
             self._bwd.update_arrays(self._spec_t, self._out)
         self._fwd.execute()
         self._bwd.execute()
+
+
+class KernelOperator:
+    """``f -> irfft2(k . rfft2(f))``: one FFT substrate's operator of one kernel.
+
+    A callable, ``op(f)`` the displacements (or weighted forces), shape (N, 2),
+    of forces f, shape (N, 2): what :meth:`FFTSubstrate.displacement` and
+    :meth:`FFTSubstrate.precondition` compute, as an object that
+    :class:`fftpillar.resources.LayerRunner` can also run in two halves on two
+    threads (:meth:`halves`), with the same bits.  Made by
+    :meth:`FFTSubstrate.displacement_operator` and
+    :meth:`FFTSubstrate.precondition_operator`.
+    """
+
+    __slots__ = ("_conv", "_kernel")
+
+    def __init__(self, conv, kernel):
+        self._conv = conv
+        self._kernel = kernel
+
+    def __call__(self, f) -> np.ndarray:
+        return self._conv._apply(self._kernel, f)
+
+    def halves(self, f):
+        """``(stages, result)`` of one application in halves, or None where the
+        substrate cannot split it (:meth:`_Convolution._halves`)."""
+        return self._conv._halves(self._kernel, f)
 
 
 # ------------------------------------------------------------------ the two domains
@@ -890,6 +1016,11 @@ class FFTSubstrate(_Convolution):
         """Base displacements ``u = C f``, shape (N, 2), m, for forces (N, 2), N."""
         return self._apply(self._k, force)
 
+    def displacement_operator(self) -> KernelOperator:
+        """:meth:`displacement` as a :class:`KernelOperator` (which a
+        :class:`~fftpillar.resources.LayerRunner` may run in halves)."""
+        return KernelOperator(self, self._k)
+
     def force(self, displacement) -> np.ndarray:
         """Forces ``f = K u`` (N, shape (N, 2)) that produce displacements u (m).
 
@@ -992,6 +1123,14 @@ class FFTSubstrate(_Convolution):
         ndarray, shape (N, 2)
             m.
         """
+        return self._apply(self._precondition_kernel(k_bar), force)
+
+    def precondition_operator(self, k_bar: float) -> KernelOperator:
+        """``F -> precondition(F, k_bar)`` as a :class:`KernelOperator`."""
+        return KernelOperator(self, self._precondition_kernel(k_bar))
+
+    def _precondition_kernel(self, k_bar):
+        """The lab-frame per-bin kernel of :meth:`precondition` (the last one kept)."""
         k_bar = check_k_bar(k_bar)
         key, kern = self._precond_cache
         if key != k_bar:
@@ -1000,4 +1139,4 @@ class FFTSubstrate(_Convolution):
             kern = np.ascontiguousarray(np.array(_sym_inverse(
                 inv[0] + k_bar, inv[1], inv[2] + k_bar)) / (m1 * m2))
             self._precond_cache = (k_bar, kern)
-        return self._apply(kern, force)
+        return kern

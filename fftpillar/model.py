@@ -438,7 +438,9 @@ class Model:
         ``$FFTPILLAR_THREADS``, else the physical cores).  With 2 or more, the two
         layers' FFT operators of one evaluation run at once
         (:class:`~fftpillar.resources.LayerRunner`; bit for bit the results of one
-        thread) when each transforms on one FFTW thread, and the compiled
+        thread) when each transforms on one FFTW thread (in halves, one force
+        component or half of the spectrum's rows per thread, where one layer's
+        grid is much the larger: ``LayerRunner.balanced``), and the compiled
         contact pass splits its pairs between two threads (from
         :data:`fftpillar._contactpass.SPLIT_MIN_PAIRS` pairs on; the same bits).
 
@@ -493,6 +495,11 @@ class Model:
                                             radius=interface.radius, mode=mode, **opts)
         self.bottom_substrate = make_substrate(interface.bottom, self.bottom_material,
                                                radius=interface.radius, mode=mode, **opts)
+        # the layers' C f as operators a LayerRunner may run in halves (FFT)
+        self._displacement_ops = tuple(
+            sub.displacement_operator() if hasattr(sub, "displacement_operator")
+            else sub.displacement
+            for sub in (self.top_substrate, self.bottom_substrate))
         self._set_threads(resources.resolve_threads(threads))
         self.n_top = interface.top.n_sites
         self.n_bottom = interface.bottom.n_sites
@@ -546,8 +553,8 @@ class Model:
     def compliance(self, f) -> np.ndarray:
         """Displacements ``C f`` of both layers, (N+M, 2), m, for stacked forces, N."""
         ft, fb = self.split(f)
-        return self.stack(*self._layers(self.top_substrate.displacement, ft,
-                                        self.bottom_substrate.displacement, fb))
+        top, bottom = self._displacement_ops
+        return self.stack(*self._layers(top, ft, bottom, fb))
 
     def stiffness(self, u) -> np.ndarray:
         """Forces ``K u`` of both layers, (N+M, 2), N, for stacked displacements, m."""
@@ -908,6 +915,8 @@ class Model:
         if not hasattr(sub, "precondition"):
             raise ValueError(f"mode: the {sub.mode!r} substrate offers no "
                              "precondition(force, k_bar); use precondition='none'")
+        if hasattr(sub, "precondition_operator"):      # FFT: may run in halves
+            return sub.precondition_operator(k_bar)
         return lambda F: sub.precondition(F, k_bar)
 
     def default_ftol(self) -> float:

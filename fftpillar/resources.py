@@ -60,6 +60,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import numbers
 import os
 import threading
@@ -72,7 +73,7 @@ __all__ = ["MEMORY_ENV", "MemoryLimitError", "available_memory", "check_memory",
            "dense_substrate_bytes", "dense_eigen_bytes", "fft_substrate_bytes",
            "solver_bytes", "estimate_run", "estimate_shapes", "concurrent_runs", "format_bytes",
            "blas_threads", "THREADS_ENV", "physical_cores", "resolve_threads",
-           "LayerRunner"]
+           "LayerRunner", "BALANCE_MIN_RATIO", "BALANCE_MIN_POINTS"]
 
 # Build temporaries of the dense matrix: rows of 512 sites at a time, each entry
 # with r (2), the block (4), its transpose copy (4), and rr/inv (2) doubles, twice.
@@ -362,6 +363,19 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_pool_in_child)
 
 
+#: Least ratio of the larger layer's FFT grid points to the smaller's for which
+#: :meth:`LayerRunner.for_substrates` runs the applications in halves (``balanced``)
+#: [choice: two layers of one size already share the two threads evenly, one
+#: hand-over per application instead of four; on the experiment's grids (512 x 768
+#: against 400 x 400 at theta = 5 deg) the larger layer alone took 2.5 times the
+#: smaller, benchmarks/results/speed-experiment-theta5.json].
+BALANCE_MIN_RATIO = 1.25
+#: Fewest grid points of the larger layer for which the halves are used [choice:
+#: below 2**16 points an application takes < 0.2 ms and the three extra
+#: hand-overs, tens of microseconds each, would eat the gain].
+BALANCE_MIN_POINTS = 1 << 16
+
+
 class LayerRunner:
     """Apply one operator to each layer, on two threads when allowed.
 
@@ -378,25 +392,54 @@ class LayerRunner:
     When ``op_a`` raises, a running ``op_b`` is waited for and ``op_a``'s exception
     propagates.
 
+    With ``balanced`` also True, operators that offer ``halves(x)``
+    (:class:`fftpillar.fftsubstrate.KernelOperator`) are run in halves instead:
+    ``halves(x)`` gives ``(stages, result)``, a list of stages of two calls that
+    touch disjoint data and the call that returns the output once they have run;
+    stage by stage, one thread runs the first call of both operators and the
+    other the second (as above: the worker if it comes in time), so that two
+    layers of unequal size keep both threads busy.  The stages in order are the
+    operator's own arithmetic, so the bits are again those of the sequential
+    calls.  An operator without halves (or whose ``halves`` returns None) is run
+    whole.
+
     Parameters
     ----------
     concurrent : bool
         Run the two operators at once.
+    balanced : bool, optional
+        Run operators that offer halves in halves (only with ``concurrent``).
 
     Attributes
     ----------
     offloaded : int
-        Calls whose ``op_b`` the worker ran (diagnostic; the others ran here).
+        Calls (or stages) whose second part the worker ran (diagnostic; the others
+        ran here).
     """
 
-    def __init__(self, concurrent: bool):
+    def __init__(self, concurrent: bool, balanced: bool = False):
         self.concurrent = bool(concurrent)
+        self.balanced = self.concurrent and bool(balanced)
         self.offloaded = 0
 
     def __call__(self, op_a, x_a, op_b, x_b):
         if not self.concurrent or threading.current_thread().name.startswith(
                 _WORKER_PREFIX):
             return op_a(x_a), op_b(x_b)
+        if self.balanced:
+            halves_a = getattr(op_a, "halves", None)
+            halves_b = getattr(op_b, "halves", None)
+            split_a = halves_a(x_a) if halves_a is not None else None
+            split_b = halves_b(x_b) if split_a is not None and halves_b is not None \
+                else None
+            if split_b is not None and len(split_a[0]) == len(split_b[0]):
+                for (a0, a1), (b0, b1) in zip(split_a[0], split_b[0]):
+                    self._two(_both, (a0, b0), _both, (a1, b1))
+                return split_a[1](), split_b[1]()
+        return self._two(op_a, x_a, op_b, x_b)
+
+    def _two(self, op_a, x_a, op_b, x_b):
+        """``(op_a(x_a), op_b(x_b))``, ``op_b`` offered to the worker."""
         claim = threading.Lock()             # held by the thread that runs op_b
         box = {}
 
@@ -427,7 +470,27 @@ class LayerRunner:
         """The runner of two substrates: concurrent when ``threads >= 2`` and each
         substrate runs its transforms on one thread (an FFT substrate with
         ``threads == 1``; a dense one, whose products are threaded BLAS, or an FFT
-        substrate on several FFTW threads, already uses the cores)."""
+        substrate on several FFTW threads, already uses the cores); ``balanced``
+        besides when both can run their applications in halves
+        (``supports_halves``) and the larger grid has at least
+        :data:`BALANCE_MIN_POINTS` points and :data:`BALANCE_MIN_RATIO` times the
+        smaller's."""
         single = all(getattr(sub, "mode", None) == "fft"
                      and getattr(sub, "threads", None) == 1 for sub in substrates)
-        return cls(int(threads) >= 2 and single)
+        return cls(int(threads) >= 2 and single, _unequal(substrates))
+
+
+def _both(calls):
+    """Run two calls without arguments, in order (a stage of two operators)."""
+    calls[0]()
+    calls[1]()
+
+
+def _unequal(substrates) -> bool:
+    """Whether two substrates that can run in halves have grids of unequal size
+    (:meth:`LayerRunner.for_substrates`)."""
+    if not all(getattr(sub, "supports_halves", False) for sub in substrates):
+        return False
+    points = sorted(math.prod(sub.fft_shape) for sub in substrates)
+    return (points[-1] >= BALANCE_MIN_POINTS
+            and points[-1] >= BALANCE_MIN_RATIO * points[0])

@@ -719,6 +719,87 @@ def test_layer_runner_concurrent_only_for_single_threaded_fft_substrates():
     assert not resources.LayerRunner.for_substrates(2, (dense, dense)).concurrent
 
 
+def _halves_cases():
+    # an open box (compiled scatter and gather by rows), a masked patch (the numpy
+    # gather), a periodic cell planned split (its grid is (1, 88): one half of the
+    # rows of the product is empty)
+    yield "box", FFTSubstrate(Layer.patch((9, 7), A, 0.3), HALF, radius=R, threads=1)
+    yield "masked", FFTSubstrate(Layer.patch((11, 11), A, 0.7, mask=_disc), HALF,
+                                 radius=R, threads=1)
+    yield "periodic", FFTSubstrate(Layer.cell((11, 8), A), THIN, radius=R, threads=1,
+                                   layout="split")
+
+
+@pytest.mark.parametrize("case", ["box", "masked", "periodic"])
+def test_kernel_operator_halves_give_the_bits_of_one_application(case):
+    # KernelOperator.halves: the stages (scatter + forward per component, product
+    # per half of the rows, backward per component, gather per half) run in order,
+    # in either order within a stage, are the same float64 operations as the
+    # batched application: the displacements and mass weighting agree to the bit
+    sub = dict(_halves_cases())[case]
+    f = _forces(sub.n_sites, seed=4)
+    for op, whole in ((sub.displacement_operator(), sub.displacement(f)),
+                      (sub.precondition_operator(3.0), sub.precondition(f, 3.0))):
+        assert np.array_equal(op(f), whole)
+        for swap in (False, True):
+            stages, result = op.halves(f)
+            assert len(stages) == 4
+            for first, second in stages:
+                (second() if swap else first())
+                (first() if swap else second())
+            assert np.array_equal(result(), whole)
+    assert sub._component not in (None, False)         # planned once, kept
+    assert np.array_equal(sub.displacement(f), sub.displacement_operator()(f))
+
+
+def test_kernel_operator_halves_refused_where_the_component_plans_differ(monkeypatch):
+    # a direct-layout grid, several FFTW threads, or component plans whose bits
+    # differ from the batched plans' (simulated: the check's comparison fails)
+    # give no halves, and the runner then applies the operators whole
+    from fftpillar import fftsubstrate, resources
+    direct = FFTSubstrate(Layer.cell((8, 8), A), THIN, radius=R, threads=1,
+                          layout="direct")
+    assert not direct.supports_halves and direct.displacement_operator().halves(
+        _forces(64, seed=1)) is None
+    assert not FFTSubstrate(Layer.patch((6, 6), A), HALF, radius=R,
+                            threads=2).supports_halves
+    sub = FFTSubstrate(Layer.patch((9, 7), A, 0.3), HALF, radius=R, threads=1)
+    small = FFTSubstrate(Layer.patch((4, 4), A), HALF, radius=R, threads=1)
+    f = _forces(sub.n_sites, seed=2)
+    g = _forces(small.n_sites, seed=3)
+    monkeypatch.setattr(fftsubstrate.np, "array_equal", lambda a, b: False)
+    assert sub.displacement_operator().halves(f) is None and sub._component is False
+    monkeypatch.undo()
+    runner = resources.LayerRunner(True, balanced=True)
+    u, w = runner(sub.displacement_operator(), f, small.displacement_operator(), g)
+    assert np.array_equal(u, sub.displacement(f))
+    assert np.array_equal(w, small.displacement(g))
+
+
+def test_layer_runner_balanced_for_unequal_grids_that_split(monkeypatch):
+    # balanced: concurrent, both substrates split-layout on one FFTW thread, the
+    # larger grid >= BALANCE_MIN_POINTS points and >= BALANCE_MIN_RATIO times the
+    # smaller; then the halves run stage by stage on the two threads, same bits
+    from fftpillar import resources
+    big = FFTSubstrate(Layer.patch((12, 12), A), HALF, radius=R, threads=1)  # 24^2
+    mid = FFTSubstrate(Layer.patch((11, 11), A), HALF, radius=R, threads=1)  # 22^2
+    small = FFTSubstrate(Layer.patch((8, 8), A), HALF, radius=R, threads=1)  # 16^2
+    assert not resources.LayerRunner.for_substrates(2, (big, small)).balanced
+    monkeypatch.setattr(resources, "BALANCE_MIN_POINTS", 24 * 24)
+    assert resources.LayerRunner.for_substrates(2, (big, small)).balanced
+    assert resources.LayerRunner.for_substrates(2, (small, big)).balanced
+    assert not resources.LayerRunner.for_substrates(1, (big, small)).balanced
+    assert not resources.LayerRunner.for_substrates(2, (big, mid)).balanced  # 1.19
+    runner = resources.LayerRunner.for_substrates(2, (big, small))
+    f, g = _forces(big.n_sites, seed=5), _forces(small.n_sites, seed=6)
+    runner.offloaded = 0
+    for _ in range(3):
+        u, w = runner(big.displacement_operator(), f, small.precondition_operator(2.0), g)
+        assert np.array_equal(u, big.displacement(f))
+        assert np.array_equal(w, small.precondition(g, 2.0))
+    assert runner.offloaded <= 3 * 4          # four stages a call, whole otherwise
+
+
 def test_model_with_threads_sets_both_runners():
     # with_threads: the layers' operators and the contact pass's pairs follow the
     # new count (a copy that kept the old pair runner would split the pairs of a
@@ -745,6 +826,9 @@ def test_slide_two_threads_bit_identical_to_one(monkeypatch, kind):
     # and the compiled contact pass's pairs split between the two threads, which
     # it does only from SPLIT_MIN_PAIRS pairs on (more than these patches have)
     monkeypatch.setattr(_contactpass, "SPLIT_MIN_PAIRS", 2)
+    # and the open patches' unequal layers run in halves (KernelOperator.halves),
+    # which they do only from BALANCE_MIN_POINTS grid points on
+    monkeypatch.setattr(resources, "BALANCE_MIN_POINTS", 2)
     if kind == "periodic":
         iface, mat = _periodic_interface(), THIN
     else:
@@ -759,6 +843,7 @@ def test_slide_two_threads_bit_identical_to_one(monkeypatch, kind):
         model = fp.Model(iface, law, mat, mode="fft")
         assert model.threads == threads and model._layers.concurrent == (threads == 2)
         assert model._pairs.concurrent == (threads == 2)
+        assert model._layers.balanced == (threads == 2 and kind == "open")
         out[threads] = fp.slide(iface, law, mat, drive, mode="fft")
     one, two = out[1], out[2]
     assert one.all_converged and np.all(one.n_contacts > 0)
