@@ -25,7 +25,9 @@ The laws (``kind``, with the parameters ``prm`` that
     ``prm = [1e3 alpha, p1, p2, p3, p4, lobe start, lobe end, cut-off rule,
     transverse rule, alpha^2, alpha, 4 p1, 3 p2, 2 p3]``.
 ``TABLE`` (:class:`fftpillar.tablelaw.RodLaw`, :class:`~fftpillar.tablelaw.TableLaw`)
-    the table's arrays, looked up per pair by :func:`fftpillar._tableloops.lookup`.
+    the table's arrays, looked up per pair as :func:`fftpillar._tableloops.lookup`
+    does (written out in the loop: :data:`_INLINE`), the offsets' cell from their
+    bucket table (:func:`fftpillar._tableloops.offset_buckets`).
 
 The physics is that of :mod:`fftpillar.laws` and :mod:`fftpillar.tablelaw`, whose
 vectorised definitions stay the reference: every number here is computed with the
@@ -58,7 +60,7 @@ import numba
 import numpy as np
 
 from ._pairloops import residual_into
-from ._tableloops import lookup
+from ._tableloops import grid_cell, offset_cell
 
 __all__ = ["contact_pass", "pair_forces", "SPLIT_MIN_PAIRS", "BENDING", "BEAM",
            "QUARTIC", "TABLE", "OK", "STALE", "NONFINITE"]
@@ -66,7 +68,13 @@ __all__ = ["contact_pass", "pair_forces", "SPLIT_MIN_PAIRS", "BENDING", "BEAM",
 _JIT = dict(nogil=True, cache=True, boundscheck=False, fastmath=False)
 #: The per-pair helpers are inlined into the pass by numba itself (``inline=
 #: "always"``): as calls, LLVM kept them out of line and the per-pair call cost
-#: more than the arithmetic (see :data:`fftpillar._tableloops._INLINE`).
+#: more than the arithmetic (see :data:`fftpillar._tableloops._INLINE`).  The
+#: table lookup is the exception, written out in :func:`pair_forces`: with
+#: :func:`fftpillar._tableloops.lookup` (a function of six arrays returning a
+#: tuple) inlined and its offsets' cell bisected, the loop over the 75,000
+#: rod-law pairs of the 159,092-site cell took 3.4 ms; written out, with the
+#: cell from the offsets' bucket table, 2.1 ms (the same bits).  Isolated, the
+#: lookup with the bucket table took 5.4 ms inlined and 1.3 ms written out.
 _INLINE = dict(_JIT, inline="always")
 
 #: Law kinds of :func:`contact_pass`.
@@ -186,10 +194,10 @@ def _sites(x_top0, x_bot0, uv, ref_top, ref_bot, check):  # pragma: no cover
 SPLIT_MIN_PAIRS = 20_000
 
 
-def contact_pass(kind, prm, offsets, fractions, release, table_force, table_normal,
-                 x_top0, x_bot0, uv, restoring, i, j, ref_top, ref_bot, half_skin,
-                 check, v, w, wrap, e_s, e_x, s, radius, out, engaged, stiffness,
-                 want_stiffness, runner=None, scratch=None):
+def contact_pass(kind, prm, offsets, buckets, fractions, release, table_force,
+                 table_normal, x_top0, x_bot0, uv, restoring, i, j, ref_top, ref_bot,
+                 half_skin, check, v, w, wrap, e_s, e_x, s, radius, out, engaged,
+                 stiffness, want_stiffness, runner=None, scratch=None):
     """Residual ``[sum_j F_ij; -sum_i F_ij] - restoring`` of one state.
 
     Three compiled passes: the sites (finiteness and the Verlet test,
@@ -206,7 +214,9 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
     kind : int
         The law (module docstring); ``prm`` its parameters, ``offsets``,
         ``fractions``, ``release``, ``table_force``, ``table_normal`` its table
-        (any arrays of the right dimensions for the other laws, unread).
+        and ``buckets`` the offsets' bucket table
+        (:func:`fftpillar._tableloops.offset_buckets`) (any arrays of the right
+        dimensions for the other laws, unread).
     x_top0 : ndarray, shape (N, 2)
         Top base positions at zero displacement, drive included, m.
     x_bot0 : ndarray, shape (M, 2)
@@ -259,7 +269,7 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
     p = i.shape[0]
     force = scratch if scratch is not None and scratch.shape == (p, 2) else \
         np.empty((p, 2))
-    args = (kind, prm, offsets, fractions, release, table_force, table_normal,
+    args = (kind, prm, offsets, buckets, fractions, release, table_force, table_normal,
             x_top0, x_bot0, uv, i, j, v, w, wrap, e_s, e_x, s, radius, force,
             engaged, stiffness, want_stiffness)
     if runner is not None and runner.concurrent and p >= SPLIT_MIN_PAIRS:
@@ -273,9 +283,10 @@ def contact_pass(kind, prm, offsets, fractions, release, table_force, table_norm
 
 
 @numba.njit(**_JIT)
-def pair_forces(kind, prm, offsets, fractions, release, table_force, table_normal,
-                x_top0, x_bot0, uv, i, j, v, w, wrap, e_s, e_x, s, radius, force,
-                engaged, stiffness, want_stiffness, k0, k1):  # pragma: no cover
+def pair_forces(kind, prm, offsets, buckets, fractions, release, table_force,
+                table_normal, x_top0, x_bot0, uv, i, j, v, w, wrap, e_s, e_x, s,
+                radius, force, engaged, stiffness, want_stiffness, k0,
+                k1):  # pragma: no cover
     """The force on the top pillar of pairs ``k0 <= k < k1`` (in place).
 
     Writes ``force[k]`` (N; +0 for a pair surely beyond 2R, whose force is +-0
@@ -288,6 +299,10 @@ def pair_forces(kind, prm, offsets, fractions, release, table_force, table_norma
     four_rr = 4 * radius * radius
     far2 = four_rr * (1 + 1e-12)
     near2 = four_rr * (1 - 1e-12)
+    n_off = offsets.shape[0]
+    scale = 0.0                           # buckets per metre of the offsets' span
+    if kind == TABLE:
+        scale = buckets.shape[0] / (offsets[n_off - 1] - offsets[0])
     for k in range(k0, k1):
         a, b = i[k], j[k]
         d0 = (x_top0[a, 0] + uv[a, 0]) - (x_bot0[b, 0] + uv[n_top + b, 0])
@@ -331,8 +346,27 @@ def pair_forces(kind, prm, offsets, fractions, release, table_force, table_norma
                 fy, fx, on, st = _quartic(prm, dx, delta_y, active, s, radius, two_r,
                                           four_rr)
             else:
-                p, _, st, on = lookup(dx, delta_y, active, offsets, fractions, release,
-                                      table_force, table_normal)
+                # _tableloops.lookup written out (its P and slope; the same
+                # operations, the same bits): inlined, it made the pair loop
+                # 1.6 times slower (_INLINE)
+                p, st, on = 0.0, 0.0, False
+                a_off = abs(dx)
+                if active and a_off <= offsets[n_off - 1]:
+                    kc = offset_cell(offsets, a_off, buckets, scale)
+                    u = (a_off - offsets[kc]) / (offsets[kc + 1] - offsets[kc])
+                    r = release[kc] + u * (release[kc + 1] - release[kc])
+                    if delta_y >= 0.0 and delta_y < r:
+                        t = delta_y / r
+                        mc = grid_cell(fractions, t)
+                        dt = fractions[mc + 1] - fractions[mc]
+                        v_frac = (t - fractions[mc]) / dt
+                        lo = table_force[kc, mc] + u * (table_force[kc + 1, mc]
+                                                        - table_force[kc, mc])
+                        hi = table_force[kc, mc + 1] + u * (table_force[kc + 1, mc + 1]
+                                                            - table_force[kc, mc + 1])
+                        p = lo + v_frac * (hi - lo)
+                        st = abs((hi - lo) / dt / r)
+                        on = True
                 fy, fx = (-s) * p, 0.0 * p
             f0 = fy * e_s[0] + fx * e_x[0]
             f1 = fy * e_s[1] + fx * e_x[1]

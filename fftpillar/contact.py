@@ -63,6 +63,7 @@ import numpy as np
 from . import _contactpass, _search
 from ._validate import positive as _positive
 from ._validate import vectors as _vectors
+from .tablelaw import offset_buckets
 from .laws import (H_C_MIN_FRACTION, LAWS, BeamLaw, BendingLaw, NormalBalance, PairForces,
                    PairGeometry, PairLaw, Pillars, QuarticLaw, RodLaw, TableLaw,
                    beam_compliance, check_law, gap_length, h_c_range, law_name,
@@ -345,6 +346,9 @@ class FusedLaw(NamedTuple):
         The law's parameters (:mod:`fftpillar._contactpass`), SI units.
     offsets, fractions, release : ndarray, shapes (K,), (M,), (K,)
         The table of a tabulated law (m, -, m); placeholders otherwise.
+    buckets : ndarray of int64, shape (B,)
+        The offsets' bucket table (:func:`fftpillar.tablelaw.offset_buckets`);
+        a placeholder for the other laws.
     force, normal : ndarray, shape (K, M)
         Its tabulated P and N, N; placeholders otherwise.
     """
@@ -352,13 +356,15 @@ class FusedLaw(NamedTuple):
     kind: int
     prm: np.ndarray
     offsets: np.ndarray
+    buckets: np.ndarray
     fractions: np.ndarray
     release: np.ndarray
     force: np.ndarray
     normal: np.ndarray
 
 
-_NO_TABLE = (np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)))
+_NO_TABLE = (np.zeros(2), np.zeros(2, dtype=np.int64), np.zeros(2), np.zeros(2),
+             np.zeros((2, 2)), np.zeros((2, 2)))
 
 
 def fused_law(law, pillars: Pillars) -> FusedLaw | None:
@@ -403,5 +409,5 @@ def fused_law(law, pillars: Pillars) -> FusedLaw | None:
     if not isinstance(law, (RodLaw, TableLaw)):
         return None
     table = law.table(pillars) if isinstance(law, RodLaw) else law.table
-    return FusedLaw(cp.TABLE, np.zeros(1), table.offsets, table.fractions,
-                    table.release, table.force, table.normal)
+    return FusedLaw(cp.TABLE, np.zeros(1), table.offsets, offset_buckets(table),
+                    table.fractions, table.release, table.force, table.normal)

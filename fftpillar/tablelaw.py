@@ -68,9 +68,9 @@ from .material import Material
 from .pairtable import PairTable
 from .pillars import H_C_MIN_FRACTION, Pillars, check_h_c
 
-__all__ = ["RodLaw", "TableLaw", "interpolate_reference", "slope_bound", "rod_table",
-           "close_table", "table_key", "write_pair_table", "read_pair_table", "table_summary",
-           "TABLE_FORMAT"]
+__all__ = ["RodLaw", "TableLaw", "interpolate_reference", "offset_buckets", "slope_bound",
+           "rod_table", "close_table", "table_key", "write_pair_table", "read_pair_table",
+           "table_summary", "TABLE_FORMAT"]
 
 #: Format tag of table files and cache keys (bumped when the layout changes).
 TABLE_FORMAT = "fftpillar-pairtable-1"
@@ -135,6 +135,17 @@ def _evaluate(table: PairTable, geom):
                             table.offsets, table.fractions, table.release,
                             table.force, table.normal, p, nf, k, on)
     return p, nf, k, on
+
+
+def offset_buckets(table: PairTable) -> np.ndarray:
+    """The bucket table of ``table``'s offsets (:func:`fftpillar._tableloops.
+    offset_buckets`), made on first use and kept on the (immutable) table."""
+    buckets = table.__dict__.get("_offset_buckets")
+    if buckets is None:
+        buckets = _tableloops.offset_buckets(table.offsets)
+        buckets.setflags(write=False)
+        object.__setattr__(table, "_offset_buckets", buckets)
+    return buckets
 
 
 def slope_bound(table: PairTable) -> float:

@@ -40,12 +40,14 @@ def _bits(x):
     return np.ascontiguousarray(x, dtype=np.float64).view(np.int64)
 
 
-def _table():
+def _table(offsets=None):
     """A table with the shape of the bending law (P = k delta_y up to its release),
-    N of the balance; offsets up to 0.999 * 2R (pairs beyond are not engaged)."""
+    N of the balance; offsets up to 0.999 * 2R (pairs beyond are not engaged),
+    uniform or those given."""
     law = BendingLaw(h_c=H_C)
     k, d_rel = law.pair_stiffness(PILLARS), law.release_displacement(PILLARS)
-    offsets = np.linspace(0.0, 2 * R * (1 - 1e-3), 17)
+    if offsets is None:
+        offsets = np.linspace(0.0, 2 * R * (1 - 1e-3), 17)
     fractions = np.linspace(0.0, 1.0, 9) ** 1.5          # a non-uniform grid
     release = np.minimum(d_rel, 2 * np.sqrt(4 * R * R - offsets**2))
     force = k * fractions[None, :] * release[:, None] * (1 + 0.1 * offsets[:, None] / R)
@@ -57,6 +59,9 @@ def _table():
 
 
 TABLE = _table()
+# offsets crowded towards 2R, as the rod law's: the pass's bucket table of the
+# offsets (_tableloops.offset_buckets) then needs its correction steps
+CROWDED = _table(2 * R * (1 - 1e-3) * np.sin(0.5 * np.pi * np.arange(23) / 22))
 
 
 def _laws():
@@ -73,6 +78,7 @@ def _laws():
             "beam-frictionless": BeamLaw(h_c=H_C, friction=False),
             "quartic": QuarticLaw(h_c=H_C_QUARTIC, table=QUARTIC_TABLE),
             "table": TableLaw(h_c=H_C, table=TABLE),
+            "table-crowded": TableLaw(h_c=H_C, table=CROWDED),
         }
         for cut in ("never", "offset_gt_radius", "overlap_gt_radius"):
             for side in ("zero", "contact", "ratio"):
@@ -95,7 +101,7 @@ def _edges(law):
     elif isinstance(law, QuarticLaw):
         deltas += [x / (1e3 * law.alpha) for x in law.lobe if math.isfinite(x)]
     elif isinstance(law, TableLaw):
-        offsets.append(float(law.table.offsets[-1]))
+        offsets += [float(o) for o in law.table.offsets[1:]]      # every cell edge
         deltas += [float(r) for r in law.table.release[::4]]
     return offsets, deltas
 
@@ -142,7 +148,7 @@ def _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense, wrap=None):
     k = np.empty(i.shape[0])
     e_s = np.ascontiguousarray(e_s, dtype=float)
     status = _contactpass.contact_pass(
-        fl.kind, fl.prm, fl.offsets, fl.fractions, fl.release, fl.force, fl.normal,
+        fl.kind, fl.prm, fl.offsets, fl.buckets, fl.fractions, fl.release, fl.force, fl.normal,
         x_top0, x_bot0, uv, restoring, i, j, x_top0, x_bot0, 0.0, False, v, w,
         periodic, e_s, np.array([e_s[1], -e_s[0]]), sense, R, out, on, k, True)
     assert status == _contactpass.OK
@@ -248,7 +254,7 @@ def test_pass_split_between_two_threads_gives_the_bits_of_one(monkeypatch, name)
     def run(runner):
         out, on, k = np.empty_like(restoring), np.empty(p, bool), np.empty(p)
         status = _contactpass.contact_pass(
-            fl.kind, fl.prm, fl.offsets, fl.fractions, fl.release, fl.force,
+            fl.kind, fl.prm, fl.offsets, fl.buckets, fl.fractions, fl.release, fl.force,
             fl.normal, x_top0, x_bot0, uv, restoring, i, j, x_top0, x_bot0, 0.0,
             False, np.zeros(4), np.zeros(4), False, e_s, np.array([1.0, 0.0]), 1, R,
             out, on, k, True, runner=runner)
@@ -274,7 +280,7 @@ def test_pass_reports_stale_lists_and_non_finite_states():
 
     def status(uv, half_skin):
         return _contactpass.contact_pass(
-            fl.kind, fl.prm, fl.offsets, fl.fractions, fl.release, fl.force,
+            fl.kind, fl.prm, fl.offsets, fl.buckets, fl.fractions, fl.release, fl.force,
             fl.normal, x_top0, x_bot0, uv, np.zeros((5, 2)), i, j, x_top0, x_bot0,
             half_skin, True, np.zeros(4), np.zeros(4), False, e_s,
             np.array([1.0, 0.0]), 1, R, out, on, np.empty(0), False)

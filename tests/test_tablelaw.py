@@ -34,12 +34,14 @@ K_PAIR = BENDING.pair_stiffness(PILLARS)
 D_REL = BENDING.release_displacement(PILLARS)
 
 
-def linear_table(h_c=H_C, n_offsets=41, n_fractions=33, mu=0.4):
+def linear_table(h_c=H_C, n_offsets=41, n_fractions=33, mu=0.4, offsets=None):
     """The bending law's closed form on a grid: P = k delta_y up to the release
-    min(delta_rel, 2 sqrt(4R^2 - dx^2)); N by the balance (2L = 2h_p - h_c)."""
+    min(delta_rel, 2 sqrt(4R^2 - dx^2)); N by the balance (2L = 2h_p - h_c).
+    Uniform offsets up to 2R (1 - 1e-3), or the ``offsets`` given."""
     law = BendingLaw(h_c=h_c, mu=mu)
     k, d_rel = law.pair_stiffness(PILLARS), law.release_displacement(PILLARS)
-    offsets = np.linspace(0.0, 2 * R * (1 - 1e-3), n_offsets)
+    if offsets is None:
+        offsets = np.linspace(0.0, 2 * R * (1 - 1e-3), n_offsets)
     fractions = np.linspace(0.0, 1.0, n_fractions)
     chord2 = 2 * np.sqrt(4 * R * R - offsets**2)
     release = np.minimum(d_rel, chord2)
@@ -169,10 +171,50 @@ def test_cell_lookup_is_the_sorted_search_whatever_the_guess(grid):
     xs = np.concatenate([grid, np.nextafter(grid, -np.inf), np.nextafter(grid, np.inf),
                          rng.uniform(-0.1, 1.1, 2000) * grid[-1],
                          [-1.0, 0.0, 2 * grid[-1], np.inf, np.nan]])
-    got = np.array([_tableloops._cell(grid, x) for x in xs])
+    got = np.array([_tableloops.grid_cell(grid, x) for x in xs])
     want = np.clip(np.searchsorted(grid, xs, "right") - 1, 0, grid.size - 2)
     want[np.isnan(xs)] = 0                    # bisection's answer, as before
     assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("grid", [
+    np.linspace(0.0, 1.0, 201),
+    2 * R * np.sin(0.5 * np.pi * np.arange(81) / 80),             # crowded to 2R
+    np.array([0.0, 1e-9, 2e-9, 5e-6, 9.9e-6, 1e-5]),              # far from uniform
+    np.array([0.0, 1.0]),                                         # one cell
+])
+@pytest.mark.parametrize("most", [None, 4])
+def test_offset_cell_from_buckets_is_the_sorted_search(grid, most, monkeypatch):
+    # The offsets' cell from the bucket table (one bucket read and correction
+    # steps) must be numpy's searchsorted cell capped at K - 2, exactly: at the
+    # grid values, one ulp either side, between them, below and above; also with
+    # far fewer buckets than offsets (most=4: many correction steps per value).
+    from fftpillar import _tableloops
+    if most is not None:
+        monkeypatch.setattr(_tableloops, "BUCKETS_MAX", most)
+    buckets = _tableloops.offset_buckets(grid)
+    assert buckets.size == (min(4, buckets.size) if most else buckets.size)
+    assert buckets.size & (buckets.size - 1) == 0            # a power of two
+    if most is None:   # at least two buckets per smallest spacing
+        assert buckets.size >= 2 * (grid[-1] - grid[0]) / np.diff(grid).min()
+    scale = _tableloops.bucket_scale(grid, buckets)
+    rng = np.random.default_rng(8)
+    xs = np.concatenate([grid, np.nextafter(grid, -np.inf), np.nextafter(grid, np.inf),
+                         rng.uniform(-0.1, 1.1, 2000) * grid[-1],
+                         [-1.0, 0.0, 2 * grid[-1], np.inf]])
+    got = np.array([_tableloops.offset_cell(grid, x, buckets, scale) for x in xs])
+    want = np.clip(np.searchsorted(grid, xs, "right") - 1, 0, grid.size - 2)
+    assert np.array_equal(got, want)
+
+
+def test_offset_buckets_kept_on_the_table():
+    table = linear_table(offsets=2 * R * (1 - 1e-3) * np.sin(
+        0.5 * np.pi * np.arange(61) / 60))
+    buckets = tablelaw.offset_buckets(table)
+    assert tablelaw.offset_buckets(table) is buckets          # made once
+    assert not buckets.flags.writeable
+    from fftpillar import _tableloops
+    assert np.array_equal(buckets, _tableloops.offset_buckets(table.offsets))
 
 
 def test_bilinear_data_are_reproduced_exactly():
