@@ -55,7 +55,9 @@ place on the spectrum (:mod:`fftpillar._loops`, numba).  Two layouts:
   (measured on a 1024 x 1024 cell on two threads: 1.74x -> 1.21x the bare
   transforms) but FFTW's strided transforms are slower on some grids, so the
   layout is chosen by timing both once per grid, like FFTW_MEASURE's plans, and
-  remembered with them (``layout`` option, :meth:`FFTSubstrate._choose_layout`).
+  remembered with them (``layout`` option, :meth:`FFTSubstrate._choose_layout`);
+  grids of 2**18 points and more take the direct layout untimed (planning the
+  split one cost more than the choice could save).
 
 Structure: the options are one validated frozen record (:class:`FFTOptions`);
 the plan-and-multiply core (buffers, batched plans, layouts, compiled passes) is
@@ -131,6 +133,15 @@ _KERNEL_VERSION = 1
 # other core was busy, cost up to 20x (each transform waits for a descheduled
 # worker).
 _THREADS_MIN_POINTS = 1 << 19
+#: Grid points of a periodic cell from which its layout is ``"direct"`` without
+#: timing both (:meth:`FFTSubstrate._choose_layout`) [measured on the 10^6-site
+#: cell's grids, one thread, each layout planned in a fresh process: planning the
+#: split layout took 8.8 and 7.6 s against 1.3 and 5.5 s for the direct one, for
+#: applications within 10 % of each other (88 x 5720: 6.1-7.9 ms split, 6.5 ms
+#: direct; 2 x 254852: 14.0 against 13.5 ms), so that timing both cost most of a
+#: first build (23 of 25 s) and picked by noise; the direct layout also won on
+#: 1024 x 1024 (module docstring)].
+_LAYOUT_TIMED_MAX_POINTS = 1 << 18
 
 
 # ------------------------------------------------------------------ options
@@ -199,9 +210,10 @@ class FFTOptions:
         exceeding it raises ``RuntimeError``.
     layout : {None, "direct", "split"}
         How forces reach the transforms (:data:`LAYOUTS`).  None (default): open
-        patches split; periodic cells ``"direct"`` under ``FFTW_ESTIMATE``, else
-        whichever measured faster on this grid (remembered per process and in the
-        wisdom file, so that it is the same in every run that shares the file).
+        patches split; periodic cells ``"direct"`` under ``FFTW_ESTIMATE`` or from
+        2**18 grid points on, else whichever measured faster on this grid
+        (remembered per process and in the wisdom file, so that it is the same in
+        every run that shares the file).
 
     Notes
     -----
@@ -453,8 +465,11 @@ class _Convolution:
 
         ``FFTW_ESTIMATE`` takes ``"direct"`` without timing (reproducible anywhere).
         Otherwise the choice comes from this process's memory or the wisdom file
-        (``_cache.LAYOUT_CHOICES``), or else both layouts are planned and their
-        whole application (forward, product with a unit kernel, backward) is timed
+        (``_cache.LAYOUT_CHOICES``; a choice recorded there is kept, so that a
+        resumed run plans as it did), or else, on grids of
+        :data:`_LAYOUT_TIMED_MAX_POINTS` points and more, ``"direct"`` untimed
+        (and recorded), or else both layouts are planned and their whole
+        application (forward, product with a unit kernel, backward) is timed
         alternately, best of >= 5, and the faster is kept (measured: "direct" saves
         the scatter and gather passes and took 1024^2 from 1.74x to 1.21x the bare
         transforms, but lost on some power-of-two grids, e.g. 128^2, where FFTW's
@@ -471,6 +486,9 @@ class _Convolution:
         if key in _cache.LAYOUT_CHOICES:
             layout = _cache.LAYOUT_CHOICES[key]
             return layout, self._make_plans(layout)
+        if math.prod(self.fft_shape) >= _LAYOUT_TIMED_MAX_POINTS:
+            _cache.LAYOUT_CHOICES[key] = "direct"
+            return "direct", self._make_plans("direct")
         f = np.random.default_rng(0).standard_normal((self.n_sites, 2))
         unit = np.zeros((3,) + self._spec.shape[1:])
         unit[0] = unit[2] = 1.0

@@ -379,6 +379,34 @@ def test_layout_choice_is_remembered_in_the_wisdom_file(tmp_path, monkeypatch):
                         planner_effort="FFTW_ESTIMATE").layout == "direct"
 
 
+def test_large_grids_take_the_direct_layout_untimed_unless_recorded(tmp_path,
+                                                                    monkeypatch):
+    # From _LAYOUT_TIMED_MAX_POINTS grid points on the direct layout is taken
+    # without planning the split one (and recorded with the wisdom); a choice
+    # already in the wisdom file still wins (a resumed run plans as it did)
+    from fftpillar import _cache, fftsubstrate
+    monkeypatch.setattr(_cache, "LAYOUT_CHOICES", {})
+    monkeypatch.setattr(fftsubstrate, "_LAYOUT_TIMED_MAX_POINTS", 120)
+    made = []
+    real = fftsubstrate._Convolution._make_plans
+    monkeypatch.setattr(fftsubstrate._Convolution, "_make_plans",
+                        lambda self, layout: made.append(layout) or real(self, layout))
+    layer = Layer.cell((12, 10), A)                   # a 2 x 60 grid: 120 points
+    wisdom = tmp_path / "w.json"
+    big = FFTSubstrate(layer, THIN, radius=R, wisdom_file=wisdom)
+    assert big.fft_shape == (2, 60) and big.layout == "direct" and made == ["direct"]
+    key = big._layout_key()
+    import json
+    assert json.loads(wisdom.read_text())["layouts"] == {key: "direct"}
+    monkeypatch.setattr(_cache, "LAYOUT_CHOICES", {key: "split"})
+    assert FFTSubstrate(layer, THIN, radius=R).layout == "split"
+    monkeypatch.setattr(_cache, "LAYOUT_CHOICES", {})
+    monkeypatch.setattr(fftsubstrate, "_LAYOUT_TIMED_MAX_POINTS", 121)
+    made.clear()
+    FFTSubstrate(layer, THIN, radius=R)                # below: both timed
+    assert sorted(made) == sorted(fftsubstrate.LAYOUTS)
+
+
 def test_unreadable_wisdom_file_is_ignored_and_replaced(tmp_path):
     import json
     wisdom = tmp_path / "wisdom.json"
