@@ -14,16 +14,17 @@ from pathlib import Path
 __all__ = ["example_names", "example_path", "example_description", "RUN_TIMES"]
 
 #: Expected wall time of ``fftpillar run --example NAME`` (the whole command), as
-#: ``fftpillar examples`` states it.  Measured on the 2-core development machine with
-#: the rod law: the experiments one at a time (README, "The experiment itself":
-#: 30.2 and 19.0 min; 53.6 and 39.5 min when the two shared the cores); the others
+#: ``fftpillar examples`` states it.  Measured with the rod law: the experiments one
+#: at a time on the 2-core machine the CI runs on (README, "The experiment itself":
+#: 12.6 and 8.1 min; 53.6 and 39.5 min when the two shared the cores of an earlier,
+#: slower machine); the others on that earlier machine,
 #: with ``fftpillar run --example NAME -q`` while the other core ran an experiment,
 #: the rod tables cached (small
 #: 4.4 s, 5.3 s with the table built; mm-5x5 5.1 s; paper-theta0, 5, 15: 8.9, 12.1,
 #: 11.4 s; periodic 19.7 s).
 RUN_TIMES = {
-    "experiment": "about 30 min",
-    "experiment-theta5": "about 20 min",
+    "experiment": "about 13 min",
+    "experiment-theta5": "about 8 min",
     "mm-5x5": "about 5 s",
     "paper-theta0": "under a minute",
     "paper-theta15": "under a minute",

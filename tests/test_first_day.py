@@ -286,7 +286,7 @@ def test_examples_state_size_and_run_time(capsys):
         line = next(ln for ln in text.splitlines() if ln.startswith(name + " "))
         assert " pillars, " in line and " increments, " in line
         assert "not measured" not in line
-    assert "71,862 + 40,000 pillars, 751 increments, fft; about 30 min" in text
+    assert "71,862 + 40,000 pillars, 751 increments, fft; about 13 min" in text
 
 
 # ------------------------------------------------------------------- 6. sweeps
