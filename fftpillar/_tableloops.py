@@ -128,9 +128,9 @@ def offset_buckets(offsets) -> np.ndarray:
 
 @numba.njit(**_INLINE)
 def offset_cell(grid, x, buckets, scale):  # pragma: no cover - compiled
-    """:func:`grid_cell` of ``grid`` at ``x`` (``grid[0] <= x``, not NaN) from its bucket
-    table (:func:`offset_buckets`; ``scale`` = buckets / span): the bucket's cell,
-    moved up while the next offset is <= x and down while its own is > x."""
+    """:func:`grid_cell` of ``grid`` at ``x`` (``grid[0] <= x``, not NaN) from its
+    bucket table (:func:`offset_buckets`; ``scale`` = buckets / span): the bucket's
+    cell, moved up while the next offset is <= x and down while its own is > x."""
     n = grid.shape[0]
     b = int((x - grid[0]) * scale)
     if b < 0:

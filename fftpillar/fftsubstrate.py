@@ -114,7 +114,8 @@ from .lattice import Layer, open_padded_shape
 from .material import Material, lattice_pair_components, self_compliance
 
 __all__ = ["FFTSubstrate", "FFTOptions", "KernelOperator", "open_kernel_grid",
-           "open_padded_shape", "export_wisdom", "import_wisdom", "PLANNER_EFFORTS", "LAYOUTS", "CGNotConverged"]
+           "open_padded_shape", "export_wisdom", "import_wisdom", "PLANNER_EFFORTS",
+           "LAYOUTS", "CGNotConverged"]
 
 #: FFTW planner flags accepted by ``planner_effort``.
 PLANNER_EFFORTS = ("FFTW_ESTIMATE", "FFTW_MEASURE", "FFTW_PATIENT", "FFTW_EXHAUSTIVE")

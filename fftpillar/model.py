@@ -1031,9 +1031,9 @@ def _fused_force_function(model, form, compliance, x_top0, x_bot0, setup, skin, 
         out = np.empty((n, 2))
         status = _contactpass.contact_pass(
             law.kind, law.prm, law.offsets, law.buckets, law.fractions, law.release,
-            law.force, law.normal, x_top0, x_bot0, uv, restoring, i, cache["j"], cache["x_top"],
-            cache["x_bot"], half_skin, check, wrap[0], wrap[1], wrap[2], e_s, e_x,
-            sense, radius, out, on, no_stiffness, False, runner=model._pairs,
+            law.force, law.normal, x_top0, x_bot0, uv, restoring, i, cache["j"],
+            cache["x_top"], cache["x_bot"], half_skin, check, wrap[0], wrap[1], wrap[2],
+            e_s, e_x, sense, radius, out, on, no_stiffness, False, runner=model._pairs,
             scratch=flags["force"])
         return status, out, on
 
@@ -1092,9 +1092,9 @@ def _fused_stiffness(model, u, v, drive, sense, candidates):
     out, on, k = np.empty(uv.shape), np.empty(p, dtype=bool), np.empty(p)
     status = _contactpass.contact_pass(
         law.kind, law.prm, law.offsets, law.buckets, law.fractions, law.release,
-        law.force, law.normal, x_top0, model._x_bottom, uv, np.zeros(uv.shape), candidates.i,
-        candidates.j, x_top, x_bot, 0.0, False, wrap[0], wrap[1], wrap[2], setup[2],
-        setup[3], setup[4], setup[5], out, on, k, True, runner=model._pairs)
+        law.force, law.normal, x_top0, model._x_bottom, uv, np.zeros(uv.shape),
+        candidates.i, candidates.j, x_top, x_bot, 0.0, False, wrap[0], wrap[1], wrap[2],
+        setup[2], setup[3], setup[4], setup[5], out, on, k, True, runner=model._pairs)
     if status != _contactpass.OK:
         return None
     return k[~np.isnan(k)]

@@ -366,9 +366,11 @@ if hasattr(os, "register_at_fork"):
 #: Least ratio of the larger layer's FFT grid points to the smaller's for which
 #: :meth:`LayerRunner.for_substrates` runs the applications in halves (``balanced``)
 #: [choice: two layers of one size already share the two threads evenly, one
-#: hand-over per application instead of four; on the experiment's grids (512 x 768
-#: against 400 x 400 at theta = 5 deg) the larger layer alone took 2.5 times the
-#: smaller, benchmarks/results/speed-experiment-theta5.json].
+#: hand-over per application instead of four; on the experiment's grids at theta =
+#: 5 deg a batched transform pair took 2.45 ms on 512 x 768 and 0.99 ms on 400 x
+#: 400 (one thread), so one layer per thread left one thread idle 60 % of the
+#: time; in halves the iteration went from 9.68 to 8.06 ms,
+#: benchmarks/results/speed-experiment-theta5.json's command].
 BALANCE_MIN_RATIO = 1.25
 #: Fewest grid points of the larger layer for which the halves are used [choice:
 #: below 2**16 points an application takes < 0.2 ms and the three extra

@@ -68,9 +68,9 @@ from .material import Material
 from .pairtable import PairTable
 from .pillars import H_C_MIN_FRACTION, Pillars, check_h_c
 
-__all__ = ["RodLaw", "TableLaw", "interpolate_reference", "offset_buckets", "slope_bound",
-           "rod_table", "close_table", "table_key", "write_pair_table", "read_pair_table",
-           "table_summary", "TABLE_FORMAT"]
+__all__ = ["RodLaw", "TableLaw", "interpolate_reference", "offset_buckets",
+           "slope_bound", "rod_table", "close_table", "table_key", "write_pair_table",
+           "read_pair_table", "table_summary", "TABLE_FORMAT"]
 
 #: Format tag of table files and cache keys (bumped when the layout changes).
 TABLE_FORMAT = "fftpillar-pairtable-1"

@@ -148,9 +148,9 @@ def _run(law, x_top0, x_bot0, uv, restoring, i, j, e_s, sense, wrap=None):
     k = np.empty(i.shape[0])
     e_s = np.ascontiguousarray(e_s, dtype=float)
     status = _contactpass.contact_pass(
-        fl.kind, fl.prm, fl.offsets, fl.buckets, fl.fractions, fl.release, fl.force, fl.normal,
-        x_top0, x_bot0, uv, restoring, i, j, x_top0, x_bot0, 0.0, False, v, w,
-        periodic, e_s, np.array([e_s[1], -e_s[0]]), sense, R, out, on, k, True)
+        fl.kind, fl.prm, fl.offsets, fl.buckets, fl.fractions, fl.release, fl.force,
+        fl.normal, x_top0, x_bot0, uv, restoring, i, j, x_top0, x_bot0, 0.0, False, v,
+        w, periodic, e_s, np.array([e_s[1], -e_s[0]]), sense, R, out, on, k, True)
     assert status == _contactpass.OK
     return out, on, k
 

@@ -822,7 +822,8 @@ def test_layer_runner_balanced_for_unequal_grids_that_split(monkeypatch):
     f, g = _forces(big.n_sites, seed=5), _forces(small.n_sites, seed=6)
     runner.offloaded = 0
     for _ in range(3):
-        u, w = runner(big.displacement_operator(), f, small.precondition_operator(2.0), g)
+        u, w = runner(big.displacement_operator(), f,
+                      small.precondition_operator(2.0), g)
         assert np.array_equal(u, big.displacement(f))
         assert np.array_equal(w, small.precondition(g, 2.0))
     assert runner.offloaded <= 3 * 4          # four stages a call, whole otherwise
