@@ -37,8 +37,9 @@ stiffnesses are bit-identical to the numpy path (tested in
 tests/test_contactpass.py, for every law, on open patches and periodic cells).
 A pair surely beyond 2R (``d^2 > 4R^2 (1 + 1e-12)``) gets the force +0 without
 its law: its force is +-0 under every law, and adding +0 where the reference adds
-+-0 changes no sum (a sum that starts at +0 is never -0), so no bit changes; ``np.hypot`` itself is called only near ``d = 2R``
-and by the beam law, whose force uses d.  Two things of the reference cannot be
++-0 changes no sum (a sum that starts at +0 is never -0), so no bit changes;
+``np.hypot`` itself is called only near ``d = 2R`` and by the beam law, whose
+force uses d.  Two things of the reference cannot be
 written so, and the caller keeps the numpy
 path for them: the minimum image of a periodic cell with non-orthogonal cell
 vectors (``layer.minimum_image``), and ``rel @ e_x``, ``rel @ e_s``, ``n @ e_s``
@@ -60,7 +61,7 @@ import numba
 import numpy as np
 
 from ._pairloops import residual_into
-from ._tableloops import grid_cell, offset_cell
+from ._tableloops import bucket_scale, grid_cell, offset_cell
 
 __all__ = ["contact_pass", "pair_forces", "SPLIT_MIN_PAIRS", "BENDING", "BEAM",
            "QUARTIC", "TABLE", "OK", "STALE", "NONFINITE"]
@@ -302,7 +303,7 @@ def pair_forces(kind, prm, offsets, buckets, fractions, release, table_force,
     n_off = offsets.shape[0]
     scale = 0.0                           # buckets per metre of the offsets' span
     if kind == TABLE:
-        scale = buckets.shape[0] / (offsets[n_off - 1] - offsets[0])
+        scale = bucket_scale(offsets, buckets)
     for k in range(k0, k1):
         a, b = i[k], j[k]
         d0 = (x_top0[a, 0] + uv[a, 0]) - (x_bot0[b, 0] + uv[n_top + b, 0])

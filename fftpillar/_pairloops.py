@@ -18,8 +18,8 @@ pair law, written as one loop each instead of several numpy passes:
 
 These are the passes of the numpy path, the reference of the fused contact pass
 (:mod:`fftpillar._contactpass`), which does the others and the pair law in one
-loop over the pairs; here the pair law is the vectorised definition of :mod:`fftpillar.laws`,
-evaluated between ``separations`` and ``residual``.
+loop over the pairs; here the pair law is the vectorised definition of
+:mod:`fftpillar.laws`, evaluated between ``separations`` and ``residual``.
 
 Arithmetic: every result is computed with the same float64 operations, in the same
 order, as the numpy reference in :mod:`fftpillar.model` and :mod:`fftpillar.contact`

@@ -145,9 +145,11 @@ def offset_cell(grid, x, buckets, scale):  # pragma: no cover - compiled
     return k
 
 
-def bucket_scale(offsets, buckets) -> float:
-    """``scale`` of :func:`offset_cell`: buckets per metre of the offsets' span."""
-    return buckets.shape[0] / float(offsets[-1] - offsets[0])
+@numba.njit(**_INLINE)
+def bucket_scale(offsets, buckets):  # pragma: no cover - compiled
+    """``scale`` of :func:`offset_cell`: buckets per metre of the offsets' span (a
+    float; compiled, so that the fused contact pass computes it as the tests do)."""
+    return buckets.shape[0] / (offsets[offsets.shape[0] - 1] - offsets[0])
 
 
 @numba.njit(**_INLINE)

@@ -550,9 +550,13 @@ class _Convolution:
         if self._box is not None:
             self._run(_loops.scatter_box, self._box_rows, f, self._real, self._box[1])
         else:
-            buf = self._real
-            buf[0].reshape(-1)[self._flat] = f[:, 0]
-            buf[1].reshape(-1)[self._flat] = f[:, 1]
+            self._scatter_flat(f, 0)
+            self._scatter_flat(f, 1)
+
+    def _scatter_flat(self, f, c):
+        """Component ``c`` of forces (N, 2) into its plane of the input buffer, for
+        sites that are not a row-major box (masked patches: numpy indexing)."""
+        self._real[c].reshape(-1)[self._flat] = f[:, c]
 
     def _gather(self):
         """The planned output buffer -> new (N, 2) array, lab frame."""
@@ -561,9 +565,14 @@ class _Convolution:
         if self._box is not None:
             self._run(_loops.gather_box, self._box_rows, out, u, self._box[1])
         else:
-            u[:, 0] = out[0].reshape(-1)[self._flat]
-            u[:, 1] = out[1].reshape(-1)[self._flat]
+            self._gather_flat(u)
         return u
+
+    def _gather_flat(self, u):
+        """The output buffer into ``u`` (N, 2), for sites that are not a row-major
+        box (masked patches: numpy indexing)."""
+        u[:, 0] = self._out[0].reshape(-1)[self._flat]
+        u[:, 1] = self._out[1].reshape(-1)[self._flat]
 
     def _multiply(self, k):
         """spec = k . spec per bin, in place (k: (3, M1, H) components xx, xy, yy)."""
@@ -690,7 +699,7 @@ class _Convolution:
                 if box is not None:
                     _loops.scatter_component(f, real, box[1], c, 0, box[0])
                 else:
-                    real[c].reshape(-1)[self._flat] = f[:, c]
+                    self._scatter_flat(f, c)
                 fwd[c].execute()
             return run
 
@@ -702,11 +711,8 @@ class _Convolution:
                 n1, n2 = box
                 return (lambda: _loops.gather_box(out, u, n2, 0, n1 // 2),
                         lambda: _loops.gather_box(out, u, n2, n1 // 2, n1))
-
-            def whole():                       # masked patches: one numpy gather
-                u[:, 0] = out[0].reshape(-1)[self._flat]
-                u[:, 1] = out[1].reshape(-1)[self._flat]
-            return whole, lambda: None
+            # masked patches: one numpy gather
+            return (lambda: self._gather_flat(u)), (lambda: None)
 
         stages = [(forward(0), forward(1)),
                   (multiply(0, m1 // 2), multiply(m1 // 2, m1)),
