@@ -16,10 +16,19 @@ from collections import defaultdict
 import numpy as np
 import pyfftw
 
-__all__ = ["machine_info", "smooth_length", "Parts", "PARTS"]
+__all__ = ["machine_info", "smooth_length", "results_path", "Parts", "PARTS"]
 
 #: The parts of one relaxation iteration that :class:`Parts` times.
 PARTS = ("transforms", "search", "contact", "vector", "glue")
+
+
+def results_path(out: str) -> str:
+    """Where a script writes its ``--out``: a bare file name goes into this
+    folder's ``results/`` (as the commands the README and the records quote, e.g.
+    ``--out relax-floor-rod.json``); a path with a folder is used as given."""
+    if os.path.dirname(out):
+        return out
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", out)
 
 
 def machine_info() -> dict:

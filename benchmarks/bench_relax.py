@@ -31,8 +31,9 @@ two layers' operators on two threads at once), alternating too.  The records the
 also hold ``loadavg`` (1, 5, 15 min) when each was measured: the machine is shared,
 and a second thread helps only when a core is free.
 
-Prints a table and writes benchmarks/results/relax.json (``--out`` to change): one
-record per solver and size with ``solver``, ``sites`` (top + bottom pillars),
+Prints a table and writes benchmarks/results/relax.json (``--out`` to change; a bare
+file name goes into benchmarks/results/): one record per solver and size with
+``solver``, ``sites`` (top + bottom pillars),
 ``iterations_per_increment``, ``seconds_per_increment``, ``seconds_per_iteration``
 (wall time of the increments over their iterations), ``floor_seconds_per_iteration``
 (one bare batched rfft2 + irfft2 of both components on a smooth grid with as many
@@ -69,7 +70,7 @@ from fftpillar import io as fio
 from fftpillar import resources
 from fftpillar.model import Model
 from fftpillar.sliding import Drive, Relaxation, islide, resolve_solver
-from _common import PARTS, Parts, machine_info, smooth_length
+from _common import PARTS, Parts, machine_info, results_path, smooth_length
 
 A = 20e-6  # m, bottom spacing
 R = 5e-6  # m
@@ -430,8 +431,9 @@ def main(argv=None):
         "records": records,
         "table": text,
     }
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    fio.write_json(args.out, result)
+    out = results_path(args.out)
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    fio.write_json(out, result)
 
 
 if __name__ == "__main__":

@@ -60,7 +60,7 @@ import numpy as np
 
 import fftpillar as fp
 from fftpillar import io as fio
-from _common import PARTS, Parts, machine_info
+from _common import PARTS, Parts, machine_info, results_path
 from bench_relax import floor_times
 
 A, R, HP, H_C, THICKNESS = 20e-6, 5e-6, 16e-6, 8e-6, 1e-3
@@ -324,9 +324,7 @@ def main(argv=None):
     text = "\n".join(lines)
     print(text)
     result["table"] = text
-    out = args.out
-    if not os.path.dirname(out):             # a bare name: into results/
-        out = os.path.join(os.path.dirname(__file__), "results", out)
+    out = results_path(args.out)
     fio.write_json(out, result)
     print(f"wrote {out}")
 
